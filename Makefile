@@ -1,0 +1,35 @@
+# The two commands of the README: `make reproduce` (the main job) and `make test`.
+# Both do all setup on a fresh machine: virtual environment, install from pyproject, C core.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: test reproduce venv embedded clean bench
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test,control]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+# The C core: built and tested by the embedded Makefile when it exists.
+embedded:
+	@if [ -f embedded/Makefile ]; then $(MAKE) -C embedded all; fi
+
+test: venv embedded
+	@if [ -f embedded/Makefile ]; then $(MAKE) -C embedded check; fi
+	$(BIN)/python -m pytest -q
+
+reproduce: venv embedded
+	$(BIN)/pneutune reproduce --out report
+
+bench: venv embedded
+	$(BIN)/pip install --quiet -e '.[test,control,bench]'
+	for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python $$b; done
+
+clean:
+	rm -rf $(VENV) report build src/*.egg-info
+	@if [ -f embedded/Makefile ]; then $(MAKE) -C embedded clean; fi
