@@ -66,6 +66,11 @@ class ValveMap:
         """Highest deliverable u' (kPa): the rod side reaches 0 or u1 reaches its top."""
         return min(2.0 * self.p_eq_kpa, 2.0 * (self._p_top - self.p_eq_kpa))
 
+    @property
+    def limits_kpa(self) -> tuple[float, float]:
+        """(u_prime_min_kpa, u_prime_max_kpa): the command span controllers saturate to."""
+        return self.u_prime_min_kpa, self.u_prime_max_kpa
+
     def clip(self, u_prime_kpa: float) -> float:
         """The command actually delivered: u' clipped to the valves' span."""
         return min(self.u_prime_max_kpa, max(self.u_prime_min_kpa, u_prime_kpa))

@@ -1,0 +1,96 @@
+"""Batch least-squares identification of the paper's integrating model, eqs. (4)-(7), (11).
+
+Model (7) with the balance folded in, eq. (11):
+
+    y'(t) = -a1 y'(t-1) + b2 u'(t-2) + d,      y'(t) = y(t) - y(t-1)  (9),   d = -b2 Bp  (12)
+
+so A(z^-1) = (1 - z^-1)(1 + a1 z^-1) and B(z^-1) = b2 z^-2 as in eqs. (5)-(6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Fewest usable regression rows for a 3-parameter fit to mean anything.
+MIN_ROWS = 20
+
+
+@dataclass(frozen=True)
+class IntegratingModel:
+    """The identified plant y = B/A u (eq. 4) with the balance: A = (1 - z^-1)(1 + a1 z^-1), B = b2 z^-2."""
+
+    a1: float  #: real pole of the velocity dynamics is at -a1 (dimensionless)
+    b2: float  #: gain (mm per kPa per sample^2)
+    d: float  #: offset of eq. (11) (mm per sample), d = -b2 * balance
+    balance_kpa: float  #: balance pressure Bp (kPa), eq. (12)
+    residual_std: float  #: standard deviation of the eq. (11) residual (mm per sample)
+    sample_time: float | None = None  #: sample interval (s) of the data, when known
+
+    @property
+    def A(self) -> np.ndarray:
+        """A(z^-1) in ascending powers: [1, a1 - 1, -a1] (eq. 5)."""
+        return np.array([1.0, self.a1 - 1.0, -self.a1])
+
+    @property
+    def B(self) -> np.ndarray:
+        """B(z^-1) in ascending powers with its delay: [0, 0, b2] (eq. 6)."""
+        return np.array([0.0, 0.0, self.b2])
+
+    def to_control(self):
+        """This model (from u to y, balance removed) as a python-control TransferFunction with its dt."""
+        try:
+            import control
+        except ImportError as exc:  # optional extra
+            raise ImportError("to_control() needs python-control: pip install 'pneutune[control]'") from exc
+        # B and A have equal length n: times z^(n-1), ascending powers of z^-1 become
+        # descending powers of z, so the coefficient lists carry over unchanged.
+        return control.tf(self.B.tolist(), self.A.tolist(), self.sample_time or True)
+
+
+def _as_series(name: str, x) -> np.ndarray:
+    arr = np.asarray(x, dtype=float).ravel()
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} holds NaN or inf values")
+    return arr
+
+
+def fit_integrating_model(y_mm, u_prime_kpa, sample_time: float | None = None) -> IntegratingModel:
+    """Fit eq. (11) by batch least squares on a logged run (position y in mm, applied u' in kPa).
+
+    Raises ValueError when the data are too short, of unequal length, not finite, or do
+    not excite the model (constant command or no motion): the message says which.
+    """
+    y = _as_series("y_mm", y_mm)
+    u = _as_series("u_prime_kpa", u_prime_kpa)
+    if len(y) != len(u):
+        raise ValueError(f"y_mm and u_prime_kpa differ in length ({len(y)} vs {len(u)})")
+    if len(y) < MIN_ROWS + 3:
+        raise ValueError(f"too short to identify: {len(y)} samples, need at least {MIN_ROWS + 3}")
+    dy = np.diff(y)  # y'(t), eq. (9); dy[k] = y[k+1] - y[k]
+    # rows t = 2..: target y'(t) = dy[t-1]; regressor [y'(t-1), u'(t-2), 1] (eq. 13)
+    target = dy[1:]
+    phi = np.column_stack([dy[:-1], u[: len(dy) - 1], np.ones(len(dy) - 1)])
+    if np.ptp(phi[:, 1]) == 0.0:
+        raise ValueError("the command u' is constant: the data do not excite the model")
+    if np.ptp(y) == 0.0:
+        raise ValueError("the position never moves: the data do not excite the model")
+    scale = np.maximum(np.abs(phi).max(axis=0), 1e-300)
+    theta_s, *_ = np.linalg.lstsq(phi / scale, target, rcond=None)
+    cond = np.linalg.cond(phi / scale)
+    if not np.isfinite(cond) or cond > 1e8:
+        raise ValueError(f"the regression is ill-conditioned (condition number {cond:.3g}): not enough excitation")
+    theta = theta_s / scale
+    a1, b2, d = -theta[0], theta[1], theta[2]
+    if b2 == 0.0:
+        raise ValueError("identified b2 = 0: the command has no visible effect on the position")
+    resid = target - phi @ theta
+    return IntegratingModel(
+        a1=float(a1),
+        b2=float(b2),
+        d=float(d),
+        balance_kpa=float(-d / b2),
+        residual_std=float(np.std(resid)),
+        sample_time=sample_time,
+    )
