@@ -1,0 +1,63 @@
+"""Calibration of the twin against the paper's identified model, eqs. (5)-(6).
+
+The paper identified A = 1 - 1.75 z^-1 + 0.75 z^-2, B = 0.0591 z^-2 by least squares
+on data "obtained from proportional control" (Sec. III-B) with Kp = 2.5 kPa/mm (Fig. 5).
+`identify_under_p_control` repeats that experiment on the twin: P control around
+mid-stroke, a square-wave reference, the paper's valve mapping (eqs. 1-3, Peq in the
+choked range), then a batch fit of eq. (11).  The twin's sample time and regulator
+conductance were tuned until this returns a1 ~ -0.75, b2 ~ 0.059 (docs/rig.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pneutune.control.valves import ValveMap
+from pneutune.ident.models import IntegratingModel, fit_integrating_model
+from pneutune.reference import Reference
+from pneutune.rig.params import RigParams
+from pneutune.rig.rig import Rig
+from pneutune.simulation import Trace, run_closed_loop
+
+#: The paper's proportional gain (kPa/mm), Fig. 5.
+KP_PAPER = 2.5
+
+
+@dataclass
+class PWithBalance:
+    """u' = Kp (r - y) + Bp (eq. 3 with u = Kp e): the calibration's own P controller (`step` protocol)."""
+
+    kp: float
+    balance_kpa: float
+
+    def step(self, reference_mm: float, position_mm: float) -> float:
+        """The differential command u' (kPa) for this sample."""
+        return self.kp * (reference_mm - position_mm) + self.balance_kpa
+
+
+def identify_under_p_control(
+    params: RigParams,
+    seed: int = 0,
+    duration_s: float = 40.0,
+    amplitude_mm: float = 5.0,
+    frequency_hz: float = 0.25,
+    kp: float = KP_PAPER,
+    position_mm: float | None = None,
+    balance_kpa: float | None = None,
+) -> tuple[IntegratingModel, Trace]:
+    """Run P control on a twin of `params` with a square-wave reference and fit eq. (11).
+
+    The reference is `position_mm` (default mid-stroke) + a square wave of
+    `amplitude_mm` at `frequency_hz` (starting after `Reference`'s 1 s delay).  The
+    controller adds `balance_kpa` (default: the twin's true balance) to Kp (r - y).
+    Returns the fitted model (on the logged, clipped command u') and the trace.
+    """
+    rig = Rig(params, seed=seed)
+    y0 = 0.5 * params.stroke_mm if position_mm is None else position_mm
+    rig.reset(position_mm=y0)
+    vm = ValveMap.for_rig(params)
+    bal = rig.balance_kpa if balance_kpa is None else balance_kpa
+    ref = Reference("square", amplitude_mm, frequency_hz)
+    trace = run_closed_loop(rig, PWithBalance(kp, bal), vm, lambda t: y0 + ref(t), duration_s)
+    model = fit_integrating_model(trace["position_mm"], trace["u_prime_kpa"], sample_time=params.sample_time)
+    return model, trace
