@@ -1,5 +1,45 @@
-"""Controllers, the valve mapping and recursive estimation (the paper's Sections II-C, III)."""
+"""Controllers, the valve mapping and recursive estimation (the paper's Sections II-C, III).
 
+- `solve_diophantine`, `DiophantineError`: the pole-placement design, eq. (15);
+- `RecursiveLeastSquares`: RLS with directional forgetting and safeguards;
+- `ProportionalController`, `PolePlacementController`, `SelfTuningController`: the paper's
+  three controllers, one step protocol ``step(reference_mm, position_mm) -> u_prime_kpa``;
+- `ValveMap`: eqs. (1)-(3).
+"""
+
+from pneutune.control.controllers import (
+    DEFAULT_LIMITS_KPA,
+    PAPER_POLES,
+    Estimate,
+    PolePlacementController,
+    ProportionalController,
+    SelfTuningController,
+)
+from pneutune.control.polynomials import (
+    DiophantineError,
+    conditioning,
+    is_schur_stable,
+    poly_from_roots,
+    solve_diophantine,
+    sylvester_matrix,
+)
+from pneutune.control.rls import RecursiveLeastSquares
 from pneutune.control.valves import CRITICAL_RATIO, ValveMap
 
-__all__ = ["CRITICAL_RATIO", "ValveMap"]
+__all__ = [
+    "CRITICAL_RATIO",
+    "DEFAULT_LIMITS_KPA",
+    "DiophantineError",
+    "Estimate",
+    "PAPER_POLES",
+    "PolePlacementController",
+    "ProportionalController",
+    "RecursiveLeastSquares",
+    "SelfTuningController",
+    "ValveMap",
+    "conditioning",
+    "is_schur_stable",
+    "poly_from_roots",
+    "solve_diophantine",
+    "sylvester_matrix",
+]

@@ -1,0 +1,451 @@
+"""The paper's three controllers: proportional (Fig. 4), pole placement (Fig. 6), self-tuning (Fig. 8).
+
+One step protocol: ``step(reference_mm, position_mm) -> u_prime_kpa``, the differential
+command **including** the balance pressure (eq. 3, u' = u + Bp), already clipped to the
+command limits (the valves' span).  ``reset()`` returns to the state after construction.
+
+Control structure (the paper's Fig. 6, error feedback)::
+
+    F(z^-1) u(t) = G(z^-1) (r(t) - y(t)),      u'(t) = sat(u(t) + Bp)
+
+With the plant y = B/A u (eq. 4) the closed loop is y = G B / (F A + G B) r = G B / Am r,
+so the Diophantine equation F A + G B = Am (eq. 15) places every closed-loop pole.  There
+is no T polynomial: the zeros of G appear in the reference response, as in the paper.
+
+**Integral action comes from the plant.**  A = (1 - z^-1)(1 + a1 z^-1) contains the
+integrator, so A(1) = 0 and Am(1) = G(1) B(1): a constant reference is followed with zero
+steady-state error.  F(1) != 0, however, so a constant *input* offset (a balance error of
+Delta kPa) is not integrated out: it leaves y(inf) - r = Delta F(1) / G(1) mm (0.31 mm per
+kPa for the paper's design).  That is why the balance is estimated (eq. 12).
+
+**Saturation and anti-windup** (Åström & Wittenmark, *Adaptive Control*, 2nd ed., Ch. 11,
+"integrator windup"): the law is run in the form
+
+    Ao v(t) = G e(t) + (Ao - F) u_a(t),     u'(t) = sat(v(t) + Bp),     u_a = u' - Bp
+
+where u_a is the command actually applied (without the balance) and Ao the (monic) observer
+polynomial.  Unsaturated, v = u_a and this is F u = G e exactly; saturated, the law's own
+memory evolves with the stable Ao (with Ao = 1, the paper's default, it holds only applied
+commands).  ``anti_windup=False`` gives the unprotected law F v = G e, sat afterwards.
+The self-tuning estimator's regressor, too, uses the applied u'.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from pneutune.control import _kernels as K
+from pneutune.control.polynomials import (
+    MAX_CONDITION,
+    as_poly,
+    is_schur_stable,
+    poly_from_roots,
+    polymul,
+    solve_diophantine,
+)
+from pneutune.control.rls import RecursiveLeastSquares
+from pneutune.control.valves import ValveMap
+
+#: The paper's closed-loop poles (Section III-B): 0.4 +- 0.1i.
+PAPER_POLES = (0.4 + 0.1j, 0.4 - 0.1j)
+#: Default command limits (kPa): the paper's mapping with Peq = 202 kPa and a 7 bar supply, about +-404.
+DEFAULT_LIMITS_KPA = ValveMap(p_eq_kpa=202.0, supply_kpa=700.0).limits_kpa
+
+#: What the self-tuning controller knows of the plant: a1, b2 (mm per kPa per sample^2), balance (kPa).
+Estimate = namedtuple("Estimate", ["a1", "b2", "balance_kpa"])
+Estimate.__doc__ = "The self-tuning controller's plant estimate (a1, b2, balance_kpa), eqs. (7), (12)."
+
+
+def _limits(limits_kpa) -> tuple[float, float]:
+    if limits_kpa is None:
+        return DEFAULT_LIMITS_KPA
+    try:
+        lo, hi = (float(v) for v in limits_kpa)
+    except (TypeError, ValueError):
+        raise ValueError(f"limits_kpa must be a pair (lo, hi) of numbers, got {limits_kpa!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"limits_kpa must be finite with lo < hi, got {limits_kpa!r}")
+    return lo, hi
+
+
+def _finite(name: str, value) -> float:
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def _check_step(reference_mm, position_mm) -> tuple[float, float]:
+    r = float(reference_mm)
+    y = float(position_mm)
+    if not math.isfinite(r):
+        raise ValueError(f"reference_mm must be finite, got {reference_mm!r}")
+    if not math.isfinite(y):
+        raise ValueError(f"position_mm must be finite, got {position_mm!r}")
+    return r, y
+
+
+class ProportionalController:
+    """Proportional control (the paper's Fig. 4): u' = sat(kp (r - y) + Bp).
+
+    Parameters
+    ----------
+    kp:
+        Gain (kPa per mm), > 0; the paper uses 2.5 (Fig. 5).
+    balance_kpa:
+        Balance pressure Bp added to the command (eq. 3).
+    limits_kpa:
+        (lo, hi) command limits on u' (kPa); default the paper's mapping, about +-404.
+    """
+
+    def __init__(self, kp: float, *, balance_kpa: float = 0.0, limits_kpa=None) -> None:
+        self.kp = _finite("kp", kp)
+        if self.kp <= 0:
+            raise ValueError(f"kp must be > 0 (kPa per mm), got {kp!r}")
+        self.balance_kpa = _finite("balance_kpa", balance_kpa)
+        self.limits_kpa = _limits(limits_kpa)
+
+    def reset(self) -> None:
+        """Nothing to forget: a proportional law has no memory."""
+
+    def step(self, reference_mm: float, position_mm: float) -> float:
+        """u' (kPa) for this sample, balance included and clipped to the limits."""
+        r, y = _check_step(reference_mm, position_mm)
+        lo, hi = self.limits_kpa
+        return min(hi, max(lo, self.kp * (r - y) + self.balance_kpa))
+
+
+class PolePlacementController:
+    """Fixed pole placement (the paper's Fig. 6): F u = G (r - y), F A + G B = Am (eq. 15).
+
+    Parameters
+    ----------
+    A, B:
+        Plant polynomials in ascending powers of z^-1, B with its delay as leading zeros
+        (the paper's eqs. 5-6: ``[1, -1.75, 0.75]``, ``[0, 0, 0.0591]``).
+    poles:
+        Desired closed-loop poles (z-plane, conjugate pairs), e.g. ``(0.4+0.1j, 0.4-0.1j)``.
+    observer_poles:
+        Further closed-loop poles Ao; the rest of Am's degree is padded with poles at the
+        origin (the paper's design: none).
+    balance_kpa:
+        Balance pressure Bp added to the command (eq. 3); the design is told it.
+    limits_kpa:
+        (lo, hi) command limits on u' (kPa); default the paper's mapping, about +-404.
+    nyquist_zero:
+        Put a fixed factor (1 + z^-1) in G, so the controller has zero gain at the Nyquist
+        frequency (sensor noise does not chatter the valves); needs one more Am degree.
+    anti_windup:
+        Run the law in the anti-windup form (module docstring); False: unprotected.
+    allow_unstable_controller:
+        Accept a design whose F has a root on or outside the unit circle (else ValueError).
+    max_condition:
+        Passed to `solve_diophantine`.
+    """
+
+    def __init__(
+        self,
+        A,
+        B,
+        poles,
+        *,
+        observer_poles=(),
+        balance_kpa: float = 0.0,
+        limits_kpa=None,
+        nyquist_zero: bool = False,
+        anti_windup: bool = True,
+        allow_unstable_controller: bool = False,
+        max_condition: float = MAX_CONDITION,
+    ) -> None:
+        self.A = as_poly("A", A)
+        self.B = as_poly("B", B)
+        self.Ac = poly_from_roots(poles, "poles")
+        if len(self.Ac) < 2:
+            raise ValueError("poles must hold at least one closed-loop pole")
+        self.Ao = poly_from_roots(observer_poles, "observer_poles")
+        self.Am = polymul(self.Ac, self.Ao)
+        self.nyquist_zero = bool(nyquist_zero)
+        Bd = polymul(self.B, [1.0, 1.0]) if self.nyquist_zero else self.B
+        F, g = solve_diophantine(self.A, Bd, self.Am, max_condition=max_condition)
+        G = polymul(g, [1.0, 1.0]) if self.nyquist_zero else g
+        if not allow_unstable_controller and not is_schur_stable(F):
+            raise ValueError(
+                f"the design has an unstable controller polynomial F = {F} (roots {np.roots(F)}); "
+                "choose other poles, add observer_poles, or pass allow_unstable_controller=True"
+            )
+        self.F = F
+        self.G = G
+        self.balance_kpa = _finite("balance_kpa", balance_kpa)
+        self.limits_kpa = _limits(limits_kpa)
+        self.anti_windup = bool(anti_windup)
+        # the law with F monic (F and G divided by F[0]: the same controller)
+        self._f = F / F[0]
+        self._g = G / F[0]
+        self._ao = self.Ao
+        self.reset()
+
+    @classmethod
+    def from_model(cls, model, poles, **kwargs) -> "PolePlacementController":
+        """A design on an identified model (e.g. `IntegratingModel`): its A, B and balance_kpa.
+
+        Keyword arguments go to the constructor and override the model's balance.
+        """
+        kwargs.setdefault("balance_kpa", float(getattr(model, "balance_kpa", 0.0)))
+        return cls(model.A, model.B, poles, **kwargs)
+
+    @property
+    def controller_poles(self) -> np.ndarray:
+        """Roots of F (z-plane): the controller's own poles."""
+        return np.roots(self.F) if len(self.F) > 1 else np.array([])
+
+    def reset(self) -> None:
+        """Clear the law's memory (past errors, applied commands, law outputs)."""
+        m = max(len(self._f), len(self._ao)) - 1
+        self._e = [0.0] * len(self._g)  # e(t), e(t-1), ... once this sample's error is in
+        self._ua = [0.0] * m  # u_a(t-1), u_a(t-2), ...: applied commands without the balance
+        self._v = [0.0] * m  # v(t-1), v(t-2), ...: law outputs before saturation
+
+    def step(self, reference_mm: float, position_mm: float) -> float:
+        """u' (kPa) for this sample: the law, balance added (eq. 3), clipped to the limits."""
+        r, y = _check_step(reference_mm, position_mm)
+        e_hist = self._e
+        e_hist.insert(0, r - y)
+        e_hist.pop()
+        f, g, ao = self._f, self._g, self._ao
+        v = 0.0
+        for i in range(len(g)):
+            v += g[i] * e_hist[i]
+        if self.anti_windup:  # Ao v = G e + (Ao - F) u_a
+            for i in range(1, len(self._ua) + 1):
+                fi = f[i] if i < len(f) else 0.0
+                ai = ao[i] if i < len(ao) else 0.0
+                v += (ai - fi) * self._ua[i - 1] - ai * self._v[i - 1]
+        else:  # F v = G e, saturated afterwards
+            for i in range(1, len(f)):
+                v -= f[i] * self._v[i - 1]
+        lo, hi = self.limits_kpa
+        up = min(hi, max(lo, v + self.balance_kpa))
+        if self._v:
+            self._v.insert(0, v)
+            self._v.pop()
+            self._ua.insert(0, up - self.balance_kpa)
+            self._ua.pop()
+        return up
+
+
+class SelfTuningController:
+    """The paper's self-tuning pole placement with balance estimation (Section III-C, Fig. 8).
+
+    Each sample (docs/control.md states it step by step for the C core):
+
+    1. RLS on eq. (11): psi = [y'(t-1), u'(t-2), 1] (eq. 13), theta = [-a1, b2, d] (eq. 14),
+       y' = y(t) - y(t-1) (eq. 9), with the command u' actually applied;
+    2. projection (covariance-weighted, so correlated parameters move together): |a1|, b2 and
+       the balance Bp = -d / b2 (eq. 12) kept within bounds;
+    3. redesign: F A + G B = Am (eq. 15) for A = (1 - z^-1)(1 + a1 z^-1), B = b2 z^-2 (eq. 7),
+       by Gauss–Jordan elimination on the Sylvester matrix; the design is applied only when
+       b2 > 0, the conditioning measure is <= max_condition and every root of F lies inside
+       |z| < controller_radius — otherwise the last good design stays (``design_ok`` False,
+       ``rejected_designs`` counts it);
+    4. the law of the module docstring with the current balance estimate, clipped to the limits.
+
+    Parameters
+    ----------
+    poles:
+        Desired closed-loop poles (conjugate pairs); default the paper's 0.4 +- 0.1i.
+    observer_poles:
+        Further poles Ao; at most 3 poles in all (4 with ``nyquist_zero``), the rest at the
+        origin (the paper's design: none).
+    limits_kpa:
+        (lo, hi) command limits on u' (kPa); default the paper's mapping, about +-404.
+    a1_0, b2_0, balance0_kpa:
+        Initial estimates; defaults a1 = -0.5, b2 = 0.03 mm/kPa/sample^2 (half the paper's,
+        so the first design is cautious), balance at mid-span of the limits.
+    covariance0:
+        Initial covariance of theta = [-a1, b2, d] (scalar, length-3 diagonal or 3x3);
+        default diag(0.5^2, 0.05^2, 10^2): per parameter, because the regressor mixes
+        y' ~ 0.1 mm per sample with u' ~ 100 kPa.
+    forgetting, directional, max_trace, dead_zone_mm:
+        The estimator's settings (`RecursiveLeastSquares`): default lambda = 0.98 with
+        directional forgetting, trace bound 3, no dead zone (mm per sample).
+    a1_bounds, b2_bounds, balance_bounds_kpa:
+        Projection bounds; defaults (-0.99, 0.99), (1e-4, 1.0) and the command limits.
+    project:
+        Apply the projection (default True).
+    max_condition:
+        Largest conditioning measure of the Sylvester matrix accepted (default 1e10).
+    controller_radius:
+        Every root of F must lie strictly inside this radius (default 0.99).
+    nyquist_zero:
+        Fixed factor (1 + z^-1) in G (no controller gain at the Nyquist frequency).
+    anti_windup:
+        Anti-windup form of the law (default True).
+    """
+
+    def __init__(
+        self,
+        poles=PAPER_POLES,
+        *,
+        observer_poles=(),
+        limits_kpa=None,
+        a1_0: float = -0.5,
+        b2_0: float = 0.03,
+        balance0_kpa: float | None = None,
+        covariance0=None,
+        forgetting: float = 0.98,
+        directional: bool = True,
+        max_trace: float | None = None,
+        dead_zone_mm: float = 0.0,
+        a1_bounds=(-0.99, 0.99),
+        b2_bounds=(1e-4, 1.0),
+        balance_bounds_kpa=None,
+        project: bool = True,
+        max_condition: float = MAX_CONDITION,
+        controller_radius: float = 0.99,
+        nyquist_zero: bool = False,
+        anti_windup: bool = True,
+    ) -> None:
+        self.limits_kpa = _limits(limits_kpa)
+        lo_u, hi_u = self.limits_kpa
+        self.nyquist_zero = bool(nyquist_zero)
+        n = 5 if self.nyquist_zero else 4
+        self.Ac = poly_from_roots(poles, "poles")
+        if len(self.Ac) < 2:
+            raise ValueError("poles must hold at least one closed-loop pole")
+        self.Ao = poly_from_roots(observer_poles, "observer_poles")
+        self.Am = polymul(self.Ac, self.Ao)
+        if len(self.Am) > n:
+            raise ValueError(
+                f"poles plus observer_poles number {len(self.Am) - 1}; the integrating model allows at most "
+                f"{n - 1}{' with nyquist_zero' if self.nyquist_zero else ' (4 with nyquist_zero=True)'}"
+            )
+        a1_0 = _finite("a1_0", a1_0)
+        b2_0 = _finite("b2_0", b2_0)
+        if b2_0 <= 0:
+            raise ValueError(f"b2_0 must be > 0 (mm per kPa per sample^2), got {b2_0!r}")
+        bal0 = 0.5 * (lo_u + hi_u) if balance0_kpa is None else _finite("balance0_kpa", balance0_kpa)
+        a1_lo, a1_hi = self._pair("a1_bounds", a1_bounds)
+        b2_lo, b2_hi = self._pair("b2_bounds", b2_bounds)
+        if b2_lo <= 0:
+            raise ValueError(f"b2_bounds must be positive (the sign of the gain is known), got {b2_bounds!r}")
+        b_lo, b_hi = self.limits_kpa if balance_bounds_kpa is None else self._pair("balance_bounds_kpa",
+                                                                                 balance_bounds_kpa)
+        if project and not (a1_lo <= a1_0 <= a1_hi and b2_lo <= b2_0 <= b2_hi and b_lo <= bal0 <= b_hi):
+            raise ValueError("the initial estimates a1_0, b2_0, balance0_kpa lie outside their bounds")
+        cov = np.array([0.5**2, 0.05**2, 10.0**2]) if covariance0 is None else covariance0
+        bounds = ((-a1_hi, b2_lo, -np.inf), (-a1_lo, b2_hi, np.inf)) if project else None
+        self.rls = RecursiveLeastSquares(
+            3,
+            forgetting,
+            theta0=[-a1_0, b2_0, -b2_0 * bal0],
+            covariance0=cov,
+            directional=directional,
+            max_trace=max_trace,
+            dead_zone=dead_zone_mm,
+            bounds=bounds,
+        )
+        if not (max_condition > 0):
+            raise ValueError(f"max_condition must be > 0, got {max_condition!r}")
+        radius = _finite("controller_radius", controller_radius)
+        if not 0 < radius <= 1:
+            raise ValueError(f"controller_radius must be in (0, 1], got {controller_radius!r}")
+        self._dcfg = np.zeros(K.N_DCFG)
+        self._dcfg[K.D_NYQ] = 1.0 if self.nyquist_zero else 0.0
+        self._dcfg[K.D_MAX_COND] = float(max_condition)
+        self._dcfg[K.D_RADIUS] = radius
+        self._dcfg[K.D_ULO], self._dcfg[K.D_UHI] = lo_u, hi_u
+        self._dcfg[K.D_BLO], self._dcfg[K.D_BHI] = b_lo, b_hi
+        self._dcfg[K.D_PROJECT_BAL] = 1.0 if project else 0.0
+        self._dcfg[K.D_ANTIWINDUP] = 1.0 if anti_windup else 0.0
+        self._poly = np.zeros((K.N_PROWS, 5))
+        self._poly[K.P_AM, : len(self.Am)] = self.Am
+        self._poly[K.P_AO, : len(self.Ao)] = self.Ao
+        self._gj = np.zeros((5, 11))
+        self._hist = np.zeros(K.N_HIST)
+        code, _ = K.str_design(a1_0, b2_0, self._poly, self._dcfg, self._gj)
+        if code != K.REASON_OK:
+            raise ValueError(f"the initial estimates give a rejected design: {K.REASONS[code]}")
+        self._F0 = self._poly[K.P_FC].copy()
+        self._G0 = self._poly[K.P_GC].copy()
+        self._bal0 = bal0
+        self.reset()
+
+    @staticmethod
+    def _pair(name: str, pair) -> tuple[float, float]:
+        try:
+            lo, hi = (float(v) for v in pair)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a pair (lo, hi), got {pair!r}") from None
+        if not (lo <= hi) or math.isnan(lo) or math.isnan(hi):
+            raise ValueError(f"{name} must satisfy lo <= hi, got {pair!r}")
+        return lo, hi
+
+    def reset(self) -> None:
+        """Back to the initial estimates, covariance and design; histories and counters cleared."""
+        self.rls.reset()
+        self._hist[:] = 0.0
+        self._hist[K.H_BAL] = self._bal0
+        self._hist[K.H_DESIGN_OK] = 1.0
+        self._hist[K.H_KAPPA] = math.nan
+        self._poly[K.P_F, :3] = self._F0[:3]
+        self._poly[K.P_G, :3] = self._G0[:3]
+
+    def step(self, reference_mm: float, position_mm: float) -> float:
+        """u' (kPa) for this sample: estimate, redesign, law, balance (eq. 3), clip."""
+        r = float(reference_mm)
+        y = float(position_mm)
+        if not (math.isfinite(r) and math.isfinite(y)):
+            _check_step(reference_mm, position_mm)
+        rls = self.rls
+        return K.str_step(rls._V, rls._M, rls._rcfg, rls._stats, self._dcfg, self._poly, self._gj, self._hist, r, y)
+
+    # --- readable state ---------------------------------------------------------------------------
+    @property
+    def estimate(self) -> Estimate:
+        """(a1, b2, balance_kpa): the current plant estimate, eqs. (7), (12); the balance is the one in use."""
+        th = self.rls.theta
+        return Estimate(float(-th[0]), float(th[1]), float(self._hist[K.H_BAL]))
+
+    @property
+    def F(self) -> np.ndarray:
+        """F of the design in use (ascending powers of z^-1)."""
+        return self._poly[K.P_F, : 3 if self.nyquist_zero else 2].copy()
+
+    @property
+    def G(self) -> np.ndarray:
+        """G of the design in use (ascending powers of z^-1)."""
+        return self._poly[K.P_G, : 3 if self.nyquist_zero else 2].copy()
+
+    @property
+    def design_ok(self) -> bool:
+        """True when the last design attempt was accepted (also before the first attempt)."""
+        return bool(self._hist[K.H_DESIGN_OK])
+
+    @property
+    def rejected_designs(self) -> int:
+        """Design attempts rejected by the guard since reset."""
+        return int(self._hist[K.H_REJECTED])
+
+    @property
+    def accepted_designs(self) -> int:
+        """Design attempts accepted since reset."""
+        return int(self._hist[K.H_ACCEPTED])
+
+    @property
+    def last_rejection(self) -> str | None:
+        """Why the most recent rejected design was rejected, or None if none was."""
+        code = int(self._hist[K.H_REASON])
+        return None if code == K.REASON_OK else K.REASONS[code]
+
+    @property
+    def condition(self) -> float:
+        """Conditioning measure of the last design attempt (NaN before the first)."""
+        return float(self._hist[K.H_KAPPA])
+
+    @property
+    def samples(self) -> int:
+        """Samples stepped since reset."""
+        return int(self._hist[K.H_K])

@@ -1,0 +1,78 @@
+"""Beyond the paper: the design's stability margin, observer at the origin against an observer polynomial.
+
+For a1 = -0.75 and poles 0.4 +- 0.1i the minimal Diophantine solution has F = 1 + 0.95 z^-1:
+a controller pole at -0.95, so the command rings at the Nyquist frequency and sensor noise
+becomes valve chatter (docs/control.md).  The same poles with an observer polynomial
+(a pole at OBSERVER_POLE instead of the origin) move that root inward.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pneutune.control import PolePlacementController, ValveMap
+from pneutune.experiments.base import Context, ExperimentResult, rms
+from pneutune.experiments.fig05 import square_steps, updown_metrics
+from pneutune.experiments.runs import IDENT_EXCITATION, PAPER_POLES, identify_preset, preset, simulate_run
+from pneutune.reference import Reference
+from pneutune.report.plots import Panel, Series, save_figure
+
+#: The observer pole of the alternative design (z-plane, real).
+OBSERVER_POLE = 0.5
+
+CLAIM = ("Question beyond the paper: does an observer polynomial calm the paper's Nyquist-ringing command "
+         "(RMS of the command's sample-to-sample change) without spoiling the response?")
+
+
+def run(ctx: Context) -> ExperimentResult:
+    """Run both designs on the same reference and compare command ringing and response."""
+    params = preset("airpel")
+    vm = ValveMap.for_rig(params)
+    model, _ = identify_preset("airpel", seed=ctx.seed, quick=ctx.quick)
+    amp, freq, _ = IDENT_EXCITATION["airpel"]
+    t_up, half = square_steps("airpel")
+    duration = t_up + 4 * half
+    designs = {"origin": (), "observer": (OBSERVER_POLE,)}
+    traces, metrics = {}, {}
+    for name, obs in designs.items():
+        ctrl = PolePlacementController.from_model(model, PAPER_POLES, observer_poles=obs, limits_kpa=vm.limits_kpa)
+        tr = simulate_run(params, ctrl, vm, Reference("square", amp, freq), duration, seed=ctx.seed)
+        traces[name] = tr
+        m = updown_metrics(tr, t_up, half)
+        metrics[f"command_ringing_rms_kpa_{name}"] = rms(np.diff(tr["u_prime_kpa"]))
+        metrics[f"overshoot_pct_{name}"] = m["overshoot_pct"]
+        metrics[f"rise_time_s_{name}"] = m["rise_time_s"]
+        metrics[f"overshoot_pct_down_{name}"] = m["overshoot_pct_down"]
+        metrics[f"controller_pole_{name}"] = float(-ctrl.F[1]) if len(ctrl.F) == 2 else float("nan")
+    metrics["observer_pole"] = OBSERVER_POLE
+    calmer = metrics["command_ringing_rms_kpa_observer"] < metrics["command_ringing_rms_kpa_origin"]
+    return ExperimentResult(
+        key="design_margin",
+        title="Beyond the paper — design margin: observer at the origin vs an observer polynomial",
+        caption=(f"Pole placement at 0.4 ± 0.1i on the identified Airpel model, observer pole at the origin (the "
+                 f"paper) and at {OBSERVER_POLE:g}; square wave ±5 mm. Ringing = RMS of the command's "
+                 "sample-to-sample change over the whole run. Step numbers are for the first upward step."),
+        claim=CLAIM,
+        metrics={"design_margin": metrics},
+        holds=None,
+        verdict=(f"command ringing {metrics['command_ringing_rms_kpa_origin']:.1f} kPa (origin) vs "
+                 f"{metrics['command_ringing_rms_kpa_observer']:.1f} kPa (observer at {OBSERVER_POLE:g}) — "
+                 f"{'calmer' if calmer else 'not calmer'}; upward overshoot {metrics['overshoot_pct_origin']:.1f} "
+                 f"% vs {metrics['overshoot_pct_observer']:.1f} %, rise {metrics['rise_time_s_origin']:.3f} s vs "
+                 f"{metrics['rise_time_s_observer']:.3f} s."),
+        traces={k: dict(v.data) for k, v in traces.items()},
+        plot=_plot,
+    )
+
+
+def _plot(r: ExperimentResult, out: Path) -> list[Path]:
+    o, b = r.traces["origin"], r.traces["observer"]
+    t = o["time_s"]
+    return [save_figure(out / "design_margin.png", "Design margin: observer at the origin vs observer polynomial", [
+        Panel([Series(t, o["reference_mm"], "reference", "k--"), Series(t, o["position_mm"], "observer at origin"),
+               Series(t, b["position_mm"], f"observer at {OBSERVER_POLE:g}")], "position (mm)"),
+        Panel([Series(t, o["u_prime_kpa"], "observer at origin"), Series(t, b["u_prime_kpa"], f"observer at {OBSERVER_POLE:g}")],
+              "command u' (kPa)"),
+    ])]

@@ -1,0 +1,129 @@
+"""Building blocks shared by the experiments and `pneutune simulate`.
+
+- `preset(name)`: the cylinder presets by CLI name;
+- `simulate_run`: reset a twin at mid-stroke and run a controller on a reference;
+- `identify_preset`: the paper's commissioning step (Section III-B) — P control on a
+  square wave, then batch least squares on eq. (11);
+- `make_controller`: the three controllers, configured as in the paper.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from pneutune.control import ValveMap
+from pneutune.ident import IntegratingModel, fit_integrating_model
+from pneutune.reference import Reference
+from pneutune.simulation import Trace, run_closed_loop
+
+#: The paper's closed-loop poles (Section III-B): 0.4 +- 0.1i.
+PAPER_POLES = (0.4 + 0.1j, 0.4 - 0.1j)
+#: The paper's proportional gain (Fig. 5), kPa/mm.
+PAPER_KP = 2.5
+
+
+def preset(name: str):
+    """The RigParams preset for a CLI cylinder name ('airpel' or 'lip-seal')."""
+    from pneutune.rig import AIRPEL, LIP_SEAL
+
+    presets = {"airpel": AIRPEL, "lip-seal": LIP_SEAL, "lip_seal": LIP_SEAL}
+    if name not in presets:
+        raise ValueError(f"unknown cylinder {name!r}; choose airpel or lip-seal")
+    return presets[name]
+
+
+def mid_stroke_mm(params) -> float:
+    """Middle of the stroke (mm): where every experiment starts and references are centred."""
+    return 0.5 * params.stroke_mm
+
+
+def simulate_run(params, controller, valve_map, reference: Reference, duration_s: float, *, seed: int = 0,
+                 start_mm: float | None = None, on_sample=None) -> Trace:
+    """A fresh twin at rest at `start_mm` (default mid-stroke) under `controller` for `duration_s`."""
+    from pneutune.rig import Rig
+
+    rig = Rig(params, seed=seed)
+    y0 = mid_stroke_mm(params) if start_mm is None else start_mm
+    rig.reset(position_mm=y0)
+    return run_closed_loop(rig, controller, valve_map, lambda t: y0 + reference(t), duration_s, on_sample=on_sample)
+
+
+#: Identification excitation per cylinder (square-wave amplitude mm, frequency Hz, duration s).
+#: The lip seal needs a larger one to break free of its seal friction: +-5 mm under
+#: Kp = 2.5 gives ~6 N of drive, below its breakaway force.
+IDENT_EXCITATION = {"airpel": (5.0, 0.25, 24.0), "lip-seal": (20.0, 0.25, 24.0)}
+
+
+def identify_preset(name: str, seed: int = 0, quick: bool = False) -> tuple[IntegratingModel, Trace]:
+    """Commission a cylinder as the paper does: P control (Kp = 2.5) on a square wave, fit eq. (11)."""
+    return _identify_cached(name, seed, quick)
+
+
+@lru_cache(maxsize=8)
+def _identify_cached(name: str, seed: int, quick: bool):
+    from pneutune.rig.calibration import identify_under_p_control
+
+    params = preset(name)
+    amp, freq, dur = IDENT_EXCITATION[name]
+    return identify_under_p_control(params, seed=seed, duration_s=dur * (0.5 if quick else 1.0), amplitude_mm=amp,
+                                    frequency_hz=freq, kp=PAPER_KP, balance_kpa=params.nominal_balance_kpa)
+
+
+def make_controller(kind: str, cylinder: str, *, impl: str = "python", seed: int = 0, **str_kwargs):
+    """(controller, params, valve_map) for a CLI controller name, configured as in the paper."""
+    from pneutune.control import PolePlacementController, ProportionalController, SelfTuningController
+
+    params = preset(cylinder)
+    vm = ValveMap.for_rig(params)
+    if kind == "p":
+        ctrl = ProportionalController(PAPER_KP, balance_kpa=params.nominal_balance_kpa, limits_kpa=vm.limits_kpa)
+    elif kind == "pole-placement":
+        model, _ = identify_preset(cylinder, seed=seed)
+        ctrl = PolePlacementController.from_model(model, PAPER_POLES, limits_kpa=vm.limits_kpa)
+    elif kind == "self-tuning":
+        if impl == "c":
+            from pneutune.embedded import CSelfTuningController as cls
+        else:
+            cls = SelfTuningController
+        ctrl = cls(PAPER_POLES, limits_kpa=vm.limits_kpa, **str_kwargs)
+    else:
+        raise ValueError(f"unknown controller {kind!r}; choose p, pole-placement or self-tuning")
+    return ctrl, params, vm
+
+
+def plot_run(trace: Trace, path: Path, title: str) -> Path:
+    """Position, reference and command of one run (for `simulate --plot`)."""
+    from pneutune.report.plots import Panel, Series, save_figure
+
+    t = trace["time_s"]
+    panels = [
+        Panel([Series(t, trace["reference_mm"], "reference", "k--"), Series(t, trace["position_mm"], "position")],
+              "position (mm)"),
+        Panel([Series(t, trace["u_prime_kpa"], "u' (balance included)")], "command u' (kPa)"),
+    ]
+    if np.isfinite(trace["balance_kpa"]).any():
+        panels.append(Panel([Series(t, trace["balance_kpa"], "balance estimate")], "balance (kPa)"))
+    return save_figure(Path(path), title, panels)
+
+
+#: Figs. 9-12's poor initial guess: a1, b2 (mm/kPa/sample^2) and balance (kPa), far from the
+#: batch values (-0.75, 0.059, 177 kPa) — the balance guess lets the load sag at first.
+POOR_GUESS = (-0.3, 0.02, 100.0)
+
+
+def poor_initial_str(vm: ValveMap):
+    """The self-tuning controller of Figs. 9-12, started from `POOR_GUESS`."""
+    from pneutune.control import SelfTuningController
+
+    a1, b2, bal = POOR_GUESS
+    return SelfTuningController(PAPER_POLES, limits_kpa=vm.limits_kpa, a1_0=a1, b2_0=b2, balance0_kpa=bal)
+
+
+def session_str(vm: ValveMap):
+    """The self-tuning controller of the session-change study: the default constructor (no plant knowledge)."""
+    from pneutune.control import SelfTuningController
+
+    return SelfTuningController(PAPER_POLES, limits_kpa=vm.limits_kpa)

@@ -1,0 +1,42 @@
+"""`pneutune simulate` and `pneutune identify` end to end, and the CLI's one-line errors."""
+
+import subprocess
+import sys
+
+import pytest
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "pneutune.cli", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)
+
+
+def test_simulate_then_identify(tmp_path):
+    csv = tmp_path / "run.csv"
+    png = tmp_path / "run.png"
+    r = _cli("simulate", "--controller", "p", "--cylinder", "airpel", "--reference", "square:5@0.25",
+             "--duration", "16", "--out", str(csv), "--plot", str(png))
+    assert r.returncode == 0, r.stderr
+    assert png.stat().st_size > 1000
+    header = csv.read_text().splitlines()[0].split(",")
+    assert {"time_s", "position_mm", "u_prime_kpa", "reference_mm"} <= set(header)
+    r = _cli("identify", str(csv))
+    assert r.returncode == 0, r.stderr
+    a1 = float(next(line.split()[1] for line in r.stdout.splitlines() if line.startswith("a1")))
+    assert -0.85 < a1 < -0.65
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["reproduce", "--only", "fig99", "--out", "x"], "fig99"),
+    (["simulate", "--reference", "ramp:3", "--out", "x.csv"], "ramp:3"),
+    (["simulate", "--cylinder", "rubber", "--out", "x.csv"], "rubber"),
+    (["reproduce", "--only", "fig05", "--out", "/proc/forbidden"], "/proc/forbidden"),
+    (["identify", "no-such-file.csv"], "no-such-file.csv"),
+])
+def test_errors_are_one_line(args, needle, tmp_path):
+    r = _cli(*args, cwd=tmp_path)
+    assert r.returncode != 0
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert needle in lines[0]

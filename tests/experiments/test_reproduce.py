@@ -1,0 +1,97 @@
+"""`pneutune reproduce --quick`: the paper's claims checked with the experiments' own numbers.
+
+One quick reproduction through the real CLI (module-scoped), then each acceptance claim
+of the issue is read back from its metrics.json.
+"""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+FIGURES = ["fig05", "fig07", "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig15", "fig16"]
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    r = subprocess.run([sys.executable, "-m", "pneutune.cli", "reproduce", "--quick", "--out", str(out)],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    return out, json.loads((out / "metrics.json").read_text())
+
+
+def test_every_output_is_written(report):
+    out, metrics = report
+    for f in FIGURES:
+        assert (out / f"{f}.png").stat().st_size > 1000, f
+    assert (out / "index.html").stat().st_size > 10000
+    assert len(list((out / "traces").glob("*.csv"))) >= 8
+    for group in ("identified", "fig05", "fig07", "fig09", "fig10_12", "fig13_14", "fig15_16", "session_change"):
+        assert group in metrics, group
+
+
+def test_identified_model_matches_the_paper(report):
+    ident = report[1]["identified"]
+    assert -0.80 <= ident["a1"] <= -0.70
+    assert 0.047 <= ident["b2"] <= 0.071
+    assert abs(ident["balance_kpa"] - ident["balance_true_kpa"]) <= 0.05 * ident["balance_true_kpa"]
+    assert 0.033 <= ident["sample_time_s"] <= 0.040
+
+
+def test_pole_placement_beats_p_control(report):
+    m = report[1]
+    assert m["fig05"]["overshoot_pct"] > 30.0
+    assert m["fig07"]["overshoot_pct"] < m["fig05"]["overshoot_pct"]
+    assert m["fig07"]["rise_time_s"] < m["fig05"]["rise_time_s"]
+    assert m["fig05"]["step_direction"] == m["fig07"]["step_direction"] == "up"
+
+
+def test_self_tuning_converges(report):
+    f = report[1]["fig10_12"]
+    assert abs(f["balance_final_kpa"] - f["balance_true_kpa"]) <= 0.05 * f["balance_true_kpa"]
+    assert f["converged_after_s"] is not None and f["converged_after_s"] <= 10.0
+    assert f["b2_final"] > 0 and abs(f["a1_final"]) < 1
+
+
+def test_friction_claims(report):
+    m = report[1]
+    assert m["fig13_14"]["rms_error_mm_lip_seal"] >= 3.0 * m["fig13_14"]["rms_error_mm_airpel"]
+    assert m["fig15_16"]["peak_friction_n_lip_seal"] >= 10.0 * m["fig15_16"]["peak_friction_n_airpel"]
+
+
+def test_session_change_favours_self_tuning(report):
+    s = report[1]["session_change"]
+    assert s["rms_error_mm_self_tuning"] < s["rms_error_mm_fixed"]
+    assert s["balance_reconverged_after_s"] is not None and s["balance_reconverged_after_s"] > 0
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium not installed (.ci/run installs it)")
+def test_every_image_loads_in_a_browser(report, tmp_path):
+    out, _ = report
+    page = (out / "index.html").read_text()
+    probe = ("<script>window.addEventListener('load',()=>{const w=[...document.images].map(i=>i.naturalWidth);"
+             "document.body.setAttribute('data-widths',w.join(','));});</script></body>")
+    test_page = out / "probe.html"
+    test_page.write_text(page.replace("</body>", probe))
+    r = subprocess.run([_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                        "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                        "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000",
+                        "--dump-dom", test_page.as_uri()], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    marker = r.stdout.split('data-widths="', 1)
+    assert len(marker) == 2, "the page's load handler did not run"
+    widths = [int(w) for w in marker[1].split('"', 1)[0].split(",") if w]
+    assert len(widths) >= len(FIGURES)
+    assert all(w > 0 for w in widths), widths
