@@ -266,3 +266,11 @@ def test_default_step_is_insensitive_to_rounding(hold):
         dy = 0.75 * dy + 0.0591 * (u2 - 177.0)
         y += dy
     assert worst < 1e-9
+
+
+def test_three_observer_poles_are_refused_not_truncated():
+    from pneutune.control import SelfTuningController
+
+    with pytest.raises(ValueError, match="observer_poles"):
+        SelfTuningController((0.4,), observer_poles=(0.1, 0.2, 0.3), nyquist_zero=True)
+    SelfTuningController((0.4,), observer_poles=(0.2, 0.3), nyquist_zero=True)  # degree 2 is fine

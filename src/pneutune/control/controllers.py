@@ -322,6 +322,8 @@ class SelfTuningController:
                 f"poles plus observer_poles number {len(self.Am) - 1}; the integrating model allows at most "
                 f"{n - 1}{' with nyquist_zero' if self.nyquist_zero else ' (4 with nyquist_zero=True)'}"
             )
+        if len(self.Ao) > 3:  # the law keeps two past commands: Ao of degree 3 would be truncated
+            raise ValueError(f"observer_poles number {len(self.Ao) - 1}; the self-tuning law allows at most 2")
         a1_0 = _finite("a1_0", a1_0)
         b2_0 = _finite("b2_0", b2_0)
         if b2_0 <= 0:

@@ -1,0 +1,99 @@
+# pneutune C99 core: the library, its shared objects for the Python binding, and its tests.
+#
+#   make -C embedded all     shared libraries for the Python binding (double and float builds)
+#   make -C embedded check   the C tests three ways: plain, under ASan+UBSan, and with -DPT_REAL_FLOAT;
+#                            plus a symbol audit of the core (no globals, no libc beyond the allowed headers)
+#   make -C embedded stack   stack bytes per function (gcc -fstack-usage)
+#   make -C embedded clean
+#
+# The core is two files, include/pneutune.h and src/pneutune.c; src/pt_ffi.c only adds
+# to the shared library: flat entry points for the Python binding and the benchmark loop (it is not
+# part of what a firmware project drops in).
+
+CC      ?= cc
+CSTD    := -std=c99 -pedantic -Wall -Wextra -Werror -Wshadow -Wdouble-promotion -Wvla -Wstrict-prototypes \
+           -Wmissing-prototypes -Wcast-qual
+OPT     ?= -O3
+# No -ffast-math: the C core must round exactly as the Python reference does (IEEE 754, no reassociation).
+# -ffp-contract=off: no fused multiply-add either, for the same reason (gcc contracts by default otherwise).
+FPFLAGS := -ffp-contract=off
+CFLAGS_CORE := $(CSTD) $(OPT) $(FPFLAGS) -Iinclude
+# Tests pass pt_real (float in the float build) to double helpers; that promotion is intended there.
+CSTD_TEST := $(filter-out -Wdouble-promotion,$(CSTD))
+CFLAGS_TEST := $(CSTD_TEST) $(OPT) $(FPFLAGS) -Iinclude
+SAN     := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+
+B       := build
+CORE    := include/pneutune.h src/pneutune.c
+TESTSRC := tests/test_pneutune.c tests/vectors.h
+VECTORS := $(wildcard tests/vectors/*.csv)
+
+.PHONY: all check clean test-plain test-asan test-float audit stack
+
+all: $(B)/libpneutune.so $(B)/libpneutune_f32.so
+
+$(B):
+	mkdir -p $(B)
+
+# Shared libraries for the Python binding (cffi ABI mode: no compiler at import time).
+$(B)/libpneutune.so: $(CORE) src/pt_ffi.c | $(B)
+	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ src/pneutune.c src/pt_ffi.c -lm
+
+$(B)/libpneutune_f32.so: $(CORE) src/pt_ffi.c | $(B)
+	$(CC) $(CFLAGS_CORE) -DPT_REAL_FLOAT -fPIC -shared -o $@ src/pneutune.c src/pt_ffi.c -lm
+
+# Test runners: the same test source, three builds.
+$(B)/test_plain: $(CORE) $(TESTSRC) | $(B)
+	$(CC) $(CFLAGS_TEST) -o $@ src/pneutune.c tests/test_pneutune.c -lm
+
+$(B)/test_asan: $(CORE) $(TESTSRC) | $(B)
+	$(CC) $(CSTD_TEST) -O1 -g $(FPFLAGS) $(SAN) -Iinclude -o $@ src/pneutune.c tests/test_pneutune.c -lm
+
+$(B)/test_float: $(CORE) $(TESTSRC) | $(B)
+	$(CC) $(CFLAGS_TEST) -DPT_REAL_FLOAT -o $@ src/pneutune.c tests/test_pneutune.c -lm
+
+# The core object alone, for the symbol audit.
+$(B)/pneutune.o: $(CORE) | $(B)
+	$(CC) $(CFLAGS_CORE) -c -o $@ src/pneutune.c
+
+$(B)/pneutune_f32.o: $(CORE) | $(B)
+	$(CC) $(CFLAGS_CORE) -DPT_REAL_FLOAT -c -o $@ src/pneutune.c
+
+test-plain: $(B)/test_plain
+	./$(B)/test_plain tests/vectors
+
+test-asan: $(B)/test_asan
+	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 ./$(B)/test_asan tests/vectors
+
+test-float: $(B)/test_float
+	./$(B)/test_float tests/vectors
+
+# The issue's constraints, checked on the object file rather than trusted:
+#  - no globals: no symbols in .data/.bss/common (const tables in .rodata are allowed);
+#  - nothing from libc beyond <math.h> and <string.h>: every undefined symbol is in the allow-list;
+#  - the core includes only <math.h>, <string.h>, <stddef.h>, <stdint.h>.
+ALLOWED_UNDEF := fabs fabsf sqrt sqrtf memset memcpy memmove
+audit: $(B)/pneutune.o $(B)/pneutune_f32.o
+	@for o in $^; do \
+	  bad=$$(nm $$o | awk '$$2 ~ /^[BbDdCcGgSs]$$/ {print $$3}'); \
+	  if [ -n "$$bad" ]; then echo "audit: $$o has writable globals: $$bad"; exit 1; fi; \
+	  for s in $$(nm -u $$o | awk '{print $$2}'); do \
+	    case " $(ALLOWED_UNDEF) " in *" $$s "*) ;; *) echo "audit: $$o calls $$s (not allowed)"; exit 1;; esac; \
+	  done; \
+	done
+	@bad=$$(grep -hE '^[[:space:]]*#[[:space:]]*include' $(CORE) | grep -vE '<(math|string|stddef|stdint)\.h>|"pneutune\.h"'); \
+	  if [ -n "$$bad" ]; then echo "audit: forbidden include: $$bad"; exit 1; fi
+	@echo "audit: no writable globals, undefined symbols within {$(ALLOWED_UNDEF)}, includes allowed"
+
+check: audit test-plain test-asan test-float
+
+# Stack use per function (gcc -fstack-usage), both precisions: the figures in README.md.
+stack: | $(B)
+	@for v in "" "-DPT_REAL_FLOAT"; do \
+	  $(CC) $(CFLAGS_CORE) $$v -fstack-usage -c -o $(B)/stack.o src/pneutune.c && \
+	  echo "== stack bytes per function $${v:-(double)}" && \
+	  sort -t"$$(printf '\t')" -k2 -nr $(B)/stack.su | awk -F'\t' '{split($$1, a, ":"); printf "  %-34s %6s\n", a[4], $$2}'; \
+	done
+
+clean:
+	rm -rf $(B)

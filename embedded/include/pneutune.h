@@ -1,0 +1,486 @@
+/*
+ * pneutune.h -- C99 core of pneutune: self-tuning control of a pneumatic servo actuator.
+ *
+ * Richardson, Plummer & Brown, "Self-Tuning Control of a Low-Friction Pneumatic Actuator Under the
+ * Influence of Gravity" (IEEE TCST): valve mapping eqs. (1)-(3), plant (7), regressor (13), parameters
+ * (14), balance d = -b2 Bp (12), redesign by the Diophantine equation (15) every sample.
+ *
+ * The Python package pneutune.control is the reference: vectors generated from it are replayed by
+ * embedded/tests, and a lockstep test runs both for 1e4 samples (embedded/README.md).
+ *
+ * Rules of this core (embedded/README.md):
+ *  - C99, no dynamic allocation, no globals (only const data), only <math.h>, <string.h>,
+ *    <stddef.h>, <stdint.h>; `make -C embedded check` audits the object file for this;
+ *  - every struct is owned by the caller; functions take a pointer to it;
+ *  - errors are values (pt_status); no function aborts, prints or exits;
+ *  - pt_real is double, or float when compiled with -DPT_REAL_FLOAT (both builds are tested).
+ *
+ * Units in names: _mm millimetres, _kpa kPa gauge, _v volts, _s seconds. Polynomials in z^-1 are
+ * arrays in ascending powers (p[0] is the z^0 coefficient); B carries its delay as leading zeros.
+ */
+#ifndef PNEUTUNE_H
+#define PNEUTUNE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Scalar type                                                                                    */
+/* ---------------------------------------------------------------------------------------------- */
+
+#ifdef PT_REAL_FLOAT
+typedef float pt_real;
+/** A floating literal of pt_real's type: PT_R(0.5) is 0.5f in the float build (avoids promotion). */
+#define PT_R(x) x##f
+#else
+typedef double pt_real;
+#define PT_R(x) x
+#endif
+
+/** Status of every fallible call. Zero is success; errors are negative. */
+typedef enum pt_status {
+    PT_OK = 0,             /**< done */
+    PT_ERR_ARG = -1,       /**< a NULL pointer, a size out of range, or a non-finite input */
+    PT_ERR_SINGULAR = -2,  /**< Diophantine: A and B share a (near-)common factor; the Sylvester
+                                matrix is singular or ill-conditioned. Outputs are left untouched. */
+    PT_ERR_DEGREE = -3,    /**< Diophantine: Am has a higher degree than deg A + deg B - 1, or a
+                                polynomial exceeds PT_DIO_MAX_DEG; STR: too many poles */
+    PT_ERR_DESIGN = -4     /**< STR init: the initial estimates give a design the guards reject */
+} pt_status;
+
+/** A short constant English name of a status ("PT_OK", ...), for logs. Never NULL. */
+const char *pt_status_name(pt_status s);
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Valve mapping, eqs. (1)-(3)                                                                    */
+/* ---------------------------------------------------------------------------------------------- */
+
+/** Set-point map of one electro-pneumatic regulator (SMC VY1100, Table I: 1-5 V <-> 0-880 kPa). */
+typedef struct pt_regulator {
+    pt_real v_min_v;    /**< command at zero set-point (V); VY1100: 1.0 */
+    pt_real v_max_v;    /**< command at full set-point (V); VY1100: 5.0 */
+    pt_real p_max_kpa;  /**< full-scale set-point (kPa gauge); VY1100: 880.0 */
+} pt_regulator;
+
+/** Pass as supply_kpa to pt_valve_map_init when only the regulator span limits the command. */
+#define PT_NO_SUPPLY PT_R(0.0)
+
+/**
+ * Eqs. (1)-(3): one differential command u' (kPa, balance included) drives two regulators,
+ * u1 = Peq + u'/2 (1), u2 = rod_gain * (Peq - u'/2) (2). Mirrors pneutune.control.ValveMap.
+ * Filled by pt_valve_map_init; treat as read-only afterwards.
+ */
+typedef struct pt_valve_params {
+    pt_real p_eq_kpa;      /**< equilibrium pressure Peq (kPa gauge), eqs. (1)-(2) */
+    pt_real rod_gain;      /**< gain on the rod-side set-point (the paper's 1.1 = A1/A2), dimensionless */
+    pt_real p_top_kpa;     /**< highest deliverable set-point (kPa gauge): min(regulator top, supply) */
+    pt_real u_min_kpa;     /**< lowest deliverable u' (kPa): u1 reaches 0 or the rod side its top */
+    pt_real u_max_kpa;     /**< highest deliverable u' (kPa): the rod side reaches 0 or u1 its top */
+    pt_regulator regulator; /**< set-point map of each regulator (both identical, as the paper assumes) */
+} pt_valve_params;
+
+/** The SMC VY1100 of Table I: 1-5 V, 0-880 kPa. */
+pt_regulator pt_regulator_vy1100(void);
+
+/**
+ * Fill *vm. p_eq_kpa and rod_gain must be finite and > 0; supply_kpa finite and > 0, or PT_NO_SUPPLY;
+ * regulator NULL means the VY1100; p_eq_kpa must lie below the top set-point. PT_ERR_ARG otherwise.
+ */
+pt_status pt_valve_map_init(pt_valve_params *vm, pt_real p_eq_kpa, pt_real rod_gain, pt_real supply_kpa,
+                            const pt_regulator *regulator);
+
+/** The command actually delivered (kPa): u' clipped to [u_min_kpa, u_max_kpa] (NaN -> u_min_kpa, as Python). */
+pt_real pt_valve_clip(const pt_valve_params *vm, pt_real u_prime_kpa);
+
+/**
+ * Eqs. (1)-(2): the two regulator voltages (V) for u' (kPa), after clipping to the valve span and
+ * to each regulator's 1-5 V span. PT_ERR_ARG (outputs untouched) when u' is not finite.
+ */
+pt_status pt_valve_map(const pt_valve_params *vm, pt_real u_prime_kpa, pt_real *u1_v, pt_real *u2_v);
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Diophantine equation (15): F A + G B = Am                                                     */
+/* ---------------------------------------------------------------------------------------------- */
+
+#ifndef PT_DIO_MAX_DEG
+/** Largest degree of A and of B (delay included) pt_diophantine_solve accepts; override with -D. */
+#define PT_DIO_MAX_DEG 8
+#endif
+/** Largest size of the Sylvester matrix: deg A + deg B. */
+#define PT_DIO_MAX_N (2 * PT_DIO_MAX_DEG)
+/** Default largest conditioning measure before A and B count as sharing a factor (polynomials.MAX_CONDITION). */
+#define PT_DIO_MAX_CONDITION PT_R(1e10)
+
+/**
+ * The minimal-degree solution of F A + G B = Am (15) through the Sylvester matrix, mirroring
+ * pneutune.control.solve_diophantine: deg F = deg B - 1, deg G = deg A - 1; Am of lower degree than
+ * deg A + deg B - 1 is padded with zeros (observer poles at the origin).
+ *
+ * a[n_a], b[n_b], am[n_am]: coefficient arrays (ascending powers of z^-1), n_x = degree + 1 (the
+ * lengths of A and B fix their degrees, as in Python; Am's trailing zeros are dropped, being poles at
+ * the origin anyway). f[n_b - 1], g[n_a - 1]: the solution.
+ * max_condition: largest accepted conditioning measure kappa (pt_sylvester_conditioning), normally
+ * PT_DIO_MAX_CONDITION. cond_out (may be NULL): kappa, written also on PT_ERR_SINGULAR.
+ * Returns PT_OK; PT_ERR_ARG (NULL, non-finite, a zero polynomial, a[0] == 0, deg A or deg B < 1,
+ * max_condition <= 0); PT_ERR_DEGREE (deg Am > deg A + deg B - 1, or a degree above PT_DIO_MAX_DEG);
+ * PT_ERR_SINGULAR (kappa > max_condition: A and B share a near-common factor). f and g are written
+ * only on PT_OK. Stack: about (PT_DIO_MAX_N + 3) * PT_DIO_MAX_N pt_reals.
+ */
+pt_status pt_diophantine_solve(const pt_real *a, size_t n_a, const pt_real *b, size_t n_b,
+                               const pt_real *am, size_t n_am, pt_real max_condition, pt_real *f, pt_real *g,
+                               pt_real *cond_out);
+
+/** The conditioning measure kappa = ||S~||_1 ||S~^-1||_1 of the Sylvester matrix S~ of A/||A||_1 and
+    B/||B||_1 (pneutune.control.polynomials.conditioning); +inf when singular. Same argument rules. */
+pt_real pt_sylvester_conditioning(const pt_real *a, size_t n_a, const pt_real *b, size_t n_b);
+
+/** Schur-Cohn-Jury step-down test (pneutune.control.polynomials.is_schur_stable): 1 when every root of
+    c[0] z^m + ... + c[m] (m = n - 1) lies strictly inside |z| < radius, else 0 (also for bad input). */
+int pt_is_schur_stable(const pt_real *c, size_t n, pt_real radius);
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Recursive least squares with safeguards: mirrors pneutune.control.RecursiveLeastSquares        */
+/* ---------------------------------------------------------------------------------------------- */
+
+#ifndef PT_RLS_MAX_N
+/** Largest number of parameters a pt_rls holds (the STR uses 3); override with -DPT_RLS_MAX_N=... */
+#define PT_RLS_MAX_N 4
+#endif
+
+/** Pass as max_trace for the default bound trace(P~) <= n (RecursiveLeastSquares(max_trace=None)). */
+#define PT_RLS_TRACE_N PT_R(0.0)
+
+/**
+ * Options of the RLS safeguards (RecursiveLeastSquares keyword arguments); pt_rls_default_options()
+ * gives Python's defaults. The estimator runs in normalised coordinates phi~ = s phi,
+ * theta~ = theta / s, P~ = P / (s s^T) with s = sqrt(diag(covariance0)), so P~0 has a unit diagonal
+ * and one trace bound fits parameters of any units.
+ */
+typedef struct pt_rls_options {
+    int directional;          /**< 1: directional forgetting (Kulhavy 1987), default; 0: textbook
+                                   exponential forgetting P <- (P - K (P phi)^T) / lambda */
+    pt_real max_trace;        /**< bound on trace(P~): PT_RLS_TRACE_N (= n, default), a value > 0, or
+                                   +inf to disable (dimensionless) */
+    pt_real dead_zone;        /**< skip updates whose |prediction error| <= dead_zone (target units);
+                                   0 disables (default) */
+    const pt_real *lower;     /**< projection bounds on theta (physical units), length n, -inf for a free
+                                   parameter; NULL with upper NULL: no projection (default) */
+    const pt_real *upper;     /**< upper projection bounds (physical units), length n; +inf: free */
+    int reset_on_indefinite;  /**< 1 (default): reset P~ to P~0 when the LDL^T check fails */
+    pt_real pd_tol;           /**< an LDL^T pivot <= pd_tol * trace(P~) means not positive definite;
+                                   default 1e-13 (dimensionless) */
+} pt_rls_options;
+
+/** The RLS's parameters: fixed by pt_rls_init, read-only afterwards. */
+typedef struct pt_rls_params {
+    uint32_t n;                 /**< number of parameters, 1..PT_RLS_MAX_N */
+    pt_real lambda;             /**< forgetting factor, 0 < lambda <= 1 */
+    int directional;            /**< 1: directional forgetting; 0: exponential */
+    pt_real max_trace;          /**< bound on trace(P~) (+inf: none) */
+    pt_real dead_zone;          /**< dead zone on |e| (target units; 0: none) */
+    int project;                /**< 1: clip theta~ into [lo, hi] after each update */
+    pt_real pd_tol;             /**< relative LDL^T pivot tolerance */
+    int reset_on_indefinite;    /**< 1: covariance resetting when positive definiteness is lost */
+    pt_real s[PT_RLS_MAX_N];    /**< normalisation sqrt(diag(covariance0)) (units of theta), length n */
+    pt_real lo[PT_RLS_MAX_N];   /**< lower bound on theta~ = theta / s (-inf: none), length n */
+    pt_real hi[PT_RLS_MAX_N];   /**< upper bound on theta~ (+inf: none), length n */
+    pt_real theta0[PT_RLS_MAX_N]; /**< initial theta~ (normalised), length n */
+    pt_real p0[PT_RLS_MAX_N][PT_RLS_MAX_N]; /**< initial P~ (normalised, unit diagonal), n x n */
+} pt_rls_params;
+
+/** The RLS's state after each update (filterpy style: everything readable). */
+typedef struct pt_rls {
+    pt_real theta[PT_RLS_MAX_N];  /**< normalised estimate theta~ = theta / s, length n
+                                       (physical: pt_rls_theta) */
+    pt_real p[PT_RLS_MAX_N][PT_RLS_MAX_N]; /**< normalised covariance P~ = P / (s s^T), n x n, symmetric */
+    pt_real gain[PT_RLS_MAX_N];   /**< normalised gain K~ of the last update (theta~ += K~ e); 0 if skipped */
+    pt_real error;                /**< a-priori prediction error e of the last update (target units); NaN before */
+    pt_real prediction;           /**< phi^T theta before the last update (target units); NaN before */
+    uint32_t n_updates;           /**< updates applied since reset */
+    uint32_t n_skipped;           /**< updates skipped by the dead zone since reset */
+    uint32_t n_resets;            /**< covariance resets (positive definiteness lost) since reset */
+    uint32_t n_trace_clamps;      /**< times the trace bound scaled P~ down since reset */
+    int updated;                  /**< 1 when the last call changed theta and P (0: skipped) */
+} pt_rls;
+
+/** Python's defaults: directional, trace <= n, no dead zone, no projection, resetting on, pd_tol 1e-13. */
+pt_rls_options pt_rls_default_options(void);
+
+/**
+ * RecursiveLeastSquares(n, forgetting, theta0, covariance0, **options): fill *p and reset *s.
+ * theta0: length n (physical units) or NULL for zeros; covariance0: n x n row-major, symmetric positive
+ * definite (physical units); opt NULL: defaults. PT_ERR_ARG on any invalid argument (the Python
+ * ValueError cases: lambda outside (0, 1], non-finite, asymmetric, not positive definite, theta0
+ * outside the bounds, lower > upper, n outside 1..PT_RLS_MAX_N).
+ */
+pt_status pt_rls_init(pt_rls_params *p, pt_rls *s, uint32_t n, pt_real forgetting, const pt_real *theta0,
+                      const pt_real *covariance0, const pt_rls_options *opt);
+/** Back to theta0 and covariance0; counters cleared; error and prediction NaN. */
+void pt_rls_reset(const pt_rls_params *p, pt_rls *s);
+/**
+ * Fold in one observation target = phi^T theta + e (phi: length n, physical units). Writes the a-priori
+ * error e to *error_out (may be NULL). PT_ERR_ARG (state untouched) when phi or target is not finite.
+ * Algorithm: pneutune.control._kernels.rls_update, step for step (docs/control.md, "RLS update").
+ */
+pt_status pt_rls_update(const pt_rls_params *p, pt_rls *s, const pt_real *phi, pt_real target, pt_real *error_out);
+/** theta in physical units (s * theta~), length n. */
+void pt_rls_theta(const pt_rls_params *p, const pt_rls *s, pt_real *theta);
+/** Covariance in physical units (s s^T * P~), n x n row-major. */
+void pt_rls_covariance(const pt_rls_params *p, const pt_rls *s, pt_real *cov);
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Self-tuning controller: mirrors pneutune.control.SelfTuningController (Section III-C, Fig. 8)  */
+/* ---------------------------------------------------------------------------------------------- */
+
+/** Largest length of Am (degree + 1): 4, or 5 with nyquist_zero (the Sylvester size n). */
+#define PT_STR_MAX_AM 5
+/** Largest length of the observer polynomial Ao the law uses (degree <= 2). */
+#define PT_STR_MAX_AO 3
+
+/** Why the STR rejected a design (the last one is in pt_str.reason); _kernels.REASON_*. */
+typedef enum pt_str_reason {
+    PT_STR_OK = 0,          /**< accepted */
+    PT_STR_GAIN = 1,        /**< b2 <= 0 or a1, b2 not finite */
+    PT_STR_SINGULAR = 2,    /**< zero pivot in the elimination: singular Sylvester matrix */
+    PT_STR_CONDITION = 3,   /**< conditioning measure kappa > max_condition */
+    PT_STR_UNSTABLE_F = 4,  /**< a root of F on or outside |z| = controller_radius */
+    PT_STR_NONFINITE = 5    /**< F or G not finite */
+} pt_str_reason;
+
+/** A short constant description of a rejection reason (the Python REASONS strings). */
+const char *pt_str_reason_name(pt_str_reason r);
+
+/**
+ * SelfTuningController's constructor arguments as plain data. Start from pt_str_default_config();
+ * every field is one keyword argument of the Python class.
+ */
+typedef struct pt_str_config {
+    pt_real am[PT_STR_MAX_AM];  /**< Am = Ac Ao (closed-loop poles times observer), ascending powers of
+                                     z^-1, am[0] = 1; length n_am. Default: the paper's poles
+                                     0.4 +- 0.1i, Am = 1 - 0.8 z^-1 + 0.17 z^-2 */
+    uint32_t n_am;              /**< length of am: 2..4, or 2..5 with nyquist_zero */
+    pt_real ao[PT_STR_MAX_AO];  /**< observer polynomial Ao (monic), ascending; length n_ao; default 1 */
+    uint32_t n_ao;              /**< length of ao: 1..3 */
+    pt_real u_min_kpa;          /**< command limit on u' (kPa), bottom; default -404 (Peq 202, 7 bar) */
+    pt_real u_max_kpa;          /**< command limit on u' (kPa), top; default +404 */
+    pt_real a1_0;               /**< initial a1 (dimensionless); default -0.5 */
+    pt_real b2_0;               /**< initial b2 (mm per kPa per sample^2), > 0; default 0.03 */
+    pt_real balance0_kpa;       /**< initial balance Bp (kPa); default mid-span of the limits */
+    pt_real covariance0[3][3];  /**< initial covariance of theta = [-a1, b2, d] (eq. 14), 3 x 3 SPD;
+                                     default diag(0.5^2, 0.05^2, 10^2) */
+    pt_real forgetting;         /**< RLS forgetting factor lambda in (0, 1]; default 0.98 */
+    int directional;            /**< 1: directional forgetting (default); 0: exponential */
+    pt_real max_trace;          /**< bound on trace(P~); PT_RLS_TRACE_N (= 3, default) or +inf */
+    pt_real dead_zone_mm;       /**< RLS dead zone on |e| (mm per sample); default 0 (off) */
+    pt_real a1_lo, a1_hi;       /**< projection bounds on a1; default (-0.99, 0.99) */
+    pt_real b2_lo, b2_hi;       /**< projection bounds on b2 (mm/kPa/sample^2), b2_lo > 0; default (1e-4, 1) */
+    pt_real balance_lo_kpa;     /**< projection bounds on the balance (kPa); default the command limits */
+    pt_real balance_hi_kpa;     /**< (see balance_lo_kpa) */
+    int project;                /**< 1 (default): apply the projection */
+    pt_real max_condition;      /**< largest accepted conditioning measure; default 1e10 */
+    pt_real controller_radius;  /**< every root of F strictly inside this radius, (0, 1]; default 0.99 */
+    int nyquist_zero;           /**< 1: fixed factor (1 + z^-1) in G; default 0 */
+    int anti_windup;            /**< 1 (default): anti-windup form Ao v = G e + (Ao - F) u_a */
+} pt_str_config;
+
+/** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
+typedef struct pt_str_params {
+    pt_rls_params rls;           /**< the estimator's parameters (3 parameters: -a1, b2, d) */
+    pt_real am[PT_STR_MAX_AM];   /**< Am padded with zeros to the Sylvester size n (4 or 5) */
+    pt_real ao[PT_STR_MAX_AO];   /**< Ao padded with zeros, length 3 */
+    pt_real f0[3];               /**< the initial design's F (ascending, zero padded), length 3 */
+    pt_real g0[3];               /**< the initial design's G (ascending, zero padded), length 3 */
+    pt_real balance0_kpa;        /**< initial balance (kPa) */
+    pt_real u_min_kpa;           /**< command limit, bottom (kPa) */
+    pt_real u_max_kpa;           /**< command limit, top (kPa) */
+    pt_real balance_lo_kpa;      /**< balance projection bound, bottom (kPa) */
+    pt_real balance_hi_kpa;      /**< balance projection bound, top (kPa) */
+    pt_real max_condition;       /**< largest accepted conditioning measure kappa */
+    pt_real radius;              /**< controller_radius */
+    int nyquist_zero;            /**< 1: G = (1 + z^-1) g */
+    int project_balance;         /**< 1: clip the balance estimate into its bounds */
+    int anti_windup;             /**< 1: anti-windup form of the law */
+} pt_str_params;
+
+/** The STR's state: estimator, design in use, the law's memory. */
+typedef struct pt_str {
+    pt_rls rls;          /**< the estimator's state; theta = [-a1, b2, d] (eq. 14) normalised */
+    pt_real f[3];        /**< F in use, ascending powers of z^-1 (f[0] = 1), length 3 (zero padded) */
+    pt_real g[3];        /**< G in use, ascending (kPa per mm), length 3 (zero padded) */
+    pt_real fc[3];       /**< candidate F of the last design attempt, length 3 */
+    pt_real gc[3];       /**< candidate G of the last design attempt, length 3 */
+    uint32_t k;          /**< samples since reset (saturates at UINT32_MAX) */
+    pt_real y_prev_mm;   /**< y(t-1) (mm) */
+    pt_real dy_prev_mm;  /**< y'(t-1) = y(t-1) - y(t-2) (mm per sample), eq. (9) */
+    pt_real up1_kpa;     /**< u'(t-1) applied (kPa) */
+    pt_real up2_kpa;     /**< u'(t-2) applied (kPa): the regressor's input, eq. (13) */
+    pt_real e1_mm;       /**< e(t-1) = r - y (mm) */
+    pt_real e2_mm;       /**< e(t-2) (mm) */
+    pt_real ua1_kpa;     /**< u(t-1) applied without balance, u'(t-1) - Bp(t-1) (kPa) */
+    pt_real ua2_kpa;     /**< u(t-2) applied without balance (kPa) */
+    pt_real v1_kpa;      /**< law output before saturation v(t-1) (kPa) */
+    pt_real v2_kpa;      /**< v(t-2) (kPa) */
+    pt_real v0_kpa;      /**< v(t) of the last step, before balance and clipping (kPa) */
+    pt_real balance_kpa; /**< balance Bp in use (kPa), eq. (12) */
+    pt_real kappa;       /**< conditioning measure of the last design attempt; NaN before the first */
+    int design_ok;       /**< 1 when the last design attempt was accepted (also before the first) */
+    uint32_t accepted;   /**< accepted design attempts since reset */
+    uint32_t rejected;   /**< rejected design attempts since reset */
+    pt_str_reason reason; /**< code of the last rejection; PT_STR_OK if none yet */
+} pt_str;
+
+/** SelfTuningController()'s defaults with command limits [u_min_kpa, u_max_kpa] (kPa); the balance's
+    initial value (mid-span) and bounds follow the limits. */
+void pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa);
+
+/** Closed-loop polynomial of one complex-conjugate pole pair re +- j im: out[3] = 1 - 2 re z^-1 +
+    (re^2 + im^2) z^-2 (|pole| must be < 1; not checked here). */
+void pt_poly_pole_pair(pt_real re, pt_real im, pt_real out[3]);
+
+/**
+ * SelfTuningController(**cfg): fill *p and reset *s. PT_ERR_ARG for the Python ValueError cases
+ * (limits, bounds, initial estimates, covariance, forgetting, radius, Am/Ao not monic or non-finite);
+ * PT_ERR_DEGREE when Am is too long; PT_ERR_DESIGN when the initial estimates give a rejected design.
+ */
+pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg);
+/** Back to the initial estimates, covariance and design; histories and counters cleared. */
+void pt_str_reset(const pt_str_params *p, pt_str *s);
+/**
+ * One sample (docs/control.md, "self-tuning step"; _kernels.str_step): RLS on eq. (11) with
+ * regressor (13) and the applied command, projection, redesign by eq. (15) behind the guards, the
+ * anti-windup law, u' = sat(v + Bp) (eq. 3). reference_mm, position_mm: this sample's r and y (mm).
+ * *u_prime_kpa: the command to apply (kPa, balance included, clipped). PT_ERR_ARG (state untouched)
+ * when r or y is not finite. Call once per sample, at the sample instant, before writing the valves.
+ */
+pt_status pt_str_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt_real position_mm,
+                      pt_real *u_prime_kpa);
+/** The plant estimate (eqs. 7, 12): a1 (dimensionless), b2 (mm/kPa/sample^2), the balance in use (kPa).
+    Any output pointer may be NULL. */
+void pt_str_estimate(const pt_str_params *p, const pt_str *s, pt_real *a1, pt_real *b2, pt_real *balance_kpa);
+
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Supervisor checks: mirrors pneutune.runtime.supervisor.Supervisor (issue 5)                    */
+/* ---------------------------------------------------------------------------------------------- */
+
+/** Channels of the rig's analog inputs, in the order the supervisor checks them (SENSOR_ROLES). */
+enum pt_channel {
+    PT_CH_POSITION = 0, /**< LVDT position */
+    PT_CH_P1 = 1,       /**< cap-side chamber pressure */
+    PT_CH_P2 = 2,       /**< rod-side chamber pressure */
+    PT_CH_FORCE = 3,    /**< load-cell force */
+    PT_N_CHANNELS = 4   /**< number of channels */
+};
+
+/** A linear transducer with a conditioned voltage output (pneutune.devices.Transducer). */
+typedef struct pt_transducer {
+    pt_real lo;         /**< engineering value at v_lo_v (mm, kPa or N) */
+    pt_real hi;         /**< engineering value at v_hi_v (mm, kPa or N) */
+    pt_real v_lo_v;     /**< output voltage at lo (V) */
+    pt_real v_hi_v;     /**< output voltage at hi (V) */
+    pt_real v_margin_v; /**< tolerated over/under-range (V) before a reading is invalid; devices.py: 0.25 */
+} pt_transducer;
+
+/** 1 when volts is finite and inside [min(v_lo, v_hi) - margin, max(v_lo, v_hi) + margin], else 0. */
+int pt_transducer_volts_valid(const pt_transducer *t, pt_real volts);
+/** Engineering value (mm, kPa or N) for an output voltage (V); linear, no clipping. */
+pt_real pt_transducer_from_volts(const pt_transducer *t, pt_real volts);
+
+/** Why the supervisor tripped: the Python Trip.check names, in the order the checks run. */
+typedef enum pt_trip {
+    PT_TRIP_NONE = 0,         /**< healthy */
+    PT_TRIP_WATCHDOG = 1,     /**< "watchdog": no valid I/O exchange for watchdog_timeout_s */
+    PT_TRIP_SENSOR_NAN = 2,   /**< "sensor-nan": a channel's voltage is NaN or infinite */
+    PT_TRIP_SENSOR_RANGE = 3, /**< "sensor-range": a voltage outside its span +- margin (wire break) */
+    PT_TRIP_SENSOR_STUCK = 4, /**< "sensor-stuck": a voltage bit-identical for stuck_samples samples */
+    PT_TRIP_STROKE = 5,       /**< "stroke": position outside the soft stroke limits */
+    PT_TRIP_PRESSURE = 6,     /**< "pressure": p1 or p2 outside [p_min_kpa, p_max_kpa] */
+    PT_TRIP_SUPPLY = 7,       /**< "supply": mean chamber pressure (p1 + p2/rod_gain)/2 below
+                                   supply_check_fraction x Peq: eqs. (1)-(2) hold that mean at Peq
+                                   whatever the command, so the supply is gone */
+    PT_TRIP_ESTIMATOR = 8     /**< "estimator": b2 <= 0, |a1| >= 1 or balance outside the valve span */
+} pt_trip;
+
+/** A short constant name of a trip, equal to the Python Trip.check ("sensor-nan", ...); "ok" for none. */
+const char *pt_trip_name(pt_trip t);
+
+/** Supervisor thresholds (pneutune.runtime.config.SupervisorConfig); parameters, constant in a run. */
+typedef struct pt_supervisor_config {
+    pt_transducer sensor[PT_N_CHANNELS]; /**< scaling and valid span per channel, length PT_N_CHANNELS */
+    pt_real stroke_min_mm;    /**< soft stroke limit, bottom (mm): stroke_margin_mm */
+    pt_real stroke_max_mm;    /**< soft stroke limit, top (mm): stroke - stroke_margin_mm */
+    pt_real p_min_kpa;        /**< lowest valid chamber pressure (kPa gauge); default -20 */
+    pt_real p_max_kpa;        /**< highest valid chamber pressure (kPa gauge); default 580 */
+    pt_real supply_check_fraction; /**< supply check: trip when (p1 + p2/rod_gain)/2 < this x Peq;
+                                        default 0.5 (dimensionless) */
+    pt_real p_eq_kpa;         /**< the valve map's Peq (kPa gauge), for the supply check */
+    pt_real rod_gain;         /**< the valve map's rod-side gain (dimensionless), for the supply check */
+    uint32_t stuck_samples;   /**< identical voltage for this many samples = stuck sensor; default 25 */
+    pt_real watchdog_timeout_s; /**< no valid I/O for this long = trip (s); default 0.25 */
+    uint32_t estimator_warmup_samples; /**< sane estimates before one becomes the safe balance; default 50 */
+    pt_real balance_min_kpa;  /**< lowest sane balance estimate (kPa): the valve span's u_min_kpa */
+    pt_real balance_max_kpa;  /**< highest sane balance estimate (kPa): the valve span's u_max_kpa */
+} pt_supervisor_config;
+
+/** Supervisor state: stuck detector, watchdog, latched trip, and the balance the safe state holds. */
+typedef struct pt_supervisor {
+    pt_real last_v[PT_N_CHANNELS];      /**< previous voltage of each channel (V), length PT_N_CHANNELS */
+    uint32_t same_count[PT_N_CHANNELS]; /**< samples in a row each channel read exactly last_v (1 = just changed) */
+    uint32_t have_last;                 /**< bit c set: last_v[c] holds a reading (none after reset) */
+    pt_real last_good_io_s;             /**< clock time of the last valid I/O exchange (s) */
+    uint32_t watchdog_armed;            /**< 1 once last_good_io_s holds a time */
+    uint32_t io_misses;                 /**< failed exchanges so far */
+    uint32_t sane_estimates;            /**< sane estimates seen so far */
+    pt_real safe_balance_kpa;           /**< balance (kPa) the safe state holds now: the initial one until
+                                             estimator_warmup_samples sane estimates, then the latest sane one */
+    pt_trip trip;                       /**< latched first trip (PT_TRIP_NONE while healthy) */
+    int32_t trip_channel;               /**< pt_channel of a sensor trip; -1 otherwise */
+    pt_real trip_value;                 /**< the offending value: volts, mm, kPa, or the estimate */
+    pt_real trip_time_s;                /**< run time of the sample that tripped (s) */
+} pt_supervisor;
+
+/**
+ * Fill *cfg with pneutune's defaults: the transducers of pneutune.devices (LVDT +-150 mm on +-10 V,
+ * pressure 0-600 kPa on 1-5 V, force +-890 N on +-10 V), SupervisorConfig's thresholds, soft stroke
+ * limits [1, stroke_mm - 1] mm, and from vm the balance span (u_min_kpa..u_max_kpa), Peq and the rod
+ * gain. PT_ERR_ARG if vm is NULL or the stroke leaves no room inside the margins.
+ */
+pt_status pt_supervisor_config_default(pt_supervisor_config *cfg, const pt_valve_params *vm, pt_real stroke_mm);
+/** Forget everything; the safe state holds initial_balance_kpa (kPa) until an estimate is validated. */
+void pt_supervisor_reset(pt_supervisor *s, pt_real initial_balance_kpa);
+
+/** Arm the watchdog: its timeout counts from now_s (clock s). */
+void pt_supervisor_io_start(pt_supervisor *s, pt_real now_s);
+/** A valid exchange at now_s (clock s). */
+void pt_supervisor_io_ok(pt_supervisor *s, pt_real now_s);
+/** A failed exchange at now_s: trips PT_TRIP_WATCHDOG once none succeeded for watchdog_timeout_s.
+    Returns the latched trip (PT_TRIP_NONE while healthy). */
+pt_trip pt_supervisor_io_failed(const pt_supervisor_config *cfg, pt_supervisor *s, pt_real now_s, pt_real time_s);
+
+/**
+ * One sample's measurement checks, in Python's order: per channel (position, p1, p2, force) NaN,
+ * range, stuck; then the stroke limits on position_mm; the pressure limits on p1, then p2; then the
+ * supply check.
+ * volts: raw channel voltages (V), length PT_N_CHANNELS; position_mm, p1_kpa, p2_kpa: the engineering
+ * values the backend derived from them (the position carries the rig's zero offset, so it is passed,
+ * not recomputed). Returns the latched trip: the first failure latches and later calls return it.
+ */
+pt_trip pt_supervisor_check_measurement(const pt_supervisor_config *cfg, pt_supervisor *s,
+                                        const pt_real volts[PT_N_CHANNELS], pt_real position_mm, pt_real p1_kpa,
+                                        pt_real p2_kpa, pt_real time_s);
+
+/** Estimator sanity: b2 > 0, |a1| < 1, balance inside [balance_min_kpa, balance_max_kpa] (NaN fails).
+    A sane estimate after estimator_warmup_samples sane ones becomes s->safe_balance_kpa.
+    Returns the latched trip. */
+pt_trip pt_supervisor_check_estimate(const pt_supervisor_config *cfg, pt_supervisor *s, pt_real a1, pt_real b2,
+                                     pt_real balance_kpa, pt_real time_s);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PNEUTUNE_H */

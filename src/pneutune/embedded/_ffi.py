@@ -1,0 +1,104 @@
+"""Loading the C core's shared library (cffi ABI mode: no compiler is called at import or at run time).
+
+`make -C embedded all` (run by the top-level `make test` / `make reproduce`) builds
+``embedded/build/libpneutune.so`` (pt_real = double) and ``libpneutune_f32.so`` (pt_real = float).
+They are looked for, in order, in ``$PNEUTUNE_EMBEDDED_LIBDIR``, this package's directory (an
+installed wheel can ship them there) and ``embedded/build`` of the source tree.
+
+The library's entry points for Python (embedded/src/pt_ffi.c) take doubles and opaque pointers
+only, so nothing here depends on the layout of the C structs.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from functools import lru_cache
+from pathlib import Path
+
+import cffi
+
+CDEF = """
+size_t pt_ffi_sizeof(int what);
+int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, const double *ao, unsigned n_ao,
+                    const double *x, const int *flags);
+void pt_ffi_str_reset(const void *params, void *state);
+int pt_ffi_str_step(const void *params, void *state, double reference_mm, double position_mm, double *u_prime_kpa);
+int pt_ffi_str_run(const void *params, void *state, const double *reference_mm, const double *position_mm, size_t n,
+                   double *u_prime_kpa, double *readout, size_t readout_stride);
+void pt_ffi_str_read(const void *params, const void *state, double *out);
+double pt_bench_str(const void *params, void *state, const double *reference_mm, const double *position_mm,
+                    size_t n, size_t repeats, double *checksum);
+"""
+
+#: pt_ffi_sizeof codes (embedded/src/pt_ffi.c).
+SIZEOF_REAL, SIZEOF_STR_PARAMS, SIZEOF_STR, SIZEOF_RLS_PARAMS, SIZEOF_RLS, SIZEOF_READOUT = range(6)
+
+#: Names of pt_ffi_str_read's output entries, in order (embedded/src/pt_ffi.c, RO_*).
+READOUT = (
+    ["a1", "b2", "balance_kpa", "f0", "f1", "f2", "g0", "g1", "g2", "kappa", "design_ok", "accepted",
+     "rejected", "reason", "samples", "theta0", "theta1", "theta2"]
+    + [f"p{i}{j}" for i in range(3) for j in range(3)]
+    + ["error", "prediction", "gain0", "gain1", "gain2", "n_updates", "n_skipped", "n_resets",
+       "n_trace_clamps", "v0_kpa"]
+)
+RO = {name: i for i, name in enumerate(READOUT)}
+
+#: pt_status codes (include/pneutune.h).
+STATUS = {0: "PT_OK", -1: "PT_ERR_ARG", -2: "PT_ERR_SINGULAR", -3: "PT_ERR_DEGREE", -4: "PT_ERR_DESIGN"}
+
+LIB_NAMES = {"double": "libpneutune.so", "float": "libpneutune_f32.so"}
+
+ffi = cffi.FFI()
+ffi.cdef(CDEF)
+
+
+class LibraryNotBuilt(ImportError):
+    """The C core's shared library is missing: run `make -C embedded all` (or `make test`)."""
+
+
+def _source_root() -> Path:
+    return Path(__file__).resolve().parents[3]
+
+
+def search_dirs() -> list[Path]:
+    """Directories searched for the shared libraries, in order."""
+    dirs = []
+    env = os.environ.get("PNEUTUNE_EMBEDDED_LIBDIR")
+    if env:
+        dirs.append(Path(env))
+    dirs.append(Path(__file__).resolve().parent)
+    dirs.append(_source_root() / "embedded" / "build")
+    return dirs
+
+
+def library_path(precision: str = "double") -> Path:
+    """Path of the shared library for `precision` ("double" or "float"); LibraryNotBuilt if absent."""
+    if precision not in LIB_NAMES:
+        raise ValueError(f"precision must be 'double' or 'float', got {precision!r}")
+    name = LIB_NAMES[precision]
+    for d in search_dirs():
+        if (d / name).is_file():
+            return d / name
+    raise LibraryNotBuilt(
+        f"the C core's shared library {name} was not found in {', '.join(str(d) for d in search_dirs())}; "
+        "build it with `make -C embedded all` (the top-level `make test` does this)"
+    )
+
+
+@lru_cache(maxsize=None)
+def load(precision: str = "double"):
+    """The loaded library (cached per precision). Warns when it is older than the C sources."""
+    path = library_path(precision)
+    src = _source_root() / "embedded"
+    sources = [src / "src" / "pneutune.c", src / "include" / "pneutune.h", src / "src" / "pt_ffi.c"]
+    newest = max((p.stat().st_mtime for p in sources if p.is_file()), default=0.0)
+    if newest > path.stat().st_mtime:
+        warnings.warn(f"{path} is older than the C sources: run `make -C embedded all`", RuntimeWarning,
+                      stacklevel=3)
+    lib = ffi.dlopen(str(path))
+    want = 8 if precision == "double" else 4
+    got = lib.pt_ffi_sizeof(SIZEOF_REAL)
+    if got != want:
+        raise LibraryNotBuilt(f"{path} has pt_real of {got} bytes, expected {want} ({precision})")
+    return lib
