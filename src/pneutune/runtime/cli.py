@@ -1,0 +1,211 @@
+"""Commands of the runtime room: `pneutune run` and `pneutune rig-server`.
+
+Exit codes of `run`: 0 completed; 2 bad input / configuration / cannot connect (the
+main wrapper's one line); 3 the supervisor tripped (one line with the reason); 130
+interrupted (SIGINT/SIGTERM; the outputs were left in the safe state); 4 an internal
+error (one line; set PNEUTUNE_DEBUG=1 for the traceback).
+
+The codes are raised as SystemExit, not typer.Exit: `pneutune.cli.main` runs the app with
+standalone_mode=False, where click returns a typer.Exit's code instead of exiting, and
+main does not pass that return value on.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import typer
+
+from pneutune.runtime.session import PAPER_KP
+
+#: Exit code of a run stopped by the supervisor.
+EXIT_TRIP = 3
+#: Exit code of an internal error.
+EXIT_INTERNAL = 4
+#: Exit code of a run stopped by SIGINT / SIGTERM.
+EXIT_INTERRUPTED = 130
+
+
+class Cylinder(str, enum.Enum):
+    """The paper's two cylinders (Table I)."""
+
+    airpel = "airpel"
+    lip_seal = "lip-seal"
+
+
+class ControllerKind(str, enum.Enum):
+    """The paper's three controllers."""
+
+    p = "p"
+    pole_placement = "pole-placement"
+    self_tuning = "self-tuning"
+
+
+class Policy(str, enum.Enum):
+    """Overrun policies (see `pneutune.runtime.clock.OverrunPolicy`)."""
+
+    skip = "skip"
+    warn = "warn"
+    trip = "trip"
+
+
+class _Live:
+    """The rich live line: position, reference, command, estimates, overruns, state (~8 Hz)."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.live = None
+        self._last = 0.0
+        if enabled:
+            from rich.console import Console
+            from rich.live import Live
+            from rich.text import Text
+
+            self._text = Text
+            self.live = Live(Text("starting..."), console=Console(stderr=True), refresh_per_second=8, transient=True)
+
+    def __enter__(self) -> "_Live":
+        if self.live is not None:
+            self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.live is not None:
+            self.live.__exit__(*exc)
+
+    def update(self, row: dict) -> None:
+        """Show `row` (at most every 0.1 s: rendering must not cost the loop its deadline)."""
+        if self.live is None:
+            return
+        now = time.monotonic()
+        if now - self._last < 0.1:
+            return
+        self._last = now
+
+        def f(key: str, fmt: str) -> str:
+            v = row.get(key)
+            return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "  -  "
+
+        self.live.update(self._text(
+            f"t {f('time_s', '6.2f')} s  y {f('position_mm', '6.2f')} mm  r {f('reference_mm', '6.2f')} mm  "
+            f"u' {f('u_prime_kpa', '7.1f')} kPa  a1 {f('a1', '6.3f')}  b2 {f('b2', '6.4f')}  "
+            f"Bp {f('balance_kpa', '6.1f')} kPa  overruns {row.get('overruns', 0)}  [{row.get('supervisor_state', '')}]"
+        ))
+
+
+def run_cmd(
+    controller: ControllerKind = typer.Option(ControllerKind.self_tuning, "--controller", help="p | pole-placement | self-tuning."),
+    backend: str = typer.Option("sim", "--backend", help="sim (the twin in-process) or modbus://HOST:PORT (a LabJack T7 or `pneutune rig-server`)."),
+    reference: str = typer.Option("step:10", "--reference", help="step:A | sine:A@F | square:A@F: mm from the starting position, Hz."),
+    duration: float = typer.Option(20.0, "--duration", help="Run length (s)."),
+    log: Path = typer.Option(Path("run.csv"), "--log", help="CSV of every sample (flushed per sample) + a .json sidecar."),
+    arm: bool = typer.Option(False, "--arm", help="Hardware backends: write commands to the outputs. Without it, a dry run (reads, computes, logs, writes nothing)."),
+    cylinder: Cylinder = typer.Option(Cylinder.airpel, "--cylinder", help="Cylinder preset: sample time, stroke, supply, nominal balance (the rig table of --config overrides them)."),
+    config: Path | None = typer.Option(None, "--config", help="Rig TOML merged over the default (docs/runtime.md)."),
+    model: Path | None = typer.Option(None, "--model", help="Pole placement: a run log CSV to fit (eq. 11) or a JSON with a1, b2, balance_kpa. Default: the paper's model, eqs. (5)-(6), with the preset's balance."),
+    kp: float = typer.Option(PAPER_KP, "--kp", help="P control gain (kPa/mm); the paper's 2.5 by default."),
+    realtime: bool = typer.Option(True, "--realtime/--fast", help="sim: paced in real time (default) or as fast as possible."),
+    fault: list[str] = typer.Option([], "--fault", help="sim: inject a fault KIND:SENSOR@T (nan, stuck, wire-break; supply-loss@T takes no sensor), e.g. nan:p1@5. Repeatable."),
+    seed: int = typer.Option(0, "--seed", help="sim: seed of the twin's sensor noise."),
+    overrun_policy: Policy | None = typer.Option(None, "--overrun-policy", help="skip | warn | trip (default from the rig TOML: warn)."),
+    sample_time: float | None = typer.Option(None, "--sample-time", help="Loop period (s); default the preset's."),
+    quiet: bool = typer.Option(False, "--quiet", help="No live line."),
+) -> None:
+    """Run a controller on the twin or on hardware, supervised, logging every sample.
+
+    Pole placement without --model uses the paper's model, eqs. (5)-(6) (a1 = -0.75,
+    b2 = 0.0591, identified on the Airpel rig) with the preset's balance.  The safe
+    state — on a trip, at the end, on Ctrl-C — holds the last validated balance
+    through the valve map, so the load does not drop.
+    """
+    from pneutune.runtime.runner import RunInterrupted
+    from pneutune.runtime.session import prepare_run
+
+    setup = prepare_run(
+        controller=controller.value, backend=backend, reference=reference, duration_s=duration, log_path=log,
+        arm=arm, cylinder=cylinder.value, config=config, model_path=model, kp=kp, realtime=realtime,
+        faults=fault, seed=seed, overrun_policy=overrun_policy.value if overrun_policy else None,
+        sample_time_s=sample_time, argv=sys.argv[1:],
+    )
+    runner, be, armed = setup.runner, setup.backend, setup.armed
+
+    def _term(signum, frame):  # SIGTERM ends the run like Ctrl-C: through the safe state
+        raise RunInterrupted()
+
+    old_term = signal.signal(signal.SIGTERM, _term)
+    live = _Live(enabled=not quiet and sys.stderr.isatty())
+    runner.on_sample = live.update
+    try:
+        with live:
+            result = runner.run()
+    except (ValueError, OSError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - one line, the log keeps the samples
+        if os.environ.get("PNEUTUNE_DEBUG"):
+            raise
+        typer.echo(f"pneutune: run failed: {type(exc).__name__}: {' '.join(str(exc).split())} (log: {log})", err=True)
+        raise SystemExit(EXIT_INTERNAL)
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+
+    if result.trip is not None:
+        typer.echo(f"pneutune: run tripped at t = {result.trip.time_s:.3f} s: {result.trip.reason} "
+                   f"(safe state {'held' if result.safe_state_written else 'NOT written'}; log: {log})", err=True)
+        raise SystemExit(EXIT_TRIP)
+    if result.interrupted:
+        typer.echo(f"pneutune: run interrupted after {result.samples} samples; outputs left in the safe state (log: {log})", err=True)
+        raise SystemExit(EXIT_INTERRUPTED)
+    last = result.last
+    est = ""
+    if math.isfinite(last.get("balance_kpa", math.nan)):
+        est = f", a1 {last['a1']:.3f}, b2 {last['b2']:.4f}, balance {last['balance_kpa']:.1f} kPa"
+    typer.echo(
+        f"run: {result.samples} samples ({'armed' if armed else 'dry run'}) on {be.describe()}, "
+        f"{result.overruns} overruns, {result.io_misses} I/O misses; final position {last.get('position_mm', math.nan):.2f} mm "
+        f"(reference {last.get('reference_mm', math.nan):.2f}){est}; log {log}"
+    )
+
+
+def rig_server_cmd(
+    cylinder: Cylinder = typer.Option(Cylinder.airpel, "--cylinder", help="Which twin to serve."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to bind (loopback by default; 0.0.0.0 exposes the twin on the network)."),
+    port: int = typer.Option(5020, "--port", help="TCP port (0 = any free port; the ready line says which)."),
+    config: Path | None = typer.Option(None, "--config", help="Rig TOML: which AIN carries which sensor, which DAC which regulator."),
+    fault: list[str] = typer.Option([], "--fault", help="Inject a fault KIND:SENSOR@T, T s after start: nan, stuck, wire-break, clear (supply-loss@T takes no sensor). Repeatable."),
+    tick: float = typer.Option(0.001, "--tick", help="Twin step in real time (s); DAC values are held over a tick."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the twin's sensor noise."),
+    start_position: float | None = typer.Option(None, "--start-position", help="Where the load rests at start (mm); default mid-stroke."),
+    duration: float | None = typer.Option(None, "--duration", help="Stop after this many seconds (default: until SIGINT/SIGTERM)."),
+) -> None:
+    """Serve the physics twin over Modbus TCP with the LabJack T-series map (docs/runtime.md).
+
+    Sensor voltages on AIN0-AIN3 (FLOAT32 from register 0), regulator commands from
+    DAC0/DAC1 (registers 1000/1002), fault injection and telemetry at 46000-46021.
+    Stops cleanly on SIGINT/SIGTERM.
+    """
+    from pneutune.runtime.config import load_rig_config
+    from pneutune.runtime.faults import parse_fault
+    from pneutune.runtime.server import RigServer, serve
+
+    if not (0 <= port <= 65535):
+        raise ValueError(f"--port must be in 0..65535, got {port}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--duration must be > 0 s, got {duration}")
+    cfg = load_rig_config(config)
+    faults = [parse_fault(f) for f in fault]
+    from pneutune.runtime.session import preset
+
+    server = RigServer(preset(cylinder.value), cfg, host=host, port=port, seed=seed, tick_s=tick,
+                       faults=faults, start_position_mm=start_position)
+    serve(server, duration)
+
+
+def register(app: typer.Typer) -> None:
+    """Attach `run` and `rig-server` to the pneutune app."""
+    app.command("run")(run_cmd)
+    app.command("rig-server")(rig_server_cmd)

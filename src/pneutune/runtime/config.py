@@ -1,0 +1,353 @@
+"""The rig TOML: DAQ register map, channel assignment, volts <-> units scaling, supervisor limits.
+
+The default ships as package data (`pneutune/data/rig_t7.toml`, documented in
+docs/runtime.md); a user file is merged over it key by key, so it only needs what
+differs.  Every malformed entry raises `ConfigError` naming the field (``[section] key``)
+and the offending value; unknown keys are errors too (a typo must not silently fall
+back to a default on a rig that holds a load).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from pneutune.devices import Regulator, Transducer
+from pneutune.errors import ConfigError
+
+#: Package-data name of the default rig configuration.
+DEFAULT_CONFIG_NAME = "rig_t7.toml"
+#: Sensor roles every configuration must assign.
+SENSOR_ROLES = ("position", "p1", "p2", "force")
+_UNITS = {"position": "mm", "p1": "kPa", "p2": "kPa", "force": "N"}
+
+
+def default_config_text() -> str:
+    """The text of the shipped default rig TOML."""
+    return resources.files("pneutune").joinpath("data", DEFAULT_CONFIG_NAME).read_text(encoding="utf-8")
+
+
+@dataclass(frozen=True)
+class DaqConfig:
+    """The DAQ's Modbus TCP map (LabJack T-series by default)."""
+
+    port: int = 502  #: TCP port of the DAQ
+    device_id: int = 1  #: Modbus unit id
+    timeout_s: float = 0.05  #: per-transaction timeout (s)
+    ain_base_register: int = 0  #: AIN# is FLOAT32 at ain_base_register + 2*#
+    dac_registers: tuple[int, int] = (1000, 1002)  #: DAC0, DAC1 FLOAT32 registers
+    dac_min_v: float = 0.0  #: lowest DAC output (V)
+    dac_max_v: float = 5.0  #: highest DAC output (V)
+
+    def ain_register(self, ain: int) -> int:
+        """First register of AIN `ain`."""
+        return self.ain_base_register + 2 * ain
+
+
+@dataclass(frozen=True)
+class RegulatorConfig:
+    """The two regulators: which DAC drives each and their set-point span."""
+
+    u1_dac: int = 0  #: DAC index of the cap-side regulator
+    u2_dac: int = 1  #: DAC index of the rod-side regulator
+    v_min: float = 1.0  #: command at zero set-point (V)
+    v_max: float = 5.0  #: command at full set-point (V)
+    p_max_kpa: float = 880.0  #: full-scale set-point (kPa gauge)
+    rod_gain: float = 1.1  #: gain on the rod-side set-point (the paper's 1.1)
+
+    def regulator(self) -> Regulator:
+        """The `pneutune.devices.Regulator` map of these settings."""
+        return Regulator(v_min=self.v_min, v_max=self.v_max, p_max_kpa=self.p_max_kpa)
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """One sensor's AIN channel and its linear volts <-> units map."""
+
+    role: str  #: position, p1, p2 or force
+    ain: int  #: analog input index
+    lo: float  #: value at v_lo
+    hi: float  #: value at v_hi
+    v_lo: float  #: volts at lo
+    v_hi: float  #: volts at hi
+    v_margin: float = 0.25  #: tolerated over/under-range (V)
+
+    def transducer(self) -> Transducer:
+        """This scaling as a `pneutune.devices.Transducer` (accuracy unknown here: 0)."""
+        return Transducer(self.role, _UNITS[self.role], self.lo, self.hi, self.v_lo, self.v_hi, 0.0, self.v_margin)
+
+
+@dataclass(frozen=True)
+class RigOverrides:
+    """Optional values that replace the --cylinder preset's (None = the preset's)."""
+
+    stroke_mm: float | None = None  #: usable stroke (mm)
+    supply_kpa: float | None = None  #: supply pressure (kPa gauge)
+    balance_kpa: float | None = None  #: static balance u' (kPa)
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """Supervisor thresholds (docs/runtime.md, "Supervisor")."""
+
+    stroke_margin_mm: float = 1.0  #: soft stroke limits [margin, stroke - margin] (mm)
+    p_min_kpa: float = -20.0  #: lowest valid chamber pressure (kPa gauge); regulators cannot pull a vacuum
+    p_max_kpa: float = 580.0  #: highest valid chamber pressure (kPa gauge)
+    supply_check_fraction: float = 0.5  #: trip when (p1 + p2/rod_gain)/2 < this x Peq (supply lost)
+    stuck_samples: int = 25  #: identical voltage for this many samples = stuck sensor
+    watchdog_timeout_s: float = 0.25  #: no valid I/O for this long = trip (s)
+    estimator_warmup_samples: int = 50  #: samples before an estimated balance is trusted as safe state
+    overrun_policy: str = "warn"  #: skip | warn | trip
+    max_overruns: int = 0  #: trip after this many overruns (0 = never)
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Loop timing."""
+
+    sample_time_s: float | None = None  #: sample interval (s); None = the preset's
+    spin_s: float = 1e-3  #: busy-wait tail before each deadline (s)
+    rt_priority: int = 0  #: SCHED_FIFO priority of the loop (1-99), 0 = normal scheduling
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """A whole rig configuration (see `load_rig_config`)."""
+
+    daq: DaqConfig = field(default_factory=DaqConfig)
+    regulators: RegulatorConfig = field(default_factory=RegulatorConfig)
+    sensors: dict[str, SensorConfig] = field(default_factory=dict)
+    rig: RigOverrides = field(default_factory=RigOverrides)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    source: str = "<default>"  #: where it came from (file path or "<default>")
+    raw: dict = field(default_factory=dict, repr=False)  #: the merged TOML table (for the log sidecar)
+
+    def transducers(self) -> dict[str, Transducer]:
+        """Role -> Transducer of every sensor."""
+        return {role: s.transducer() for role, s in self.sensors.items()}
+
+    @property
+    def max_ain(self) -> int:
+        """Highest AIN index in use."""
+        return max(s.ain for s in self.sensors.values())
+
+
+# ---------------------------------------------------------------- parsing helpers
+
+
+class _Section:
+    """Typed access to one TOML table that names `[section] key` in every error."""
+
+    def __init__(self, where: str, name: str, table: Any, allowed: set[str]) -> None:
+        self.where, self.name = where, name
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where}: [{name}] must be a table, got {table!r}")
+        unknown = sorted(set(table) - allowed)
+        if unknown:
+            raise ConfigError(
+                f"{where}: [{name}] {unknown[0]} = {table[unknown[0]]!r}: unknown key "
+                f"(known: {', '.join(sorted(allowed))})"
+            )
+        self.t = table
+
+    def _err(self, key: str, value: Any, why: str) -> ConfigError:
+        return ConfigError(f"{self.where}: [{self.name}] {key} = {value!r}: {why}")
+
+    def has(self, key: str) -> bool:
+        """True when the table sets `key`."""
+        return key in self.t
+
+    def num(self, key: str, *, lo: float | None = None, hi: float | None = None, gt: float | None = None) -> float:
+        """`key` as a finite float within the bounds given."""
+        v = self.t[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self._err(key, v, "expected a number")
+        v = float(v)
+        if not math.isfinite(v):
+            raise self._err(key, v, "must be finite")
+        if gt is not None and not v > gt:
+            raise self._err(key, v, f"must be > {gt:g}")
+        if lo is not None and v < lo:
+            raise self._err(key, v, f"must be >= {lo:g}")
+        if hi is not None and v > hi:
+            raise self._err(key, v, f"must be <= {hi:g}")
+        return v
+
+    def int_(self, key: str, *, lo: int | None = None, hi: int | None = None) -> int:
+        """`key` as an integer (not a bool) within the bounds given."""
+        v = self.t[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self._err(key, v, "expected an integer")
+        if lo is not None and v < lo:
+            raise self._err(key, v, f"must be >= {lo}")
+        if hi is not None and v > hi:
+            raise self._err(key, v, f"must be <= {hi}")
+        return v
+
+    def str_(self, key: str, choices: tuple[str, ...]) -> str:
+        """`key` as one of `choices`."""
+        v = self.t[key]
+        if not isinstance(v, str) or v not in choices:
+            raise self._err(key, v, f"choose one of {', '.join(choices)}")
+        return v
+
+
+def _merge(base: dict, over: dict) -> dict:
+    """Deep merge of TOML tables: `over`'s keys replace `base`'s, tables merge recursively."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def _parse_text(text: str, where: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where}: not valid TOML: {exc}") from None
+
+
+def parse_rig_config(table: dict, where: str = "<config>") -> RigConfig:
+    """Validate a (merged) TOML table into a `RigConfig`; ConfigError names field and value."""
+    top = _Section(where, "top level", table, {"daq", "regulators", "sensors", "rig", "supervisor", "loop"})
+    for name in ("daq", "regulators", "sensors", "supervisor"):
+        if not top.has(name):
+            raise ConfigError(f"{where}: missing table [{name}]")
+
+    d = _Section(where, "daq", table["daq"], {f.name for f in DaqConfig.__dataclass_fields__.values()})
+    dac_regs = d.t.get("dac_registers")
+    if (
+        not isinstance(dac_regs, list)
+        or len(dac_regs) != 2
+        or not all(isinstance(r, int) and not isinstance(r, bool) and 0 <= r <= 65534 for r in dac_regs)
+    ):
+        raise ConfigError(f"{where}: [daq] dac_registers = {dac_regs!r}: expected two register numbers, e.g. [1000, 1002]")
+    daq = DaqConfig(
+        port=d.int_("port", lo=1, hi=65535),
+        device_id=d.int_("device_id", lo=0, hi=255),
+        timeout_s=d.num("timeout_s", gt=0.0),
+        ain_base_register=d.int_("ain_base_register", lo=0, hi=65000),
+        dac_registers=(dac_regs[0], dac_regs[1]),
+        dac_min_v=d.num("dac_min_v"),
+        dac_max_v=d.num("dac_max_v"),
+    )
+    if not daq.dac_min_v < daq.dac_max_v:
+        raise ConfigError(f"{where}: [daq] dac_max_v = {daq.dac_max_v!r}: must be > dac_min_v = {daq.dac_min_v!r}")
+
+    r = _Section(where, "regulators", table["regulators"], {f.name for f in RegulatorConfig.__dataclass_fields__.values()})
+    reg = RegulatorConfig(
+        u1_dac=r.int_("u1_dac", lo=0, hi=1),
+        u2_dac=r.int_("u2_dac", lo=0, hi=1),
+        v_min=r.num("v_min"),
+        v_max=r.num("v_max"),
+        p_max_kpa=r.num("p_max_kpa", gt=0.0),
+        rod_gain=r.num("rod_gain", gt=0.0),
+    )
+    if reg.u1_dac == reg.u2_dac:
+        raise ConfigError(f"{where}: [regulators] u2_dac = {reg.u2_dac!r}: must differ from u1_dac")
+    if not reg.v_min < reg.v_max:
+        raise ConfigError(f"{where}: [regulators] v_max = {reg.v_max!r}: must be > v_min = {reg.v_min!r}")
+    if reg.v_min < daq.dac_min_v or reg.v_max > daq.dac_max_v:
+        raise ConfigError(
+            f"{where}: [regulators] v_min..v_max = {reg.v_min!r}..{reg.v_max!r}: outside the DAC range "
+            f"{daq.dac_min_v!r}..{daq.dac_max_v!r} V"
+        )
+
+    s_tab = table["sensors"]
+    if not isinstance(s_tab, dict):
+        raise ConfigError(f"{where}: [sensors] must be a table, got {s_tab!r}")
+    unknown = sorted(set(s_tab) - set(SENSOR_ROLES))
+    if unknown:
+        raise ConfigError(f"{where}: [sensors.{unknown[0]}]: unknown sensor (known: {', '.join(SENSOR_ROLES)})")
+    sensors: dict[str, SensorConfig] = {}
+    for role in SENSOR_ROLES:
+        if role not in s_tab:
+            raise ConfigError(f"{where}: missing table [sensors.{role}]")
+        s = _Section(where, f"sensors.{role}", s_tab[role], {"ain", "lo", "hi", "v_lo", "v_hi", "v_margin"})
+        for key in ("ain", "lo", "hi", "v_lo", "v_hi"):
+            if not s.has(key):
+                raise ConfigError(f"{where}: [sensors.{role}] {key}: missing")
+        sc = SensorConfig(
+            role=role,
+            ain=s.int_("ain", lo=0, hi=254),
+            lo=s.num("lo"),
+            hi=s.num("hi"),
+            v_lo=s.num("v_lo"),
+            v_hi=s.num("v_hi"),
+            v_margin=s.num("v_margin", lo=0.0) if s.has("v_margin") else 0.25,
+        )
+        if sc.lo == sc.hi:
+            raise ConfigError(f"{where}: [sensors.{role}] hi = {sc.hi!r}: must differ from lo")
+        if sc.v_lo == sc.v_hi:
+            raise ConfigError(f"{where}: [sensors.{role}] v_hi = {sc.v_hi!r}: must differ from v_lo")
+        sensors[role] = sc
+    seen: dict[int, str] = {}
+    for role, sc in sensors.items():
+        if sc.ain in seen:
+            raise ConfigError(f"{where}: [sensors.{role}] ain = {sc.ain!r}: already used by [sensors.{seen[sc.ain]}]")
+        seen[sc.ain] = role
+    ain_lo, ain_hi = daq.ain_base_register, daq.ain_register(max(seen)) + 2  # [lo, hi) in registers
+    for dac_reg in daq.dac_registers:
+        if dac_reg < ain_hi and ain_lo < dac_reg + 2:
+            raise ConfigError(
+                f"{where}: [daq] dac_registers = {list(daq.dac_registers)!r}: register {dac_reg} overlaps "
+                f"the AIN registers {ain_lo}..{ain_hi - 1}"
+            )
+    if abs(daq.dac_registers[0] - daq.dac_registers[1]) < 2:
+        raise ConfigError(f"{where}: [daq] dac_registers = {list(daq.dac_registers)!r}: the two FLOAT32 DACs overlap")
+
+    rg = _Section(where, "rig", table.get("rig", {}), {"stroke_mm", "supply_kpa", "balance_kpa"})
+    rig = RigOverrides(
+        stroke_mm=rg.num("stroke_mm", gt=0.0) if rg.has("stroke_mm") else None,
+        supply_kpa=rg.num("supply_kpa", gt=0.0) if rg.has("supply_kpa") else None,
+        balance_kpa=rg.num("balance_kpa") if rg.has("balance_kpa") else None,
+    )
+
+    sv = _Section(where, "supervisor", table["supervisor"], {f.name for f in SupervisorConfig.__dataclass_fields__.values()})
+    sup = SupervisorConfig(
+        stroke_margin_mm=sv.num("stroke_margin_mm", lo=0.0),
+        p_min_kpa=sv.num("p_min_kpa"),
+        p_max_kpa=sv.num("p_max_kpa"),
+        supply_check_fraction=sv.num("supply_check_fraction", lo=0.0, hi=1.0),
+        stuck_samples=sv.int_("stuck_samples", lo=2),
+        watchdog_timeout_s=sv.num("watchdog_timeout_s", gt=0.0),
+        estimator_warmup_samples=sv.int_("estimator_warmup_samples", lo=0),
+        overrun_policy=sv.str_("overrun_policy", ("skip", "warn", "trip")),
+        max_overruns=sv.int_("max_overruns", lo=0),
+    )
+    if not sup.p_min_kpa < sup.p_max_kpa:
+        raise ConfigError(f"{where}: [supervisor] p_max_kpa = {sup.p_max_kpa!r}: must be > p_min_kpa = {sup.p_min_kpa!r}")
+
+    lp = _Section(where, "loop", table.get("loop", {}), {"sample_time_s", "spin_s", "rt_priority"})
+    loop = LoopConfig(
+        sample_time_s=lp.num("sample_time_s", gt=0.0) if lp.has("sample_time_s") else None,
+        spin_s=lp.num("spin_s", lo=0.0, hi=0.1) if lp.has("spin_s") else 1e-3,
+        rt_priority=lp.int_("rt_priority", lo=0, hi=99) if lp.has("rt_priority") else 0,
+    )
+    return RigConfig(daq, reg, sensors, rig, sup, loop, source=where, raw=table)
+
+
+def load_rig_config(path: str | Path | None = None) -> RigConfig:
+    """The default rig configuration, with the TOML file `path` (if any) merged over it.
+
+    Raises `ConfigError` (a ValueError) naming the field and value of any malformed
+    entry, and OSError if the file cannot be read.
+    """
+    base = _parse_text(default_config_text(), f"<default {DEFAULT_CONFIG_NAME}>")
+    if path is None:
+        return parse_rig_config(base, "<default>")
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise OSError(f"cannot read rig config {p}: {exc.strerror or exc}") from None
+    return parse_rig_config(_merge(base, _parse_text(text, str(p))), str(p))

@@ -1,0 +1,124 @@
+"""Fault injection shared by the in-process sim backend and the rig server.
+
+A fault spec on the command line is ``KIND[:SENSOR][@T]``:
+
+- ``nan:p1@5``         the p1 sensor's voltage reads NaN from t = 5 s;
+- ``stuck:position@3`` the position voltage freezes at its value at t = 3 s;
+- ``wire-break:p2@4``  the p2 input reads 0 V (an open 4-20 mA loop on its 250 ohm
+  shunt: below the 1 V live zero, so detectable; on a +-10 V sensor 0 V is in range
+  and only the stuck check can see it);
+- ``supply-loss@6``    the twin's supply pressure drops to 0 kPa gauge;
+- ``clear:p1@8``       removes a sensor fault.
+
+T is seconds since the twin started (server) or since the run started (sim backend);
+omitted, it is 0.  The rig server exposes the same faults as registers (docs/runtime.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from pneutune.runtime.config import SENSOR_ROLES
+
+#: Sensor fault modes and their register codes (rig server FAULT_<sensor> registers).
+FAULT_CODES = {"none": 0, "nan": 1, "stuck": 2, "wire-break": 3}
+#: Voltage an input reads with its wire broken (V): see the module docstring.
+WIRE_BREAK_V = 0.0
+#: Supply pressure (kPa gauge) a twin gets when its supply is "lost" (RigParams needs > 0).
+SUPPLY_LOST_KPA = 1e-3
+_KINDS = ("nan", "stuck", "wire-break", "supply-loss", "clear")
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One scheduled fault: kind, sensor role (None for supply-loss), start time (s)."""
+
+    kind: str
+    sensor: str | None = None
+    at_s: float = 0.0
+
+    def spec(self) -> str:
+        """The spec string this parses from."""
+        s = self.kind + (f":{self.sensor}" if self.sensor else "")
+        return s + (f"@{self.at_s:g}" if self.at_s else "")
+
+
+def parse_fault(spec: str) -> FaultSpec:
+    """Parse ``KIND[:SENSOR][@T]``; ValueError names what is wrong."""
+    text = spec.strip()
+    body, at, t_s = text.partition("@")
+    kind, colon, sensor = body.partition(":")
+    kind = kind.strip().lower()
+    if kind not in _KINDS:
+        raise ValueError(f"--fault {spec!r}: unknown kind {kind!r}; choose {', '.join(_KINDS)}")
+    try:
+        t = float(t_s) if at else 0.0
+    except ValueError:
+        raise ValueError(f"--fault {spec!r}: time {t_s!r} is not a number of seconds") from None
+    if not (math.isfinite(t) and t >= 0):
+        raise ValueError(f"--fault {spec!r}: time must be >= 0 s")
+    if kind == "supply-loss":
+        if colon:
+            raise ValueError(f"--fault {spec!r}: supply-loss takes no sensor")
+        return FaultSpec(kind, None, t)
+    sensor = sensor.strip()
+    if sensor not in SENSOR_ROLES:
+        raise ValueError(f"--fault {spec!r}: sensor {sensor!r}; choose {', '.join(SENSOR_ROLES)}")
+    return FaultSpec(kind, sensor, t)
+
+
+class FaultInjector:
+    """Current fault state; `apply_volts` corrupts a dict of sensor voltages accordingly.
+
+    `schedule` faults fire when `advance(t_s)` passes their time; `set_mode` changes a
+    sensor's fault immediately (the server's fault registers use it).
+    """
+
+    def __init__(self, schedule: list[FaultSpec] | tuple[FaultSpec, ...] = ()) -> None:
+        self.modes: dict[str, str] = {r: "none" for r in SENSOR_ROLES}
+        self.supply_lost = False
+        self._stuck_v: dict[str, float] = {}
+        self._pending = sorted(schedule, key=lambda f: f.at_s)
+
+    def set_mode(self, sensor: str, mode: str) -> None:
+        """Set `sensor`'s fault mode (none, nan, stuck, wire-break); stuck freezes at the next reading."""
+        if sensor not in self.modes:
+            raise ValueError(f"unknown sensor {sensor!r}")
+        if mode not in FAULT_CODES:
+            raise ValueError(f"unknown fault mode {mode!r}")
+        if mode != "stuck" or self.modes[sensor] != "stuck":
+            self._stuck_v.pop(sensor, None)
+        self.modes[sensor] = mode
+
+    def advance(self, t_s: float) -> list[FaultSpec]:
+        """Fire the scheduled faults due by `t_s`; returns those fired (for logging)."""
+        fired = []
+        while self._pending and self._pending[0].at_s <= t_s:
+            f = self._pending.pop(0)
+            if f.kind == "supply-loss":
+                self.supply_lost = True
+            elif f.kind == "clear":
+                self.set_mode(f.sensor, "none")
+            else:
+                self.set_mode(f.sensor, f.kind)
+            fired.append(f)
+        return fired
+
+    def apply_volts(self, volts: dict[str, float]) -> dict[str, float]:
+        """The voltages a faulty DAQ would read, given the healthy ones (role -> V)."""
+        out = dict(volts)
+        for role, mode in self.modes.items():
+            if mode == "nan":
+                out[role] = math.nan
+            elif mode == "wire-break":
+                out[role] = WIRE_BREAK_V
+            elif mode == "stuck":
+                out[role] = self._stuck_v.setdefault(role, volts[role])
+        return out
+
+
+def set_supply(rig, supply_kpa: float) -> None:
+    """Change a twin's supply pressure mid-run (kPa gauge; 0 = lost), through `rig.set_params`."""
+    rig.set_params(dataclasses.replace(rig.params, supply_kpa=max(SUPPLY_LOST_KPA, float(supply_kpa))))

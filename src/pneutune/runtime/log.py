@@ -1,0 +1,218 @@
+"""Crash-safe run logs: one CSV row per sample, flushed as written, plus a JSON sidecar.
+
+The CSV's first columns are the trace columns of `pneutune.simulation.TRACE_COLUMNS`
+that a rig can measure (`time_s, reference_mm, position_mm, p1_kpa, p2_kpa, force_n,
+u_prime_kpa, u1_volts, u2_volts, a1, b2, balance_kpa`), so `pneutune identify` and every
+reader of simulated runs read a hardware run unchanged; the runtime's own columns follow
+(`LOG_COLUMNS`).  Each row is written and flushed to the operating system before the
+next sample starts, so a crash or a kill of the process loses no sample before it
+(``fsync=True`` also survives a power cut, at ~1 ms per sample on most disks).
+
+The sidecar ``<log>.json`` (same name, ``.json`` suffix) holds the configuration, the
+versions, the start time, and — rewritten atomically when the run ends — the outcome.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: The trace columns shared with `pneutune.simulation.TRACE_COLUMNS` (same names, same meaning).
+TRACE_PART = (
+    "time_s",  # scheduled sample time since the start of the run (s)
+    "reference_mm",  # absolute reference position (mm)
+    "position_mm",  # measured position (mm)
+    "p1_kpa",  # cap-side pressure (kPa gauge)
+    "p2_kpa",  # rod-side pressure (kPa gauge)
+    "force_n",  # rod force (N)
+    "u_prime_kpa",  # differential command u' applied (kPa, balance included, after clipping)
+    "u1_volts",  # cap-side regulator command (V)
+    "u2_volts",  # rod-side regulator command (V)
+    "a1",  # estimate of a1 (self-tuning only, else NaN)
+    "b2",  # estimate of b2 (mm/kPa/sample^2)
+    "balance_kpa",  # estimate of the balance (kPa)
+)
+#: The runtime's own columns, after the trace part.
+RUNTIME_PART = (
+    "position_v",  # raw sensor voltages (V) as read
+    "p1_v",
+    "p2_v",
+    "force_v",
+    "wake_time_s",  # when the loop woke, since the start (s)
+    "wake_latency_s",  # wake time minus the absolute deadline (s)
+    "period_error_s",  # measured period minus the nominal one (s); NaN on the first sample / after a skip
+    "compute_time_s",  # wake to end of the sample's work (read + control + write) (s)
+    "io_read_s",  # duration of the read (s)
+    "io_write_s",  # duration of the write (s); NaN when nothing was written
+    "overruns",  # overruns so far
+    "armed",  # 1 when commands were written to the outputs, 0 in a dry run
+    "safe_balance_kpa",  # the balance the safe state would hold at this sample (kPa)
+    "supervisor_state",  # ok | io-miss | tripped | stopped
+    "trip_reason",  # why the run tripped (empty otherwise)
+)
+#: Every column of a run log, in order.
+LOG_COLUMNS = TRACE_PART + RUNTIME_PART
+#: Columns holding text, not numbers.
+TEXT_COLUMNS = ("supervisor_state", "trip_reason")
+
+
+def sidecar_path(log_path: str | Path) -> Path:
+    """The JSON sidecar of a CSV log: same path with a ``.json`` suffix."""
+    p = Path(log_path)
+    return p.with_suffix(".json")
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python, pneutune and the libraries a run depends on."""
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for mod in ("pneutune", "numpy", "pymodbus", "numba", "scipy"):
+        try:
+            m = __import__(mod)
+            out[mod] = str(getattr(m, "__version__", "?"))
+        except Exception:  # noqa: BLE001 - a missing optional library is just not listed
+            pass
+    return out
+
+
+def _json_safe(obj: Any) -> Any:
+    """Make `obj` JSON-serialisable: NaN/inf to None, tuples to lists, unknown objects to str."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, (str, int, bool)) or obj is None:
+        return obj
+    if isinstance(obj, np.generic):
+        return _json_safe(obj.item())
+    return str(obj)
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(_json_safe(data), indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+class RunLogger:
+    """Append-only CSV run log with a JSON sidecar; every row is flushed when written.
+
+    ``RunLogger(path, meta)`` creates (truncates) the CSV, writes the header and the
+    sidecar at once; `write(row)` appends one sample (a dict; missing columns are
+    empty); `close(outcome)` adds the outcome to the sidecar.
+    """
+
+    def __init__(self, path: str | Path, meta: dict | None = None, *, fsync: bool = False) -> None:
+        self.path = Path(path)
+        if self.path.suffix.lower() == ".json":
+            raise ValueError(f"--log {self.path}: use a .csv name; the .json name is taken by the sidecar")
+        self.sidecar = sidecar_path(self.path)
+        self.fsync = fsync
+        self.rows = 0
+        self.meta = dict(meta or {})
+        self.meta.setdefault("log_format", "pneutune-run-log/1")
+        self.meta.setdefault("columns", list(LOG_COLUMNS))
+        self.meta.setdefault("versions", versions())
+        self.meta.setdefault("start_time_unix_s", time.time())
+        self.meta.setdefault("start_time_iso", time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+        try:
+            self._f = open(self.path, "w", newline="", encoding="utf-8")
+        except OSError as exc:
+            raise OSError(f"cannot write --log {self.path}: {exc.strerror or exc}") from None
+        self._w = csv.writer(self._f, lineterminator="\n")
+        self._w.writerow(LOG_COLUMNS)
+        self._flush()
+        _write_json_atomic(self.sidecar, self.meta)
+
+    def _flush(self) -> None:
+        self._f.flush()
+        if self.fsync:
+            os.fsync(self._f.fileno())
+
+    @staticmethod
+    def _cell(v: Any) -> str:
+        if v is None:
+            return ""
+        if isinstance(v, str):
+            return v
+        if isinstance(v, bool):
+            return "1" if v else "0"
+        if isinstance(v, int):
+            return str(v)
+        f = float(v)
+        return "nan" if math.isnan(f) else repr(f)
+
+    def write(self, row: dict[str, Any]) -> None:
+        """Append one sample and flush it to the OS (a kill after this keeps the row).
+
+        A quantity the sample does not have (no reading after an I/O failure) is
+        written ``nan``, so every numeric column parses as floats in any reader.
+        """
+        self._w.writerow([self._cell(row.get(c, "" if c in TEXT_COLUMNS else math.nan)) for c in LOG_COLUMNS])
+        self._flush()
+        self.rows += 1
+
+    def close(self, outcome: dict | None = None) -> None:
+        """Close the CSV and rewrite the sidecar with `outcome` (samples, overruns, trip...)."""
+        if not self._f.closed:
+            self._f.close()
+        if outcome is not None:
+            self.meta["outcome"] = dict(outcome, rows=self.rows, end_time_unix_s=time.time())
+            _write_json_atomic(self.sidecar, self.meta)
+
+    def __enter__(self) -> "RunLogger":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def read_log(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a run log (or any CSV with a header row) into column name -> array.
+
+    Numeric columns become float arrays (empty cells NaN); `TEXT_COLUMNS` stay arrays
+    of str.  A row cut short by a crash mid-write is dropped.
+    """
+    p = Path(path)
+    try:
+        f = open(p, newline="", encoding="utf-8")
+    except OSError as exc:
+        raise OSError(f"cannot read log {p}: {exc.strerror or exc}") from None
+    with f:
+        reader = csv.reader(f)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise ValueError(f"log {p} is empty (no header row)") from None
+        rows = [r for r in reader if len(r) == len(header)]
+    out: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        col = [r[j] for r in rows]
+        if name in TEXT_COLUMNS:
+            out[name] = np.array(col, dtype=str)
+        else:
+            try:
+                out[name] = np.array([float(c) if c != "" else math.nan for c in col], dtype=float)
+            except ValueError:
+                out[name] = np.array(col, dtype=str)
+    return out
+
+
+def read_sidecar(path: str | Path) -> dict:
+    """The JSON sidecar of the log at `path` (or the sidecar file itself)."""
+    p = Path(path)
+    sc = p if p.suffix.lower() == ".json" else sidecar_path(p)
+    try:
+        return json.loads(sc.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise OSError(f"cannot read log sidecar {sc}: {exc.strerror or exc}") from None

@@ -1,0 +1,221 @@
+"""Assemble one run — preset, rig TOML, valve map, controller, supervisor, backend, log — as `pneutune run` does.
+
+`prepare_run(...)` takes the command line's choices as plain values and returns a
+`RunSetup` whose `runner.run()` performs the run; tests and benchmarks use it to run
+exactly the CLI's stack, with an injected clock if they like.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from pneutune.runtime.backends import Backend, ModbusBackend, SimBackend, parse_backend_spec
+from pneutune.runtime.clock import Clock, FakeClock, MonotonicClock
+from pneutune.runtime.config import RigConfig, load_rig_config
+from pneutune.runtime.faults import FaultInjector, FaultSpec, parse_fault
+from pneutune.runtime.log import RunLogger
+from pneutune.runtime.runner import Runner
+from pneutune.runtime.supervisor import Supervisor
+
+#: The paper's proportional gain (Fig. 5), kPa/mm.
+PAPER_KP = 2.5
+#: The paper's identified model, eqs. (5)-(6): A = 1 - 1.75 z^-1 + 0.75 z^-2 = (1 - z^-1)(1 - 0.75 z^-1), B = 0.0591 z^-2.
+PAPER_A1, PAPER_B2 = -0.75, 0.0591
+#: CLI names of the controllers.
+CONTROLLERS = ("p", "pole-placement", "self-tuning")
+
+
+def preset(name: str):
+    """The RigParams preset for a CLI cylinder name (airpel, lip-seal)."""
+    from pneutune.rig import AIRPEL, LIP_SEAL
+
+    presets = {"airpel": AIRPEL, "lip-seal": LIP_SEAL}
+    if name not in presets:
+        raise ValueError(f"--cylinder {name!r}: choose airpel or lip-seal")
+    return presets[name]
+
+
+def load_model(path: Path, sample_time: float, balance_kpa: float):
+    """A pole-placement model from `path`: a JSON with a1, b2 (and balance_kpa), or a run log CSV fitted by eq. (11)."""
+    import numpy as np
+
+    from pneutune.ident import IntegratingModel, fit_integrating_model
+    from pneutune.runtime.log import read_log
+
+    path = Path(path)
+    if path.suffix.lower() == ".json":
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise OSError(f"cannot read --model {path}: {exc.strerror or exc}") from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--model {path}: not valid JSON ({exc})") from None
+        if isinstance(data, dict) and isinstance(data.get("model"), dict):
+            data = data["model"]
+        try:
+            a1, b2 = float(data["a1"]), float(data["b2"])
+            bal = float(data.get("balance_kpa", balance_kpa))
+        except (KeyError, TypeError, ValueError, AttributeError):
+            raise ValueError(f"--model {path}: needs numeric a1 and b2 (and optionally balance_kpa)") from None
+        return IntegratingModel(a1=a1, b2=b2, d=-b2 * bal, balance_kpa=bal, residual_std=math.nan, sample_time=sample_time)
+    log = read_log(path)
+    for col in ("position_mm", "u_prime_kpa"):
+        if col not in log:
+            raise ValueError(f"--model {path}: no column {col!r} (expected a run log or a simulated trace)")
+    y, u = log["position_mm"], log["u_prime_kpa"]
+    bad = ~(np.isfinite(y) & np.isfinite(u))
+    n = int(np.argmax(bad)) if bad.any() else len(y)  # the contiguous finite part: eq. (11) needs consecutive samples
+    return fit_integrating_model(y[:n], u[:n], sample_time=sample_time)
+
+
+def build_controller(kind: str, valve_map, balance_kpa: float, sample_time: float, *, kp: float = PAPER_KP,
+                     model_path: Path | None = None):
+    """(controller, description) for a CLI controller name.
+
+    - ``p``: Kp (kPa/mm) with the configured balance (Fig. 4);
+    - ``pole-placement``: poles 0.4 +- 0.1i on `model_path` or the paper's eqs. (5)-(6);
+    - ``self-tuning``: the paper's STR, its balance estimate starting at `balance_kpa`.
+    """
+    from pneutune.control import PAPER_POLES, PolePlacementController, ProportionalController, SelfTuningController
+    from pneutune.ident import IntegratingModel
+
+    lim = valve_map.limits_kpa
+    if kind == "p":
+        return ProportionalController(kp, balance_kpa=balance_kpa, limits_kpa=lim), f"P, kp = {kp:g} kPa/mm"
+    if kind == "pole-placement":
+        if model_path is None:
+            model = IntegratingModel(a1=PAPER_A1, b2=PAPER_B2, d=-PAPER_B2 * balance_kpa, balance_kpa=balance_kpa,
+                                     residual_std=math.nan, sample_time=sample_time)
+            src = "the paper's model, eqs. (5)-(6)"
+        else:
+            model = load_model(model_path, sample_time, balance_kpa)
+            src = f"the model from {model_path}"
+        ctrl = PolePlacementController.from_model(model, PAPER_POLES, limits_kpa=lim)
+        return ctrl, (f"pole placement at 0.4 +- 0.1i on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, "
+                      f"balance {model.balance_kpa:.1f} kPa)")
+    if kind == "self-tuning":
+        # start the balance estimate at the configured balance: from mid-span (0 kPa) the
+        # load would fall onto the end stop before the estimator had seen anything
+        ctrl = SelfTuningController(PAPER_POLES, limits_kpa=lim, balance0_kpa=balance_kpa)
+        return ctrl, f"self-tuning pole placement at 0.4 +- 0.1i, balance estimate from {balance_kpa:.1f} kPa"
+    raise ValueError(f"--controller {kind!r}: choose {', '.join(CONTROLLERS)}")
+
+
+@dataclass
+class RunSetup:
+    """Everything `prepare_run` built; `runner.run()` performs the run."""
+
+    runner: Runner
+    backend: Backend
+    controller: Any
+    valve_map: Any
+    supervisor: Supervisor
+    params: Any  #: the RigParams used (preset with the TOML's [rig] overrides)
+    config: RigConfig
+    armed: bool  #: commands reach the outputs
+    balance_kpa: float  #: the configured balance (safe state until an estimate is validated)
+    meta: dict  #: what the sidecar records
+
+
+def prepare_run(
+    *,
+    controller: str = "self-tuning",
+    backend: str = "sim",
+    reference: str = "step:10",
+    duration_s: float = 20.0,
+    log_path: str | Path | None = None,
+    arm: bool = False,
+    cylinder: str = "airpel",
+    config: str | Path | RigConfig | None = None,
+    model_path: str | Path | None = None,
+    kp: float = PAPER_KP,
+    realtime: bool = True,
+    faults: Sequence[str | FaultSpec] = (),
+    seed: int = 0,
+    overrun_policy: str | None = None,
+    sample_time_s: float | None = None,
+    start_position_mm: float | None = None,
+    clock: Clock | None = None,
+    argv: Sequence[str] = (),
+) -> RunSetup:
+    """Build the run `pneutune run` would do with these options (see its --help).
+
+    `log_path` None runs without a log.  `clock` overrides the backend's default
+    (MonotonicClock; FakeClock for a sim run with ``realtime=False``).  On the sim
+    backend the run is always armed; `start_position_mm` places its twin.
+    """
+    from pneutune.control import ValveMap
+    from pneutune.reference import parse_reference
+
+    ref = parse_reference(reference)
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ValueError(f"--duration must be > 0 s, got {duration_s}")
+    cfg = config if isinstance(config, RigConfig) else load_rig_config(config)
+    kind, host, port = parse_backend_spec(backend, cfg.daq.port)
+    fault_specs = [f if isinstance(f, FaultSpec) else parse_fault(f) for f in faults]
+    if fault_specs and kind != "sim":
+        raise ValueError("--fault works with --backend sim; on modbus use `pneutune rig-server --fault` or its fault registers")
+    if log_path is not None:
+        log_path = Path(log_path)
+        if log_path.parent and not log_path.parent.exists():
+            raise OSError(f"cannot write --log {log_path}: directory {log_path.parent} does not exist")
+
+    params = preset(cylinder)
+    over = {k: v for k, v in (("stroke_mm", cfg.rig.stroke_mm), ("supply_kpa", cfg.rig.supply_kpa)) if v is not None}
+    if over:
+        params = dataclasses.replace(params, **over)
+    period = sample_time_s or cfg.loop.sample_time_s or params.sample_time
+    if not (math.isfinite(period) and period > 0):
+        raise ValueError(f"--sample-time must be > 0 s, got {period}")
+    balance = cfg.rig.balance_kpa if cfg.rig.balance_kpa is not None else params.nominal_balance_kpa
+    vm = ValveMap.for_rig(params, balance_kpa=balance, rod_gain=cfg.regulators.rod_gain)
+    vm = dataclasses.replace(vm, regulator=cfg.regulators.regulator())
+    ctrl, ctrl_desc = build_controller(controller, vm, balance, period, kp=kp,
+                                       model_path=Path(model_path) if model_path else None)
+    sup = Supervisor(cfg.supervisor, cfg.transducers(), params.stroke_mm, vm.limits_kpa, balance, vm.p_eq_kpa, vm.rod_gain)
+    safe = vm.volts(balance)
+    if kind == "sim":
+        be: Backend = SimBackend(params, cfg, safe, seed=seed, faults=FaultInjector(fault_specs),
+                                 start_position_mm=start_position_mm,
+                                 period_s=period if abs(period - params.sample_time) > 1e-12 else None)
+        armed = True  # the twin has nothing to protect: always armed
+        clk = clock or (MonotonicClock(cfg.loop.spin_s) if realtime else FakeClock())
+    else:
+        be = ModbusBackend(host, port, cfg, safe)
+        armed = bool(arm)
+        clk = clock or MonotonicClock(cfg.loop.spin_s)
+    policy = overrun_policy or cfg.supervisor.overrun_policy
+    meta = {
+        "command": "pneutune run",
+        "argv": list(argv),
+        "controller": controller,
+        "controller_description": ctrl_desc,
+        "backend": be.describe(),
+        "armed": armed,
+        "reference": ref.spec(),
+        "duration_s": duration_s,
+        "sample_time_s": period,
+        "cylinder": cylinder,
+        "params": dataclasses.asdict(params),
+        "valve_map": {"p_eq_kpa": vm.p_eq_kpa, "rod_gain": vm.rod_gain, "limits_kpa": list(vm.limits_kpa)},
+        "initial_balance_kpa": balance,
+        "overrun_policy": policy,
+        "faults": [f.spec() for f in fault_specs],
+        "seed": seed if kind == "sim" else None,
+        "realtime": (realtime if kind == "sim" else True) and not isinstance(clk, FakeClock),
+        "loop": dataclasses.asdict(cfg.loop),
+        "supervisor": dataclasses.asdict(cfg.supervisor),
+        "rig_config_source": cfg.source,
+        "rig_config": cfg.raw,
+    }
+    logger = RunLogger(log_path, meta) if log_path is not None else None
+    fake = isinstance(clk, FakeClock)
+    runner = Runner(be, ctrl, vm, sup, ref, duration_s=duration_s, period_s=period, clock=clk,
+                    overrun_policy=policy, max_overruns=cfg.supervisor.max_overruns, logger=logger, arm=armed,
+                    rt_priority=0 if fake else cfg.loop.rt_priority)
+    return RunSetup(runner, be, ctrl, vm, sup, params, cfg, armed, balance, meta)

@@ -1,0 +1,222 @@
+"""The safety supervisor: every sample's checks, and the balance the safe state holds.
+
+A 4.5 kg load hangs on air: the supervisor's job is to notice, within the sample it is
+read, anything that makes the next command untrustworthy, and to name it.  Checks, in
+the order they run each sample (thresholds from `SupervisorConfig`, docs/runtime.md):
+
+1. I/O watchdog: a failed read or write is tolerated (the runner drives the safe
+   balance for that sample) until no valid exchange has happened for
+   ``watchdog_timeout_s``; then trip.
+2. Sensor validity, per sensor, on its raw voltage: NaN/inf; outside the span widened
+   by ``v_margin`` (a 0 V live-zero pressure reading is a broken wire); bit-identical
+   for ``stuck_samples`` samples in a row (a frozen conditioner or ADC).
+3. Soft stroke limits on the position; pressure limits on each chamber; the supply
+   check: eqs. (1)-(2) keep the set-points' mean u1/2 + u2/(2*1.1) at Peq whatever the
+   command, so a mean chamber pressure (p1 + p2/rod_gain)/2 below
+   ``supply_check_fraction`` x Peq means the supply is gone (on the twin it falls from
+   Peq to under half of it within one sample of the loss).
+4. Estimator sanity (self-tuning): b2 > 0, |a1| < 1, balance inside the valve span.
+
+The first failing check trips: the supervisor latches a `Trip` (its reason, check
+name and time) and stays tripped.  The safe state holds "the last validated balance":
+the preset's (or configured) balance until the estimator has run
+``estimator_warmup_samples`` samples with sane estimates, then the latest sane estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pneutune.devices import Transducer
+from pneutune.measurement import Measurement
+from pneutune.runtime.config import SENSOR_ROLES, SupervisorConfig
+
+_VOLT_FIELD = {"position": "position_v", "p1": "p1_v", "p2": "p2_v", "force": "force_v"}
+
+
+@dataclass(frozen=True)
+class Trip:
+    """Why a run stopped: the check that failed, a one-line reason, when (s since start)."""
+
+    check: str  #: watchdog | sensor-nan | sensor-range | sensor-stuck | stroke | pressure | supply | estimator | overrun | interrupt
+    reason: str  #: human-readable, one line, with the numbers
+    time_s: float  #: run time of the sample that tripped (s)
+
+
+class Supervisor:
+    """Per-sample safety checks with a latched trip (see the module docstring).
+
+    Parameters
+    ----------
+    config:
+        Thresholds.
+    transducers:
+        Role -> volts/units map of each sensor (for the range check).
+    stroke_mm:
+        Usable stroke (mm); soft limits are ``[margin, stroke - margin]``.
+    u_prime_limits_kpa:
+        The valve span (u'_min, u'_max) (kPa) a balance estimate must lie in.
+    initial_balance_kpa:
+        Balance (kPa) the safe state holds until an estimate is validated.
+    p_eq_kpa, rod_gain:
+        The valve map's Peq (kPa) and rod-side gain, for the supply check.
+    """
+
+    def __init__(
+        self,
+        config: SupervisorConfig,
+        transducers: dict[str, Transducer],
+        stroke_mm: float,
+        u_prime_limits_kpa: tuple[float, float],
+        initial_balance_kpa: float,
+        p_eq_kpa: float,
+        rod_gain: float = 1.1,
+    ) -> None:
+        if not (math.isfinite(stroke_mm) and stroke_mm > 2 * config.stroke_margin_mm):
+            raise ValueError(f"stroke_mm = {stroke_mm!r} leaves no room inside margins of {config.stroke_margin_mm} mm")
+        lo, hi = u_prime_limits_kpa
+        if not (math.isfinite(initial_balance_kpa) and lo <= initial_balance_kpa <= hi):
+            raise ValueError(
+                f"initial balance {initial_balance_kpa!r} kPa is outside the valve span [{lo:.1f}, {hi:.1f}] kPa"
+            )
+        self.config = config
+        self.transducers = transducers
+        self.stroke_min_mm = config.stroke_margin_mm
+        self.stroke_max_mm = stroke_mm - config.stroke_margin_mm
+        self.u_prime_limits_kpa = (float(lo), float(hi))
+        self.p_eq_kpa, self.rod_gain = float(p_eq_kpa), float(rod_gain)
+        self.safe_balance_kpa = float(initial_balance_kpa)  #: what the safe state holds now
+        self.trip: Trip | None = None  #: the latched trip, None while healthy
+        self.io_misses = 0  #: failed exchanges so far
+        self._last_good_io_s: float | None = None
+        self._last_volts: dict[str, float] = {}
+        self._same_count: dict[str, int] = {r: 0 for r in SENSOR_ROLES}
+        self._sane_estimates = 0
+
+    # ------------------------------------------------------------------ state
+
+    @property
+    def tripped(self) -> bool:
+        """True once any check has failed (latched)."""
+        return self.trip is not None
+
+    @property
+    def state(self) -> str:
+        """"ok" or "tripped"."""
+        return "tripped" if self.trip else "ok"
+
+    def _trip(self, check: str, reason: str, time_s: float) -> Trip:
+        if self.trip is None:
+            self.trip = Trip(check, reason, time_s)
+        return self.trip
+
+    def force_trip(self, check: str, reason: str, time_s: float) -> Trip:
+        """Trip for a reason found outside the supervisor (an overrun, an interrupt)."""
+        return self._trip(check, reason, time_s)
+
+    # ------------------------------------------------------------------ I/O watchdog
+
+    def start(self, now_s: float) -> None:
+        """Arm the watchdog: the timeout counts from `now_s` (clock s)."""
+        self._last_good_io_s = now_s
+
+    def io_ok(self, now_s: float) -> None:
+        """Record a successful exchange at `now_s` (clock s)."""
+        self._last_good_io_s = now_s
+
+    def io_failed(self, error: BaseException, now_s: float, time_s: float) -> Trip | None:
+        """Record a failed exchange; trip once nothing has succeeded for the watchdog timeout."""
+        self.io_misses += 1
+        if self._last_good_io_s is None:
+            self._last_good_io_s = now_s
+        silent = now_s - self._last_good_io_s
+        if silent >= self.config.watchdog_timeout_s:
+            return self._trip(
+                "watchdog",
+                f"I/O watchdog: no valid exchange for {silent * 1e3:.0f} ms "
+                f"(timeout {self.config.watchdog_timeout_s * 1e3:.0f} ms); last error: {_one_line(error)}",
+                time_s,
+            )
+        return None
+
+    # ------------------------------------------------------------------ measurement checks
+
+    def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:
+        """Sensor validity (NaN, range, stuck), soft stroke limits and pressure limits."""
+        for role in SENSOR_ROLES:
+            v = getattr(m, _VOLT_FIELD[role])
+            t = self.transducers[role]
+            if not math.isfinite(v):
+                return self._trip("sensor-nan", f"{role} sensor reads {v!r} V (not a number)", time_s)
+            if not t.volts_valid(v):
+                lo, hi = sorted((t.v_lo, t.v_hi))
+                hint = " (wire break?)" if min(t.v_lo, t.v_hi) > 0 and v < min(t.v_lo, t.v_hi) - t.v_margin else ""
+                return self._trip(
+                    "sensor-range",
+                    f"{role} sensor reads {v:.3f} V, outside its valid span "
+                    f"[{lo - t.v_margin:.2f}, {hi + t.v_margin:.2f}] V{hint}",
+                    time_s,
+                )
+            if self._last_volts.get(role) == v:
+                self._same_count[role] += 1
+            else:
+                self._same_count[role] = 1
+            self._last_volts[role] = v
+            if self._same_count[role] >= self.config.stuck_samples:
+                return self._trip(
+                    "sensor-stuck",
+                    f"{role} sensor stuck at {v:.6g} V for {self._same_count[role]} samples",
+                    time_s,
+                )
+        y = m.position_mm
+        if not (self.stroke_min_mm <= y <= self.stroke_max_mm):
+            return self._trip(
+                "stroke",
+                f"position {y:.2f} mm outside the soft stroke limits [{self.stroke_min_mm:.2f}, {self.stroke_max_mm:.2f}] mm",
+                time_s,
+            )
+        for name, p in (("p1", m.p1_kpa), ("p2", m.p2_kpa)):
+            if not (self.config.p_min_kpa <= p <= self.config.p_max_kpa):
+                what = "below" if p < self.config.p_min_kpa else "above"
+                return self._trip(
+                    "pressure",
+                    f"{name} = {p:.1f} kPa {what} the pressure limits "
+                    f"[{self.config.p_min_kpa:.0f}, {self.config.p_max_kpa:.0f}] kPa",
+                    time_s,
+                )
+        p_mean = 0.5 * (m.p1_kpa + m.p2_kpa / self.rod_gain)
+        p_floor = self.config.supply_check_fraction * self.p_eq_kpa
+        if p_mean < p_floor:
+            return self._trip(
+                "supply",
+                f"mean chamber pressure (p1 + p2/{self.rod_gain:g})/2 = {p_mean:.1f} kPa below "
+                f"{p_floor:.1f} kPa ({self.config.supply_check_fraction:g} x Peq {self.p_eq_kpa:.1f}): supply lost?",
+                time_s,
+            )
+        return None
+
+    # ------------------------------------------------------------------ estimator checks
+
+    def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
+        """Estimator sanity: b2 > 0, |a1| < 1, balance inside the valve span; a sane one may become the safe balance."""
+        lo, hi = self.u_prime_limits_kpa
+        bad = None
+        if not (math.isfinite(b2) and b2 > 0):
+            bad = f"b2 = {b2!r} (must be > 0)"
+        elif not (math.isfinite(a1) and abs(a1) < 1):
+            bad = f"a1 = {a1!r} (|a1| must be < 1)"
+        elif not (math.isfinite(balance_kpa) and lo <= balance_kpa <= hi):
+            bad = f"balance = {balance_kpa!r} kPa (outside the valve span [{lo:.1f}, {hi:.1f}] kPa)"
+        if bad:
+            return self._trip("estimator", f"estimator insane: {bad}", time_s)
+        self._sane_estimates += 1
+        if self._sane_estimates > self.config.estimator_warmup_samples:
+            self.safe_balance_kpa = float(balance_kpa)
+        return None
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception as one short line (pymodbus messages can span lines)."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 160 else text[:157] + "..."
