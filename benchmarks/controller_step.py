@@ -6,6 +6,8 @@ control law, clipping) against padasip's bare 3-parameter RLS update.  Goal: rat
 
     .venv/bin/pip install padasip   # the 'bench' extra
     .venv/bin/python benchmarks/controller_step.py
+
+It then prints the C core's STR step (benchmarks/controller_step_c.py) next to the Python one.
 """
 
 from __future__ import annotations
@@ -100,5 +102,14 @@ def main() -> None:
     print(f"ratio STR step / padasip adapt: {t_str / t_pad:.3f}   (goal <= 1.0)")
 
 
-if __name__ == "__main__":
+def main_with_c() -> None:
+    """The Python numbers above, then the C core's STR step (issue 6), timed by a loop inside C."""
     main()
+    print()
+    import controller_step_c  # the sibling script: benchmarks/ is on sys.path when run as a script
+
+    controller_step_c.main()
+
+
+if __name__ == "__main__":
+    main_with_c()

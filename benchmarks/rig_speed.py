@@ -19,7 +19,7 @@ import numpy as np
 from pneutune.control.valves import ValveMap
 from pneutune.reference import Reference
 from pneutune.rig import AIRPEL, LIP_SEAL, Rig
-from pneutune.rig.calibration import KP_PAPER, PWithBalance
+from pneutune.control import PAPER_KP, ProportionalController
 from pneutune.simulation import run_closed_loop
 
 DURATION_S = 10.0
@@ -30,7 +30,7 @@ def run(params, integrator: str, amplitude_mm: float = 5.0):
     y0 = 0.5 * params.stroke_mm
     rig.reset(position_mm=y0)
     ref = Reference("square", amplitude_mm, 0.25)
-    ctrl = PWithBalance(KP_PAPER, rig.balance_kpa)
+    ctrl = ProportionalController(PAPER_KP, balance_kpa=rig.balance_kpa)
     t0 = time.perf_counter()
     tr = run_closed_loop(rig, ctrl, ValveMap.for_rig(params), lambda t: y0 + ref(t), DURATION_S)
     return time.perf_counter() - t0, tr

@@ -6,6 +6,7 @@ app and turns expected errors into one line on stderr and a non-zero exit.
 
 from __future__ import annotations
 
+import enum
 import sys
 
 import typer
@@ -21,6 +22,21 @@ app = typer.Typer(
 )
 
 
+class Cylinder(str, enum.Enum):
+    """The paper's two cylinders (Table I), by command-line name."""
+
+    airpel = "airpel"
+    lip_seal = "lip-seal"
+
+
+class ControllerKind(str, enum.Enum):
+    """The paper's three controllers, by command-line name."""
+
+    p = "p"
+    pole_placement = "pole-placement"
+    self_tuning = "self-tuning"
+
+
 @app.callback()
 def _root() -> None:
     """Self-tuning control of pneumatic servo actuators."""
@@ -32,25 +48,29 @@ def version() -> None:
     typer.echo(__version__)
 
 
-def _register() -> None:
-    """Attach the commands that live next to the code they drive."""
-    import importlib
+_registered = False
 
-    for mod in ("pneutune.experiments.cli", "pneutune.runtime.cli"):
-        try:
-            m = importlib.import_module(mod)
-        except ModuleNotFoundError as exc:  # room not built yet
-            if exc.name != mod:
-                raise
-            continue
-        m.register(app)
+
+def _register() -> None:
+    """Attach the commands that live next to the code they drive (once)."""
+    global _registered
+    if _registered:
+        return
+    from pneutune.experiments import cli as experiments_cli
+    from pneutune.runtime import cli as runtime_cli
+
+    experiments_cli.register(app)
+    runtime_cli.register(app)
+    _registered = True
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app; a usage or config error is one line on stderr, exit 2."""
     _register()
     try:
-        app(args=argv, prog_name="pneutune", standalone_mode=False)
+        # Without standalone mode click returns typer.Exit's code instead of exiting.
+        rc = app(args=argv, prog_name="pneutune", standalone_mode=False)
+        return rc if isinstance(rc, int) else 0
     except SystemExit as exc:
         return int(exc.code or 0)
     except typer.Abort:
@@ -65,7 +85,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError, KeyError) as exc:
         typer.echo(f"pneutune: {exc}", err=True)
         return 2
-    return 0
 
 
 def run() -> None:

@@ -1,12 +1,21 @@
 """SelfTuningController on linear integrating plants (eq. 11) and against a NumPy restatement of the paper."""
 
+import dataclasses
+import inspect
 import math
 
 import numpy as np
 import pytest
 from _plants import run_linear, square_reference
 
-from pneutune.control import PAPER_POLES, Estimate, SelfTuningController, poly_from_roots, sylvester_matrix
+from pneutune.control import (
+    PAPER_POLES,
+    Estimate,
+    SelfTuningConfig,
+    SelfTuningController,
+    poly_from_roots,
+    sylvester_matrix,
+)
 from pneutune.control import _kernels as K
 
 
@@ -149,6 +158,32 @@ def test_bad_arguments():
         SelfTuningController(controller_radius=1.5)
     with pytest.raises(ValueError, match="position_mm"):
         SelfTuningController().step(0.0, float("nan"))
+
+
+def test_config_takes_the_controllers_arguments():
+    """SelfTuningConfig's constructor: SelfTuningController's arguments, kinds and defaults."""
+    ctrl = inspect.signature(SelfTuningController.__init__).parameters
+    cfg = inspect.signature(SelfTuningConfig).parameters
+    assert list(cfg) == [name for name in ctrl if name != "self"]
+    for name, p in cfg.items():
+        assert (p.kind, p.default) == (ctrl[name].kind, ctrl[name].default), name
+
+
+def test_config_holds_the_checked_settings_with_defaults_resolved():
+    s = SelfTuningController(observer_poles=[0.3], limits_kpa=[-300, 500], covariance0=2.0, directional=0)
+    c = s.config
+    assert c.limits_kpa == (-300.0, 500.0) and c.balance0_kpa == 100.0 and c.balance_bounds_kpa == (-300.0, 500.0)
+    assert c.max_trace == 3.0 and c.directional is False and c.observer_poles == (0.3 + 0j,)
+    np.testing.assert_array_equal(c.covariance0, 2.0 * np.eye(3))
+    np.testing.assert_array_equal(c.Am, np.convolve(poly_from_roots(PAPER_POLES), [1.0, -0.3]))
+    assert s.Am is c.Am and s.limits_kpa == c.limits_kpa
+    with pytest.raises(ValueError):
+        c.covariance0[0, 0] = 1.0  # arrays are read-only
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.forgetting = 0.5
+    assert dataclasses.replace(c, forgetting=0.99).forgetting == 0.99
+    with pytest.raises(ValueError, match="forgetting"):
+        dataclasses.replace(c, forgetting=1.5)  # checked again
 
 
 # --- lockstep against the paper's equations --------------------------------------------------------

@@ -6,6 +6,7 @@ through its Python binding next to `pneutune.control.SelfTuningController` on fr
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 import subprocess
@@ -55,6 +56,14 @@ def test_signature_matches_the_python_controller():
             continue
         assert c[name].kind == p.kind, name
         assert c[name].default == p.default, name
+
+
+def test_config_is_the_python_controllers():
+    """Both controllers build from one SelfTuningConfig: the same checked settings."""
+    kwargs = {"observer_poles": (0.3,), "limits_kpa": (-150.0, 260.0), "covariance0": [0.1, 0.001, 50.0]}
+    py, c = SelfTuningController(**kwargs).config, CSelfTuningController(**kwargs).config
+    for f in dataclasses.fields(py):
+        assert np.array_equal(getattr(c, f.name), getattr(py, f.name)), f.name
 
 
 @pytest.mark.parametrize(

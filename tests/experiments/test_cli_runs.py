@@ -40,3 +40,21 @@ def test_errors_are_one_line(args, needle, tmp_path):
     lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
     assert len(lines) == 1, r.stderr
     assert needle in lines[0]
+
+
+def test_identify_fits_the_longest_unbroken_stretch_of_a_log_with_gaps(tmp_path):
+    csv = tmp_path / "run.csv"
+    r = _cli("simulate", "--controller", "p", "--reference", "square:5@0.25", "--duration", "24", "--out", str(csv))
+    assert r.returncode == 0, r.stderr
+    lines = csv.read_text().splitlines()
+    cols = lines[0].split(",")
+    j = cols.index("position_mm")
+    row = lines[30].split(",")
+    row[j] = "nan"  # an I/O miss, as a run log records it
+    lines[30] = ",".join(row)
+    csv.write_text("\n".join(lines) + "\n")
+    r = _cli("identify", str(csv))
+    assert r.returncode == 0, r.stderr
+    assert "longest unbroken stretch" in r.stdout
+    a1 = float(next(line.split()[1] for line in r.stdout.splitlines() if line.startswith("a1")))
+    assert -0.85 < a1 < -0.65

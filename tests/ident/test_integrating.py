@@ -37,3 +37,12 @@ def test_unidentifiable_data_say_why():
         fit_integrating_model([np.nan] * 50, np.zeros(50))
     with pytest.raises(ValueError, match="length"):
         fit_integrating_model(np.zeros(50), np.zeros(40))
+
+
+def test_longest_finite_run_skips_gaps():
+    from pneutune.ident import longest_finite_run
+
+    y = np.array([1.0, np.nan, 2, 3, 4, 5, np.nan, 6, 7])
+    u = np.array([1.0, 1, 1, 1, 1, 1, 1, np.nan, 1])
+    assert longest_finite_run(y, u) == slice(2, 6)
+    assert longest_finite_run(np.array([np.nan])) == slice(0, 0)

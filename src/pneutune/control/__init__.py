@@ -4,15 +4,18 @@
 - `RecursiveLeastSquares`: RLS with directional forgetting and safeguards;
 - `ProportionalController`, `PolePlacementController`, `SelfTuningController`: the paper's
   three controllers, one step protocol ``step(reference_mm, position_mm) -> u_prime_kpa``;
+  `SelfTuningConfig`: the self-tuner's checked settings (shared with the C core's binding);
 - `ValveMap`: eqs. (1)-(3).
 """
 
 from pneutune.control.controllers import (
     DEFAULT_LIMITS_KPA,
+    PAPER_KP,
     PAPER_POLES,
     Estimate,
     PolePlacementController,
     ProportionalController,
+    SelfTuningConfig,
     SelfTuningController,
 )
 from pneutune.control.polynomials import (
@@ -31,10 +34,12 @@ __all__ = [
     "DEFAULT_LIMITS_KPA",
     "DiophantineError",
     "Estimate",
+    "PAPER_KP",
     "PAPER_POLES",
     "PolePlacementController",
     "ProportionalController",
     "RecursiveLeastSquares",
+    "SelfTuningConfig",
     "SelfTuningController",
     "ValveMap",
     "conditioning",

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from dataclasses import KW_ONLY, dataclass, field
 
 import numpy as np
 
@@ -46,11 +47,19 @@ from pneutune.control.polynomials import (
     polymul,
     solve_diophantine,
 )
-from pneutune.control.rls import RecursiveLeastSquares
+from pneutune.control.rls import (
+    RecursiveLeastSquares,
+    _check_dead_zone,
+    _check_forgetting,
+    _check_max_trace,
+    _covariance_matrix,
+)
 from pneutune.control.valves import ValveMap
 
 #: The paper's closed-loop poles (Section III-B): 0.4 +- 0.1i.
 PAPER_POLES = (0.4 + 0.1j, 0.4 - 0.1j)
+#: The paper's proportional gain (Fig. 5: "the smallest steady-state error and fastest response"), kPa/mm.
+PAPER_KP = 2.5
 #: Default command limits (kPa): the paper's mapping with Peq = 202 kPa and a 7 bar supply, about +-404.
 DEFAULT_LIMITS_KPA = ValveMap(p_eq_kpa=202.0, supply_kpa=700.0).limits_kpa
 
@@ -76,6 +85,25 @@ def _finite(name: str, value) -> float:
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return v
+
+
+def _pair(name: str, pair) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in pair)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (lo, hi), got {pair!r}") from None
+    if not (lo <= hi) or math.isnan(lo) or math.isnan(hi):
+        raise ValueError(f"{name} must satisfy lo <= hi, got {pair!r}")
+    return lo, hi
+
+
+def _closed_loop(poles, observer_poles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Ac, Ao, Am = Ac Ao) from the closed-loop and observer poles."""
+    Ac = poly_from_roots(poles, "poles")
+    if len(Ac) < 2:
+        raise ValueError("poles must hold at least one closed-loop pole")
+    Ao = poly_from_roots(observer_poles, "observer_poles")
+    return Ac, Ao, polymul(Ac, Ao)
 
 
 def _check_step(reference_mm, position_mm) -> tuple[float, float]:
@@ -162,11 +190,7 @@ class PolePlacementController:
     ) -> None:
         self.A = as_poly("A", A)
         self.B = as_poly("B", B)
-        self.Ac = poly_from_roots(poles, "poles")
-        if len(self.Ac) < 2:
-            raise ValueError("poles must hold at least one closed-loop pole")
-        self.Ao = poly_from_roots(observer_poles, "observer_poles")
-        self.Am = polymul(self.Ac, self.Ao)
+        self.Ac, self.Ao, self.Am = _closed_loop(poles, observer_poles)
         self.nyquist_zero = bool(nyquist_zero)
         Bd = polymul(self.B, [1.0, 1.0]) if self.nyquist_zero else self.B
         F, g = solve_diophantine(self.A, Bd, self.Am, max_condition=max_condition)
@@ -236,6 +260,113 @@ class PolePlacementController:
         return up
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+#: SelfTuningController's default initial covariance of theta = [-a1, b2, d]: the diagonal.
+_DEFAULT_COVARIANCE0 = (0.5**2, 0.05**2, 10.0**2)
+
+
+@dataclass(frozen=True, eq=False)
+class SelfTuningConfig:
+    """The self-tuning controller's settings, checked, with the values derived from them.
+
+    The one place where the arguments of `SelfTuningController` and of its C twin
+    `pneutune.embedded.CSelfTuningController` are validated: the constructor takes their
+    arguments (same names, same defaults, meanings as in `SelfTuningController`) and raises
+    ValueError naming a bad one.  After construction every field holds the checked value,
+    defaults resolved:
+
+    - ``poles``, ``observer_poles``: tuples of complex;
+    - ``limits_kpa``, ``a1_bounds``, ``b2_bounds``, ``balance_bounds_kpa``: (lo, hi) floats
+      (the balance bounds the command limits unless given);
+    - ``balance0_kpa``: float (mid-span of the limits unless given);
+    - ``covariance0``: 3x3 array, checked finite, symmetric (to 1e-12) and positive definite
+      (the estimators use 0.5 (P + P^T));
+    - ``max_trace``: float (3 unless given);
+    - ``Ac``, ``Ao``, ``Am`` (derived): prod (1 - p z^-1) over ``poles``, over
+      ``observer_poles``, and Am = Ac Ao, ascending powers of z^-1.
+
+    Arrays are read-only.  ``dataclasses.replace(config, forgetting=0.99)`` checks again.
+    """
+
+    poles: tuple = PAPER_POLES
+    _: KW_ONLY
+    observer_poles: tuple = ()
+    limits_kpa: tuple[float, float] | None = None
+    a1_0: float = -0.5
+    b2_0: float = 0.03
+    balance0_kpa: float | None = None
+    covariance0: np.ndarray | None = None
+    forgetting: float = 0.98
+    directional: bool = True
+    max_trace: float | None = None
+    dead_zone_mm: float = 0.0
+    a1_bounds: tuple[float, float] = (-0.99, 0.99)
+    b2_bounds: tuple[float, float] = (1e-4, 1.0)
+    balance_bounds_kpa: tuple[float, float] | None = None
+    project: bool = True
+    max_condition: float = MAX_CONDITION
+    controller_radius: float = 0.99
+    nyquist_zero: bool = False
+    anti_windup: bool = True
+    Ac: np.ndarray = field(init=False)
+    Ao: np.ndarray = field(init=False)
+    Am: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        limits = _limits(self.limits_kpa)
+        nyquist_zero = bool(self.nyquist_zero)
+        n = 5 if nyquist_zero else 4  # coefficients of Am the integrating model allows
+        poles = tuple(complex(p) for p in self.poles)
+        observer_poles = tuple(complex(p) for p in self.observer_poles)
+        Ac, Ao, Am = _closed_loop(poles, observer_poles)
+        if len(Am) > n:
+            raise ValueError(
+                f"poles plus observer_poles number {len(Am) - 1}; the integrating model allows at most "
+                f"{n - 1}{' with nyquist_zero' if nyquist_zero else ' (4 with nyquist_zero=True)'}"
+            )
+        if len(Ao) > 3:  # the law keeps two past commands: Ao of degree 3 would be truncated
+            raise ValueError(f"observer_poles number {len(Ao) - 1}; the self-tuning law allows at most 2")
+        a1_0 = _finite("a1_0", self.a1_0)
+        b2_0 = _finite("b2_0", self.b2_0)
+        if b2_0 <= 0:
+            raise ValueError(f"b2_0 must be > 0 (mm per kPa per sample^2), got {b2_0!r}")
+        lo_u, hi_u = limits
+        bal0 = 0.5 * (lo_u + hi_u) if self.balance0_kpa is None else _finite("balance0_kpa", self.balance0_kpa)
+        a1_lo, a1_hi = _pair("a1_bounds", self.a1_bounds)
+        b2_lo, b2_hi = _pair("b2_bounds", self.b2_bounds)
+        if b2_lo <= 0:
+            raise ValueError(f"b2_bounds must be positive (the sign of the gain is known), got {self.b2_bounds!r}")
+        bb = self.balance_bounds_kpa
+        b_lo, b_hi = limits if bb is None else _pair("balance_bounds_kpa", bb)
+        project = bool(self.project)
+        if project and not (a1_lo <= a1_0 <= a1_hi and b2_lo <= b2_0 <= b2_hi and b_lo <= bal0 <= b_hi):
+            raise ValueError("the initial estimates a1_0, b2_0, balance0_kpa lie outside their bounds")
+        forgetting = _check_forgetting(self.forgetting)
+        cov = _covariance_matrix(3, _DEFAULT_COVARIANCE0 if self.covariance0 is None else self.covariance0)
+        max_trace = _check_max_trace(3, self.max_trace)
+        dead_zone = _check_dead_zone(self.dead_zone_mm)
+        max_condition = float(self.max_condition)
+        if not max_condition > 0:
+            raise ValueError(f"max_condition must be > 0, got {self.max_condition!r}")
+        radius = _finite("controller_radius", self.controller_radius)
+        if not 0 < radius <= 1:
+            raise ValueError(f"controller_radius must be in (0, 1], got {self.controller_radius!r}")
+        checked = dict(
+            poles=poles, observer_poles=observer_poles, limits_kpa=limits, a1_0=a1_0, b2_0=b2_0, balance0_kpa=bal0,
+            covariance0=_read_only(cov), forgetting=forgetting, directional=bool(self.directional),
+            max_trace=max_trace, dead_zone_mm=dead_zone, a1_bounds=(a1_lo, a1_hi), b2_bounds=(b2_lo, b2_hi),
+            balance_bounds_kpa=(b_lo, b_hi), project=project, max_condition=max_condition, controller_radius=radius,
+            nyquist_zero=nyquist_zero, anti_windup=bool(self.anti_windup),
+            Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am),
+        )
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)  # frozen: set once, here
+
+
 class SelfTuningController:
     """The paper's self-tuning pole placement with balance estimation (Section III-C, Fig. 8).
 
@@ -251,6 +382,10 @@ class SelfTuningController:
        |z| < controller_radius — otherwise the last good design stays (``design_ok`` False,
        ``rejected_designs`` counts it);
     4. the law of the module docstring with the current balance estimate, clipped to the limits.
+
+    The arguments are checked by `SelfTuningConfig` (shared with the C core's
+    binding); ``config`` holds the result, read-only: every setting with its default resolved
+    (limits, initial balance, balance bounds, trace bound), Ac, Ao, Am and the 3x3 covariance0.
 
     Parameters
     ----------
@@ -308,82 +443,49 @@ class SelfTuningController:
         nyquist_zero: bool = False,
         anti_windup: bool = True,
     ) -> None:
-        self.limits_kpa = _limits(limits_kpa)
-        lo_u, hi_u = self.limits_kpa
-        self.nyquist_zero = bool(nyquist_zero)
-        n = 5 if self.nyquist_zero else 4
-        self.Ac = poly_from_roots(poles, "poles")
-        if len(self.Ac) < 2:
-            raise ValueError("poles must hold at least one closed-loop pole")
-        self.Ao = poly_from_roots(observer_poles, "observer_poles")
-        self.Am = polymul(self.Ac, self.Ao)
-        if len(self.Am) > n:
-            raise ValueError(
-                f"poles plus observer_poles number {len(self.Am) - 1}; the integrating model allows at most "
-                f"{n - 1}{' with nyquist_zero' if self.nyquist_zero else ' (4 with nyquist_zero=True)'}"
-            )
-        if len(self.Ao) > 3:  # the law keeps two past commands: Ao of degree 3 would be truncated
-            raise ValueError(f"observer_poles number {len(self.Ao) - 1}; the self-tuning law allows at most 2")
-        a1_0 = _finite("a1_0", a1_0)
-        b2_0 = _finite("b2_0", b2_0)
-        if b2_0 <= 0:
-            raise ValueError(f"b2_0 must be > 0 (mm per kPa per sample^2), got {b2_0!r}")
-        bal0 = 0.5 * (lo_u + hi_u) if balance0_kpa is None else _finite("balance0_kpa", balance0_kpa)
-        a1_lo, a1_hi = self._pair("a1_bounds", a1_bounds)
-        b2_lo, b2_hi = self._pair("b2_bounds", b2_bounds)
-        if b2_lo <= 0:
-            raise ValueError(f"b2_bounds must be positive (the sign of the gain is known), got {b2_bounds!r}")
-        b_lo, b_hi = self.limits_kpa if balance_bounds_kpa is None else self._pair("balance_bounds_kpa",
-                                                                                 balance_bounds_kpa)
-        if project and not (a1_lo <= a1_0 <= a1_hi and b2_lo <= b2_0 <= b2_hi and b_lo <= bal0 <= b_hi):
-            raise ValueError("the initial estimates a1_0, b2_0, balance0_kpa lie outside their bounds")
-        cov = np.array([0.5**2, 0.05**2, 10.0**2]) if covariance0 is None else covariance0
-        bounds = ((-a1_hi, b2_lo, -np.inf), (-a1_lo, b2_hi, np.inf)) if project else None
+        cfg = SelfTuningConfig(
+            poles, observer_poles=observer_poles, limits_kpa=limits_kpa, a1_0=a1_0, b2_0=b2_0,
+            balance0_kpa=balance0_kpa, covariance0=covariance0, forgetting=forgetting, directional=directional,
+            max_trace=max_trace, dead_zone_mm=dead_zone_mm, a1_bounds=a1_bounds, b2_bounds=b2_bounds,
+            balance_bounds_kpa=balance_bounds_kpa, project=project, max_condition=max_condition,
+            controller_radius=controller_radius, nyquist_zero=nyquist_zero, anti_windup=anti_windup,
+        )
+        self.config = cfg
+        self.limits_kpa = cfg.limits_kpa
+        self.nyquist_zero = cfg.nyquist_zero
+        self.Ac, self.Ao, self.Am = cfg.Ac, cfg.Ao, cfg.Am
+        (a1_lo, a1_hi), (b2_lo, b2_hi) = cfg.a1_bounds, cfg.b2_bounds
+        bounds = ((-a1_hi, b2_lo, -np.inf), (-a1_lo, b2_hi, np.inf)) if cfg.project else None
         self.rls = RecursiveLeastSquares(
             3,
-            forgetting,
-            theta0=[-a1_0, b2_0, -b2_0 * bal0],
-            covariance0=cov,
-            directional=directional,
-            max_trace=max_trace,
-            dead_zone=dead_zone_mm,
+            cfg.forgetting,
+            theta0=[-cfg.a1_0, cfg.b2_0, -cfg.b2_0 * cfg.balance0_kpa],
+            covariance0=cfg.covariance0,
+            directional=cfg.directional,
+            max_trace=cfg.max_trace,
+            dead_zone=cfg.dead_zone_mm,
             bounds=bounds,
         )
-        if not (max_condition > 0):
-            raise ValueError(f"max_condition must be > 0, got {max_condition!r}")
-        radius = _finite("controller_radius", controller_radius)
-        if not 0 < radius <= 1:
-            raise ValueError(f"controller_radius must be in (0, 1], got {controller_radius!r}")
         self._dcfg = np.zeros(K.N_DCFG)
         self._dcfg[K.D_NYQ] = 1.0 if self.nyquist_zero else 0.0
-        self._dcfg[K.D_MAX_COND] = float(max_condition)
-        self._dcfg[K.D_RADIUS] = radius
-        self._dcfg[K.D_ULO], self._dcfg[K.D_UHI] = lo_u, hi_u
-        self._dcfg[K.D_BLO], self._dcfg[K.D_BHI] = b_lo, b_hi
-        self._dcfg[K.D_PROJECT_BAL] = 1.0 if project else 0.0
-        self._dcfg[K.D_ANTIWINDUP] = 1.0 if anti_windup else 0.0
+        self._dcfg[K.D_MAX_COND] = cfg.max_condition
+        self._dcfg[K.D_RADIUS] = cfg.controller_radius
+        self._dcfg[K.D_ULO], self._dcfg[K.D_UHI] = cfg.limits_kpa
+        self._dcfg[K.D_BLO], self._dcfg[K.D_BHI] = cfg.balance_bounds_kpa
+        self._dcfg[K.D_PROJECT_BAL] = 1.0 if cfg.project else 0.0
+        self._dcfg[K.D_ANTIWINDUP] = 1.0 if cfg.anti_windup else 0.0
         self._poly = np.zeros((K.N_PROWS, 5))
         self._poly[K.P_AM, : len(self.Am)] = self.Am
         self._poly[K.P_AO, : len(self.Ao)] = self.Ao
         self._gj = np.zeros((5, 11))
         self._hist = np.zeros(K.N_HIST)
-        code, _ = K.str_design(a1_0, b2_0, self._poly, self._dcfg, self._gj)
+        code, _ = K.str_design(cfg.a1_0, cfg.b2_0, self._poly, self._dcfg, self._gj)
         if code != K.REASON_OK:
             raise ValueError(f"the initial estimates give a rejected design: {K.REASONS[code]}")
         self._F0 = self._poly[K.P_FC].copy()
         self._G0 = self._poly[K.P_GC].copy()
-        self._bal0 = bal0
+        self._bal0 = cfg.balance0_kpa
         self.reset()
-
-    @staticmethod
-    def _pair(name: str, pair) -> tuple[float, float]:
-        try:
-            lo, hi = (float(v) for v in pair)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a pair (lo, hi), got {pair!r}") from None
-        if not (lo <= hi) or math.isnan(lo) or math.isnan(hi):
-            raise ValueError(f"{name} must satisfy lo <= hi, got {pair!r}")
-        return lo, hi
 
     def reset(self) -> None:
         """Back to the initial estimates, covariance and design; histories and counters cleared."""

@@ -48,7 +48,9 @@ def _check_forgetting(forgetting) -> float:
     return lam
 
 
-def _covariance0(n: int, covariance0) -> np.ndarray:
+def _covariance_matrix(n: int, covariance0) -> np.ndarray:
+    """covariance0 as an n x n matrix (scalar c -> c I, vector -> diag), checked finite, symmetric
+    (to 1e-12) and positive definite; not yet symmetrised."""
     c = np.asarray(covariance0, dtype=float)
     if c.ndim == 0:
         P0 = np.eye(n) * float(c)
@@ -68,7 +70,21 @@ def _covariance0(n: int, covariance0) -> np.ndarray:
         np.linalg.cholesky(P0)
     except np.linalg.LinAlgError:
         raise ValueError("covariance0 must be positive definite") from None
-    return 0.5 * (P0 + P0.T)
+    return P0
+
+
+def _check_max_trace(n: int, max_trace) -> float:
+    mt = float(n) if max_trace is None else float(max_trace)
+    if not mt > 0:
+        raise ValueError(f"max_trace must be > 0 (math.inf disables it), got {max_trace!r}")
+    return mt
+
+
+def _check_dead_zone(dead_zone) -> float:
+    dz = float(dead_zone)
+    if not (dz >= 0.0 and math.isfinite(dz)):
+        raise ValueError(f"dead_zone must be finite and >= 0, got {dead_zone!r}")
+    return dz
 
 
 class RecursiveLeastSquares:
@@ -123,17 +139,14 @@ class RecursiveLeastSquares:
         n = int(n_params)
         self.n_params = n
         lam = _check_forgetting(forgetting)
-        P0 = _covariance0(n, covariance0)
+        P0 = _covariance_matrix(n, covariance0)
+        P0 = 0.5 * (P0 + P0.T)  # exactly symmetric
         s = np.sqrt(np.diag(P0))
         th0 = np.zeros(n) if theta0 is None else np.asarray(theta0, dtype=float).ravel()
         if th0.shape != (n,) or not np.all(np.isfinite(th0)):
             raise ValueError(f"theta0 must be {n} finite numbers, got {theta0!r}")
-        mt = float(n) if max_trace is None else float(max_trace)
-        if not mt > 0:
-            raise ValueError(f"max_trace must be > 0 (math.inf disables it), got {max_trace!r}")
-        dz = float(dead_zone)
-        if not (dz >= 0.0 and math.isfinite(dz)):
-            raise ValueError(f"dead_zone must be finite and >= 0, got {dead_zone!r}")
+        mt = _check_max_trace(n, max_trace)
+        dz = _check_dead_zone(dead_zone)
         if not (pd_tol >= 0.0 and math.isfinite(pd_tol)):
             raise ValueError(f"pd_tol must be finite and >= 0, got {pd_tol!r}")
         if bounds is None:

@@ -19,14 +19,11 @@ import math
 
 import numpy as np
 
+from pneutune.control.controllers import PAPER_POLES, Estimate, SelfTuningConfig
+from pneutune.control.polynomials import MAX_CONDITION
 from pneutune.embedded._ffi import RO, STATUS, LibraryNotBuilt, ffi, library_path, load
 
 __all__ = ["CSelfTuningController", "CRLSView", "LibraryNotBuilt", "library_path", "available"]
-
-#: The paper's closed-loop poles (Section III-B), as pneutune.control.PAPER_POLES.
-_PAPER_POLES = (0.4 + 0.1j, 0.4 - 0.1j)
-#: polynomials.MAX_CONDITION
-_MAX_CONDITION = 1e10
 
 _REASONS = {
     0: "ok",
@@ -47,37 +44,6 @@ def available(precision: str = "double") -> bool:
     return True
 
 
-def _pair(name: str, pair) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in pair)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair (lo, hi), got {pair!r}") from None
-    if not (lo <= hi) or math.isnan(lo) or math.isnan(hi):
-        raise ValueError(f"{name} must satisfy lo <= hi, got {pair!r}")
-    return lo, hi
-
-
-def _finite(name: str, value) -> float:
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
-
-
-def _covariance3(covariance0) -> np.ndarray:
-    """covariance0 as RecursiveLeastSquares reads it: scalar c -> c I, vector -> diag, or 3 x 3."""
-    if covariance0 is None:
-        return np.diag([0.5**2, 0.05**2, 10.0**2])
-    c = np.asarray(covariance0, dtype=float)
-    if c.ndim == 0:
-        return np.eye(3) * float(c)
-    if c.ndim == 1 and c.shape == (3,):
-        return np.diag(c)
-    if c.shape == (3, 3):
-        return c.copy()
-    raise ValueError(f"covariance0 must be a scalar, a length-3 vector or a 3x3 matrix, got {c.shape}")
-
-
 class CRLSView:
     """Read-only view of the C estimator's state, named as `RecursiveLeastSquares`'s attributes."""
 
@@ -93,7 +59,7 @@ class CRLSView:
 
     @property
     def forgetting(self) -> float:
-        return self._owner._forgetting
+        return self._owner.config.forgetting
 
     @property
     def theta(self) -> np.ndarray:
@@ -140,12 +106,13 @@ class CSelfTuningController:
     """The C core's self-tuning controller (pt_str_*), with SelfTuningController's interface.
 
     Every keyword argument means what it means for `pneutune.control.SelfTuningController`
-    (same defaults); ``precision`` ("double" or "float") picks the build of the core.
+    (same defaults, checked by the same `SelfTuningConfig`, held as ``config``); ``precision``
+    ("double" or "float") picks the build of the core.
     """
 
     def __init__(
         self,
-        poles=_PAPER_POLES,
+        poles=PAPER_POLES,
         *,
         observer_poles=(),
         limits_kpa=None,
@@ -161,87 +128,42 @@ class CSelfTuningController:
         b2_bounds=(1e-4, 1.0),
         balance_bounds_kpa=None,
         project: bool = True,
-        max_condition: float = _MAX_CONDITION,
+        max_condition: float = MAX_CONDITION,
         controller_radius: float = 0.99,
         nyquist_zero: bool = False,
         anti_windup: bool = True,
         precision: str = "double",
     ) -> None:
-        # Polynomials exactly as the Python class forms them, so both designs start from the same bits.
-        from pneutune.control.polynomials import poly_from_roots, polymul
-
         self._lib = load(precision)
         self.precision = precision
-        if limits_kpa is None:
-            from pneutune.control.valves import ValveMap
-
-            # controllers.DEFAULT_LIMITS_KPA: the paper's mapping with Peq = 202 kPa and a 7 bar supply
-            limits_kpa = ValveMap(p_eq_kpa=202.0, supply_kpa=700.0).limits_kpa
-        try:
-            lo_u, hi_u = (float(v) for v in limits_kpa)
-        except (TypeError, ValueError):
-            raise ValueError(f"limits_kpa must be a pair (lo, hi) of numbers, got {limits_kpa!r}") from None
-        if not (math.isfinite(lo_u) and math.isfinite(hi_u) and lo_u < hi_u):
-            raise ValueError(f"limits_kpa must be finite with lo < hi, got {limits_kpa!r}")
-        self.limits_kpa = (lo_u, hi_u)
-        self.nyquist_zero = bool(nyquist_zero)
-        n = 5 if self.nyquist_zero else 4
-        self.Ac = poly_from_roots(poles, "poles")
-        if len(self.Ac) < 2:
-            raise ValueError("poles must hold at least one closed-loop pole")
-        self.Ao = poly_from_roots(observer_poles, "observer_poles")
-        self.Am = polymul(self.Ac, self.Ao)
-        if len(self.Am) > n:
-            raise ValueError(f"poles plus observer_poles number {len(self.Am) - 1}; the integrating model allows "
-                             f"at most {n - 1}")
-        if len(self.Ao) > 3:
-            raise ValueError("the C core's law holds an observer polynomial of degree <= 2")
-        a1_0 = _finite("a1_0", a1_0)
-        b2_0 = _finite("b2_0", b2_0)
-        if b2_0 <= 0:
-            raise ValueError(f"b2_0 must be > 0 (mm per kPa per sample^2), got {b2_0!r}")
-        bal0 = 0.5 * (lo_u + hi_u) if balance0_kpa is None else _finite("balance0_kpa", balance0_kpa)
-        a1_lo, a1_hi = _pair("a1_bounds", a1_bounds)
-        b2_lo, b2_hi = _pair("b2_bounds", b2_bounds)
-        if b2_lo <= 0:
-            raise ValueError(f"b2_bounds must be positive (the sign of the gain is known), got {b2_bounds!r}")
-        b_lo, b_hi = (lo_u, hi_u) if balance_bounds_kpa is None else _pair("balance_bounds_kpa", balance_bounds_kpa)
-        if project and not (a1_lo <= a1_0 <= a1_hi and b2_lo <= b2_0 <= b2_hi and b_lo <= bal0 <= b_hi):
-            raise ValueError("the initial estimates a1_0, b2_0, balance0_kpa lie outside their bounds")
-        lam = float(forgetting)
-        if not (0.0 < lam <= 1.0):
-            raise ValueError(f"forgetting must be in (0, 1], got {forgetting!r}")
-        if max_trace is None:
-            mt = 0.0  # PT_RLS_TRACE_N: the bound n = 3
-        else:
-            mt = float(max_trace)
-            if not mt > 0:
-                raise ValueError(f"max_trace must be > 0 (math.inf disables it), got {max_trace!r}")
-        cov = _covariance3(covariance0)
-        self._forgetting = lam
+        # locals() is still just the arguments; all but precision are SelfTuningController's (the signature
+        # test keeps them so), and SelfTuningConfig checks them
+        cfg = SelfTuningConfig(**{k: v for k, v in locals().items() if k not in ("self", "precision")})
+        self.config = cfg
+        self.limits_kpa = cfg.limits_kpa
+        self.nyquist_zero = cfg.nyquist_zero
+        self.Ac, self.Ao, self.Am = cfg.Ac, cfg.Ao, cfg.Am
+        # pt_ffi_str_init's x and flags, in the order embedded/src/pt_ffi.c documents
         self._x = ffi.new(
             "double[]",
-            [lo_u, hi_u, a1_0, b2_0, bal0, lam, mt, float(dead_zone_mm), a1_lo, a1_hi, b2_lo, b2_hi, b_lo, b_hi,
-             float(max_condition), float(controller_radius)] + [float(v) for v in cov.ravel()],
+            [*cfg.limits_kpa, cfg.a1_0, cfg.b2_0, cfg.balance0_kpa, cfg.forgetting, cfg.max_trace, cfg.dead_zone_mm,
+             *cfg.a1_bounds, *cfg.b2_bounds, *cfg.balance_bounds_kpa, cfg.max_condition, cfg.controller_radius]
+            + cfg.covariance0.ravel().tolist(),
         )
-        self._flags = ffi.new("int[]", [int(bool(directional)), int(bool(project)), int(self.nyquist_zero),
-                                        int(bool(anti_windup))])
+        self._flags = ffi.new("int[]", [int(cfg.directional), int(cfg.project), int(cfg.nyquist_zero),
+                                        int(cfg.anti_windup)])
         lib = self._lib
         self._params = ffi.new("char[]", lib.pt_ffi_sizeof(1))
         self._state = ffi.new("char[]", lib.pt_ffi_sizeof(2))
         self._readout = np.zeros(lib.pt_ffi_sizeof(5))
         self._u = ffi.new("double *")
-        am = ffi.new("double[]", [float(v) for v in self.Am])
-        ao = ffi.new("double[]", [float(v) for v in self.Ao])
+        am = ffi.new("double[]", cfg.Am.tolist())
+        ao = ffi.new("double[]", cfg.Ao.tolist())
         st = lib.pt_ffi_str_init(self._params, self._state, am, len(self.Am), ao, len(self.Ao), self._x, self._flags)
         if st == -4:
             raise ValueError("the initial estimates give a rejected design (C core: PT_ERR_DESIGN)")
-        if st != 0:
-            raise ValueError(
-                f"the C core rejected the SelfTuningController arguments ({STATUS.get(st, st)}): check "
-                "covariance0 (symmetric positive definite, finite), dead_zone_mm (>= 0), max_condition (> 0), "
-                "controller_radius (in (0, 1])"
-            )
+        if st != 0:  # checked in double above; the float build can still refuse values narrowed to float
+            raise ValueError(f"the C core rejected the configuration ({STATUS.get(st, st)})")
         self.rls = CRLSView(self)
 
     # --- lifecycle ---------------------------------------------------------------------------------
@@ -296,8 +218,6 @@ class CSelfTuningController:
     @property
     def estimate(self):
         """(a1, b2, balance_kpa): the current plant estimate, eqs. (7), (12); the balance is the one in use."""
-        from pneutune.control.controllers import Estimate
-
         r = self._read()
         return Estimate(float(r[RO["a1"]]), float(r[RO["b2"]]), float(r[RO["balance_kpa"]]))
 

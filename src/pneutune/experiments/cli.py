@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import enum
 import time
 from pathlib import Path
@@ -10,20 +9,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-
-class Cylinder(str, enum.Enum):
-    """The paper's two cylinders (Table I)."""
-
-    airpel = "airpel"
-    lip_seal = "lip-seal"
-
-
-class ControllerKind(str, enum.Enum):
-    """The paper's three controllers."""
-
-    p = "p"
-    pole_placement = "pole-placement"
-    self_tuning = "self-tuning"
+from pneutune.cli import ControllerKind, Cylinder
 
 
 class Impl(str, enum.Enum):
@@ -127,38 +113,25 @@ def simulate(
         typer.echo(f"wrote {plot}")
 
 
-def read_columns(path: Path) -> dict[str, np.ndarray]:
-    """Numeric columns of a CSV log with a header row (simulate's or run's); others are dropped."""
-    try:
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise OSError(f"cannot read {path}: {exc.strerror or exc}") from None
-    if len(rows) < 2:
-        raise ValueError(f"{path}: no samples")
-    header, body = rows[0], rows[1:]
-    cols: dict[str, np.ndarray] = {}
-    for j, name in enumerate(header):
-        try:
-            cols[name] = np.array([float(r[j]) for r in body])
-        except (ValueError, IndexError):
-            continue
-    return cols
-
-
 def identify(
     log: Path = typer.Argument(..., help="CSV of a run (from `simulate` or `run`)."),
 ) -> None:
     """Fit the paper's integrating model, eq. (11), to a logged run and print it."""
-    from pneutune.ident import fit_integrating_model
+    from pneutune.ident import fit_integrating_model, longest_finite_run
+    from pneutune.runtime.log import read_log
 
-    cols = read_columns(log)
+    cols = read_log(log)
     for need in ("position_mm", "u_prime_kpa"):
         if need not in cols:
             raise ValueError(f"{log}: no column {need!r} (found: {', '.join(cols) or 'none'})")
-    ts = float(np.median(np.diff(cols["time_s"]))) if "time_s" in cols and len(cols["time_s"]) > 1 else None
-    m = fit_integrating_model(cols["position_mm"], cols["u_prime_kpa"], sample_time=ts)
-    typer.echo(f"samples      {len(cols['position_mm'])}" + (f" at {ts * 1e3:.2f} ms" if ts else ""))
+    run = longest_finite_run(cols["position_mm"], cols["u_prime_kpa"])  # skip I/O-miss rows of a run log
+    y, u = cols["position_mm"][run], cols["u_prime_kpa"][run]
+    t = cols.get("time_s", np.array([]))[run]
+    ts = float(np.median(np.diff(t))) if len(t) > 1 else None
+    m = fit_integrating_model(y, u, sample_time=ts)
+    n_all = len(cols["position_mm"])
+    typer.echo(f"samples      {len(y)}" + (f" at {ts * 1e3:.2f} ms" if ts else "")
+               + (f" (longest unbroken stretch of {n_all})" if len(y) < n_all else ""))
     typer.echo(f"a1           {m.a1:.4f}")
     typer.echo(f"b2           {m.b2:.5f} mm/kPa")
     typer.echo(f"balance      {m.balance_kpa:.2f} kPa")

@@ -15,7 +15,14 @@ import numpy as np
 from pneutune.control import PolePlacementController, ValveMap
 from pneutune.experiments.base import Context, ExperimentResult, rms
 from pneutune.experiments.fig05 import square_steps, updown_metrics
-from pneutune.experiments.runs import IDENT_EXCITATION, PAPER_POLES, identify_preset, preset, simulate_run
+from pneutune.experiments.runs import (
+    IDENT_EXCITATION,
+    PAPER_POLES,
+    identify_preset,
+    poor_initial_str,
+    preset,
+    simulate_run,
+)
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
 
@@ -47,13 +54,25 @@ def run(ctx: Context) -> ExperimentResult:
         metrics[f"overshoot_pct_down_{name}"] = m["overshoot_pct_down"]
         metrics[f"controller_pole_{name}"] = float(-ctrl.F[1]) if len(ctrl.F) == 2 else float("nan")
     metrics["observer_pole"] = OBSERVER_POLE
+    # The same question for the self-tuner: at the paper's design its a1 estimate drifts past
+    # the margin (-0.80) on this plant and redesigns are refused; with the observer they are not.
+    for name, obs in designs.items():
+        stc = poor_initial_str(vm, observer_poles=obs)
+        tr = simulate_run(params, stc, vm, Reference("square", amp, freq), 2 * duration, seed=ctx.seed)
+        traces[f"self_tuning_{name}"] = tr
+        m = updown_metrics(tr, t_up + 4 * half, half)
+        metrics[f"str_command_ringing_rms_kpa_{name}"] = rms(np.diff(tr["u_prime_kpa"]))
+        metrics[f"str_overshoot_pct_down_{name}"] = m["overshoot_pct_down"]
+        metrics[f"str_a1_final_{name}"] = float(tr["a1"][-1])
+        metrics[f"str_rejected_designs_{name}"] = int(stc.rejected_designs)
     calmer = metrics["command_ringing_rms_kpa_observer"] < metrics["command_ringing_rms_kpa_origin"]
     return ExperimentResult(
         key="design_margin",
         title="Beyond the paper — design margin: observer at the origin vs an observer polynomial",
         caption=(f"Pole placement at 0.4 ± 0.1i on the identified Airpel model, observer pole at the origin (the "
                  f"paper) and at {OBSERVER_POLE:g}; square wave ±5 mm. Ringing = RMS of the command's "
-                 "sample-to-sample change over the whole run. Step numbers are for the first upward step."),
+                 "sample-to-sample change over the whole run. Step numbers are for the first upward step; the "
+                 "self-tuning rows start from Figs. 9-12's poor guess and are measured on the last cycle."),
         claim=CLAIM,
         metrics={"design_margin": metrics},
         holds=None,
@@ -61,7 +80,11 @@ def run(ctx: Context) -> ExperimentResult:
                  f"{metrics['command_ringing_rms_kpa_observer']:.1f} kPa (observer at {OBSERVER_POLE:g}) — "
                  f"{'calmer' if calmer else 'not calmer'}; upward overshoot {metrics['overshoot_pct_origin']:.1f} "
                  f"% vs {metrics['overshoot_pct_observer']:.1f} %, rise {metrics['rise_time_s_origin']:.3f} s vs "
-                 f"{metrics['rise_time_s_observer']:.3f} s."),
+                 f"{metrics['rise_time_s_observer']:.3f} s. Self-tuning: ringing "
+                 f"{metrics['str_command_ringing_rms_kpa_origin']:.1f} vs {metrics['str_command_ringing_rms_kpa_observer']:.1f} kPa, "
+                 f"downward overshoot {metrics['str_overshoot_pct_down_origin']:.0f} % vs "
+                 f"{metrics['str_overshoot_pct_down_observer']:.0f} %, {metrics['str_rejected_designs_origin']} vs "
+                 f"{metrics['str_rejected_designs_observer']} redesigns refused."),
         traces={k: dict(v.data) for k, v in traces.items()},
         plot=_plot,
     )

@@ -62,6 +62,8 @@ def run(ctx: Context) -> ExperimentResult:
         "a1_initial": guess[0],
         "b2_initial": guess[1],
         "balance_initial_kpa": guess[2],
+        "rejected_designs": int(ctrl.rejected_designs),
+        "accepted_designs": int(ctrl.accepted_designs),
     }
     err_pct = 100.0 * abs(final["balance_final_kpa"] - bal_true) / abs(bal_true)
     holds = bool(err_pct <= 5.0 and np.isfinite(conv) and conv <= 10.0)
@@ -69,7 +71,9 @@ def run(ctx: Context) -> ExperimentResult:
                f"{final['balance_final_kpa']:.1f} kPa vs true {bal_true:.1f} ({err_pct:.2f} % off), within 5 % "
                f"from t = {conv:.2f} s; a1 → {final['a1_final']:.3f} (batch {model.a1:.3f}), b2 → "
                f"{final['b2_final']:.4f} (batch {model.b2:.4f}); last upward step overshoot "
-               f"{m9['overshoot_pct']:.1f} %, rise {m9['rise_time_s']:.3f} s.")
+               f"{m9['overshoot_pct']:.1f} % (downward {m9['overshoot_pct_down']:.0f} %), rise {m9['rise_time_s']:.3f} s; "
+               f"{ctrl.rejected_designs} of {ctrl.rejected_designs + ctrl.accepted_designs} redesigns refused "
+               "(unstable F: the a1 estimate passed the design's margin at -0.80).")
     return ExperimentResult(
         key="fig09_12",
         title="Figs. 9–12 — Self-tuning control from a poor initial guess, Airpel",

@@ -1,6 +1,5 @@
 """Building blocks shared by the experiments and `pneutune simulate`.
 
-- `preset(name)`: the cylinder presets by CLI name;
 - `simulate_run`: reset a twin at mid-stroke and run a controller on a reference;
 - `identify_preset`: the paper's commissioning step (Section III-B) — P control on a
   square wave, then batch least squares on eq. (11);
@@ -14,25 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pneutune.control import ValveMap
+from pneutune.control import PAPER_KP, PAPER_POLES, ValveMap
 from pneutune.ident import IntegratingModel, fit_integrating_model
 from pneutune.reference import Reference
+from pneutune.rig import preset
 from pneutune.simulation import Trace, run_closed_loop
 
-#: The paper's closed-loop poles (Section III-B): 0.4 +- 0.1i.
-PAPER_POLES = (0.4 + 0.1j, 0.4 - 0.1j)
-#: The paper's proportional gain (Fig. 5), kPa/mm.
-PAPER_KP = 2.5
-
-
-def preset(name: str):
-    """The RigParams preset for a CLI cylinder name ('airpel' or 'lip-seal')."""
-    from pneutune.rig import AIRPEL, LIP_SEAL
-
-    presets = {"airpel": AIRPEL, "lip-seal": LIP_SEAL, "lip_seal": LIP_SEAL}
-    if name not in presets:
-        raise ValueError(f"unknown cylinder {name!r}; choose airpel or lip-seal")
-    return presets[name]
 
 
 def mid_stroke_mm(params) -> float:
@@ -114,12 +100,12 @@ def plot_run(trace: Trace, path: Path, title: str) -> Path:
 POOR_GUESS = (-0.3, 0.02, 100.0)
 
 
-def poor_initial_str(vm: ValveMap):
-    """The self-tuning controller of Figs. 9-12, started from `POOR_GUESS`."""
+def poor_initial_str(vm: ValveMap, **kwargs):
+    """The self-tuning controller of Figs. 9-12, started from `POOR_GUESS` (kwargs go to the constructor)."""
     from pneutune.control import SelfTuningController
 
     a1, b2, bal = POOR_GUESS
-    return SelfTuningController(PAPER_POLES, limits_kpa=vm.limits_kpa, a1_0=a1, b2_0=b2, balance0_kpa=bal)
+    return SelfTuningController(PAPER_POLES, limits_kpa=vm.limits_kpa, a1_0=a1, b2_0=b2, balance0_kpa=bal, **kwargs)
 
 
 def session_str(vm: ValveMap):

@@ -49,6 +49,21 @@ class IntegratingModel:
         return control.tf(self.B.tolist(), self.A.tolist(), self.sample_time or True)
 
 
+def longest_finite_run(*series) -> slice:
+    """The longest stretch of consecutive samples finite in every series (e.g. a log with I/O-miss rows).
+
+    Eq. (11) regresses on consecutive samples, so a gap cannot be skipped over: a fit uses
+    one unbroken stretch.  Returns an empty slice when no sample is finite.
+    """
+    ok = np.logical_and.reduce([np.isfinite(np.asarray(x, dtype=float)) for x in series])
+    edges = np.diff(np.concatenate(([0], ok.astype(np.int8), [0])))
+    starts, stops = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    if starts.size == 0:
+        return slice(0, 0)
+    k = int(np.argmax(stops - starts))
+    return slice(int(starts[k]), int(stops[k]))
+
+
 def _as_series(name: str, x) -> np.ndarray:
     arr = np.asarray(x, dtype=float).ravel()
     if not np.all(np.isfinite(arr)):

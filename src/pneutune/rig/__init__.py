@@ -10,7 +10,7 @@ written once in `pneutune.rig.core` (numba) and integrated either by its compile
 by scipy's solve_ivp (`pneutune.rig.scipy_path`).  docs/rig.md has equations and sources.
 """
 
-from pneutune.rig.params import AIRPEL, AREA_RATIO, LIP_SEAL, RigParams
+from pneutune.rig.params import AIRPEL, AREA_RATIO, LIP_SEAL, PRESETS, RigParams, preset
 from pneutune.rig.rig import Rig, RigTruth
 
-__all__ = ["AIRPEL", "AREA_RATIO", "LIP_SEAL", "Rig", "RigParams", "RigTruth"]
+__all__ = ["AIRPEL", "AREA_RATIO", "LIP_SEAL", "PRESETS", "Rig", "RigParams", "RigTruth", "preset"]

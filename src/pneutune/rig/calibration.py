@@ -10,29 +10,12 @@ conductance were tuned until this returns a1 ~ -0.75, b2 ~ 0.059 (docs/rig.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from pneutune.control.valves import ValveMap
+from pneutune.control import PAPER_KP, ProportionalController, ValveMap
 from pneutune.ident.models import IntegratingModel, fit_integrating_model
 from pneutune.reference import Reference
 from pneutune.rig.params import RigParams
 from pneutune.rig.rig import Rig
 from pneutune.simulation import Trace, run_closed_loop
-
-#: The paper's proportional gain (kPa/mm), Fig. 5.
-KP_PAPER = 2.5
-
-
-@dataclass
-class PWithBalance:
-    """u' = Kp (r - y) + Bp (eq. 3 with u = Kp e): the calibration's own P controller (`step` protocol)."""
-
-    kp: float
-    balance_kpa: float
-
-    def step(self, reference_mm: float, position_mm: float) -> float:
-        """The differential command u' (kPa) for this sample."""
-        return self.kp * (reference_mm - position_mm) + self.balance_kpa
 
 
 def identify_under_p_control(
@@ -41,7 +24,7 @@ def identify_under_p_control(
     duration_s: float = 40.0,
     amplitude_mm: float = 5.0,
     frequency_hz: float = 0.25,
-    kp: float = KP_PAPER,
+    kp: float = PAPER_KP,
     position_mm: float | None = None,
     balance_kpa: float | None = None,
 ) -> tuple[IntegratingModel, Trace]:
@@ -58,6 +41,7 @@ def identify_under_p_control(
     vm = ValveMap.for_rig(params)
     bal = rig.balance_kpa if balance_kpa is None else balance_kpa
     ref = Reference("square", amplitude_mm, frequency_hz)
-    trace = run_closed_loop(rig, PWithBalance(kp, bal), vm, lambda t: y0 + ref(t), duration_s)
+    ctrl = ProportionalController(kp, balance_kpa=bal, limits_kpa=vm.limits_kpa)
+    trace = run_closed_loop(rig, ctrl, vm, lambda t: y0 + ref(t), duration_s)
     model = fit_integrating_model(trace["position_mm"], trace["u_prime_kpa"], sample_time=params.sample_time)
     return model, trace

@@ -210,3 +210,15 @@ LIP_SEAL = RigParams(
     stribeck_velocity_mm_s=4.0,
     viscous_n_s_m=40.0,
 )
+
+
+#: The presets by their command-line name.
+PRESETS: dict[str, RigParams] = {"airpel": AIRPEL, "lip-seal": LIP_SEAL}
+
+
+def preset(name: str) -> RigParams:
+    """The preset for a command-line cylinder name ('airpel' or 'lip-seal'); ValueError names the choices."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown cylinder {name!r}: choose {' or '.join(PRESETS)}") from None

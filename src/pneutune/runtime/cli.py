@@ -22,7 +22,8 @@ from pathlib import Path
 
 import typer
 
-from pneutune.runtime.session import PAPER_KP
+from pneutune.cli import ControllerKind, Cylinder
+from pneutune.control import PAPER_KP
 
 #: Exit code of a run stopped by the supervisor.
 EXIT_TRIP = 3
@@ -30,21 +31,6 @@ EXIT_TRIP = 3
 EXIT_INTERNAL = 4
 #: Exit code of a run stopped by SIGINT / SIGTERM.
 EXIT_INTERRUPTED = 130
-
-
-class Cylinder(str, enum.Enum):
-    """The paper's two cylinders (Table I)."""
-
-    airpel = "airpel"
-    lip_seal = "lip-seal"
-
-
-class ControllerKind(str, enum.Enum):
-    """The paper's three controllers."""
-
-    p = "p"
-    pole_placement = "pole-placement"
-    self_tuning = "self-tuning"
 
 
 class Policy(str, enum.Enum):
@@ -198,7 +184,7 @@ def rig_server_cmd(
         raise ValueError(f"--duration must be > 0 s, got {duration}")
     cfg = load_rig_config(config)
     faults = [parse_fault(f) for f in fault]
-    from pneutune.runtime.session import preset
+    from pneutune.rig import preset
 
     server = RigServer(preset(cylinder.value), cfg, host=host, port=port, seed=seed, tick_s=tick,
                        faults=faults, start_position_mm=start_position)

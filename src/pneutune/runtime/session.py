@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
+from pneutune.control import PAPER_KP
+from pneutune.rig import preset
 from pneutune.runtime.backends import Backend, ModbusBackend, SimBackend, parse_backend_spec
 from pneutune.runtime.clock import Clock, FakeClock, MonotonicClock
 from pneutune.runtime.config import RigConfig, load_rig_config
@@ -22,29 +24,17 @@ from pneutune.runtime.log import RunLogger
 from pneutune.runtime.runner import Runner
 from pneutune.runtime.supervisor import Supervisor
 
-#: The paper's proportional gain (Fig. 5), kPa/mm.
-PAPER_KP = 2.5
 #: The paper's identified model, eqs. (5)-(6): A = 1 - 1.75 z^-1 + 0.75 z^-2 = (1 - z^-1)(1 - 0.75 z^-1), B = 0.0591 z^-2.
 PAPER_A1, PAPER_B2 = -0.75, 0.0591
 #: CLI names of the controllers.
 CONTROLLERS = ("p", "pole-placement", "self-tuning")
 
 
-def preset(name: str):
-    """The RigParams preset for a CLI cylinder name (airpel, lip-seal)."""
-    from pneutune.rig import AIRPEL, LIP_SEAL
-
-    presets = {"airpel": AIRPEL, "lip-seal": LIP_SEAL}
-    if name not in presets:
-        raise ValueError(f"--cylinder {name!r}: choose airpel or lip-seal")
-    return presets[name]
-
-
 def load_model(path: Path, sample_time: float, balance_kpa: float):
     """A pole-placement model from `path`: a JSON with a1, b2 (and balance_kpa), or a run log CSV fitted by eq. (11)."""
     import numpy as np
 
-    from pneutune.ident import IntegratingModel, fit_integrating_model
+    from pneutune.ident import IntegratingModel, fit_integrating_model, longest_finite_run
     from pneutune.runtime.log import read_log
 
     path = Path(path)
@@ -68,9 +58,8 @@ def load_model(path: Path, sample_time: float, balance_kpa: float):
         if col not in log:
             raise ValueError(f"--model {path}: no column {col!r} (expected a run log or a simulated trace)")
     y, u = log["position_mm"], log["u_prime_kpa"]
-    bad = ~(np.isfinite(y) & np.isfinite(u))
-    n = int(np.argmax(bad)) if bad.any() else len(y)  # the contiguous finite part: eq. (11) needs consecutive samples
-    return fit_integrating_model(y[:n], u[:n], sample_time=sample_time)
+    run = longest_finite_run(y, u)  # eq. (11) needs consecutive samples: skip I/O-miss rows
+    return fit_integrating_model(y[run], u[run], sample_time=sample_time)
 
 
 def build_controller(kind: str, valve_map, balance_kpa: float, sample_time: float, *, kp: float = PAPER_KP,
