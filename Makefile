@@ -26,9 +26,12 @@ test: venv embedded
 reproduce: venv embedded
 	$(BIN)/pneutune reproduce --out report
 
+# Benchmarks print ratios against goals (not asserted); controller_step.py also runs
+# controller_step_c.py, the C core's line.
 bench: venv embedded
 	$(BIN)/pip install --quiet -e '.[test,control,bench]'
-	for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python $$b; done
+	for b in rig_speed controller_step loop_timing reproduce_time; do \
+	    echo "== benchmarks/$$b.py"; $(BIN)/python benchmarks/$$b.py || exit 1; done
 
 clean:
 	rm -rf $(VENV) report build src/*.egg-info
