@@ -58,3 +58,16 @@ def test_identify_fits_the_longest_unbroken_stretch_of_a_log_with_gaps(tmp_path)
     assert "longest unbroken stretch" in r.stdout
     a1 = float(next(line.split()[1] for line in r.stdout.splitlines() if line.startswith("a1")))
     assert -0.85 < a1 < -0.65
+
+
+def test_simulate_with_the_c_core_matches_python(tmp_path):
+    """Software in the loop: `--impl c` runs the C core against the twin; double precision logs the same run."""
+    out = {}
+    for impl in ("python", "c"):
+        out[impl] = tmp_path / f"{impl}.csv"
+        r = _cli("simulate", "--controller", "self-tuning", "--impl", impl, "--reference", "square:5@0.25",
+                 "--duration", "8", "--out", str(out[impl]))
+        assert r.returncode == 0, r.stderr
+    assert out["python"].read_text() == out["c"].read_text()
+    r = _cli("simulate", "--controller", "p", "--impl", "c", "--out", str(tmp_path / "x.csv"))
+    assert r.returncode == 2 and "self-tuning only" in r.stderr

@@ -50,15 +50,18 @@ def reproduce(
     ctx = Context(quick=quick, seed=seed)
     results = []
     t0 = time.perf_counter()
+    # One bar per experiment: simulate (2 parts) then plot (1 part); its own elapsed time.
     with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), transient=False) as prog:
-        task = prog.add_task("reproducing", total=len(names))
+        tasks = {n: prog.add_task(f"{n:<15}", total=3, start=False) for n in names}
         for n in names:
-            prog.update(task, description=f"{n:<15}")
+            prog.start_task(tasks[n])
             r = run_experiment(n, ctx)
+            prog.advance(tasks[n], 2)
             if r.plot is not None:
                 r.figures = r.plot(r, out)
+            prog.advance(tasks[n], 1)
+            prog.stop_task(tasks[n])
             results.append(r)
-            prog.advance(task)
     wall = time.perf_counter() - t0
     info = {"quick": quick, "seed": seed, "wall_time_s": round(wall, 1)}
     write_traces(results, out)
