@@ -32,6 +32,8 @@ def test_simulate_then_identify(tmp_path):
     (["simulate", "--cylinder", "rubber", "--out", "x.csv"], "rubber"),
     (["reproduce", "--only", "fig05", "--out", "/proc/forbidden"], "/proc/forbidden"),
     (["identify", "no-such-file.csv"], "no-such-file.csv"),
+    (["identify", sys.executable], "not a text CSV"),
+    (["simulate", "--duration", "1", "--out", "x.csv", "--plot", "/no/such/dir/x.png"], "--plot"),
 ])
 def test_errors_are_one_line(args, needle, tmp_path):
     r = _cli(*args, cwd=tmp_path)

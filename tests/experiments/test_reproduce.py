@@ -11,6 +11,19 @@ import sys
 
 import pytest
 
+#: The metrics.json schema of issue 4: every group with at least these numeric keys.
+SCHEMA = {
+    "identified": {"a1", "b2", "balance_kpa", "balance_true_kpa", "sample_time_s"},
+    "fig05": {"overshoot_pct", "rise_time_s", "steady_state_error_mm"},
+    "fig07": {"overshoot_pct", "rise_time_s", "steady_state_error_mm"},
+    "fig09": {"overshoot_pct", "rise_time_s", "steady_state_error_mm"},
+    "fig10_12": {"a1_final", "b2_final", "balance_final_kpa", "balance_true_kpa", "converged_after_s"},
+    "fig13_14": {"rms_error_mm_lip_seal", "rms_error_mm_airpel"},
+    "fig15_16": {"peak_friction_n_lip_seal", "peak_friction_n_airpel"},
+    "session_change": {"rms_error_mm_fixed", "rms_error_mm_fixed_new_balance", "rms_error_mm_self_tuning",
+                       "balance_reconverged_after_s"},
+}
+
 FIGURES = ["fig05", "fig07", "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig15", "fig16"]
 
 
@@ -29,8 +42,10 @@ def test_every_output_is_written(report):
         assert (out / f"{f}.png").stat().st_size > 1000, f
     assert (out / "index.html").stat().st_size > 10000
     assert len(list((out / "traces").glob("*.csv"))) >= 8
-    for group in ("identified", "fig05", "fig07", "fig09", "fig10_12", "fig13_14", "fig15_16", "session_change"):
-        assert group in metrics, group
+    for group, keys in SCHEMA.items():
+        assert keys <= set(metrics[group]), (group, keys - set(metrics[group]))
+        for k in keys:
+            assert isinstance(metrics[group][k], (int, float)), (group, k, metrics[group][k])
 
 
 def test_identified_model_matches_the_paper(report):
@@ -65,7 +80,11 @@ def test_friction_claims(report):
 def test_session_change_favours_self_tuning(report):
     s = report[1]["session_change"]
     assert s["rms_error_mm_self_tuning"] < s["rms_error_mm_fixed"]
-    assert s["balance_reconverged_after_s"] is not None and s["balance_reconverged_after_s"] > 0
+    # the balance estimate does re-converge, within the phase before the supply change
+    phase = s["supply_change_at_s"] - s["load_change_at_s"]
+    assert s["balance_reconverged_after_s"] is not None and 0 < s["balance_reconverged_after_s"] < phase
+    # and the fixed design told the new balance is the best a fixed design can do: better than the old one
+    assert s["rms_error_mm_fixed_new_balance"] < s["rms_error_mm_fixed"]
 
 
 def _chromium():

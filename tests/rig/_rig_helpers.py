@@ -1,16 +1,11 @@
 """Helpers shared by the rig tests (imported as a plain module: pytest puts this folder on sys.path)."""
 
-from pneutune.control.valves import ValveMap
+from pneutune.control import ProportionalController, ValveMap
 
 
-class PBalance:
-    """u' = Kp (r - y) + Bp: a P controller with the balance (eq. 3), for closed-loop tests."""
-
-    def __init__(self, kp, balance_kpa):
-        self.kp, self.balance_kpa = kp, balance_kpa
-
-    def step(self, reference_mm, position_mm):
-        return self.kp * (reference_mm - position_mm) + self.balance_kpa
+def PBalance(kp, balance_kpa):
+    """u' = Kp (r - y) + Bp (eq. 3): the library's P controller, for closed-loop tests."""
+    return ProportionalController(kp, balance_kpa=balance_kpa)
 
 
 def valve_map(params):

@@ -28,6 +28,13 @@ def test_reset_outside_stroke(pos):
         Rig(AIRPEL).reset(position_mm=pos)
 
 
+def test_reset_takes_numpy_scalars():
+    import numpy as np
+
+    assert Rig(AIRPEL).reset(position_mm=np.float32(19.0)).position_mm == pytest.approx(19.0, abs=0.05)
+    assert Rig(AIRPEL).reset(position_mm=np.int64(19)).position_mm == pytest.approx(19.0, abs=0.05)
+
+
 def test_reset_at_the_stops_is_allowed():
     rig = Rig(AIRPEL)
     assert rig.reset(position_mm=0.0).position_mm == pytest.approx(0.0, abs=0.05)

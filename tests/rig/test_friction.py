@@ -32,7 +32,11 @@ def _sine_run(params, amp_mm, freq_hz, seconds, kp=2.5):
 
 
 def test_friction_along_a_trajectory_follows_the_curve_and_newton(preset):
-    """While sliding, true friction = curve(v, p1, p2), and pneumatic - weight - friction = M a."""
+    """While sliding, true friction = curve(v, p1, p2), and pneumatic - weight - friction = M a.
+
+    Checked at every sliding sample of a trajectory covering 0-30 mm/s (the constant-velocity
+    check of the issue, at each velocity the run passes through, with the pressures of the moment).
+    """
     rig = Rig(preset, seed=0)
     y0 = 0.5 * preset.stroke_mm
     rig.reset(position_mm=y0)

@@ -55,10 +55,12 @@ class CRLSView:
 
     @property
     def n_params(self) -> int:
+        """Number of estimated parameters: 3 ([-a1, b2, d], eq. 14)."""
         return 3
 
     @property
     def forgetting(self) -> float:
+        """Forgetting factor lambda of the estimator."""
         return self._owner.config.forgetting
 
     @property
@@ -69,36 +71,44 @@ class CRLSView:
 
     @property
     def covariance(self) -> np.ndarray:
+        """Covariance P of theta (3x3), as `RecursiveLeastSquares.covariance`."""
         r = self._r()
         return r[RO["p00"] : RO["p00"] + 9].reshape(3, 3).copy()
 
     @property
     def gain(self) -> np.ndarray:
+        """Gain vector of the last update."""
         r = self._r()
         return r[RO["gain0"] : RO["gain0"] + 3].copy()
 
     @property
     def error(self) -> float:
+        """Prediction error of the last update (mm per sample)."""
         return float(self._r()[RO["error"]])
 
     @property
     def prediction(self) -> float:
+        """Prediction psi^T theta of the last update (mm per sample)."""
         return float(self._r()[RO["prediction"]])
 
     @property
     def n_updates(self) -> int:
+        """Updates applied so far."""
         return int(self._r()[RO["n_updates"]])
 
     @property
     def n_skipped(self) -> int:
+        """Updates skipped by the dead zone since reset."""
         return int(self._r()[RO["n_skipped"]])
 
     @property
     def n_resets(self) -> int:
+        """Covariance resets after a loss of positive definiteness."""
         return int(self._r()[RO["n_resets"]])
 
     @property
     def n_trace_clamps(self) -> int:
+        """Times the trace bound clamped the covariance."""
         return int(self._r()[RO["n_trace_clamps"]])
 
 
@@ -240,10 +250,12 @@ class CSelfTuningController:
 
     @property
     def rejected_designs(self) -> int:
+        """Redesigns refused by the guard (unstable F, ill-conditioned Sylvester matrix, b2 <= 0)."""
         return int(self._read()[RO["rejected"]])
 
     @property
     def accepted_designs(self) -> int:
+        """Redesigns applied."""
         return int(self._read()[RO["accepted"]])
 
     @property
@@ -259,4 +271,5 @@ class CSelfTuningController:
 
     @property
     def samples(self) -> int:
+        """Samples stepped since the last reset."""
         return int(self._read()[RO["samples"]])

@@ -99,8 +99,9 @@ def simulate(
         raise ValueError(f"--duration must be > 0 s, got {duration}")
     if impl is Impl.c and controller is not ControllerKind.self_tuning:
         raise ValueError("--impl c is available for --controller self-tuning only")
-    if out.parent and not out.parent.exists():
-        raise OSError(f"cannot write --out {out}: directory {out.parent} does not exist")
+    for flag, path in (("--out", out), ("--plot", plot)):
+        if path is not None and not path.parent.exists():
+            raise OSError(f"cannot write {flag} {path}: directory {path.parent} does not exist")
     ctrl, params, vm = make_controller(controller.value, cylinder.value, impl=impl.value, seed=seed)
     trace = simulate_run(params, ctrl, vm, ref, duration, seed=seed)
     try:

@@ -54,13 +54,13 @@ class RigParams:
     opening_band_kpa: float = 100.0  #: pressure error at which the main stage is ~fully open (kPa), tanh scale; only C/band matters (notes)
     # --- friction ----------------------------------------------------------------------
     stiction: bool = False  #: True: stick/slip state machine (seals); False: smooth tanh law (air bearing)
-    coulomb_n: float = 0.02  #: Coulomb friction at zero gauge pressure (N)
-    breakaway_n: float = 0.02  #: static (breakaway) friction at zero gauge pressure (N), >= coulomb_n
-    coulomb_n_per_kpa: float = 0.0  #: rise of Coulomb friction per kPa of (p1 + p2) gauge (N/kPa): seal lip load
-    breakaway_n_per_kpa: float = 0.0  #: rise of breakaway friction per kPa of (p1 + p2) gauge (N/kPa)
-    stribeck_velocity_mm_s: float = 5.0  #: Stribeck velocity (mm/s) of exp(-(v/vs)^2) decay from breakaway to Coulomb
-    viscous_n_s_m: float = 0.3  #: viscous friction coefficient (N s/m)
-    smooth_velocity_mm_s: float = 1.0  #: tanh velocity scale of the smooth (stiction=False) Coulomb term (mm/s)
+    coulomb_n: float = 0.02  #: Coulomb friction at zero gauge pressure (N); Airpel: assumed, 'well under 0.1 N' (physics notes, Airpot air bearing)
+    breakaway_n: float = 0.02  #: static (breakaway) friction at zero gauge pressure (N), >= coulomb_n; Airpel: = Coulomb (air bearing: starting ~ running friction, issue 2)
+    coulomb_n_per_kpa: float = 0.0  #: rise of Coulomb friction per kPa of (p1 + p2) gauge (N/kPa): seal lip load; 0 for the air bearing (no lip)
+    breakaway_n_per_kpa: float = 0.0  #: rise of breakaway friction per kPa of (p1 + p2) gauge (N/kPa); 0 for the air bearing
+    stribeck_velocity_mm_s: float = 5.0  #: Stribeck velocity (mm/s) of exp(-(v/vs)^2) decay from breakaway to Coulomb; assumed (a few mm/s is typical of seals, Armstrong-Helouvry 1994); inert when breakaway = Coulomb
+    viscous_n_s_m: float = 0.3  #: viscous friction coefficient (N s/m); Airpel: assumed, air-film shear of order 0.1-1 N s/m keeps it < 0.1 N at the rig's speeds
+    smooth_velocity_mm_s: float = 1.0  #: tanh velocity scale of the smooth (stiction=False) Coulomb term (mm/s); numerical: keeps the right-hand side smooth for RK4, small against the rig's ~10 mm/s speeds
     # --- sensors (Table I accuracies are bounds; the noise std is well inside) ----------
     position_noise_mm: float = 0.01  #: LVDT noise std (mm); Table I linearity +-0.6 mm is a bound
     pressure_noise_kpa: float = 0.1  #: pressure transducer noise std (kPa); Table I accuracy +-0.6 kPa

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,8 +123,9 @@ class Rig:
         `balance_kpa` around `p_eq_kpa` (default: the middle of the choked range, as
         `ValveMap.for_rig`; if no Peq keeps both choked, the middle of the deliverable span).  `seed` restarts the sensor noise.  Returns the reading.
         """
-        if not isinstance(position_mm, (int, float)) or not math.isfinite(position_mm):
+        if not isinstance(position_mm, numbers.Real) or not math.isfinite(position_mm):
             raise ValueError(f"position_mm must be a finite number, got {position_mm!r}")
+        position_mm = float(position_mm)  # numpy scalars too
         if not 0.0 <= position_mm <= self._params.stroke_mm:
             raise ValueError(f"position_mm={position_mm!r} lies outside the stroke 0-{self._params.stroke_mm} mm")
         bal = self.balance_kpa

@@ -192,9 +192,11 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
         reader = csv.reader(f)
         try:
             header = next(reader)
+            rows = [r for r in reader if len(r) == len(header)]
         except StopIteration:
             raise ValueError(f"log {p} is empty (no header row)") from None
-        rows = [r for r in reader if len(r) == len(header)]
+        except UnicodeDecodeError:
+            raise ValueError(f"log {p} is not a text CSV") from None
     out: dict[str, np.ndarray] = {}
     for j, name in enumerate(header):
         col = [r[j] for r in rows]
