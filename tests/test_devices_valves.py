@@ -59,3 +59,16 @@ def test_bad_valve_map_names_field():
         ValveMap(p_eq_kpa=-1.0)
     with pytest.raises(ValueError, match="u_prime_kpa"):
         ValveMap(p_eq_kpa=200.0).volts(math.nan)
+
+
+def test_heavy_rig_gets_a_deliverable_peq_when_asked():
+    class Heavy:
+        supply_kpa = 700.0
+        nominal_balance_kpa = 274.0  # 7 kg on the Airpel: no Peq keeps both regulators choked
+
+    with pytest.raises(ValueError, match="choked"):
+        ValveMap.for_rig(Heavy())
+    vm = ValveMap.for_rig(Heavy(), choked=False)
+    p1, p2 = vm.setpoints_kpa(274.0)
+    assert 0.0 < p1 <= 700.0 and 0.0 < p2 <= 700.0
+    assert vm.clip(274.0) == 274.0

@@ -89,3 +89,12 @@ def test_docs_show_the_shipped_default():
 
     doc = (Path(__file__).resolve().parents[2] / "docs" / "runtime.md").read_text(encoding="utf-8")
     assert default_config_text() in doc  # docs/runtime.md quotes the default verbatim
+
+
+def test_undeliverable_balance_names_the_field(tmp_path):
+    from pneutune.runtime import prepare_run
+
+    p = tmp_path / "rig.toml"
+    p.write_text("[rig]\nbalance_kpa = 900.0\n")
+    with pytest.raises(ValueError, match=r"\[rig\] balance_kpa = 900"):
+        prepare_run(controller="p", backend="sim", reference="step:1", duration_s=1.0, config=p)

@@ -112,13 +112,32 @@ class ValveMap:
             )
         return lo, hi
 
+    @staticmethod
+    def deliverable_p_eq_range(balance_kpa: float, top_kpa: float, rod_gain: float = 1.1) -> tuple[float, float]:
+        """Range of Peq (kPa gauge) for which both set-points of u' = balance lie in 0..top_kpa."""
+        half = balance_kpa / 2.0
+        lo = max(-half, half)
+        hi = min(top_kpa - half, top_kpa / rod_gain + half)
+        if lo > hi:
+            raise ValueError(f"balance {balance_kpa:.1f} kPa cannot be delivered with set-points up to {top_kpa:.1f} kPa")
+        return lo, hi
+
     @classmethod
-    def for_rig(cls, params, balance_kpa: float | None = None, rod_gain: float = 1.1) -> "ValveMap":
+    def for_rig(cls, params, balance_kpa: float | None = None, rod_gain: float = 1.1, *,
+                choked: bool = True) -> "ValveMap":
         """A valve map for a rig preset: Peq at the middle of the choked range.
 
         `params` needs `supply_kpa` and, unless `balance_kpa` is given,
-        `nominal_balance_kpa` (the static balance M*g/A1 of the preset).
+        `nominal_balance_kpa` (the static balance M*g/A1 of the preset).  With
+        ``choked=False`` a rig where no Peq keeps both regulators choked (a heavy load, a
+        low supply) gets Peq at the middle of the deliverable range instead of a ValueError.
         """
         bal = params.nominal_balance_kpa if balance_kpa is None else balance_kpa
-        lo, hi = cls.choked_p_eq_range(bal, params.supply_kpa, rod_gain)
+        try:
+            lo, hi = cls.choked_p_eq_range(bal, params.supply_kpa, rod_gain)
+        except ValueError:
+            if choked:
+                raise
+            top = min(VY1100.p_max_kpa, params.supply_kpa)
+            lo, hi = cls.deliverable_p_eq_range(bal, top, rod_gain)
         return cls(p_eq_kpa=0.5 * (lo + hi), rod_gain=rod_gain, supply_kpa=params.supply_kpa)

@@ -132,10 +132,8 @@ class Rig:
         if p_eq_kpa is None:
             from pneutune.control.valves import ValveMap
 
-            try:
-                p_eq_kpa = ValveMap.for_rig(self._params).p_eq_kpa
-            except ValueError:  # no choked Peq (heavy load, low supply): middle of the deliverable span
-                p_eq_kpa = 0.5 * (bal / 2.0 + self._p_top_kpa - bal / 2.0)
+            # no choked Peq (heavy load, low supply): the middle of the deliverable range
+            p_eq_kpa = ValveMap.for_rig(self._params, choked=False).p_eq_kpa
         sp1 = p_eq_kpa + bal / 2.0
         sp2 = AREA_RATIO * (p_eq_kpa - bal / 2.0)
         for name, sp in (("cap-side", sp1), ("rod-side", sp2)):

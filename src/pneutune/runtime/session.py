@@ -162,7 +162,11 @@ def prepare_run(
     if not (math.isfinite(period) and period > 0):
         raise ValueError(f"--sample-time must be > 0 s, got {period}")
     balance = cfg.rig.balance_kpa if cfg.rig.balance_kpa is not None else params.nominal_balance_kpa
-    vm = ValveMap.for_rig(params, balance_kpa=balance, rod_gain=cfg.regulators.rod_gain)
+    try:
+        vm = ValveMap.for_rig(params, balance_kpa=balance, rod_gain=cfg.regulators.rod_gain, choked=False)
+    except ValueError as exc:
+        src = "[rig] balance_kpa" if cfg.rig.balance_kpa is not None else f"the {cylinder} preset's balance"
+        raise ValueError(f"{src} = {balance:g}: {exc}") from None
     vm = dataclasses.replace(vm, regulator=cfg.regulators.regulator())
     ctrl, ctrl_desc = build_controller(controller, vm, balance, period, kp=kp,
                                        model_path=Path(model_path) if model_path else None)
