@@ -19,10 +19,27 @@ def server():
             srv.stop()
 
 
+#: A rig TOML that tolerates this VM's scheduling stalls (it loses the CPU for tens of ms):
+#: for tests whose subject is not the watchdog.
+PATIENT_IO = "[daq]\ntimeout_s = 1.0\n[supervisor]\nwatchdog_timeout_s = 5.0\n"
+
+
+@pytest.fixture(scope="module")
+def patient_config(tmp_path_factory):
+    """Path of a rig TOML with generous I/O timeouts (see PATIENT_IO)."""
+    p = tmp_path_factory.mktemp("cfg") / "patient.toml"
+    p.write_text(PATIENT_IO)
+    return p
+
+
 @pytest.fixture(scope="module")
 def shared_server():
-    """One rig server for a module's tests (reset between them through its COMMAND register)."""
-    srv = ServerProcess()
+    """One lockstep rig server for a module's tests (reset between them through its COMMAND register).
+
+    Lockstep: the twin advances one sample per DAC write, so the physics does not depend on
+    the machine's timing; the protocol and the client's real-time loop are unchanged.
+    """
+    srv = ServerProcess("--lockstep")
     try:
         yield srv
     finally:

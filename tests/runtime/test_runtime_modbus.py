@@ -56,12 +56,18 @@ def one_line(stderr: str) -> str:
     return lines[0]
 
 
-def test_self_tuning_over_modbus_converges_as_in_process(tmp_path):
-    srv = ServerProcess("--start-position", str(START_MM))
+def test_self_tuning_over_modbus_converges_as_in_process(tmp_path, patient_config):
+    """The STR over a real socket for 12 s against the lockstep twin: the run of the in-process sim.
+
+    Lockstep keeps the physics independent of this VM's stalls (the paper's design sits near
+    its stability margin: a 65 ms stall of the client is two samples of delay); the real-time
+    twin is exercised by the watchdog and dry-run tests below.
+    """
+    srv = ServerProcess("--lockstep", "--start-position", str(START_MM))
     try:
         log = tmp_path / "modbus.csv"
         r = run_cli("run", "--controller", "self-tuning", "--backend", srv.url, "--arm", "--reference", STEP,
-                    "--duration", "12", "--log", str(log), "--quiet")
+                    "--duration", "12", "--log", str(log), "--quiet", "--config", str(patient_config))
         true_balance = read_floats(srv.port, REG_TRUE_BALANCE, 1)[0]
     finally:
         srv.stop()
@@ -78,17 +84,16 @@ def test_self_tuning_over_modbus_converges_as_in_process(tmp_path):
                       start_position_mm=START_MM, log_path=tmp_path / "inproc.csv")
     assert ref.runner.run().ok
     e = read_log(tmp_path / "inproc.csv")
-    # the same estimates as in-process: the balance tightly (it is the well-excited parameter);
-    # a1 and b2 only roughly — a 5 mm step excites them little, and the socket's ~1 ms and the
-    # client's wake-up jitter move where they settle (seen: a1 -0.68..-0.85 against -0.81..-0.83)
-    assert d["balance_kpa"][-1] == pytest.approx(true_balance, rel=0.02)
-    assert d["balance_kpa"][-1] == pytest.approx(e["balance_kpa"][-1], rel=0.02)
-    assert d["a1"][-1] == pytest.approx(e["a1"][-1], abs=0.2)
-    assert d["b2"][-1] == pytest.approx(e["b2"][-1], rel=0.4)
+    # the same estimates as in-process (FLOAT32 on the wire and the sensor-noise draws differ
+    # slightly; seen: a1 -0.819 vs -0.812, b2 0.0371 vs 0.0365, balance 177.30 vs 177.29 kPa)
+    assert d["balance_kpa"][-1] == pytest.approx(true_balance, rel=0.01)
+    assert d["balance_kpa"][-1] == pytest.approx(e["balance_kpa"][-1], rel=0.005)
+    assert d["a1"][-1] == pytest.approx(e["a1"][-1], abs=0.05)
+    assert d["b2"][-1] == pytest.approx(e["b2"][-1], rel=0.1)
     assert (d["supervisor_state"] == "io-miss").mean() < 0.02  # a loaded machine may cost an exchange or two
     late = d["time_s"] > 10.0
     assert np.nanmean(np.abs(e["position_mm"][late] - e["reference_mm"][late])) < 0.1
-    assert np.nanmean(np.abs(d["position_mm"][late] - d["reference_mm"][late])) < 0.5  # stalls make it ring a little
+    assert np.nanmean(np.abs(d["position_mm"][late] - d["reference_mm"][late])) < 0.1
     assert read_sidecar(log)["backend"] == srv.url
 
 
@@ -195,13 +200,13 @@ AT_ROW = 30
     ],
     ids=["nan", "wire-break", "stuck", "supply-loss"],
 )
-def test_injected_faults_over_modbus_reach_safe_state_within_one_sample(tmp_path, shared_server, register, value,
-                                                                         check, reason):
+def test_injected_faults_over_modbus_reach_safe_state_within_one_sample(tmp_path, shared_server, patient_config,
+                                                                         register, value, check, reason):
     port = shared_server.port
     write_float(port, REG_COMMAND, 1.0)  # fresh twin: mid-stroke, healthy, full supply
     log = tmp_path / "run.csv"
     setup = prepare_run(controller="self-tuning", backend=shared_server.url, arm=True, reference="step:3",
-                        duration_s=4.0, log_path=log)
+                        duration_s=4.0, log_path=log, config=patient_config)
     rec = WriteRecorder(setup)
     injector = ModbusTcpClient("127.0.0.1", port=port, timeout=2)
     assert injector.connect()

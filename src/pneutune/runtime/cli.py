@@ -165,6 +165,7 @@ def rig_server_cmd(
     fault: list[str] = typer.Option([], "--fault", help="Inject a fault KIND:SENSOR@T, T s after start: nan, stuck, wire-break, clear (supply-loss@T takes no sensor). Repeatable."),
     tick: float = typer.Option(0.001, "--tick", help="Twin step in real time (s); DAC values are held over a tick."),
     seed: int = typer.Option(0, "--seed", help="Seed of the twin's sensor noise."),
+    lockstep: bool = typer.Option(False, "--lockstep", help="Advance the twin one sample per DAC write instead of in real time: deterministic HIL over the real protocol (tests, CI on machines that stall)."),
     start_position: float | None = typer.Option(None, "--start-position", help="Where the load rests at start (mm); default mid-stroke."),
     duration: float | None = typer.Option(None, "--duration", help="Stop after this many seconds (default: until SIGINT/SIGTERM)."),
 ) -> None:
@@ -187,7 +188,7 @@ def rig_server_cmd(
     from pneutune.rig import preset
 
     server = RigServer(preset(cylinder.value), cfg, host=host, port=port, seed=seed, tick_s=tick,
-                       faults=faults, start_position_mm=start_position)
+                       faults=faults, start_position_mm=start_position, lockstep=lockstep)
     serve(server, duration)
 
 

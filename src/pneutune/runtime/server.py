@@ -67,6 +67,12 @@ class RigServer:
 
     `await server.start()` binds and starts stepping; `server.port` is the bound port
     (useful with port 0); `await server.stop()` shuts both down.
+
+    With ``lockstep=True`` the twin does not run on its own clock: each write that sets
+    the u2 DAC (the runner writes u2 last, or both DACs in one request) advances it by one
+    preset sample interval, as the in-process simulation does.  The protocol and the
+    client's loop stay real; the physics no longer depends on the machine's timing — a
+    deterministic hardware-in-the-loop for tests and CI on machines that stall.
     """
 
     def __init__(
@@ -80,7 +86,11 @@ class RigServer:
         tick_s: float = 0.001,
         faults: list[FaultSpec] | tuple[FaultSpec, ...] = (),
         start_position_mm: float | None = None,
+        lockstep: bool = False,
     ) -> None:
+        self.lockstep = bool(lockstep)
+        if self.lockstep:
+            tick_s = params.sample_time  # one twin step (the preset's own sub-steps) per sample
         if not (math.isfinite(tick_s) and 1e-4 <= tick_s <= params.sample_time):
             raise ValueError(f"--tick {tick_s!r} s: must lie in [0.0001, {params.sample_time}] s (the preset's sample time)")
         self.params = params
@@ -214,6 +224,7 @@ class RigServer:
                 return ExcCodes.ILLEGAL_VALUE
         if any(r in DAC_REGISTERS for r in decoded):
             self.dac_writes += 1
+        u2_register = DAC_REGISTERS[self.config.regulators.u2_dac]
         for r, v in decoded.items():
             if r in DAC_REGISTERS:
                 # the T7 clips its DAC to the output range
@@ -226,6 +237,9 @@ class RigServer:
                 self._set_supply(v)
             elif r == REG_COMMAND and v == 1.0:
                 self._reset_twin()
+        if self.lockstep and u2_register in decoded:
+            self.step_twin()  # publishes the sensors at the end of the sample
+            return None
         self._publish()  # a fault change shows on the very next read
         return None
 
@@ -274,7 +288,8 @@ class RigServer:
         socks = getattr(self._server.transport, "sockets", None)
         if socks:
             self.port = socks[0].getsockname()[1]
-        self._task = asyncio.get_running_loop().create_task(self._run_twin())
+        if not self.lockstep:
+            self._task = asyncio.get_running_loop().create_task(self._run_twin())
 
     async def stop(self) -> None:
         """Stop stepping and close the server (clients see the connection drop)."""
@@ -301,7 +316,8 @@ def serve(server: RigServer, duration_s: float | None = None, out=sys.stdout) ->
         await server.start()
         print(
             f"rig-server: {server.params.name} twin on {server.host}:{server.port} "
-            f"(tick {server.tick_s * 1e3:g} ms, balance {server.rig.balance_kpa:.1f} kPa); Ctrl-C stops",
+            f"({'lockstep: one sample per DAC write' if server.lockstep else f'tick {server.tick_s * 1e3:g} ms'}, "
+            f"balance {server.rig.balance_kpa:.1f} kPa); Ctrl-C stops",
             file=out,
             flush=True,
         )
