@@ -1,7 +1,6 @@
 """The compiled RK4 converges at order 4 to the solve_ivp reference on the same right-hand side."""
 
 import numpy as np
-import pytest
 
 from pneutune.reference import Reference
 from pneutune.rig import AIRPEL, LIP_SEAL, Rig, core

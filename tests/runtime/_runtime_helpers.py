@@ -54,3 +54,18 @@ class ServerProcess:
 def run_cli(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
     """`pneutune ARGS...` in a subprocess, capturing text output."""
     return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout_s)
+
+
+class WriteRecorder:
+    """Records every output write of a backend with the number of rows logged at that moment."""
+
+    def __init__(self, setup):
+        self.writes = []
+        be, logger = setup.backend, setup.runner.logger
+        inner = be._write
+
+        def rec(v1, v2):
+            self.writes.append((logger.rows if logger else None, v1, v2))
+            inner(v1, v2)
+
+        be._write = rec

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from _runtime_helpers import CLI, ServerProcess, run_cli
+from _runtime_helpers import CLI, ServerProcess, WriteRecorder, run_cli
 from pymodbus.client import ModbusTcpClient
 
 from pneutune.rig import AIRPEL
@@ -170,21 +170,6 @@ def test_server_rejects_bad_writes(server):
         assert registers_to_floats(rr.registers) == [5.0, 0.0]  # clipped to the T7's 0-5 V like a DAC
     finally:
         c.close()
-
-
-class WriteRecorder:
-    """Records each output write with the number of rows logged at that moment."""
-
-    def __init__(self, setup):
-        self.writes = []
-        be, logger = setup.backend, setup.runner.logger
-        inner = be._write
-
-        def rec(v1, v2):
-            self.writes.append((logger.rows, v1, v2))
-            inner(v1, v2)
-
-        be._write = rec
 
 
 AT_ROW = 30

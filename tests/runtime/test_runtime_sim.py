@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from _runtime_helpers import WriteRecorder
 
 from pneutune.runtime.backends import LifecycleError, LifecycleState, SimBackend
 from pneutune.runtime.clock import FakeClock
@@ -11,21 +12,6 @@ from pneutune.runtime.log import read_log, read_sidecar
 from pneutune.runtime.session import prepare_run
 
 START_MM = 12.0  # low enough that the self-tuning transient of a +10 mm step stays inside the soft limits
-
-
-class WriteRecorder:
-    """Records every output write of a backend with the number of rows logged at that moment."""
-
-    def __init__(self, setup):
-        self.writes = []
-        be, logger = setup.backend, setup.runner.logger
-        inner = be._write
-
-        def rec(v1, v2):
-            self.writes.append((logger.rows if logger else None, v1, v2))
-            inner(v1, v2)
-
-        be._write = rec
 
 
 def fast_run(tmp_path, **kw):

@@ -12,17 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pneutune.control import PolePlacementController, ValveMap
+from pneutune.control import PAPER_POLES, PolePlacementController
 from pneutune.experiments.base import Context, ExperimentResult, rms
 from pneutune.experiments.fig05 import square_steps, updown_metrics
-from pneutune.experiments.runs import (
-    IDENT_EXCITATION,
-    PAPER_POLES,
-    identify_preset,
-    poor_initial_str,
-    preset,
-    simulate_run,
-)
+from pneutune.experiments.runs import IDENT_EXCITATION, commission, poor_initial_str, simulate_run
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
 
@@ -35,9 +28,8 @@ CLAIM = ("Question beyond the paper: does an observer polynomial calm the paper'
 
 def run(ctx: Context) -> ExperimentResult:
     """Run both designs on the same reference and compare command ringing and response."""
-    params = preset("airpel")
-    vm = ValveMap.for_rig(params)
-    model, _ = identify_preset("airpel", seed=ctx.seed, quick=ctx.quick)
+    c = commission("airpel", seed=ctx.seed, quick=ctx.quick)
+    params, vm, model = c.params, c.valve_map, c.model
     amp, freq, _ = IDENT_EXCITATION["airpel"]
     t_up, half = square_steps("airpel")
     duration = t_up + 4 * half

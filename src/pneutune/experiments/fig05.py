@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pneutune.experiments.base import Context, ExperimentResult, step_metrics
-from pneutune.experiments.runs import IDENT_EXCITATION, identify_preset, preset
+from pneutune.experiments.runs import IDENT_EXCITATION, commission
 from pneutune.report.plots import Panel, Series, save_figure
 from pneutune.simulation import Trace
 
@@ -55,8 +55,8 @@ def updown_metrics(trace: Trace, t_up: float, half: float, prefix: str = "") -> 
 
 def run(ctx: Context) -> ExperimentResult:
     """Run Fig. 5 (and the identification it feeds)."""
-    params = preset("airpel")
-    model, trace = identify_preset("airpel", seed=ctx.seed, quick=ctx.quick)
+    c = commission("airpel", seed=ctx.seed, quick=ctx.quick)
+    params, model, trace = c.params, c.model, c.trace
     t_up, half = square_steps("airpel")
     m = updown_metrics(trace, t_up, half)
     bal_true = true_balance_kpa(params, ctx.seed)

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pneutune.control import PolePlacementController, ValveMap
+from pneutune.control import PAPER_POLES, PolePlacementController
 from pneutune.experiments.base import Context, ExperimentResult
 from pneutune.experiments.fig05 import square_steps, updown_metrics
-from pneutune.experiments.runs import IDENT_EXCITATION, PAPER_POLES, identify_preset, preset, simulate_run
+from pneutune.experiments.runs import IDENT_EXCITATION, commission, simulate_run
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
 
@@ -21,9 +21,8 @@ CLAIM = "Pole placement (poles 0.4 ± 0.1i) gives less overshoot and a shorter r
 
 def run(ctx: Context) -> ExperimentResult:
     """Run Fig. 7 and compare it with Fig. 5 on the same reference."""
-    params = preset("airpel")
-    vm = ValveMap.for_rig(params)
-    model, p_trace = identify_preset("airpel", seed=ctx.seed, quick=ctx.quick)
+    c = commission("airpel", seed=ctx.seed, quick=ctx.quick)
+    params, vm, model, p_trace = c.params, c.valve_map, c.model, c.trace
     ctrl = PolePlacementController.from_model(model, PAPER_POLES, limits_kpa=vm.limits_kpa)
     amp, freq, dur = IDENT_EXCITATION["airpel"]
     t_up, half = square_steps("airpel")

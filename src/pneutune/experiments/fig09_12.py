@@ -13,10 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pneutune.control import ValveMap
 from pneutune.experiments.base import Context, ExperimentResult
 from pneutune.experiments.fig05 import square_steps, true_balance_kpa, updown_metrics
-from pneutune.experiments.runs import IDENT_EXCITATION, identify_preset, poor_initial_str, preset, simulate_run
+from pneutune.experiments.runs import IDENT_EXCITATION, commission, poor_initial_str, simulate_run
 from pneutune.ident import fit_integrating_model
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
@@ -39,9 +38,8 @@ def converged_after_s(t, estimate, true_value, band: float = CONVERGED_BAND) -> 
 
 def run(ctx: Context) -> ExperimentResult:
     """Run the self-tuning experiment of Figs. 9-12."""
-    params = preset("airpel")
-    vm = ValveMap.for_rig(params)
-    model, _ = identify_preset("airpel", seed=ctx.seed, quick=ctx.quick)
+    c = commission("airpel", seed=ctx.seed, quick=ctx.quick)
+    params, vm, model = c.params, c.valve_map, c.model
     amp, freq, _ = IDENT_EXCITATION["airpel"]
     t_up, half = square_steps("airpel")
     duration = 24.0 if ctx.quick else 40.0

@@ -11,9 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 
 
-from pneutune.control import PolePlacementController, ValveMap
+from pneutune.control import PAPER_POLES, PolePlacementController
 from pneutune.experiments.base import Context, ExperimentResult, rms
-from pneutune.experiments.runs import PAPER_POLES, identify_preset, preset, simulate_run
+from pneutune.experiments.runs import commission, simulate_run
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
 
@@ -33,9 +33,8 @@ def sine_runs(ctx: Context) -> dict[str, dict]:
         duration = 15.0 if ctx.quick else 30.0
         out = {}
         for name in ("lip-seal", "airpel"):
-            params = preset(name)
-            vm = ValveMap.for_rig(params)
-            model, _ = identify_preset(name, seed=ctx.seed, quick=ctx.quick)
+            c = commission(name, seed=ctx.seed, quick=ctx.quick)
+            params, vm, model = c.params, c.valve_map, c.model
             ctrl = PolePlacementController.from_model(model, PAPER_POLES, limits_kpa=vm.limits_kpa)
             trace = simulate_run(params, ctrl, vm, SINE, duration, seed=ctx.seed)
             out[name] = {"params": params, "model": model, "trace": trace}

@@ -8,13 +8,14 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from pneutune.control import PAPER_KP, PAPER_POLES, ValveMap
-from pneutune.ident import IntegratingModel, fit_integrating_model
+from pneutune.ident import IntegratingModel
 from pneutune.reference import Reference
 from pneutune.rig import preset
 from pneutune.simulation import Trace, run_closed_loop
@@ -56,6 +57,23 @@ def _identify_cached(name: str, seed: int, quick: bool):
     amp, freq, dur = IDENT_EXCITATION[name]
     return identify_under_p_control(params, seed=seed, duration_s=dur * (0.5 if quick else 1.0), amplitude_mm=amp,
                                     frequency_hz=freq, kp=PAPER_KP, balance_kpa=params.nominal_balance_kpa)
+
+
+@dataclass(frozen=True)
+class Commissioned:
+    """A cylinder as the paper commissions it: preset, valve map and the model identified under P control."""
+
+    params: object  #: the RigParams preset
+    valve_map: ValveMap  #: eqs. (1)-(3), Peq in the choked range
+    model: IntegratingModel  #: eq. (11) fitted to `trace`
+    trace: Trace  #: the P-control identification run
+
+
+def commission(name: str, seed: int = 0, quick: bool = False) -> Commissioned:
+    """`preset(name)`, its valve map and `identify_preset(name)`: what every figure starts from."""
+    params = preset(name)
+    model, trace = identify_preset(name, seed=seed, quick=quick)
+    return Commissioned(params, ValveMap.for_rig(params), model, trace)
 
 
 def make_controller(kind: str, cylinder: str, *, impl: str = "python", seed: int = 0, **str_kwargs):

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pneutune.control import PolePlacementController, ValveMap
+from pneutune.control import PAPER_POLES, PolePlacementController
 from pneutune.experiments.base import Context, ExperimentResult, rms
 from pneutune.experiments.fig09_12 import converged_after_s
-from pneutune.experiments.runs import PAPER_POLES, identify_preset, preset, session_str, simulate_run
+from pneutune.experiments.runs import commission, session_str, simulate_run
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
 
@@ -35,9 +35,8 @@ REFERENCE = Reference("square", 5.0, 0.25)
 
 def run(ctx: Context) -> ExperimentResult:
     """Run the three controllers through the same session change."""
-    params = preset("airpel")
-    vm = ValveMap.for_rig(params)
-    model, _ = identify_preset("airpel", seed=ctx.seed, quick=ctx.quick)
+    c = commission("airpel", seed=ctx.seed, quick=ctx.quick)
+    params, vm, model = c.params, c.valve_map, c.model
     t1, t2, t_end = (10.0, 20.0, 30.0) if ctx.quick else (15.0, 30.0, 45.0)
     ts = params.sample_time
     k1, k2 = int(round(t1 / ts)), int(round(t2 / ts))

@@ -32,8 +32,6 @@ CONTROLLERS = ("p", "pole-placement", "self-tuning")
 
 def load_model(path: Path, sample_time: float, balance_kpa: float):
     """A pole-placement model from `path`: a JSON with a1, b2 (and balance_kpa), or a run log CSV fitted by eq. (11)."""
-    import numpy as np
-
     from pneutune.ident import IntegratingModel, fit_integrating_model, longest_finite_run
     from pneutune.runtime.log import read_log
 
