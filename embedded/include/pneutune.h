@@ -314,6 +314,7 @@ typedef struct pt_str {
     pt_real fc[3];       /**< candidate F of the last design attempt, length 3 */
     pt_real gc[3];       /**< candidate G of the last design attempt, length 3 */
     uint32_t k;          /**< samples since reset (saturates at UINT32_MAX) */
+    uint32_t window;     /**< consecutive measured samples since reset or the last pt_str_gap (saturates) */
     pt_real y_prev_mm;   /**< y(t-1) (mm) */
     pt_real dy_prev_mm;  /**< y'(t-1) = y(t-1) - y(t-2) (mm per sample), eq. (9) */
     pt_real up1_kpa;     /**< u'(t-1) applied (kPa) */
@@ -358,6 +359,9 @@ void pt_str_reset(const pt_str_params *p, pt_str *s);
  */
 pt_status pt_str_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt_real position_mm,
                       pt_real *u_prime_kpa);
+/** A sample passed without a measurement (an I/O miss): the next two pt_str_step calls make no
+    estimator update (eq. 11 needs consecutive samples); estimates, design and the law's memory are kept. */
+void pt_str_gap(pt_str *s);
 /** The plant estimate (eqs. 7, 12): a1 (dimensionless), b2 (mm/kPa/sample^2), the balance in use (kPa).
     Any output pointer may be NULL. */
 void pt_str_estimate(const pt_str_params *p, const pt_str *s, pt_real *a1, pt_real *b2, pt_real *balance_kpa);

@@ -915,6 +915,7 @@ void pt_str_reset(const pt_str_params *p, pt_str *s)
     uint32_t i;
     pt_rls_reset(&p->rls, &s->rls);
     s->k = 0u;
+    s->window = 0u;
     s->y_prev_mm = s->dy_prev_mm = PT_R(0.0);
     s->up1_kpa = s->up2_kpa = PT_R(0.0);
     s->e1_mm = s->e2_mm = PT_R(0.0);
@@ -941,8 +942,8 @@ pt_status pt_str_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, p
     sn = p->rls.s;
     if (!PT_FINITE(r) || !PT_FINITE(y)) return PT_ERR_ARG;
     /* 1. y'(t) = y(t) - y(t-1), eq. (9) */
-    if (s->k >= 1u) dy = y - s->y_prev_mm;
-    if (s->k >= 2u) {
+    if (s->window >= 1u) dy = y - s->y_prev_mm;
+    if (s->window >= 2u) {
         /* 2. RLS on eq. (11): psi = [y'(t-1), u'(t-2), 1] (eq. 13), theta = [-a1, b2, d] (eq. 14),
               with the command actually applied (anti-windup of the estimator). */
         pt_real phi[3];
@@ -979,7 +980,7 @@ pt_status pt_str_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, p
             if (b2 > PT_R(0.0)) s->balance_kpa = -(sn[2] * th[2]) / b2;
         }
     }
-    if (s->k >= 1u) s->dy_prev_mm = dy;
+    if (s->window >= 1u) s->dy_prev_mm = dy;
     s->y_prev_mm = y;
     bal = s->balance_kpa;
     /* 4. The law (Fig. 6, error feedback) in the anti-windup form Ao v = G e + (Ao - F) u_a
@@ -1008,8 +1009,14 @@ pt_status pt_str_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, p
     s->up2_kpa = s->up1_kpa;
     s->up1_kpa = up;
     if (s->k < UINT32_MAX) s->k++;
+    if (s->window < UINT32_MAX) s->window++;
     *u_prime_kpa = up;
     return PT_OK;
+}
+
+void pt_str_gap(pt_str *s)
+{
+    if (s != NULL) s->window = 0u; /* _kernels.str_gap: restart the estimator's data window */
 }
 
 void pt_str_estimate(const pt_str_params *p, const pt_str *s, pt_real *a1, pt_real *b2, pt_real *balance_kpa)

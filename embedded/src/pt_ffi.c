@@ -18,6 +18,7 @@ size_t pt_ffi_sizeof(int what);
 int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, const double *ao, unsigned n_ao,
                     const double *x, const int *flags);
 void pt_ffi_str_reset(const void *params, void *state);
+void pt_ffi_str_gap(void *state);
 int pt_ffi_str_step(const void *params, void *state, double reference_mm, double position_mm, double *u_prime_kpa);
 int pt_ffi_str_run(const void *params, void *state, const double *reference_mm, const double *position_mm, size_t n,
                    double *u_prime_kpa, double *readout, size_t readout_stride);
@@ -93,6 +94,11 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
 void pt_ffi_str_reset(const void *params, void *state)
 {
     pt_str_reset((const pt_str_params *)params, (pt_str *)state);
+}
+
+void pt_ffi_str_gap(void *state)
+{
+    pt_str_gap((pt_str *)state);
 }
 
 int pt_ffi_str_step(const void *params, void *state, double reference_mm, double position_mm, double *u_prime_kpa)

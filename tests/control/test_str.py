@@ -309,3 +309,19 @@ def test_three_observer_poles_are_refused_not_truncated():
     with pytest.raises(ValueError, match="observer_poles"):
         SelfTuningController((0.4,), observer_poles=(0.1, 0.2, 0.3), nyquist_zero=True)
     SelfTuningController((0.4,), observer_poles=(0.2, 0.3), nyquist_zero=True)  # degree 2 is fine
+
+
+def test_mark_gap_skips_exactly_the_updates_a_gap_spoils():
+    """After a sample without a measurement the next two steps make no RLS update, the third does."""
+    s = SelfTuningController()
+    for k in range(10):
+        s.step(1.0, 0.1 * k)
+    n = s.rls.n_updates
+    theta = s.rls.theta.copy()
+    s.mark_gap()
+    s.step(1.0, 2.0)
+    s.step(1.0, 2.1)
+    assert s.rls.n_updates == n and np.array_equal(s.rls.theta, theta)  # y' and the regressor not yet valid
+    s.step(1.0, 2.2)
+    assert s.rls.n_updates == n + 1  # consecutive again: y' = 0.1, regressor [0.1, u'(t-2), 1]
+    assert s.samples == 13  # the sample count is not the data window

@@ -201,3 +201,23 @@ def test_committed_vectors_are_current():
     out = subprocess.run([sys.executable, str(ROOT / "embedded" / "tools" / "gen_vectors.py"), "--check"],
                          capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_lockstep_with_gaps():
+    """I/O misses (mark_gap, pt_str_gap) at random samples: Python and C still agree to 1e-9."""
+    rec = SelfTuningController()
+    r, y = integrating_plant_loop(rec, 4000, seed=11, hold_from=3000)
+    gaps = set(np.random.default_rng(3).choice(np.arange(10, 4000), size=60, replace=False).tolist())
+    py, c = SelfTuningController(), CSelfTuningController()
+    u_py, u_c = [], []
+    for k, (ri, yi) in enumerate(zip(r, y)):
+        if k in gaps:  # a sample without a measurement: no step, the controller is told
+            py.mark_gap()
+            c.mark_gap()
+            continue
+        u_py.append(py.step(ri, yi))
+        u_c.append(c.step(ri, yi))
+    u_py, u_c = np.array(u_py), np.array(u_c)
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert np.allclose(c.rls.theta, py.rls.theta, rtol=1e-9, atol=1e-15)
+    assert c.rls.n_updates == py.rls.n_updates

@@ -219,6 +219,7 @@ H_BAL = 14  #: balance Bp in use, kPa
 H_KAPPA = 15  #: conditioning measure of the last design attempt
 H_ACCEPTED = 16  #: accepted design attempts since reset
 H_V0 = 17  #: v(t) of this sample (before balance and clipping), kPa
+H_WINDOW = 18  #: consecutive measured samples since reset or the last gap (str_gap)
 N_HIST = 20
 
 REASON_OK = 0
@@ -434,10 +435,11 @@ def str_step(V, M, rcfg, stats, dcfg, poly, gj, hist, r, y):
       5. u' = clip(v + Bp) (eq. 3); u_applied = u' - Bp; shift histories; k += 1
     """
     k = hist[H_K]
+    w = hist[H_WINDOW]  # y' and the regressor need consecutive measured samples
     dy = 0.0
-    if k >= 1.0:
+    if w >= 1.0:
         dy = y - hist[H_YPREV]
-    if k >= 2.0:
+    if w >= 2.0:
         phi = V[V_PHI]
         phi[0] = hist[H_DYPREV]
         phi[1] = hist[H_UP2]
@@ -465,7 +467,7 @@ def str_step(V, M, rcfg, stats, dcfg, poly, gj, hist, r, y):
                 hist[H_REASON] = code
             if b2 > 0.0:
                 hist[H_BAL] = -(s[2] * th[2]) / b2
-    if k >= 1.0:
+    if w >= 1.0:
         hist[H_DYPREV] = dy
     hist[H_YPREV] = y
     bal = hist[H_BAL]
@@ -494,4 +496,16 @@ def str_step(V, M, rcfg, stats, dcfg, poly, gj, hist, r, y):
     hist[H_UP2] = hist[H_UP1]
     hist[H_UP1] = up
     hist[H_K] = k + 1.0
+    hist[H_WINDOW] = w + 1.0
     return up
+
+
+@njit(cache=True)
+def str_gap(hist):
+    """A sample passed without a measurement: restart the estimator's data window.
+
+    y'(t) and the regressor [y'(t-1), u'(t-2), 1] need consecutive measured samples, so the
+    next two steps make no RLS update (the third does); estimates, covariance, design and
+    the law's memory are kept.
+    """
+    hist[H_WINDOW] = 0.0

@@ -506,6 +506,16 @@ class SelfTuningController:
         rls = self.rls
         return K.str_step(rls._V, rls._M, rls._rcfg, rls._stats, self._dcfg, self._poly, self._gj, self._hist, r, y)
 
+    def mark_gap(self) -> None:
+        """Tell the controller a sample passed without a measurement (e.g. an I/O miss on a rig).
+
+        Eq. (11) regresses on consecutive samples: the next two steps make no estimator
+        update, the one after resumes; estimates, covariance, design and the law's memory
+        are kept.  Without it the first step after a gap would regress a two-sample y' on
+        the wrong command.
+        """
+        K.str_gap(self._hist)
+
     # --- readable state ---------------------------------------------------------------------------
     @property
     def estimate(self) -> Estimate:

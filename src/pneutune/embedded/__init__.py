@@ -181,6 +181,10 @@ class CSelfTuningController:
         """Back to the initial estimates, covariance and design; histories and counters cleared."""
         self._lib.pt_ffi_str_reset(self._params, self._state)
 
+    def mark_gap(self) -> None:
+        """A sample passed without a measurement: as `SelfTuningController.mark_gap` (pt_str_gap)."""
+        self._lib.pt_ffi_str_gap(self._state)
+
     def step(self, reference_mm: float, position_mm: float) -> float:
         """u' (kPa) for this sample: estimate, redesign, law, balance (eq. 3), clip (pt_str_step)."""
         r = float(reference_mm)

@@ -4,7 +4,8 @@ Per sample (ros2_control's read -> update -> write, with the supervisor in betwe
 
 1. wait for the absolute deadline (`DeadlineScheduler`);
 2. ``backend.read()``; an I/O failure goes to the watchdog until it trips: meanwhile
-   each such sample drives the safe balance and is logged as ``io-miss``;
+   each such sample drives the safe balance, is logged as ``io-miss`` and tells the
+   controller (``mark_gap``, when it has one) that it saw no measurement;
 3. supervisor checks on the measurement;
 4. the controller's ``step(reference_mm, position_mm) -> u'`` (kPa), clipped to the valve
    span; estimator sanity when the controller has an ``estimate``;
@@ -194,6 +195,12 @@ class Runner:
             except OSError:
                 pass
 
+    def _mark_gap(self) -> None:
+        """Tell a controller that keeps data histories (the STR's estimator) about an I/O miss."""
+        mark = getattr(self.controller, "mark_gap", None)
+        if mark is not None:
+            mark()
+
     def run(self) -> RunResult:
         """Run to the end (duration, trip, interrupt); always leaves the backend in the safe state."""
         old_sched = self._enter_realtime()
@@ -240,6 +247,7 @@ class Runner:
                         bal = sup.safe_balance_kpa
                         v1, v2 = be.safe_volts
                         row.update(supervisor_state="io-miss", u_prime_kpa=bal, u1_volts=v1, u2_volts=v2)
+                        self._mark_gap()  # the controller saw no measurement this sample
                         self._finish(tick, row, result)
                         if sup.tripped:
                             break
@@ -276,6 +284,7 @@ class Runner:
                             trip = sup.io_failed(exc, clock.now(), t)
                             if trip is None:
                                 row["supervisor_state"] = "io-miss"
+                                self._mark_gap()  # the command it computed never reached the valves
                     if self.arm:
                         be.set_safe_volts(*self.valve_map.volts(sup.safe_balance_kpa))
                     row["safe_balance_kpa"] = sup.safe_balance_kpa
