@@ -122,7 +122,7 @@ class RigServer:
         self.tick_params = retime_params(self.params, self.tick_s)
         self.rig = Rig(self.tick_params, seed=self.seed)
         self.rig.reset(position_mm=self.start_position_mm)
-        vm = ValveMap.for_rig(self.params)
+        vm = ValveMap.for_rig(self.params, choked=False)  # as Rig.reset: heavy rigs too
         self.balance_volts = vm.volts(self.rig.balance_kpa)  # (u1, u2)
         self.dac_volts = [0.0, 0.0]  # [DAC0, DAC1]
         self.dac_volts[self.config.regulators.u1_dac] = self.balance_volts[0]
