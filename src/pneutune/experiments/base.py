@@ -95,8 +95,3 @@ def rms(x) -> float:
     """Root mean square of `x`."""
     x = np.asarray(x, dtype=float)
     return float(np.sqrt(np.mean(x * x)))
-
-
-def trace_columns(trace) -> dict[str, np.ndarray]:
-    """A Trace (pneutune.simulation) as a plain dict of arrays, for CSV export and plots."""
-    return dict(trace.data)

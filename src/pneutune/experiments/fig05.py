@@ -12,6 +12,7 @@ from pathlib import Path
 
 from pneutune.experiments.base import Context, ExperimentResult, step_metrics
 from pneutune.experiments.runs import IDENT_EXCITATION, commission
+from pneutune.reference import STEP_DELAY_S
 from pneutune.report.plots import Panel, Series, save_figure
 from pneutune.simulation import Trace
 
@@ -23,8 +24,6 @@ CLAIM = ("P control with Kp = 2.5 gives the smallest steady-state error and fast
 def square_steps(name: str) -> tuple[float, float]:
     """(first step time, half period) of the identification square wave (s)."""
     _amp, freq, _dur = IDENT_EXCITATION[name]
-    from pneutune.reference import STEP_DELAY_S
-
     return STEP_DELAY_S, 0.5 / freq
 
 
@@ -33,7 +32,7 @@ def true_balance_kpa(params, seed: int = 0) -> float:
     from pneutune.rig import Rig
 
     rig = Rig(params, seed=seed)
-    rig.reset(position_mm=0.5 * params.stroke_mm)
+    rig.reset(position_mm=params.mid_stroke_mm)
     return float(rig.balance_kpa)
 
 

@@ -83,5 +83,3 @@ def _plot(r: ExperimentResult, out: Path) -> list[Path]:
         ]))
     return paths
 
-
-__all__ = ["SINE", "run", "sine_runs"]

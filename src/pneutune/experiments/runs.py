@@ -22,18 +22,13 @@ from pneutune.simulation import Trace, run_closed_loop
 
 
 
-def mid_stroke_mm(params) -> float:
-    """Middle of the stroke (mm): where every experiment starts and references are centred."""
-    return 0.5 * params.stroke_mm
-
-
 def simulate_run(params, controller, valve_map, reference: Reference, duration_s: float, *, seed: int = 0,
                  start_mm: float | None = None, on_sample=None) -> Trace:
     """A fresh twin at rest at `start_mm` (default mid-stroke) under `controller` for `duration_s`."""
     from pneutune.rig import Rig
 
     rig = Rig(params, seed=seed)
-    y0 = mid_stroke_mm(params) if start_mm is None else start_mm
+    y0 = params.mid_stroke_mm if start_mm is None else start_mm
     rig.reset(position_mm=y0)
     return run_closed_loop(rig, controller, valve_map, lambda t: y0 + reference(t), duration_s, on_sample=on_sample)
 

@@ -63,7 +63,10 @@ def write_traces(results: list[ExperimentResult], out: Path) -> list[Path]:
         for name, cols in r.traces.items():
             keys = list(cols)
             n = max(len(np.atleast_1d(cols[k])) for k in keys)
-            arr = np.column_stack([np.resize(np.asarray(cols[k], dtype=float), n) for k in keys])
+            arr = np.full((n, len(keys)), np.nan)  # a shorter column ends in NaN
+            for j, k in enumerate(keys):
+                col = np.atleast_1d(np.asarray(cols[k], dtype=float))
+                arr[: len(col), j] = col
             p = d / f"{r.key}_{name}.csv"
             np.savetxt(p, arr, delimiter=",", header=",".join(keys), comments="", fmt="%.8g")
             paths.append(p)

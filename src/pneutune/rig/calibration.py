@@ -36,7 +36,7 @@ def identify_under_p_control(
     Returns the fitted model (on the logged, clipped command u') and the trace.
     """
     rig = Rig(params, seed=seed)
-    y0 = 0.5 * params.stroke_mm if position_mm is None else position_mm
+    y0 = params.mid_stroke_mm if position_mm is None else position_mm
     rig.reset(position_mm=y0)
     vm = ValveMap.for_rig(params)
     bal = rig.balance_kpa if balance_kpa is None else balance_kpa

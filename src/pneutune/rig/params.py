@@ -146,6 +146,11 @@ class RigParams:
         return self.supply_kpa + P_ATM_KPA_ABS
 
     @property
+    def mid_stroke_mm(self) -> float:
+        """Middle of the stroke (mm): where runs start and references are centred by default."""
+        return 0.5 * self.stroke_mm
+
+    @property
     def swept_volume_cm3(self) -> float:
         """Cap-side swept volume A1 * stroke (cm^3)."""
         return self.area_cap_mm2 * self.stroke_mm * 1e-3

@@ -223,7 +223,7 @@ class SimBackend(Backend):
         super().__init__(config, safe_volts)
         self.params = params
         self.seed = seed
-        self.start_position_mm = 0.5 * params.stroke_mm if start_position_mm is None else float(start_position_mm)
+        self.start_position_mm = params.mid_stroke_mm if start_position_mm is None else float(start_position_mm)
         self.faults = faults or FaultInjector()
         self.period_s = period_s
         self.rig = None

@@ -98,7 +98,7 @@ class RigServer:
         self.host, self.port = host, int(port)
         self.seed = seed
         self.tick_s = float(tick_s)
-        self.start_position_mm = 0.5 * params.stroke_mm if start_position_mm is None else float(start_position_mm)
+        self.start_position_mm = params.mid_stroke_mm if start_position_mm is None else float(start_position_mm)
         if not 0.0 <= self.start_position_mm <= params.stroke_mm:
             raise ValueError(f"--start-position {self.start_position_mm!r} mm lies outside the stroke 0-{params.stroke_mm} mm")
         self.schedule = list(faults)
