@@ -79,28 +79,33 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     """The resolved numbers pt_ffi_str_init takes for `cfg`: {"am", "ao", "x", "flags"} (lists, in the
     order of `_ffi.STR_X` / `_ffi.STR_FLAGS`)."""
     band = (0.0, 0.0) if cfg.robust_band is None else cfg.robust_band
+    # SelfTuningConfig.__post_init__ resolved every default: numbers, pairs and an array now, never None
+    limits, bal_bounds, cov0 = cfg.limits_kpa, cfg.balance_bounds_kpa, cfg.covariance0
+    ts, b2_0, bal0, max_trace = cfg.sample_time_s, cfg.b2_0, cfg.balance0_kpa, cfg.max_trace
+    assert limits is not None and bal_bounds is not None and cov0 is not None
+    assert ts is not None and b2_0 is not None and bal0 is not None and max_trace is not None
     x = {
-        "u_min_kpa": cfg.limits_kpa[0],
-        "u_max_kpa": cfg.limits_kpa[1],
+        "u_min_kpa": limits[0],
+        "u_max_kpa": limits[1],
         "a1_0": cfg.a1_0,
-        "b2_0": cfg.b2_0,
-        "balance0_kpa": cfg.balance0_kpa,
+        "b2_0": b2_0,
+        "balance0_kpa": bal0,
         "forgetting": cfg.forgetting,
-        "max_trace": cfg.max_trace,
+        "max_trace": max_trace,
         "dead_zone_mm": cfg.dead_zone_mm,
         "a1_lo": cfg.a1_bounds[0],
         "a1_hi": cfg.a1_bounds[1],
         "b2_lo": cfg.b2_bounds[0],
         "b2_hi": cfg.b2_bounds[1],
-        "balance_lo_kpa": cfg.balance_bounds_kpa[0],
-        "balance_hi_kpa": cfg.balance_bounds_kpa[1],
+        "balance_lo_kpa": bal_bounds[0],
+        "balance_hi_kpa": bal_bounds[1],
         "max_condition": cfg.max_condition,
         "controller_radius": cfg.controller_radius,
         "robust_band_lo": band[0],
         "robust_band_hi": band[1],
-        "stuck_gate_mm": cfg.stuck_speed_mm_s * cfg.sample_time_s,  # mm per sample, as SelfTuningController
+        "stuck_gate_mm": cfg.stuck_speed_mm_s * ts,  # mm per sample, as SelfTuningController
     }
-    x.update({f"cov{i}{j}": cfg.covariance0[i, j] for i in range(3) for j in range(3)})
+    x.update({f"cov{i}{j}": cov0[i, j] for i in range(3) for j in range(3)})
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

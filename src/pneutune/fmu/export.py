@@ -219,6 +219,8 @@ def export_fmu(
         )
     else:
         vm = ValveMap.for_rig(params)
+        supply_kpa = vm.supply_kpa
+        assert supply_kpa is not None  # for_rig takes it from the preset
         variables = controller_variables(params, vm)
         text, packed = _str_configs_header(params, vm)
         files["str_configs.h"] = text
@@ -227,14 +229,14 @@ def export_fmu(
             "str": packed,
             "p_eq": vm.p_eq_kpa,
             "rod_gain": vm.rod_gain,
-            "supply": vm.supply_kpa,
+            "supply": supply_kpa,
         }
         files["pneutune.c"] = src / "src" / "pneutune.c"
         files["controller_model.c"] = fmu_src / "controller_model.c"
         defines = {
             "VM_P_EQ_KPA": vm.p_eq_kpa,
             "VM_ROD_GAIN": vm.rod_gain,
-            "VM_SUPPLY_KPA": vm.supply_kpa,
+            "VM_SUPPLY_KPA": supply_kpa,
             "STR_SAMPLE_TIME_S": params.sample_time,
         }
         feedthrough = ("reference_mm", "position_mm")

@@ -16,12 +16,16 @@ from __future__ import annotations
 from dataclasses import fields
 from functools import cache
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import cffi
 import numpy as np
 
 from pneutune import native
 from pneutune.rig import core
+
+if TYPE_CHECKING:
+    from pneutune.rig.params import RigParams
 
 CDEF = """
 size_t pt_ffi_rig_sizeof(int what);
@@ -99,7 +103,7 @@ def library_path() -> Path:
 
 
 @cache
-def load():
+def load() -> Any:  # cffi's library object: its functions come from CDEF, untyped
     """The loaded library (cached); checks that its layout matches pneutune.rig.core."""
     path = library_path()
     lib = ffi.dlopen(str(path))
@@ -126,12 +130,12 @@ def available() -> bool:
     return True
 
 
-def config_vector(params) -> np.ndarray:
+def config_vector(params: RigParams) -> np.ndarray:
     """The RigParams fields pt_rig_config holds, in its order (CONFIG_FIELDS), as doubles."""
     return np.array([float(getattr(params, name)) for name in CONFIG_FIELDS])
 
 
-def packed_from_config(params) -> np.ndarray:
+def packed_from_config(params: RigParams) -> np.ndarray:
     """RigParams.packed() as the C twin computes it from the fields (pt_rig_params_init)."""
     lib = load()
     f = config_vector(params)
@@ -142,7 +146,7 @@ def packed_from_config(params) -> np.ndarray:
     return out
 
 
-def _check_fields_cover(params_cls) -> None:
+def _check_fields_cover(params_cls: type[RigParams]) -> None:
     names = {f.name for f in fields(params_cls)}
     missing = names - set(CONFIG_FIELDS) - set(NOT_IN_CONFIG)
     if missing:  # pragma: no cover - guards future RigParams fields

@@ -167,6 +167,7 @@ class DeadlineScheduler:
             return False
         self.overruns += 1
         if self.policy is OverrunPolicy.skip:
+            assert self.start_s is not None  # deadline() above raised otherwise
             # first deadline strictly ahead of now; the ones in between are dropped
             ahead = int(math.floor((now - self.start_s) / self.period_s)) + 1
             ahead = max(ahead, tick.index + 2)

@@ -44,7 +44,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -219,7 +219,8 @@ class Commissioner:
             regulator=self.regulator,
         )
         sc = config.supervisor
-        # the movement test vents the chambers on purpose and keeps the load on its stop for longer than a run's lift-off
+        # the movement test vents the chambers on purpose and keeps the load on its stop for longer than a run's
+        # lift-off
         self._run_sup_config = sc
         self._test_sup_config = dataclasses.replace(
             sc, supply_check_fraction=-1.0, stop_band_mm=max(sc.stop_band_mm, 2.0), liftoff_timeout_s=600.0
@@ -344,7 +345,7 @@ class Commissioner:
         if self.on_sample is not None:
             self.on_sample(row)
 
-    def _fault(self, check: str, message: str) -> None:
+    def _fault(self, check: str, message: str) -> NoReturn:
         """Stop at the safe state with `message` (the same sample's outputs)."""
         self.result.safe_state_written = self.backend.safe_state()
         if self.logger is not None:
@@ -370,7 +371,8 @@ class Commissioner:
         return max(1, int(round(seconds / self.period_s)))
 
     def _hold(self, p1_kpa: float, p2_kpa: float, seconds: float, watch_mm: float | None = None) -> list[dict]:
-        """Hold two set-points for `seconds`; with `watch_mm`, stop early (returning) once the position moves that far."""
+        """Hold two set-points for `seconds`; with `watch_mm`, stop early (returning) once the position moves that
+        far."""
         v = self._volts(p1_kpa, p2_kpa)
         rows = []
         y0 = math.nan
@@ -404,6 +406,7 @@ class Commissioner:
             lift = self._liftoff(rest)
             balance = self._balance_search(lift)
             found = self._identify(balance, rest)
+            assert self._phase is not None  # _begin opened the phases above
             self._phase["end_s"] = self._last_t
             from pneutune.runtime.session_file import build_session
 
@@ -904,7 +907,8 @@ def _fit(y, u, period_s: float, fit_integrating_model):
 
 
 def _order_selection(y, u, balance_kpa: float) -> dict:
-    """ARX orders of the velocity y' against u' - Bp compared by AIC (`pneutune.ident.fit_arx`); eq. (11) is na=1, nb=1, nk=2."""
+    """ARX orders of the velocity y' against u' - Bp compared by AIC (`pneutune.ident.fit_arx`); eq. (11) is na=1,
+    nb=1, nk=2."""
     from pneutune.ident import fit_arx
 
     dy = np.diff(y)
@@ -919,7 +923,8 @@ def _order_selection(y, u, balance_kpa: float) -> dict:
         "best": {"na": best.na, "nb": best.nb, "nk": best.nk, "aic": best.aic},
         "eq11_aic": eq11,
         "candidates": table,
-        "used": "eq. (11) (the controllers' structure); orders of y'(t) against u'(t-1) - Bp, so eq. (11) is na 1, nb 1, nk 1",
+        "used": "eq. (11) (the controllers' structure); orders of y'(t) against u'(t-1) - Bp, "
+        "so eq. (11) is na 1, nb 1, nk 1",
     }
 
 
@@ -972,9 +977,13 @@ def prepare_commission(
     if fault_specs and kind != "sim":
         raise ValueError("--fault works with --backend sim; on modbus use `pneutune rig-server --fault`")
     params = preset(cylinder)
-    over = {k: v for k, v in (("stroke_mm", cfg.rig.stroke_mm), ("supply_kpa", cfg.rig.supply_kpa)) if v is not None}
-    if over:
-        params = dataclasses.replace(params, **over)
+    stroke, supply = cfg.rig.stroke_mm, cfg.rig.supply_kpa
+    if stroke is not None or supply is not None:  # the rig TOML's overrides
+        params = dataclasses.replace(
+            params,
+            stroke_mm=params.stroke_mm if stroke is None else stroke,
+            supply_kpa=params.supply_kpa if supply is None else supply,
+        )
     period = cfg.loop.sample_time_s or params.sample_time
     vent = (cfg.regulators.regulator().volts(0.0),) * 2
     if kind == "sim":
@@ -992,6 +1001,7 @@ def prepare_commission(
     else:
         if twin_params is not None:
             raise ValueError("twin_params is for --backend sim (a rig-server takes --mass-kg / --supply-kpa)")
+        assert host is not None and port is not None  # parse_backend_spec gives both for modbus://
         be = ModbusBackend(host, port, cfg, vent, timeout_s=cfg.daq.timeout_s, sample_time_s=period)
         clk = clock or MonotonicClock(cfg.loop.spin_s)
     settings = settings or CommissionSettings()

@@ -11,11 +11,17 @@ import os
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from pneutune.names import Cylinder
 from pneutune.runtime.live import LiveLine, field
+
+if TYPE_CHECKING:
+    from pneutune.rig import RigParams
+    from pneutune.runtime.commission import CommissionResult, CommissionSetup
+    from pneutune.runtime.config import RigConfig
 
 #: Exit code of a commissioning stopped by a failed check or a supervisor trip.
 EXIT_FAULT = 3
@@ -57,19 +63,22 @@ def commission_cmd(
     arm: bool = typer.Option(
         False,
         "--arm",
-        help="Hardware backends: move the rig. Without it nothing is written to the outputs: the sensors are read for 1 s and shown.",
+        help="Hardware backends: move the rig. "
+        "Without it nothing is written to the outputs: the sensors are read for 1 s and shown.",
     ),
     cylinder: Cylinder = typer.Option(
         Cylinder.airpel,
         "--cylinder",
-        help="Cylinder preset: sample time, stroke, supply (the rig table of --config overrides them). Its load and balance are not used.",
+        help="Cylinder preset: sample time, stroke, supply (the rig table of --config overrides them). "
+        "Its load and balance are not used.",
     ),
     config: Path | None = typer.Option(None, "--config", help="Rig TOML merged over the default (docs/runtime.md)."),
     log: str | None = typer.Option(
         None,
         "--log",
         metavar="CSV",
-        help="Every sample of the commissioning (CSV + .json sidecar); default: the --out name with .log.csv (session.log.csv).",
+        help="Every sample of the commissioning (CSV + .json sidecar); "
+        "default: the --out name with .log.csv (session.log.csv).",
     ),
     realtime: bool = typer.Option(
         True, "--realtime/--fast", help="sim: paced in real time (default) or as fast as possible."
@@ -78,7 +87,8 @@ def commission_cmd(
         [],
         "--fault",
         metavar="KIND",
-        help="sim: inject a fault (swap-cylinder-lines, swap-pressure-sensors, unplugged-regulator:1|2, blocked, lvdt-reversed, or a sensor fault as for run). Repeatable.",
+        help="sim: inject a fault (swap-cylinder-lines, swap-pressure-sensors, unplugged-regulator:1|2, blocked, "
+        "lvdt-reversed, or a sensor fault as for run). Repeatable.",
     ),
     mass_kg: float | None = typer.Option(
         None, "--mass-kg", help="sim: the twin's true load (kg), unknown to the commissioning; default the preset's."
@@ -98,38 +108,14 @@ def commission_cmd(
     stops at the safe state with one line naming the fault (exit 3).  Then:
     pneutune run --session session.json --controller pole-placement|self-tuning.
     """
-    import dataclasses
-
-    from pneutune.rig import preset
     from pneutune.runtime.backends import parse_backend_spec
     from pneutune.runtime.commission import prepare_commission
     from pneutune.runtime.config import load_rig_config
-    from pneutune.runtime.session_file import write_session
-    from pneutune.validate import nonempty_path, number
 
-    out_path = Path(nonempty_path("--out", out))
-    if out_path.suffix.lower() == ".csv":
-        raise ValueError(f"--out {out_path}: the session file is JSON (use a .json name; the log takes --log)")
-    if out_path.parent and not out_path.parent.exists():
-        raise OSError(f"cannot write --out {out_path}: directory {out_path.parent} does not exist")
-    log_path = Path(nonempty_path("--log", log)) if log is not None else out_path.with_name(out_path.stem + ".log.csv")
-    if out_path.resolve() in (log_path.resolve(), log_path.with_suffix(".json").resolve()):
-        raise ValueError(f"--log {log_path}: it (or its .json sidecar) is the --out file {out_path}")
+    out_path, log_path = _output_paths(out, log)
     cfg = load_rig_config(config)
     kind, _, _ = parse_backend_spec(backend, cfg.daq.port)
-    twin = None
-    if mass_kg is not None or supply_kpa is not None:
-        if kind != "sim":
-            raise ValueError("--mass-kg / --supply-kpa set the twin of --backend sim; a rig-server takes them itself")
-        base = preset(cylinder.value)
-        if cfg.rig.supply_kpa is not None:
-            base = dataclasses.replace(base, supply_kpa=cfg.rig.supply_kpa)
-        over = {}
-        if mass_kg is not None:
-            over["mass_kg"] = number("--mass-kg", mass_kg, gt=0.0, le=100.0, unit="kg")
-        if supply_kpa is not None:
-            over["supply_kpa"] = number("--supply-kpa", supply_kpa, gt=0.0, le=1000.0, unit="kPa")
-        twin = dataclasses.replace(base, **over)
+    twin = _twin_params(kind, cylinder.value, cfg, mass_kg, supply_kpa)
     if kind != "sim" and not arm:
         _dry_look(backend, cfg, cylinder.value)
         return
@@ -144,6 +130,60 @@ def commission_cmd(
         twin_params=twin,
         argv=sys.argv[1:],
     )
+    result = _run(setup, quiet, log_path)
+    _exit_unless_finished(result, log_path)
+    _write_and_report(result, setup, out_path, log_path)
+
+
+def _output_paths(out: str, log: str | None) -> tuple[Path, Path]:
+    """Step 1 of `commission_cmd`: the session file and the log, checked before anything moves.
+
+    The session file must be a JSON name in an existing directory; the log (default: the --out name with
+    .log.csv) must be neither it nor have it as its .json sidecar.
+    """
+    from pneutune.validate import nonempty_path
+
+    out_path = Path(nonempty_path("--out", out))
+    if out_path.suffix.lower() == ".csv":
+        raise ValueError(f"--out {out_path}: the session file is JSON (use a .json name; the log takes --log)")
+    if out_path.parent and not out_path.parent.exists():
+        raise OSError(f"cannot write --out {out_path}: directory {out_path.parent} does not exist")
+    log_path = Path(nonempty_path("--log", log)) if log is not None else out_path.with_name(out_path.stem + ".log.csv")
+    if out_path.resolve() in (log_path.resolve(), log_path.with_suffix(".json").resolve()):
+        raise ValueError(f"--log {log_path}: it (or its .json sidecar) is the --out file {out_path}")
+    return out_path, log_path
+
+
+def _twin_params(
+    kind: str, cylinder: str, cfg: RigConfig, mass_kg: float | None, supply_kpa: float | None
+) -> RigParams | None:
+    """Step 2 of `commission_cmd`: the twin's true plant when --mass-kg / --supply-kpa make it differ from what
+    the commissioning is told (the preset with the TOML's supply), else None; sim only."""
+    import dataclasses
+
+    from pneutune.rig import preset
+    from pneutune.validate import number
+
+    if mass_kg is None and supply_kpa is None:
+        return None
+    if kind != "sim":
+        raise ValueError("--mass-kg / --supply-kpa set the twin of --backend sim; a rig-server takes them itself")
+    base = preset(cylinder)
+    if cfg.rig.supply_kpa is not None:
+        base = dataclasses.replace(base, supply_kpa=cfg.rig.supply_kpa)
+    mass = base.mass_kg if mass_kg is None else number("--mass-kg", mass_kg, gt=0.0, le=100.0, unit="kg")
+    supply = (
+        base.supply_kpa if supply_kpa is None else number("--supply-kpa", supply_kpa, gt=0.0, le=1000.0, unit="kPa")
+    )
+    return dataclasses.replace(base, mass_kg=mass, supply_kpa=supply)
+
+
+def _run(setup: CommissionSetup, quiet: bool, log_path: Path) -> CommissionResult:
+    """Step 3 of `commission_cmd`: run the commissioning with the progress display, SIGTERM taken as Ctrl-C.
+
+    The log is closed with the result's summary. ValueError and OSError pass (exit 2); any other error is one
+    line on stderr and exit 4 (PNEUTUNE_DEBUG set: the traceback).
+    """
     com = setup.commissioner
 
     def _term(signum, frame):
@@ -152,6 +192,7 @@ def commission_cmd(
     old_term = signal.signal(signal.SIGTERM, _term)
     progress = _Progress(enabled=not quiet and sys.stderr.isatty())
     com.on_phase, com.on_sample = progress.phase, progress.sample
+    result: CommissionResult | None = None
     try:
         with progress:
             result = com.run()
@@ -168,7 +209,12 @@ def commission_cmd(
     finally:
         signal.signal(signal.SIGTERM, old_term)
         if setup.logger is not None:
-            setup.logger.close(result.summary() if "result" in locals() else {"error": "internal"})
+            setup.logger.close(result.summary() if result is not None else {"error": "internal"})
+    return result
+
+
+def _exit_unless_finished(result: CommissionResult, log_path: Path) -> None:
+    """Step 4 of `commission_cmd`: a failed check or a trip exits 3, an interrupt 130, each with one line."""
     safe = "safe state held" if result.safe_state_written else "safe state NOT written"
     if result.fault is not None:
         typer.echo(
@@ -178,17 +224,27 @@ def commission_cmd(
         raise SystemExit(EXIT_FAULT)
     if result.trip is not None:
         typer.echo(
-            f"pneutune: commissioning tripped at t = {result.trip.time_s:.3f} s: {result.trip.reason} ({safe}; log: {log_path})",
+            f"pneutune: commissioning tripped at t = {result.trip.time_s:.3f} s: {result.trip.reason} "
+            f"({safe}; log: {log_path})",
             err=True,
         )
         raise SystemExit(EXIT_FAULT)
     if result.interrupted:
         typer.echo(
-            f"pneutune: commissioning interrupted after {result.samples} samples; outputs left in the safe state (log: {log_path})",
+            f"pneutune: commissioning interrupted after {result.samples} samples; "
+            f"outputs left in the safe state (log: {log_path})",
             err=True,
         )
         raise SystemExit(EXIT_INTERRUPTED)
+
+
+def _write_and_report(result: CommissionResult, setup: CommissionSetup, out_path: Path, log_path: Path) -> None:
+    """Step 5 of `commission_cmd`: write the session file; warn of overruns in the identification travel (a
+    fit on a non-uniform grid); one line with what was found."""
+    from pneutune.runtime.session_file import write_session
+
     s = result.session
+    assert s is not None  # no fault, trip or interrupt: Commissioner.run built the session
     write_session(out_path, s)
     travel = s["identification"]["travels"][-1]
     if travel.get("overruns"):
@@ -200,14 +256,16 @@ def commission_cmd(
         )
     m = s["model"]
     typer.echo(
-        f"commission: {len(result.checks)} checks passed on {setup.backend.describe()}; balance {m['balance_kpa']:.1f} kPa "
-        f"(hold {s['balance']['hold_kpa']:.1f}), a1 {m['a1']:.3f}, b2 {m['b2']:.4f}, residual {m['residual_std_mm']:.3f} mm, "
+        f"commission: {len(result.checks)} checks passed on {setup.backend.describe()}; "
+        f"balance {m['balance_kpa']:.1f} kPa (hold {s['balance']['hold_kpa']:.1f}), "
+        f"a1 {m['a1']:.3f}, b2 {m['b2']:.4f}, residual {m['residual_std_mm']:.3f} mm, "
         f"{s['duration_s']:.1f} s of rig time; session {out_path}, log {log_path}"
     )
 
 
-def _dry_look(backend: str, cfg, cylinder: str) -> None:
-    """Unarmed on hardware: configure (device check), read 1 s, show the rest position and pressures; outputs untouched."""
+def _dry_look(backend: str, cfg: RigConfig, cylinder: str) -> None:
+    """Unarmed on hardware: configure (device check), read 1 s, show the rest position and pressures; outputs
+    untouched."""
     import numpy as np
 
     from pneutune.rig import preset
@@ -215,6 +273,7 @@ def _dry_look(backend: str, cfg, cylinder: str) -> None:
     from pneutune.runtime.clock import DeadlineScheduler, MonotonicClock
 
     _, host, port = parse_backend_spec(backend, cfg.daq.port)
+    assert host is not None and port is not None  # commission_cmd looks only at modbus:// backends
     params = preset(cylinder)
     period = cfg.loop.sample_time_s or params.sample_time
     vent = (cfg.regulators.regulator().volts(0.0),) * 2

@@ -286,7 +286,7 @@ class DashboardFeed:
         if self.token:
             cmd += ["--token", self.token]
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self._proc = subprocess.Popen(
+        self._proc = proc = subprocess.Popen(
             cmd,
             pass_fds=(theirs.fileno(),),
             stdin=subprocess.PIPE,
@@ -296,10 +296,11 @@ class DashboardFeed:
             env=env,
             start_new_session=True,
         )  # Ctrl-C is the loop's: the view ends with the run
+        assert proc.stderr is not None  # stderr=PIPE
         theirs.close()
-        line = _read_line(self._proc, timeout_s)
+        line = _read_line(proc, timeout_s)
         if not line.startswith("dashboard: http"):
-            err = line.strip() or (self._proc.stderr.read() if self._proc.poll() is not None else "no answer")
+            err = line.strip() or (proc.stderr.read() if proc.poll() is not None else "no answer")
             self._kill()
             ours.close()
             raise ValueError(" ".join(str(err).split())[-300:] or f"{self.option}: the dashboard did not start")
@@ -329,16 +330,20 @@ class DashboardFeed:
         """Tell the server the run ended (it flushes to the pages and exits); wait for it."""
         if self._sock is None:
             return
+        proc = self._proc
+        assert proc is not None  # start() spawned it before it opened the socket
         self._send_json("E", dict(outcome or {}, view_dropped=self.dropped, view_sent=self.sent), block=True)
         try:
-            self._proc.wait(timeout=linger_s)
+            proc.wait(timeout=linger_s)
         except subprocess.TimeoutExpired:
-            self._proc.terminate()
+            proc.terminate()
             try:
-                self._proc.wait(timeout=2)
+                proc.wait(timeout=2)
             except subprocess.TimeoutExpired:
                 self._kill()
-        for f in (self._proc.stdin, self._proc.stdout, self._proc.stderr):
+        for f in (proc.stdin, proc.stdout, proc.stderr):
+            if f is None:  # never: all three are pipes
+                continue
             try:
                 f.close()
             except OSError:
@@ -349,8 +354,10 @@ class DashboardFeed:
     # ------------------------------------------------------------------ per sample
 
     def _send(self, data: bytes) -> bool:
+        sock = self._sock
+        assert sock is not None  # called between start() and close() only
         try:
-            self._sock.send(data)
+            sock.send(data)
             return True
         except (BlockingIOError, InterruptedError):
             return False
@@ -424,11 +431,13 @@ def _read_line(proc: subprocess.Popen, timeout_s: float) -> str:
     """The server's first stdout line, or '' after `timeout_s` / its exit."""
     import selectors
 
+    stdout = proc.stdout
+    assert stdout is not None  # the server is started with stdout=PIPE
     sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
+    sel.register(stdout, selectors.EVENT_READ)
     try:
         if sel.select(timeout_s):
-            return proc.stdout.readline()
+            return stdout.readline()
         return ""
     finally:
         sel.close()

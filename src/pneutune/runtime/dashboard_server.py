@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import io
 import json
 import math
 import os
@@ -29,7 +30,9 @@ import socket
 import struct
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, cast
 
 import tornado.ioloop
 import tornado.web
@@ -66,7 +69,7 @@ class Hub:
         self.trip: dict | None = None
         self.end: dict | None = None
         self.clients: set[PageSocket] = set()
-        self.commands = None  # callable(bytes): to the loop
+        self.commands: Callable[[bytes], None] | None = None  #: to the loop
         self.received = 0
         self.stop_sent = False
         self._fmt: struct.Struct | None = None
@@ -130,8 +133,9 @@ class Hub:
                 return False, "changing the run needs --dashboard-control"
             if msg.get("token") != self.token:
                 return False, "wrong or missing token (printed in the terminal of `pneutune run`)"
+            raw: Any = msg.get("mm")  # the page's JSON: anything; float() refuses what is not a number
             try:
-                mm = float(msg.get("mm"))
+                mm = float(raw)
             except (TypeError, ValueError):
                 return False, "reference: a number of mm, please"
             if not math.isfinite(mm):
@@ -330,8 +334,16 @@ def _child_main(args) -> int:
                 if hub.end is not None:
                     done.set()
 
+        # typeshed says BinaryIO (no read1); stdin is a pipe from the parent, a BufferedReader
+        stdin = cast(io.BufferedReader, sys.stdin.buffer)
+
+        def stdin_readable() -> None:
+            """End when the parent closes our stdin (the run ended, or the parent died)."""
+            if not stdin.read1(1 << 16):
+                done.set()
+
         loop.add_reader(sock.fileno(), readable)
-        loop.add_reader(sys.stdin.fileno(), lambda: sys.stdin.buffer.read1(1 << 16) or done.set())
+        loop.add_reader(sys.stdin.fileno(), stdin_readable)
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, done.set)
         flusher = tornado.ioloop.PeriodicCallback(hub.flush, FLUSH_S * 1e3)

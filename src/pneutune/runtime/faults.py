@@ -129,9 +129,9 @@ class FaultInjector:
             elif f.kind in PLANT_FAULTS:
                 self.plant.add(f.kind + (f":{f.sensor}" if f.sensor else ""))
             elif f.kind == "clear":
-                self.set_mode(f.sensor, "none")
+                self.set_mode(_sensor_of(f), "none")
             else:
-                self.set_mode(f.sensor, f.kind)
+                self.set_mode(_sensor_of(f), f.kind)
             fired.append(f)
         return fired
 
@@ -167,6 +167,14 @@ class FaultInjector:
         if "swap-cylinder-lines" in self.plant:  # regulator 1 feeds the rod side, 2 the cap side
             u1_volts, u2_volts = u2_volts, u1_volts
         return u1_volts, u2_volts
+
+
+def _sensor_of(f: FaultSpec) -> str:
+    """The sensor of a sensor fault; parse_fault gives each one, a hand-made spec without one is refused as
+    `FaultInjector.set_mode` refuses an unknown sensor."""
+    if f.sensor is None:
+        raise ValueError(f"unknown sensor {f.sensor!r}")
+    return f.sensor
 
 
 def set_blocked(rig) -> None:

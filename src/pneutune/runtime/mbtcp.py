@@ -71,8 +71,10 @@ class ModbusTcpClient:
 
     def _fill(self, n: int) -> None:
         while len(self._rx) < n:
+            sock = self.sock
+            assert sock is not None  # _request connected; every path that closes raises
             try:
-                chunk = self.sock.recv(4096)
+                chunk = sock.recv(4096)
             except TimeoutError:
                 raise ModbusTcpError(f"no response within {self.timeout_s * 1e3:.1f} ms") from None
             except OSError as exc:
@@ -86,9 +88,11 @@ class ModbusTcpClient:
     def _request(self, pdu: bytes) -> bytes:
         if self.sock is None:
             self.connect()
+        sock = self.sock
+        assert sock is not None  # connect() set it or raised
         self._tid = (self._tid + 1) & 0xFFFF
         try:
-            self.sock.sendall(struct.pack(">HHHB", self._tid, 0, len(pdu) + 1, self.unit) + pdu)
+            sock.sendall(struct.pack(">HHHB", self._tid, 0, len(pdu) + 1, self.unit) + pdu)
         except OSError as exc:
             self.close()
             raise ModbusTcpError(f"send failed: {exc.strerror or exc}") from None

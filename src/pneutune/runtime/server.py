@@ -76,11 +76,15 @@ import math
 import signal
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from pneutune.runtime import t7
 from pneutune.runtime.backends import retime_params
 from pneutune.runtime.config import SENSOR_ROLES, RigConfig
 from pneutune.runtime.faults import FAULT_CODES, FaultInjector, FaultSpec, set_blocked, set_supply
+
+if TYPE_CHECKING:
+    from pymodbus.server import ModbusTcpServer
 
 #: AIN channels wired to terminals the rig TOML may assign (T7: AIN0-AIN13).
 N_AIN = 14
@@ -200,7 +204,7 @@ class RigServer:
         self.values: dict[int, float] = {r.address: r.default for r in self.registers}  # stored (configuration) values
         self.values[t7.PRODUCT_ID] = float(product_id)
         self._last_request_s = time.monotonic()
-        self._server = None
+        self._server: ModbusTcpServer | None = None
         self._tasks: list[asyncio.Task] = []
         self.on_step = None  #: called with the server after each tick (`rig-server --dashboard`)
         self._reset_twin()
@@ -530,14 +534,14 @@ class RigServer:
         from pymodbus.server import ModbusTcpServer
 
         logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-        self._server = ModbusTcpServer(self._device(), address=(self.host, self.port))
+        self._server = server = ModbusTcpServer(self._device(), address=(self.host, self.port))
         try:
-            await self._server.serve_forever(background=True)
+            await server.serve_forever(background=True)
         except RuntimeError:
             raise OSError(
                 f"rig-server: cannot listen on {self.host}:{self.port} (port in use or address not local?)"
             ) from None
-        socks = getattr(self._server.transport, "sockets", None)
+        socks = getattr(server.transport, "sockets", None)
         if socks:
             self.port = socks[0].getsockname()[1]
         loop = asyncio.get_running_loop()

@@ -180,7 +180,11 @@ def self_tuning_init(session: dict) -> dict:
     self-tuner's default is kept.
     """
     m = session["model"]
-    out = {"a1_0": float(m["a1"]), "b2_0": float(m["b2"]), "balance0_kpa": float(m["balance_kpa"])}
+    out: dict[str, float | np.ndarray] = {
+        "a1_0": float(m["a1"]),
+        "b2_0": float(m["b2"]),
+        "balance0_kpa": float(m["balance_kpa"]),
+    }
     cov = m.get("theta_covariance")
     sigma = m.get("residual_std_mm")
     rows = m.get("rows")
