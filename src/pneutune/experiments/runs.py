@@ -2,8 +2,9 @@
 
 - `simulate_run`: reset a twin at mid-stroke and run a controller on a reference;
 - `identify_preset`: the paper's commissioning step (Section III-B) — P control on a
-  square wave, then batch least squares on eq. (11);
-- `make_controller`: the three controllers, configured as in the paper.
+  square wave, then batch least squares on eq. (11) (`pneutune.factory.identify_plant`);
+- `make_controller`: a controller of `pneutune.factory.CONTROLLERS` for a cylinder preset,
+  configured as in the paper.
 """
 
 from __future__ import annotations
@@ -15,11 +16,25 @@ from typing import Any
 
 import numpy as np
 
-from pneutune.control import PAPER_KP, PAPER_POLES, ValveMap
+from pneutune.control import ValveMap
+from pneutune.factory import CONTROLLERS, IDENT_EXCITATION, build_controller, identify_plant
 from pneutune.ident import IntegratingModel
 from pneutune.reference import Reference
 from pneutune.rig import RigParams, preset
 from pneutune.simulation import Controller, Trace, run_closed_loop
+
+__all__ = [
+    "IDENT_EXCITATION",
+    "POOR_GUESS",
+    "Commissioned",
+    "commission",
+    "identify_preset",
+    "make_controller",
+    "plot_run",
+    "poor_initial_str",
+    "session_str",
+    "simulate_run",
+]
 
 
 def simulate_run(
@@ -59,30 +74,20 @@ def simulate_run(
     )
 
 
-#: Identification excitation per cylinder (square-wave amplitude mm, frequency Hz, duration s).
-#: The lip seal needs a larger one to break free of its seal friction: +-5 mm under
-#: Kp = 2.5 gives ~6 N of drive, below its breakaway force.
-IDENT_EXCITATION = {"airpel": (5.0, 0.25, 24.0), "lip-seal": (20.0, 0.25, 24.0)}
-
-
 def identify_preset(name: str, seed: int = 0, quick: bool = False) -> tuple[IntegratingModel, Trace]:
     """Commission a cylinder as the paper does: P control (Kp = 2.5) on a square wave, fit eq. (11)."""
     return _identify_cached(name, seed, quick)
 
 
 @lru_cache(maxsize=8)
-def _identify_cached(name: str, seed: int, quick: bool):
-    from pneutune.experiments.calibration import identify_under_p_control
-
+def _identify_cached(name: str, seed: int, quick: bool) -> tuple[IntegratingModel, Trace]:
     params = preset(name)
     amp, freq, dur = IDENT_EXCITATION[name]
-    return identify_under_p_control(
+    return identify_plant(
         params,
+        ValveMap.for_rig(params),  # the paper's map, Peq in the choked range
         seed=seed,
-        duration_s=dur * (0.5 if quick else 1.0),
-        amplitude_mm=amp,
-        frequency_hz=freq,
-        kp=PAPER_KP,
+        excitation=(amp, freq, dur * (0.5 if quick else 1.0)),
         balance_kpa=params.nominal_balance_kpa,
     )
 
@@ -104,39 +109,30 @@ def commission(name: str, seed: int = 0, quick: bool = False) -> Commissioned:
     return Commissioned(params, ValveMap.for_rig(params), model, trace)
 
 
-def _self_tuner_class(impl: str) -> Any:
-    """SelfTuningController, or its C port (`pneutune.embedded`) for impl == "c"."""
-    if impl == "c":
-        from pneutune.embedded import CSelfTuningController
-
-        return CSelfTuningController
-    from pneutune.control import SelfTuningController
-
-    return SelfTuningController
+#: The self-tuners that have a C99 port, by name: ``impl="c"`` builds the port's table entry.
+_C_PORTS = {"self-tuning": "self-tuning-c", "self-tuning-paper": "self-tuning-paper-c"}
 
 
 def make_controller(
     kind: str, cylinder: str, *, impl: str = "python", seed: int = 0, **str_kwargs: Any
 ) -> tuple[Controller, RigParams, ValveMap]:
-    """(controller, params, valve_map) for a CLI controller name, configured as in the paper."""
-    from pneutune.control import PolePlacementController, ProportionalController
+    """(controller, params, valve_map) for a controller name of `pneutune.factory.CONTROLLERS`, configured as in
+    the paper: the preset `cylinder`, its valve map ``ValveMap.for_rig(params)`` (Peq in the choked range).
 
+    ``impl="c"`` builds a self-tuner on the C99 core (``self-tuning`` -> ``self-tuning-c``, ``self-tuning-paper``
+    -> ``self-tuning-paper-c``); the other controllers have one implementation.  `seed` is the noise seed of
+    the identification run of the controllers that identify a model on the twin (``pole-placement``: the same
+    model as `identify_preset(cylinder, seed=seed)`).  `str_kwargs` go to the builder (the self-tuners' settings,
+    e.g. ``delay_samples``).
+    """
     params = preset(cylinder)
     vm = ValveMap.for_rig(params)
-    ctrl: Controller
-    if kind == "p":
-        ctrl = ProportionalController(PAPER_KP, balance_kpa=params.nominal_balance_kpa, limits_kpa=vm.limits_kpa)
-    elif kind == "pole-placement":
-        model, _ = identify_preset(cylinder, seed=seed)
-        ctrl = PolePlacementController.from_model(model, PAPER_POLES, limits_kpa=vm.limits_kpa)
-    elif kind == "self-tuning":
-        cls = _self_tuner_class(impl)
-        ctrl = cls(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, **str_kwargs)
-    elif kind == "self-tuning-paper":
-        cls = _self_tuner_class(impl)
-        ctrl = cls.paper(limits_kpa=vm.limits_kpa, **str_kwargs)
-    else:
-        raise ValueError(f"unknown controller {kind!r}; choose p, pole-placement, self-tuning or self-tuning-paper")
+    name = _C_PORTS.get(kind, kind) if impl == "c" else kind
+    kwargs = dict(str_kwargs)
+    entry = CONTROLLERS.get(name)
+    if entry is not None and entry.identifies:
+        kwargs.setdefault("seed", seed)
+    ctrl: Controller = build_controller(name, params, vm, **kwargs)
     return ctrl, params, vm
 
 
