@@ -347,3 +347,11 @@ def test_sweep_refuses_an_empty_out(capsys, tmp_path, monkeypatch):
     spec = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "quick.toml"
     _one_line_error(capsys, "sweep", str(spec), "--out", "", "--quiet", must=["--out", "empty"])
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_duration_too_long_to_count_is_refused_not_overflowed():
+    """A finite duration whose sample count overflows to inf (hypothesis found 6.6e306 s) is a ConfigError."""
+    from pneutune.validate import ConfigError, sample_count
+
+    with pytest.raises(ConfigError, match="too long to count"):
+        sample_count("--duration", 6.561579942247453e306, 0.0365)

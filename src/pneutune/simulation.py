@@ -5,6 +5,10 @@ the differential command u' (kPa, balance included, eq. 3) from the reference an
 measured position, the valve map turns u' into the two regulator voltages (eqs. 1-2),
 and the rig holds those voltages for one sample interval (zero-order hold).
 
+`run_closed_loop` is the runtime's loop (`pneutune.runtime.runner.Runner`) with the twin
+behind a `TwinBackend`, a `FakeClock` and no supervisor: a simulated run and a rig run
+share every step from the controller's call to the logged row.
+
 The command logged is the one actually applied (after clipping to the valve span): it
 is what an identification of the logged run must see.
 
@@ -16,22 +20,18 @@ identification of the log as extra plant dead time, as it would on a real rig.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any
 
 import numpy as np
 
+from pneutune.runtime.backends import TwinBackend
+from pneutune.runtime.clock import FakeClock
+from pneutune.runtime.runner import Controller, Runner, Unsupervised
 from pneutune.validate import sample_count
 
-
-class Controller(Protocol):
-    """What the loop needs of a controller."""
-
-    def step(self, reference_mm: float, position_mm: float) -> float:  # pragma: no cover - protocol
-        """Return the differential command u' (kPa) for this sample."""
-        ...
+__all__ = ["TRACE_COLUMNS", "Controller", "Trace", "run_closed_loop"]
 
 
 #: Columns of a trace, in order; also the CSV columns of a simulated run.
@@ -75,14 +75,50 @@ class Trace:
         np.savetxt(path, arr, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
 
 
+#: Trace columns taken from the loop's row as logged (the rest come from the twin's truth).
+_ROW_COLUMNS = tuple(c for c in TRACE_COLUMNS if not c.startswith("true_") and c != "time_s")
+
+
+class _TraceRecorder:
+    """The loop's row sink for a simulation: each row into preallocated columns, with the twin's truth."""
+
+    def __init__(self, n: int, twin: TwinBackend) -> None:
+        self.data = {c: np.full(n, np.nan) for c in TRACE_COLUMNS}
+        self.twin = twin
+        self.t0 = twin.rig.time
+        self.k = 0
+
+    def write(self, row: dict[str, Any]) -> None:
+        """Store one row (a column the row lacks stays NaN) and the truth the twin had when it was read."""
+        k, d = self.k, self.data
+        for c in _ROW_COLUMNS:
+            v = row.get(c)
+            if v is not None:
+                d[c][k] = v
+        truth = self.twin.truth
+        d["time_s"][k] = self.twin.read_time_s - self.t0
+        if truth is not None:
+            d["true_position_mm"][k] = truth.position_mm
+            d["true_velocity_mm_s"][k] = truth.velocity_mm_s
+            d["true_friction_n"][k] = truth.friction_n
+        self.k = k + 1
+
+    def close(self, outcome: dict[str, Any] | None = None) -> None:
+        """Nothing to release."""
+
+    def trace(self, sample_time_s: float) -> Trace:
+        """The rows recorded, as a `Trace`."""
+        return Trace({c: v[: self.k] for c, v in self.data.items()}, sample_time_s)
+
+
 def run_closed_loop(
-    rig,
+    rig: Any,
     controller: Controller,
-    valve_map,
+    valve_map: Any,
     reference_mm: Callable[[float], float],
     duration_s: float,
     *,
-    on_sample: Callable[[int, object], None] | None = None,
+    on_sample: Callable[[int, Any], None] | None = None,
     delay_samples: int = 0,
 ) -> Trace:
     """Run `controller` against `rig` for `duration_s` seconds from the rig's current state.
@@ -100,47 +136,24 @@ def run_closed_loop(
     Columns the controller cannot fill stay NaN: ``a1``, ``b2``, ``balance_kpa`` from its
     ``estimate``, ``rejected_designs`` from its ``rejected_designs`` counter (cumulative).
     """
-    if isinstance(delay_samples, bool) or int(delay_samples) != delay_samples or delay_samples < 0:
-        raise ValueError(f"delay_samples must be a whole number >= 0, got {delay_samples!r}")
-    delay_samples = int(delay_samples)
     if not callable(reference_mm):
         raise TypeError(f"reference_mm must be a function of time (s) -> mm, got {type(reference_mm).__name__}")
+    twin = TwinBackend(rig, delay_samples=delay_samples, before_read=on_sample)
     ts = rig.params.sample_time
     n = sample_count("duration_s", duration_s, ts, columns=len(TRACE_COLUMNS))
-    rows = {c: np.full(n, np.nan) for c in TRACE_COLUMNS}
-    t0 = rig.time
-    fifo: deque[tuple[float, float]] = deque()
-    for k in range(n):
-        if on_sample is not None:
-            on_sample(k, rig)
-        m = rig.last_measurement
-        t = k * ts
-        r = reference_mm(t)
-        u = valve_map.clip(controller.step(r, m.position_mm))
-        v1, v2 = valve_map.volts(u)
-        truth = rig.truth
-        rows["time_s"][k] = rig.time - t0
-        rows["reference_mm"][k] = r
-        rows["position_mm"][k] = m.position_mm
-        rows["p1_kpa"][k] = m.p1_kpa
-        rows["p2_kpa"][k] = m.p2_kpa
-        rows["force_n"][k] = m.force_n
-        rows["u_prime_kpa"][k] = u
-        rows["u1_volts"][k] = v1
-        rows["u2_volts"][k] = v2
-        rows["true_position_mm"][k] = truth.position_mm
-        rows["true_velocity_mm_s"][k] = truth.velocity_mm_s
-        rows["true_friction_n"][k] = truth.friction_n
-        est = getattr(controller, "estimate", None)
-        if est is not None:
-            rows["a1"][k], rows["b2"][k], rows["balance_kpa"][k] = est
-        rejected = getattr(controller, "rejected_designs", None)
-        if rejected is not None:
-            rows["rejected_designs"][k] = rejected
-        if delay_samples:
-            if not fifo:
-                fifo.extend([(v1, v2)] * delay_samples)
-            fifo.append((v1, v2))
-            v1, v2 = fifo.popleft()
-        rig.step(v1, v2)
-    return Trace(rows, ts)
+    recorder = _TraceRecorder(n, twin)
+    runner = Runner(
+        twin,
+        controller,
+        valve_map,
+        Unsupervised(),
+        reference_mm,
+        duration_s=n * ts,
+        period_s=ts,
+        clock=FakeClock(),
+        logger=recorder,
+        reference_origin_mm=0.0,
+        freeze_gc=False,
+    )
+    runner.run()
+    return recorder.trace(ts)

@@ -79,6 +79,8 @@ def sample_count(name: str, duration_s, sample_time_s: float, *, columns: int | 
     float64 columns held per sample) few enough to fit in `MAX_TRACE_BYTES`."""
     d = number(name, duration_s, gt=0.0, unit="s")
     ts = float(sample_time_s)
+    if not math.isfinite(d / ts):  # a finite duration can still overflow the sample count
+        raise ConfigError(f"{name} {d:g} s: too long to count in samples of {ts * 1e3:g} ms")
     n = round(d / ts)
     if n < 1:
         raise ConfigError(f"{name} {d:g} s: shorter than one sample ({ts * 1e3:g} ms); choose >= {ts:g} s")

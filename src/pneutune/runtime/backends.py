@@ -12,7 +12,8 @@ States and transitions::
   set by the runner with `set_safe_volts` — if the outputs are active, and never
   raises (it is the error path); `deactivate()` and `on_error()` go through it.
 
-Two backends: `SimBackend` (the twin in-process; the loop's clock paces it) and
+Three backends: `TwinBackend` (a simulation's own twin, read and driven directly),
+`SimBackend` (the twin in-process behind the rig TOML's scaling; the loop's clock paces it) and
 `ModbusBackend` (a Modbus TCP client speaking the LabJack T-series map: AIN# FLOAT32
 big-endian at register 2*#, DAC0/DAC1 at 1000/1002; device check, AIN settings and the
 T7's watchdog around the loop).  Both turn sensor voltages into
@@ -23,15 +24,23 @@ voltages either way.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 import struct
 import time
+from collections import deque
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 from urllib.parse import urlsplit
 
 from pneutune.measurement import Measurement
 from pneutune.runtime import t7
-from pneutune.runtime.config import SENSOR_ROLES, RigConfig
+from pneutune.runtime.config import SENSOR_ROLES, RigConfig, load_rig_config
 from pneutune.runtime.faults import FaultInjector, set_blocked, set_supply
+
+if TYPE_CHECKING:
+    from pneutune.rig import Rig, RigTruth
+    from pneutune.runtime.mbtcp import ModbusTcpClient
 
 _VOLT_FIELD = {"position": "position_v", "p1": "p1_v", "p2": "p2_v", "force": "force_v"}
 _VALUE_FIELD = {"position": "position_mm", "p1": "p1_kpa", "p2": "p2_kpa", "force": "force_n"}
@@ -240,7 +249,7 @@ class SimBackend(Backend):
         self.start_position_mm = params.mid_stroke_mm if start_position_mm is None else float(start_position_mm)
         self.faults = faults or FaultInjector()
         self.period_s = period_s
-        self.rig = None
+        self.rig: Rig | None = None  #: the twin, between configure and cleanup
         self._held = self.safe_volts
         self._fresh = True
         self._supply_applied = False
@@ -252,8 +261,9 @@ class SimBackend(Backend):
         params = self.params
         if self.period_s is not None and abs(self.period_s - params.sample_time) > 1e-12:
             params = retime_params(params, self.period_s)
-        self.rig = Rig(params, seed=self.seed)
-        self.rig.reset(position_mm=self.start_position_mm)
+        rig = Rig(params, seed=self.seed)
+        rig.reset(position_mm=self.start_position_mm)
+        self.rig = rig
         self._held = self.safe_volts
         self._fresh = True
 
@@ -262,6 +272,8 @@ class SimBackend(Backend):
 
     def _read(self) -> Measurement:
         rig = self.rig
+        if rig is None:
+            raise LifecycleError("read() after cleanup()")
         if not self._fresh:
             rig.step(*self.faults.apply_dacs(*self._held))  # a crossed or unplugged line changes what the twin gets
         self._fresh = False
@@ -282,6 +294,80 @@ class SimBackend(Backend):
     def describe(self) -> str:
         """'sim'."""
         return "sim"
+
+
+@functools.lru_cache(maxsize=1)
+def _default_config() -> RigConfig:
+    """The default rig TOML, parsed once (a `TwinBackend` needs a config only for the base class)."""
+    return load_rig_config()
+
+
+class TwinBackend(Backend):
+    """A `Rig` the caller owns, read and driven directly: the backend of `pneutune.simulation`.
+
+    Unlike `SimBackend` it builds no twin and scales no voltages through the rig TOML: the
+    measurement is the twin's own (``rig.last_measurement``), and the twin advances one sample
+    each time a command is written (zero-order hold), so a run leaves the rig one sample past
+    its last command and a chain of runs on one rig continues where the last one stopped.
+
+    `delay_samples` is a transport delay of the actuation: the voltage pair written at sample k
+    reaches the twin at sample k + delay_samples (a FIFO first filled with the first command, so
+    the twin holds it until the delayed ones arrive).  `before_read(k, rig)` is called before
+    sample k is read (to change the plant mid-run).  `truth` and `read_time_s` are the twin's
+    true state and time (s) at the last read, for a trace.
+    """
+
+    def __init__(
+        self,
+        rig: Rig,
+        *,
+        delay_samples: int = 0,
+        before_read: Callable[[int, Rig], None] | None = None,
+    ) -> None:
+        if isinstance(delay_samples, bool) or int(delay_samples) != delay_samples or delay_samples < 0:
+            raise ValueError(f"delay_samples must be a whole number >= 0, got {delay_samples!r}")
+        super().__init__(_default_config(), (0.0, 0.0))
+        self.rig = rig
+        self.delay_samples = int(delay_samples)
+        self.before_read = before_read
+        self.reads = 0  #: samples read so far
+        self.truth: RigTruth | None = None
+        self.read_time_s = math.nan
+        self._held = self.safe_volts
+        self._fifo: deque[tuple[float, float]] = deque()
+
+    def _checked_volts(self, v1: float, v2: float) -> tuple[float, float]:
+        # the twin's regulators check their own 0-10 V input: no DAC clipping in between
+        return float(v1), float(v2)
+
+    def _on_configure(self) -> None:
+        """The caller's rig is already reset: nothing to build."""
+
+    def _read(self) -> Measurement:
+        if self.before_read is not None:
+            self.before_read(self.reads, self.rig)
+        self.reads += 1
+        self.truth = self.rig.truth
+        self.read_time_s = self.rig.time
+        return self.rig.last_measurement
+
+    def _write(self, u1_volts: float, u2_volts: float) -> None:
+        self._held = (u1_volts, u2_volts)  # the safe state only holds: it does not advance the twin
+
+    def write(self, u1_volts: float, u2_volts: float) -> None:
+        """Apply a command: hold it (through the delay FIFO) for one sample of the twin."""
+        super().write(u1_volts, u2_volts)
+        v = self._held
+        if self.delay_samples:
+            if not self._fifo:
+                self._fifo.extend([v] * self.delay_samples)
+            self._fifo.append(v)
+            v = self._fifo.popleft()
+        self.rig.step(*v)
+
+    def describe(self) -> str:
+        """'twin'."""
+        return "twin"
 
 
 def retime_params(params, step_s: float):
@@ -346,7 +432,7 @@ class ModbusBackend(Backend):
         super().__init__(config, safe_volts)
         self.host, self.port = host, int(port)
         self.timeout_s = float(timeout_s) if timeout_s is not None else config.daq.io_timeout_s(sample_time_s)
-        self.client = None
+        self.client: ModbusTcpClient | None = None  #: the connection, between configure and cleanup
         self._t0 = 0.0
         daq = config.daq
         self._ain_base = daq.ain_base_register
@@ -365,9 +451,10 @@ class ModbusBackend(Backend):
     def _on_configure(self) -> None:
         from pneutune.runtime.mbtcp import ModbusTcpClient, ModbusTcpError
 
-        self.client = ModbusTcpClient(self.host, self.port, timeout_s=self.timeout_s, unit=self.config.daq.device_id)
+        client = ModbusTcpClient(self.host, self.port, timeout_s=self.timeout_s, unit=self.config.daq.device_id)
+        self.client = client
         try:
-            self.client.connect()
+            client.connect()
         except ModbusTcpError:
             self.client = None
             raise BackendIOError(
@@ -380,18 +467,25 @@ class ModbusBackend(Backend):
             else:
                 self.device_info = {"checked": False}
         except BaseException:
-            self.client.close()
+            client.close()
             self.client = None
             raise
         self._t0 = time.perf_counter()
 
+    @property
+    def _conn(self) -> ModbusTcpClient:
+        """The open connection (BackendIOError outside configure ... cleanup)."""
+        if self.client is None:
+            raise BackendIOError(f"{self.describe()}: not connected")
+        return self.client
+
     def _regs(self, what: str, address: int, count: int) -> list[int]:
         """`count` holding registers from `address` (a patient timeout: configuration, not the loop)."""
-        return self._exchange(what, self.client.read_holding, address, count)
+        return self._exchange(what, self._conn.read_holding, address, count)
 
     def _put(self, what: str, address: int, registers: list[int]) -> None:
         try:
-            self._exchange(what, self.client.write_multiple, address, registers)
+            self._exchange(what, self._conn.write_multiple, address, registers)
         except BackendIOError as exc:
             raise DeviceCheckError(f"{exc}{self._last_error_detail()}") from None
 
@@ -551,7 +645,7 @@ class ModbusBackend(Backend):
 
     def _read(self) -> Measurement:
         floats = registers_to_floats(
-            self._exchange("AIN read", self.client.read_holding, self._ain_base, self._ain_count)
+            self._exchange("AIN read", self._conn.read_holding, self._ain_base, self._ain_count)
         )
         volts = {role: floats[s.ain] for role, s in self.config.sensors.items()}
         return measurement_from_volts(volts, self.config, time.perf_counter() - self._t0)
@@ -560,10 +654,10 @@ class ModbusBackend(Backend):
         a, b = self._dac_u1, self._dac_u2
         if abs(a - b) == 2:  # adjacent: one request for both DACs
             lo, vals = (a, (u1_volts, u2_volts)) if a < b else (b, (u2_volts, u1_volts))
-            self._exchange("DAC write", self.client.write_multiple, lo, floats_to_registers(vals))
+            self._exchange("DAC write", self._conn.write_multiple, lo, floats_to_registers(vals))
         else:
-            self._exchange("DAC write", self.client.write_multiple, a, floats_to_registers([u1_volts]))
-            self._exchange("DAC write", self.client.write_multiple, b, floats_to_registers([u2_volts]))
+            self._exchange("DAC write", self._conn.write_multiple, a, floats_to_registers([u1_volts]))
+            self._exchange("DAC write", self._conn.write_multiple, b, floats_to_registers([u2_volts]))
 
 
 def parse_backend_spec(spec: str, default_port: int = 502) -> tuple[str, str | None, int | None]:

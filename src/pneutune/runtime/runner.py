@@ -1,4 +1,4 @@
-"""The real-time runner: one loop drives any controller on any backend, supervised and logged.
+"""The one closed loop: any controller on any backend, supervised and logged — on a rig and in simulation.
 
 Per sample (ros2_control's read -> update -> write, with the supervisor in between):
 
@@ -7,15 +7,21 @@ Per sample (ros2_control's read -> update -> write, with the supervisor in betwe
    each such sample drives the safe balance, is logged as ``io-miss`` and tells the
    controller (``mark_gap``, when it has one) that it saw no measurement;
 3. supervisor checks on the measurement;
-4. the controller's ``step(reference_mm, position_mm) -> u'`` (kPa), clipped to the valve
+4. the reference, kept inside the soft limits (and ramped for a load lifting off an end stop);
+   the controller's ``step(reference_mm, position_mm) -> u'`` (kPa), clipped to the valve
    span; estimator sanity when the controller has an ``estimate``;
 5. the valve map turns u' into the two regulator voltages; written if armed;
 6. the safe voltages follow the supervisor's validated balance;
-7. the row is logged and flushed; an overrun is counted and handled by the policy.
+7. the row is logged; an overrun is counted and handled by the policy.
 
 A trip at step 2-4 or 7 drives ``backend.safe_state()`` in that same sample, logs the
 row with the reason and ends the run.  Whatever ends the run (duration, trip, Ctrl-C,
 an exception), the backend is deactivated through the safe state and cleaned up.
+
+`pneutune.simulation.run_closed_loop` is this same loop with the twin behind a
+`TwinBackend`, a `FakeClock`, `Unsupervised` (no checks: a research run may hit the stops)
+and a fixed reference origin of 0 mm: a simulated run and a rig run share every step from
+the controller's call to the logged row.
 """
 
 from __future__ import annotations
@@ -27,18 +33,134 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from pneutune.measurement import Measurement
 from pneutune.runtime.backends import Backend, BackendIOError, LifecycleState
-from pneutune.runtime.clock import Clock, DeadlineScheduler, MonotonicClock, OverrunPolicy
-from pneutune.runtime.log import RunLogger
+from pneutune.runtime.clock import Clock, DeadlineScheduler, MonotonicClock, OverrunPolicy, Tick
 from pneutune.runtime.supervisor import Supervisor, Trip
 
 
 class Controller(Protocol):
-    """What the loop needs of a controller (`pneutune.control`'s three all qualify)."""
+    """What the loop needs of a controller (every controller of `pneutune.control` qualifies).
+
+    Optional attributes the loop uses when present: ``estimate`` ``(a1, b2, balance_kpa)``
+    (logged and checked by the supervisor), ``rejected_designs`` (cumulative count, logged),
+    ``mark_gap()`` (told when a sample brought no usable measurement).
+    """
 
     def step(self, reference_mm: float, position_mm: float) -> float:  # pragma: no cover - protocol
         """The differential command u' (kPa, balance included) for this sample."""
         ...
+
+
+class RowSink(Protocol):
+    """Where the loop logs its rows: a `RunLogger` (CSV + sidecar) or a simulation's trace recorder."""
+
+    def write(self, row: dict[str, Any]) -> None:  # pragma: no cover - protocol
+        """Take one sample's row."""
+        ...
+
+    def close(self, outcome: dict[str, Any] | None = None) -> None:  # pragma: no cover - protocol
+        """The run ended with `outcome` (`RunResult.summary`)."""
+        ...
+
+
+@dataclass(frozen=True)
+class _FreeLimits:
+    """The reference limits of an unsupervised run: none."""
+
+    reference_margin_mm: float = 0.0
+    liftoff_rate_mm_s: float = math.inf
+
+
+class Unsupervised:
+    """The supervisor of a simulation: no check, no trip, no limit on the reference, no lift-off ramp.
+
+    A research run must be free to do what a rig's supervisor forbids — the paper's algorithm
+    overshoots into the end stops in Fig. 9 — and the twin has no failing I/O to watch.  It has
+    the attributes the loop reads of a `Supervisor`; only `force_trip` (an overrun under the
+    ``trip`` policy) can end its run.
+    """
+
+    stroke_min_mm = -math.inf
+    stroke_max_mm = math.inf
+    lifting_off = False
+    io_misses = 0
+    liftoff_done_s = math.nan
+
+    def __init__(self, safe_balance_kpa: float = 0.0) -> None:
+        self.config = _FreeLimits()
+        self.safe_balance_kpa = float(safe_balance_kpa)  #: what a safe state would hold (kPa)
+        self.trip: Trip | None = None
+
+    @property
+    def tripped(self) -> bool:
+        """True after `force_trip`."""
+        return self.trip is not None
+
+    def force_trip(self, check: str, reason: str, time_s: float) -> Trip:
+        """Latch a trip found outside the supervisor (an overrun)."""
+        if self.trip is None:
+            self.trip = Trip(check, reason, time_s)
+        return self.trip
+
+    def start(self, now_s: float) -> None:
+        """Nothing to arm."""
+
+    def io_ok(self, now_s: float, kind: str = "read") -> None:
+        """Nothing to watch."""
+
+    def io_failed(self, error: BaseException, now_s: float, time_s: float, kind: str = "read") -> Trip | None:
+        """A failed exchange in a simulation is a bug: it ends the run at once."""
+        return self.force_trip("watchdog", f"{kind} failed: {error}", time_s)
+
+    def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:
+        """No check."""
+        return None
+
+    def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
+        """No check."""
+        return None
+
+
+class _ReferenceShaper:
+    """The reference the controller is given at run time t.
+
+    ``origin + reference(t)``, the origin being the first position read (a rig run's references
+    are offsets from where the load stands) or a fixed one (0 mm: an absolute reference); kept
+    within ``[lo, hi]`` so the controller is never asked to go where the supervisor trips; and a
+    load that starts on an end stop lifts off along a ramp at `rate_mm_s` from its first reading
+    until it meets that reference.
+    """
+
+    def __init__(
+        self, reference: Callable[[float], float], lo: float, hi: float, origin_mm: float | None, rate_mm_s: float
+    ) -> None:
+        self.reference = reference
+        self.lo, self.hi = lo, hi
+        self.origin_mm = math.nan if origin_mm is None else float(origin_mm)
+        self.first_mm = math.nan  #: the first finite position read (mm)
+        self.rate_mm_s = rate_mm_s
+        self.ramp_mm: float | None = None  #: None before the first call; inf once the ramp has met the reference
+
+    def observe(self, position_mm: float) -> bool:
+        """Note a reading; True when it is the first finite one (it fixes a free origin)."""
+        if not (math.isnan(self.first_mm) and math.isfinite(position_mm)):
+            return False
+        self.first_mm = position_mm
+        if math.isnan(self.origin_mm):
+            self.origin_mm = position_mm
+        return True
+
+    def __call__(self, t: float, lifting_off: bool, period_s: float) -> float:
+        """The reference (mm) for run time `t` (s)."""
+        r = min(self.hi, max(self.lo, self.origin_mm + self.reference(t)))
+        if self.ramp_mm is None:  # first reading: a load on an end stop lifts off along a ramp
+            self.ramp_mm = self.first_mm if lifting_off else math.inf
+        if math.isfinite(self.ramp_mm):  # ...at the lift-off rate until it meets the reference
+            dr = self.rate_mm_s * period_s
+            ramp = min(self.ramp_mm + dr, r) if r >= self.ramp_mm else max(self.ramp_mm - dr, r)
+            r, self.ramp_mm = ramp, (math.inf if ramp == r else ramp)
+        return r
 
 
 class RunInterrupted(Exception):
@@ -105,14 +227,13 @@ class Runner:
         An unconfigured `Backend`; the runner configures, activates (if `arm`),
         deactivates and cleans it up.
     controller:
-        Anything with ``step(reference_mm, position_mm) -> u_prime_kpa``; an ``estimate``
-        attribute ``(a1, b2, balance_kpa)`` is logged and checked.
+        Anything with ``step(reference_mm, position_mm) -> u_prime_kpa`` (`Controller`).
     valve_map:
         `pneutune.control.ValveMap` (eqs. 1-3): clipping and u' -> volts.
     supervisor:
-        The `Supervisor` for this rig.
+        The `Supervisor` for this rig (`Unsupervised` for a simulation).
     reference:
-        ``reference(t_s) -> offset_mm`` from the start position (`pneutune.reference`).
+        ``reference(t_s) -> offset_mm`` from the reference origin (`pneutune.reference`).
     clock:
         `MonotonicClock` (real time) or `FakeClock` (as fast as possible / tests).
     arm:
@@ -123,14 +244,20 @@ class Runner:
         1-99: run the loop under SCHED_FIFO at this priority (Linux, needs root or
         CAP_SYS_NICE; restored afterwards); 0: normal scheduling.  With a busy-wait
         tail a FIFO loop holds its core: use it on a machine dedicated to the rig.
+    reference_origin_mm:
+        None: references are offsets from the first position read (a rig run); a number:
+        from that position (0: absolute references, as a simulation gives them).
+    freeze_gc:
+        Collect and freeze the heap before the loop, so no full collection lands in it (a
+        real-time run); a simulation inside a sweep of thousands skips the collection.
     """
 
     def __init__(
         self,
         backend: Backend,
         controller: Controller,
-        valve_map,
-        supervisor: Supervisor,
+        valve_map: Any,
+        supervisor: Supervisor | Unsupervised,
         reference: Callable[[float], float],
         *,
         duration_s: float,
@@ -138,10 +265,12 @@ class Runner:
         clock: Clock | None = None,
         overrun_policy: OverrunPolicy | str = OverrunPolicy.warn,
         max_overruns: int = 0,
-        logger: RunLogger | None = None,
+        logger: RowSink | None = None,
         arm: bool = True,
-        on_sample: Callable[[dict], None] | None = None,
+        on_sample: Callable[[dict[str, Any]], None] | None = None,
         rt_priority: int = 0,
+        reference_origin_mm: float | None = None,
+        freeze_gc: bool = True,
     ) -> None:
         if not (math.isfinite(duration_s) and duration_s > 0):
             raise ValueError(f"--duration must be > 0 s, got {duration_s!r}")
@@ -151,7 +280,7 @@ class Runner:
         self.supervisor = supervisor
         self.reference = reference
         self.duration_s = float(duration_s)
-        self.clock = clock or MonotonicClock()
+        self.clock: Clock = clock or MonotonicClock()
         self.scheduler = DeadlineScheduler(period_s, self.clock, overrun_policy)
         self.max_overruns = int(max_overruns)
         self.logger = logger
@@ -164,16 +293,19 @@ class Runner:
         self.rt_note = ""  #: what happened to the scheduling request (for the sidecar)
         #: polled once per sample (the dashboard's stop button): True trips the run, reason ``operator-stop``
         self.operator_stop: Callable[[], bool] | None = None
+        self.reference_origin_mm = reference_origin_mm
+        self.freeze_gc = bool(freeze_gc)
+        self._safe_balance_set = math.nan  #: the balance the backend's safe voltages were set for
 
     # ------------------------------------------------------------------ helpers
 
-    def _safe_row(self, row: dict, trip: Trip) -> None:
+    def _safe_row(self, row: dict[str, Any], trip: Trip) -> None:
         """Fill `row` with the safe state's command and the trip."""
         bal = self.supervisor.safe_balance_kpa
         v1, v2 = self.backend.safe_volts
         row.update(u_prime_kpa=bal, u1_volts=v1, u2_volts=v2, supervisor_state="tripped", trip_reason=trip.reason)
 
-    def _emit(self, row: dict, result: RunResult) -> None:
+    def _emit(self, row: dict[str, Any], result: RunResult) -> None:
         if self.logger is not None:
             self.logger.write(row)
         result.samples += 1
@@ -181,14 +313,13 @@ class Runner:
         if self.on_sample is not None:
             self.on_sample(row)
 
-    # ------------------------------------------------------------------ the loop
-
-    def _enter_realtime(self):
+    def _enter_realtime(self) -> tuple[int, os.sched_param] | None:
         """SCHED_FIFO if asked (returns what to restore) and a frozen GC heap."""
-        # everything allocated so far (numpy, numba, pymodbus...) moves to a permanent
-        # generation: a full collection in the loop then costs microseconds, not milliseconds
-        gc.collect()
-        gc.freeze()
+        if self.freeze_gc:
+            # everything allocated so far (numpy, numba, pymodbus...) moves to a permanent
+            # generation: a full collection in the loop then costs microseconds, not milliseconds
+            gc.collect()
+            gc.freeze()
         if not self.rt_priority:
             return None
         try:
@@ -200,8 +331,9 @@ class Runner:
             self.rt_note = f"SCHED_FIFO refused ({exc}); normal scheduling"
             return None
 
-    def _leave_realtime(self, old) -> None:
-        gc.unfreeze()
+    def _leave_realtime(self, old: tuple[int, os.sched_param] | None) -> None:
+        if self.freeze_gc:
+            gc.unfreeze()
         if old is not None:
             try:
                 os.sched_setscheduler(0, old[0], old[1])
@@ -220,6 +352,8 @@ class Runner:
         if mark is not None:
             mark()
 
+    # ------------------------------------------------------------------ the run
+
     def run(self) -> RunResult:
         """Run to the end (duration, trip, interrupt); always leaves the backend in the safe state."""
         old_sched = self._enter_realtime()
@@ -229,143 +363,189 @@ class Runner:
             self._leave_realtime(old_sched)
 
     def _run(self) -> RunResult:
-        be, sup, sched, clock = self.backend, self.supervisor, self.scheduler, self.clock
+        """Bring the backend up, loop, and whatever ends the loop, bring it down through the safe state."""
         result = RunResult(armed=self.arm)
         try:
-            be.configure()
-            result.device = dict(getattr(be, "device_info", {}) or {})
-            if self.arm:
-                be.set_safe_volts(*self.valve_map.volts(sup.safe_balance_kpa))
-                be.activate()
-            margin = sup.config.reference_margin_mm
-            r_lo, r_hi = sup.stroke_min_mm + margin, sup.stroke_max_mm - margin
-            if r_lo > r_hi:
-                r_lo = r_hi = 0.5 * (sup.stroke_min_mm + sup.stroke_max_mm)
-            ramp_mm: float | None = None
-            t0 = sched.start()
-            sup.start(t0)
-            start_mm = math.nan
-            for _ in range(self.n_samples):
-                if sched.next_index >= self.n_samples:
-                    break  # the skip policy jumped past the end
-                tick = sched.wait()
-                t = tick.deadline_s - t0
-                row: dict[str, Any] = {
-                    "time_s": t,
-                    "wake_time_s": tick.wake_s - t0,
-                    "wake_latency_s": tick.wake_latency_s,
-                    "period_error_s": tick.period_error_s,
-                    "armed": be.state is LifecycleState.active,
-                    "safe_balance_kpa": sup.safe_balance_kpa,
-                    "trip_reason": "",
-                }
-                trip: Trip | None = None
-                try:
-                    m = be.read()
-                except BackendIOError as exc:
-                    row["io_read_s"] = be.last_read_s
-                    trip = sup.io_failed(exc, clock.now(), t, "read") or self._operator_trip(t)
-                    if trip is None:  # tolerated until the watchdog timeout...
-                        # ...but with the outputs at the safe balance, not the last command: a
-                        # saturated command held through a hiccup flings the load into a stop
-                        if be.safe_state():
-                            sup.io_ok(clock.now(), "write")
-                        bal = sup.safe_balance_kpa
-                        v1, v2 = be.safe_volts
-                        row.update(supervisor_state="io-miss", u_prime_kpa=bal, u1_volts=v1, u2_volts=v2)
-                        self._mark_gap()  # the controller saw no measurement this sample
-                        self._finish(tick, row, result)
-                        if sup.tripped:
-                            break
-                        continue
-                else:
-                    sup.io_ok(clock.now(), "read")
-                    row.update(
-                        position_mm=m.position_mm,
-                        p1_kpa=m.p1_kpa,
-                        p2_kpa=m.p2_kpa,
-                        force_n=m.force_n,
-                        position_v=m.position_v,
-                        p1_v=m.p1_v,
-                        p2_v=m.p2_v,
-                        force_v=m.force_v,
-                        io_read_s=be.last_read_s,
-                    )
-                    if math.isnan(start_mm) and math.isfinite(m.position_mm):
-                        start_mm = m.position_mm
-                        result.start_position_mm = start_mm
-                    trip = sup.check_measurement(m, t) or self._operator_trip(t)
-                if trip is None:
-                    # the absolute reference, kept a margin inside the soft stroke limits: the
-                    # controller is never asked to go where the supervisor trips (and a load that
-                    # starts on an end stop lifts off to at least the first position inside them)
-                    r = min(r_hi, max(r_lo, start_mm + self.reference(t)))
-                    if ramp_mm is None:  # first reading: a load on an end stop lifts off along a ramp
-                        ramp_mm = start_mm if sup.lifting_off else math.inf
-                    if sup.lifting_off:  # the stop holds the load: its samples say nothing of the plant
-                        self._mark_gap()
-                    if math.isfinite(ramp_mm):  # ...at liftoff_rate_mm_s until it meets the reference
-                        dr = sup.config.liftoff_rate_mm_s * self.scheduler.period_s
-                        ramp_mm = min(ramp_mm + dr, r) if r >= ramp_mm else max(ramp_mm - dr, r)
-                        r, ramp_mm = ramp_mm, (math.inf if ramp_mm == r else ramp_mm)
-                    u = self.valve_map.clip(self.controller.step(r, m.position_mm))
-                    row.update(reference_mm=r, u_prime_kpa=u)
-                    est = getattr(self.controller, "estimate", None)
-                    if est is not None:
-                        a1, b2, bal = (float(x) for x in est)
-                        row.update(a1=a1, b2=b2, balance_kpa=bal)
-                        trip = sup.check_estimate(a1, b2, bal, t)
-                if trip is None:
-                    v1, v2 = self.valve_map.volts(u)
-                    row.update(u1_volts=v1, u2_volts=v2)
-                    if be.state is LifecycleState.active:
-                        try:
-                            be.write(v1, v2)
-                            row["io_write_s"] = be.last_write_s
-                            sup.io_ok(clock.now(), "write")
-                        except BackendIOError as exc:
-                            row["io_write_s"] = be.last_write_s
-                            trip = sup.io_failed(exc, clock.now(), t, "write")
-                            if trip is None:
-                                row["supervisor_state"] = "io-miss"
-                                self._mark_gap()  # the command it computed never reached the valves
-                    if self.arm:
-                        be.set_safe_volts(*self.valve_map.volts(sup.safe_balance_kpa))
-                    row["safe_balance_kpa"] = sup.safe_balance_kpa
-                if trip is not None:
-                    result.safe_state_written = be.safe_state()  # within this sample
-                    self._safe_row(row, trip)
-                    self._finish(tick, row, result)
-                    break
-                row.setdefault("supervisor_state", "ok")
-                self._finish(tick, row, result)
-                if sup.tripped:  # an overrun tripped while finishing
-                    break
+            self._bring_up(result)
+            self._loop(result)
         except (KeyboardInterrupt, RunInterrupted):
             result.interrupted = True
-            result.safe_state_written = be.safe_state()
+            result.safe_state_written = self.backend.safe_state()
         except BaseException as exc:
             result.error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
-            be.on_error()
+            self.backend.on_error()
             raise
         finally:
-            result.trip = sup.trip
-            result.overruns, result.skipped = sched.overruns, sched.skipped
-            result.io_misses = sup.io_misses
-            result.liftoff_s = sup.liftoff_done_s
-            if be.state is LifecycleState.active:
-                be.deactivate()  # through the safe state (again, if a trip already drove it)
-                result.safe_state_written = result.safe_state_written or be.safe_state_error is None
-            result.hw_watchdog = dict(getattr(be, "hw_watchdog", {}) or {})
-            try:
-                be.cleanup()
-            except Exception:  # noqa: BLE001 - the run's outcome matters more than the close
-                pass
-            if self.logger is not None:
-                self.logger.close(dict(result.summary(), scheduling=self.rt_note or "normal"))
+            self._wind_down(result)
         return result
 
-    def _finish(self, tick, row: dict, result: RunResult) -> None:
+    def _bring_up(self, result: RunResult) -> None:
+        """Configure the backend (its device check) and, if armed, activate it at the safe balance."""
+        be = self.backend
+        be.configure()
+        result.device = dict(getattr(be, "device_info", {}) or {})
+        if self.arm:
+            self._follow_safe_balance()
+            be.activate()
+
+    def _reference_shaper(self) -> _ReferenceShaper:
+        """The reference kept `reference_margin_mm` inside the soft stroke limits (the middle if they leave none)."""
+        sup = self.supervisor
+        margin = sup.config.reference_margin_mm
+        lo, hi = sup.stroke_min_mm + margin, sup.stroke_max_mm - margin
+        if lo > hi:
+            lo = hi = 0.5 * (sup.stroke_min_mm + sup.stroke_max_mm)
+        return _ReferenceShaper(self.reference, lo, hi, self.reference_origin_mm, sup.config.liftoff_rate_mm_s)
+
+    def _loop(self, result: RunResult) -> None:
+        """The samples, until the duration is done or a sample ends the run."""
+        shaper = self._reference_shaper()
+        t0 = self.scheduler.start()
+        self.supervisor.start(t0)
+        if self.reference_origin_mm is not None:
+            result.start_position_mm = float(self.reference_origin_mm)
+        for _ in range(self.n_samples):
+            if self.scheduler.next_index >= self.n_samples:
+                break  # the skip policy jumped past the end
+            if not self._sample(self.scheduler.wait(), t0, shaper, result):
+                break
+
+    def _sample(self, tick: Tick, t0: float, shaper: _ReferenceShaper, result: RunResult) -> bool:
+        """One sample: read, check, update, write, log (steps 2-7).  False ends the run."""
+        be, sup = self.backend, self.supervisor
+        t = tick.deadline_s - t0
+        row: dict[str, Any] = {
+            "time_s": t,
+            "wake_time_s": tick.wake_s - t0,
+            "wake_latency_s": tick.wake_latency_s,
+            "period_error_s": tick.period_error_s,
+            "armed": be.state is LifecycleState.active,
+            "safe_balance_kpa": sup.safe_balance_kpa,
+            "trip_reason": "",
+        }
+        m, trip = self._read(row, t, shaper, result)
+        if m is None and trip is None:  # an I/O miss the watchdog still tolerates
+            self._hold_safe(row)
+            self._finish(tick, row, result)
+            return not sup.tripped
+        u = math.nan
+        if trip is None and m is not None:
+            u, trip = self._update(m, t, row, shaper)
+        if trip is None:
+            trip = self._write(u, t, row)
+        if trip is not None:
+            result.safe_state_written = be.safe_state()  # within this sample
+            self._safe_row(row, trip)
+            self._finish(tick, row, result)
+            return False
+        row.setdefault("supervisor_state", "ok")
+        self._finish(tick, row, result)
+        return not sup.tripped  # an overrun may have tripped while finishing
+
+    def _read(
+        self, row: dict[str, Any], t: float, shaper: _ReferenceShaper, result: RunResult
+    ) -> tuple[Measurement | None, Trip | None]:
+        """Step 2-3: the reading (None after an I/O failure) and the trip it causes, if any."""
+        be, sup, clock = self.backend, self.supervisor, self.clock
+        try:
+            m = be.read()
+        except BackendIOError as exc:
+            row["io_read_s"] = be.last_read_s
+            return None, sup.io_failed(exc, clock.now(), t, "read") or self._operator_trip(t)
+        sup.io_ok(clock.now(), "read")
+        row.update(
+            position_mm=m.position_mm,
+            p1_kpa=m.p1_kpa,
+            p2_kpa=m.p2_kpa,
+            force_n=m.force_n,
+            position_v=m.position_v,
+            p1_v=m.p1_v,
+            p2_v=m.p2_v,
+            force_v=m.force_v,
+            io_read_s=be.last_read_s,
+        )
+        if shaper.observe(m.position_mm) and self.reference_origin_mm is None:
+            result.start_position_mm = m.position_mm
+        return m, sup.check_measurement(m, t) or self._operator_trip(t)
+
+    def _hold_safe(self, row: dict[str, Any]) -> None:
+        """An I/O miss: the outputs go to the safe balance, not the last command (a saturated command
+        held through a hiccup flings the load into a stop), and the controller hears of the gap."""
+        be, sup = self.backend, self.supervisor
+        if be.safe_state():
+            sup.io_ok(self.clock.now(), "write")
+        v1, v2 = be.safe_volts
+        row.update(supervisor_state="io-miss", u_prime_kpa=sup.safe_balance_kpa, u1_volts=v1, u2_volts=v2)
+        self._mark_gap()
+
+    def _update(
+        self, m: Measurement, t: float, row: dict[str, Any], shaper: _ReferenceShaper
+    ) -> tuple[float, Trip | None]:
+        """Step 4: the reference, the controller's command clipped to the valve span, the estimator's sanity."""
+        sup = self.supervisor
+        r = shaper(t, sup.lifting_off, self.scheduler.period_s)
+        if sup.lifting_off:  # the stop holds the load: its samples say nothing of the plant
+            self._mark_gap()
+        u = self.valve_map.clip(self.controller.step(r, m.position_mm))
+        row.update(reference_mm=r, u_prime_kpa=u)
+        rejected = getattr(self.controller, "rejected_designs", None)
+        if rejected is not None:
+            row["rejected_designs"] = rejected
+        est = getattr(self.controller, "estimate", None)
+        if est is None:
+            return u, None
+        a1, b2, bal = (float(x) for x in est)
+        row.update(a1=a1, b2=b2, balance_kpa=bal)
+        return u, sup.check_estimate(a1, b2, bal, t)
+
+    def _write(self, u: float, t: float, row: dict[str, Any]) -> Trip | None:
+        """Steps 5-6: u' through the valve map to the outputs (if active); the safe voltages follow the balance."""
+        be, sup, clock = self.backend, self.supervisor, self.clock
+        v1, v2 = self.valve_map.volts(u)
+        row.update(u1_volts=v1, u2_volts=v2)
+        trip = None
+        if be.state is LifecycleState.active:
+            try:
+                be.write(v1, v2)
+                row["io_write_s"] = be.last_write_s
+                sup.io_ok(clock.now(), "write")
+            except BackendIOError as exc:
+                row["io_write_s"] = be.last_write_s
+                trip = sup.io_failed(exc, clock.now(), t, "write")
+                if trip is None:
+                    row["supervisor_state"] = "io-miss"
+                    self._mark_gap()  # the command it computed never reached the valves
+        if trip is None:
+            self._follow_safe_balance()
+            row["safe_balance_kpa"] = sup.safe_balance_kpa
+        return trip
+
+    def _follow_safe_balance(self) -> None:
+        """The safe voltages follow the supervisor's balance (recomputed only when it moved)."""
+        bal = self.supervisor.safe_balance_kpa
+        if self.arm and bal != self._safe_balance_set:
+            self.backend.set_safe_volts(*self.valve_map.volts(bal))
+            self._safe_balance_set = bal
+
+    def _wind_down(self, result: RunResult) -> None:
+        """The outcome into `result`, the backend deactivated through the safe state and released, the log closed."""
+        be, sup, sched = self.backend, self.supervisor, self.scheduler
+        result.trip = sup.trip
+        result.overruns, result.skipped = sched.overruns, sched.skipped
+        result.io_misses = sup.io_misses
+        result.liftoff_s = sup.liftoff_done_s
+        if be.state is LifecycleState.active:
+            be.deactivate()  # through the safe state (again, if a trip already drove it)
+            result.safe_state_written = result.safe_state_written or be.safe_state_error is None
+        result.hw_watchdog = dict(getattr(be, "hw_watchdog", {}) or {})
+        try:
+            be.cleanup()
+        except Exception:  # noqa: BLE001 - the run's outcome matters more than the close
+            pass
+        if self.logger is not None:
+            self.logger.close(dict(result.summary(), scheduling=self.rt_note or "normal"))
+
+    def _finish(self, tick: Tick, row: dict[str, Any], result: RunResult) -> None:
         """Close the sample: compute time, overrun policy, then log the row."""
         row["compute_time_s"] = self.clock.now() - tick.wake_s
         overran = self.scheduler.finish(tick)
@@ -375,10 +555,10 @@ class Runner:
             limit_hit = self.max_overruns and self.scheduler.overruns >= self.max_overruns
             if self.scheduler.policy is OverrunPolicy.trip or limit_hit:
                 why = "policy trip" if self.scheduler.policy is OverrunPolicy.trip else f"limit {self.max_overruns}"
+                late_ms = (self.clock.now() - self.scheduler.deadline(tick.index + 1)) * 1e3
                 trip = sup.force_trip(
                     "overrun",
-                    f"sample overran its deadline by {(self.clock.now() - self.scheduler.deadline(tick.index + 1)) * 1e3:.2f} ms "
-                    f"(overrun {self.scheduler.overruns}, {why})",
+                    f"sample overran its deadline by {late_ms:.2f} ms (overrun {self.scheduler.overruns}, {why})",
                     row["time_s"],
                 )
                 result.safe_state_written = self.backend.safe_state()
