@@ -75,6 +75,8 @@ def test_the_rooms_import_one_way():
         ("control", {"rig", "ident", "simulation", "experiments", "report", "runtime", "cli", "sweep", "factory"}),
         ("ident", {"rig", "control", "simulation", "experiments", "report", "runtime", "cli", "sweep", "factory"}),
         ("metrics", {"rig", "control", "experiments", "report", "runtime", "cli", "sweep"}),
+        # the one closed loop stands below the simulation, the factory and the runtime that all use it
+        ("loop", {"control", "ident", "simulation", "experiments", "report", "runtime", "cli", "sweep", "factory"}),
     ],
 )
 def test_peer_rooms_stay_independent(room, forbidden):
@@ -85,3 +87,4 @@ def test_the_graph_is_read():
     """The reader sees known arrows (so the tests above cannot pass on an empty graph)."""
     g = import_graph()
     assert {"control", "rig", "ident"} <= g["experiments"] and "control" in g["runtime"]
+    assert "loop" in g["simulation"] and "loop" in g["runtime"]

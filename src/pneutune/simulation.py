@@ -5,7 +5,7 @@ the differential command u' (kPa, balance included, eq. 3) from the reference an
 measured position, the valve map turns u' into the two regulator voltages (eqs. 1-2),
 and the rig holds those voltages for one sample interval (zero-order hold).
 
-`run_closed_loop` is the runtime's loop (`pneutune.runtime.runner.Runner`) with the twin
+`run_closed_loop` is the one loop (`pneutune.loop.Runner`, the runtime's too) with the twin
 behind a `TwinBackend`, a `FakeClock` and no supervisor: a simulated run and a rig run
 share every step from the controller's call to the logged row.
 
@@ -26,9 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from pneutune.runtime.backends import TwinBackend
-from pneutune.runtime.clock import FakeClock
-from pneutune.runtime.runner import Controller, Runner, Unsupervised
+from pneutune.loop import Controller, FakeClock, Runner, TwinBackend, Unsupervised
 from pneutune.validate import sample_count
 
 __all__ = ["TRACE_COLUMNS", "Controller", "Trace", "run_closed_loop"]

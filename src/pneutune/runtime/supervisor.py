@@ -31,22 +31,13 @@ the preset's (or configured) balance until the estimator has run
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from pneutune.devices import Transducer
+from pneutune.loop.runner import Trip
 from pneutune.measurement import Measurement
 from pneutune.runtime.config import SENSOR_ROLES, SupervisorConfig
 
 _VOLT_FIELD = {"position": "position_v", "p1": "p1_v", "p2": "p2_v", "force": "force_v"}
-
-
-@dataclass(frozen=True)
-class Trip:
-    """Why a run stopped: the check that failed, a one-line reason, when (s since start)."""
-
-    check: str  #: watchdog | sensor-nan | sensor-range | sensor-stuck | stroke | pressure | supply | estimator | overrun | interrupt
-    reason: str  #: human-readable, one line, with the numbers
-    time_s: float  #: run time of the sample that tripped (s)
 
 
 class Supervisor:

@@ -1,0 +1,44 @@
+"""The one closed loop, below both the simulation and the runtime.
+
+`Runner` runs any controller on any `Backend` at absolute deadlines of a `Clock`, with a
+supervisor in between (read -> check -> update -> write -> log, see `pneutune.loop.runner`).
+`pneutune.simulation.run_closed_loop` runs it on a `TwinBackend` with a `FakeClock` and
+`Unsupervised`; `pneutune run` on a rig backend (`pneutune.runtime`) with a `MonotonicClock` and
+the rig's `Supervisor`.  This room imports only the base modules (`measurement`), so the
+simulation, the controller factory and the runtime can all stand on it.
+"""
+
+from pneutune.loop.backend import Backend, BackendIOError, LifecycleError, LifecycleState, TwinBackend
+from pneutune.loop.clock import Clock, DeadlineScheduler, FakeClock, MonotonicClock, OverrunPolicy, Tick
+from pneutune.loop.runner import (
+    Controller,
+    LoopSupervisor,
+    RowSink,
+    RunInterrupted,
+    Runner,
+    RunResult,
+    Trip,
+    Unsupervised,
+)
+
+__all__ = [
+    "Backend",
+    "BackendIOError",
+    "Clock",
+    "Controller",
+    "DeadlineScheduler",
+    "FakeClock",
+    "LifecycleError",
+    "LifecycleState",
+    "LoopSupervisor",
+    "MonotonicClock",
+    "OverrunPolicy",
+    "RowSink",
+    "RunInterrupted",
+    "RunResult",
+    "Runner",
+    "Tick",
+    "Trip",
+    "TwinBackend",
+    "Unsupervised",
+]

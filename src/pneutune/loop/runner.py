@@ -1,0 +1,639 @@
+"""The one closed loop: any controller on any backend, supervised and logged — on a rig and in simulation.
+
+Per sample (ros2_control's read -> update -> write, with the supervisor in between):
+
+1. wait for the absolute deadline (`DeadlineScheduler`);
+2. ``backend.read()``; an I/O failure goes to the watchdog until it trips: meanwhile
+   each such sample drives the safe balance, is logged as ``io-miss`` and tells the
+   controller (``mark_gap``, when it has one) that it saw no measurement;
+3. supervisor checks on the measurement;
+4. the reference, kept inside the soft limits (and ramped for a load lifting off an end stop);
+   the controller's ``step(reference_mm, position_mm) -> u'`` (kPa), clipped to the valve
+   span; estimator sanity when the controller has an ``estimate``;
+5. the valve map turns u' into the two regulator voltages; written if armed;
+6. the safe voltages follow the supervisor's validated balance;
+7. the row is logged; an overrun is counted and handled by the policy.
+
+A trip at step 2-4 or 7 drives ``backend.safe_state()`` in that same sample, logs the
+row with the reason and ends the run.  Whatever ends the run (duration, trip, Ctrl-C,
+an exception), the backend is deactivated through the safe state and cleaned up.
+
+`pneutune.simulation.run_closed_loop` is this same loop with the twin behind a
+`TwinBackend`, a `FakeClock`, `Unsupervised` (no checks: a research run may hit the stops)
+and a fixed reference origin of 0 mm: a simulated run and a rig run share every step from
+the controller's call to the logged row.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from pneutune.loop.backend import Backend, BackendIOError, LifecycleState
+from pneutune.loop.clock import Clock, DeadlineScheduler, MonotonicClock, OverrunPolicy, Tick
+from pneutune.measurement import Measurement
+
+
+@dataclass(frozen=True)
+class Trip:
+    """Why a run stopped: the check that failed, a one-line reason, when (s since start)."""
+
+    #: watchdog | sensor-nan | sensor-range | sensor-stuck | stroke | pressure | supply | estimator | overrun |
+    #: interrupt | operator-stop
+    check: str
+    reason: str  #: human-readable, one line, with the numbers
+    time_s: float  #: run time of the sample that tripped (s)
+
+
+class Controller(Protocol):
+    """What the loop needs of a controller (every controller of `pneutune.control` qualifies).
+
+    Optional attributes the loop uses when present: ``estimate`` ``(a1, b2, balance_kpa)``
+    (logged and checked by the supervisor), ``rejected_designs`` (cumulative count, logged),
+    ``mark_gap()`` (told when a sample brought no usable measurement).
+    """
+
+    def step(self, reference_mm: float, position_mm: float) -> float:  # pragma: no cover - protocol
+        """The differential command u' (kPa, balance included) for this sample."""
+        ...
+
+
+class RowSink(Protocol):
+    """Where the loop logs its rows: a `RunLogger` (CSV + sidecar) or a simulation's trace recorder."""
+
+    def write(self, row: dict[str, Any]) -> None:  # pragma: no cover - protocol
+        """Take one sample's row."""
+        ...
+
+    def close(self, outcome: dict[str, Any] | None = None) -> None:  # pragma: no cover - protocol
+        """The run ended with `outcome` (`RunResult.summary`)."""
+        ...
+
+
+class ReferenceLimits(Protocol):
+    """What the loop reads of a supervisor's configuration."""
+
+    @property
+    def reference_margin_mm(self) -> float:  # pragma: no cover - protocol
+        """How far inside the soft stroke limits the reference is kept (mm)."""
+        ...
+
+    @property
+    def liftoff_rate_mm_s(self) -> float:  # pragma: no cover - protocol
+        """The lift-off ramp's rate (mm/s)."""
+        ...
+
+
+class LoopSupervisor(Protocol):
+    """What the loop needs of a supervisor: `pneutune.runtime.Supervisor` on a rig, `Unsupervised` in simulation."""
+
+    safe_balance_kpa: float
+    trip: Trip | None
+    io_misses: int
+    liftoff_done_s: float
+    stroke_min_mm: float
+    stroke_max_mm: float
+
+    @property
+    def config(self) -> ReferenceLimits:  # pragma: no cover - protocol
+        """The thresholds (the loop reads the reference limits)."""
+        ...
+
+    @property
+    def tripped(self) -> bool:  # pragma: no cover - protocol
+        """True once a trip has latched."""
+        ...
+
+    @property
+    def lifting_off(self) -> bool:  # pragma: no cover - protocol
+        """True while a load that started on an end stop has not yet been inside the soft limits."""
+        ...
+
+    def start(self, now_s: float) -> None:  # pragma: no cover - protocol
+        """Arm the watchdog at clock time `now_s`."""
+
+    def io_ok(self, now_s: float, kind: str = "read") -> None:  # pragma: no cover - protocol
+        """A good exchange."""
+
+    def io_failed(
+        self, error: BaseException, now_s: float, time_s: float, kind: str = "read"
+    ) -> Trip | None:  # pragma: no cover - protocol
+        """A failed exchange: a trip once the watchdog runs out."""
+
+    def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:  # pragma: no cover - protocol
+        """The per-sample checks on a reading."""
+
+    def check_estimate(
+        self, a1: float, b2: float, balance_kpa: float, time_s: float
+    ) -> Trip | None:  # pragma: no cover - protocol
+        """Estimator sanity."""
+
+    def force_trip(self, check: str, reason: str, time_s: float) -> Trip:  # pragma: no cover - protocol
+        """Latch a trip found outside the supervisor."""
+        ...
+
+
+@dataclass(frozen=True)
+class _FreeLimits:
+    """The reference limits of an unsupervised run: none."""
+
+    reference_margin_mm: float = 0.0
+    liftoff_rate_mm_s: float = math.inf
+
+
+class Unsupervised:
+    """The supervisor of a simulation: no check, no trip, no limit on the reference, no lift-off ramp.
+
+    A research run must be free to do what a rig's supervisor forbids — the paper's algorithm
+    overshoots into the end stops in Fig. 9 — and the twin has no failing I/O to watch.  It has
+    the attributes the loop reads of a `Supervisor`; only `force_trip` (an overrun under the
+    ``trip`` policy) can end its run.
+    """
+
+    stroke_min_mm = -math.inf
+    stroke_max_mm = math.inf
+    lifting_off = False
+    io_misses = 0
+    liftoff_done_s = math.nan
+
+    def __init__(self, safe_balance_kpa: float = 0.0) -> None:
+        self.config = _FreeLimits()
+        self.safe_balance_kpa = float(safe_balance_kpa)  #: what a safe state would hold (kPa)
+        self.trip: Trip | None = None
+
+    @property
+    def tripped(self) -> bool:
+        """True after `force_trip`."""
+        return self.trip is not None
+
+    def force_trip(self, check: str, reason: str, time_s: float) -> Trip:
+        """Latch a trip found outside the supervisor (an overrun)."""
+        if self.trip is None:
+            self.trip = Trip(check, reason, time_s)
+        return self.trip
+
+    def start(self, now_s: float) -> None:
+        """Nothing to arm."""
+
+    def io_ok(self, now_s: float, kind: str = "read") -> None:
+        """Nothing to watch."""
+
+    def io_failed(self, error: BaseException, now_s: float, time_s: float, kind: str = "read") -> Trip | None:
+        """A failed exchange in a simulation is a bug: it ends the run at once."""
+        return self.force_trip("watchdog", f"{kind} failed: {error}", time_s)
+
+    def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:
+        """No check."""
+        return None
+
+    def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
+        """No check."""
+        return None
+
+
+class _ReferenceShaper:
+    """The reference the controller is given at run time t.
+
+    ``origin + reference(t)``, the origin being the first position read (a rig run's references
+    are offsets from where the load stands) or a fixed one (0 mm: an absolute reference); kept
+    within ``[lo, hi]`` so the controller is never asked to go where the supervisor trips; and a
+    load that starts on an end stop lifts off along a ramp at `rate_mm_s` from its first reading
+    until it meets that reference.
+    """
+
+    def __init__(
+        self, reference: Callable[[float], float], lo: float, hi: float, origin_mm: float | None, rate_mm_s: float
+    ) -> None:
+        self.reference = reference
+        self.lo, self.hi = lo, hi
+        self.origin_mm = math.nan if origin_mm is None else float(origin_mm)
+        self.first_mm = math.nan  #: the first finite position read (mm)
+        self.rate_mm_s = rate_mm_s
+        self.ramp_mm: float | None = None  #: None before the first call; inf once the ramp has met the reference
+
+    def observe(self, position_mm: float) -> bool:
+        """Note a reading; True when it is the first finite one (it fixes a free origin)."""
+        if not (math.isnan(self.first_mm) and math.isfinite(position_mm)):
+            return False
+        self.first_mm = position_mm
+        if math.isnan(self.origin_mm):
+            self.origin_mm = position_mm
+        return True
+
+    def __call__(self, t: float, lifting_off: bool, period_s: float) -> float:
+        """The reference (mm) for run time `t` (s)."""
+        r = min(self.hi, max(self.lo, self.origin_mm + self.reference(t)))
+        if self.ramp_mm is None:  # first reading: a load on an end stop lifts off along a ramp
+            self.ramp_mm = self.first_mm if lifting_off else math.inf
+        if math.isfinite(self.ramp_mm):  # ...at the lift-off rate until it meets the reference
+            dr = self.rate_mm_s * period_s
+            ramp = min(self.ramp_mm + dr, r) if r >= self.ramp_mm else max(self.ramp_mm - dr, r)
+            r, self.ramp_mm = ramp, (math.inf if ramp == r else ramp)
+        return r
+
+
+class RunInterrupted(Exception):
+    """Raised inside the loop by a SIGTERM handler (SIGINT raises KeyboardInterrupt)."""
+
+
+@dataclass
+class RunResult:
+    """How a run ended."""
+
+    samples: int = 0  #: rows logged
+    overruns: int = 0  #: samples that finished after the next deadline
+    skipped: int = 0  #: deadlines dropped by the skip policy
+    io_misses: int = 0  #: failed exchanges tolerated by the watchdog
+    trip: Trip | None = None  #: why the supervisor stopped the run (None: it completed)
+    interrupted: bool = False  #: stopped by SIGINT / SIGTERM
+    armed: bool = True  #: commands were written to the outputs
+    start_position_mm: float = math.nan  #: the position the reference is relative to (mm)
+    last: dict[str, Any] = field(default_factory=dict)  #: the last logged row
+    safe_state_written: bool = False  #: the final safe state reached the outputs
+    error: str | None = None  #: an exception that ended the run (it is re-raised)
+    device: dict = field(
+        default_factory=dict
+    )  #: what the backend's device check read (T-series identity, AIN settings)
+    hw_watchdog: dict = field(default_factory=dict)  #: the DAQ's own watchdog as armed and disarmed
+    liftoff_s: float = math.nan  #: run time the load first read inside the soft limits (s)
+
+    @property
+    def ok(self) -> bool:
+        """True when the run completed its duration without trip or interrupt."""
+        return self.trip is None and not self.interrupted
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-friendly outcome for the log sidecar."""
+        out = {
+            "samples": self.samples,
+            "overruns": self.overruns,
+            "skipped": self.skipped,
+            "io_misses": self.io_misses,
+            "interrupted": self.interrupted,
+            "armed": self.armed,
+            "start_position_mm": self.start_position_mm,
+            "safe_state_written": self.safe_state_written,
+            "error": self.error,
+            "device": self.device,
+            "hw_watchdog": self.hw_watchdog,
+            "liftoff_s": self.liftoff_s,
+            "trip": None
+            if self.trip is None
+            else {"check": self.trip.check, "reason": self.trip.reason, "time_s": self.trip.time_s},
+        }
+        for k in ("a1", "b2", "balance_kpa", "position_mm", "reference_mm"):
+            if k in self.last:
+                out[f"final_{k}"] = self.last[k]
+        return out
+
+
+class Runner:
+    """Runs `controller` on `backend` for `duration_s` at `period_s` (see the module docstring).
+
+    Parameters
+    ----------
+    backend:
+        An unconfigured `Backend`; the runner configures, activates (if `arm`),
+        deactivates and cleans it up.
+    controller:
+        Anything with ``step(reference_mm, position_mm) -> u_prime_kpa`` (`Controller`).
+    valve_map:
+        `pneutune.control.ValveMap` (eqs. 1-3): clipping and u' -> volts.
+    supervisor:
+        The `pneutune.runtime.Supervisor` for this rig (`Unsupervised` for a simulation).
+    reference:
+        ``reference(t_s) -> offset_mm`` from the reference origin (`pneutune.reference`).
+    clock:
+        `MonotonicClock` (real time) or `FakeClock` (as fast as possible / tests).
+    arm:
+        False: a dry run — read, compute, log, but never activate the outputs.
+    on_sample:
+        Called with each logged row (the CLI's live line).
+    rt_priority:
+        1-99: run the loop under SCHED_FIFO at this priority (Linux, needs root or
+        CAP_SYS_NICE; restored afterwards); 0: normal scheduling.  With a busy-wait
+        tail a FIFO loop holds its core: use it on a machine dedicated to the rig.
+    reference_origin_mm:
+        None: references are offsets from the first position read (a rig run); a number:
+        from that position (0: absolute references, as a simulation gives them).
+    freeze_gc:
+        Collect and freeze the heap before the loop, so no full collection lands in it (a
+        real-time run); a simulation inside a sweep of thousands skips the collection.
+    """
+
+    def __init__(
+        self,
+        backend: Backend,
+        controller: Controller,
+        valve_map: Any,
+        supervisor: LoopSupervisor,
+        reference: Callable[[float], float],
+        *,
+        duration_s: float,
+        period_s: float,
+        clock: Clock | None = None,
+        overrun_policy: OverrunPolicy | str = OverrunPolicy.warn,
+        max_overruns: int = 0,
+        logger: RowSink | None = None,
+        arm: bool = True,
+        on_sample: Callable[[dict[str, Any]], None] | None = None,
+        rt_priority: int = 0,
+        reference_origin_mm: float | None = None,
+        freeze_gc: bool = True,
+    ) -> None:
+        if not (math.isfinite(duration_s) and duration_s > 0):
+            raise ValueError(f"--duration must be > 0 s, got {duration_s!r}")
+        self.backend = backend
+        self.controller = controller
+        self.valve_map = valve_map
+        self.supervisor = supervisor
+        self.reference = reference
+        self.duration_s = float(duration_s)
+        self.clock: Clock = clock or MonotonicClock()
+        self.scheduler = DeadlineScheduler(period_s, self.clock, overrun_policy)
+        self.max_overruns = int(max_overruns)
+        self.logger = logger
+        self.arm = bool(arm)
+        self.on_sample = on_sample
+        self.n_samples = int(round(self.duration_s / self.scheduler.period_s))
+        if not (isinstance(rt_priority, int) and 0 <= rt_priority <= 99):
+            raise ValueError(f"rt_priority must be an integer 0..99, got {rt_priority!r}")
+        self.rt_priority = rt_priority
+        self.rt_note = ""  #: what happened to the scheduling request (for the sidecar)
+        #: polled once per sample (the dashboard's stop button): True trips the run, reason ``operator-stop``
+        self.operator_stop: Callable[[], bool] | None = None
+        self.reference_origin_mm = reference_origin_mm
+        self.freeze_gc = bool(freeze_gc)
+        self._safe_balance_set = math.nan  #: the balance the backend's safe voltages were set for
+
+    # ------------------------------------------------------------------ helpers
+
+    def _safe_row(self, row: dict[str, Any], trip: Trip) -> None:
+        """Fill `row` with the safe state's command and the trip."""
+        bal = self.supervisor.safe_balance_kpa
+        v1, v2 = self.backend.safe_volts
+        row.update(u_prime_kpa=bal, u1_volts=v1, u2_volts=v2, supervisor_state="tripped", trip_reason=trip.reason)
+
+    def _emit(self, row: dict[str, Any], result: RunResult) -> None:
+        if self.logger is not None:
+            self.logger.write(row)
+        result.samples += 1
+        result.last = row
+        if self.on_sample is not None:
+            self.on_sample(row)
+
+    def _enter_realtime(self) -> tuple[int, os.sched_param] | None:
+        """SCHED_FIFO if asked (returns what to restore) and a frozen GC heap."""
+        if self.freeze_gc:
+            # everything allocated so far (numpy, numba, pymodbus...) moves to a permanent
+            # generation: a full collection in the loop then costs microseconds, not milliseconds
+            gc.collect()
+            gc.freeze()
+        if not self.rt_priority:
+            return None
+        try:
+            old = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
+            self.rt_note = f"SCHED_FIFO priority {self.rt_priority}"
+            return old
+        except (AttributeError, OSError) as exc:
+            self.rt_note = f"SCHED_FIFO refused ({exc}); normal scheduling"
+            return None
+
+    def _leave_realtime(self, old: tuple[int, os.sched_param] | None) -> None:
+        if self.freeze_gc:
+            gc.unfreeze()
+        if old is not None:
+            try:
+                os.sched_setscheduler(0, old[0], old[1])
+            except OSError:
+                pass
+
+    def _operator_trip(self, t: float) -> Trip | None:
+        """An operator's stop (polled every sample): a trip through the safe state in this sample."""
+        if self.operator_stop is None or self.supervisor.tripped or not self.operator_stop():
+            return None
+        return self.supervisor.force_trip("operator-stop", "operator-stop (dashboard)", t)
+
+    def _mark_gap(self) -> None:
+        """Tell a controller that keeps data histories (the STR's estimator) about an I/O miss."""
+        mark = getattr(self.controller, "mark_gap", None)
+        if mark is not None:
+            mark()
+
+    # ------------------------------------------------------------------ the run
+
+    def run(self) -> RunResult:
+        """Run to the end (duration, trip, interrupt); always leaves the backend in the safe state."""
+        old_sched = self._enter_realtime()
+        try:
+            return self._run()
+        finally:
+            self._leave_realtime(old_sched)
+
+    def _run(self) -> RunResult:
+        """Bring the backend up, loop, and whatever ends the loop, bring it down through the safe state."""
+        result = RunResult(armed=self.arm)
+        try:
+            self._bring_up(result)
+            self._loop(result)
+        except (KeyboardInterrupt, RunInterrupted):
+            result.interrupted = True
+            result.safe_state_written = self.backend.safe_state()
+        except BaseException as exc:
+            result.error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+            self.backend.on_error()
+            raise
+        finally:
+            self._wind_down(result)
+        return result
+
+    def _bring_up(self, result: RunResult) -> None:
+        """Configure the backend (its device check) and, if armed, activate it at the safe balance."""
+        be = self.backend
+        be.configure()
+        result.device = dict(getattr(be, "device_info", {}) or {})
+        if self.arm:
+            self._follow_safe_balance()
+            be.activate()
+
+    def _reference_shaper(self) -> _ReferenceShaper:
+        """The reference kept `reference_margin_mm` inside the soft stroke limits (the middle if they leave none)."""
+        sup = self.supervisor
+        margin = sup.config.reference_margin_mm
+        lo, hi = sup.stroke_min_mm + margin, sup.stroke_max_mm - margin
+        if lo > hi:
+            lo = hi = 0.5 * (sup.stroke_min_mm + sup.stroke_max_mm)
+        return _ReferenceShaper(self.reference, lo, hi, self.reference_origin_mm, sup.config.liftoff_rate_mm_s)
+
+    def _loop(self, result: RunResult) -> None:
+        """The samples, until the duration is done or a sample ends the run."""
+        shaper = self._reference_shaper()
+        t0 = self.scheduler.start()
+        self.supervisor.start(t0)
+        if self.reference_origin_mm is not None:
+            result.start_position_mm = float(self.reference_origin_mm)
+        for _ in range(self.n_samples):
+            if self.scheduler.next_index >= self.n_samples:
+                break  # the skip policy jumped past the end
+            if not self._sample(self.scheduler.wait(), t0, shaper, result):
+                break
+
+    def _sample(self, tick: Tick, t0: float, shaper: _ReferenceShaper, result: RunResult) -> bool:
+        """One sample: read, check, update, write, log (steps 2-7).  False ends the run."""
+        be, sup = self.backend, self.supervisor
+        t = tick.deadline_s - t0
+        row: dict[str, Any] = {
+            "time_s": t,
+            "wake_time_s": tick.wake_s - t0,
+            "wake_latency_s": tick.wake_latency_s,
+            "period_error_s": tick.period_error_s,
+            "armed": be.state is LifecycleState.active,
+            "safe_balance_kpa": sup.safe_balance_kpa,
+            "trip_reason": "",
+        }
+        m, trip = self._read(row, t, shaper, result)
+        if m is None and trip is None:  # an I/O miss the watchdog still tolerates
+            self._hold_safe(row)
+            self._finish(tick, row, result)
+            return not sup.tripped
+        u = math.nan
+        if trip is None and m is not None:
+            u, trip = self._update(m, t, row, shaper)
+        if trip is None:
+            trip = self._write(u, t, row)
+        if trip is not None:
+            result.safe_state_written = be.safe_state()  # within this sample
+            self._safe_row(row, trip)
+            self._finish(tick, row, result)
+            return False
+        row.setdefault("supervisor_state", "ok")
+        self._finish(tick, row, result)
+        return not sup.tripped  # an overrun may have tripped while finishing
+
+    def _read(
+        self, row: dict[str, Any], t: float, shaper: _ReferenceShaper, result: RunResult
+    ) -> tuple[Measurement | None, Trip | None]:
+        """Step 2-3: the reading (None after an I/O failure) and the trip it causes, if any."""
+        be, sup, clock = self.backend, self.supervisor, self.clock
+        try:
+            m = be.read()
+        except BackendIOError as exc:
+            row["io_read_s"] = be.last_read_s
+            return None, sup.io_failed(exc, clock.now(), t, "read") or self._operator_trip(t)
+        sup.io_ok(clock.now(), "read")
+        row.update(
+            position_mm=m.position_mm,
+            p1_kpa=m.p1_kpa,
+            p2_kpa=m.p2_kpa,
+            force_n=m.force_n,
+            position_v=m.position_v,
+            p1_v=m.p1_v,
+            p2_v=m.p2_v,
+            force_v=m.force_v,
+            io_read_s=be.last_read_s,
+        )
+        if shaper.observe(m.position_mm) and self.reference_origin_mm is None:
+            result.start_position_mm = m.position_mm
+        return m, sup.check_measurement(m, t) or self._operator_trip(t)
+
+    def _hold_safe(self, row: dict[str, Any]) -> None:
+        """An I/O miss: the outputs go to the safe balance, not the last command (a saturated command
+        held through a hiccup flings the load into a stop), and the controller hears of the gap."""
+        be, sup = self.backend, self.supervisor
+        if be.safe_state():
+            sup.io_ok(self.clock.now(), "write")
+        v1, v2 = be.safe_volts
+        row.update(supervisor_state="io-miss", u_prime_kpa=sup.safe_balance_kpa, u1_volts=v1, u2_volts=v2)
+        self._mark_gap()
+
+    def _update(
+        self, m: Measurement, t: float, row: dict[str, Any], shaper: _ReferenceShaper
+    ) -> tuple[float, Trip | None]:
+        """Step 4: the reference, the controller's command clipped to the valve span, the estimator's sanity."""
+        sup = self.supervisor
+        r = shaper(t, sup.lifting_off, self.scheduler.period_s)
+        if sup.lifting_off:  # the stop holds the load: its samples say nothing of the plant
+            self._mark_gap()
+        u = self.valve_map.clip(self.controller.step(r, m.position_mm))
+        row.update(reference_mm=r, u_prime_kpa=u)
+        rejected = getattr(self.controller, "rejected_designs", None)
+        if rejected is not None:
+            row["rejected_designs"] = rejected
+        est = getattr(self.controller, "estimate", None)
+        if est is None:
+            return u, None
+        a1, b2, bal = (float(x) for x in est)
+        row.update(a1=a1, b2=b2, balance_kpa=bal)
+        return u, sup.check_estimate(a1, b2, bal, t)
+
+    def _write(self, u: float, t: float, row: dict[str, Any]) -> Trip | None:
+        """Steps 5-6: u' through the valve map to the outputs (if active); the safe voltages follow the balance."""
+        be, sup, clock = self.backend, self.supervisor, self.clock
+        v1, v2 = self.valve_map.volts(u)
+        row.update(u1_volts=v1, u2_volts=v2)
+        trip = None
+        if be.state is LifecycleState.active:
+            try:
+                be.write(v1, v2)
+                row["io_write_s"] = be.last_write_s
+                sup.io_ok(clock.now(), "write")
+            except BackendIOError as exc:
+                row["io_write_s"] = be.last_write_s
+                trip = sup.io_failed(exc, clock.now(), t, "write")
+                if trip is None:
+                    row["supervisor_state"] = "io-miss"
+                    self._mark_gap()  # the command it computed never reached the valves
+        if trip is None:
+            self._follow_safe_balance()
+            row["safe_balance_kpa"] = sup.safe_balance_kpa
+        return trip
+
+    def _follow_safe_balance(self) -> None:
+        """The safe voltages follow the supervisor's balance (recomputed only when it moved)."""
+        bal = self.supervisor.safe_balance_kpa
+        if self.arm and bal != self._safe_balance_set:
+            self.backend.set_safe_volts(*self.valve_map.volts(bal))
+            self._safe_balance_set = bal
+
+    def _wind_down(self, result: RunResult) -> None:
+        """The outcome into `result`, the backend deactivated through the safe state and released, the log closed."""
+        be, sup, sched = self.backend, self.supervisor, self.scheduler
+        result.trip = sup.trip
+        result.overruns, result.skipped = sched.overruns, sched.skipped
+        result.io_misses = sup.io_misses
+        result.liftoff_s = sup.liftoff_done_s
+        if be.state is LifecycleState.active:
+            be.deactivate()  # through the safe state (again, if a trip already drove it)
+            result.safe_state_written = result.safe_state_written or be.safe_state_error is None
+        result.hw_watchdog = dict(getattr(be, "hw_watchdog", {}) or {})
+        try:
+            be.cleanup()
+        except Exception:  # noqa: BLE001 - the run's outcome matters more than the close
+            pass
+        if self.logger is not None:
+            self.logger.close(dict(result.summary(), scheduling=self.rt_note or "normal"))
+
+    def _finish(self, tick: Tick, row: dict[str, Any], result: RunResult) -> None:
+        """Close the sample: compute time, overrun policy, then log the row."""
+        row["compute_time_s"] = self.clock.now() - tick.wake_s
+        overran = self.scheduler.finish(tick)
+        row["overruns"] = self.scheduler.overruns
+        sup = self.supervisor
+        if overran and not sup.tripped:
+            limit_hit = self.max_overruns and self.scheduler.overruns >= self.max_overruns
+            if self.scheduler.policy is OverrunPolicy.trip or limit_hit:
+                why = "policy trip" if self.scheduler.policy is OverrunPolicy.trip else f"limit {self.max_overruns}"
+                late_ms = (self.clock.now() - self.scheduler.deadline(tick.index + 1)) * 1e3
+                trip = sup.force_trip(
+                    "overrun",
+                    f"sample overran its deadline by {late_ms:.2f} ms (overrun {self.scheduler.overruns}, {why})",
+                    row["time_s"],
+                )
+                result.safe_state_written = self.backend.safe_state()
+                self._safe_row(row, trip)
+        self._emit(row, result)
