@@ -20,6 +20,7 @@ identification of the log as extra plant dead time, as it would on a real rig.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -66,7 +67,7 @@ class Trace:
     def __len__(self) -> int:
         return len(self.data["time_s"]) if self.data else 0
 
-    def to_csv(self, path) -> None:
+    def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Write every column to `path` as CSV with a header row."""
         cols = [c for c in TRACE_COLUMNS if c in self.data]
         arr = np.column_stack([self.data[c] for c in cols])

@@ -105,7 +105,7 @@ class Backend:
     def __enter__(self) -> Backend:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         try:
             self.cleanup()
         except Exception:  # noqa: BLE001 - never mask the error that got us here

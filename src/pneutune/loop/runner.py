@@ -255,10 +255,9 @@ class RunResult:
     last: dict[str, Any] = field(default_factory=dict)  #: the last logged row
     safe_state_written: bool = False  #: the final safe state reached the outputs
     error: str | None = None  #: an exception that ended the run (it is re-raised)
-    device: dict = field(
-        default_factory=dict
-    )  #: what the backend's device check read (T-series identity, AIN settings)
-    hw_watchdog: dict = field(default_factory=dict)  #: the DAQ's own watchdog as armed and disarmed
+    #: what the backend's device check read (T-series identity, AIN settings)
+    device: dict[str, Any] = field(default_factory=dict)
+    hw_watchdog: dict[str, Any] = field(default_factory=dict)  #: the DAQ's own watchdog as armed and disarmed
     liftoff_s: float = math.nan  #: run time the load first read inside the soft limits (s)
 
     @property
