@@ -33,7 +33,8 @@ from pneutune.runtime.session_file import write_session
 
 
 def run_one(twin, tmp: Path, name: str, *, controller: str, session=None, balance=None, model=None):
-    """A 20 s square wave on `twin` (told only its preset, the session or the balance); (RMS mm, share on a stop, trip)."""
+    """A 20 s square wave on `twin` (told only its preset, the session or the balance); (RMS mm, share on a stop,
+    trip)."""
     cfg = tmp / f"{name}.toml"
     cfg.write_text("" if balance is None else f"[rig]\nbalance_kpa = {balance:.6f}\n")
     log = tmp / f"{name}.csv"

@@ -124,8 +124,9 @@ def main() -> None:
             for c in order:
                 res = one_run(a.seconds, a.rate_hz, c, browser, Path(tmp), f"r{r}_{c}", a.rt_priority)
                 results[c].append(res)
+                label = "no dashboard" if c is None else f"{c} page(s)"
                 print(
-                    f"round {r + 1}: {'no dashboard' if c is None else f'{c} page(s)':>13}: p99 {res['p99_us']:8.1f} us, "
+                    f"round {r + 1}: {label:>13}: p99 {res['p99_us']:8.1f} us, "
                     f"max {res['max_ms']:6.2f} ms, overruns {res['overruns']:4d}, load {res['load']:.1f}",
                     flush=True,
                 )
@@ -138,7 +139,8 @@ def main() -> None:
     base = statistics.median(x["p99_us"] for x in results[None])
     base_ovr = statistics.median(x["overruns"] for x in results[None])
     print(
-        f"{'configuration':>16} | {'p50 us':>7} | {'p99 us (median of rounds)':>26} | {'p99 / none':>10} | {'overruns':>8} | view latency median / p95"
+        f"{'configuration':>16} | {'p50 us':>7} | {'p99 us (median of rounds)':>26} | {'p99 / none':>10} | "
+        f"{'overruns':>8} | view latency median / p95"
     )
     for c in configs:
         rs = results[c]
@@ -150,7 +152,8 @@ def main() -> None:
         name = "no dashboard" if c is None else f"dashboard, {c} page{'s' if c != 1 else ''}"
         print(f"{name:>16} | {p50:7.1f} | {p99:26.1f} | {p99 / base:10.2f} | {ovr:8g} | {lat_s}")
     print(
-        f"goals: overruns not above {base_ovr:g} (no dashboard), p99 within 5 % of {base:.1f} us, view latency median <= 100 ms"
+        f"goals: overruns not above {base_ovr:g} (no dashboard), p99 within 5 % of {base:.1f} us, "
+        "view latency median <= 100 ms"
     )
 
 

@@ -842,10 +842,6 @@ def supervisor_config_vector() -> Table:
 
 def supervisor_sequences() -> Table:
     """Per-sample measurement and estimate checks through the Python Supervisor, faults injected."""
-    from pneutune.devices import FORCE, LVDT, PRESSURE
-    from pneutune.runtime.config import SupervisorConfig
-    from pneutune.runtime.supervisor import Supervisor
-
     t = Table(
         "supervisor.csv",
         [
@@ -872,18 +868,47 @@ def supervisor_sequences() -> Table:
         "(0 none, 1 watchdog, 2 sensor-nan, 3 sensor-range, 4 sensor-stuck, 5 stroke, 6 pressure, 7 supply, "
         "8 estimator)",
     )
-    trans = {"position": LVDT, "p1": PRESSURE, "p2": PRESSURE, "force": FORCE}
-    rng = np.random.default_rng(SEED + 4)
+    c = _SupervisorCases(t)
+    # one random stream through all the cases, in this order: the file is reproducible byte for byte
+    _sensor_fault_cases(c)
+    _limit_cases(c)
+    _estimate_cases(c)
+    _watchdog_cases(c)
+    return t
 
-    def healthy(k, y=19.0, p1=300.0, p2=150.0, f=20.0):
+
+class _SupervisorCases:
+    """The rows of supervisor.csv: a fresh Supervisor per case, one call per row (`meas`, `est`, `io`) with the
+    latched trip and the safe balance after it; healthy readings from one seeded random stream."""
+
+    def __init__(self, t: Table):
+        from pneutune.devices import FORCE, LVDT, PRESSURE
+
+        self.t = t
+        self.trans = {"position": LVDT, "p1": PRESSURE, "p2": PRESSURE, "force": FORCE}
+        self.rng = np.random.default_rng(SEED + 4)
+
+    def healthy(self, k, y=19.0, p1=300.0, p2=150.0, f=20.0):
+        """Engineering values (position, p1, p2, force) with the sensors' noise."""
+        rng = self.rng
         return [y + rng.normal(0, 0.01), p1 + rng.normal(0, 0.5), p2 + rng.normal(0, 0.5), f + rng.normal(0, 0.3)]
 
-    def new():
-        s = Supervisor(SupervisorConfig(), trans, SUP_STROKE_MM, SUP_LIMITS_KPA, SUP_BALANCE_KPA, SUP_PEQ_KPA)
+    def new(self):
+        """A Supervisor as the file's comment describes, its watchdog started at t = 0."""
+        from pneutune.runtime.config import SupervisorConfig
+        from pneutune.runtime.supervisor import Supervisor
+
+        s = Supervisor(SupervisorConfig(), self.trans, SUP_STROKE_MM, SUP_LIMITS_KPA, SUP_BALANCE_KPA, SUP_PEQ_KPA)
         s.start(0.0)
         return s
 
-    def meas(case, s, k, eng, volts=None):
+    def _row(self, s, **values) -> None:
+        self.t.add(**values, trip=TRIP_CODES[s.trip.check if s.trip else None], safe_balance_kpa=s.safe_balance_kpa)
+
+    def meas(self, case, s, k, eng, volts=None):
+        """Kind 0: check_measurement of sample k (the voltages of `eng` unless `volts` is given)."""
+        from pneutune.devices import FORCE, LVDT, PRESSURE
+
         y, p1, p2, f = eng
         v = (
             volts
@@ -896,7 +921,8 @@ def supervisor_sequences() -> Table:
             position_v, p1_v, p2_v, force_v = v
 
         s.check_measurement(M, k * 0.036)
-        t.add(
+        self._row(
+            s,
             case=case,
             kind=0,
             time_s=k * 0.036,
@@ -910,13 +936,13 @@ def supervisor_sequences() -> Table:
             a1=0.0,
             b2=0.0,
             balance_kpa=0.0,
-            trip=TRIP_CODES[s.trip.check if s.trip else None],
-            safe_balance_kpa=s.safe_balance_kpa,
         )
 
-    def est(case, s, k, a1, b2, bal):
+    def est(self, case, s, k, a1, b2, bal):
+        """Kind 1: check_estimate of sample k."""
         s.check_estimate(a1, b2, bal, k * 0.036)
-        t.add(
+        self._row(
+            s,
             case=case,
             kind=1,
             time_s=k * 0.036,
@@ -930,16 +956,16 @@ def supervisor_sequences() -> Table:
             a1=a1,
             b2=b2,
             balance_kpa=bal,
-            trip=TRIP_CODES[s.trip.check if s.trip else None],
-            safe_balance_kpa=s.safe_balance_kpa,
         )
 
-    def io(case, s, kind, now):
+    def io(self, case, s, kind, now):
+        """Kind 2: io_failed at clock time `now`; kind 3: io_ok."""
         if kind == 2:
             s.io_failed(OSError("timeout"), now, now)
         else:
             s.io_ok(now)
-        t.add(
+        self._row(
+            s,
             case=case,
             kind=kind,
             time_s=now,
@@ -953,73 +979,87 @@ def supervisor_sequences() -> Table:
             a1=0.0,
             b2=0.0,
             balance_kpa=0.0,
-            trip=TRIP_CODES[s.trip.check if s.trip else None],
-            safe_balance_kpa=s.safe_balance_kpa,
         )
 
+
+def _sensor_fault_cases(c: _SupervisorCases) -> None:
+    """Cases 0-2: a NaN reading, a frozen LVDT, a broken pressure wire."""
+    from pneutune.devices import FORCE, LVDT, PRESSURE
+
     # 0: healthy, then a NaN force reading at k = 20
-    s = new()
+    s = c.new()
     for k in range(25):
-        e = healthy(k)
+        e = c.healthy(k)
         v = None
         if k == 20:
             v = [LVDT.to_volts(e[0]), PRESSURE.to_volts(e[1]), PRESSURE.to_volts(e[2]), math.nan]
-        meas(0, s, k, e, v)
+        c.meas(0, s, k, e, v)
     # 1: the LVDT freezes at k = 10 (bit-identical voltage): trips after stuck_samples samples
-    s = new()
+    s = c.new()
     frozen = None
     for k in range(45):
-        e = healthy(k)
+        e = c.healthy(k)
         v = [LVDT.to_volts(e[0]), PRESSURE.to_volts(e[1]), PRESSURE.to_volts(e[2]), FORCE.to_volts(e[3])]
         if k >= 10:
             frozen = frozen or (v[0], e[0])
             v[0], e[0] = frozen
-        meas(1, s, k, e, v)
+        c.meas(1, s, k, e, v)
     # 2: a broken p1 wire (0 V on the 1-5 V live zero) at k = 5
-    s = new()
+    s = c.new()
     for k in range(8):
-        e = healthy(k)
+        e = c.healthy(k)
         v = [
             LVDT.to_volts(e[0]),
             0.0 if k >= 5 else PRESSURE.to_volts(e[1]),
             PRESSURE.to_volts(e[2]),
             FORCE.to_volts(e[3]),
         ]
-        meas(2, s, k, e, v)
+        c.meas(2, s, k, e, v)
+
+
+def _limit_cases(c: _SupervisorCases) -> None:
+    """Cases 3, 4 and 11: the soft stroke limit, a lost supply, a chamber over-pressure."""
     # 3: the load runs past the soft stroke limit (37 mm of 38)
-    s = new()
+    s = c.new()
     for k in range(30):
-        meas(3, s, k, healthy(k, y=19.0 + 0.7 * k))
+        c.meas(3, s, k, c.healthy(k, y=19.0 + 0.7 * k))
     # 4: supply lost: both chamber pressures decay (the supply check trips first)
-    s = new()
+    s = c.new()
     for k in range(30):
-        meas(4, s, k, healthy(k, p1=300.0 * 0.85**k + 10, p2=150.0 * 0.85**k + 10))
+        c.meas(4, s, k, c.healthy(k, p1=300.0 * 0.85**k + 10, p2=150.0 * 0.85**k + 10))
     # 11: a chamber over-pressure (p1 above p_max_kpa, still a valid voltage)
-    s = new()
+    s = c.new()
     for k in range(10):
-        meas(11, s, k, healthy(k, p1=560.0 + 5.0 * k))
+        c.meas(11, s, k, c.healthy(k, p1=560.0 + 5.0 * k))
+
+
+def _estimate_cases(c: _SupervisorCases) -> None:
+    """Cases 5-8: the safe balance's warm-up, then insane estimates (a1, b2, balance)."""
     # 5: estimates: warm-up of the safe balance, then an insane a1
-    s = new()
+    s = c.new()
     for k in range(60):
-        est(5, s, k, -0.75 + 0.001 * k, 0.05, 170.0 + 0.1 * k)
-    est(5, s, 60, -1.0, 0.05, 176.0)
-    est(5, s, 61, -0.75, 0.05, 176.0)
+        c.est(5, s, k, -0.75 + 0.001 * k, 0.05, 170.0 + 0.1 * k)
+    c.est(5, s, 60, -1.0, 0.05, 176.0)
+    c.est(5, s, 61, -0.75, 0.05, 176.0)
     # 6: b2 <= 0; 7: NaN balance; 8: balance outside the valve span
     for case, args in ((6, (-0.75, 0.0, 177.0)), (7, (-0.75, 0.05, math.nan)), (8, (-0.75, 0.05, 404.5))):
-        s = new()
-        est(case, s, 0, -0.75, 0.05, 177.0)
-        est(case, s, 1, *args)
+        s = c.new()
+        c.est(case, s, 0, -0.75, 0.05, 177.0)
+        c.est(case, s, 1, *args)
+
+
+def _watchdog_cases(c: _SupervisorCases) -> None:
+    """Cases 9 and 10: the I/O watchdog."""
     # 9: I/O watchdog: failures from t = 1.0 s trip once 0.25 s pass without a good exchange
     #    (times chosen off the exact 0.25 s tie, which float cannot reproduce)
-    s = new()
-    io(9, s, 3, 0.9)
+    s = c.new()
+    c.io(9, s, 3, 0.9)
     for k in range(12):
-        io(9, s, 2, 1.0 + 0.031 * k)
+        c.io(9, s, 2, 1.0 + 0.031 * k)
     # 10: failures interleaved with good exchanges never trip
-    s = new()
+    s = c.new()
     for k in range(20):
-        io(10, s, 2 if k % 3 else 3, 0.1 * k)
-    return t
+        c.io(10, s, 2 if k % 3 else 3, 0.1 * k)
 
 
 GENERATORS = [

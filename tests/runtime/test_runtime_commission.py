@@ -196,7 +196,8 @@ def test_commission_over_modbus_then_run_from_the_session(tmp_path, mass_kg, sup
 
 
 def test_faults_over_modbus_stop_with_one_line(tmp_path):
-    """The CLI against rig-server --lockstep --fault: its own message, exit 3, the safe state written, the log intact."""
+    """The CLI against rig-server --lockstep --fault: its own message, exit 3, the safe state written, the log
+    intact."""
     for fault in ("swap-pressure-sensors", "lvdt-reversed"):
         check, words = FAULTS[fault]
         srv = ServerProcess("--lockstep", "--start-position", "0", "--vented", "--fault", fault)

@@ -73,67 +73,104 @@ def model_description(
     feedthrough: tuple[str, ...] = (),
 ) -> str:
     """The XML text. `feedthrough`: the inputs every output depends on directly (none for the plant)."""
-    vr = value_references(variables)
-    outputs, deps = _outputs(variables, feedthrough)
-    initial_unknowns = [v for v in variables if v.causality in ("output", "calculatedParameter")]
     tool = f"pneutune {version}"
     if fmi_version == "2":
-        index = {v.name: i + 1 for i, v in enumerate(variables)}  # FMI 2: 1-based position in ModelVariables
-        x = (
-            [
-                '<?xml version="1.0" encoding="UTF-8"?>',
-                f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(model_name)} guid="{guid_text}" '
-                f'description={quoteattr(description)} author="pneutune" version={quoteattr(version)} '
-                f'generationTool={quoteattr(tool)} variableNamingConvention="flat" numberOfEventIndicators="0">',
-                f'  <CoSimulation modelIdentifier="{model_identifier}" needsExecutionTool="false" '
-                'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" '
-                'maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" '
-                'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
-                'providesDirectionalDerivative="false">',
-                "    <SourceFiles>",
-            ]
-            + [f'      <File name="{f}"/>' for f in source_files]
-            + ["    </SourceFiles>", "  </CoSimulation>"]
-        )
-        x += _units_xml(variables)
-        x.append(f'  <DefaultExperiment startTime="0.0" stopTime="{_fmt(stop_time)}" stepSize="{_fmt(step_size)}"/>')
-        x.append("  <ModelVariables>")
-        for v in variables:
-            attrs = (
-                f'name="{v.name}" valueReference="{vr[v.name]}" description={quoteattr(v.description)} '
-                f'causality="{v.causality}" variability="{v.variability}"'
-            )
-            if v.causality == "parameter" or v.causality == "input":
-                attrs += ' initial="exact"' if v.causality == "parameter" else ""
-            elif v.causality in ("output", "calculatedParameter"):
-                attrs += ' initial="calculated"'
-            inner = []
-            if v.unit:
-                inner.append(f'unit="{v.unit}"')
-            if v.start is not None:
-                inner.append(f'start="{_fmt(v.start)}"')
-            x.append(
-                f"    <ScalarVariable {attrs}><{v.type} {' '.join(inner)}/></ScalarVariable>".replace(
-                    f"<{v.type} />", f"<{v.type}/>"
-                )
-            )
-        x.append("  </ModelVariables>")
-        x.append("  <ModelStructure>")
-        x.append("    <Outputs>")
-        dep = " ".join(str(index[d.name]) for d in deps)
-        for v in outputs:
-            x.append(f'      <Unknown index="{index[v.name]}" dependencies="{dep}"/>')
-        x.append("    </Outputs>")
-        x.append("    <InitialUnknowns>")
-        for v in initial_unknowns:
-            x.append(f'      <Unknown index="{index[v.name]}"/>')
-        x.append("    </InitialUnknowns>")
-        x.append("  </ModelStructure>")
+        head = _fmi2_head(model_identifier, model_name, description, guid_text, version, tool, source_files)
+        x = head + _units_xml(variables) + [_default_experiment(stop_time, step_size)]
+        x += _fmi2_variables(variables, feedthrough)
         x.append("</fmiModelDescription>")
         return "\n".join(x) + "\n"
     if fmi_version != "3":
         raise ValueError(f"fmi_version must be '2' or '3', got {fmi_version!r}")
-    x = [
+    head = _fmi3_head(model_identifier, model_name, description, guid_text, version, tool)
+    x = head + _units_xml(variables) + [_default_experiment(stop_time, step_size)]
+    x += _fmi3_variables(variables, feedthrough)
+    x.append("</fmiModelDescription>")
+    return "\n".join(x) + "\n"
+
+
+def _default_experiment(stop_time: float, step_size: float) -> str:
+    """The DefaultExperiment element (the same in FMI 2 and 3)."""
+    return f'  <DefaultExperiment startTime="0.0" stopTime="{_fmt(stop_time)}" stepSize="{_fmt(step_size)}"/>'
+
+
+def _fmi2_head(
+    model_identifier: str,
+    model_name: str,
+    description: str,
+    guid_text: str,
+    version: str,
+    tool: str,
+    source_files: list[str],
+) -> list[str]:
+    """FMI 2: the XML declaration, the opening fmiModelDescription tag and the CoSimulation element with the
+    source files."""
+    return (
+        [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(model_name)} guid="{guid_text}" '
+            f'description={quoteattr(description)} author="pneutune" version={quoteattr(version)} '
+            f'generationTool={quoteattr(tool)} variableNamingConvention="flat" numberOfEventIndicators="0">',
+            f'  <CoSimulation modelIdentifier="{model_identifier}" needsExecutionTool="false" '
+            'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" '
+            'maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
+            'canBeInstantiatedOnlyOncePerProcess="false" '
+            'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
+            'providesDirectionalDerivative="false">',
+            "    <SourceFiles>",
+        ]
+        + [f'      <File name="{f}"/>' for f in source_files]
+        + ["    </SourceFiles>", "  </CoSimulation>"]
+    )
+
+
+def _fmi2_variables(variables: list[Var], feedthrough: tuple[str, ...]) -> list[str]:
+    """FMI 2: ModelVariables (one ScalarVariable each) and ModelStructure (outputs with their dependencies,
+    initial unknowns), variables named by their 1-based index."""
+    vr = value_references(variables)
+    outputs, deps = _outputs(variables, feedthrough)
+    initial_unknowns = [v for v in variables if v.causality in ("output", "calculatedParameter")]
+    index = {v.name: i + 1 for i, v in enumerate(variables)}  # FMI 2: 1-based position in ModelVariables
+    x = ["  <ModelVariables>"]
+    for v in variables:
+        attrs = (
+            f'name="{v.name}" valueReference="{vr[v.name]}" description={quoteattr(v.description)} '
+            f'causality="{v.causality}" variability="{v.variability}"'
+        )
+        if v.causality == "parameter" or v.causality == "input":
+            attrs += ' initial="exact"' if v.causality == "parameter" else ""
+        elif v.causality in ("output", "calculatedParameter"):
+            attrs += ' initial="calculated"'
+        inner = []
+        if v.unit:
+            inner.append(f'unit="{v.unit}"')
+        if v.start is not None:
+            inner.append(f'start="{_fmt(v.start)}"')
+        x.append(
+            f"    <ScalarVariable {attrs}><{v.type} {' '.join(inner)}/></ScalarVariable>".replace(
+                f"<{v.type} />", f"<{v.type}/>"
+            )
+        )
+    x.append("  </ModelVariables>")
+    x.append("  <ModelStructure>")
+    x.append("    <Outputs>")
+    dep = " ".join(str(index[d.name]) for d in deps)
+    for v in outputs:
+        x.append(f'      <Unknown index="{index[v.name]}" dependencies="{dep}"/>')
+    x.append("    </Outputs>")
+    x.append("    <InitialUnknowns>")
+    for v in initial_unknowns:
+        x.append(f'      <Unknown index="{index[v.name]}"/>')
+    x.append("    </InitialUnknowns>")
+    x.append("  </ModelStructure>")
+    return x
+
+
+def _fmi3_head(
+    model_identifier: str, model_name: str, description: str, guid_text: str, version: str, tool: str
+) -> list[str]:
+    """FMI 3: the XML declaration, the opening fmiModelDescription tag and the CoSimulation element."""
+    return [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(model_name)} instantiationToken="{guid_text}" '
         f'description={quoteattr(description)} author="pneutune" version={quoteattr(version)} '
@@ -145,9 +182,15 @@ def model_description(
         'canReturnEarlyAfterIntermediateUpdate="false" providesIntermediateUpdate="false" '
         'providesEvaluateDiscreteStates="false"/>',
     ]
-    x += _units_xml(variables)
-    x.append(f'  <DefaultExperiment startTime="0.0" stopTime="{_fmt(stop_time)}" stepSize="{_fmt(step_size)}"/>')
-    x.append("  <ModelVariables>")
+
+
+def _fmi3_variables(variables: list[Var], feedthrough: tuple[str, ...]) -> list[str]:
+    """FMI 3: ModelVariables (one typed element each) and ModelStructure (outputs with their dependencies,
+    initial unknowns), variables named by their value reference."""
+    vr = value_references(variables)
+    outputs, deps = _outputs(variables, feedthrough)
+    initial_unknowns = [v for v in variables if v.causality in ("output", "calculatedParameter")]
+    x = ["  <ModelVariables>"]
     for v in variables:
         t = FMI3_TYPES[v.type]
         attrs = (
@@ -171,8 +214,7 @@ def model_description(
     for v in initial_unknowns:
         x.append(f'    <InitialUnknown valueReference="{vr[v.name]}"/>')
     x.append("  </ModelStructure>")
-    x.append("</fmiModelDescription>")
-    return "\n".join(x) + "\n"
+    return x
 
 
 def build_description(model_identifier: str, source_files: list[str]) -> str:

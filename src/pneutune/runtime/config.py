@@ -257,14 +257,26 @@ def parse_rig_config(table: dict, where: str = "<config>") -> RigConfig:
     for name in ("daq", "regulators", "sensors", "supervisor"):
         if not top.has(name):
             raise ConfigError(f"{where}: missing table [{name}]")
+    daq = _parse_daq(table["daq"], where)
+    reg = _parse_regulators(table["regulators"], where, daq)
+    sensors = _parse_sensors(table["sensors"], where)
+    _check_register_map(daq, sensors, where)
+    rig = _parse_rig_overrides(table.get("rig", {}), where)
+    sup = _parse_supervisor(table["supervisor"], where)
+    loop = _parse_loop(table.get("loop", {}), where)
+    return RigConfig(daq, reg, sensors, rig, sup, loop, source=where, raw=table)
 
-    d = _Section(where, "daq", table["daq"], {f.name for f in DaqConfig.__dataclass_fields__.values()})
+
+def _parse_daq(tab: Any, where: str) -> DaqConfig:
+    """[daq]: the Modbus map, the product ids accepted at configure and the DAC range."""
+    d = _Section(where, "daq", tab, {f.name for f in DaqConfig.__dataclass_fields__.values()})
     pids = d.t.get("product_ids", [4, 7, 8])
     if not isinstance(pids, list) or not all(
         isinstance(x, int) and not isinstance(x, bool) and 0 <= x <= 255 for x in pids
     ):
         raise ConfigError(
-            f"{where}: [daq] product_ids = {pids!r}: expected a list of PRODUCT_ID numbers, e.g. [4, 7, 8] ([] = no check)"
+            f"{where}: [daq] product_ids = {pids!r}: expected a list of PRODUCT_ID numbers, e.g. [4, 7, 8] "
+            "([] = no check)"
         )
     dac_regs = d.t.get("dac_registers")
     if (
@@ -288,10 +300,12 @@ def parse_rig_config(table: dict, where: str = "<config>") -> RigConfig:
     )
     if not daq.dac_min_v < daq.dac_max_v:
         raise ConfigError(f"{where}: [daq] dac_max_v = {daq.dac_max_v!r}: must be > dac_min_v = {daq.dac_min_v!r}")
+    return daq
 
-    r = _Section(
-        where, "regulators", table["regulators"], {f.name for f in RegulatorConfig.__dataclass_fields__.values()}
-    )
+
+def _parse_regulators(tab: Any, where: str, daq: DaqConfig) -> RegulatorConfig:
+    """[regulators]: two different DACs, and a command span inside the DAC's output range."""
+    r = _Section(where, "regulators", tab, {f.name for f in RegulatorConfig.__dataclass_fields__.values()})
     reg = RegulatorConfig(
         u1_dac=r.int_("u1_dac", lo=0, hi=1),
         u2_dac=r.int_("u2_dac", lo=0, hi=1),
@@ -309,8 +323,11 @@ def parse_rig_config(table: dict, where: str = "<config>") -> RigConfig:
             f"{where}: [regulators] v_min..v_max = {reg.v_min!r}..{reg.v_max!r}: outside the DAC range "
             f"{daq.dac_min_v!r}..{daq.dac_max_v!r} V"
         )
+    return reg
 
-    s_tab = table["sensors"]
+
+def _parse_sensors(s_tab: Any, where: str) -> dict[str, SensorConfig]:
+    """[sensors.*]: exactly the roles of `SENSOR_ROLES`, each one a `SensorConfig` (`_parse_sensor`)."""
     if not isinstance(s_tab, dict):
         raise ConfigError(f"{where}: [sensors] must be a table, got {s_tab!r}")
     unknown = sorted(set(s_tab) - set(SENSOR_ROLES))
@@ -320,49 +337,59 @@ def parse_rig_config(table: dict, where: str = "<config>") -> RigConfig:
     for role in SENSOR_ROLES:
         if role not in s_tab:
             raise ConfigError(f"{where}: missing table [sensors.{role}]")
-        s = _Section(
-            where,
-            f"sensors.{role}",
-            s_tab[role],
-            {
-                "ain",
-                "lo",
-                "hi",
-                "v_lo",
-                "v_hi",
-                "v_margin",
-                "range_v",
-                "resolution_index",
-                "settling_us",
-                "negative_ch",
-            },
+        sensors[role] = _parse_sensor(s_tab[role], role, where)
+    return sensors
+
+
+def _parse_sensor(tab: Any, role: str, where: str) -> SensorConfig:
+    """[sensors.ROLE]: its AIN, a linear map with distinct ends, and an input range that does not clip it."""
+    s = _Section(
+        where,
+        f"sensors.{role}",
+        tab,
+        {
+            "ain",
+            "lo",
+            "hi",
+            "v_lo",
+            "v_hi",
+            "v_margin",
+            "range_v",
+            "resolution_index",
+            "settling_us",
+            "negative_ch",
+        },
+    )
+    for key in ("ain", "lo", "hi", "v_lo", "v_hi"):
+        if not s.has(key):
+            raise ConfigError(f"{where}: [sensors.{role}] {key}: missing")
+    sc = SensorConfig(
+        role=role,
+        ain=s.int_("ain", lo=0, hi=T7_MAX_AIN),  # AIN0-AIN13 on the T7's own terminals
+        lo=s.num("lo"),
+        hi=s.num("hi"),
+        v_lo=s.num("v_lo"),
+        v_hi=s.num("v_hi"),
+        v_margin=s.num("v_margin", lo=0.0) if s.has("v_margin") else 0.25,
+        range_v=s.num("range_v", lo=0.0) if s.has("range_v") else 10.0,
+        resolution_index=s.int_("resolution_index", lo=0, hi=16) if s.has("resolution_index") else 8,
+        settling_us=s.num("settling_us", lo=0.0, hi=50000.0) if s.has("settling_us") else 0.0,
+        negative_ch=s.int_("negative_ch", lo=0, hi=199) if s.has("negative_ch") else SINGLE_ENDED,
+    )
+    if sc.range_v and max(abs(sc.v_lo), abs(sc.v_hi)) > sc.range_v:
+        raise ConfigError(
+            f"{where}: [sensors.{role}] range_v = {sc.range_v!r}: narrower than the sensor's span "
+            f"{sc.v_lo!r}..{sc.v_hi!r} V (the input would clip)"
         )
-        for key in ("ain", "lo", "hi", "v_lo", "v_hi"):
-            if not s.has(key):
-                raise ConfigError(f"{where}: [sensors.{role}] {key}: missing")
-        sc = SensorConfig(
-            role=role,
-            ain=s.int_("ain", lo=0, hi=T7_MAX_AIN),  # AIN0-AIN13 on the T7's own terminals
-            lo=s.num("lo"),
-            hi=s.num("hi"),
-            v_lo=s.num("v_lo"),
-            v_hi=s.num("v_hi"),
-            v_margin=s.num("v_margin", lo=0.0) if s.has("v_margin") else 0.25,
-            range_v=s.num("range_v", lo=0.0) if s.has("range_v") else 10.0,
-            resolution_index=s.int_("resolution_index", lo=0, hi=16) if s.has("resolution_index") else 8,
-            settling_us=s.num("settling_us", lo=0.0, hi=50000.0) if s.has("settling_us") else 0.0,
-            negative_ch=s.int_("negative_ch", lo=0, hi=199) if s.has("negative_ch") else SINGLE_ENDED,
-        )
-        if sc.range_v and max(abs(sc.v_lo), abs(sc.v_hi)) > sc.range_v:
-            raise ConfigError(
-                f"{where}: [sensors.{role}] range_v = {sc.range_v!r}: narrower than the sensor's span "
-                f"{sc.v_lo!r}..{sc.v_hi!r} V (the input would clip)"
-            )
-        if sc.lo == sc.hi:
-            raise ConfigError(f"{where}: [sensors.{role}] hi = {sc.hi!r}: must differ from lo")
-        if sc.v_lo == sc.v_hi:
-            raise ConfigError(f"{where}: [sensors.{role}] v_hi = {sc.v_hi!r}: must differ from v_lo")
-        sensors[role] = sc
+    if sc.lo == sc.hi:
+        raise ConfigError(f"{where}: [sensors.{role}] hi = {sc.hi!r}: must differ from lo")
+    if sc.v_lo == sc.v_hi:
+        raise ConfigError(f"{where}: [sensors.{role}] v_hi = {sc.v_hi!r}: must differ from v_lo")
+    return sc
+
+
+def _check_register_map(daq: DaqConfig, sensors: dict[str, SensorConfig], where: str) -> None:
+    """One AIN per sensor, and DAC registers that overlap neither the AIN registers in use nor each other."""
     seen: dict[int, str] = {}
     for role, sc in sensors.items():
         if sc.ain in seen:
@@ -378,16 +405,20 @@ def parse_rig_config(table: dict, where: str = "<config>") -> RigConfig:
     if abs(daq.dac_registers[0] - daq.dac_registers[1]) < 2:
         raise ConfigError(f"{where}: [daq] dac_registers = {list(daq.dac_registers)!r}: the two FLOAT32 DACs overlap")
 
-    rg = _Section(where, "rig", table.get("rig", {}), {"stroke_mm", "supply_kpa", "balance_kpa"})
-    rig = RigOverrides(
+
+def _parse_rig_overrides(tab: Any, where: str) -> RigOverrides:
+    """[rig] (optional): the values that replace the cylinder preset's."""
+    rg = _Section(where, "rig", tab, {"stroke_mm", "supply_kpa", "balance_kpa"})
+    return RigOverrides(
         stroke_mm=rg.num("stroke_mm", gt=0.0) if rg.has("stroke_mm") else None,
         supply_kpa=rg.num("supply_kpa", gt=0.0) if rg.has("supply_kpa") else None,
         balance_kpa=rg.num("balance_kpa") if rg.has("balance_kpa") else None,
     )
 
-    sv = _Section(
-        where, "supervisor", table["supervisor"], {f.name for f in SupervisorConfig.__dataclass_fields__.values()}
-    )
+
+def _parse_supervisor(tab: Any, where: str) -> SupervisorConfig:
+    """[supervisor]: the thresholds, with a pressure window that is not empty."""
+    sv = _Section(where, "supervisor", tab, {f.name for f in SupervisorConfig.__dataclass_fields__.values()})
     sup = SupervisorConfig(
         stroke_margin_mm=sv.num("stroke_margin_mm", lo=0.0),
         p_min_kpa=sv.num("p_min_kpa"),
@@ -408,14 +439,17 @@ def parse_rig_config(table: dict, where: str = "<config>") -> RigConfig:
         raise ConfigError(
             f"{where}: [supervisor] p_max_kpa = {sup.p_max_kpa!r}: must be > p_min_kpa = {sup.p_min_kpa!r}"
         )
+    return sup
 
-    lp = _Section(where, "loop", table.get("loop", {}), {"sample_time_s", "spin_s", "rt_priority"})
-    loop = LoopConfig(
+
+def _parse_loop(tab: Any, where: str) -> LoopConfig:
+    """[loop] (optional): the sample time, the busy-wait tail and the real-time priority."""
+    lp = _Section(where, "loop", tab, {"sample_time_s", "spin_s", "rt_priority"})
+    return LoopConfig(
         sample_time_s=lp.num("sample_time_s", gt=0.0) if lp.has("sample_time_s") else None,
         spin_s=lp.num("spin_s", lo=0.0, hi=0.1) if lp.has("spin_s") else 1e-3,
         rt_priority=lp.int_("rt_priority", lo=0, hi=99) if lp.has("rt_priority") else 0,
     )
-    return RigConfig(daq, reg, sensors, rig, sup, loop, source=where, raw=table)
 
 
 def load_rig_config(path: str | Path | None = None) -> RigConfig:

@@ -292,6 +292,12 @@ def _url(host: str, port: int) -> str:
 # ---------------------------------------------------------------------- the live server (child process)
 
 
+def _stdin_readable(stdin: io.BufferedReader, done: asyncio.Event) -> None:
+    """End the child when the parent closes its stdin (the run ended, or the parent died)."""
+    if not stdin.read1(1 << 16):
+        done.set()
+
+
 def _child_main(args) -> int:
     try:  # the loop comes first: on a busy machine the scheduler prefers it to the view
         os.nice(NICE)
@@ -336,14 +342,8 @@ def _child_main(args) -> int:
 
         # typeshed says BinaryIO (no read1); stdin is a pipe from the parent, a BufferedReader
         stdin = cast(io.BufferedReader, sys.stdin.buffer)
-
-        def stdin_readable() -> None:
-            """End when the parent closes our stdin (the run ended, or the parent died)."""
-            if not stdin.read1(1 << 16):
-                done.set()
-
         loop.add_reader(sock.fileno(), readable)
-        loop.add_reader(sys.stdin.fileno(), stdin_readable)
+        loop.add_reader(sys.stdin.fileno(), _stdin_readable, stdin, done)
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, done.set)
         flusher = tornado.ioloop.PeriodicCallback(hub.flush, FLUSH_S * 1e3)

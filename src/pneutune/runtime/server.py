@@ -110,6 +110,8 @@ VENT_S = 3.0
 #: The temperature the served AIN14 shows (K): 25 degC.
 AIN14_KELVIN = 298.15
 _MIXED_F, _MIXED_U16 = -9999.0, 0xFFFF
+#: The AIN_ALL_* registers: a write sets that setting of every served AIN (`RigServer._apply_ain_all`).
+_AIN_ALL = (t7.AIN_ALL_RANGE, t7.AIN_ALL_RESOLUTION_INDEX, t7.AIN_ALL_SETTLING_US, t7.AIN_ALL_NEGATIVE_CH)
 
 
 class _Refused(Exception):
@@ -444,7 +446,17 @@ class RigServer:
         elif a == REG_COMMAND:
             if v == 1.0:
                 self._reset_twin()
-        elif a == t7.AIN_ALL_RANGE:
+        elif a in _AIN_ALL:
+            self._apply_ain_all(a, v)
+        elif a == t7.WATCHDOG_STRICT_CLEAR:
+            pass  # any request clears the timer already
+        else:
+            self.values[a] = v
+
+    def _apply_ain_all(self, a: int, v) -> None:
+        """A write to an AIN_ALL_* register (`a`): the setting of every served AIN; AIN_ALL_NEGATIVE_CH = 1 makes
+        each even channel <= 12 differential against the next one and the others single-ended."""
+        if a == t7.AIN_ALL_RANGE:
             for i in range(N_AIN_SERVED):
                 self.values[t7.AIN_RANGE + 2 * i] = v
         elif a == t7.AIN_ALL_RESOLUTION_INDEX:
@@ -458,10 +470,6 @@ class RigServer:
                 self.values[t7.AIN_NEGATIVE_CH + i] = (
                     (i + 1 if i % 2 == 0 and i <= 12 else t7.SINGLE_ENDED) if v == 1 else v
                 )
-        elif a == t7.WATCHDOG_STRICT_CLEAR:
-            pass  # any request clears the timer already
-        else:
-            self.values[a] = v
 
     async def _action(self, function_code, start_address, address, count, registers, set_values):
         """pymodbus device action: the T7's rules, then refresh registers before a read or apply a write."""

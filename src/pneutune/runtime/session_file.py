@@ -172,7 +172,8 @@ def session_model(session: dict, sample_time_s: float):
 
 
 def self_tuning_init(session: dict) -> dict:
-    """Keyword arguments of `SelfTuningController` that start it from the session: a1_0, b2_0, balance0_kpa, covariance0.
+    """Keyword arguments of `SelfTuningController` that start it from the session: a1_0, b2_0, balance0_kpa,
+    covariance0.
 
     The covariance is the fit's information over one forgetting window, 1 / (1 - 0.98) = 50 samples (what the
     estimator would hold after such a window of data like the identification travel's), as RLS keeps
@@ -201,7 +202,8 @@ def self_tuning_init(session: dict) -> dict:
 
 
 def guard_device(backend, session: dict, path, *, force: bool, diffs: list) -> None:
-    """Make `backend`'s configure refuse (DeviceCheckError, before anything is armed) a device other than the session's."""
+    """Make `backend`'s configure refuse (DeviceCheckError, before anything is armed) a device other than the
+    session's."""
     from pneutune.runtime.backends import DeviceCheckError
 
     inner = backend._on_configure

@@ -170,6 +170,16 @@ class Supervisor:
 
     def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:
         """Sensor validity (NaN, range, stuck), soft stroke limits and pressure limits."""
+        return (
+            self._check_sensors(m, time_s)
+            or self._check_stroke(m.position_mm, time_s)
+            or self._check_pressures(m, time_s)
+            or self._check_supply(m, time_s)
+        )
+
+    def _check_sensors(self, m: Measurement, time_s: float) -> Trip | None:
+        """Step 1 of `check_measurement`, sensor by sensor on its raw voltage: NaN/inf, outside the span widened
+        by v_margin, bit-identical for stuck_samples samples in a row."""
         for role in SENSOR_ROLES:
             v = getattr(m, _VOLT_FIELD[role])
             t = self.transducers[role]
@@ -195,7 +205,11 @@ class Supervisor:
                     f"{role} sensor stuck at {v:.6g} V for {self._same_count[role]} samples",
                     time_s,
                 )
-        y = m.position_mm
+        return None
+
+    def _check_stroke(self, y: float, time_s: float) -> Trip | None:
+        """Step 2 of `check_measurement`: the soft stroke limits, or, while a load that started on an end stop
+        lifts off, the end stops themselves and the lift-off timeout (the first reading decides which)."""
         inside = self.stroke_min_mm <= y <= self.stroke_max_mm
         if self.liftoff is None:  # the first reading: does the load rest on an end stop?
             self.liftoff = "stop" if (not inside and self._on_a_stop(y)) else "free"
@@ -225,9 +239,14 @@ class Supervisor:
         elif not inside:
             return self._trip(
                 "stroke",
-                f"position {y:.2f} mm outside the soft stroke limits [{self.stroke_min_mm:.2f}, {self.stroke_max_mm:.2f}] mm",
+                f"position {y:.2f} mm outside the soft stroke limits "
+                f"[{self.stroke_min_mm:.2f}, {self.stroke_max_mm:.2f}] mm",
                 time_s,
             )
+        return None
+
+    def _check_pressures(self, m: Measurement, time_s: float) -> Trip | None:
+        """Step 3 of `check_measurement`: each chamber pressure inside [p_min_kpa, p_max_kpa]."""
         for name, p in (("p1", m.p1_kpa), ("p2", m.p2_kpa)):
             if not (self.config.p_min_kpa <= p <= self.config.p_max_kpa):
                 what = "below" if p < self.config.p_min_kpa else "above"
@@ -237,6 +256,11 @@ class Supervisor:
                     f"[{self.config.p_min_kpa:.0f}, {self.config.p_max_kpa:.0f}] kPa",
                     time_s,
                 )
+        return None
+
+    def _check_supply(self, m: Measurement, time_s: float) -> Trip | None:
+        """Step 4 of `check_measurement`: the mean chamber pressure (p1 + p2/rod_gain)/2 at or above
+        supply_check_fraction x Peq (supply lost otherwise), waived while vented chambers fill on a lift-off."""
         p_mean = 0.5 * (m.p1_kpa + m.p2_kpa / self.rod_gain)
         p_floor = self.config.supply_check_fraction * self.p_eq_kpa
         if p_mean >= p_floor:
