@@ -13,7 +13,6 @@ independent).
 
 from __future__ import annotations
 
-from dataclasses import fields
 from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -144,13 +143,6 @@ def packed_from_config(params: RigParams) -> np.ndarray:
     if st != 0:
         raise ValueError(f"the C twin refused the parameters (status {st})")
     return out
-
-
-def _check_fields_cover(params_cls: type[RigParams]) -> None:
-    names = {f.name for f in fields(params_cls)}
-    missing = names - set(CONFIG_FIELDS) - set(NOT_IN_CONFIG)
-    if missing:  # pragma: no cover - guards future RigParams fields
-        raise RuntimeError(f"RigParams fields unknown to the C twin: {sorted(missing)}")
 
 
 class CPhysics:
