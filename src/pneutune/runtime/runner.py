@@ -1,4 +1,4 @@
-"""The real-time runner: the one closed loop of `pneutune.loop.runner`, re-exported where the runtime's users find it."""
+"""The real-time runner: the one closed loop of `pneutune.loop.runner`, re-exported for the runtime's users."""
 
 from pneutune.loop.runner import (
     Controller,
