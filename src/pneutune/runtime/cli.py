@@ -17,7 +17,9 @@ import math
 import os
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -52,9 +54,23 @@ class _Live(LiveLine):
         self.show(
             f"t {field(row, 'time_s', '6.2f')} s  y {field(row, 'position_mm', '6.2f')} mm  "
             f"r {field(row, 'reference_mm', '6.2f')} mm  u' {field(row, 'u_prime_kpa', '7.1f')} kPa  "
-            f"a1 {field(row, 'a1', '6.3f')}  b2 {field(row, 'b2', '6.4f')}  Bp {field(row, 'balance_kpa', '6.1f')} kPa  "
+            f"a1 {field(row, 'a1', '6.3f')}  b2 {field(row, 'b2', '6.4f')}  "
+            f"Bp {field(row, 'balance_kpa', '6.1f')} kPa  "
             f"overruns {row.get('overruns', 0)}  [{row.get('supervisor_state', '')}]"
         )
+
+
+def _both(
+    first: Callable[[dict[str, Any]], None] | None, then: Callable[[dict[str, Any]], None]
+) -> Callable[[dict[str, Any]], None]:
+    """One per-sample callback calling `first` (when there is one), then `then`."""
+
+    def on_sample(row: dict[str, Any]) -> None:
+        if first is not None:
+            first(row)
+        then(row)
+
+    return on_sample
 
 
 def run_cmd(
@@ -77,18 +93,21 @@ def run_cmd(
     arm: bool = typer.Option(
         False,
         "--arm",
-        help="Hardware backends: write commands to the outputs. Without it, a dry run (reads, computes, logs, writes nothing).",
+        help="Hardware backends: write commands to the outputs. "
+        "Without it, a dry run (reads, computes, logs, writes nothing).",
     ),
     cylinder: Cylinder = typer.Option(
         Cylinder.airpel,
         "--cylinder",
-        help="Cylinder preset: sample time, stroke, supply, nominal balance (the rig table of --config overrides them).",
+        help="Cylinder preset: sample time, stroke, supply, nominal balance "
+        "(the rig table of --config overrides them).",
     ),
     config: Path | None = typer.Option(None, "--config", help="Rig TOML merged over the default (docs/runtime.md)."),
     model: Path | None = typer.Option(
         None,
         "--model",
-        help="Pole placement: a run log CSV to fit (eq. 11) or a JSON with a1, b2, balance_kpa. Default: the paper's model, eqs. (5)-(6), with the preset's balance.",
+        help="Pole placement: a run log CSV to fit (eq. 11) or a JSON with a1, b2, balance_kpa. "
+        "Default: the paper's model, eqs. (5)-(6), with the preset's balance.",
     ),
     kp: float = typer.Option(PAPER_KP, "--kp", help="P control gain (kPa/mm); the paper's 2.5 by default."),
     realtime: bool = typer.Option(
@@ -98,7 +117,8 @@ def run_cmd(
         [],
         "--fault",
         metavar="KIND:SENSOR@T",
-        help="sim: inject a fault KIND:SENSOR@T (nan, stuck, wire-break; supply-loss@T takes no sensor), e.g. nan:p1@5. Repeatable.",
+        help="sim: inject a fault KIND:SENSOR@T (nan, stuck, wire-break; supply-loss@T takes no sensor), "
+        "e.g. nan:p1@5. Repeatable.",
     ),
     seed: int = typer.Option(0, "--seed", min=0, help="sim: seed of the twin's sensor noise (>= 0)."),
     overrun_policy: Policy | None = typer.Option(
@@ -109,7 +129,9 @@ def run_cmd(
     session: Path | None = typer.Option(
         None,
         "--session",
-        help="Start from a `pneutune commission` session file: its balance; pole placement designed on its model; the self-tuner's initial estimates and covariance from its fit. Refused from another rig config, cylinder or device.",
+        help="Start from a `pneutune commission` session file: its balance; pole placement designed on its "
+        "model; the self-tuner's initial estimates and covariance from its fit. "
+        "Refused from another rig config, cylinder or device.",
     ),
     force: bool = typer.Option(
         False, "--force", help="With --session: accept a session file from another rig config, cylinder or device."
@@ -118,7 +140,8 @@ def run_cmd(
         None,
         "--dashboard",
         metavar="[HOST:]PORT",
-        help="Serve a live view of every sample in the browser, with an operator stop (loopback unless HOST is given; docs/dashboard.md).",
+        help="Serve a live view of every sample in the browser, with an operator stop "
+        "(loopback unless HOST is given; docs/dashboard.md).",
     ),
     dashboard_control: bool = typer.Option(
         False,
@@ -133,17 +156,18 @@ def run_cmd(
     state — on a trip, at the end, on Ctrl-C — holds the last validated balance
     through the valve map, so the load does not drop.
     """
+    from pneutune.runtime.log import RunLogger
     from pneutune.runtime.runner import RunInterrupted
     from pneutune.runtime.session import prepare_run
     from pneutune.validate import nonempty_path
 
-    log = Path(nonempty_path("--log", log))
+    log_file = Path(nonempty_path("--log", log))
     setup = prepare_run(
         controller=controller,
         backend=backend,
         reference=reference,
         duration_s=duration,
-        log_path=log,
+        log_path=log_file,
         arm=arm,
         cylinder=cylinder.value,
         config=config,
@@ -171,9 +195,7 @@ def run_cmd(
 
     old_term = signal.signal(signal.SIGTERM, _term)
     live = _Live(enabled=not quiet and sys.stderr.isatty())
-    runner.on_sample = (
-        live.update if feed is None else (lambda row, _push=runner.on_sample: (_push(row), live.update(row)))
-    )
+    runner.on_sample = live.update if feed is None else _both(runner.on_sample, live.update)
     try:
         with live:
             result = runner.run()
@@ -182,23 +204,25 @@ def run_cmd(
     except Exception as exc:  # noqa: BLE001 - one line, the log keeps the samples
         if os.environ.get("PNEUTUNE_DEBUG"):
             raise
-        typer.echo(f"pneutune: run failed: {type(exc).__name__}: {' '.join(str(exc).split())} (log: {log})", err=True)
+        why = " ".join(str(exc).split())
+        typer.echo(f"pneutune: run failed: {type(exc).__name__}: {why} (log: {log_file})", err=True)
         raise SystemExit(EXIT_INTERNAL) from None
     finally:
         signal.signal(signal.SIGTERM, old_term)
         if feed is not None:
-            feed.close(runner.logger.meta.get("outcome") if runner.logger is not None else None)
+            feed.close(runner.logger.meta.get("outcome") if isinstance(runner.logger, RunLogger) else None)
 
     if result.trip is not None:
         typer.echo(
             f"pneutune: run tripped at t = {result.trip.time_s:.3f} s: {result.trip.reason} "
-            f"(safe state {'held' if result.safe_state_written else 'NOT written'}; log: {log})",
+            f"(safe state {'held' if result.safe_state_written else 'NOT written'}; log: {log_file})",
             err=True,
         )
         raise SystemExit(EXIT_TRIP)
     if result.interrupted:
         typer.echo(
-            f"pneutune: run interrupted after {result.samples} samples; outputs left in the safe state (log: {log})",
+            f"pneutune: run interrupted after {result.samples} samples; outputs left in the safe state "
+            f"(log: {log_file})",
             err=True,
         )
         raise SystemExit(EXIT_INTERRUPTED)
@@ -211,8 +235,9 @@ def run_cmd(
         est = f", a1 {last['a1']:.3f}, b2 {last['b2']:.4f}, balance {last['balance_kpa']:.1f} kPa"
     typer.echo(
         f"run: {result.samples} samples ({'armed' if armed else 'dry run'}) on {be.describe()}, "
-        f"{result.overruns} overruns, {result.io_misses} I/O misses; final position {last.get('position_mm', math.nan):.2f} mm "
-        f"(reference {last.get('reference_mm', math.nan):.2f}){est}; log {log}"
+        f"{result.overruns} overruns, {result.io_misses} I/O misses; "
+        f"final position {last.get('position_mm', math.nan):.2f} mm "
+        f"(reference {last.get('reference_mm', math.nan):.2f}){est}; log {log_file}"
     )
 
 
@@ -229,14 +254,17 @@ def rig_server_cmd(
         [],
         "--fault",
         metavar="KIND:SENSOR@T",
-        help="Inject a fault KIND:SENSOR@T, T s after start: nan, stuck, wire-break, clear (supply-loss@T takes no sensor); wiring faults swap-cylinder-lines, swap-pressure-sensors, unplugged-regulator:1|2, blocked, lvdt-reversed. Repeatable.",
+        help="Inject a fault KIND:SENSOR@T, T s after start: nan, stuck, wire-break, clear "
+        "(supply-loss@T takes no sensor); wiring faults swap-cylinder-lines, swap-pressure-sensors, "
+        "unplugged-regulator:1|2, blocked, lvdt-reversed. Repeatable.",
     ),
     tick: float = typer.Option(0.001, "--tick", help="Twin step in real time (s); DAC values are held over a tick."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the twin's sensor noise (>= 0)."),
     lockstep: bool = typer.Option(
         False,
         "--lockstep",
-        help="Advance the twin one sample per DAC write instead of in real time: deterministic HIL over the real protocol (tests, CI on machines that stall).",
+        help="Advance the twin one sample per DAC write instead of in real time: "
+        "deterministic HIL over the real protocol (tests, CI on machines that stall).",
     ),
     start_position: float | None = typer.Option(
         None, "--start-position", help="Where the load rests at start (mm); default mid-stroke."
@@ -244,7 +272,8 @@ def rig_server_cmd(
     vented: bool = typer.Option(
         False,
         "--vented",
-        help="Start as after power-up: DACs at 0 V, chambers vented, the load on its stop (with --start-position 0: the bottom stop).",
+        help="Start as after power-up: DACs at 0 V, chambers vented, the load on its stop "
+        "(with --start-position 0: the bottom stop).",
     ),
     duration: float | None = typer.Option(
         None, "--duration", help="Stop after this many seconds (default: until SIGINT/SIGTERM)."
@@ -253,7 +282,8 @@ def rig_server_cmd(
         None,
         "--dashboard",
         metavar="[HOST:]PORT",
-        help="Serve the twin's truth (position, velocity, friction) beside what the client wrote, in the browser (loopback unless HOST is given).",
+        help="Serve the twin's truth (position, velocity, friction) beside what the client wrote, "
+        "in the browser (loopback unless HOST is given).",
     ),
     mass_kg: float | None = typer.Option(
         None,
@@ -289,9 +319,8 @@ def rig_server_cmd(
             number("--mass-kg", mass_kg, gt=0.0, le=100.0, unit="kg")
         if supply_kpa is not None:
             number("--supply-kpa", supply_kpa, gt=0.0, le=1000.0, unit="kPa")
-        params = dataclasses.replace(
-            params, **{k: v for k, v in (("mass_kg", mass_kg), ("supply_kpa", supply_kpa)) if v is not None}
-        )
+        over: dict[str, Any] = {k: v for k, v in (("mass_kg", mass_kg), ("supply_kpa", supply_kpa)) if v is not None}
+        params = dataclasses.replace(params, **over)
     if start_position is not None:
         number("--start-position", start_position, ge=0.0, le=params.stroke_mm, unit="mm")
     cfg = load_rig_config(config)

@@ -3,6 +3,10 @@
 `prepare_run(...)` takes the command line's choices as plain values and returns a
 `RunSetup` whose `runner.run()` performs the run; tests and benchmarks use it to run
 exactly the CLI's stack, with an injected clock if they like.
+
+The controller is built by the one name table, `pneutune.factory` (`build_controller` here only
+chooses what a rig has instead of a twin: the model of a session file, of `--model` or the paper's
+eqs. 5-6, and the configured balance the self-tuners start from).
 """
 
 from __future__ import annotations
@@ -15,8 +19,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pneutune.control import PAPER_KP
-from pneutune.rig import preset
+from pneutune.control import PAPER_KP, PAPER_POLES, ValveMap
+from pneutune.factory import CONTROLLER_ALIASES, canonical_controller
+from pneutune.factory import build_controller as factory_build
+from pneutune.ident import IntegratingModel
+from pneutune.names import ControllerKind
+from pneutune.reference import Reference
+from pneutune.rig import RigParams, preset
 from pneutune.runtime.backends import Backend, ModbusBackend, SimBackend, parse_backend_spec
 from pneutune.runtime.clock import Clock, FakeClock, MonotonicClock
 from pneutune.runtime.config import RigConfig, load_rig_config
@@ -25,36 +34,29 @@ from pneutune.runtime.log import RunLogger
 from pneutune.runtime.runner import Runner
 from pneutune.runtime.supervisor import Supervisor
 
-#: The paper's identified model, eqs. (5)-(6): A = 1 - 1.75 z^-1 + 0.75 z^-2 = (1 - z^-1)(1 - 0.75 z^-1), B = 0.0591 z^-2.
+__all__ = [
+    "CONTROLLERS",
+    "CONTROLLER_ALIASES",
+    "PAPER_A1",
+    "PAPER_B2",
+    "SESSION_OBSERVER_POLE",
+    "RunSetup",
+    "build_controller",
+    "canonical_controller",
+    "check_model",
+    "load_model",
+    "prepare_run",
+]
+
+#: The paper's identified model, eqs. (5)-(6):
+#: A = 1 - 1.75 z^-1 + 0.75 z^-2 = (1 - z^-1)(1 - 0.75 z^-1), B = 0.0591 z^-2.
 PAPER_A1, PAPER_B2 = -0.75, 0.0591
 #: The observer pole a session's fixed design adds when the paper's poles alone give an unstable controller
 #: polynomial F (a heavy load: 9 kg on the Airpel puts F's root at -1.04; with it at -0.54).
 SESSION_OBSERVER_POLE = 0.5
-#: CLI names of the controllers.
-CONTROLLERS = ("p", "pole-placement", "self-tuning", "self-tuning-paper")
-#: Other names the docs and users use for them (case-insensitive; "_" and "-" alike).
-CONTROLLER_ALIASES = {
-    "proportional": "p",
-    "pole_placement": "pole-placement",
-    "pp": "pole-placement",
-    "str": "self-tuning",
-    "self_tuning": "self-tuning",
-    "self-tuning-default": "self-tuning",
-    "str-paper": "self-tuning-paper",
-    "paper": "self-tuning-paper",
-}
-
-
-def canonical_controller(name: str) -> str:
-    """The CLI name of controller `name` (a name of `CONTROLLERS` or an alias); ValueError naming both lists."""
-    key = str(name).strip().lower()
-    for cand in (key, key.replace("_", "-")):
-        if cand in CONTROLLERS:
-            return cand
-        if cand in CONTROLLER_ALIASES:
-            return CONTROLLER_ALIASES[cand]
-    aliases = ", ".join(f"{a} = {c}" for a, c in CONTROLLER_ALIASES.items())
-    raise ValueError(f"--controller {name!r}: choose {', '.join(CONTROLLERS)} (aliases: {aliases})")
+#: The names of `pneutune.factory.CONTROLLERS` that `pneutune run` builds on a rig (the CLI enum
+#: `ControllerKind`): the ones that need no twin of the plant, or take the rig's model instead.
+CONTROLLERS: tuple[str, ...] = tuple(k.value for k in ControllerKind)
 
 
 def check_model(model, limits_kpa: tuple[float, float], source) -> None:
@@ -107,93 +109,138 @@ def load_model(path: Path, sample_time: float, balance_kpa: float):
 
 def build_controller(
     kind: str,
-    valve_map,
+    valve_map: ValveMap,
     balance_kpa: float,
     sample_time: float,
     *,
     kp: float = PAPER_KP,
     model_path: Path | None = None,
-    session: dict | None = None,
-):
-    """(controller, description) for a CLI controller name.
+    session: dict[str, Any] | None = None,
+    params: RigParams | None = None,
+) -> tuple[Any, str]:
+    """(controller, description) for a CLI controller name, built by `pneutune.factory.build_controller`.
 
     - ``p``: Kp (kPa/mm) with the configured balance (Fig. 4);
-    - ``pole-placement``: poles 0.4 +- 0.1i on `model_path` or the paper's eqs. (5)-(6);
+    - ``pole-placement``: poles 0.4 +- 0.1i on `model_path` or the paper's eqs. (5)-(6), the model used as
+      given (nothing is identified on the twin: on a rig the twin is not the plant);
     - ``self-tuning``: the robust default self-tuner (issue 9) at this sample time, its balance
       estimate starting at `balance_kpa`;
     - ``self-tuning-paper``: the paper's STR as published, balance estimate from `balance_kpa`.
 
     `session` (a `pneutune commission` session file's content): pole placement is designed on its
     model, the self-tuners start from its fit (`session_file.self_tuning_init`).
+
+    `params`: the plant's `RigParams` the factory's builders get (`prepare_run` passes the run's; default
+    the Airpel preset).  What they would take from it (balance, sample time, model) is all given here,
+    from the rig's configuration.
     """
-    from pneutune.control import PAPER_POLES, PolePlacementController, ProportionalController, SelfTuningController
-    from pneutune.ident import IntegratingModel
-
-    kind = canonical_controller(kind)
-    lim = valve_map.limits_kpa
+    kind = canonical_controller(kind, CONTROLLERS)
+    plant = preset("airpel") if params is None else params
     if kind == "p":
-        return ProportionalController(kp, balance_kpa=balance_kpa, limits_kpa=lim), f"P, kp = {kp:g} kPa/mm"
-    init: dict = {}
-    if session is not None:
-        from pneutune.runtime.session_file import self_tuning_init, session_model
+        ctrl = factory_build("p", plant, valve_map, kp=kp, balance_kpa=balance_kpa)
+        return ctrl, f"P, kp = {kp:g} kPa/mm"
+    if kind == "pole-placement":
+        return _pole_placement(plant, valve_map, balance_kpa, sample_time, model_path, session)
+    return _self_tuner(kind, plant, valve_map, balance_kpa, sample_time, session)
 
-        init = self_tuning_init(session)
-    if kind == "pole-placement" and session is not None and model_path is None:
+
+def _rig_model(
+    valve_map: ValveMap,
+    balance_kpa: float,
+    sample_time: float,
+    model_path: Path | None,
+    session: dict[str, Any] | None,
+) -> tuple[IntegratingModel, str]:
+    """The model a rig's pole placement is designed on, and where it is from.
+
+    `model_path` (a JSON, or a log fitted by eq. 11) first, else the session file's model, else the paper's
+    eqs. (5)-(6) at the configured balance.  A model from a file is refused (`check_model`) when the plant
+    cannot have it.
+    """
+    lim = valve_map.limits_kpa
+    if model_path is not None:
+        model = load_model(model_path, sample_time, balance_kpa)
+        check_model(model, lim, model_path)
+        return model, f"the model from {model_path}"
+    if session is not None:
+        from pneutune.runtime.session_file import session_model
+
         model = session_model(session, sample_time)
         check_model(model, lim, "(the session file)")
-        try:
-            ctrl = PolePlacementController.from_model(model, PAPER_POLES, limits_kpa=lim)
-            obs = ""
-        except ValueError:  # a heavy load: the paper's design has an unstable F; one observer pole moves its root in
-            ctrl = PolePlacementController.from_model(
-                model, PAPER_POLES, observer_poles=(SESSION_OBSERVER_POLE,), limits_kpa=lim
-            )
-            obs = f" and an observer pole at {SESSION_OBSERVER_POLE:g} (without it F would be unstable)"
-        return ctrl, (
-            f"pole placement at 0.4 +- 0.1i{obs} on the session's model (a1 = {model.a1:.3f}, "
-            f"b2 = {model.b2:.4f}, balance {model.balance_kpa:.1f} kPa)"
+        return model, "the session's model"
+    model = IntegratingModel(
+        a1=PAPER_A1,
+        b2=PAPER_B2,
+        d=-PAPER_B2 * balance_kpa,
+        balance_kpa=balance_kpa,
+        residual_std=math.nan,
+        sample_time=sample_time,
+    )
+    return model, "the paper's model, eqs. (5)-(6)"
+
+
+def _pole_placement(
+    plant: RigParams,
+    valve_map: ValveMap,
+    balance_kpa: float,
+    sample_time: float,
+    model_path: Path | None,
+    session: dict[str, Any] | None,
+) -> tuple[Any, str]:
+    """The fixed pole placement of a rig on `_rig_model`'s model, with its description.
+
+    On the session's model, a design whose F is unstable (a heavy load) gets one observer pole at
+    `SESSION_OBSERVER_POLE`, which moves F's root inside the unit circle.
+    """
+    model, src = _rig_model(valve_map, balance_kpa, sample_time, model_path, session)
+    obs = ""
+    try:
+        ctrl = factory_build("pole-placement", plant, valve_map, model=model, poles=PAPER_POLES)
+    except ValueError:
+        if model_path is not None or session is None:
+            raise
+        ctrl = factory_build(
+            "pole-placement", plant, valve_map, model=model, poles=PAPER_POLES, observer_poles=(SESSION_OBSERVER_POLE,)
         )
-    if kind in ("self-tuning", "self-tuning-paper") and init:
-        make = SelfTuningController.paper if kind == "self-tuning-paper" else SelfTuningController
-        extra = {} if kind == "self-tuning-paper" else {"sample_time_s": sample_time}
-        ctrl = make(limits_kpa=lim, **extra, **init)
+        obs = f" and an observer pole at {SESSION_OBSERVER_POLE:g} (without it F would be unstable)"
+    return ctrl, (
+        f"pole placement at 0.4 +- 0.1i{obs} on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, "
+        f"balance {model.balance_kpa:.1f} kPa)"
+    )
+
+
+def _self_tuner(
+    kind: str,
+    plant: RigParams,
+    valve_map: ValveMap,
+    balance_kpa: float,
+    sample_time: float,
+    session: dict[str, Any] | None,
+) -> tuple[Any, str]:
+    """The self-tuner `kind` of a rig, with its description: started from the session's fit, or with its
+    balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
+    stop before the estimator had seen anything)."""
+    paper = kind == "self-tuning-paper"
+    init: dict[str, Any] = {"balance0_kpa": balance_kpa}
+    if session is not None:
+        from pneutune.runtime.session_file import self_tuning_init
+
+        init = self_tuning_init(session)
+    extra: dict[str, Any] = {} if paper else {"sample_time_s": sample_time}
+    ctrl = factory_build(kind, plant, valve_map, **extra, **init)
+    if session is not None:
+        who = "the paper's self-tuner" if paper else "the default self-tuner"
+        cov = ", covariance of the fit" if "covariance0" in init else ""
         return ctrl, (
-            f"{'the paper' + chr(39) + 's self-tuner' if kind == 'self-tuning-paper' else 'the default self-tuner'} "
-            f"started from the session (a1 {init['a1_0']:.3f}, b2 {init['b2_0']:.4f}, balance "
-            f"{init['balance0_kpa']:.1f} kPa{', covariance of the fit' if 'covariance0' in init else ''})"
+            f"{who} started from the session (a1 {init['a1_0']:.3f}, b2 {init['b2_0']:.4f}, balance "
+            f"{init['balance0_kpa']:.1f} kPa{cov})"
         )
-    if kind == "pole-placement":
-        if model_path is None:
-            model = IntegratingModel(
-                a1=PAPER_A1,
-                b2=PAPER_B2,
-                d=-PAPER_B2 * balance_kpa,
-                balance_kpa=balance_kpa,
-                residual_std=math.nan,
-                sample_time=sample_time,
-            )
-            src = "the paper's model, eqs. (5)-(6)"
-        else:
-            model = load_model(model_path, sample_time, balance_kpa)
-            check_model(model, lim, model_path)
-            src = f"the model from {model_path}"
-        ctrl = PolePlacementController.from_model(model, PAPER_POLES, limits_kpa=lim)
-        return ctrl, (
-            f"pole placement at 0.4 +- 0.1i on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, "
-            f"balance {model.balance_kpa:.1f} kPa)"
-        )
-    if kind == "self-tuning":
-        # start the balance estimate at the configured balance: from mid-span (0 kPa) the
-        # load would fall onto the end stop before the estimator had seen anything
-        ctrl = SelfTuningController(sample_time_s=sample_time, limits_kpa=lim, balance0_kpa=balance_kpa)
-        return ctrl, (
-            f"self-tuning pole placement (default: {ctrl.config.bandwidth_rad_s:g} rad/s, damping "
-            f"{ctrl.config.damping:g}, integral action), balance estimate from {balance_kpa:.1f} kPa"
-        )
-    if kind == "self-tuning-paper":
-        ctrl = SelfTuningController.paper(limits_kpa=lim, balance0_kpa=balance_kpa)
+    if paper:
         return ctrl, f"the paper's self-tuner at 0.4 +- 0.1i, balance estimate from {balance_kpa:.1f} kPa"
-    raise ValueError(f"--controller {kind!r}: choose {', '.join(CONTROLLERS)}")
+    return ctrl, (
+        f"self-tuning pole placement (default: {ctrl.config.bandwidth_rad_s:g} rad/s, damping "
+        f"{ctrl.config.damping:g}, integral action), balance estimate from {balance_kpa:.1f} kPa"
+    )
 
 
 @dataclass
@@ -209,7 +256,7 @@ class RunSetup:
     config: RigConfig
     armed: bool  #: commands reach the outputs
     balance_kpa: float  #: the configured balance (safe state until an estimate is validated)
-    meta: dict  #: what the sidecar records
+    meta: dict[str, Any]  #: what the sidecar records
 
 
 def prepare_run(
@@ -240,134 +287,79 @@ def prepare_run(
     `log_path` None runs without a log.  `clock` overrides the backend's default
     (MonotonicClock; FakeClock for a sim run with ``realtime=False``).  On the sim
     backend the run is always armed; `start_position_mm` places its twin.
-    """
-    from pneutune.control import ValveMap
-    from pneutune.reference import check_reference, parse_reference
-    from pneutune.validate import number, sample_count, whole
 
-    ref = parse_reference(reference)
-    number("--duration", duration_s, gt=0.0, unit="s")
-    whole("--seed", seed, ge=0)
-    if sample_time_s is not None:
-        number("--sample-time", sample_time_s, gt=0.0, unit="s")
-    number("--kp", kp, gt=0.0, unit="kPa/mm")
+    The steps, each its own function: the options checked (`_check_options`, `_fault_specs`,
+    `_log_file`), the plant and the loop period (`_plant`, `_loop_period`, `_check_start`), the
+    balance and the session (`_balance`), the valve map (`_valve_map`), the controller
+    (`build_controller`), the supervisor, the backend with its clock (`_backend`), the sidecar
+    (`_sidecar`) and the runner.
+    """
+    ref = _check_options(reference, duration_s, seed, sample_time_s, kp)
     cfg = config if isinstance(config, RigConfig) else load_rig_config(config)
     kind, host, port = parse_backend_spec(backend, cfg.daq.port)
-    fault_specs = [f if isinstance(f, FaultSpec) else parse_fault(f) for f in faults]
-    if fault_specs and kind != "sim":
-        raise ValueError(
-            "--fault works with --backend sim; on modbus use `pneutune rig-server --fault` or its fault registers"
-        )
-    if log_path is not None:
-        log_path = Path(log_path)
-        if log_path.parent and not log_path.parent.exists():
-            raise OSError(f"cannot write --log {log_path}: directory {log_path.parent} does not exist")
-
-    params = preset(cylinder)
-    over = {k: v for k, v in (("stroke_mm", cfg.rig.stroke_mm), ("supply_kpa", cfg.rig.supply_kpa)) if v is not None}
-    if over:
-        params = dataclasses.replace(params, **over)
-    period = sample_time_s if sample_time_s is not None else cfg.loop.sample_time_s or params.sample_time
-    if not (math.isfinite(period) and period > 0):
-        raise ValueError(f"--sample-time must be > 0 s, got {period}")
-    sample_count("--duration", duration_s, period)  # at least one sample (the log streams: no memory bound)
-    if start_position_mm is not None:
-        number("start_position_mm", start_position_mm, ge=0.0, le=params.stroke_mm, unit="mm")
-    sim_start = (params.mid_stroke_mm if start_position_mm is None else start_position_mm) if kind == "sim" else None
-    check_reference(
-        ref,
-        stroke_mm=params.stroke_mm,
-        sample_time_s=period,
-        start_mm=sim_start,
-        margin_mm=cfg.supervisor.stroke_margin_mm,
-    )
-    balance = cfg.rig.balance_kpa if cfg.rig.balance_kpa is not None else params.nominal_balance_kpa
-    session, session_diffs = None, []
-    if session_path is not None:  # a commissioned session: its balance, its model (pneutune commission)
-        from pneutune.runtime.session_file import check_session, load_session
-
-        if model_path is not None:
-            raise ValueError("--model and --session: give one (the session holds the model)")
-        session = load_session(session_path)
-        session_diffs = check_session(
-            session, session_path, config=cfg, cylinder=cylinder, sample_time_s=period, force=force
-        )
-        balance = float(session["model"]["balance_kpa"])
-    try:
-        vm = ValveMap.for_rig(params, balance_kpa=balance, rod_gain=cfg.regulators.rod_gain, choked=False)
-    except ValueError as exc:
-        src = (
-            "the session's balance_kpa"
-            if session is not None
-            else "[rig] balance_kpa"
-            if cfg.rig.balance_kpa is not None
-            else f"the {cylinder} preset's balance"
-        )
-        raise ValueError(f"{src} = {balance:g}: {exc}") from None
-    vm = dataclasses.replace(vm, regulator=cfg.regulators.regulator())
-    if session is not None and isinstance(session.get("valve_map"), dict):  # the Peq the session was identified at
-        sv = session["valve_map"]
-        try:
-            vm = dataclasses.replace(
-                vm, p_eq_kpa=float(sv["p_eq_kpa"]), supply_kpa=float(sv.get("supply_kpa") or params.supply_kpa)
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"--session {session_path}: valve_map unusable ({exc})") from None
+    fault_specs = _fault_specs(faults, kind)
+    log_file = _log_file(log_path)
+    params = _plant(cylinder, cfg)
+    period = _loop_period(sample_time_s, cfg, params, duration_s)
+    _check_start(ref, params, cfg, period, start_position_mm, sim=kind == "sim")
+    balance, session, session_diffs = _balance(cfg, params, cylinder, period, model_path, session_path, force)
+    vm = _valve_map(params, cfg, balance, cylinder, session, session_path)
+    name = canonical_controller(controller, CONTROLLERS)
     ctrl, ctrl_desc = build_controller(
-        controller, vm, balance, period, kp=kp, model_path=Path(model_path) if model_path else None, session=session
+        name,
+        vm,
+        balance,
+        period,
+        kp=kp,
+        model_path=Path(model_path) if model_path else None,
+        session=session,
+        params=params,
     )
     sup = Supervisor(
         cfg.supervisor, cfg.transducers(), params.stroke_mm, vm.limits_kpa, balance, vm.p_eq_kpa, vm.rod_gain
     )
-    safe = vm.volts(balance)
-    if kind == "sim":
-        be: Backend = SimBackend(
-            params,
-            cfg,
-            safe,
-            seed=seed,
-            faults=FaultInjector(fault_specs),
-            start_position_mm=start_position_mm,
-            period_s=period if abs(period - params.sample_time) > 1e-12 else None,
-        )
-        armed = True  # the twin has nothing to protect: always armed
-        clk = clock or (MonotonicClock(cfg.loop.spin_s) if realtime else FakeClock())
-    else:
-        be = ModbusBackend(host, port, cfg, safe, timeout_s=cfg.daq.timeout_s, sample_time_s=period)
-        if session is not None:  # the device's serial is known at configure: refuse another's session before arming
-            from pneutune.runtime.session_file import guard_device
-
-            guard_device(be, session, session_path, force=force, diffs=session_diffs)
-        armed = bool(arm)
-        clk = clock or MonotonicClock(cfg.loop.spin_s)
+    be, armed, clk = _backend(
+        kind,
+        host,
+        port,
+        params,
+        cfg,
+        vm.volts(balance),
+        period,
+        seed=seed,
+        fault_specs=fault_specs,
+        start_position_mm=start_position_mm,
+        realtime=realtime,
+        clock=clock,
+        arm=arm,
+        session=session,
+        session_path=session_path,
+        force=force,
+        session_diffs=session_diffs,
+    )
     policy = overrun_policy or cfg.supervisor.overrun_policy
-    meta = {
-        "command": "pneutune run",
-        "argv": list(argv),
-        "controller": canonical_controller(controller),
-        "controller_description": ctrl_desc,
-        "backend": be.describe(),
-        "armed": armed,
-        "reference": ref.spec(),
-        "duration_s": duration_s,
-        "sample_time_s": period,
-        "io_timeout_s": be.timeout_s if isinstance(be, ModbusBackend) else None,
-        "cylinder": cylinder,
-        "params": dataclasses.asdict(params),
-        "valve_map": {"p_eq_kpa": vm.p_eq_kpa, "rod_gain": vm.rod_gain, "limits_kpa": list(vm.limits_kpa)},
-        "initial_balance_kpa": balance,
-        "overrun_policy": policy,
-        "faults": [f.spec() for f in fault_specs],
-        "seed": seed if kind == "sim" else None,
-        "realtime": (realtime if kind == "sim" else True) and not isinstance(clk, FakeClock),
-        "loop": dataclasses.asdict(cfg.loop),
-        "supervisor": dataclasses.asdict(cfg.supervisor),
-        "rig_config_source": cfg.source,
-        "rig_config": cfg.raw,
-    }
+    meta = _sidecar(
+        argv=argv,
+        controller=name,
+        controller_description=ctrl_desc,
+        backend=be,
+        armed=armed,
+        reference=ref,
+        duration_s=duration_s,
+        period=period,
+        cylinder=cylinder,
+        params=params,
+        valve_map=vm,
+        balance=balance,
+        policy=policy,
+        fault_specs=fault_specs,
+        seed=seed if kind == "sim" else None,
+        realtime=(realtime if kind == "sim" else True) and not isinstance(clk, FakeClock),
+        cfg=cfg,
+    )
     if session is not None:
         meta.update(session=str(session_path), session_forced=session_diffs)
-    logger = RunLogger(log_path, meta) if log_path is not None else None
+    logger = RunLogger(log_file, meta) if log_file is not None else None
     fake = isinstance(clk, FakeClock)
     runner = Runner(
         be,
@@ -385,3 +377,236 @@ def prepare_run(
         rt_priority=0 if fake else cfg.loop.rt_priority,
     )
     return RunSetup(runner, be, ctrl, vm, sup, params, cfg, armed, balance, meta)
+
+
+def _check_options(reference: str, duration_s: float, seed: int, sample_time_s: float | None, kp: float) -> Reference:
+    """The reference parsed, and the numbers of the command line checked (one line naming the option)."""
+    from pneutune.reference import parse_reference
+    from pneutune.validate import number, whole
+
+    ref = parse_reference(reference)
+    number("--duration", duration_s, gt=0.0, unit="s")
+    whole("--seed", seed, ge=0)
+    if sample_time_s is not None:
+        number("--sample-time", sample_time_s, gt=0.0, unit="s")
+    number("--kp", kp, gt=0.0, unit="kPa/mm")
+    return ref
+
+
+def _fault_specs(faults: Sequence[str | FaultSpec], backend_kind: str) -> list[FaultSpec]:
+    """The --fault options parsed; refused on a hardware backend (the rig-server injects those)."""
+    specs = [f if isinstance(f, FaultSpec) else parse_fault(f) for f in faults]
+    if specs and backend_kind != "sim":
+        raise ValueError(
+            "--fault works with --backend sim; on modbus use `pneutune rig-server --fault` or its fault registers"
+        )
+    return specs
+
+
+def _log_file(log_path: str | Path | None) -> Path | None:
+    """The --log path, refused (OSError) when its directory does not exist; None runs without a log."""
+    if log_path is None:
+        return None
+    path = Path(log_path)
+    if path.parent and not path.parent.exists():
+        raise OSError(f"cannot write --log {path}: directory {path.parent} does not exist")
+    return path
+
+
+def _plant(cylinder: str, cfg: RigConfig) -> RigParams:
+    """The cylinder preset with the rig TOML's [rig] stroke_mm and supply_kpa overrides."""
+    params = preset(cylinder)
+    over: dict[str, Any] = {
+        k: v for k, v in (("stroke_mm", cfg.rig.stroke_mm), ("supply_kpa", cfg.rig.supply_kpa)) if v is not None
+    }
+    return dataclasses.replace(params, **over) if over else params
+
+
+def _loop_period(sample_time_s: float | None, cfg: RigConfig, params: RigParams, duration_s: float) -> float:
+    """The loop period (s): --sample-time, else the rig TOML's [loop] sample_time_s, else the preset's;
+    --duration must hold at least one sample of it (the log streams: no memory bound)."""
+    from pneutune.validate import sample_count
+
+    period = sample_time_s if sample_time_s is not None else cfg.loop.sample_time_s or params.sample_time
+    if not (math.isfinite(period) and period > 0):
+        raise ValueError(f"--sample-time must be > 0 s, got {period}")
+    sample_count("--duration", duration_s, period)
+    return period
+
+
+def _check_start(
+    ref: Reference,
+    params: RigParams,
+    cfg: RigConfig,
+    period: float,
+    start_position_mm: float | None,
+    *,
+    sim: bool,
+) -> None:
+    """The twin's start inside the stroke, and the reference inside the stroke less the margins and below
+    Nyquist (from where the twin starts, on the sim backend; on hardware the start is not known)."""
+    from pneutune.reference import check_reference
+    from pneutune.validate import number
+
+    if start_position_mm is not None:
+        number("start_position_mm", start_position_mm, ge=0.0, le=params.stroke_mm, unit="mm")
+    sim_start = (params.mid_stroke_mm if start_position_mm is None else start_position_mm) if sim else None
+    check_reference(
+        ref,
+        stroke_mm=params.stroke_mm,
+        sample_time_s=period,
+        start_mm=sim_start,
+        margin_mm=cfg.supervisor.stroke_margin_mm,
+    )
+
+
+def _balance(
+    cfg: RigConfig,
+    params: RigParams,
+    cylinder: str,
+    period: float,
+    model_path: str | Path | None,
+    session_path: str | Path | None,
+    force: bool,
+) -> tuple[float, dict[str, Any] | None, list[str]]:
+    """(balance kPa, session, differences --force let through): the rig TOML's [rig] balance_kpa, else the
+    preset's M g / A1; with --session, the session file's (checked against this rig config, cylinder and
+    sample time)."""
+    balance = cfg.rig.balance_kpa if cfg.rig.balance_kpa is not None else params.nominal_balance_kpa
+    if session_path is None:
+        return balance, None, []
+    from pneutune.runtime.session_file import check_session, load_session
+
+    if model_path is not None:
+        raise ValueError("--model and --session: give one (the session holds the model)")
+    session = load_session(session_path)
+    diffs = check_session(session, session_path, config=cfg, cylinder=cylinder, sample_time_s=period, force=force)
+    return float(session["model"]["balance_kpa"]), session, diffs
+
+
+def _valve_map(
+    params: RigParams,
+    cfg: RigConfig,
+    balance: float,
+    cylinder: str,
+    session: dict[str, Any] | None,
+    session_path: str | Path | None,
+) -> ValveMap:
+    """Eqs. (1)-(3) for this rig: Peq for `balance` (choked range, else the deliverable one), the TOML's rod
+    gain and regulator, and a session's Peq and supply (the ones it was identified at)."""
+    try:
+        vm = ValveMap.for_rig(params, balance_kpa=balance, rod_gain=cfg.regulators.rod_gain, choked=False)
+    except ValueError as exc:
+        src = (
+            "the session's balance_kpa"
+            if session is not None
+            else "[rig] balance_kpa"
+            if cfg.rig.balance_kpa is not None
+            else f"the {cylinder} preset's balance"
+        )
+        raise ValueError(f"{src} = {balance:g}: {exc}") from None
+    vm = dataclasses.replace(vm, regulator=cfg.regulators.regulator())
+    if session is not None and isinstance(session.get("valve_map"), dict):
+        sv = session["valve_map"]
+        try:
+            vm = dataclasses.replace(
+                vm, p_eq_kpa=float(sv["p_eq_kpa"]), supply_kpa=float(sv.get("supply_kpa") or params.supply_kpa)
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"--session {session_path}: valve_map unusable ({exc})") from None
+    return vm
+
+
+def _backend(
+    kind: str,
+    host: str | None,
+    port: int | None,
+    params: RigParams,
+    cfg: RigConfig,
+    safe: tuple[float, float],
+    period: float,
+    *,
+    seed: int,
+    fault_specs: list[FaultSpec],
+    start_position_mm: float | None,
+    realtime: bool,
+    clock: Clock | None,
+    arm: bool,
+    session: dict[str, Any] | None,
+    session_path: str | Path | None,
+    force: bool,
+    session_diffs: list[str],
+) -> tuple[Backend, bool, Clock]:
+    """(backend, armed, clock): the twin (always armed; real time or a fake clock) or a Modbus TCP device
+    (armed with --arm; a session's device serial checked at configure, before anything is armed)."""
+    if kind == "sim":
+        be: Backend = SimBackend(
+            params,
+            cfg,
+            safe,
+            seed=seed,
+            faults=FaultInjector(fault_specs),
+            start_position_mm=start_position_mm,
+            period_s=period if abs(period - params.sample_time) > 1e-12 else None,
+        )
+        clk = clock or (MonotonicClock(cfg.loop.spin_s) if realtime else FakeClock())
+        return be, True, clk  # the twin has nothing to protect: always armed
+    if host is None or port is None:  # parse_backend_spec gives both for modbus://
+        raise ValueError(f"--backend {kind}: no host and port")
+    mb = ModbusBackend(host, port, cfg, safe, timeout_s=cfg.daq.timeout_s, sample_time_s=period)
+    if session is not None:
+        from pneutune.runtime.session_file import guard_device
+
+        guard_device(mb, session, session_path, force=force, diffs=session_diffs)
+    return mb, bool(arm), clock or MonotonicClock(cfg.loop.spin_s)
+
+
+def _sidecar(
+    *,
+    argv: Sequence[str],
+    controller: str,
+    controller_description: str,
+    backend: Backend,
+    armed: bool,
+    reference: Reference,
+    duration_s: float,
+    period: float,
+    cylinder: str,
+    params: RigParams,
+    valve_map: ValveMap,
+    balance: float,
+    policy: str,
+    fault_specs: list[FaultSpec],
+    seed: int | None,
+    realtime: bool,
+    cfg: RigConfig,
+) -> dict[str, Any]:
+    """What the log's JSON sidecar records of the run, before its first sample."""
+    return {
+        "command": "pneutune run",
+        "argv": list(argv),
+        "controller": controller,
+        "controller_description": controller_description,
+        "backend": backend.describe(),
+        "armed": armed,
+        "reference": reference.spec(),
+        "duration_s": duration_s,
+        "sample_time_s": period,
+        "io_timeout_s": backend.timeout_s if isinstance(backend, ModbusBackend) else None,
+        "cylinder": cylinder,
+        "params": dataclasses.asdict(params),
+        "valve_map": {
+            "p_eq_kpa": valve_map.p_eq_kpa,
+            "rod_gain": valve_map.rod_gain,
+            "limits_kpa": list(valve_map.limits_kpa),
+        },
+        "initial_balance_kpa": balance,
+        "overrun_policy": policy,
+        "faults": [f.spec() for f in fault_specs],
+        "seed": seed,
+        "realtime": realtime,
+        "loop": dataclasses.asdict(cfg.loop),
+        "supervisor": dataclasses.asdict(cfg.supervisor),
+        "rig_config_source": cfg.source,
+        "rig_config": cfg.raw,
+    }
