@@ -1,7 +1,8 @@
 """Command-line names shared by the rooms (a neutral module: the CLI of each room imports it, not `pneutune.cli`).
 
 `Cylinder` names the paper's two cylinders (Table I); `ControllerKind` the controllers a run or a
-simulation can be started with.  `pneutune.cli` re-exports both under their old names.
+simulation can be started with, each a name of the one table `pneutune.factory.CONTROLLERS`
+(tests/test_factory_table.py checks it).  `pneutune.cli` re-exports both under their old names.
 """
 
 from __future__ import annotations
