@@ -23,7 +23,7 @@ embedded:
 # The tooling gate (issue 13): ruff check and ruff format --check, mypy (pyproject's [tool.mypy]: strict on rig,
 # control, ident, metrics, operating_point, names), gcc -fanalyzer on the C core. `make test` runs it first;
 # .pre-commit-config.yaml runs the same Python checks on each commit.
-LINT_PATHS := src tests benchmarks embedded/tools
+LINT_PATHS := src tests benchmarks embedded/tools setup.py
 lint: venv
 	$(BIN)/ruff check $(LINT_PATHS)
 	$(BIN)/ruff format --check $(LINT_PATHS)

@@ -17,9 +17,8 @@ uses embedded/build from `make -C embedded all` (pneutune.native searches there 
 from __future__ import annotations
 
 import os
-import sys
-
 import shutil
+import sys
 from pathlib import Path
 
 from setuptools import Extension, setup
@@ -79,8 +78,15 @@ class BuildCLibraries(build_ext):
 
 #: The C sources `pneutune fmu export` compiles into an FMU (copied to pneutune/_csrc in the wheel, in
 #: the layout of embedded/: include/, src/, fmu/, fmu/include/), and the licence it carries.
-FMU_SOURCES = ["embedded/include/pneutune.h", "embedded/include/pt_rig.h", "embedded/src/pneutune.c",
-               "embedded/src/pt_rig.c", "embedded/fmu/*.c", "embedded/fmu/*.h", "embedded/fmu/include/*"]
+FMU_SOURCES = [
+    "embedded/include/pneutune.h",
+    "embedded/include/pt_rig.h",
+    "embedded/src/pneutune.c",
+    "embedded/src/pt_rig.c",
+    "embedded/fmu/*.c",
+    "embedded/fmu/*.h",
+    "embedded/fmu/include/*",
+]
 
 
 class BuildPyWithCSources(build_py):

@@ -13,7 +13,7 @@ from pneutune.rig import AIRPEL, LIP_SEAL
 
 @pytest.mark.parametrize("name", sorted(factory.CONTROLLERS))
 def test_every_entry_builds_and_steps(name):
-    if name == "self-tuning-c" and not available():
+    if name.endswith("-c") and not available():
         why = "the C core is not built (make -C embedded all)"
         if os.environ.get("PNEUTUNE_REQUIRE_C") == "1" or os.environ.get("CI", "").lower() in ("1", "true"):
             pytest.fail(why + " — required here (PNEUTUNE_REQUIRE_C / CI)", pytrace=False)
@@ -24,8 +24,8 @@ def test_every_entry_builds_and_steps(name):
     u = ctrl.step(params.mid_stroke_mm + 1.0, params.mid_stroke_mm)
     assert vm.limits_kpa[0] <= u <= vm.limits_kpa[1]
     assert factory.CONTROLLERS[name].doc
-    if name == "self-tuning-c":  # the same default as the Python entry, sample for sample
-        py = factory.build_controller("self-tuning", params, vm)
+    if name.endswith("-c"):  # the same controller as the Python entry, sample for sample
+        py = factory.build_controller(name.removesuffix("-c"), params, vm)
         assert py.step(params.mid_stroke_mm + 1.0, params.mid_stroke_mm) == u
 
 

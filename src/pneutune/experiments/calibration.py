@@ -2,7 +2,8 @@
 
 The paper identified A = 1 - 1.75 z^-1 + 0.75 z^-2, B = 0.0591 z^-2 by least squares
 on data "obtained from proportional control" (Sec. III-B) with Kp = 2.5 kPa/mm (Fig. 5).
-`identify_under_p_control` repeats that experiment on the twin: P control around
+`identify_under_p_control` repeats that experiment on the twin (`pneutune.factory.identify_plant`, the
+commissioning every fixed design builds on, with the paper's settings): P control around
 mid-stroke, a square-wave reference, the paper's valve mapping (eqs. 1-3, Peq in the
 choked range), then a batch fit of eq. (11).  The twin's sample time and regulator
 conductance were tuned until this returns a1 ~ -0.75, b2 ~ 0.059 (docs/rig.md).
@@ -10,12 +11,11 @@ conductance were tuned until this returns a1 ~ -0.75, b2 ~ 0.059 (docs/rig.md).
 
 from __future__ import annotations
 
-from pneutune.control import PAPER_KP, ProportionalController, ValveMap
-from pneutune.ident.models import IntegratingModel, fit_integrating_model
-from pneutune.reference import Reference
+from pneutune.control import PAPER_KP, ValveMap
+from pneutune.factory.commissioning import identify_plant
+from pneutune.ident.models import IntegratingModel
 from pneutune.rig.params import RigParams
-from pneutune.rig.rig import Rig
-from pneutune.simulation import Trace, run_closed_loop
+from pneutune.simulation import Trace
 
 
 def identify_under_p_control(
@@ -38,13 +38,8 @@ def identify_under_p_control(
     ``ValveMap.for_rig(params, choked=False)`` for a rig with no choked Peq (heavy load).
     Returns the fitted model (on the logged, clipped command u') and the trace.
     """
-    rig = Rig(params, seed=seed)
-    y0 = params.mid_stroke_mm if position_mm is None else position_mm
-    rig.reset(position_mm=y0)
     vm = ValveMap.for_rig(params) if valve_map is None else valve_map
-    bal = rig.balance_kpa if balance_kpa is None else balance_kpa
-    ref = Reference("square", amplitude_mm, frequency_hz)
-    ctrl = ProportionalController(kp, balance_kpa=bal, limits_kpa=vm.limits_kpa)
-    trace = run_closed_loop(rig, ctrl, vm, lambda t: y0 + ref(t), duration_s)
-    model = fit_integrating_model(trace["position_mm"], trace["u_prime_kpa"], sample_time=params.sample_time)
-    return model, trace
+    excitation = (amplitude_mm, frequency_hz, duration_s)
+    return identify_plant(
+        params, vm, seed=seed, excitation=excitation, balance_kpa=balance_kpa, kp=kp, position_mm=position_mm
+    )

@@ -61,6 +61,8 @@ def identify_plant(
     seed: int = 0,
     excitation: Excitation | None = None,
     balance_kpa: float | None = None,
+    kp: float = PAPER_KP,
+    position_mm: float | None = None,
 ) -> tuple[IntegratingModel, Trace]:
     """The commissioning experiment on a twin of `params`: P control (Kp = 2.5), square wave, fit of eq. (11).
 
@@ -78,6 +80,10 @@ def identify_plant(
     balance_kpa:
         The excitation P controller's balance (kPa); default ``params.nominal_balance_kpa``.
         Not passed on to the model: its balance is fitted.
+    kp:
+        The excitation P controller's gain (kPa/mm); default the paper's 2.5.
+    position_mm:
+        The position the square wave is about (mm); default mid-stroke.
 
     Returns the model fitted to the logged, clipped command u' and the trace of the run.
     """
@@ -85,10 +91,10 @@ def identify_plant(
     amp, freq, dur = identification_excitation(params) if excitation is None else excitation
     bal = params.nominal_balance_kpa if balance_kpa is None else balance_kpa
     rig = Rig(params, seed=seed)
-    y0 = params.mid_stroke_mm
+    y0 = params.mid_stroke_mm if position_mm is None else position_mm
     rig.reset(position_mm=y0)
     ref = Reference("square", amp, freq)
-    ctrl = ProportionalController(PAPER_KP, balance_kpa=bal, limits_kpa=vm.limits_kpa)
+    ctrl = ProportionalController(kp, balance_kpa=bal, limits_kpa=vm.limits_kpa)
     trace = run_closed_loop(rig, ctrl, vm, lambda t: y0 + ref(t), dur)
     model = fit_integrating_model(trace["position_mm"], trace["u_prime_kpa"], sample_time=params.sample_time)
     return model, trace
