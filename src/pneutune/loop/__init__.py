@@ -19,6 +19,8 @@ from pneutune.loop.runner import (
     RunResult,
     Trip,
     Unsupervised,
+    new_row,
+    read_row,
 )
 
 __all__ = [
@@ -41,4 +43,6 @@ __all__ = [
     "Trip",
     "TwinBackend",
     "Unsupervised",
+    "new_row",
+    "read_row",
 ]

@@ -195,6 +195,48 @@ class Unsupervised:
         return None
 
 
+def new_row(tick: Tick, t0: float, *, armed: bool, safe_balance_kpa: float) -> dict[str, Any]:
+    """A sample's row as it starts: its times from `tick` (s since the start `t0`), the arming, the safe balance."""
+    return {
+        "time_s": tick.deadline_s - t0,
+        "wake_time_s": tick.wake_s - t0,
+        "wake_latency_s": tick.wake_latency_s,
+        "period_error_s": tick.period_error_s,
+        "armed": armed,
+        "safe_balance_kpa": safe_balance_kpa,
+        "trip_reason": "",
+    }
+
+
+def read_row(
+    backend: Backend, supervisor: LoopSupervisor, clock: Clock, row: dict[str, Any], t: float
+) -> tuple[Measurement | None, Trip | None]:
+    """Read one sample into `row` and supervise it: (the reading or None after an I/O failure, the trip or None).
+
+    The one read step of every loop on a rig (the runner's, the commissioner's): a good read feeds the
+    watchdog and goes through the measurement checks; a failed one goes to the watchdog, which
+    tolerates it (no trip) until its timeout.
+    """
+    try:
+        m = backend.read()
+    except BackendIOError as exc:
+        row["io_read_s"] = backend.last_read_s
+        return None, supervisor.io_failed(exc, clock.now(), t, "read")
+    supervisor.io_ok(clock.now(), "read")
+    row.update(
+        position_mm=m.position_mm,
+        p1_kpa=m.p1_kpa,
+        p2_kpa=m.p2_kpa,
+        force_n=m.force_n,
+        position_v=m.position_v,
+        p1_v=m.p1_v,
+        p2_v=m.p2_v,
+        force_v=m.force_v,
+        io_read_s=backend.last_read_s,
+    )
+    return m, supervisor.check_measurement(m, t)
+
+
 class _ReferenceShaper:
     """The reference the controller is given at run time t.
 
@@ -486,15 +528,7 @@ class Runner:
         """One sample: read, check, update, write, log (steps 2-7).  False ends the run."""
         be, sup = self.backend, self.supervisor
         t = tick.deadline_s - t0
-        row: dict[str, Any] = {
-            "time_s": t,
-            "wake_time_s": tick.wake_s - t0,
-            "wake_latency_s": tick.wake_latency_s,
-            "period_error_s": tick.period_error_s,
-            "armed": be.state is LifecycleState.active,
-            "safe_balance_kpa": sup.safe_balance_kpa,
-            "trip_reason": "",
-        }
+        row = new_row(tick, t0, armed=be.state is LifecycleState.active, safe_balance_kpa=sup.safe_balance_kpa)
         m, trip = self._read(row, t, shaper, result)
         if m is None and trip is None:  # an I/O miss the watchdog still tolerates
             self._hold_safe(row)
@@ -518,27 +552,10 @@ class Runner:
         self, row: dict[str, Any], t: float, shaper: _ReferenceShaper, result: RunResult
     ) -> tuple[Measurement | None, Trip | None]:
         """Step 2-3: the reading (None after an I/O failure) and the trip it causes, if any."""
-        be, sup, clock = self.backend, self.supervisor, self.clock
-        try:
-            m = be.read()
-        except BackendIOError as exc:
-            row["io_read_s"] = be.last_read_s
-            return None, sup.io_failed(exc, clock.now(), t, "read") or self._operator_trip(t)
-        sup.io_ok(clock.now(), "read")
-        row.update(
-            position_mm=m.position_mm,
-            p1_kpa=m.p1_kpa,
-            p2_kpa=m.p2_kpa,
-            force_n=m.force_n,
-            position_v=m.position_v,
-            p1_v=m.p1_v,
-            p2_v=m.p2_v,
-            force_v=m.force_v,
-            io_read_s=be.last_read_s,
-        )
-        if shaper.observe(m.position_mm) and self.reference_origin_mm is None:
+        m, trip = read_row(self.backend, self.supervisor, self.clock, row, t)
+        if m is not None and shaper.observe(m.position_mm) and self.reference_origin_mm is None:
             result.start_position_mm = m.position_mm
-        return m, sup.check_measurement(m, t) or self._operator_trip(t)
+        return m, trip or self._operator_trip(t)
 
     def _hold_safe(self, row: dict[str, Any]) -> None:
         """An I/O miss: the outputs go to the safe balance, not the last command (a saturated command

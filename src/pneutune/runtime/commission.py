@@ -49,6 +49,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from pneutune.control import PAPER_KP
+from pneutune.loop.runner import new_row, read_row
 from pneutune.runtime.backends import Backend, BackendIOError, LifecycleState
 from pneutune.runtime.clock import Clock, DeadlineScheduler
 from pneutune.runtime.log import RunLogger
@@ -277,38 +278,12 @@ class Commissioner:
         tick = self.sched.wait()
         t = tick.deadline_s - self._t0
         self._last_t = t
-        row: dict[str, Any] = {
-            "time_s": t,
-            "wake_time_s": tick.wake_s - self._t0,
-            "wake_latency_s": tick.wake_latency_s,
-            "period_error_s": tick.period_error_s,
-            "armed": True,
-            "safe_balance_kpa": sup.safe_balance_kpa,
-            "trip_reason": "",
-        }
-        trip = None
-        try:
-            m = be.read()
-            sup.io_ok(self.clock.now(), "read")
-            row.update(
-                position_mm=m.position_mm,
-                p1_kpa=m.p1_kpa,
-                p2_kpa=m.p2_kpa,
-                force_n=m.force_n,
-                position_v=m.position_v,
-                p1_v=m.p1_v,
-                p2_v=m.p2_v,
-                force_v=m.force_v,
-                io_read_s=be.last_read_s,
-            )
-            trip = sup.check_measurement(m, t)
-        except BackendIOError as exc:
-            row["io_read_s"] = be.last_read_s
-            trip = sup.io_failed(exc, self.clock.now(), t, "read")
-            if trip is None:
-                be.safe_state()
-                v1, v2 = be.safe_volts
-                row["supervisor_state"] = "io-miss"
+        row = new_row(tick, self._t0, armed=True, safe_balance_kpa=sup.safe_balance_kpa)
+        m, trip = read_row(be, sup, self.clock, row, t)
+        if m is None and trip is None:  # an I/O miss the watchdog still tolerates
+            be.safe_state()
+            v1, v2 = be.safe_volts
+            row["supervisor_state"] = "io-miss"
         if trip is None and law is not None and row.get("supervisor_state") != "io-miss":
             v1, v2, u_prime, reference, balance = law(row)
         if trip is None:

@@ -36,37 +36,14 @@ from typing import Any
 
 import typer
 
+from pneutune.runtime.log import LOG_COLUMNS, TEXT_COLUMNS
+
 #: Supervisor states as they travel (index) and as the page shows them.
 STATES = ("ok", "io-miss", "tripped", "stopped")
 _STATE_CODE = {s: float(i) for i, s in enumerate(STATES)}
 
 #: The numeric columns of a run's view: the log's numbers plus what the page needs beside them.
-RUN_COLUMNS = (
-    "time_s",
-    "reference_mm",
-    "position_mm",
-    "p1_kpa",
-    "p2_kpa",
-    "force_n",
-    "u_prime_kpa",
-    "u1_volts",
-    "u2_volts",
-    "a1",
-    "b2",
-    "balance_kpa",
-    "position_v",
-    "p1_v",
-    "p2_v",
-    "force_v",
-    "wake_time_s",
-    "wake_latency_s",
-    "period_error_s",
-    "compute_time_s",
-    "io_read_s",
-    "io_write_s",
-    "overruns",
-    "armed",
-    "safe_balance_kpa",
+RUN_COLUMNS = tuple(c for c in LOG_COLUMNS if c not in TEXT_COLUMNS) + (
     "state",  # supervisor state (index into STATES)
     "io_misses",  # failed exchanges so far (the supervisor's count)
     "true_balance_kpa",  # the twin's true balance (sim backend), NaN on hardware
