@@ -26,6 +26,7 @@ import typer
 from pneutune.control import PAPER_KP
 from pneutune.names import ControllerKind, Cylinder
 from pneutune.reference import REFERENCE_HELP
+from pneutune.runtime.cli_options import BACKEND_OPTION, CONFIG_OPTION, REALTIME_OPTION, SEED_OPTION
 from pneutune.runtime.live import LiveLine, field
 
 #: Exit code of a run stopped by the supervisor.
@@ -80,11 +81,7 @@ def run_cmd(
         metavar="NAME",
         help="p | pole-placement | self-tuning | self-tuning-paper (aliases: proportional, pp, str, paper).",
     ),
-    backend: str = typer.Option(
-        "sim",
-        "--backend",
-        help="sim (the twin in-process) or modbus://HOST:PORT (a LabJack T7 or `pneutune rig-server`).",
-    ),
+    backend: str = BACKEND_OPTION,
     reference: str = typer.Option("step:10", "--reference", metavar="SPEC", help=REFERENCE_HELP),
     duration: float = typer.Option(20.0, "--duration", help="Run length (s)."),
     log: str = typer.Option(
@@ -102,7 +99,7 @@ def run_cmd(
         help="Cylinder preset: sample time, stroke, supply, nominal balance "
         "(the rig table of --config overrides them).",
     ),
-    config: Path | None = typer.Option(None, "--config", help="Rig TOML merged over the default (docs/runtime.md)."),
+    config: Path | None = CONFIG_OPTION,
     model: Path | None = typer.Option(
         None,
         "--model",
@@ -110,9 +107,7 @@ def run_cmd(
         "Default: the paper's model, eqs. (5)-(6), with the preset's balance.",
     ),
     kp: float = typer.Option(PAPER_KP, "--kp", help="P control gain (kPa/mm); the paper's 2.5 by default."),
-    realtime: bool = typer.Option(
-        True, "--realtime/--fast", help="sim: paced in real time (default) or as fast as possible."
-    ),
+    realtime: bool = REALTIME_OPTION,
     fault: list[str] = typer.Option(
         [],
         "--fault",
@@ -120,7 +115,7 @@ def run_cmd(
         help="sim: inject a fault KIND:SENSOR@T (nan, stuck, wire-break; supply-loss@T takes no sensor), "
         "e.g. nan:p1@5. Repeatable.",
     ),
-    seed: int = typer.Option(0, "--seed", min=0, help="sim: seed of the twin's sensor noise (>= 0)."),
+    seed: int = SEED_OPTION,
     overrun_policy: Policy | None = typer.Option(
         None, "--overrun-policy", help="skip | warn | trip (default from the rig TOML: warn)."
     ),

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import typer
 
 from pneutune.names import Cylinder
+from pneutune.runtime.cli_options import BACKEND_OPTION, CONFIG_OPTION, REALTIME_OPTION, SEED_OPTION
 from pneutune.runtime.live import LiveLine, field
 
 if TYPE_CHECKING:
@@ -52,11 +53,7 @@ class _Progress(LiveLine):
 
 
 def commission_cmd(
-    backend: str = typer.Option(
-        "sim",
-        "--backend",
-        help="sim (the twin in-process) or modbus://HOST:PORT (a LabJack T7 or `pneutune rig-server`).",
-    ),
+    backend: str = BACKEND_OPTION,
     out: str = typer.Option(
         "session.json", "--out", metavar="JSON", help="The session file written when commissioning finishes."
     ),
@@ -72,7 +69,7 @@ def commission_cmd(
         help="Cylinder preset: sample time, stroke, supply (the rig table of --config overrides them). "
         "Its load and balance are not used.",
     ),
-    config: Path | None = typer.Option(None, "--config", help="Rig TOML merged over the default (docs/runtime.md)."),
+    config: Path | None = CONFIG_OPTION,
     log: str | None = typer.Option(
         None,
         "--log",
@@ -80,9 +77,7 @@ def commission_cmd(
         help="Every sample of the commissioning (CSV + .json sidecar); "
         "default: the --out name with .log.csv (session.log.csv).",
     ),
-    realtime: bool = typer.Option(
-        True, "--realtime/--fast", help="sim: paced in real time (default) or as fast as possible."
-    ),
+    realtime: bool = REALTIME_OPTION,
     fault: list[str] = typer.Option(
         [],
         "--fault",
@@ -96,7 +91,7 @@ def commission_cmd(
     supply_kpa: float | None = typer.Option(
         None, "--supply-kpa", help="sim: the twin's true supply (kPa gauge); default the preset's (or the TOML's)."
     ),
-    seed: int = typer.Option(0, "--seed", min=0, help="sim: seed of the twin's sensor noise (>= 0)."),
+    seed: int = SEED_OPTION,
     quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
 ) -> None:
     """Commission a rig: movement test, balance search, identification travel, session file.
