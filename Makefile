@@ -41,7 +41,7 @@ reproduce: venv embedded
 # controller_step_c.py, the C core's line.
 bench: venv embedded
 	$(BIN)/pip install --quiet -e '.[test,control,bench]'
-	for b in rig_speed controller_step loop_timing reproduce_time sweep_scaling fmu_speed; do \
+	for b in rig_speed closed_loop controller_step loop_timing reproduce_time sweep_scaling fmu_speed; do \
 	    echo "== benchmarks/$$b.py"; $(BIN)/python benchmarks/$$b.py || exit 1; done
 
 clean:
