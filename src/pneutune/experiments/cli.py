@@ -188,7 +188,7 @@ def identify(
         )
     )
     typer.echo(f"a1           {m.a1:.4f}")
-    typer.echo(f"b2           {m.b2:.5f} mm/kPa")
+    typer.echo(f"b2           {m.b2:.5f} mm/kPa/sample²")
     typer.echo(f"balance      {m.balance_kpa:.2f} kPa")
     typer.echo(f"residual std {m.residual_std:.4g} mm/sample")
     typer.echo(f"A(z^-1)      {_poly(m.A, 4)}")

@@ -89,7 +89,7 @@ def run(ctx: Context) -> ExperimentResult:
     )
     verdict = (
         f"overshoot {m['overshoot_pct']:.0f} % up / {m['overshoot_pct_down']:.0f} % down, rise time "
-        f"{m['rise_time_s']:.2f} s up; identified a1 = {model.a1:.3f}, b2 = {model.b2:.4f} mm/kPa, balance "
+        f"{m['rise_time_s']:.2f} s up; identified a1 = {model.a1:.3f}, b2 = {model.b2:.4f} mm/kPa/sample², balance "
         f"{model.balance_kpa:.1f} kPa (true {bal_true:.1f}) at Ts = {params.sample_time * 1e3:.0f} ms."
     )
     return ExperimentResult(

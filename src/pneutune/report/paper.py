@@ -54,8 +54,8 @@ PAPER_ROWS: dict[str, list[Row]] = {
         ),
         (
             "identified B(z⁻¹) = b2 z⁻²",
-            "b2 = 0.0591 mm/kPa (eq. 6)",
-            lambda m: f"b2 = {_num(m, 'identified', 'b2', '.4f', 'mm/kPa')}",
+            "b2 = 0.0591 mm/kPa/sample² (eq. 6)",
+            lambda m: f"b2 = {_num(m, 'identified', 'b2', '.4f', 'mm/kPa/sample²')}",
         ),
     ],
     "fig07": [
