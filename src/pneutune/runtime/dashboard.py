@@ -34,8 +34,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import typer
-
 from pneutune.runtime.log import LOG_COLUMNS, TEXT_COLUMNS
 
 #: Supervisor states as they travel (index) and as the page shows them.
@@ -535,29 +533,3 @@ def _params_dict(params) -> dict:
         return dataclasses.asdict(params)
     except TypeError:
         return {}
-
-
-def dashboard_cmd(
-    log: str = typer.Argument(
-        ..., metavar="LOG.csv", help="A run log of `pneutune run` (its .json sidecar beside it is shown too)."
-    ),
-    host: str = typer.Option("127.0.0.1", "--host", help="Address to bind (loopback by default)."),
-    port: int = typer.Option(8050, "--port", help="TCP port (0 = any free port; the ready line says which)."),
-    duration: float | None = typer.Option(
-        None, "--duration", help="Stop serving after this many seconds (default: until Ctrl-C)."
-    ),
-) -> None:
-    """Replay a logged run in the browser: the live page with a time slider (docs/dashboard.md)."""
-    from pathlib import Path
-
-    from pneutune.runtime.dashboard_server import serve_replay
-    from pneutune.validate import nonempty_path, number
-
-    path = Path(nonempty_path("LOG", log))
-    if not path.is_file():
-        raise ValueError(f"LOG {str(path)!r}: no such file")
-    if not (0 <= port <= 65535):
-        raise ValueError(f"--port must be in 0..65535, got {port}")
-    if duration is not None:
-        number("--duration", duration, gt=0.0, unit="s")
-    serve_replay(path, host, port, duration_s=duration)
