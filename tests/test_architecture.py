@@ -88,3 +88,31 @@ def test_the_graph_is_read():
     g = import_graph()
     assert {"control", "rig", "ident"} <= g["experiments"] and "control" in g["runtime"]
     assert "loop" in g["simulation"] and "loop" in g["runtime"]
+
+
+def module_graph() -> dict[str, set[str]]:
+    """module -> the pneutune modules it imports (every import statement; ``from pkg import sub`` counts as
+    importing ``pkg.sub`` when every name it takes is a submodule)."""
+    mods = {}
+    for path in SRC.rglob("*.py"):
+        rel = path.relative_to(SRC.parent).with_suffix("")
+        mods[".".join(rel.parts).removesuffix(".__init__")] = path
+    graph: dict[str, set[str]] = {}
+    for mod, path in mods.items():
+        targets = graph.setdefault(mod, set())
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                subs = [f"{node.module}.{a.name}" for a in node.names if f"{node.module}.{a.name}" in mods]
+                names = subs if len(subs) == len(node.names) else [node.module, *subs]
+            targets.update(n for n in names if n in mods and n != mod)
+    return graph
+
+
+def test_no_two_modules_import_each_other():
+    """Inside a room too, the imports run one way (a circle of files is a knot a reader must hold at once)."""
+    g = module_graph()
+    assert "pneutune.loop" in g["pneutune.simulation"] and "pneutune.loop.runner" in g["pneutune.runtime.commission"]
+    assert _cycle(g) is None, " -> ".join(_cycle(g))
