@@ -151,14 +151,14 @@ class Backend:
         return True
 
     def _checked_volts(self, v1: float, v2: float) -> tuple[float, float]:
+        """Both commands finite (ValueError naming the first that is not), clipped to the DAC's range."""
+        v1, v2 = float(v1), float(v2)
+        if not math.isfinite(v1):
+            raise ValueError(f"u1_volts must be finite, got {v1!r}")
+        if not math.isfinite(v2):
+            raise ValueError(f"u2_volts must be finite, got {v2!r}")
         lo, hi = self.dac_range_v
-        out = []
-        for name, v in (("u1_volts", v1), ("u2_volts", v2)):
-            v = float(v)
-            if not math.isfinite(v):
-                raise ValueError(f"{name} must be finite, got {v!r}")
-            out.append(min(hi, max(lo, v)))  # the DAC cannot go further anyway
-        return out[0], out[1]
+        return min(hi, max(lo, v1)), min(hi, max(lo, v2))  # the DAC cannot go further anyway
 
     # ------------------------------------------------------------------ hooks
 

@@ -576,15 +576,15 @@ class Runner:
         if sup.lifting_off:  # the stop holds the load: its samples say nothing of the plant
             self._mark_gap()
         u = self.valve_map.clip(self.controller.step(r, m.position_mm))
-        row.update(reference_mm=r, u_prime_kpa=u)
+        row["reference_mm"], row["u_prime_kpa"] = r, u
         rejected = getattr(self.controller, "rejected_designs", None)
         if rejected is not None:
             row["rejected_designs"] = rejected
         est = getattr(self.controller, "estimate", None)
         if est is None:
             return u, None
-        a1, b2, bal = (float(x) for x in est)
-        row.update(a1=a1, b2=b2, balance_kpa=bal)
+        a1, b2, bal = float(est[0]), float(est[1]), float(est[2])
+        row["a1"], row["b2"], row["balance_kpa"] = a1, b2, bal
         return u, sup.check_estimate(a1, b2, bal, t)
 
     def _write(self, u: float, t: float, row: dict[str, Any]) -> Trip | None:
