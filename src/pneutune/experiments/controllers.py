@@ -1,12 +1,14 @@
 """Beyond the paper (issue 9, part 4): every controller on the same plants, against the physical limit.
 
-Controllers (each built fresh for each run, from what a user would know):
-- ``default``: the default self-tuner, `SelfTuningController(sample_time_s=Ts, limits_kpa=...)`,
-  from no knowledge of the plant (told ``delay_samples=1`` on the delayed plant only);
-- ``paper``: the paper's self-tuner as published, `SelfTuningController.paper()`;
-- ``pid``: the PID commissioned once on a twin of the plant (`commission_fixed(kind="pid")`);
-- ``pole_placement``: fixed pole placement commissioned the same way;
-- ``p``: P control, Kp = 2.5 kPa/mm, told the plant's true balance (Fig. 5).
+Controllers (each built fresh for each run, from what a user would know, by
+`pneutune.factory.build_controller`; the study's keys are its labels, `FACTORY_NAMES` maps them
+to the factory's names):
+- ``default`` (factory ``self-tuning``): the default self-tuner, from no knowledge of the plant
+  (told ``delay_samples=1`` on the delayed plant only);
+- ``paper`` (``self-tuning-paper``): the paper's self-tuner as published, `SelfTuningController.paper()`;
+- ``pid`` (``pid``): the PID commissioned once on a twin of the plant (`commission_fixed(kind="pid")`);
+- ``pole_placement`` (``pole-placement-commissioned``): fixed pole placement commissioned the same way;
+- ``p`` (``p``): P control, Kp = 2.5 kPa/mm, told the plant's true balance (Fig. 5).
 
 Plants: nominal Airpel; Airpel with 9 kg and 2 kg loads; Airpel at 5 bar supply; the lip
 seal; the nominal Airpel with one extra sample of transport delay (the baselines are
@@ -30,11 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from pneutune.control import PAPER_KP, ProportionalController, SelfTuningController, ValveMap
+from pneutune.control import ValveMap
 from pneutune.experiments.base import Context, ExperimentResult
-from pneutune.experiments.baselines import commission_fixed
 from pneutune.experiments.minimum_time import rise_time_bound_s
 from pneutune.experiments.runs import simulate_run
+from pneutune.factory import CONTROLLERS as FACTORY_CONTROLLERS
+from pneutune.factory import build_controller
 from pneutune.metrics import SPECS, Spec, classify, compute_metrics
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
@@ -46,7 +49,19 @@ CLAIM = (
     "placement, P) or better."
 )
 
-CONTROLLERS = ("default", "paper", "pid", "pole_placement", "p")
+#: The study's key of each controller (its label in metrics.json, the report and the tests: these
+#: keys stay) -> the name of `pneutune.factory.CONTROLLERS` it is built by.  Beware the study's
+#: ``pole_placement``: it is the factory's ``pole-placement-commissioned`` (observer pole, designed
+#: on a commissioning fit), not the factory alias ``pole_placement`` = ``pole-placement`` (Fig. 7's
+#: design on the identified model).
+FACTORY_NAMES = {
+    "default": "self-tuning",
+    "paper": "self-tuning-paper",
+    "pid": "pid",
+    "pole_placement": "pole-placement-commissioned",
+    "p": "p",
+}
+CONTROLLERS = tuple(FACTORY_NAMES)
 BASELINES = ("pid", "pole_placement", "p")
 LABELS = {
     "default": "self-tuning (default)",
@@ -106,21 +121,21 @@ def plants(quick: bool) -> list[Plant]:
 
 
 def build(name: str, plant: Plant, vm: ValveMap, seed: int):
-    """A fresh controller `name` for `plant` (the baselines commissioned on its undelayed, unchanged twin)."""
-    p = plant.params
+    """A fresh controller `name` (a study key) for `plant`, by `build_controller(FACTORY_NAMES[name], ...)`.
+
+    Only the default self-tuner is told the plant's extra delay; the controllers that identify a
+    model (the baselines) are commissioned on the undelayed, unchanged twin with the run's `seed`.
+    """
+    try:
+        factory_name = FACTORY_NAMES[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}") from None
+    kwargs: dict[str, Any] = {}
     if name == "default":
-        return SelfTuningController(
-            sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, delay_samples=plant.delay_samples
-        )
-    if name == "paper":
-        return SelfTuningController.paper(limits_kpa=vm.limits_kpa)
-    if name == "pid":
-        return commission_fixed(p, vm, kind="pid", seed=seed)
-    if name == "pole_placement":
-        return commission_fixed(p, vm, kind="pole-placement", seed=seed)
-    if name == "p":
-        return ProportionalController(PAPER_KP, balance_kpa=p.nominal_balance_kpa, limits_kpa=vm.limits_kpa)
-    raise ValueError(f"unknown controller {name!r}")
+        kwargs["delay_samples"] = plant.delay_samples
+    if FACTORY_CONTROLLERS[factory_name].identifies:
+        kwargs["seed"] = seed
+    return build_controller(factory_name, plant.params, vm, **kwargs)
 
 
 def run_one(plant: Plant, name: str, amp: float, duration_s: float, seed: int):

@@ -13,10 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pneutune.control import SelfTuningController
 from pneutune.experiments.base import Context, ExperimentResult
-from pneutune.experiments.fig05 import true_balance_kpa
 from pneutune.experiments.runs import IDENT_EXCITATION, commission, poor_initial_str, simulate_run
+from pneutune.factory import build_controller
 from pneutune.ident import fit_integrating_model
 from pneutune.metrics import STOP_BAND_MM, compute_metrics
 from pneutune.reference import Reference
@@ -74,11 +73,11 @@ def run(ctx: Context) -> ExperimentResult:
     amp, freq, _ = IDENT_EXCITATION["airpel"]
     duration = 24.0 if ctx.quick else 40.0
     ref = Reference("square", amp, freq)
-    bal_true = true_balance_kpa(params, ctx.seed)
+    bal_true = params.nominal_balance_kpa  # the twin's true balance, M g / A1
     ctrl = poor_initial_str(vm)
     guess = ctrl.estimate
     trace = simulate_run(params, ctrl, vm, ref, duration, seed=ctx.seed)
-    default = SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa)
+    default = build_controller("self-tuning", params, vm)
     trace_d = simulate_run(params, default, vm, ref, duration, seed=ctx.seed)
     t = trace["time_s"]
     conv = converged_after_s(t, trace["balance_kpa"], bal_true)

@@ -162,6 +162,9 @@ def poor_initial_str(vm: ValveMap, **kwargs):
     """The self-tuning controller of Figs. 9-12, started from `POOR_GUESS` (kwargs go to the constructor)."""
     from pneutune.control import SelfTuningController
 
+    # By hand, not `build_controller("self-tuning-paper", ...)`: the table has no entry for a poor
+    # initial guess, and its builders want the plant's RigParams, which the callers (fig09_12,
+    # design_margin) do not pass.
     a1, b2, bal = POOR_GUESS
     return SelfTuningController.paper(limits_kpa=vm.limits_kpa, a1_0=a1, b2_0=b2, balance0_kpa=bal, **kwargs)
 
@@ -171,6 +174,8 @@ def session_str(vm: ValveMap, sample_time_s: float, *, paper: bool = False):
     (or, with `paper`, the paper's algorithm as published)."""
     from pneutune.control import SelfTuningController
 
+    # By hand, not `build_controller("self-tuning[-paper]", ...)` (which builds the same): that wants
+    # the plant's RigParams, and the caller (session_change) passes only the sample time.
     if paper:
         return SelfTuningController.paper(limits_kpa=vm.limits_kpa)
     return SelfTuningController(sample_time_s=sample_time_s, limits_kpa=vm.limits_kpa)
