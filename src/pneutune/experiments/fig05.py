@@ -30,15 +30,6 @@ def square_steps(name: str) -> tuple[float, float]:
     return STEP_DELAY_S, 0.5 / freq
 
 
-def true_balance_kpa(params, seed: int = 0) -> float:
-    """The twin's exact balance (kPa) at mid-stroke."""
-    from pneutune.rig import Rig
-
-    rig = Rig(params, seed=seed)
-    rig.reset(position_mm=params.mid_stroke_mm)
-    return float(rig.balance_kpa)
-
-
 class UpDownMetrics(TypedDict):
     """`updown_metrics`: the first upward step and the downward step after it."""
 
@@ -73,7 +64,7 @@ def run(ctx: Context) -> ExperimentResult:
     params, model, trace = c.params, c.model, c.trace
     t_up, half = square_steps("airpel")
     m = updown_metrics(trace, t_up, half)
-    bal_true = true_balance_kpa(params, ctx.seed)
+    bal_true = params.nominal_balance_kpa  # the twin's true balance, M g / A1
     ident = {
         "a1": model.a1,
         "b2": model.b2,
