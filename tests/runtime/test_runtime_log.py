@@ -23,11 +23,13 @@ SHARED = (
     "a1",
     "b2",
     "balance_kpa",
+    "rejected_designs",
 )
 
 
 def test_trace_columns_share_names_with_simulation():
     assert set(SHARED) <= set(TRACE_COLUMNS)
+    assert SHARED == tuple(c for c in TRACE_COLUMNS if not c.startswith("true_"))  # all a rig can measure
     assert LOG_COLUMNS[: len(SHARED)] == SHARED
     for extra in ("period_error_s", "compute_time_s", "supervisor_state", "trip_reason"):
         assert extra in LOG_COLUMNS

@@ -115,3 +115,65 @@ def test_reference_is_kept_inside_the_soft_limits():
     margin = setup.config.supervisor.reference_margin_mm + 1.0  # inside the 1 mm soft limit
     assert rows[0]["reference_mm"] == pytest.approx(AIRPEL.stroke_mm - margin)
     assert np.isfinite([r["u_prime_kpa"] for r in rows]).all() and BAL > 0 and VM.p_eq_kpa > 0
+
+
+class _NaNAfter:
+    """A controller that goes wrong: P control, then NaN from sample `k` on."""
+
+    def __init__(self, inner, k: int):
+        self.inner, self.k, self.n = inner, k, 0
+
+    def step(self, reference_mm, position_mm):
+        self.n += 1
+        return float("nan") if self.n > self.k else self.inner.step(reference_mm, position_mm)
+
+
+def test_a_nan_command_trips_instead_of_going_full_down(tmp_path):
+    """Clipped, a NaN would be the valve span's minimum (the load dropped onto its stop) with no trip."""
+    setup = prepare_run(
+        controller="p", reference="step:2", duration_s=2.0, clock=FakeClock(), log_path=tmp_path / "n.csv"
+    )
+    setup.runner.controller = _NaNAfter(setup.runner.controller, 10)
+    res = setup.runner.run()
+    assert res.trip is not None and res.trip.check == "command" and "not a finite number" in res.trip.reason
+    d = read_log(tmp_path / "n.csv")
+    assert len(d["time_s"]) == 11 and d["supervisor_state"][-1] == "tripped"
+    assert d["u_prime_kpa"][-1] == setup.supervisor.safe_balance_kpa and res.safe_state_written
+    assert np.isfinite(d["u_prime_kpa"]).all()
+
+
+def test_a_nan_reference_trips_before_the_controller_sees_it():
+    setup = prepare_run(controller="self-tuning", reference="step:2", duration_s=2.0, clock=FakeClock())
+    setup.runner.reference = lambda t: float("nan") if t > 0.3 else 0.0
+    res = setup.runner.run()
+    assert res.trip is not None and res.trip.check == "command" and "reference nan mm" in res.trip.reason
+
+
+class _RefusingCommands(SimBackend):
+    """The twin whose DAC takes the safe voltages but refuses every other command after `ok` writes."""
+
+    def __init__(self, *a, ok: int = 20, **kw):
+        super().__init__(*a, **kw)
+        self.ok, self.writes = ok, 0
+
+    def _write(self, v1, v2):
+        self.writes += 1
+        if self.writes > self.ok and (v1, v2) != self.safe_volts:
+            raise BackendIOError("DAC write failed: refused")
+        super()._write(v1, v2)
+
+
+def test_a_missed_write_drives_the_safe_state_and_logs_it(tmp_path):
+    """As after a missed read: the safe balance goes out, the row says so, and the misses in a row still trip."""
+    setup = prepare_run(
+        controller="p", reference="step:3", duration_s=5.0, clock=FakeClock(), log_path=tmp_path / "m.csv"
+    )
+    be = setup.backend
+    setup.runner.backend = _RefusingCommands(be.params, be.config, be.safe_volts, ok=20)
+    res = setup.runner.run()
+    assert res.trip is not None and "failed in a row" in res.trip.reason  # the safe writes do not reset the count
+    d = read_log(tmp_path / "m.csv")
+    miss = d["supervisor_state"] == "io-miss"
+    assert miss.sum() == setup.config.supervisor.max_write_failures - 1
+    assert (d["u_prime_kpa"][miss] == d["safe_balance_kpa"][miss]).all()
+    assert (d["u1_volts"][miss] == setup.runner.backend.safe_volts[0]).all()

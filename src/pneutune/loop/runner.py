@@ -42,8 +42,8 @@ from pneutune.measurement import Measurement
 class Trip:
     """Why a run stopped: the check that failed, a one-line reason, when (s since start)."""
 
-    #: watchdog | sensor-nan | sensor-range | sensor-stuck | stroke | pressure | supply | estimator | overrun |
-    #: interrupt | operator-stop
+    #: watchdog | sensor-nan | sensor-range | sensor-stuck | stroke | pressure | supply | command | estimator |
+    #: overrun | interrupt | operator-stop
     check: str
     reason: str  #: human-readable, one line, with the numbers
     time_s: float  #: run time of the sample that tripped (s)
@@ -127,6 +127,12 @@ class LoopSupervisor(Protocol):
     def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:  # pragma: no cover - protocol
         """The per-sample checks on a reading."""
 
+    def check_reference(self, reference_mm: float, time_s: float) -> Trip | None:  # pragma: no cover - protocol
+        """The reference the controller is about to get."""
+
+    def check_command(self, u_prime_kpa: float, time_s: float) -> Trip | None:  # pragma: no cover - protocol
+        """The controller's command, before clipping."""
+
     def check_estimate(
         self, a1: float, b2: float, balance_kpa: float, time_s: float
     ) -> Trip | None:  # pragma: no cover - protocol
@@ -188,6 +194,14 @@ class Unsupervised:
 
     def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:
         """No check."""
+        return None
+
+    def check_reference(self, reference_mm: float, time_s: float) -> Trip | None:
+        """No check (a non-finite reference is the controller's to refuse)."""
+        return None
+
+    def check_command(self, u_prime_kpa: float, time_s: float) -> Trip | None:
+        """No check (the valve map clips what the controller returns)."""
         return None
 
     def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
@@ -268,7 +282,10 @@ class _ReferenceShaper:
 
     def __call__(self, t: float, lifting_off: bool, period_s: float) -> float:
         """The reference (mm) for run time `t` (s)."""
-        r = min(self.hi, max(self.lo, self.origin_mm + self.reference(t)))
+        r = self.origin_mm + self.reference(t)
+        if not math.isfinite(r):  # left as it is for the supervisor: clamping would turn a NaN into a limit
+            return r
+        r = min(self.hi, max(self.lo, r))
         if self.ramp_mm is None:  # first reading: a load on an end stop lifts off along a ramp
             self.ramp_mm = self.first_mm if lifting_off else math.inf
         if math.isfinite(self.ramp_mm):  # ...at the lift-off rate until it meets the reference
@@ -573,10 +590,18 @@ class Runner:
         """Step 4: the reference, the controller's command clipped to the valve span, the estimator's sanity."""
         sup = self.supervisor
         r = shaper(t, sup.lifting_off, self.scheduler.period_s)
+        row["reference_mm"] = r
+        trip = sup.check_reference(r, t)
+        if trip is not None:
+            return math.nan, trip
         if sup.lifting_off:  # the stop holds the load: its samples say nothing of the plant
             self._mark_gap()
-        u = self.valve_map.clip(self.controller.step(r, m.position_mm))
-        row["reference_mm"], row["u_prime_kpa"] = r, u
+        u_raw = self.controller.step(r, m.position_mm)
+        trip = sup.check_command(u_raw, t)
+        if trip is not None:
+            return math.nan, trip
+        u = self.valve_map.clip(u_raw)
+        row["u_prime_kpa"] = u
         rejected = getattr(self.controller, "rejected_designs", None)
         if rejected is not None:
             row["rejected_designs"] = rejected
@@ -602,12 +627,24 @@ class Runner:
                 row["io_write_s"] = be.last_write_s
                 trip = sup.io_failed(exc, clock.now(), t, "write")
                 if trip is None:
-                    row["supervisor_state"] = "io-miss"
-                    self._mark_gap()  # the command it computed never reached the valves
+                    self._missed_write(row)
         if trip is None:
             self._follow_safe_balance()
             row["safe_balance_kpa"] = sup.safe_balance_kpa
         return trip
+
+    def _missed_write(self, row: dict[str, Any]) -> None:
+        """A write the watchdog still tolerates: the outputs go to the safe balance, as after a missed read, and
+        the row logs what reached them — the safe command, or NaN when that write failed too (not known). The
+        safe write does not count as an accepted write: command writes failing in a row still trip."""
+        be = self.backend
+        if be.safe_state():
+            v1, v2 = be.safe_volts
+            row.update(u_prime_kpa=self.supervisor.safe_balance_kpa, u1_volts=v1, u2_volts=v2)
+        else:
+            row.update(u_prime_kpa=math.nan, u1_volts=math.nan, u2_volts=math.nan)
+        row["supervisor_state"] = "io-miss"
+        self._mark_gap()  # the command it computed never reached the valves
 
     def _follow_safe_balance(self) -> None:
         """The safe voltages follow the supervisor's balance (recomputed only when it moved)."""

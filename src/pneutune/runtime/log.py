@@ -2,7 +2,8 @@
 
 The CSV's first columns are the trace columns of `pneutune.simulation.TRACE_COLUMNS`
 that a rig can measure (`time_s, reference_mm, position_mm, p1_kpa, p2_kpa, force_n,
-u_prime_kpa, u1_volts, u2_volts, a1, b2, balance_kpa`), so `pneutune identify` and every
+u_prime_kpa, u1_volts, u2_volts, a1, b2, balance_kpa, rejected_designs`: all but the twin's
+`true_*`), so `pneutune identify` and every
 reader of simulated runs read a hardware run unchanged; the runtime's own columns follow
 (`LOG_COLUMNS`).  Each row is written and flushed to the operating system before the
 next sample starts, so a crash or a kill of the process loses no sample before it
@@ -40,6 +41,7 @@ TRACE_PART = (
     "a1",  # estimate of a1 (self-tuning only, else NaN)
     "b2",  # estimate of b2 (mm/kPa/sample^2)
     "balance_kpa",  # estimate of the balance (kPa)
+    "rejected_designs",  # redesigns the self-tuner refused so far (cumulative; NaN for a fixed controller)
 )
 #: The runtime's own columns, after the trace part.
 RUNTIME_PART = (

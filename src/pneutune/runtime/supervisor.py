@@ -20,7 +20,9 @@ the order they run each sample (thresholds from `SupervisorConfig`, docs/runtime
    command, so a mean chamber pressure (p1 + p2/rod_gain)/2 below
    ``supply_check_fraction`` x Peq means the supply is gone (on the twin it falls from
    Peq to under half of it within one sample of the loss).
-4. Estimator sanity (self-tuning): b2 > 0, |a1| < 1, balance inside the valve span.
+4. The reference the controller is given and the command it returns are finite numbers (a NaN
+   command would otherwise be clipped to a full-down command with no trip); estimator sanity
+   (self-tuning): b2 > 0, |a1| < 1, balance inside the valve span.
 
 The first failing check trips: the supervisor latches a `Trip` (its reason, check
 name and time) and stays tripped.  The safe state holds "the last validated balance":
@@ -289,7 +291,19 @@ class Supervisor:
         """True while a load that started on an end stop has not yet been inside the soft limits."""
         return self.liftoff == "stop"
 
-    # ------------------------------------------------------------------ estimator checks
+    # ------------------------------------------------------------------ command and estimator checks
+
+    def check_reference(self, reference_mm: float, time_s: float) -> Trip | None:
+        """The reference must be a finite number (a NaN would reach the controller, or the lower soft limit)."""
+        if math.isfinite(reference_mm):
+            return None
+        return self._trip("command", f"reference {reference_mm!r} mm is not a finite number", time_s)
+
+    def check_command(self, u_prime_kpa: float, time_s: float) -> Trip | None:
+        """The controller's command u' (before clipping) must be a finite number."""
+        if math.isfinite(u_prime_kpa):
+            return None
+        return self._trip("command", f"controller command u' = {u_prime_kpa!r} kPa is not a finite number", time_s)
 
     def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
         """Estimator sanity: b2 > 0, |a1| < 1, balance inside the valve span; a sane one may become the safe balance."""
