@@ -7,15 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from _c_core import require_library
 from pneutune import factory
 from pneutune.control import PAPER_POLES, PolePlacementController, SelfTuningController, ValveMap
-from pneutune.embedded import available
 from pneutune.factory import commissioning
 from pneutune.ident import IntegratingModel
 from pneutune.names import ControllerKind
 from pneutune.rig import AIRPEL, LIP_SEAL, preset
-
-needs_c = pytest.mark.skipif(not available(), reason="the C core is not built (make -C embedded all)")
 
 
 def test_every_cli_name_is_a_table_name():
@@ -111,9 +109,9 @@ def test_the_runtime_builds_through_the_factory(monkeypatch):
     assert isinstance(ctrl, SelfTuningController) and ctrl.config.sample_time_s == 0.03 and "170.0 kPa" in desc
 
 
-@needs_c
 @pytest.mark.parametrize("kind", ["self-tuning", "self-tuning-paper"])
 def test_impl_c_builds_the_c_port_with_the_same_trace(kind):
+    require_library()
     from pneutune.embedded import CSelfTuningController
     from pneutune.experiments.runs import make_controller, simulate_run
     from pneutune.reference import parse_reference

@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
-import os
 import re
 import subprocess
 import sys
@@ -18,25 +17,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from _c_core import require_library
 from pneutune.control import SelfTuningConfig, SelfTuningController
 from pneutune.control import _kernels as K
-from pneutune.embedded import CONFIG_TO_C, CSelfTuningController, LibraryNotBuilt, _ffi, available, pack_config
+from pneutune.embedded import CONFIG_TO_C, CSelfTuningController, LibraryNotBuilt, _ffi, pack_config
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def require_library(precision: str) -> None:
-    """Skip when the `precision` library is not built, except in CI (.ci/run sets PNEUTUNE_REQUIRE_C=1;
-    CI=true counts too), where a missing library is a failure: a skipped suite would pass silently."""
-    if available(precision):
-        return
-    why = f"the {precision} C core is not built: run `make -C embedded all` (make test does)"
-    if os.environ.get("PNEUTUNE_REQUIRE_C") == "1" or os.environ.get("CI", "").lower() in ("1", "true"):
-        pytest.fail(why + " — required here (PNEUTUNE_REQUIRE_C / CI)", pytrace=False)
-    pytest.skip(why, allow_module_level=True)
-
-
-require_library("double")
+require_library("double", module_level=True)
 
 
 def integrating_plant_loop(

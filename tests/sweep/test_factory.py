@@ -1,23 +1,19 @@
 """The controller name table: every entry builds a working controller for a sampled plant."""
 
-import os
 from dataclasses import replace
 
 import pytest
 
+from _c_core import require_library
 from pneutune import factory
 from pneutune.control import ValveMap
-from pneutune.embedded import available
 from pneutune.rig import AIRPEL, LIP_SEAL
 
 
 @pytest.mark.parametrize("name", sorted(factory.CONTROLLERS))
 def test_every_entry_builds_and_steps(name):
-    if name.endswith("-c") and not available():
-        why = "the C core is not built (make -C embedded all)"
-        if os.environ.get("PNEUTUNE_REQUIRE_C") == "1" or os.environ.get("CI", "").lower() in ("1", "true"):
-            pytest.fail(why + " — required here (PNEUTUNE_REQUIRE_C / CI)", pytrace=False)
-        pytest.skip(why)
+    if name.endswith("-c"):
+        require_library()
     params = replace(AIRPEL, mass_kg=6.0, supply_kpa=600.0)
     vm = ValveMap.for_rig(params, choked=False)
     ctrl = factory.build_controller(name, params, vm)
