@@ -100,4 +100,4 @@ def test_simulate_with_the_c_core_matches_python(tmp_path):
         assert r.returncode == 0, r.stderr
     assert out["python"].read_text() == out["c"].read_text()
     r = _cli("simulate", "--controller", "p", "--impl", "c", "--out", str(tmp_path / "x.csv"))
-    assert r.returncode == 2 and "self-tuning only" in r.stderr
+    assert r.returncode == 2 and "self-tuning and self-tuning-paper only" in r.stderr

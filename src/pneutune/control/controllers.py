@@ -64,6 +64,9 @@ from pneutune.control.valves import ValveMap
 PAPER_POLES = (0.4 + 0.1j, 0.4 - 0.1j)
 #: The paper's proportional gain (Fig. 5: "the smallest steady-state error and fastest response"), kPa/mm.
 PAPER_KP = 2.5
+#: The paper's identified model, eqs. (5)-(6): A = 1 - 1.75 z^-1 + 0.75 z^-2 = (1 - z^-1)(1 - 0.75 z^-1),
+#: B = 0.0591 z^-2: a1 and b2 (mm/kPa/sample^2) of eq. (11).
+PAPER_A1, PAPER_B2 = -0.75, 0.0591
 #: Default command limits (kPa): the paper's mapping with Peq = 202 kPa and a 7 bar supply, about +-404.
 DEFAULT_LIMITS_KPA = ValveMap(p_eq_kpa=202.0, supply_kpa=700.0).limits_kpa
 

@@ -134,7 +134,7 @@ def simulate(
     sample_count("--duration", duration, p0.sample_time, columns=len(TRACE_COLUMNS))
     check_reference(ref, stroke_mm=p0.stroke_mm, sample_time_s=p0.sample_time, start_mm=p0.mid_stroke_mm)
     if impl is Impl.c and controller not in (ControllerKind.self_tuning, ControllerKind.self_tuning_paper):
-        raise ValueError("--impl c is available for --controller self-tuning only")
+        raise ValueError("--impl c is available for --controller self-tuning and self-tuning-paper only")
     for flag, path in (("--out", out_path), ("--plot", plot_path)):
         if path is not None and not path.parent.exists():
             raise OSError(f"cannot write {flag} {path}: directory {path.parent} does not exist")

@@ -16,7 +16,7 @@ import math
 import re
 from collections.abc import Callable
 
-from pneutune.control import PAPER_KP
+from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP
 
 Metrics = dict[str, dict]
 
@@ -49,12 +49,12 @@ PAPER_ROWS: dict[str, list[Row]] = {
         ),
         (
             "identified A(z⁻¹) = 1 + (a1 − 1) z⁻¹ − a1 z⁻²",
-            "a1 = −0.75 (eq. 5: 1 − 1.75 z⁻¹ + 0.75 z⁻²)",
+            f"a1 = {PAPER_A1:g} (eq. 5: 1 − 1.75 z⁻¹ + 0.75 z⁻²)",
             lambda m: f"a1 = {_num(m, 'identified', 'a1', '.3f')}",
         ),
         (
             "identified B(z⁻¹) = b2 z⁻²",
-            "b2 = 0.0591 mm/kPa/sample² (eq. 6)",
+            f"b2 = {PAPER_B2:g} mm/kPa/sample² (eq. 6)",
             lambda m: f"b2 = {_num(m, 'identified', 'b2', '.4f', 'mm/kPa/sample²')}",
         ),
     ],
@@ -104,7 +104,7 @@ PAPER_ROWS: dict[str, list[Row]] = {
         ),
         (
             "final b2 (Fig. 11)",
-            "converges; batch value 0.0591 mm/kPa (eq. 6)",
+            f"converges; batch value {PAPER_B2:g} mm/kPa/sample² (eq. 6)",
             lambda m: f"{_num(m, 'fig10_12', 'b2_final', '.4f')} (batch {_num(m, 'identified', 'b2', '.4f')})",
         ),
         (

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pneutune.control import PAPER_KP, PAPER_POLES, ValveMap
+from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP, PAPER_POLES, ValveMap
 from pneutune.factory import CONTROLLER_ALIASES, canonical_controller
 from pneutune.factory import build_controller as factory_build
 from pneutune.ident import IntegratingModel
@@ -48,9 +48,6 @@ __all__ = [
     "prepare_run",
 ]
 
-#: The paper's identified model, eqs. (5)-(6):
-#: A = 1 - 1.75 z^-1 + 0.75 z^-2 = (1 - z^-1)(1 - 0.75 z^-1), B = 0.0591 z^-2.
-PAPER_A1, PAPER_B2 = -0.75, 0.0591
 #: The observer pole a session's fixed design adds when the paper's poles alone give an unstable controller
 #: polynomial F (a heavy load: 9 kg on the Airpel puts F's root at -1.04; with it at -0.54).
 SESSION_OBSERVER_POLE = 0.5
