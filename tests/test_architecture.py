@@ -64,6 +64,29 @@ def _cycle(graph):
     return None
 
 
+#: The rooms floor by floor, bottom first (ARCHITECTURE.md): a room imports only rooms on lower floors.
+FLOORS = [
+    {"pneutune", "_typing", "devices", "errors", "measurement", "names", "native", "reference"},
+    {"operating_point", "validate"},
+    {"rig", "control", "ident", "metrics"},
+    {"loop", "embedded", "report"},
+    {"simulation", "fmu"},
+    {"factory"},
+    {"runtime"},
+    {"experiments"},
+    {"sweep"},
+    {"cli"},
+]
+
+
+def test_every_room_imports_only_from_the_floors_below():
+    floor = {room: i for i, rooms in enumerate(FLOORS) for room in rooms}
+    graph = import_graph()
+    assert set(graph) <= set(floor), f"place these rooms on a floor: {sorted(set(graph) - set(floor))}"
+    wrong = {(a, b) for a, targets in graph.items() for b in targets if floor[b] >= floor[a]}
+    assert not wrong, f"imports that do not point down: {sorted(wrong)}"
+
+
 def test_the_rooms_import_one_way():
     assert _cycle(import_graph()) is None, " -> ".join(_cycle(import_graph()))
 
