@@ -103,7 +103,7 @@ def run_one(
         )
         m = compute_metrics(tr, settle_s=settle_s, stroke_mm=p.stroke_mm, true_balance_kpa=p.nominal_balance_kpa)
         hard, spec, reasons = classify(m, SPECS[d["cylinder"]])
-    except Exception as exc:  # a crash is a hard failure, and says why
+    except Exception as exc:  # noqa: BLE001 - a crash is a hard failure, and says why
         m, hard, spec, reasons = {}, True, True, [f"error: {type(exc).__name__}: {exc}"]
     return {
         **d,

@@ -76,7 +76,7 @@ def main() -> None:
         print(f"  Rig.step alone ({integ:<5}): {per * 1e6:6.1f} us per sample, real-time factor {ts / per:7.0f}x")
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "fmu"))
-    from _master import cosimulate  # noqa: E402
+    from _master import cosimulate
 
     from pneutune.experiments.runs import make_controller, simulate_run
     from pneutune.fmu import export_fmu

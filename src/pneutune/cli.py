@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, TypeError, OSError, KeyError) as exc:
         typer.echo(f"pneutune: {_one_line(exc)}", err=True)
         return 2
-    except Exception as exc:  # noqa: BLE001 - never a traceback for the user
+    except Exception as exc:  # never a traceback for the user
         if os.environ.get("PNEUTUNE_DEBUG"):
             raise
         typer.echo(

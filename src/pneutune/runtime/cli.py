@@ -196,7 +196,7 @@ def run_cmd(
             result = runner.run()
     except (ValueError, OSError):
         raise
-    except Exception as exc:  # noqa: BLE001 - one line, the log keeps the samples
+    except Exception as exc:  # one line, the log keeps the samples
         if os.environ.get("PNEUTUNE_DEBUG"):
             raise
         why = " ".join(str(exc).split())

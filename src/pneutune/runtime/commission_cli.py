@@ -193,7 +193,7 @@ def _run(setup: CommissionSetup, quiet: bool, log_path: Path) -> CommissionResul
             result = com.run()
     except (ValueError, OSError):
         raise
-    except Exception as exc:  # noqa: BLE001 - one line, the log keeps the samples
+    except Exception as exc:  # one line, the log keeps the samples
         if os.environ.get("PNEUTUNE_DEBUG"):
             raise
         typer.echo(
