@@ -3,8 +3,9 @@
 import pytest
 from _runtime_helpers import run_cli
 
-from pneutune.devices import FORCE, LVDT, PRESSURE
+from pneutune.devices import FORCE, LVDT, PRESSURE, VY1100
 from pneutune.errors import ConfigError
+from pneutune.operating_point import ROD_GAIN
 from pneutune.runtime.config import default_config_text, load_rig_config
 
 
@@ -17,7 +18,8 @@ def test_default_matches_the_datasheet_maps():
         t = cfg.sensors[role].transducer()
         assert (t.lo, t.hi, t.v_lo, t.v_hi) == (dev.lo, dev.hi, dev.v_lo, dev.v_hi)
     r = cfg.regulators.regulator()
-    assert (r.v_min, r.v_max, r.p_max_kpa) == (1.0, 5.0, 880.0)
+    assert r == VY1100 and (r.v_min, r.v_max, r.p_max_kpa) == (1.0, 5.0, 880.0)  # the shipped TOML = the device
+    assert cfg.regulators.rod_gain == ROD_GAIN
     assert cfg.supervisor.overrun_policy == "warn"
     assert "[sensors.position]" in default_config_text()
 

@@ -13,11 +13,11 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from pneutune.devices import GRAVITY_M_S2, P_ATM_KPA_ABS
-from pneutune.operating_point import CRITICAL_RATIO
+from pneutune.operating_point import CRITICAL_RATIO, ROD_GAIN
 
 #: A1/A2: the paper's gain of 1.1 on the P2 command "compensates for differences in
 #: piston area" (Sec. II-A), so the rod-side annulus is taken as exactly A1/1.1.
-AREA_RATIO = 1.1
+AREA_RATIO = ROD_GAIN
 #: Specific gas constant of dry air (J/(kg K)).
 R_AIR = 287.05
 #: ISO 8778 standard reference atmosphere (ANR) for sonic conductance: 20 degC, 100 kPa.

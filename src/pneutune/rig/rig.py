@@ -180,10 +180,8 @@ class Rig:
         return mode
 
     def _setpoint_pa_abs(self, volts: float) -> float:
-        # VY1100 map (devices.Regulator.setpoint_kpa), limited by the supply
-        frac = (volts - VY1100.v_min) / (VY1100.v_max - VY1100.v_min)
-        sp = VY1100.p_max_kpa * (0.0 if frac < 0.0 else (1.0 if frac > 1.0 else frac))
-        return (min(sp, self._p_top_kpa) + P_ATM_KPA_ABS) * 1e3
+        # the VY1100's map, limited by the supply
+        return (min(VY1100.setpoint_kpa(volts), self._p_top_kpa) + P_ATM_KPA_ABS) * 1e3
 
     def step(self, u1_volts: float, u2_volts: float) -> Measurement:
         """Hold the two regulator voltages (V) for one sample_time; return the reading at its end."""

@@ -17,8 +17,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pneutune.devices import Regulator, Transducer
+from pneutune.devices import VY1100, Regulator, Transducer
 from pneutune.errors import ConfigError
+from pneutune.operating_point import ROD_GAIN
 
 #: Package-data name of the default rig configuration.
 DEFAULT_CONFIG_NAME = "rig_t7.toml"
@@ -81,10 +82,10 @@ class RegulatorConfig:
 
     u1_dac: int = 0  #: DAC index of the cap-side regulator
     u2_dac: int = 1  #: DAC index of the rod-side regulator
-    v_min: float = 1.0  #: command at zero set-point (V)
-    v_max: float = 5.0  #: command at full set-point (V)
-    p_max_kpa: float = 880.0  #: full-scale set-point (kPa gauge)
-    rod_gain: float = 1.1  #: gain on the rod-side set-point (the paper's 1.1)
+    v_min: float = VY1100.v_min  #: command at zero set-point (V)
+    v_max: float = VY1100.v_max  #: command at full set-point (V)
+    p_max_kpa: float = VY1100.p_max_kpa  #: full-scale set-point (kPa gauge)
+    rod_gain: float = ROD_GAIN  #: gain on the rod-side set-point (the paper's 1.1)
 
     def regulator(self) -> Regulator:
         """The `pneutune.devices.Regulator` map of these settings."""

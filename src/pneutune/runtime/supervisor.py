@@ -37,6 +37,7 @@ import math
 from pneutune.devices import Transducer
 from pneutune.loop.runner import Trip
 from pneutune.measurement import Measurement
+from pneutune.operating_point import ROD_GAIN
 from pneutune.runtime.config import SENSOR_ROLES, SupervisorConfig
 
 _VOLT_FIELD = {"position": "position_v", "p1": "p1_v", "p2": "p2_v", "force": "force_v"}
@@ -69,7 +70,7 @@ class Supervisor:
         u_prime_limits_kpa: tuple[float, float],
         initial_balance_kpa: float,
         p_eq_kpa: float,
-        rod_gain: float = 1.1,
+        rod_gain: float = ROD_GAIN,
     ) -> None:
         if not (math.isfinite(stroke_mm) and stroke_mm > 2 * config.stroke_margin_mm):
             raise ValueError(f"stroke_mm = {stroke_mm!r} leaves no room inside margins of {config.stroke_margin_mm} mm")
