@@ -214,3 +214,28 @@ def test_faults_over_modbus_stop_with_one_line(tmp_path):
         d = read_log(log)
         assert d["supervisor_state"][-1] == "tripped"
         assert read_sidecar(log)["outcome"]["fault"]["check"] == check
+
+
+class _SlowClock(FakeClock):
+    """A fake clock on which every sample's work takes 1.5 periods: each sample overruns."""
+
+    def __init__(self, period_s: float) -> None:
+        super().__init__()
+        self.period_s = period_s
+
+    def sleep_until(self, deadline_s: float) -> None:
+        super().sleep_until(deadline_s)
+        self.advance(1.5 * self.period_s)
+
+
+def test_commissioning_keeps_the_rig_tomls_overrun_policy(tmp_path):
+    """`overrun_policy = "trip"` stops a commissioning at its first overrun, through the safe state, as it does a run."""
+    from pneutune.runtime.config import load_rig_config
+
+    cfg = load_rig_config()
+    cfg = dataclasses.replace(cfg, supervisor=dataclasses.replace(cfg.supervisor, overrun_policy="trip"))
+    st = prepare_commission(config=cfg, clock=_SlowClock(preset("airpel").sample_time), log_path=tmp_path / "o.csv")
+    result = st.commissioner.run()
+    st.logger.close(result.summary())
+    assert not result.ok and result.trip is not None and result.trip.check == "overrun"
+    assert result.safe_state_written

@@ -20,6 +20,7 @@ from pneutune.loop.runner import (
     Trip,
     Unsupervised,
     new_row,
+    overrun_trip,
     read_row,
 )
 
@@ -44,5 +45,6 @@ __all__ = [
     "TwinBackend",
     "Unsupervised",
     "new_row",
+    "overrun_trip",
     "read_row",
 ]

@@ -251,6 +251,25 @@ def read_row(
     return m, supervisor.check_measurement(m, t)
 
 
+def overrun_trip(
+    scheduler: DeadlineScheduler, supervisor: LoopSupervisor, max_overruns: int, tick: Tick, time_s: float
+) -> Trip | None:
+    """After `scheduler.finish(tick)` found an overrun: the trip its policy asks for (``trip``, or the
+    `max_overruns`-th overrun; 0 = no limit), latched on `supervisor`; None to go on."""
+    if supervisor.tripped:
+        return None
+    policy_trip = scheduler.policy is OverrunPolicy.trip
+    if not (policy_trip or (max_overruns and scheduler.overruns >= max_overruns)):
+        return None
+    why = "policy trip" if policy_trip else f"limit {max_overruns}"
+    late_ms = (scheduler.clock.now() - scheduler.deadline(tick.index + 1)) * 1e3
+    return supervisor.force_trip(
+        "overrun",
+        f"sample overran its deadline by {late_ms:.2f} ms (overrun {scheduler.overruns}, {why})",
+        time_s,
+    )
+
+
 class _ReferenceShaper:
     """The reference the controller is given at run time t.
 
@@ -676,17 +695,9 @@ class Runner:
         row["compute_time_s"] = self.clock.now() - tick.wake_s
         overran = self.scheduler.finish(tick)
         row["overruns"] = self.scheduler.overruns
-        sup = self.supervisor
-        if overran and not sup.tripped:
-            limit_hit = self.max_overruns and self.scheduler.overruns >= self.max_overruns
-            if self.scheduler.policy is OverrunPolicy.trip or limit_hit:
-                why = "policy trip" if self.scheduler.policy is OverrunPolicy.trip else f"limit {self.max_overruns}"
-                late_ms = (self.clock.now() - self.scheduler.deadline(tick.index + 1)) * 1e3
-                trip = sup.force_trip(
-                    "overrun",
-                    f"sample overran its deadline by {late_ms:.2f} ms (overrun {self.scheduler.overruns}, {why})",
-                    row["time_s"],
-                )
+        if overran:
+            trip = overrun_trip(self.scheduler, self.supervisor, self.max_overruns, tick, row["time_s"])
+            if trip is not None:
                 result.safe_state_written = self.backend.safe_state()
                 self._safe_row(row, trip)
         self._emit(row, result)

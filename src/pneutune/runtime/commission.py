@@ -49,7 +49,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from pneutune.control import PAPER_KP
-from pneutune.loop.runner import new_row, read_row
+from pneutune.loop.runner import new_row, overrun_trip, read_row
 from pneutune.runtime.backends import Backend, BackendIOError, LifecycleState
 from pneutune.runtime.clock import Clock, DeadlineScheduler
 from pneutune.runtime.log import RunLogger
@@ -235,7 +235,9 @@ class Commissioner:
             self.vm.p_eq_kpa,
             self.rod_gain,
         )
-        self.sched = DeadlineScheduler(self.period_s, clock)
+        # the rig TOML's overrun policy, as for a run (a `skip` only delays the scripted sequence)
+        self.sched = DeadlineScheduler(self.period_s, clock, sc.overrun_policy)
+        self.max_overruns = sc.max_overruns
         self.vent_volts = (self.regulator.volts(0.0), self.regulator.volts(0.0))
         self.result = CommissionResult()
         self._rows = 0
@@ -299,13 +301,14 @@ class Commissioner:
                 trip = sup.io_failed(exc, self.clock.now(), t, "write")
                 row["supervisor_state"] = "io-miss"
         row.setdefault("supervisor_state", "ok")
+        row["compute_time_s"] = self.clock.now() - tick.wake_s
+        if self.sched.finish(tick) and trip is None:
+            trip = overrun_trip(self.sched, sup, self.max_overruns, tick, t)
+        row["overruns"] = self.sched.overruns
         if trip is not None:
             self.result.safe_state_written = be.safe_state()
             sv1, sv2 = be.safe_volts
             row.update(u1_volts=sv1, u2_volts=sv2, supervisor_state="tripped", trip_reason=trip.reason)
-        row["compute_time_s"] = self.clock.now() - tick.wake_s
-        self.sched.finish(tick)
-        row["overruns"] = self.sched.overruns
         self._emit(row)
         if trip is not None:
             raise _Stop(trip)
