@@ -229,7 +229,7 @@ class _SlowClock(FakeClock):
 
 
 def test_commissioning_keeps_the_rig_tomls_overrun_policy(tmp_path):
-    """`overrun_policy = "trip"` stops a commissioning at its first overrun, through the safe state, as it does a run."""
+    """`overrun_policy = "trip"` stops a commissioning at its first overrun, through the safe state, as a run."""
     from pneutune.runtime.config import load_rig_config
 
     cfg = load_rig_config()
