@@ -77,15 +77,16 @@ def test_a_start_outside_the_limits_but_not_on_a_stop_trips_at_once():
 
 
 class _RefusingWrites(SimBackend):
-    """The twin whose DAC refuses every command after `ok` writes, while reads keep working."""
+    """The twin whose DAC refuses every write after `ok` writes (with `takes_safe`: every write but of the
+    safe voltages), while reads keep working."""
 
-    def __init__(self, *a, ok: int = 20, **kw):
+    def __init__(self, *a, ok: int = 20, takes_safe: bool = False, **kw):
         super().__init__(*a, **kw)
-        self.ok, self.writes = ok, 0
+        self.ok, self.writes, self.takes_safe = ok, 0, takes_safe
 
     def _write(self, v1, v2):
         self.writes += 1
-        if self.writes > self.ok:
+        if self.writes > self.ok and not (self.takes_safe and (v1, v2) == self.safe_volts):
             raise BackendIOError("DAC write failed: refused")
         super()._write(v1, v2)
 
@@ -149,27 +150,13 @@ def test_a_nan_reference_trips_before_the_controller_sees_it():
     assert res.trip is not None and res.trip.check == "command" and "reference nan mm" in res.trip.reason
 
 
-class _RefusingCommands(SimBackend):
-    """The twin whose DAC takes the safe voltages but refuses every other command after `ok` writes."""
-
-    def __init__(self, *a, ok: int = 20, **kw):
-        super().__init__(*a, **kw)
-        self.ok, self.writes = ok, 0
-
-    def _write(self, v1, v2):
-        self.writes += 1
-        if self.writes > self.ok and (v1, v2) != self.safe_volts:
-            raise BackendIOError("DAC write failed: refused")
-        super()._write(v1, v2)
-
-
 def test_a_missed_write_drives_the_safe_state_and_logs_it(tmp_path):
     """As after a missed read: the safe balance goes out, the row says so, and the misses in a row still trip."""
     setup = prepare_run(
         controller="p", reference="step:3", duration_s=5.0, clock=FakeClock(), log_path=tmp_path / "m.csv"
     )
     be = setup.backend
-    setup.runner.backend = _RefusingCommands(be.params, be.config, be.safe_volts, ok=20)
+    setup.runner.backend = _RefusingWrites(be.params, be.config, be.safe_volts, ok=20, takes_safe=True)
     res = setup.runner.run()
     assert res.trip is not None and "failed in a row" in res.trip.reason  # the safe writes do not reset the count
     d = read_log(tmp_path / "m.csv")
