@@ -66,7 +66,7 @@ def _cycle(graph):
 
 #: The rooms floor by floor, bottom first (ARCHITECTURE.md): a room imports only rooms on lower floors.
 FLOORS = [
-    {"pneutune", "_typing", "devices", "errors", "measurement", "names", "native", "reference"},
+    {"pneutune", "_json", "_typing", "devices", "errors", "measurement", "names", "native", "reference"},
     {"operating_point", "validate"},
     {"rig", "control", "ident", "metrics"},
     {"loop", "embedded", "report"},

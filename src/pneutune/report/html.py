@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from pneutune import __version__
+from pneutune._json import json_safe
 from pneutune.report.paper import FIGURE_CAPTIONS, PAPER_ROWS, metric_label
 from pneutune.report.plots import PRINT_DPI
 
@@ -46,16 +47,6 @@ def _fmt(v) -> str:
     return html.escape(str(v))
 
 
-def _json_safe(obj):
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (np.floating, float)):
-        return None if not math.isfinite(float(obj)) else float(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
 def write_traces(results: list, out: Path) -> list[Path]:
     """Write each trace as traces/<experiment>_<name>.csv; return the paths."""
     d = out / "traces"
@@ -84,7 +75,7 @@ def write_metrics(results: list, out: Path, extra: dict | None = None) -> Path:
     if extra:
         merged["run"] = extra
     p = out / "metrics.json"
-    p.write_text(json.dumps(_json_safe(merged), indent=2, sort_keys=False) + "\n")
+    p.write_text(json.dumps(json_safe(merged), indent=2, sort_keys=False) + "\n")
     return p
 
 
@@ -105,11 +96,11 @@ def _section(r, out: Path, run_info: dict, traces: list[Path]) -> dict:
         "claim": r.claim,
         "holds": r.holds,
         "verdict": r.verdict,
-        "metrics": _json_safe(r.metrics),
+        "metrics": json_safe(r.metrics),
         "figures": [f.name for f in figs],
         "captions": {f.stem: r.captions.get(f.stem) or FIGURE_CAPTIONS.get(f.stem) or "" for f in figs},
         "files": owned,
-        "run": _json_safe(run_info),
+        "run": json_safe(run_info),
     }
 
 
@@ -143,7 +134,7 @@ def write_report(results: list, out: Path, run_info: dict, order=()) -> Path:
     for sec in sections:
         for group, vals in sec["metrics"].items():
             metrics.setdefault(group, {}).update(vals)
-    metrics["run"] = dict(_json_safe(run_info), sections={s["key"]: s["run"] for s in sections})
+    metrics["run"] = dict(json_safe(run_info), sections={s["key"]: s["run"] for s in sections})
     _write_atomic(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     return write_index_sections(sections, out, run_info)
 

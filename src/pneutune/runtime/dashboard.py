@@ -32,8 +32,8 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from typing import Any
 
+from pneutune._json import json_safe
 from pneutune.runtime.log import LOG_COLUMNS, TEXT_COLUMNS
 
 #: Supervisor states as they travel (index) and as the page shows them.
@@ -340,7 +340,7 @@ class DashboardFeed:
             return False
 
     def _send_json(self, kind: str, obj: dict, block: bool = False) -> bool:
-        data = kind.encode() + json.dumps(_json_safe(obj)).encode()
+        data = kind.encode() + json.dumps(json_safe(obj)).encode()
         if not block:
             return self._send(data)
         t_end = time.monotonic() + 1.0
@@ -416,22 +416,6 @@ def _read_line(proc: subprocess.Popen, timeout_s: float) -> str:
         return ""
     finally:
         sel.close()
-
-
-def _json_safe(obj: Any) -> Any:
-    """NaN / inf -> None, tuples -> lists, anything else str (the page parses strict JSON)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if obj is None or isinstance(obj, (bool, int, str)):
-        return obj
-    try:
-        return _json_safe(float(obj))
-    except (TypeError, ValueError):
-        return str(obj)
 
 
 def attach(setup, listen: str, *, control: bool = False, option: str = "--dashboard") -> DashboardFeed:

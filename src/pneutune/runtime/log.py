@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from pneutune._json import json_safe
+
 #: The trace columns shared with `pneutune.simulation.TRACE_COLUMNS` (same names, same meaning).
 TRACE_PART = (
     "time_s",  # scheduled sample time since the start of the run (s)
@@ -85,24 +87,9 @@ def versions() -> dict[str, str]:
     return out
 
 
-def _json_safe(obj: Any) -> Any:
-    """Make `obj` JSON-serialisable: NaN/inf to None, tuples to lists, unknown objects to str."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, (str, int, bool)) or obj is None:
-        return obj
-    if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
-    return str(obj)
-
-
 def _write_json_atomic(path: Path, data: dict) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_json_safe(data), indent=2) + "\n", encoding="utf-8")
+    tmp.write_text(json.dumps(json_safe(data), indent=2) + "\n", encoding="utf-8")
     os.replace(tmp, path)
 
 

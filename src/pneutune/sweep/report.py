@@ -25,6 +25,7 @@ import numpy as np
 import pyarrow as pa
 
 from pneutune import __version__
+from pneutune._json import json_safe
 from pneutune.metrics import FLAG_NAMES, METRIC_NAMES
 from pneutune.sweep.spec import PLANT_EXTRAS, SweepSpec
 
@@ -169,16 +170,6 @@ def summarize(table: pa.Table, spec: SweepSpec, out_dir=".") -> dict:
     return out
 
 
-def _json_safe(obj):
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 # --- figures ----------------------------------------------------------------------------------
 
 
@@ -299,7 +290,7 @@ def write_report(out_dir, table: pa.Table, spec: SweepSpec) -> Path:
     """Write summary.json, the PNGs and index.html of a study into `out_dir`; return index.html."""
     out_dir = Path(out_dir)
     summary = summarize(table, spec, out_dir)
-    (out_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n", encoding="utf-8")
+    (out_dir / "summary.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n", encoding="utf-8")
     figs = _plots(table, spec, out_dir)
     sw = spec.data["sweep"]
     parts = [
