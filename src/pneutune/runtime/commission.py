@@ -53,7 +53,7 @@ from pneutune.loop.runner import new_row, overrun_trip, read_row
 from pneutune.runtime.backends import Backend, BackendIOError, LifecycleState
 from pneutune.runtime.clock import Clock, DeadlineScheduler
 from pneutune.runtime.log import RunLogger
-from pneutune.runtime.supervisor import Supervisor, Trip
+from pneutune.runtime.supervisor import Supervisor, Trip, implausible_model
 
 
 @dataclass(frozen=True)
@@ -777,23 +777,9 @@ class Commissioner:
                 f"identification refused: {s.max_travels} travels never reached "
                 f"{s.min_reach_fraction:g} of their amplitude (last +-{attempts[-1]['reached_mm']:.1f} mm)",
             )
-        lo, hi = self.vm.limits_kpa
-        if not (model.b2 > 0):
-            self._fault(
-                "identification",
-                f"identification refused: b2 = {model.b2:.4g} <= 0 (more lifting pressure must raise the load)",
-            )
-        if not abs(model.a1) < 1:
-            self._fault(
-                "identification",
-                f"identification refused: a1 = {model.a1:.4g}, |a1| >= 1 (eq. 7's pole outside the unit circle)",
-            )
-        if not lo <= model.balance_kpa <= hi:
-            self._fault(
-                "identification",
-                f"identification refused: balance {model.balance_kpa:.1f} kPa outside the "
-                f"valve span [{lo:.0f}, {hi:.0f}] kPa",
-            )
+        why = implausible_model(float(model.a1), float(model.b2), float(model.balance_kpa), self.vm.limits_kpa)
+        if why is not None:
+            self._fault("identification", f"identification refused: {why}")
         if cond > s.max_condition:
             self._fault(
                 "excitation",

@@ -32,7 +32,7 @@ from pneutune.runtime.config import RigConfig, load_rig_config
 from pneutune.runtime.faults import FaultInjector, FaultSpec, parse_fault
 from pneutune.runtime.log import RunLogger
 from pneutune.runtime.runner import Runner
-from pneutune.runtime.supervisor import Supervisor
+from pneutune.runtime.supervisor import Supervisor, implausible_model
 
 __all__ = [
     "CONTROLLERS",
@@ -59,17 +59,9 @@ CONTROLLERS: tuple[str, ...] = tuple(k.value for k in ControllerKind)
 def check_model(model, limits_kpa: tuple[float, float], source) -> None:
     """Refuse a fixed-design model the plant cannot have, as the supervisor refuses such estimates and the
     rig TOML such a balance: b2 > 0, |a1| < 1 (eq. 7's pole), balance inside the valve span."""
-    lo, hi = limits_kpa
-    a1, b2, bal = float(model.a1), float(model.b2), float(model.balance_kpa)
-    if not (math.isfinite(b2) and b2 > 0):
-        why = f"b2 = {b2!r}: must be > 0 (more lifting pressure must raise the load)"
-    elif not (math.isfinite(a1) and abs(a1) < 1):
-        why = f"a1 = {a1!r}: must satisfy |a1| < 1 (eq. 7's pole inside the unit circle)"
-    elif not (math.isfinite(bal) and lo <= bal <= hi):
-        why = f"balance_kpa = {bal!r}: outside the valve span [{lo:.1f}, {hi:.1f}] kPa (not deliverable)"
-    else:
-        return
-    raise ValueError(f"--model {source}: {why}; nothing was armed")
+    why = implausible_model(float(model.a1), float(model.b2), float(model.balance_kpa), limits_kpa)
+    if why is not None:
+        raise ValueError(f"--model {source}: {why}; nothing was armed")
 
 
 def load_model(path: Path, sample_time: float, balance_kpa: float):

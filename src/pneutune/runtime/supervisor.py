@@ -308,20 +308,29 @@ class Supervisor:
 
     def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
         """Estimator sanity: b2 > 0, |a1| < 1, balance inside the valve span; a sane one may become the safe balance."""
-        lo, hi = self.u_prime_limits_kpa
-        bad = None
-        if not (math.isfinite(b2) and b2 > 0):
-            bad = f"b2 = {b2!r} (must be > 0)"
-        elif not (math.isfinite(a1) and abs(a1) < 1):
-            bad = f"a1 = {a1!r} (|a1| must be < 1)"
-        elif not (math.isfinite(balance_kpa) and lo <= balance_kpa <= hi):
-            bad = f"balance = {balance_kpa!r} kPa (outside the valve span [{lo:.1f}, {hi:.1f}] kPa)"
+        bad = implausible_model(a1, b2, balance_kpa, self.u_prime_limits_kpa)
         if bad:
             return self._trip("estimator", f"estimator insane: {bad}", time_s)
         self._sane_estimates += 1
         if self._sane_estimates > self.config.estimator_warmup_samples:
             self.safe_balance_kpa = float(balance_kpa)
         return None
+
+
+def implausible_model(a1: float, b2: float, balance_kpa: float, limits_kpa: tuple[float, float]) -> str | None:
+    """Why (a1, b2, balance) of eq. (11) cannot be this plant, or None: b2 > 0 (more lifting pressure must raise
+    the load), |a1| < 1 (eq. 7's pole inside the unit circle), the balance inside the valve span (deliverable).
+
+    The one rule for a self-tuner's estimate (each sample), a commissioning's fit and a `--model` file.
+    """
+    lo, hi = limits_kpa
+    if not (math.isfinite(b2) and b2 > 0):
+        return f"b2 = {b2!r}: must be > 0 (more lifting pressure must raise the load)"
+    if not (math.isfinite(a1) and abs(a1) < 1):
+        return f"a1 = {a1!r}: |a1| must be < 1 (eq. 7's pole inside the unit circle)"
+    if not (math.isfinite(balance_kpa) and lo <= balance_kpa <= hi):
+        return f"balance = {balance_kpa!r} kPa: outside the valve span [{lo:.1f}, {hi:.1f}] kPa (not deliverable)"
+    return None
 
 
 def _one_line(exc: BaseException) -> str:
