@@ -536,7 +536,7 @@ def _backend(
             seed=seed,
             faults=FaultInjector(fault_specs),
             start_position_mm=start_position_mm,
-            period_s=period if abs(period - params.sample_time) > 1e-12 else None,
+            period_s=period,  # re-times the twin only when it differs from the preset's
         )
         clk = clock or (MonotonicClock(cfg.loop.spin_s) if realtime else FakeClock())
         return be, True, clk  # the twin has nothing to protect: always armed
