@@ -8,6 +8,7 @@ The C port mirrors `pneutune.rig.core` operation for operation and both round as
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ if not c_path.available():  # pragma: no cover - a build problem, not a test out
 
 
 def test_constants_and_fields_match_python():
-    text = open(c_path._source_root() / "embedded" / "include" / "pt_rig.h").read()
+    text = open(Path(__file__).resolve().parents[2] / "embedded" / "include" / "pt_rig.h").read()
     for macro, value in (
         ("PT_RIG_P_ATM_KPA_ABS", P_ATM_KPA_ABS),
         ("PT_RIG_GRAVITY", GRAVITY_M_S2),

@@ -42,7 +42,7 @@ class UpDownMetrics(TypedDict):
     steady_state_error_mm_down: float
 
 
-def updown_metrics(trace: Trace, t_up: float, half: float, prefix: str = "") -> UpDownMetrics:
+def updown_metrics(trace: Trace, t_up: float, half: float) -> UpDownMetrics:
     """Metrics of the first upward step (at t_up) and the downward step after it, keyed for metrics.json."""
     t, y, r = trace["time_s"], trace["position_mm"], trace["reference_mm"]
     up = step_metrics(t, y, r, t_up, t_up + half)

@@ -83,11 +83,6 @@ ffi.cdef(CDEF)
 LibraryNotBuilt = native.LibraryNotBuilt
 
 
-def _source_root() -> Path:
-    """The source checkout (src/pneutune/rig/c_path.py -> the repository root)."""
-    return Path(__file__).resolve().parents[3]
-
-
 def search_dirs() -> list[Path]:
     """Directories searched for the twin's shared library, in order (pneutune.native.search_dirs)."""
     return native.search_dirs()

@@ -474,7 +474,7 @@ class RigServer:
             t7.AIN_ALL_SETTLING_US: ("settling", None),
         }.get(a, (None, None))
 
-    def _apply(self, reg: t7.Register, v, decoded: dict) -> None:
+    def _apply(self, reg: t7.Register, v) -> None:
         a = reg.address
         if a in DAC_REGISTERS:  # the T7 clips its DAC to the output range
             self.dac_volts[DAC_REGISTERS.index(a)] = min(self.config.daq.dac_max_v, max(self.config.daq.dac_min_v, v))
@@ -556,7 +556,7 @@ class RigServer:
         if any(reg.address in DAC_REGISTERS for reg in decoded):
             self.dac_writes += 1
         for reg, v in decoded.items():
-            self._apply(reg, v, decoded)
+            self._apply(reg, v)
         u2_register = DAC_REGISTERS[self.config.regulators.u2_dac]
         if self.lockstep and any(reg.address == u2_register for reg in decoded):
             self.step_twin()  # publishes the sensors at the end of the sample
