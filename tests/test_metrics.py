@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pneutune.metrics import METRIC_NAMES, SPECS, Spec, classify, compute_metrics, step_segments
+from pneutune.metrics import METRIC_NAMES, SPECS, Spec, classify, compute_metrics, rise_time, step_segments
 from pneutune.reference import Reference
 from pneutune.simulation import Trace
 
@@ -304,3 +304,19 @@ def test_start_metrics_of_a_hand_built_trace():
     )
     flat = start_metrics({"time_s": t, "reference_mm": np.full(n, 19.0), "position_mm": y}, stroke_mm=38.0)
     assert flat["start_soft_limit_passages"] == 3 and flat["start_window_s"] == pytest.approx(t[-1])
+
+
+def test_one_rise_time_counted_in_samples_or_interpolated():
+    # A first-order response, time constant 0.3 s, sampled every 0.1 s: 10-90 % takes 0.3 ln 9 = 0.659 s;
+    # counted, from the first samples at or past each level (0.1 s: 28 %, 0.7 s: 90.3 %), 0.6 s.
+    t = np.arange(0.0, 3.0, 0.1)
+    frac = 1.0 - np.exp(-t / 0.3)
+    assert rise_time(t, frac) == pytest.approx(0.6)
+    assert rise_time(t, frac, interpolate=True) == pytest.approx(0.3 * math.log(9.0), abs=0.03)
+    assert math.isnan(rise_time(t, 0.5 * frac))  # 90 % never reached
+    # The figures' step metrics use the interpolated one, the sweeps' the counted one.
+    from pneutune.experiments.base import step_metrics
+
+    y = 10.0 * frac
+    m = step_metrics(t, y, np.full_like(t, 10.0), 0.0, 3.0)
+    assert m.rise_time_s == rise_time(t, frac, interpolate=True)

@@ -111,6 +111,7 @@ from dataclasses import dataclass, fields
 from typing import Any, NamedTuple, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pneutune._typing import FloatArray
 
@@ -282,14 +283,30 @@ def _detrended_ptp(t: FloatArray, y: FloatArray) -> float:
     return float(np.ptp(y - slope * tc))
 
 
+def rise_time(time_s: ArrayLike, fraction: ArrayLike, *, interpolate: bool = False) -> float:
+    """10-90 % rise time of a normalised step response (`fraction`: 0 at the start, 1 at the reference), in s.
+
+    By default the time between the first samples at or past 10 % and 90 % (what the sweeps and the
+    controllers' metrics report); ``interpolate=True`` interpolates linearly between the samples either side of
+    each crossing (what the paper's figures report: finer than one sample). NaN if 90 % is never reached.
+    """
+    t = np.asarray(time_s, dtype=float)
+    s = np.asarray(fraction, dtype=float)
+
+    def first(level: float) -> float:
+        idx = np.nonzero(s >= level)[0]
+        if not idx.size:
+            return math.nan
+        i = int(idx[0])
+        if not interpolate or i == 0 or s[i] == s[i - 1]:
+            return float(t[i])
+        return float(t[i - 1] + (level - s[i - 1]) / (s[i] - s[i - 1]) * (t[i] - t[i - 1]))
+
+    return float(first(0.9) - first(0.1))
+
+
 def _rise_time(t: FloatArray, y: FloatArray, s: Step) -> float:
-    frac = (y[s.k : s.k_end] - s.from_mm) / s.size_mm
-    tw = t[s.k : s.k_end]
-    hit10 = np.nonzero(frac >= 0.1)[0]
-    hit90 = np.nonzero(frac >= 0.9)[0]
-    if not hit90.size:
-        return math.nan
-    return float(tw[hit90[0]] - tw[hit10[0]])
+    return rise_time(t[s.k : s.k_end], (y[s.k : s.k_end] - s.from_mm) / s.size_mm)
 
 
 def _median(values: Iterable[float]) -> float:

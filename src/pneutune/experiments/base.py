@@ -13,13 +13,14 @@ Every number says the step direction (up = lifting the load, filling the cap sid
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from pneutune.metrics import rise_time
 
 
 @dataclass
@@ -85,17 +86,7 @@ def step_metrics(time_s, position_mm, reference_mm, t_step: float, t_end: float)
     tw = t[win]
     overshoot = max(0.0, float(s.max()) - 1.0) * 100.0
 
-    def first(level):
-        idx = np.nonzero(s >= level)[0]
-        if not idx.size:
-            return math.nan
-        i = idx[0]
-        if i == 0 or s[i] == s[i - 1]:
-            return tw[i]
-        # linear interpolation between the samples either side of the crossing
-        return tw[i - 1] + (level - s[i - 1]) / (s[i] - s[i - 1]) * (tw[i] - tw[i - 1])
-
-    rise = float(first(0.9) - first(0.1))
+    rise = rise_time(tw, s, interpolate=True)
     tail = y[win][-max(2, win.sum() // 4) :]
     return StepMetrics("up" if travel > 0 else "down", overshoot, rise, float(abs(tail.mean() - r1)))
 
