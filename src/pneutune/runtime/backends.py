@@ -21,7 +21,7 @@ from urllib.parse import urlsplit
 
 from pneutune.loop.backend import Backend as LoopBackend
 from pneutune.loop.backend import BackendIOError, LifecycleError, LifecycleState, TwinBackend
-from pneutune.measurement import Measurement
+from pneutune.measurement import ROLE_FIELDS, Measurement
 from pneutune.runtime import t7
 from pneutune.runtime.config import SENSOR_ROLES, RigConfig
 from pneutune.runtime.faults import FaultInjector, set_blocked, set_supply
@@ -44,9 +44,6 @@ __all__ = [
     "retime_params",
 ]
 
-_VOLT_FIELD = {"position": "position_v", "p1": "p1_v", "p2": "p2_v", "force": "force_v"}
-_VALUE_FIELD = {"position": "position_mm", "p1": "p1_kpa", "p2": "p2_kpa", "force": "force_n"}
-
 
 class DeviceCheckError(BackendIOError):
     """The DAQ is not what the rig TOML says (not a T-series, AIN settings not taken, no watchdog)."""
@@ -57,7 +54,7 @@ def measurement_from_volts(volts: dict[str, float], config: RigConfig, time_s: f
     vals = {}
     for role in SENSOR_ROLES:
         v = volts[role]
-        vals[_VALUE_FIELD[role]] = config.sensors[role].transducer().from_volts(v) if math.isfinite(v) else math.nan
+        vals[ROLE_FIELDS[role][0]] = config.sensors[role].transducer().from_volts(v) if math.isfinite(v) else math.nan
     return Measurement(
         time=time_s,
         **vals,
@@ -169,9 +166,9 @@ def retime_params(params, step_s: float):
 
 def _twin_volts(m: Measurement, role: str, config: RigConfig) -> float:
     """The twin's sensor voltage, or (if the twin gives none) its value through the TOML scaling."""
-    v = getattr(m, _VOLT_FIELD[role])
+    v = m.volts(role)
     if math.isnan(v):
-        val = getattr(m, _VALUE_FIELD[role])
+        val = m.value(role)
         if math.isfinite(val):
             return config.sensors[role].transducer().to_volts(val)
     return v

@@ -19,12 +19,12 @@ from typing import Any
 
 from pneutune.devices import VY1100, Regulator, Transducer
 from pneutune.errors import ConfigError
+from pneutune.measurement import SENSOR_ROLES
 from pneutune.operating_point import ROD_GAIN
 
 #: Package-data name of the default rig configuration.
 DEFAULT_CONFIG_NAME = "rig_t7.toml"
 #: Sensor roles every configuration must assign.
-SENSOR_ROLES = ("position", "p1", "p2", "force")
 _UNITS = {"position": "mm", "p1": "kPa", "p2": "kPa", "force": "N"}
 
 

@@ -111,7 +111,6 @@ REG_COMMAND = 46018
 REG_DAC_WRITES = 46020
 REG_WATCHDOG_FIRES = 46022
 _CODE_TO_MODE = {v: k for k, v in FAULT_CODES.items()}
-_VOLT_FIELD = {"position": "position_v", "p1": "p1_v", "p2": "p2_v", "force": "force_v"}
 #: Twin time (s) a vented start runs with both DACs at 0 V before serving: the chambers empty.
 VENT_S = 3.0
 #: The temperature the served AIN14 shows (K): 25 degC.
@@ -281,7 +280,7 @@ class RigServer:
     def _publish(self) -> None:
         """Sensor voltages the next read returns (faults applied)."""
         m = self.rig.last_measurement
-        healthy = {r: getattr(m, _VOLT_FIELD[r]) for r in SENSOR_ROLES}
+        healthy = {r: m.volts(r) for r in SENSOR_ROLES}
         volts = self.faults.apply_volts(healthy)
         ain = [0.0] * N_AIN_SERVED
         for role, v in volts.items():

@@ -40,8 +40,6 @@ from pneutune.measurement import Measurement
 from pneutune.operating_point import ROD_GAIN
 from pneutune.runtime.config import SENSOR_ROLES, SupervisorConfig
 
-_VOLT_FIELD = {"position": "position_v", "p1": "p1_v", "p2": "p2_v", "force": "force_v"}
-
 
 def _num(v: float, spec: str) -> str:
     """`v` in the fixed-point format `spec` while that stays short; 1e+30, not 31 digits, beyond 1e6."""
@@ -190,7 +188,7 @@ class Supervisor:
         """Step 1 of `check_measurement`, sensor by sensor on its raw voltage: NaN/inf, outside the span widened
         by v_margin, bit-identical for stuck_samples samples in a row."""
         for role in SENSOR_ROLES:
-            v = getattr(m, _VOLT_FIELD[role])
+            v = m.volts(role)
             t = self.transducers[role]
             if not math.isfinite(v):
                 return self._trip("sensor-nan", f"{role} sensor reads {v!r} V (not a number)", time_s)
