@@ -118,8 +118,15 @@ class SensorConfig:
     negative_ch: int = SINGLE_ENDED  #: AIN#_NEGATIVE_CH (199 = single-ended)
 
     def transducer(self) -> Transducer:
-        """This scaling as a `pneutune.devices.Transducer` (accuracy unknown here: 0)."""
-        return Transducer(self.role, _UNITS[self.role], self.lo, self.hi, self.v_lo, self.v_hi, 0.0, self.v_margin)
+        """This scaling as a `pneutune.devices.Transducer` (accuracy unknown here: 0).
+
+        Built once and kept (both are frozen): the loop scales every sample through it.
+        """
+        t = self.__dict__.get("_transducer")
+        if t is None:
+            t = Transducer(self.role, _UNITS[self.role], self.lo, self.hi, self.v_lo, self.v_hi, 0.0, self.v_margin)
+            object.__setattr__(self, "_transducer", t)
+        return t
 
 
 @dataclass(frozen=True)
