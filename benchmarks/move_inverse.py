@@ -21,7 +21,7 @@ The settling goal is 0.25 s into +-0.02 mm; the default's disturbance response d
 pole (tau = 0.22 s, docs/control.md), so a landing error e0 is inside the band by then only if
 e0 <= 0.02 mm x exp(0.25 / 0.22), about 0.06 mm: the feed-forward alone must land that close.
 
-    python benchmarks/move_inverse.py
+    python benchmarks/move_inverse.py [--mass-kg 9] [--sample-time-s 0.025]   (another plant: the Airpel changed)
 """
 
 from __future__ import annotations
@@ -40,17 +40,16 @@ N0 = 5  # samples of rest before the move in it
 EXTRA_AHEAD = 3  # samples of reference ahead for the anticausal series
 
 
-def closed_loop_trace():  # type: ignore[no-untyped-def]
-    """The default's ±10 mm moves on the nominal Airpel (move_diagnosis.py's run) and the controller after it."""
+def closed_loop_trace(params):  # type: ignore[no-untyped-def]
+    """The default's ±10 mm moves on `params` (move_diagnosis.py's run) and the controller after it."""
     from pneutune.control import SelfTuningController, ValveMap
     from pneutune.experiments.runs import simulate_run
     from pneutune.reference import MotionProfile, TrapezoidalMove
-    from pneutune.rig import AIRPEL
 
-    vm = ValveMap.for_rig(AIRPEL, choked=False)
-    c = SelfTuningController(sample_time_s=AIRPEL.sample_time, limits_kpa=vm.limits_kpa)
+    vm = ValveMap.for_rig(params, choked=False)
+    c = SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa)
     moves = tuple(TrapezoidalMove(dist, 100.0, 2000.0) for dist in [-5.0] + [10.0, -10.0] * 6)
-    tr = simulate_run(AIRPEL, c, vm, MotionProfile(moves, dwell_s=1.5), 22.0, seed=0)
+    tr = simulate_run(params, c, vm, MotionProfile(moves, dwell_s=1.5), 22.0, seed=0)
     return tr.data, c
 
 
@@ -99,13 +98,13 @@ def rich_inverse(r: np.ndarray, th: np.ndarray) -> np.ndarray:
 
 
 class QuietTwin:
-    """The nominal Airpel without sensor noise, brought to rest at `start_mm` under P control at the true balance."""
+    """`params` without sensor noise, brought to rest at `start_mm` under P control at the true balance."""
 
-    def __init__(self) -> None:
+    def __init__(self, params) -> None:  # type: ignore[no-untyped-def]
         from pneutune.control import ValveMap
-        from pneutune.rig import AIRPEL, Rig
+        from pneutune.rig import Rig
 
-        self.params = replace(AIRPEL, position_noise_mm=0.0, pressure_noise_kpa=0.0, force_noise_n=0.0)
+        self.params = replace(params, position_noise_mm=0.0, pressure_noise_kpa=0.0, force_noise_n=0.0)
         self.vm = ValveMap.for_rig(self.params, choked=False)
         self.rig = Rig(self.params, seed=0)
 
@@ -125,19 +124,18 @@ class QuietTwin:
         return y0, np.array(ys)
 
 
-def sampled_move(distance_mm: float, phase: float, n: int) -> np.ndarray:
+def sampled_move(distance_mm: float, phase: float, n: int, ts: float) -> np.ndarray:
     """The move's offset at sample i (i - N0 + phase) Ts, 0 before its start."""
     from pneutune.reference import TrapezoidalMove
-    from pneutune.rig import AIRPEL
 
     mv = TrapezoidalMove(distance_mm, 100.0, 2000.0)
-    return np.array([mv.offset((i - N0 + phase) * AIRPEL.sample_time) for i in range(n)])
+    return np.array([mv.offset((i - N0 + phase) * ts) for i in range(n)])
 
 
 def gauss_newton(twin: QuietTwin, distance_mm: float, iterations: int = 6) -> tuple[np.ndarray, float]:
     """The command (kPa over the balance) that makes the quiet twin follow the move: (u, largest error mm)."""
     start = 14.0 if distance_mm > 0 else 24.0
-    r = sampled_move(distance_mm, 0.0, N_GN + 1)[1:]  # y[i] is read one sample after command i
+    r = sampled_move(distance_mm, 0.0, N_GN + 1, twin.params.sample_time)[1:]  # y[i] is read after command i
 
     def err(u: np.ndarray) -> np.ndarray:
         y0, y = twin.run(start, u)
@@ -158,9 +156,8 @@ def gauss_newton(twin: QuietTwin, distance_mm: float, iterations: int = 6) -> tu
 def landing(twin: QuietTwin, distance_mm: float, u_ff: np.ndarray, r: np.ndarray) -> tuple[float, float]:
     """(largest |error| from the move's start to 0.25 s after its end, the error 2.5 s later), open loop."""
     from pneutune.reference import TrapezoidalMove
-    from pneutune.rig import AIRPEL
 
-    ts = AIRPEL.sample_time
+    ts = twin.params.sample_time
     start = 14.0 if distance_mm > 0 else 24.0
     tail = int(round(2.5 / ts))
     y0, y = twin.run(start, u_ff, tail=tail)
@@ -171,8 +168,20 @@ def landing(twin: QuietTwin, distance_mm: float, u_ff: np.ndarray, r: np.ndarray
 
 
 def main() -> None:
-    print("issue 21's trapezoid (10 mm, 100 mm/s, 2000 mm/s^2) on the nominal Airpel")
-    data, c = closed_loop_trace()
+    import argparse
+
+    from pneutune.rig import AIRPEL
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    ap.add_argument("--mass-kg", type=float, default=AIRPEL.mass_kg, help="load mass (default the Airpel's)")
+    ap.add_argument("--sample-time-s", type=float, default=AIRPEL.sample_time, help="sample interval Ts")
+    args = ap.parse_args()
+    params = replace(AIRPEL, mass_kg=args.mass_kg, sample_time=args.sample_time_s)
+    print(
+        f"issue 21's trapezoid (10 mm, 100 mm/s, 2000 mm/s^2) on the Airpel, {params.mass_kg:g} kg, "
+        f"Ts {1000 * params.sample_time:g} ms"
+    )
+    data, c = closed_loop_trace(params)
     a1, b2, _ = c.estimate
     print(f"1. structure of the default's closed-loop moves after {SETTLE_S:g} s (measured position):")
     fits = fit_structures(data)
@@ -182,7 +191,7 @@ def main() -> None:
     zeros = np.roots(th_rich[2:5])
     print(f"   B's zeros (richest): {np.array2string(zeros.real, precision=3)} (|z| > 1: the inverse is not causal)")
 
-    twin = QuietTwin()
+    twin = QuietTwin(params)
     print("2. the command that does the move on the noise-free twin (Gauss-Newton, kPa over the balance):")
     best = {}
     for dist in (10.0, -10.0):
@@ -199,7 +208,7 @@ def main() -> None:
     n = N_GN + 2 + EXTRA_AHEAD
     for dist in (10.0, -10.0):
         for phase in (0.0, 0.25, 0.5, 0.75):
-            r = sampled_move(dist, phase, n)
+            r = sampled_move(dist, phase, n, params.sample_time)
             cols = []
             for u_ff in (paper_inverse(r, a1, b2), rich_inverse(r, th_rich)):
                 during, land = landing(twin, dist, u_ff, r)
