@@ -61,7 +61,8 @@ def test_commission_finds_the_balance_and_the_model(tmp_path, cylinder, mass_kg)
         ref, _ = identify_under_p_control(twin, valve_map=vm, amplitude_mm=amplitude, duration_s=20.0)
         assert m["a1"] == pytest.approx(ref.a1, abs=0.05)
         assert m["b2"] == pytest.approx(ref.b2, rel=0.1)
-    assert s["duration_s"] < 60.0  # bounded: seconds of rig time
+    passes = s["friction"]["passes"]["duration_s"]  # the friction phase's passes (issue 22): at most 40 s
+    assert passes <= 40.0 and s["duration_s"] - passes < 60.0  # bounded: seconds of rig time
     d = read_log(log)
     assert len(d["time_s"]) == result.samples and set(d["supervisor_state"]) == {"ok"}
     assert d["position_mm"][0] == pytest.approx(0.0, abs=0.5)  # it started on the bottom stop
@@ -89,7 +90,7 @@ def test_session_file_round_trip_and_self_tuning_start(tmp_path):
     p = tmp_path / "s.json"
     write_session(p, result.session)
     s = load_session(p)
-    assert s["format"] == "pneutune-session/1" and len(s["rig"]["rig_config_sha256"]) == 64
+    assert s["format"] == "pneutune-session/2" and len(s["rig"]["rig_config_sha256"]) == 64
     init = self_tuning_init(s)
     assert set(init) == {"a1_0", "b2_0", "balance0_kpa", "covariance0"}
     assert np.all(np.linalg.eigvalsh(init["covariance0"]) > 0)

@@ -29,7 +29,15 @@ with the values found.  Phases, each bounded in pressure, travel and time:
    Eq. (11) is fitted (`pneutune.ident.fit_integrating_model`) with the excitation checks
    (regressor condition number, amplitude reached) and refused when implausible (b2 <= 0,
    |a1| >= 1, balance outside the valve span); ARX orders are compared by AIC.
-6. **hold-mid** — P control with the identified balance brings the load back to mid-stroke along
+6. **friction** — P control with the identified balance drives `FrictionExcitation`'s slow constant-speed passes
+   about mid-stroke (up, down and back at each of `friction_speeds_mm_s`, 0.5 s holds at the ends), as far as the
+   soft limits allow (no passes when they leave less than `friction_min_span_mm`); the seal's friction is fitted
+   (`pneutune.ident.fit_friction`: Coulomb per direction, breakaway, viscous, Stribeck velocity, the pressure
+   slope where the data shows it) from the pressures, plus the force channel when the rig TOML declares one,
+   over the last identification travel and the passes together.  The excitation and plausibility checks
+   (`excitation_problem`, `implausible_friction`) give a one-line reason; a refused fit is recorded in the
+   session with its reason, not a fault (the controllers work without it).
+7. **hold-mid** — P control with the identified balance brings the load back to mid-stroke along
    the lift-off ramp and holds it `end_hold_s`; the outputs are left holding that balance, and the
    session's ``end`` says where the load was.
 
@@ -55,6 +63,8 @@ from typing import Any, NoReturn
 import numpy as np
 
 from pneutune.control import PAPER_KP
+from pneutune.devices import GRAVITY_M_S2
+from pneutune.ident.friction import PASS_SPEEDS_MM_S
 from pneutune.loop.phases import Output, PhaseRunner, PhaseStopped, hold
 from pneutune.loop.runner import Trip
 from pneutune.runtime.backends import Backend
@@ -93,6 +103,9 @@ class CommissionSettings:
     scale_band: tuple[float, float] = (0.2, 5.0)  #: b2 / (1000 g T^2 / balance) must lie inside (LVDT scale)
     rest_s: float = 1.0  #: the first phase: vented regulators, noise measured (s)
     end_hold_s: float = 2.0  #: the last phase holds the load at mid-stroke this long once it has arrived (s)
+    friction_speeds_mm_s: tuple[float, ...] = PASS_SPEEDS_MM_S  #: the friction phase's pass speeds (mm/s)
+    friction_hold_s: float = 0.5  #: its hold at each end of a pass (s): the break-free after it reads the breakaway
+    friction_min_span_mm: float = 2.0  #: passes only when the soft limits leave at least this half travel (mm)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -257,6 +270,7 @@ class Commissioner:
         self._phase: dict | None = None
         self.p_top_kpa = min(params.supply_kpa, sc.p_max_kpa - self.settings.p_max_margin_kpa, self.regulator.p_max_kpa)
         self.mid_mm = params.mid_stroke_mm
+        self._travel_rows: list[dict] = []  #: the last identification travel's rows (the friction fit reuses them)
 
     # ------------------------------------------------------------------ the phases on the loop's runner
 
@@ -356,6 +370,7 @@ class Commissioner:
             lift = self._liftoff(rest)
             balance = self._balance_search(lift)
             found = self._identify(balance, rest)
+            found["friction"] = self._friction(found, balance)
             found["end"] = self._return_to_mid(found, balance)
             self._close_phase()
             from pneutune.runtime.session_file import build_session
@@ -705,11 +720,106 @@ class Commissioner:
             "position_mm": float(last),
             "hold_mean_mm": _mean(tail, "position_mm"),
             "hold_std_mm": _std(tail, "position_mm"),
+            "hold_p1_kpa": _mean(tail, "p1_kpa"),  # the chambers at the balance: the run's operating point
+            "hold_p2_kpa": _mean(tail, "p2_kpa"),
             "mid_mm": mid,
             "safe_balance_kpa": bal,
             "left": "the outputs hold the identified balance through the session's valve map (open loop: a load "
             "held only by friction may drift); run --session starts from wherever it is, along the lift-off ramp",
         }
+
+    def _friction(self, found: dict, balance: dict) -> dict:
+        """The friction phase (module docstring, 6): the passes under P control with the identified balance, then
+        the fit over the last identification travel and the passes (contiguous in time, so one differentiator
+        runs over both).  Returns the session's ``friction`` table; a refused fit carries its one-line reason."""
+        from pneutune.control import ProportionalController
+        from pneutune.ident import FrictionExcitation, fit_friction, implausible_friction
+
+        s, sup, vm, params = self.settings, self.sup, self.vm, self.params
+        margin = sup.config.reference_margin_mm
+        mid = balance["mid_mm"]
+        room = min(mid - (sup.stroke_min_mm + margin), (sup.stroke_max_mm - margin) - mid) - 1.0
+        bal = float(found["model"]["balance_kpa"])
+        travel = found["identification"]["travels"][-1]
+        # the passes as far as the stroke allows: FrictionExcitation.for_stroke's span, inside the soft limits
+        span = FrictionExcitation.for_stroke(params.stroke_mm).span_mm
+        span = min(span, room) if room >= s.friction_min_span_mm else 0.0
+        ex = FrictionExcitation(
+            centre_mm=mid,
+            span_mm=span,
+            square_mm=float(travel["amplitude_mm"]),
+            speeds_mm_s=tuple(float(v) for v in s.friction_speeds_mm_s),
+            square_s=0.0,  # the identification travel just ran: it is reused, not repeated
+            hold_s=s.friction_hold_s,
+        )
+        # the gain that moved the travel's load, raised so its amplitude of error applies 1.5 x the lift-off's
+        # friction (FrictionExcitation.p_gain_kpa_mm): a stiffer loop sticks for a shorter error
+        friction_guess_n = max(0.0, float(found["identification"]["friction_kpa"])) * params.area_cap_mm2 * 1e-3
+        kp = max(s.kp, ex.p_gain_kpa_mm(friction_guess_n, params.area_cap_mm2, floor_kpa_mm=s.kp))
+        rows: list[dict] = []
+        if span > 0:
+            self._begin(
+                "friction",
+                f"P control (Kp {kp:g}) with the identified balance {bal:.0f} kPa: constant-speed passes "
+                f"+-{span:.1f} mm about {mid:.1f} mm at {', '.join(f'{v:g}' for v in ex.speeds_mm_s)} mm/s "
+                f"({ex.passes_s:.1f} s)",
+            )
+            ctrl = ProportionalController(kp, balance_kpa=bal, limits_kpa=vm.limits_kpa)
+            t_start = self._loop.last_time_s + self.period_s
+
+            def law(row: dict) -> Output:
+                r = ex(row["time_s"] - t_start)
+                u = vm.clip(ctrl.step(r, row["position_mm"]))
+                return Output(*vm.volts(u), u, r, bal)
+
+            rows = self._loop.drive(law, self._n(ex.passes_s))
+        data = self._travel_rows + rows
+        keys = ("position_mm", "p1_kpa", "p2_kpa")
+        col = {k: np.array([r.get(k, math.nan) for r in data], dtype=float) for k in keys}
+        use_force = "force" in self.config.sensors
+        force = np.array([r.get("force_n", math.nan) for r in data], dtype=float) if use_force else None
+        if force is not None and not np.isfinite(force).any():
+            force, use_force = None, False  # declared but never read: the balance without it
+        # without the force channel the whole moving mass enters; the commissioning is not told the load, so it
+        # is the one eq. (12)'s balance holds: M g = A1 Bp
+        moving_mass = bal * params.area_cap_mm2 * 1e-3 / GRAVITY_M_S2
+        table: dict[str, Any] = {
+            "fit": None,
+            "problem": None,
+            "usable": False,
+            "kp": kp,
+            "passes": {
+                "span_mm": span,
+                "centre_mm": mid,
+                "speeds_mm_s": list(ex.speeds_mm_s),
+                "hold_s": ex.hold_s,
+                "duration_s": ex.passes_s if span > 0 else 0.0,
+                "rows": len(rows),
+            },
+            "travel_rows": len(self._travel_rows),
+            "force_channel": use_force,
+            "moving_mass_kg": moving_mass,
+            "piston_mass_kg": params.piston_mass_kg,
+            "method": "pneutune.ident.fit_friction over the last identification travel and the passes",
+        }
+        try:
+            fit = fit_friction(
+                col["position_mm"],
+                col["p1_kpa"],
+                col["p2_kpa"],
+                sample_time=self.period_s,
+                area_cap_mm2=params.area_cap_mm2,
+                area_rod_mm2=params.area_rod_mm2,
+                moving_mass_kg=moving_mass,
+                force_n=force,
+                piston_mass_kg=params.piston_mass_kg,
+            )
+        except ValueError as exc:  # too few samples for the differentiator, a non-positive mass
+            table["problem"] = str(exc)
+            return table
+        why = implausible_friction(fit)
+        table.update(fit=dataclasses.asdict(fit), problem=why, usable=why is None)
+        return table
 
     def _identify(self, balance: dict, rest: dict) -> dict:
         from pneutune.ident import fit_integrating_model, longest_finite_run
@@ -732,6 +842,7 @@ class Commissioner:
             )
             over0 = self._loop.scheduler.overruns
             rows = self._travel(balance["hold_kpa"], mid, amplitude)
+            self._travel_rows = rows  # the friction fit reuses the last travel
             y = np.array([r.get("position_mm", math.nan) for r in rows])
             u = np.array([r.get("u_prime_kpa", math.nan) for r in rows])
             skip = self._n(0.5 / s.frequency_hz)
@@ -778,8 +889,6 @@ class Commissioner:
                 f"identification refused: the regressor's condition number {cond:.3g} exceeds "
                 f"{s.max_condition:g}: not enough excitation",
             )
-        from pneutune.devices import GRAVITY_M_S2
-
         gravity_b2 = 1e3 * GRAVITY_M_S2 * self.period_s**2 / model.balance_kpa  # b2 of a free mass M = A1 Bp / g
         ratio = model.b2 / gravity_b2
         lo_r, hi_r = s.scale_band

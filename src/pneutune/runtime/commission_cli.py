@@ -8,6 +8,7 @@ intact); 130 interrupted; 4 an internal error.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
@@ -272,6 +273,47 @@ def _write_and_report(result: CommissionResult, setup: CommissionSetup, out_path
         f"a1 {m['a1']:.3f}, b2 {m['b2']:.4f}, residual {m['residual_std_mm']:.3f} mm, "
         f"{s['duration_s']:.1f} s of rig time; load left at {s['end']['position_mm']:.1f} mm (mid-stroke "
         f"{s['end']['mid_mm']:.1f} mm), the outputs holding the balance; session {out_path}, log {log_path}"
+    )
+    line, warning = friction_summary(s.get("friction"))
+    typer.echo(line)
+    if warning is not None:
+        typer.echo(warning, err=True)
+
+
+def friction_summary(table: dict | None) -> tuple[str, str | None]:
+    """(the summary's friction line, a warning for stderr or None) from the session's ``friction`` table."""
+    if not isinstance(table, dict):
+        return "commission: friction not identified (no friction phase)", None
+    fit = table.get("fit") or {}
+    src = "pressures + force channel" if table.get("force_channel") else "pressures and the moving mass"
+    passes = table.get("passes") or {}
+    how = (
+        f"{passes.get('duration_s', 0.0):.1f} s of passes +-{passes.get('span_mm', 0.0):.1f} mm at "
+        f"{'/'.join(f'{v:g}' for v in passes.get('speeds_mm_s', []))} mm/s"
+        if passes.get("span_mm")
+        else "no room for passes"
+    )
+    if not table.get("usable"):
+        why = table.get("problem") or "no fit"
+        return (
+            f"commission: friction not identified ({how}, {src}): {why}",
+            f"pneutune: warning: friction not identified: {why}; run --session starts without a friction prior",
+        )
+
+    def num(key: str, fmt: str) -> str:
+        v = fit.get(key)
+        return "n/a" if not isinstance(v, (int, float)) or not math.isfinite(v) else format(v, fmt)
+
+    slope = f" {fit['coulomb_n_per_kpa']:+.4f} N/kPa," if fit.get("pressure_dependent") else " no pressure slope,"
+    vs = num("stribeck_velocity_mm_s", ".2g")
+    return (
+        f"commission: friction ({src}; {how} and the last travel): Coulomb {num('coulomb_up_n', '.2f')} N up / "
+        f"{num('coulomb_down_n', '.2f')} N down at p1 + p2 = {num('pressure_sum_kpa', '.0f')} kPa,{slope} "
+        f"breakaway {num('breakaway_n', '.2f')} N, viscous {num('viscous_n_s_m', '.3g')} N s/m, Stribeck "
+        + ("not seen" if vs == "n/a" else f"{vs} mm/s")
+        + f"; {fit.get('samples_up', 0)} / {fit.get('samples_down', 0)} samples sliding up / down, residual "
+        f"{num('residual_std_n', '.2f')} N",
+        None,
     )
 
 

@@ -32,6 +32,7 @@ from pneutune.runtime.config import RigConfig, load_rig_config
 from pneutune.runtime.faults import FaultInjector, FaultSpec, parse_fault
 from pneutune.runtime.log import RunLogger
 from pneutune.runtime.runner import Runner
+from pneutune.runtime.session_file import Session
 from pneutune.runtime.supervisor import Supervisor, implausible_model
 
 __all__ = [
@@ -43,7 +44,9 @@ __all__ = [
     "RunSetup",
     "build_controller",
     "canonical_controller",
+    "Session",
     "check_model",
+    "friction_prior_n",
     "load_model",
     "prepare_run",
 ]
@@ -54,6 +57,33 @@ SESSION_OBSERVER_POLE = 0.5
 #: The names of `pneutune.factory.CONTROLLERS` that `pneutune run` builds on a rig (the CLI enum
 #: `ControllerKind`): the ones that need no twin of the plant, or take the rig's model instead.
 CONTROLLERS: tuple[str, ...] = tuple(k.value for k in ControllerKind)
+
+
+def friction_prior_n(
+    session: dict[str, Any], p1_kpa: float | None = None, p2_kpa: float | None = None
+) -> tuple[float, float] | None:
+    """The commissioned Coulomb friction (up, down; N, magnitudes) at chamber pressures `p1_kpa`, `p2_kpa`
+    (kPa gauge), or None when the session has no usable friction fit (an older file, or a fit refused).
+
+    The fit's levels at its reference pressure sum moved along its pressure slope (`FrictionFit.coulomb_at`,
+    the lip's load grows with p1 + p2).  Without pressures: the chambers' where commissioning left the load
+    held at its balance (``end.hold_p1_kpa`` / ``hold_p2_kpa``), the run's operating point; else the fit's own.
+    ValueError (one line) for a non-finite pressure.
+    """
+    fit = Session(session).friction
+    if fit is None:
+        return None
+    end = session.get("end") or {}
+    p1 = end.get("hold_p1_kpa") if p1_kpa is None else p1_kpa
+    p2 = end.get("hold_p2_kpa") if p2_kpa is None else p2_kpa
+    if p1 is None or p2 is None:
+        total = fit.pressure_sum_kpa
+    else:
+        for name, value in (("p1_kpa", p1), ("p2_kpa", p2)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"friction_prior_n: {name} = {value!r} must be a finite number (kPa gauge)")
+        total = float(p1) + float(p2)
+    return fit.coulomb_at(total, 1), fit.coulomb_at(total, -1)
 
 
 def check_model(model, limits_kpa: tuple[float, float], source) -> None:
@@ -216,13 +246,19 @@ def _self_tuner(
 
         init = self_tuning_init(session)
     extra: dict[str, Any] = {} if paper else {"sample_time_s": sample_time}
+    prior = None if session is None or paper else friction_prior_n(session)
+    # ISSUE 22 MERGE POINT: the session's Coulomb prior (up, down; N at the commissioned operating point) goes
+    # to the default self-tuner here, e.g. extra["config"] = SelfTuningConfig(..., friction_coulomb_n=prior),
+    # once SelfTuningConfig.friction_coulomb_n exists (built in parallel, issue 22 item 2).  Until then it is
+    # only named in the description.
     ctrl = factory_build(kind, plant, valve_map, **extra, **init)
     if session is not None:
         who = "the paper's self-tuner" if paper else "the default self-tuner"
         cov = ", covariance of the fit" if "covariance0" in init else ""
+        fr = "" if prior is None else f"; session friction {prior[0]:.2f} N up / {prior[1]:.2f} N down"
         return ctrl, (
             f"{who} started from the session (a1 {init['a1_0']:.3f}, b2 {init['b2_0']:.4f}, balance "
-            f"{init['balance0_kpa']:.1f} kPa{cov})"
+            f"{init['balance0_kpa']:.1f} kPa{cov}{fr})"
         )
     if paper:
         return ctrl, f"the paper's self-tuner at 0.4 +- 0.1i, balance estimate from {balance_kpa:.1f} kPa"

@@ -1,8 +1,8 @@
 """The session file `pneutune commission` writes and `pneutune run --session` starts from (docs/commissioning.md).
 
-Schema ``pneutune-session/1`` (JSON, every number in the unit its key names):
+Schema ``pneutune-session/2`` (JSON, every number in the unit its key names):
 
-- ``format``: "pneutune-session/1"; ``created_iso``, ``created_unix_s``; ``pneutune_version``;
+- ``format``: "pneutune-session/2"; ``created_iso``, ``created_unix_s``; ``pneutune_version``;
 - ``rig``: ``cylinder``, ``backend``, ``sample_time_s``, ``stroke_mm``, ``supply_kpa``,
   ``rig_config_sha256`` (of the merged rig TOML, `config_hash`), ``rig_config_source``, ``device``
   (what the T-series device check read: ``serial_number``, ``product``, firmware; {} on the twin);
@@ -13,14 +13,22 @@ Schema ``pneutune-session/1`` (JSON, every number in the unit its key names):
 - ``valve_map``: ``p_eq_kpa``, ``rod_gain``, ``limits_kpa``;
 - ``noise``: standard deviations at rest: ``position_mm_std``, ``p1_kpa_std``, ``p2_kpa_std``, ``force_n_std``;
 - ``identification``: the travels (amplitude asked and reached), Kp, frequency;
+- ``friction`` (new in /2, issue 22): ``fit`` (every field of `pneutune.ident.FrictionFit`: Coulomb up and down
+  at the reference pressure sum, its pressure slope, breakaway, viscous, Stribeck velocity, what it was fitted
+  on; null when nothing could be fitted), ``usable`` (the fit passed `implausible_friction`), ``problem`` (the
+  one-line reason when not), ``kp``, ``passes`` (span, centre, speeds, holds, duration, rows),
+  ``travel_rows``, ``force_channel``, ``moving_mass_kg``, ``piston_mass_kg``;
+- ``end``: where the load was left, and the chambers' mean pressures there (``hold_p1_kpa``, ``hold_p2_kpa``);
 - ``movement_test``: each check with its numbers; ``phases``; ``duration_s`` (rig time), ``log``.
 
-`check_session` refuses a session from another rig config, cylinder, sample time or device
-unless forced; `self_tuning_init` turns it into the self-tuner's initial estimates.
+`load_session` also reads ``pneutune-session/1`` files (before issue 22: no ``friction``, no hold pressures):
+their `Session.friction` is None.  `check_session` refuses a session from another rig config, cylinder,
+sample time or device unless forced; `self_tuning_init` turns it into the self-tuner's initial estimates.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -29,10 +37,62 @@ from pathlib import Path
 
 import numpy as np
 
-#: The schema this module writes and reads.
-SESSION_FORMAT = "pneutune-session/1"
+from pneutune.ident import FrictionFit
+
+#: The schema this module writes (issue 22: /2 adds ``friction``).
+SESSION_FORMAT = "pneutune-session/2"
+#: The schemas `load_session` reads: this one and the one before it.
+SESSION_FORMATS_READ = ("pneutune-session/1", SESSION_FORMAT)
 #: The self-tuner's forgetting factor the initial covariance is scaled for (its default, 0.98).
 FORGETTING = 0.98
+
+
+class Session(dict):
+    """A loaded session file: its content as a dict (as written), with the friction fit as an object."""
+
+    @property
+    def friction(self) -> FrictionFit | None:
+        """The commissioned friction law (`friction_fit`), or None: an older file, or a fit refused at
+        commissioning (its ``friction.problem`` says why)."""
+        return friction_fit(self)
+
+
+def friction_fit(session: dict) -> FrictionFit | None:
+    """The session's friction fit when it was usable (``friction.usable``), else None.  A ``friction.fit`` table
+    that is not a whole `FrictionFit` (a field missing, unknown or of the wrong type) is a ValueError naming it."""
+    table = session.get("friction")
+    if not isinstance(table, dict) or not table.get("usable") or not isinstance(table.get("fit"), dict):
+        return None
+    raw = table["fit"]
+    fields = {f.name: f for f in dataclasses.fields(FrictionFit)}
+    missing = sorted(set(fields) - set(raw))
+    unknown = sorted(set(raw) - set(fields))
+    if missing or unknown:
+        what = f"{missing[0]} missing" if missing else f"{unknown[0]} unknown"
+        raise ValueError(f"session friction.fit: {what} (a FrictionFit has {', '.join(fields)})")
+    values: dict[str, object] = {}
+    for name, value in raw.items():
+        kind = fields[name].type
+        if name == "excitation_problem":
+            if value is not None and not isinstance(value, str):
+                raise ValueError(f"session friction.fit.excitation_problem = {value!r}: must be a string or null")
+            values[name] = value
+        elif kind == "bool":
+            if not isinstance(value, bool):
+                raise ValueError(f"session friction.fit.{name} = {value!r}: must be true or false")
+            values[name] = value
+        elif kind == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"session friction.fit.{name} = {value!r}: must be a whole number")
+            values[name] = value
+        else:  # a float; NaN is written as null
+            if value is None:
+                values[name] = math.nan
+            elif isinstance(value, (int, float)) and not isinstance(value, bool):
+                values[name] = float(value)
+            else:
+                raise ValueError(f"session friction.fit.{name} = {value!r}: must be a number or null")
+    return FrictionFit(**values)  # type: ignore[arg-type]
 
 
 def config_hash(config) -> str:
@@ -88,7 +148,7 @@ def write_session(path: str | Path, session: dict) -> None:
     _write_json_atomic(Path(path), session)
 
 
-def load_session(path: str | Path) -> dict:
+def load_session(path: str | Path) -> Session:
     """Read and check the schema of a session file; ValueError / OSError naming the file and what is wrong."""
     p = Path(path)
     try:
@@ -97,10 +157,11 @@ def load_session(path: str | Path) -> dict:
         raise OSError(f"cannot read --session {p}: {exc.strerror or exc}") from None
     except json.JSONDecodeError as exc:
         raise ValueError(f"--session {p}: not valid JSON ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != SESSION_FORMAT:
+    if not isinstance(data, dict) or data.get("format") not in SESSION_FORMATS_READ:
         got = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise ValueError(
-            f"--session {p}: not a {SESSION_FORMAT} file (format {got!r}); write one with pneutune commission"
+            f"--session {p}: not a {' or '.join(SESSION_FORMATS_READ)} file (format {got!r}); "
+            "write one with pneutune commission"
         )
     try:
         m = data["model"]
@@ -113,7 +174,12 @@ def load_session(path: str | Path) -> dict:
         raise ValueError(
             f"--session {p}: model a1, b2, balance_kpa or rig sample_time_s, rig_config_sha256 missing or not numbers"
         ) from None
-    return data
+    session = Session(data)
+    try:
+        session.friction  # noqa: B018 - checked here, so a bad table is refused before anything moves
+    except ValueError as exc:
+        raise ValueError(f"--session {p}: {exc}") from None
+    return session
 
 
 def check_session(
