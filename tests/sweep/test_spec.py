@@ -246,3 +246,26 @@ def test_friction_scale_multiplies_coulomb_and_breakaway_and_leaves_older_specs_
         assert pa.stribeck_velocity_mm_s == 12.5 and pa.viscous_n_s_m == pb.viscous_n_s_m
         seen.append(a.friction_scale)
     assert min(seen) < 0.8 and max(seen) > 1.4
+
+
+def test_the_shipped_envelope_draws_issue_22s_friction_and_the_same_plants_otherwise():
+    """issue 22 item 3: envelope.toml (the example and the report's copy in pneutune/data, one text) draws friction
+    x0.5-x2 and a Stribeck velocity of 1-20 mm/s on both cylinders; the other draws are those of the spec before."""
+    root = Path(__file__).parents[2]
+    text = (root / "examples" / "sweeps" / "envelope.toml").read_text()
+    assert (root / "src" / "pneutune" / "data" / "envelope.toml").read_text() == text
+    spec = parse_spec(text)
+    plant = spec.data["plant"]
+    assert plant["friction_scale"] == {"dist": "loguniform", "low": 0.5, "high": 2.0, "scale": False}
+    assert plant["stribeck_velocity_mm_s"] == {"dist": "loguniform", "low": 1.0, "high": 20.0, "scale": False}
+    raw = tomllib.loads(text)
+    del raw["plant"]["friction_scale"], raw["plant"]["stribeck_velocity_mm_s"]
+    before = parse_spec(raw)
+    cylinders, vs = set(), []
+    for i in range(40):
+        a, b = sample_plant(spec.data, i), sample_plant(before.data, i)
+        assert {k: v for k, v in a.values.items() if k != "stribeck_velocity_mm_s"} == b.values
+        assert 0.5 <= a.friction_scale <= 2.0 and b.friction_scale == 1.0
+        vs.append(a.params().stribeck_velocity_mm_s)
+        cylinders.add(a.params().name)
+    assert cylinders == {"airpel", "lip-seal"} and 1.0 <= min(vs) < 3.0 and 8.0 < max(vs) <= 20.0
