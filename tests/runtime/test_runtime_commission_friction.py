@@ -210,3 +210,22 @@ def test_a_refused_fit_is_kept_with_its_reason_and_no_prior(tmp_path):
     line, warning = friction_summary(s["friction"])
     assert why in line and "no room for passes" in line
     assert warning is not None and why in warning and "\n" not in line + warning
+
+
+@pytest.mark.slow
+def test_the_cli_over_lockstep_prints_the_friction_line_on_the_airpel(tmp_path):
+    """`pneutune commission` against rig-server --lockstep (Airpel; the CLI's real-time clock: ~50 s): exit 0,
+    the summary's second line is the friction fit, near zero, nothing on stderr; the file holds the usable fit."""
+    srv = ServerProcess("--lockstep", "--start-position", "0", "--vented")
+    try:
+        out = tmp_path / "s.json"
+        r = run_cli("commission", "--backend", srv.url, "--arm", "--out", str(out), "--quiet", timeout_s=180)
+    finally:
+        srv.stop()
+    assert r.returncode == 0 and not r.stderr.strip(), r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 2 and lines[1].startswith("commission: friction (pressures + force channel;"), r.stdout
+    s = load_session(out)
+    assert s.friction is not None
+    assert abs(s.friction.coulomb_up_n) < 0.1 and abs(s.friction.coulomb_down_n) < 0.1
+    assert f"Coulomb {s.friction.coulomb_up_n:.2f} N up / {s.friction.coulomb_down_n:.2f} N down" in lines[1]
