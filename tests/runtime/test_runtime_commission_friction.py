@@ -229,3 +229,11 @@ def test_the_cli_over_lockstep_prints_the_friction_line_on_the_airpel(tmp_path):
     assert s.friction is not None
     assert abs(s.friction.coulomb_up_n) < 0.1 and abs(s.friction.coulomb_down_n) < 0.1
     assert f"Coulomb {s.friction.coulomb_up_n:.2f} N up / {s.friction.coulomb_down_n:.2f} N down" in lines[1]
+
+
+def test_the_prior_falls_back_to_the_fits_pressure_sum_without_hold_pressures(tmp_path):
+    """Hold pressures missing or not finite (an in-memory session whose hold read nothing): the fit's own S0."""
+    s = load_session(_with_friction(tmp_path))
+    for end in ({}, {"hold_p1_kpa": math.nan, "hold_p2_kpa": 250.0}):
+        s["end"] = end
+        assert friction_prior_n(s) == pytest.approx((6.0, 5.0))  # at S0 = 400 kPa

@@ -67,22 +67,21 @@ def friction_prior_n(
 
     The fit's levels at its reference pressure sum moved along its pressure slope (`FrictionFit.coulomb_at`,
     the lip's load grows with p1 + p2).  Without pressures: the chambers' where commissioning left the load
-    held at its balance (``end.hold_p1_kpa`` / ``hold_p2_kpa``), the run's operating point; else the fit's own.
+    held at its balance (``end.hold_p1_kpa`` / ``hold_p2_kpa``), the run's operating point; where those are missing
+    (a /1 file) or not finite, the fit's own reference pressure sum.
     ValueError (one line) for a non-finite pressure.
     """
     fit = Session(session).friction
     if fit is None:
         return None
+    for name, value in (("p1_kpa", p1_kpa), ("p2_kpa", p2_kpa)):
+        if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value)):
+            raise ValueError(f"friction_prior_n: {name} = {value!r} must be a finite number (kPa gauge)")
     end = session.get("end") or {}
     p1 = end.get("hold_p1_kpa") if p1_kpa is None else p1_kpa
     p2 = end.get("hold_p2_kpa") if p2_kpa is None else p2_kpa
-    if p1 is None or p2 is None:
-        total = fit.pressure_sum_kpa
-    else:
-        for name, value in (("p1_kpa", p1), ("p2_kpa", p2)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"friction_prior_n: {name} = {value!r} must be a finite number (kPa gauge)")
-        total = float(p1) + float(p2)
+    finite = all(isinstance(v, (int, float)) and math.isfinite(v) for v in (p1, p2))
+    total = float(p1) + float(p2) if finite else fit.pressure_sum_kpa  # type: ignore[arg-type]
     return fit.coulomb_at(total, 1), fit.coulomb_at(total, -1)
 
 
