@@ -103,12 +103,14 @@ def commission_cmd(
     seed: int = SEED_OPTION,
     quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
 ) -> None:
-    """Commission a rig: movement test, balance search, identification travel, session file.
+    """Commission a rig: movement test, balance search, identification travel, friction, session file.
 
     Starts with the load at rest on its bottom stop.  Each regulator alone (its own
     transducer must follow), the lift-off (raising P1 must lift the load and the LVDT read
     up), the balance that holds the load still mid-stroke (searched, not told), then the
-    paper's P-control square wave about mid-stroke and a fit of eq. (11).  A failed check
+    paper's P-control square wave about mid-stroke and a fit of eq. (11), then slow
+    constant-speed passes (5, 10, 20 mm/s) and a fit of the seal's friction (a fit the
+    checks refuse is reported, not a fault).  A failed check
     stops at the safe state with one line naming the fault (exit 3).  Then:
     pneutune run --session session.json --controller pole-placement|self-tuning.
     """
