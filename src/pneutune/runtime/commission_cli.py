@@ -8,6 +8,7 @@ intact); 130 interrupted; 4 an internal error.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
@@ -102,12 +103,14 @@ def commission_cmd(
     seed: int = SEED_OPTION,
     quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
 ) -> None:
-    """Commission a rig: movement test, balance search, identification travel, session file.
+    """Commission a rig: movement test, balance search, identification travel, friction, session file.
 
     Starts with the load at rest on its bottom stop.  Each regulator alone (its own
     transducer must follow), the lift-off (raising P1 must lift the load and the LVDT read
     up), the balance that holds the load still mid-stroke (searched, not told), then the
-    paper's P-control square wave about mid-stroke and a fit of eq. (11).  A failed check
+    paper's P-control square wave about mid-stroke and a fit of eq. (11), then slow
+    constant-speed passes (5, 10, 20 mm/s) and a fit of the seal's friction (a fit the
+    checks refuse is reported, not a fault).  A failed check
     stops at the safe state with one line naming the fault (exit 3).  Then:
     pneutune run --session session.json --controller pole-placement|self-tuning.
     """
@@ -272,6 +275,47 @@ def _write_and_report(result: CommissionResult, setup: CommissionSetup, out_path
         f"a1 {m['a1']:.3f}, b2 {m['b2']:.4f}, residual {m['residual_std_mm']:.3f} mm, "
         f"{s['duration_s']:.1f} s of rig time; load left at {s['end']['position_mm']:.1f} mm (mid-stroke "
         f"{s['end']['mid_mm']:.1f} mm), the outputs holding the balance; session {out_path}, log {log_path}"
+    )
+    line, warning = friction_summary(s.get("friction"))
+    typer.echo(line)
+    if warning is not None:
+        typer.echo(warning, err=True)
+
+
+def friction_summary(table: dict | None) -> tuple[str, str | None]:
+    """(the summary's friction line, a warning for stderr or None) from the session's ``friction`` table."""
+    if not isinstance(table, dict):
+        return "commission: friction not identified (no friction phase)", None
+    fit = table.get("fit") or {}
+    src = "pressures + force channel" if table.get("force_channel") else "pressures and the moving mass"
+    passes = table.get("passes") or {}
+    how = (
+        f"{passes.get('duration_s', 0.0):.1f} s of passes +-{passes.get('span_mm', 0.0):.1f} mm at "
+        f"{'/'.join(f'{v:g}' for v in passes.get('speeds_mm_s', []))} mm/s"
+        if passes.get("span_mm")
+        else "no room for passes"
+    )
+    if not table.get("usable"):
+        why = table.get("problem") or "no fit"
+        return (
+            f"commission: friction not identified ({how}, {src}): {why}",
+            f"pneutune: warning: friction not identified: {why}; run --session starts without a friction prior",
+        )
+
+    def num(key: str, fmt: str) -> str:
+        v = fit.get(key)
+        return "n/a" if not isinstance(v, (int, float)) or not math.isfinite(v) else format(v, fmt)
+
+    slope = f" {fit['coulomb_n_per_kpa']:+.4f} N/kPa," if fit.get("pressure_dependent") else " no pressure slope,"
+    vs = num("stribeck_velocity_mm_s", ".2g")
+    return (
+        f"commission: friction ({src}; {how} and the last travel): Coulomb {num('coulomb_up_n', '.2f')} N up / "
+        f"{num('coulomb_down_n', '.2f')} N down at p1 + p2 = {num('pressure_sum_kpa', '.0f')} kPa,{slope} "
+        f"breakaway {num('breakaway_n', '.2f')} N, viscous {num('viscous_n_s_m', '.3g')} N s/m, Stribeck "
+        + ("not seen" if vs == "n/a" else f"{vs} mm/s")
+        + f"; {fit.get('samples_up', 0)} / {fit.get('samples_down', 0)} samples sliding up / down, residual "
+        f"{num('residual_std_n', '.2f')} N",
+        None,
     )
 
 
