@@ -4,10 +4,14 @@
  * too), outputs u' (kPa, balance included, eq. 3), the two
  * regulator voltages (eqs. 1-2, the valve map) and the estimates.
  *
- * A sampled controller with direct feedthrough: at each communication point the outputs are the
- * command for the inputs set there (computed on a copy of the state when an input is set or an output
- * read); fmi2DoStep commits that sample and holds the command for the step. One doStep = one sample:
- * the communication step should be the sample time the configuration was resolved for (sample_time_s).
+ * A sampled controller on its own grid t_k = start + k sample_time_s (FMI 3: fixedInternalStepSize),
+ * whatever the communication step h. At a communication point on the grid the outputs have direct
+ * feedthrough: they are the command of sample k for the inputs set there (computed on a copy of the state
+ * when an input is set or an output read), and the next doStep commits that sample. A doStep longer than
+ * one sample runs the samples of the grid points inside it with the inputs held (h = 3 Ts: three samples);
+ * a shorter one (h = Ts/2) commits the sample at its start only when that start is on the grid, and between
+ * grid points the outputs hold the last command (inputs set there are used at the next grid point). So
+ * h = Ts/2 with the inputs set on the grid gives the samples of h = Ts exactly.
  */
 #include <math.h>
 #include <string.h>
@@ -24,7 +28,15 @@ typedef struct controller {
     int have_trial;
     int bumpless;        /* issue 21: pt_str_start from the first sample's inputs */
     int preview_samples; /* issue 21: > 0: reference_ahead_mm is the reference that far ahead */
+    double t0;           /* the start time: the grid is t0 + k ts */
+    double ts;           /* the sample time (s) */
+    uint32_t k;          /* samples committed */
 } controller;
+
+/* the time of grid point n; a communication point within 1e-6 Ts of it is on it (masters sum h in floating
+   point: after 10^6 samples the sum is off by ~1e-10 Ts) */
+static double grid(const controller *m, uint32_t n) { return m->t0 + (double)n * m->ts; }
+static int on_grid(const controller *m, double t, uint32_t n) { return fabs(t - grid(m, n)) <= 1e-6 * m->ts; }
 
 size_t model_size(void) { return sizeof(controller); }
 
@@ -89,19 +101,41 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     v->r[R_U_MAX_KPA] = m->vm.u_max_kpa;
     if (!v->b[B_USE_PREVIEW]) m->preview_samples = 0; /* a master without the reference ahead */
     v->i[I_PREVIEW_SAMPLES] = m->preview_samples;
+    m->t0 = v->r[0];
+    m->ts = STR_SAMPLE_TIME_S;
+    m->k = 0u;
+    m->have_trial = 0;
     sample(m, v);
     return 0;
 }
 
-void model_outputs(void *priv, fmu_vars *v) { sample((controller *)priv, v); }
+/* the inputs changed: on a grid point the command follows them (direct feedthrough); between grid points
+   the outputs hold the last sample's command */
+void model_outputs(void *priv, fmu_vars *v)
+{
+    controller *m = (controller *)priv;
+    if (on_grid(m, v->r[0], m->k)) sample(m, v);
+}
+
+/* commit the sample of the current grid point (computed for the inputs now set, if not yet) */
+static void commit(controller *m, fmu_vars *v)
+{
+    if (!m->have_trial) sample(m, v);
+    memcpy(&m->s, &m->trial, sizeof m->s);
+    m->have_trial = 0;
+    m->k += 1u;
+}
 
 int model_step(void *priv, fmu_vars *v, double h, const char **why)
 {
     controller *m = (controller *)priv;
-    (void)h;
+    const double t = v->r[0], end = t + h;
     (void)why;
-    if (!m->have_trial) sample(m, v);
-    memcpy(&m->s, &m->trial, sizeof m->s);
-    m->have_trial = 0;
+    if (on_grid(m, t, m->k)) commit(m, v); /* the sample at the start of the step */
+    while (grid(m, m->k) < end - 1e-6 * m->ts) { /* the grid points inside a longer step: the inputs held */
+        m->have_trial = 0;
+        commit(m, v);
+    }
+    m->have_trial = 0; /* the next sample is computed for the inputs set at its grid point */
     return 0;
 }

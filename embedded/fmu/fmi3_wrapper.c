@@ -2,12 +2,22 @@
  * fmi3_wrapper.c -- FMI 3.0 co-simulation interface of a pneutune FMU, over the model of fmu_model.h.
  *
  * Built with the Modelica Association's fmi3Functions.h (include/, 2-clause BSD, licence in the header).
- * Same behaviour as fmi2_wrapper.c: parameters (variability fixed) until fmi3ExitInitializationMode,
- * inputs at any time, outputs read only; Float64, Int32 and Boolean variables. No event mode, no
- * intermediate update, no FMU state: those functions, and Model Exchange and Scheduled Execution,
- * return fmi3Error (the Instantiate variants NULL).
+ * The same behaviour as fmi2_wrapper.c, on the FMI 3.0 state machine (section 4.2, co-simulation without
+ * event mode): a call outside the states the standard allows returns fmi3Error, logs why (category
+ * logStatusError) and changes nothing. Getters in Initialization Mode, Step Mode, Terminated and after
+ * an error (not in Instantiated); parameters (variability fixed) set in Instantiated and Initialization
+ * Mode, inputs also in Step Mode; fmi3DoStep in Step Mode only (fmi3ExitInitializationMode enters it:
+ * no event mode, so fmi3EnterStepMode is refused). The InitialUnknowns are computed in Initialization
+ * Mode on the first getter. A value refused by a setter (not finite; a parameter outside its declared
+ * range) returns fmi3Error and leaves the instance in an error state with the reason; an input outside
+ * its declared range discards the step (fmi3Discard, lastSuccessfulTime = the start of the step,
+ * terminateSimulation = true). Float64, Int32 and Boolean variables. No event mode, no intermediate
+ * update, no FMU state: those functions, and Model Exchange and Scheduled Execution, return fmi3Error
+ * (the Instantiate variants NULL).
  */
 #include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -16,22 +26,76 @@
 #define FMU_VAR_TABLES
 #include "fmu_model.h"
 
-typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_TERMINATED, ST_ERROR } phase;
+typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_STEP_FAILED, ST_TERMINATED, ST_ERROR } phase;
+static const char *const PHASE_NAME[] = {"Instantiated",        "Initialization Mode", "Step Mode",
+                                         "Step Mode (discarded)", "Terminated",         "error"};
+#define M_INST (1u << ST_INSTANTIATED)
+#define M_INIT (1u << ST_INIT)
+#define M_STEP (1u << ST_STEP)
+#define M_FAIL (1u << ST_STEP_FAILED)
+#define M_TERM (1u << ST_TERMINATED)
+#define M_ERR (1u << ST_ERROR)
+#define M_ANY (M_INST | M_INIT | M_STEP | M_FAIL | M_TERM | M_ERR)
+#define M_GET (M_INIT | M_STEP | M_FAIL | M_TERM | M_ERR)
+#define M_SET (M_INST | M_INIT | M_STEP)
+
+enum { LOG_ERROR = 1, LOG_WARNING = 2, LOG_ALL = 4 };
+static const char *const LOG_NAME[] = {"logStatusError", "logStatusWarning", "logAll"};
 
 typedef struct fmu_instance {
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
     phase ph;
-    int logging;
+    unsigned log_mask;
     int outputs_stale; /* an input changed since the outputs were computed (direct feedthrough) */
+    int setup_done;    /* model_setup ran for the current parameters */
+    double start_time;
+    char why[320];     /* the reason of the last error or discard */
     fmu_vars v;
     void *priv;        /* model_size() bytes, after this struct */
 } fmu_instance;
 
-static fmi3Status fail(fmu_instance *in, const char *msg)
+static void logmsg(fmu_instance *in, fmi3Status st, const char *fmt, ...)
 {
-    if (in != NULL && in->log != NULL) in->log(in->env, fmi3Error, "logStatusError", msg);
-    return fmi3Error;
+    char msg[400];
+    va_list ap;
+    int cat = st >= fmi3Discard ? 0 : (st == fmi3Warning ? 1 : 2);
+    if (in == NULL || in->log == NULL) return;
+    if (cat == 2 && !(in->log_mask & LOG_ALL)) return;
+    if (cat == 1 && !(in->log_mask & LOG_WARNING)) return;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    in->log(in->env, st, LOG_NAME[cat], msg);
+}
+
+static fmi3Status refuse(fmu_instance *in, fmi3Status st, int to, const char *fmt, ...)
+{
+    va_list ap;
+    if (in == NULL) return fmi3Error;
+    va_start(ap, fmt);
+    vsnprintf(in->why, sizeof in->why, fmt, ap);
+    va_end(ap);
+    logmsg(in, st, "%s", in->why);
+    if (to >= 0) in->ph = (phase)to;
+    return st;
+}
+
+static fmi3Status fail(fmu_instance *in, const char *msg) { return refuse(in, fmi3Error, -1, "%s", msg); }
+
+static int allowed(fmu_instance *in, unsigned mask, const char *fn)
+{
+    char keep[sizeof in->why];
+    if (in == NULL) return 0;
+    if (mask & (1u << in->ph)) return 1;
+    memcpy(keep, in->why, sizeof keep);
+    if (in->ph == ST_ERROR)
+        logmsg(in, fmi3Error, "%s: not allowed after an error (%s); call fmi3Reset or fmi3FreeInstance", fn, keep);
+    else if (in->ph == ST_STEP_FAILED)
+        logmsg(in, fmi3Error, "%s: not allowed after a discarded step (%s); call fmi3Terminate or fmi3Reset", fn, keep);
+    else
+        logmsg(in, fmi3Error, "%s: not allowed in %s (FMI 3.0, section 4.2)", fn, PHASE_NAME[in->ph]);
+    return 0;
 }
 
 static void defaults(fmu_instance *in)
@@ -42,19 +106,80 @@ static void defaults(fmu_instance *in)
     for (k = 0; k < N_BOOL; ++k) in->v.b[k] = BOOL_START[k];
 }
 
+static int ensure_setup(fmu_instance *in)
+{
+    const char *why = "model setup failed";
+    if (in->ph != ST_INIT || in->setup_done) return 1;
+    in->v.r[0] = in->start_time;
+    if (model_setup(in->priv, &in->v, &why) != 0) {
+        (void)refuse(in, fmi3Error, ST_ERROR, "initialization: %s", why);
+        return 0;
+    }
+    in->setup_done = 1;
+    in->outputs_stale = 0;
+    return 1;
+}
+
 static void refresh(fmu_instance *in)
 {
-    if (in->outputs_stale && in->ph == ST_STEP) {
+    if (in->outputs_stale && in->setup_done && (in->ph == ST_STEP || in->ph == ST_INIT)) {
         model_outputs(in->priv, &in->v);
         in->outputs_stale = 0;
     }
 }
 
-static int settable(const fmu_instance *in, int caus)
+static int in_range(double x, double lo, double hi, unsigned open)
 {
-    if (caus == CAUS_INPUT) return in->ph != ST_TERMINATED && in->ph != ST_ERROR;
-    if (caus == CAUS_PARAMETER) return in->ph == ST_INSTANTIATED || in->ph == ST_INIT;
+    if ((open & 1u) ? !(x > lo) : !(x >= lo)) return 0;
+    if ((open & 2u) ? !(x < hi) : !(x <= hi)) return 0;
+    return 1;
+}
+
+static fmi3Status out_of_range(fmu_instance *in, const char *fn, const char *name, double x, double lo, double hi,
+                               unsigned open)
+{
+    return refuse(in, fmi3Error, ST_ERROR, "%s: %s = %.17g is outside its range %s%.17g, %.17g%s", fn, name, x,
+                  (open & 1u) ? "(" : "[", lo, hi, (open & 2u) ? ")" : "]");
+}
+
+static int settable(fmu_instance *in, int caus, const char *fn, const char *name)
+{
+    if (caus == CAUS_INPUT) return 1;
+    if (caus == CAUS_PARAMETER && (in->ph == ST_INSTANTIATED || in->ph == ST_INIT)) return 1;
+    (void)refuse(in, fmi3Error, -1, "%s: %s cannot be set %s", fn, name,
+                 caus == CAUS_PARAMETER ? "after fmi3ExitInitializationMode (a fixed parameter)"
+                                        : "(not an input or a parameter)");
     return 0;
+}
+
+static void value_changed(fmu_instance *in, int caus)
+{
+    if (caus == CAUS_PARAMETER) in->setup_done = 0;
+    else if (caus == CAUS_INPUT) in->outputs_stale = HAS_FEEDTHROUGH;
+}
+
+static int get_ready(fmu_instance *in, size_t nvr, size_t nValues, const void *vr, const void *values, const char *fn)
+{
+    if (!allowed(in, M_GET, fn)) return 0;
+    if (nValues != nvr || (nvr > 0 && (vr == NULL || values == NULL))) {
+        (void)refuse(in, fmi3Error, -1, "%s: bad arguments (nValues %u for %u value references)", fn,
+                     (unsigned)nValues, (unsigned)nvr);
+        return 0;
+    }
+    if (!ensure_setup(in)) return 0;
+    refresh(in);
+    return 1;
+}
+
+static int set_ready(fmu_instance *in, size_t nvr, size_t nValues, const void *vr, const void *values, const char *fn)
+{
+    if (!allowed(in, M_SET, fn)) return 0;
+    if (nValues != nvr || (nvr > 0 && (vr == NULL || values == NULL))) {
+        (void)refuse(in, fmi3Error, -1, "%s: bad arguments (nValues %u for %u value references)", fn,
+                     (unsigned)nValues, (unsigned)nvr);
+        return 0;
+    }
+    return 1;
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -63,10 +188,29 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
                                const fmi3String categories[])
 {
     fmu_instance *in = (fmu_instance *)instance;
-    (void)nCategories;
-    (void)categories;
-    if (in == NULL) return fmi3Error;
-    in->logging = loggingOn ? 1 : 0;
+    size_t k;
+    unsigned mask = 0;
+    int j;
+    if (!allowed(in, M_ANY, "fmi3SetDebugLogging")) return fmi3Error;
+    if (!loggingOn) {
+        in->log_mask = 0;
+        return fmi3OK;
+    }
+    if (nCategories == 0) {
+        in->log_mask = LOG_ERROR | LOG_WARNING | LOG_ALL;
+        return fmi3OK;
+    }
+    for (k = 0; k < nCategories; ++k) {
+        for (j = 0; j < 3; ++j)
+            if (categories != NULL && categories[k] != NULL && strcmp(categories[k], LOG_NAME[j]) == 0) break;
+        if (j == 3) {
+            logmsg(in, fmi3Error, "fmi3SetDebugLogging: unknown log category %s (logStatusError, logStatusWarning, logAll)",
+                   categories != NULL && categories[k] != NULL ? categories[k] : "(null)");
+            return fmi3Error;
+        }
+        mask |= 1u << j;
+    }
+    in->log_mask = mask;
     return fmi3OK;
 }
 
@@ -99,7 +243,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     if (in == NULL) return NULL;
     in->env = instanceEnvironment;
     in->log = logMessage;
-    in->logging = loggingOn ? 1 : 0;
+    in->log_mask = loggingOn ? (LOG_ERROR | LOG_WARNING | LOG_ALL) : 0u;
     in->priv = (char *)in + head;
     in->ph = ST_INSTANTIATED;
     defaults(in);
@@ -116,37 +260,38 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    if (in == NULL || in->ph != ST_INSTANTIATED) return fail(in, "fmi3EnterInitializationMode: wrong state");
+    if (!allowed(in, M_INST, "fmi3EnterInitializationMode")) return fmi3Error;
+    if (!isfinite(startTime))
+        return refuse(in, fmi3Error, -1, "fmi3EnterInitializationMode: startTime = %g is not finite", startTime);
+    in->start_time = startTime;
     in->v.r[0] = startTime;
+    in->setup_done = 0;
     in->ph = ST_INIT;
+    logmsg(in, fmi3OK, "Initialization Mode at t = %g s", startTime);
     return fmi3OK;
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
     fmu_instance *in = (fmu_instance *)instance;
-    const char *why = "model setup failed";
-    if (in == NULL || in->ph != ST_INIT) return fail(in, "fmi3ExitInitializationMode: wrong state");
-    if (model_setup(in->priv, &in->v, &why) != 0) {
-        in->ph = ST_ERROR;
-        return fail(in, why);
-    }
-    in->outputs_stale = 0;
-    in->ph = ST_STEP; /* no event mode: straight into step mode */
+    if (!allowed(in, M_INIT, "fmi3ExitInitializationMode")) return fmi3Error;
+    if (!ensure_setup(in)) return fmi3Error;
+    refresh(in);
+    in->ph = ST_STEP; /* no event mode: straight into Step Mode */
+    logmsg(in, fmi3OK, "Step Mode at t = %g s", in->v.r[0]);
     return fmi3OK;
 }
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance)
 {
-    fmu_instance *in = (fmu_instance *)instance;
-    if (in == NULL || in->ph != ST_STEP) return fail(in, "fmi3EnterStepMode: wrong state");
-    return fmi3OK;
+    return fail((fmu_instance *)instance, "fmi3EnterStepMode: no event mode (hasEventMode=false): "
+                                          "fmi3ExitInitializationMode enters Step Mode");
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     fmu_instance *in = (fmu_instance *)instance;
-    if (in == NULL) return fmi3Error;
+    if (!allowed(in, M_STEP | M_FAIL, "fmi3Terminate")) return fmi3Error;
     in->ph = ST_TERMINATED;
     return fmi3OK;
 }
@@ -154,10 +299,13 @@ fmi3Status fmi3Terminate(fmi3Instance instance)
 fmi3Status fmi3Reset(fmi3Instance instance)
 {
     fmu_instance *in = (fmu_instance *)instance;
-    if (in == NULL) return fmi3Error;
+    if (!allowed(in, M_ANY, "fmi3Reset")) return fmi3Error;
     memset(in->priv, 0, model_size());
     defaults(in);
+    in->start_time = 0.0;
     in->outputs_stale = 0;
+    in->setup_done = 0;
+    in->why[0] = '\0';
     in->ph = ST_INSTANTIATED;
     return fmi3OK;
 }
@@ -167,10 +315,10 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
 {
     fmu_instance *in = (fmu_instance *)instance;
     size_t k;
-    if (in == NULL || nValues != nvr || (nvr > 0 && (vr == NULL || values == NULL))) return fail(in, "fmi3GetFloat64: bad arguments");
-    refresh(in);
+    if (!get_ready(in, nvr, nValues, vr, values, "fmi3GetFloat64")) return fmi3Error;
     for (k = 0; k < nvr; ++k) {
-        if (vr[k] >= (fmi3ValueReference)N_REAL) return fail(in, "fmi3GetFloat64: unknown value reference");
+        if (vr[k] >= (fmi3ValueReference)N_REAL)
+            return refuse(in, fmi3Error, -1, "fmi3GetFloat64: unknown value reference %u", (unsigned)vr[k]);
         values[k] = in->v.r[vr[k]];
     }
     return fmi3OK;
@@ -181,11 +329,10 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
 {
     fmu_instance *in = (fmu_instance *)instance;
     size_t k;
-    if (in == NULL || nValues != nvr || (nvr > 0 && (vr == NULL || values == NULL))) return fail(in, "fmi3GetInt32: bad arguments");
-    refresh(in);
+    if (!get_ready(in, nvr, nValues, vr, values, "fmi3GetInt32")) return fmi3Error;
     for (k = 0; k < nvr; ++k) {
         if (vr[k] < (fmi3ValueReference)VR_INT0 || vr[k] >= (fmi3ValueReference)(VR_INT0 + N_INT))
-            return fail(in, "fmi3GetInt32: unknown value reference");
+            return refuse(in, fmi3Error, -1, "fmi3GetInt32: unknown value reference %u", (unsigned)vr[k]);
         values[k] = in->v.i[vr[k] - VR_INT0];
     }
     return fmi3OK;
@@ -196,11 +343,10 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
 {
     fmu_instance *in = (fmu_instance *)instance;
     size_t k;
-    if (in == NULL || nValues != nvr || (nvr > 0 && (vr == NULL || values == NULL))) return fail(in, "fmi3GetBoolean: bad arguments");
-    refresh(in);
+    if (!get_ready(in, nvr, nValues, vr, values, "fmi3GetBoolean")) return fmi3Error;
     for (k = 0; k < nvr; ++k) {
         if (vr[k] < (fmi3ValueReference)VR_BOOL0 || vr[k] >= (fmi3ValueReference)(VR_BOOL0 + N_BOOL))
-            return fail(in, "fmi3GetBoolean: unknown value reference");
+            return refuse(in, fmi3Error, -1, "fmi3GetBoolean: unknown value reference %u", (unsigned)vr[k]);
         values[k] = in->v.b[vr[k] - VR_BOOL0] ? fmi3True : fmi3False;
     }
     return fmi3OK;
@@ -211,11 +357,20 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
 {
     fmu_instance *in = (fmu_instance *)instance;
     size_t k;
-    if (in == NULL || nValues != nvr || (nvr > 0 && (vr == NULL || values == NULL))) return fail(in, "fmi3SetFloat64: bad arguments");
+    if (!set_ready(in, nvr, nValues, vr, values, "fmi3SetFloat64")) return fmi3Error;
+    for (k = 0; k < nvr; ++k) { /* check all first: a refused call changes nothing */
+        fmi3ValueReference r = vr[k];
+        if (r >= (fmi3ValueReference)N_REAL)
+            return refuse(in, fmi3Error, -1, "fmi3SetFloat64: unknown value reference %u", (unsigned)r);
+        if (!settable(in, REAL_CAUS[r], "fmi3SetFloat64", REAL_NAME[r])) return fmi3Error;
+        if (!isfinite(values[k]))
+            return refuse(in, fmi3Error, ST_ERROR, "fmi3SetFloat64: %s = %g is not finite (refused)", REAL_NAME[r],
+                          values[k]);
+        if (REAL_CAUS[r] == CAUS_PARAMETER && !in_range(values[k], REAL_MIN[r], REAL_MAX[r], REAL_OPEN[r]))
+            return out_of_range(in, "fmi3SetFloat64", REAL_NAME[r], values[k], REAL_MIN[r], REAL_MAX[r], REAL_OPEN[r]);
+    }
     for (k = 0; k < nvr; ++k) {
-        if (vr[k] >= (fmi3ValueReference)N_REAL || !settable(in, REAL_CAUS[vr[k]]))
-            return fail(in, "fmi3SetFloat64: not an input, or a parameter after initialization");
-        if (REAL_CAUS[vr[k]] == CAUS_INPUT && in->v.r[vr[k]] != values[k]) in->outputs_stale = HAS_FEEDTHROUGH;
+        if (in->v.r[vr[k]] != values[k]) value_changed(in, REAL_CAUS[vr[k]]);
         in->v.r[vr[k]] = values[k];
     }
     return fmi3OK;
@@ -226,12 +381,21 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
 {
     fmu_instance *in = (fmu_instance *)instance;
     size_t k;
-    if (in == NULL || nValues != nvr || (nvr > 0 && (vr == NULL || values == NULL))) return fail(in, "fmi3SetInt32: bad arguments");
+    if (!set_ready(in, nvr, nValues, vr, values, "fmi3SetInt32")) return fmi3Error;
     for (k = 0; k < nvr; ++k) {
-        if (vr[k] < (fmi3ValueReference)VR_INT0 || vr[k] >= (fmi3ValueReference)(VR_INT0 + N_INT) ||
-            !settable(in, INT_CAUS[vr[k] - VR_INT0]))
-            return fail(in, "fmi3SetInt32: not an input, or a parameter after initialization");
-        in->v.i[vr[k] - VR_INT0] = values[k];
+        fmi3ValueReference r = vr[k];
+        int j;
+        if (r < (fmi3ValueReference)VR_INT0 || r >= (fmi3ValueReference)(VR_INT0 + N_INT))
+            return refuse(in, fmi3Error, -1, "fmi3SetInt32: unknown value reference %u", (unsigned)r);
+        j = (int)(r - VR_INT0);
+        if (!settable(in, INT_CAUS[j], "fmi3SetInt32", INT_NAME[j])) return fmi3Error;
+        if (INT_CAUS[j] == CAUS_PARAMETER && !in_range((double)values[k], INT_MIN[j], INT_MAX[j], INT_OPEN[j]))
+            return out_of_range(in, "fmi3SetInt32", INT_NAME[j], (double)values[k], INT_MIN[j], INT_MAX[j], INT_OPEN[j]);
+    }
+    for (k = 0; k < nvr; ++k) {
+        int j = (int)(vr[k] - VR_INT0);
+        if (in->v.i[j] != values[k]) value_changed(in, INT_CAUS[j]);
+        in->v.i[j] = values[k];
     }
     return fmi3OK;
 }
@@ -241,12 +405,17 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
 {
     fmu_instance *in = (fmu_instance *)instance;
     size_t k;
-    if (in == NULL || nValues != nvr || (nvr > 0 && (vr == NULL || values == NULL))) return fail(in, "fmi3SetBoolean: bad arguments");
+    if (!set_ready(in, nvr, nValues, vr, values, "fmi3SetBoolean")) return fmi3Error;
     for (k = 0; k < nvr; ++k) {
-        if (vr[k] < (fmi3ValueReference)VR_BOOL0 || vr[k] >= (fmi3ValueReference)(VR_BOOL0 + N_BOOL) ||
-            !settable(in, BOOL_CAUS[vr[k] - VR_BOOL0]))
-            return fail(in, "fmi3SetBoolean: not an input, or a parameter after initialization");
-        in->v.b[vr[k] - VR_BOOL0] = values[k] ? 1 : 0;
+        fmi3ValueReference r = vr[k];
+        if (r < (fmi3ValueReference)VR_BOOL0 || r >= (fmi3ValueReference)(VR_BOOL0 + N_BOOL))
+            return refuse(in, fmi3Error, -1, "fmi3SetBoolean: unknown value reference %u", (unsigned)r);
+        if (!settable(in, BOOL_CAUS[r - VR_BOOL0], "fmi3SetBoolean", BOOL_NAME[r - VR_BOOL0])) return fmi3Error;
+    }
+    for (k = 0; k < nvr; ++k) {
+        int j = (int)(vr[k] - VR_BOOL0);
+        if (in->v.b[j] != (values[k] ? 1 : 0)) value_changed(in, BOOL_CAUS[j]);
+        in->v.b[j] = values[k] ? 1 : 0;
     }
     return fmi3OK;
 }
@@ -258,24 +427,34 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 {
     fmu_instance *in = (fmu_instance *)instance;
     const char *why = "step failed";
+    int k;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (in == NULL || in->ph != ST_STEP) return fail(in, "fmi3DoStep: not initialized");
+    if (!allowed(in, M_STEP, "fmi3DoStep")) return fmi3Error;
     if (eventHandlingNeeded != NULL) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation != NULL) *terminateSimulation = fmi3False;
     if (earlyReturn != NULL) *earlyReturn = fmi3False;
     if (lastSuccessfulTime != NULL) *lastSuccessfulTime = in->v.r[0];
     if (!(communicationStepSize > 0.0) || !isfinite(communicationStepSize))
-        return fail(in, "fmi3DoStep: the communication step must be > 0");
-    if (fabs(currentCommunicationPoint - in->v.r[0]) > 1e-9 * (1.0 + fabs(in->v.r[0])))
-        return fail(in, "fmi3DoStep: currentCommunicationPoint is not the FMU's time");
+        return refuse(in, fmi3Error, -1, "fmi3DoStep: communicationStepSize = %g must be finite and > 0",
+                      communicationStepSize);
+    if (!(fabs(currentCommunicationPoint - in->v.r[0]) <= 1e-9 * (1.0 + fabs(in->v.r[0]))))
+        return refuse(in, fmi3Error, -1, "fmi3DoStep: currentCommunicationPoint = %.17g is not the FMU's time %.17g",
+                      currentCommunicationPoint, in->v.r[0]);
+    for (k = 1; k < N_REAL; ++k) /* an input outside its declared range: the step is discarded, nothing moves */
+        if (REAL_CAUS[k] == CAUS_INPUT && !in_range(in->v.r[k], REAL_MIN[k], REAL_MAX[k], REAL_OPEN[k])) {
+            if (terminateSimulation != NULL) *terminateSimulation = fmi3True;
+            return refuse(in, fmi3Discard, ST_STEP_FAILED,
+                          "fmi3DoStep at t = %.17g s: input %s = %.17g is outside its range [%.17g, %.17g]: step "
+                          "discarded (the state stays at t)",
+                          in->v.r[0], REAL_NAME[k], in->v.r[k], REAL_MIN[k], REAL_MAX[k]);
+        }
     refresh(in);
-    if (model_step(in->priv, &in->v, communicationStepSize, &why) != 0) {
-        in->ph = ST_ERROR;
-        return fail(in, why);
-    }
+    if (model_step(in->priv, &in->v, communicationStepSize, &why) != 0)
+        return refuse(in, fmi3Error, ST_ERROR, "fmi3DoStep at t = %.17g s: %s", in->v.r[0], why);
     in->v.r[0] = currentCommunicationPoint + communicationStepSize;
     in->outputs_stale = HAS_FEEDTHROUGH; /* a sampled controller samples again at the new time */
     if (lastSuccessfulTime != NULL) *lastSuccessfulTime = in->v.r[0];
+    logmsg(in, fmi3OK, "fmi3DoStep: t = %.17g s", in->v.r[0]);
     return fmi3OK;
 }
 

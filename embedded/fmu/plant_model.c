@@ -5,8 +5,13 @@
  * sub-steps of RigParams.substeps per sample_time.
  *
  * Sensor noise: Gaussian draws from splitmix64 + Box-Muller seeded by noise_seed (not numpy's stream:
- * set the noise parameters to 0 to compare with a Python run, or use the Python Rig for its stream).
+ * set `noise` false -- as `pneutune simulate --noise off` -- to compare with a Python run bit for bit, or
+ * use the Python Rig for its stream).
+ *
+ * Each refused parameter is named with its value: the single-field ranges are the declared min/max
+ * that the wrapper checks at the setter; the checks across fields are here.
  */
+#include <stdio.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -23,6 +28,8 @@ typedef struct plant {
     uint64_t rng;
     int have_spare;
     double spare;
+    double noise_on;  /* 1: the noise parameters' noise, 0: none (parameter noise) */
+    char msg[200];    /* a refused parameter, named with its value */
 } plant;
 
 size_t model_size(void) { return sizeof(plant); }
@@ -61,11 +68,13 @@ static void read_outputs(plant *m, fmu_vars *v)
     double pa = PT_RIG_P_ATM_KPA_ABS * 1e3;
     double acc = m->s.diag[PT_RIG_D_ACC];
     double n0 = gauss(m), n1 = gauss(m), n2 = gauss(m), n3 = gauss(m);
-    v->r[R_POSITION_MM] = pt_rig_channel_read(&m->ch[0], y[PT_RIG_X] * 1e3 + v->r[R_POSITION_NOISE_MM] * n0, NULL);
-    v->r[R_P1_KPA] = pt_rig_channel_read(&m->ch[1], (y[PT_RIG_P1] - pa) * 1e-3 + v->r[R_PRESSURE_NOISE_KPA] * n1, NULL);
-    v->r[R_P2_KPA] = pt_rig_channel_read(&m->ch[1], (y[PT_RIG_P2] - pa) * 1e-3 + v->r[R_PRESSURE_NOISE_KPA] * n2, NULL);
-    v->r[R_FORCE_N] = pt_rig_channel_read(&m->ch[2], v->r[R_MASS_KG] * (PT_RIG_GRAVITY + acc) + v->r[R_FORCE_NOISE_N] * n3,
-                                          NULL);
+    /* noise off: std 0, as Rig with zero noise parameters (0 x a finite draw adds +0: bit for bit) */
+    const double sx = m->noise_on * v->r[R_POSITION_NOISE_MM], sp = m->noise_on * v->r[R_PRESSURE_NOISE_KPA];
+    const double sf = m->noise_on * v->r[R_FORCE_NOISE_N];
+    v->r[R_POSITION_MM] = pt_rig_channel_read(&m->ch[0], y[PT_RIG_X] * 1e3 + sx * n0, NULL);
+    v->r[R_P1_KPA] = pt_rig_channel_read(&m->ch[1], (y[PT_RIG_P1] - pa) * 1e-3 + sp * n1, NULL);
+    v->r[R_P2_KPA] = pt_rig_channel_read(&m->ch[1], (y[PT_RIG_P2] - pa) * 1e-3 + sp * n2, NULL);
+    v->r[R_FORCE_N] = pt_rig_channel_read(&m->ch[2], v->r[R_MASS_KG] * (PT_RIG_GRAVITY + acc) + sf * n3, NULL);
     v->r[R_TRUE_POSITION_MM] = y[PT_RIG_X] * 1e3;
     v->r[R_TRUE_VELOCITY_MM_S] = y[PT_RIG_V] * 1e3;
     v->r[R_TRUE_ACCELERATION_MM_S2] = acc * 1e3;
@@ -87,7 +96,7 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     int k;
     c.bore_mm = v->r[R_BORE_MM];
     c.stroke_mm = v->r[R_STROKE_MM];
-    c.sample_time_s = v->r[R_SAMPLE_TIME];
+    c.sample_time_s = v->r[R_SAMPLE_TIME_S];
     c.substeps = v->i[I_SUBSTEPS] >= 1 ? (uint32_t)v->i[I_SUBSTEPS] : 0u;
     c.mass_kg = v->r[R_MASS_KG];
     c.piston_mass_kg = v->r[R_PISTON_MASS_KG];
@@ -108,17 +117,25 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     c.stribeck_velocity_mm_s = v->r[R_STRIBECK_VELOCITY_MM_S];
     c.viscous_n_s_m = v->r[R_VISCOUS_N_S_M];
     c.smooth_velocity_mm_s = v->r[R_SMOOTH_VELOCITY_MM_S];
-    if (pt_rig_params_init(&m->p, &c) != PT_OK) {
-        *why = "the rig parameters are out of range (RigParams would refuse them)";
+    *why = m->msg;
+    /* the checks across fields of pt_rig_params_init (the single-field ranges are the declared min/max) */
+    if (c.breakaway_n < c.coulomb_n) {
+        snprintf(m->msg, sizeof m->msg, "breakaway_n = %.17g must be >= coulomb_n = %.17g", c.breakaway_n, c.coulomb_n);
         return 1;
     }
-    if (!(v->r[R_POSITION_NOISE_MM] >= 0.0 && v->r[R_PRESSURE_NOISE_KPA] >= 0.0 && v->r[R_FORCE_NOISE_N] >= 0.0)) {
-        *why = "noise standard deviations must be >= 0";
+    if (c.breakaway_n_per_kpa < c.coulomb_n_per_kpa) {
+        snprintf(m->msg, sizeof m->msg, "breakaway_n_per_kpa = %.17g must be >= coulomb_n_per_kpa = %.17g",
+                 c.breakaway_n_per_kpa, c.coulomb_n_per_kpa);
+        return 1;
+    }
+    if (pt_rig_params_init(&m->p, &c) != PT_OK) {
+        snprintf(m->msg, sizeof m->msg, "pt_rig_params_init refused the rig parameters (RigParams would refuse them)");
         return 1;
     }
     for (k = 0; k < 3; ++k)
-        if (v->i[I_ADC_BITS] < 1 || pt_rig_channel_init(&m->ch[k], k, (uint32_t)v->i[I_ADC_BITS], v->r[R_ADC_RANGE_V]) != PT_OK) {
-            *why = "adc_bits must be 1..32 and adc_range_v > 0";
+        if (pt_rig_channel_init(&m->ch[k], k, (uint32_t)v->i[I_ADC_BITS], v->r[R_ADC_RANGE_V]) != PT_OK) {
+            snprintf(m->msg, sizeof m->msg, "adc_bits = %d with adc_range_v = %.17g: the ADC channel is refused",
+                     (int)v->i[I_ADC_BITS], v->r[R_ADC_RANGE_V]);
             return 1;
         }
     /* Rig.reset: at rest at the initial position, the regulators settled at eqs. (1)-(2) for u' = M g / A1 */
@@ -130,14 +147,22 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     sp1 = peq + bal / 2.0;
     sp2 = PT_RIG_AREA_RATIO * (peq - bal / 2.0);
     if (!(isfinite(sp1) && sp1 >= 0.0 && sp1 <= m->p_top_kpa && isfinite(sp2) && sp2 >= 0.0 && sp2 <= m->p_top_kpa)) {
-        *why = "p_eq_kpa puts a balance set-point outside 0..min(880 kPa, supply)";
+        snprintf(m->msg, sizeof m->msg,
+                 "p_eq_kpa = %.17g puts a balance set-point (%.6g, %.6g kPa) outside 0..%.6g kPa (min(880 kPa, supply))",
+                 peq, sp1, sp2, m->p_top_kpa);
         return 1;
     }
     if (pt_rig_reset(&m->p, &m->s, v->r[R_INITIAL_POSITION_MM], sp1, sp2) != PT_OK) {
-        *why = "initial_position_mm must lie inside the stroke";
+        snprintf(m->msg, sizeof m->msg, "initial_position_mm = %.17g must lie inside the stroke 0..%.17g mm",
+                 v->r[R_INITIAL_POSITION_MM], c.stroke_mm);
         return 1;
     }
-    m->rng = (uint64_t)(uint32_t)v->i[I_NOISE_SEED];
+    if (v->i[I_NOISE_SEED] < 0) { /* the declared range; here too, as the seed is read as unsigned */
+        snprintf(m->msg, sizeof m->msg, "noise_seed = %d must be >= 0", (int)v->i[I_NOISE_SEED]);
+        return 1;
+    }
+    m->noise_on = v->b[B_NOISE] ? 1.0 : 0.0;
+    m->rng = (uint64_t)v->i[I_NOISE_SEED];
     m->have_spare = 0;
     read_outputs(m, v);
     return 0;
@@ -153,7 +178,7 @@ int model_step(void *priv, fmu_vars *v, double h, const char **why)
 {
     plant *m = (plant *)priv;
     double u1 = v->r[R_U1_VOLTS], u2 = v->r[R_U2_VOLTS];
-    double ts = v->r[R_SAMPLE_TIME], ratio = h / ts, nsub;
+    double ts = v->r[R_SAMPLE_TIME_S], ratio = h / ts, nsub;
     if (!(isfinite(u1) && u1 >= 0.0 && u1 <= 10.0 && isfinite(u2) && u2 >= 0.0 && u2 <= 10.0)) {
         *why = "u1_volts and u2_volts must be finite and within 0-10 V";
         return 1;

@@ -28,7 +28,7 @@ from pneutune.control.valves import ValveMap  # noqa: E402
 from pneutune.experiments.runs import make_controller, simulate_run  # noqa: E402
 from pneutune.fmu import export_fmu  # noqa: E402
 from pneutune.fmu.model_description import guid  # noqa: E402
-from pneutune.fmu.variables import FIELD_UNITS, UNITS, plant_variables  # noqa: E402
+from pneutune.fmu.variables import FIELD_UNITS, FMU_NAMES, UNITS, plant_variables  # noqa: E402
 from pneutune.reference import parse_reference  # noqa: E402
 from pneutune.rig import AIRPEL, LIP_SEAL, Rig, RigParams, preset  # noqa: E402
 
@@ -93,14 +93,14 @@ def test_model_description_fmi2(fmus):
     for f in dataclasses.fields(RigParams):
         if f.name == "name":
             continue
-        sv = svs[f.name]
+        sv = svs[FMU_NAMES.get(f.name, f.name)]  # one naming rule: sample_time_s
         assert (sv.get("causality"), sv.get("variability"), sv.get("initial")) == ("parameter", "fixed", "exact")
         typed = sv[0]
         value = getattr(LIP_SEAL, f.name)
         start = typed.get("start")
         assert (start == ("true" if value else "false")) if isinstance(value, bool) else float(start) == value, f.name
         assert typed.get("unit") == FIELD_UNITS[f.name], f.name
-    assert svs["bore_mm"][0].get("unit") == "mm" and svs["supply_kpa"][0].get("unit") == "kPa"
+    assert svs["bore_mm"][0].get("unit") == "mm" and svs["supply_kpa"][0].get("unit") == "kPa_gauge"
     assert svs["viscous_n_s_m"][0].get("unit") == "N.s/m"
     for name in ("u1_volts", "u2_volts"):
         assert svs[name].get("causality") == "input" and svs[name][0].get("unit") == "V"

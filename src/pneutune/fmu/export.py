@@ -20,6 +20,7 @@ from pathlib import Path
 
 from pneutune import __version__
 from pneutune.fmu.model_description import build_description, guid, model_description, model_vars_header
+from pneutune.fmu.usage import usage_page
 from pneutune.fmu.variables import controller_variables, plant_variables
 
 KINDS = ("plant", "controller")
@@ -228,6 +229,7 @@ def export_fmu(
         files["plant_model.c"] = fmu_src / "plant_model.c"
         defines: dict[str, float] = {}
         feedthrough: tuple[str, ...] = ()
+        fixed_step: float | None = None  # the plant integrates any step size (docs/fmu.md)
         description = (
             f"pneutune physics twin of the {params.name} cylinder rig (Richardson, Plummer & Brown): "
             "two VY1100 regulators, chambers, piston + load with friction and end stops, sensors"
@@ -255,6 +257,7 @@ def export_fmu(
             "STR_SAMPLE_TIME_S": params.sample_time,
         }
         feedthrough = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa")
+        fixed_step = params.sample_time  # it samples on its own grid whatever the communication step
         description = (
             f"pneutune self-tuning controller (C core pt_str_*) for the {params.name} cylinder: "
             "the default robust design or the paper's (parameter paper)"
@@ -275,6 +278,7 @@ def export_fmu(
         stop_time=stop_time_s,
         source_files=c_files,
         feedthrough=feedthrough,
+        fixed_internal_step=fixed_step,
     )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -297,8 +301,7 @@ def export_fmu(
         compile_binary(root / "sources", ident, bdir / f"{ident}{suffix}", cc=cc)
         (root / "documentation").mkdir()
         (root / "documentation" / "index.html").write_text(
-            f"<html><body><h1>{ident}</h1><p>{description}.</p><p>Built by pneutune {__version__}; "
-            "see docs/fmu.md of pneutune for the variables and how the FMU is verified.</p></body></html>\n"
+            usage_page(kind, ident, description, variables, __version__), encoding="utf-8"
         )
         tmp_zip = fmu_path.with_suffix(".fmu.part")
         with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:

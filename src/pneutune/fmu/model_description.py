@@ -46,11 +46,38 @@ def _units_xml(variables: list[Var]) -> list[str]:
     for name in used:
         spec = dict(UNITS[name])
         attrs = " ".join(f'{k}="{_fmt(spec.pop(k))}"' for k in ("kg", "m", "s", "A", "K") if k in spec)
-        if "factor" in spec:
-            attrs += f' factor="{_fmt(spec.pop("factor"))}"'
+        for k in ("factor", "offset"):
+            if k in spec:
+                attrs += f' {k}="{_fmt(spec.pop(k))}"'
         lines.append(f"    <Unit name={quoteattr(name)}><BaseUnit {attrs}/></Unit>")
     lines.append("  </UnitDefinitions>")
     return lines
+
+
+#: The log categories the wrappers log under (fmi2_wrapper.c / fmi3_wrapper.c `LOG_*`), FMI 2 / 3 <LogCategories>.
+LOG_CATEGORIES = {
+    "logStatusError": "a call returned an error or discard: the reason (function, variable, value, range)",
+    "logStatusWarning": "a call returned a warning",
+    "logAll": "every state change and every step (debug logging on)",
+}
+
+
+def _log_categories_xml() -> list[str]:
+    return (
+        ["  <LogCategories>"]
+        + [f"    <Category name={quoteattr(k)} description={quoteattr(d)}/>" for k, d in LOG_CATEGORIES.items()]
+        + ["  </LogCategories>"]
+    )
+
+
+def _range_attrs(v: Var) -> str:
+    """min/max attributes of a variable (FMI's are inclusive; an open end is checked by the setter too)."""
+    out = ""
+    if v.min is not None:
+        out += f' min="{_fmt(v.min)}"'
+    if v.max is not None:
+        out += f' max="{_fmt(v.max)}"'
+    return out
 
 
 def _outputs(variables: list[Var], feedthrough: tuple[str, ...]):
@@ -71,19 +98,22 @@ def model_description(
     stop_time: float,
     source_files: list[str],
     feedthrough: tuple[str, ...] = (),
+    fixed_internal_step: float | None = None,
 ) -> str:
-    """The XML text. `feedthrough`: the inputs every output depends on directly (none for the plant)."""
+    """The XML text. `feedthrough`: the inputs every output depends on directly (none for the plant);
+    `fixed_internal_step`: the FMU's own fixed step (s), FMI 3's ``fixedInternalStepSize`` (the controller's
+    sample time)."""
     tool = f"pneutune {version}"
     if fmi_version == "2":
         head = _fmi2_head(model_identifier, model_name, description, guid_text, version, tool, source_files)
-        x = head + _units_xml(variables) + [_default_experiment(stop_time, step_size)]
+        x = head + _units_xml(variables) + _log_categories_xml() + [_default_experiment(stop_time, step_size)]
         x += _fmi2_variables(variables, feedthrough)
         x.append("</fmiModelDescription>")
         return "\n".join(x) + "\n"
     if fmi_version != "3":
         raise ValueError(f"fmi_version must be '2' or '3', got {fmi_version!r}")
-    head = _fmi3_head(model_identifier, model_name, description, guid_text, version, tool)
-    x = head + _units_xml(variables) + [_default_experiment(stop_time, step_size)]
+    head = _fmi3_head(model_identifier, model_name, description, guid_text, version, tool, fixed_internal_step)
+    x = head + _units_xml(variables) + _log_categories_xml() + [_default_experiment(stop_time, step_size)]
     x += _fmi3_variables(variables, feedthrough)
     x.append("</fmiModelDescription>")
     return "\n".join(x) + "\n"
@@ -146,6 +176,9 @@ def _fmi2_variables(variables: list[Var], feedthrough: tuple[str, ...]) -> list[
             inner.append(f'unit="{v.unit}"')
         if v.start is not None:
             inner.append(f'start="{_fmt(v.start)}"')
+        rng = _range_attrs(v).strip()
+        if rng:
+            inner.append(rng)
         x.append(
             f"    <ScalarVariable {attrs}><{v.type} {' '.join(inner)}/></ScalarVariable>".replace(
                 f"<{v.type} />", f"<{v.type}/>"
@@ -167,9 +200,16 @@ def _fmi2_variables(variables: list[Var], feedthrough: tuple[str, ...]) -> list[
 
 
 def _fmi3_head(
-    model_identifier: str, model_name: str, description: str, guid_text: str, version: str, tool: str
+    model_identifier: str,
+    model_name: str,
+    description: str,
+    guid_text: str,
+    version: str,
+    tool: str,
+    fixed_internal_step: float | None = None,
 ) -> list[str]:
     """FMI 3: the XML declaration, the opening fmiModelDescription tag and the CoSimulation element."""
+    fixed = f' fixedInternalStepSize="{_fmt(fixed_internal_step)}"' if fixed_internal_step else ""
     return [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(model_name)} instantiationToken="{guid_text}" '
@@ -180,7 +220,7 @@ def _fmi3_head(
         'providesDirectionalDerivatives="false" providesAdjointDerivatives="false" '
         'canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" hasEventMode="false" '
         'canReturnEarlyAfterIntermediateUpdate="false" providesIntermediateUpdate="false" '
-        'providesEvaluateDiscreteStates="false"/>',
+        f'providesEvaluateDiscreteStates="false"{fixed}/>',
     ]
 
 
@@ -205,6 +245,7 @@ def _fmi3_variables(variables: list[Var], feedthrough: tuple[str, ...]) -> list[
             attrs += f' unit="{v.unit}"'
         if v.start is not None:
             attrs += f' start="{_fmt(v.start)}"'
+        attrs += _range_attrs(v)
         x.append(f"    <{t} {attrs}/>")
     x.append("  </ModelVariables>")
     x.append("  <ModelStructure>")
@@ -283,10 +324,23 @@ def model_vars_header(
             return _c_double(v.start)
         return str(int(v.start))
 
+    def bound(v, side):
+        b = v.min if side == "min" else v.max
+        if b is None:
+            return "(-HUGE_VAL)" if side == "min" else "HUGE_VAL"
+        return _c_double(b)
+
     for t, ctype, tab in (("Real", "double", "REAL"), ("Integer", "int", "INT"), ("Boolean", "int", "BOOL")):
         vals = [start(v) for v in by[t]] or ["0"]
         caus = [str(CAUSALITY_CODES[v.causality]) for v in by[t]] or ["0"]
+        names = [f'"{v.name}"' for v in by[t]] or ['""']
         x.append(f"static const {ctype} {tab}_START[] = {{{', '.join(vals)}}};")
         x.append(f"static const unsigned char {tab}_CAUS[] = {{{', '.join(caus)}}};")
+        x.append(f"static const char *const {tab}_NAME[] = {{{', '.join(names)}}};")
+        if t != "Boolean":  # the declared ranges (as doubles) and which ends are open, checked by the setters
+            x.append(f"static const double {tab}_MIN[] = {{{', '.join(bound(v, 'min') for v in by[t]) or '0'}}};")
+            x.append(f"static const double {tab}_MAX[] = {{{', '.join(bound(v, 'max') for v in by[t]) or '0'}}};")
+            opens = [str((1 if v.min_open else 0) | (2 if v.max_open else 0)) for v in by[t]] or ["0"]
+            x.append(f"static const unsigned char {tab}_OPEN[] = {{{', '.join(opens)}}};")
     x += ["#endif", "#endif", ""]
     return "\n".join(x)

@@ -14,14 +14,16 @@ import inspect
 import re
 from dataclasses import dataclass
 
-#: Units used by the FMUs: name -> SI base-unit exponents and factor (FMI <BaseUnit>). Pressures are
-#: gauge (relative to 101.325 kPa); FMI units carry no offset for that, the descriptions say so.
+#: Units used by the FMUs: name -> SI base-unit exponents, factor and offset (FMI <BaseUnit>:
+#: value_SI = factor * value + offset). A gauge pressure is ``kPa_gauge`` (offset: the standard
+#: atmosphere, 101.325 kPa, the twin's PT_RIG_P_ATM_KPA_ABS); a pressure difference is plain ``kPa``.
 UNITS: dict[str, dict[str, float]] = {
     "s": {"s": 1},
     "mm": {"m": 1, "factor": 1e-3},
     "mm/s": {"m": 1, "s": -1, "factor": 1e-3},
     "mm/s2": {"m": 1, "s": -2, "factor": 1e-3},
     "kPa": {"kg": 1, "m": -1, "s": -2, "factor": 1e3},
+    "kPa_gauge": {"kg": 1, "m": -1, "s": -2, "factor": 1e3, "offset": 101325.0},
     "kg": {"kg": 1},
     "K": {"K": 1},
     "N": {"kg": 1, "m": 1, "s": -2},
@@ -32,6 +34,55 @@ UNITS: dict[str, dict[str, float]] = {
     "dm3/(s.bar)": {"kg": -1, "m": 4, "s": 1, "factor": 1e-8},
 }
 
+#: The FMU's name of a RigParams field where the field's own name breaks the FMUs' one naming rule
+#: (a unit suffix on every dimensioned name, as the controller's ``sample_time_s``).
+FMU_NAMES = {"sample_time": "sample_time_s"}
+
+#: The range of each RigParams field as the C twin's pt_rig_params_init checks it (embedded/src/pt_rig.c):
+#: (min, max, min exclusive, max exclusive); None: unbounded on that side. Declared as FMI min/max and
+#: checked by the FMU's setters, so a bad value is refused by name.
+_POS = (0.0, None, True, False)
+_NONNEG = (0.0, None, False, False)
+FIELD_RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
+    **{
+        k: _POS
+        for k in (
+            "bore_mm",
+            "stroke_mm",
+            "sample_time",
+            "mass_kg",
+            "supply_kpa",
+            "temperature_k",
+            "dead_volume_cap_cm3",
+            "dead_volume_rod_cm3",
+            "regulator_lag_s",
+            "opening_band_kpa",
+            "stribeck_velocity_mm_s",
+            "smooth_velocity_mm_s",
+            "adc_range_v",
+        )
+    },
+    **{
+        k: _NONNEG
+        for k in (
+            "piston_mass_kg",
+            "sonic_conductance_dm3_s_bar",
+            "coulomb_n",
+            "breakaway_n",
+            "coulomb_n_per_kpa",
+            "breakaway_n_per_kpa",
+            "viscous_n_s_m",
+            "position_noise_mm",
+            "pressure_noise_kpa",
+            "force_noise_n",
+        )
+    },
+    "substeps": (1, 1_000_000, False, False),
+    "critical_ratio": (0.0, 1.0, True, True),
+    "polytropic_n": (1.0, 1.4, False, False),
+    "adc_bits": (1, 32, False, False),
+}
+
 #: The unit of each RigParams field (None: dimensionless or a count).
 FIELD_UNITS = {
     "bore_mm": "mm",
@@ -40,7 +91,7 @@ FIELD_UNITS = {
     "substeps": None,
     "mass_kg": "kg",
     "piston_mass_kg": "kg",
-    "supply_kpa": "kPa",
+    "supply_kpa": "kPa_gauge",
     "temperature_k": "K",
     "polytropic_n": None,
     "dead_volume_cap_cm3": "cm3",
@@ -76,6 +127,10 @@ class Var:
     description: str
     unit: str | None = None
     start: float | int | bool | None = None
+    min: float | int | None = None  #: lowest accepted value (FMI min), None: none
+    max: float | int | None = None  #: highest accepted value (FMI max), None: none
+    min_open: bool = False  #: the minimum itself is refused (x > min); FMI's min is inclusive, the setter checks
+    max_open: bool = False  #: the maximum itself is refused (x < max)
 
     @property
     def c_name(self) -> str:
@@ -113,8 +168,21 @@ def plant_variables(params, p_eq_kpa: float, balance_volts: tuple[float, float])
         t = typ[type(value)] if f.name not in ("substeps", "adc_bits") else "Integer"
         if t == "Real":
             value = float(value)
+        lo, hi, lo_open, hi_open = FIELD_RANGES.get(f.name, (None, None, False, False))
         out.append(
-            Var(f.name, t, "parameter", "fixed", f"RigParams.{f.name}: {docs[f.name]}", FIELD_UNITS[f.name], value)
+            Var(
+                FMU_NAMES.get(f.name, f.name),
+                t,
+                "parameter",
+                "fixed",
+                f"RigParams.{f.name}: {docs[f.name]}",
+                FIELD_UNITS[f.name],
+                value,
+                lo,
+                hi,
+                lo_open,
+                hi_open,
+            )
         )
     out += [
         Var(
@@ -133,17 +201,30 @@ def plant_variables(params, p_eq_kpa: float, balance_volts: tuple[float, float])
             "fixed",
             "Peq (kPa gauge) of the balance set-points the regulators start settled at (Rig.reset; "
             "ValveMap.for_rig(params, choked=False) of the preset)",
-            "kPa",
+            "kPa_gauge",
             float(p_eq_kpa),
+            0.0,
         ),
         Var(
             "noise_seed",
             "Integer",
             "parameter",
             "fixed",
-            "seed of the sensor noise (splitmix64 + Box-Muller in the FMU, not numpy's stream)",
+            "seed of the sensor noise (splitmix64 + Box-Muller in the FMU, not numpy's stream), 0..2^31-1",
             None,
             0,
+            0,
+            2**31 - 1,
+        ),
+        Var(
+            "noise",
+            "Boolean",
+            "parameter",
+            "fixed",
+            "true: the sensor noise of the three noise parameters; false: none (as `pneutune simulate --noise off`, "
+            "for a run compared bit for bit)",
+            None,
+            True,
         ),
         Var(
             "balance_kpa",
@@ -158,9 +239,12 @@ def plant_variables(params, p_eq_kpa: float, balance_volts: tuple[float, float])
             "Real",
             "input",
             "continuous",
-            "cap-side regulator command (V), VY1100 1-5 V <-> 0-880 kPa, held over the step; 0-10 V accepted",
+            "cap-side regulator command (V), VY1100 1-5 V <-> 0-880 kPa, held over the step; 0-10 V accepted "
+            "(outside it the step is discarded)",
             "V",
             float(balance_volts[0]),
+            0.0,
+            10.0,
         ),
         Var(
             "u2_volts",
@@ -170,10 +254,12 @@ def plant_variables(params, p_eq_kpa: float, balance_volts: tuple[float, float])
             "rod-side regulator command (V), as u1_volts",
             "V",
             float(balance_volts[1]),
+            0.0,
+            10.0,
         ),
         Var("position_mm", "Real", "output", "discrete", "LVDT reading (mm): truth + noise, 16-bit ADC", "mm"),
-        Var("p1_kpa", "Real", "output", "discrete", "cap-side pressure reading (kPa gauge)", "kPa"),
-        Var("p2_kpa", "Real", "output", "discrete", "rod-side pressure reading (kPa gauge)", "kPa"),
+        Var("p1_kpa", "Real", "output", "discrete", "cap-side pressure reading (kPa gauge)", "kPa_gauge"),
+        Var("p2_kpa", "Real", "output", "discrete", "rod-side pressure reading (kPa gauge)", "kPa_gauge"),
         Var("force_n", "Real", "output", "discrete", "force-cell reading (N): load mass x (g + a)", "N"),
         Var(
             "true_position_mm", "Real", "output", "continuous", "true piston position (mm), 0 at the bottom stop", "mm"
@@ -190,10 +276,24 @@ def plant_variables(params, p_eq_kpa: float, balance_volts: tuple[float, float])
         ),
         Var("pneumatic_force_n", "Real", "output", "continuous", "p1g A1 - p2g A2 (N), + up", "N"),
         Var("rod_force_n", "Real", "output", "continuous", "true rod-load force (N) = load mass x (g + a)", "N"),
-        Var("true_p1_kpa", "Real", "output", "continuous", "true cap-side pressure (kPa gauge)", "kPa"),
-        Var("true_p2_kpa", "Real", "output", "continuous", "true rod-side pressure (kPa gauge)", "kPa"),
-        Var("p1_pilot_kpa", "Real", "output", "continuous", "cap-side regulator's lagged set-point (kPa gauge)", "kPa"),
-        Var("p2_pilot_kpa", "Real", "output", "continuous", "rod-side regulator's lagged set-point (kPa gauge)", "kPa"),
+        Var("true_p1_kpa", "Real", "output", "continuous", "true cap-side pressure (kPa gauge)", "kPa_gauge"),
+        Var("true_p2_kpa", "Real", "output", "continuous", "true rod-side pressure (kPa gauge)", "kPa_gauge"),
+        Var(
+            "p1_pilot_kpa",
+            "Real",
+            "output",
+            "continuous",
+            "cap-side regulator's lagged set-point (kPa gauge)",
+            "kPa_gauge",
+        ),
+        Var(
+            "p2_pilot_kpa",
+            "Real",
+            "output",
+            "continuous",
+            "rod-side regulator's lagged set-point (kPa gauge)",
+            "kPa_gauge",
+        ),
         Var("held", "Boolean", "output", "discrete", "stuck by stiction or resting on an end stop (velocity 0)"),
     ]
     return _ordered(out)
@@ -227,10 +327,11 @@ def controller_variables(params, valve_map) -> list[Var]:
             "Real",
             "calculatedParameter",
             "fixed",
-            "the sample time the design was resolved for (s): use it as the communication step",
+            "the sample time the design was resolved for (s): the controller samples at start + k sample_time_s "
+            "whatever the communication step (several samples inside a longer step, inputs held)",
             "s",
         ),
-        Var("p_eq_kpa", "Real", "calculatedParameter", "fixed", "valve map Peq (kPa gauge), eqs. (1)-(2)", "kPa"),
+        Var("p_eq_kpa", "Real", "calculatedParameter", "fixed", "valve map Peq (kPa gauge), eqs. (1)-(2)", "kPa_gauge"),
         Var("rod_gain", "Real", "calculatedParameter", "fixed", "rod-side set-point gain (A1/A2), eq. (2)"),
         Var("u_min_kpa", "Real", "calculatedParameter", "fixed", "lowest deliverable u' (kPa)", "kPa"),
         Var("u_max_kpa", "Real", "calculatedParameter", "fixed", "highest deliverable u' (kPa)", "kPa"),
@@ -251,7 +352,7 @@ def controller_variables(params, valve_map) -> list[Var]:
             "input",
             "discrete",
             "cap-side chamber pressure (kPa gauge): at the first step, the bumpless start's balance p1 - p2/1.1",
-            "kPa",
+            "kPa_gauge",
             0.0,
         ),
         Var(
@@ -260,7 +361,7 @@ def controller_variables(params, valve_map) -> list[Var]:
             "input",
             "discrete",
             "rod-side chamber pressure (kPa gauge), as p1_kpa (both below 10 kPa: vented, no information)",
-            "kPa",
+            "kPa_gauge",
             0.0,
         ),
         Var(
