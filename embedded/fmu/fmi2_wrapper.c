@@ -152,7 +152,7 @@ static int in_range(double x, double lo, double hi, unsigned open)
 static fmi2Status out_of_range(instance *in, const char *fn, const char *name, double x, double lo, double hi,
                                unsigned open)
 {
-    return refuse(in, fmi2Error, ST_ERROR, "%s: %s = %.17g is outside its range %s%.17g, %.17g%s", fn, name, x,
+    return refuse(in, fmi2Error, ST_ERROR, "%s: %s = %.15g is outside its range %s%.15g, %.15g%s", fn, name, x,
                   (open & 1u) ? "(" : "[", lo, hi, (open & 2u) ? ")" : "]");
 }
 
@@ -454,7 +454,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     for (k = 1; k < N_REAL; ++k) /* an input outside its declared range: the step is discarded, nothing moves */
         if (REAL_CAUS[k] == CAUS_INPUT && !in_range(in->v.r[k], REAL_MIN[k], REAL_MAX[k], REAL_OPEN[k]))
             return refuse(in, fmi2Discard, ST_STEP_FAILED,
-                          "fmi2DoStep at t = %.17g s: input %s = %.17g is outside its range [%.17g, %.17g]: step "
+                          "fmi2DoStep at t = %.17g s: input %s = %.15g is outside its range [%.15g, %.15g]: step "
                           "discarded (the state stays at t)",
                           in->v.r[0], REAL_NAME[k], in->v.r[k], REAL_MIN[k], REAL_MAX[k]);
     refresh(in);

@@ -138,7 +138,7 @@ static int in_range(double x, double lo, double hi, unsigned open)
 static fmi3Status out_of_range(fmu_instance *in, const char *fn, const char *name, double x, double lo, double hi,
                                unsigned open)
 {
-    return refuse(in, fmi3Error, ST_ERROR, "%s: %s = %.17g is outside its range %s%.17g, %.17g%s", fn, name, x,
+    return refuse(in, fmi3Error, ST_ERROR, "%s: %s = %.15g is outside its range %s%.15g, %.15g%s", fn, name, x,
                   (open & 1u) ? "(" : "[", lo, hi, (open & 2u) ? ")" : "]");
 }
 
@@ -444,7 +444,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         if (REAL_CAUS[k] == CAUS_INPUT && !in_range(in->v.r[k], REAL_MIN[k], REAL_MAX[k], REAL_OPEN[k])) {
             if (terminateSimulation != NULL) *terminateSimulation = fmi3True;
             return refuse(in, fmi3Discard, ST_STEP_FAILED,
-                          "fmi3DoStep at t = %.17g s: input %s = %.17g is outside its range [%.17g, %.17g]: step "
+                          "fmi3DoStep at t = %.17g s: input %s = %.15g is outside its range [%.15g, %.15g]: step "
                           "discarded (the state stays at t)",
                           in->v.r[0], REAL_NAME[k], in->v.r[k], REAL_MIN[k], REAL_MAX[k]);
         }

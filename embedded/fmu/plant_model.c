@@ -120,11 +120,11 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     *why = m->msg;
     /* the checks across fields of pt_rig_params_init (the single-field ranges are the declared min/max) */
     if (c.breakaway_n < c.coulomb_n) {
-        snprintf(m->msg, sizeof m->msg, "breakaway_n = %.17g must be >= coulomb_n = %.17g", c.breakaway_n, c.coulomb_n);
+        snprintf(m->msg, sizeof m->msg, "breakaway_n = %.15g must be >= coulomb_n = %.15g", c.breakaway_n, c.coulomb_n);
         return 1;
     }
     if (c.breakaway_n_per_kpa < c.coulomb_n_per_kpa) {
-        snprintf(m->msg, sizeof m->msg, "breakaway_n_per_kpa = %.17g must be >= coulomb_n_per_kpa = %.17g",
+        snprintf(m->msg, sizeof m->msg, "breakaway_n_per_kpa = %.15g must be >= coulomb_n_per_kpa = %.15g",
                  c.breakaway_n_per_kpa, c.coulomb_n_per_kpa);
         return 1;
     }
@@ -134,7 +134,7 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     }
     for (k = 0; k < 3; ++k)
         if (pt_rig_channel_init(&m->ch[k], k, (uint32_t)v->i[I_ADC_BITS], v->r[R_ADC_RANGE_V]) != PT_OK) {
-            snprintf(m->msg, sizeof m->msg, "adc_bits = %d with adc_range_v = %.17g: the ADC channel is refused",
+            snprintf(m->msg, sizeof m->msg, "adc_bits = %d with adc_range_v = %.15g: the ADC channel is refused",
                      (int)v->i[I_ADC_BITS], v->r[R_ADC_RANGE_V]);
             return 1;
         }
@@ -148,12 +148,12 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     sp2 = PT_RIG_AREA_RATIO * (peq - bal / 2.0);
     if (!(isfinite(sp1) && sp1 >= 0.0 && sp1 <= m->p_top_kpa && isfinite(sp2) && sp2 >= 0.0 && sp2 <= m->p_top_kpa)) {
         snprintf(m->msg, sizeof m->msg,
-                 "p_eq_kpa = %.17g puts a balance set-point (%.6g, %.6g kPa) outside 0..%.6g kPa (min(880 kPa, supply))",
+                 "p_eq_kpa = %.15g puts a balance set-point (%.6g, %.6g kPa) outside 0..%.6g kPa (min(880 kPa, supply))",
                  peq, sp1, sp2, m->p_top_kpa);
         return 1;
     }
     if (pt_rig_reset(&m->p, &m->s, v->r[R_INITIAL_POSITION_MM], sp1, sp2) != PT_OK) {
-        snprintf(m->msg, sizeof m->msg, "initial_position_mm = %.17g must lie inside the stroke 0..%.17g mm",
+        snprintf(m->msg, sizeof m->msg, "initial_position_mm = %.15g must lie inside the stroke 0..%.15g mm",
                  v->r[R_INITIAL_POSITION_MM], c.stroke_mm);
         return 1;
     }
