@@ -23,14 +23,25 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pneutune.loop import Controller, FakeClock, Runner, TwinBackend, Unsupervised
 from pneutune.validate import sample_count
 
-__all__ = ["TRACE_COLUMNS", "Controller", "Trace", "run_closed_loop"]
+if TYPE_CHECKING:
+    from pneutune.rig import RigParams
+
+__all__ = ["TRACE_COLUMNS", "Controller", "Trace", "run_closed_loop", "without_noise"]
+
+
+def without_noise(params: RigParams) -> RigParams:
+    """`params` (a RigParams) without sensor noise: what `pneutune simulate --noise off` runs, and what the plant
+    FMU gives with its parameter noise = false, so the two compare bit for bit (issue 25)."""
+    import dataclasses
+
+    return dataclasses.replace(params, position_noise_mm=0.0, pressure_noise_kpa=0.0, force_noise_n=0.0)
 
 
 #: Columns of a trace, in order; also the CSV columns of a simulated run.
@@ -71,7 +82,8 @@ class Trace:
         """Write every column to `path` as CSV with a header row."""
         cols = [c for c in TRACE_COLUMNS if c in self.data]
         arr = np.column_stack([self.data[c] for c in cols])
-        np.savetxt(path, arr, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+        # %.17g: every double round-trips, so a run can be compared bit for bit with another tool (issue 25)
+        np.savetxt(path, arr, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
 
 
 #: Trace columns taken from the loop's row as logged (the rest come from the twin's truth).

@@ -472,3 +472,25 @@ def test_noise_switch(fmus, fmi):
     finally:
         for r in (quiet, off, noisy):
             r.close()
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_fmu_loop_reproduces_pneutune_simulate_noise_off(fmus, fmi, tmp_path):
+    """`pneutune simulate --noise off` (its CSV, every double written exactly) against the plant FMU with
+    noise = false and the controller FMU in a master (tests/fmu/_master.py): bit for bit, 20 s."""
+    from pneutune import cli
+    from pneutune.reference import parse_reference
+
+    from ._master import cosimulate
+
+    csv = tmp_path / "run.csv"
+    assert cli.main(["simulate", "--noise", "off", "--duration", "20", "--out", str(csv)]) == 0
+    run = np.genfromtxt(csv, delimiter=",", names=True)
+    ref = parse_reference("step:10")  # simulate's default reference, from mid-stroke
+    y0 = AIRPEL.mid_stroke_mm
+    co = cosimulate(
+        fmus["plant", fmi], fmus["controller", fmi], lambda t: y0 + ref(t), len(run), TS, plant_start={"noise": False}
+    )
+    for col in ("position_mm", "true_position_mm", "u_prime_kpa", "u1_volts", "p1_kpa", "a1", "balance_kpa"):
+        np.testing.assert_array_equal(co[col], run[col], err_msg=col)
+    assert np.ptp(run["true_position_mm"]) > 5.0  # it moved

@@ -24,6 +24,13 @@ class Impl(str, enum.Enum):
     c = "c"
 
 
+class Noise(str, enum.Enum):
+    """The twin's sensor noise in `pneutune simulate`: the preset's, or none (issue 25)."""
+
+    on = "on"
+    off = "off"
+
+
 def _writable_dir(out: Path) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -135,6 +142,12 @@ def simulate(
     plot: str | None = typer.Option(None, "--plot", metavar="PNG", help="Also draw the run into this PNG."),
     impl: Impl = typer.Option(Impl.python, "--impl", help="Self-tuning controller implementation: python or c."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the rig's sensor noise (>= 0)."),
+    noise: Noise = typer.Option(
+        Noise.on,
+        "--noise",
+        help="on: the preset's sensor noise; off: none, so another tool reproduces the run bit for bit "
+        "(the FMUs with noise = false, docs/fmu.md).",
+    ),
     band: float = typer.Option(
         MOVE_BAND_MM, "--band", metavar="MM", help="Move complete: tolerance band about each target (mm, >= 0)."
     ),
@@ -171,6 +184,10 @@ def simulate(
         if path is not None and not path.parent.exists():
             raise OSError(f"cannot write {flag} {path}: directory {path.parent} does not exist")
     ctrl, params, vm = make_controller(controller.value, cylinder.value, impl=impl.value, seed=seed)
+    if noise is Noise.off:
+        from pneutune.simulation import without_noise
+
+        params = without_noise(params)  # the run's twin only: a controller's identification keeps its own
     trace = simulate_run(params, ctrl, vm, ref, duration, seed=seed)
     part = part_path(out_path)  # the whole trace, then renamed: an older file is never left truncated
     try:

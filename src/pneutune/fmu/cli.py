@@ -1,7 +1,8 @@
-"""`pneutune fmu export plant|controller --out DIR [--cylinder airpel|lip-seal] [--fmi 2|3]`.
+"""`pneutune fmu export plant|controller|system --out DIR [--cylinder airpel|lip-seal] [--fmi 2|3]`.
 
 Builds an FMI co-simulation FMU (C sources and a binary for this platform) of the twin or of the
-self-tuner; prints the path. Errors (an unknown cylinder, no C compiler) are one line, exit 2.
+self-tuner, or (``system``) both as FMI 2.0 FMUs with the SSP 1.0 package that connects them in a loop;
+prints the path. Errors (an unknown cylinder, no C compiler, ``system`` with ``--fmi 3``) are one line, exit 2.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ class Kind(str, enum.Enum):
 
     plant = "plant"
     controller = "controller"
+    system = "system"
 
 
 class FmiVersion(str, enum.Enum):
@@ -36,16 +38,29 @@ class FmiVersion(str, enum.Enum):
 
 @fmu_app.command("export")
 def export(
-    kind: Kind = typer.Argument(..., help="plant: the physics twin; controller: the self-tuner (pt_str_*)."),
+    kind: Kind = typer.Argument(
+        ...,
+        help="plant: the physics twin; controller: the self-tuner (pt_str_*); system: both (FMI 2) in an SSP 1.0 "
+        "loop (.ssp).",
+    ),
     out: str = typer.Option(..., "--out", metavar="DIR", help="Directory for the .fmu (created if missing)."),
     cylinder: Cylinder = typer.Option(Cylinder.airpel, "--cylinder", help="Cylinder preset (RigParams)."),
     fmi: FmiVersion = typer.Option(FmiVersion.v2, "--fmi", help="FMI version: 2 (2.0) or 3 (3.0)."),
 ) -> None:
-    """Build a co-simulation FMU with its C sources and a binary for this platform (docs/fmu.md)."""
+    """Build a co-simulation FMU with its C sources and a binary for this platform, or the loop as an SSP
+    (docs/fmu.md)."""
     from pneutune.fmu import export_fmu
     from pneutune.validate import nonempty_path
 
-    path = export_fmu(kind.value, nonempty_path("--out", out), cylinder=cylinder.value, fmi_version=fmi.value)
+    out_dir = nonempty_path("--out", out)
+    if kind is Kind.system:
+        from pneutune.fmu.ssp import export_system
+
+        if fmi is FmiVersion.v3:
+            raise ValueError("--fmi 3: the system is FMI 2.0 (SSP 1.0 masters such as FMPy's simulate_ssp run FMI 2)")
+        path = export_system(out_dir, cylinder=cylinder.value)
+    else:
+        path = export_fmu(kind.value, out_dir, cylinder=cylinder.value, fmi_version=fmi.value)
     typer.echo(str(path))
 
 

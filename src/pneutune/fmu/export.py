@@ -171,6 +171,17 @@ def compile_binary(sources_dir: Path, model_identifier: str, out_path: Path, cc:
         raise BuildError(f"compiling the FMU {model_identifier} failed ({' '.join(cmd)}):\n{res.stderr.strip()}")
 
 
+def _with_starts(variables: list, starts: dict) -> list:
+    """The variable table with other start values for some parameters or inputs (checked by name)."""
+    import dataclasses
+
+    settable = {v.name: v for v in variables if v.causality in ("parameter", "input")}
+    unknown = sorted(set(starts) - set(settable))
+    if unknown:
+        raise ValueError(f"starts: {', '.join(unknown)} not a parameter or input (one of {', '.join(settable)})")
+    return [dataclasses.replace(v, start=starts[v.name]) if v.name in starts else v for v in variables]
+
+
 def _cylinder_params(cylinder: str):
     from pneutune.rig import preset
 
@@ -186,8 +197,12 @@ def export_fmu(
     cc: str | None = None,
     stop_time_s: float = 20.0,
     str_settings: dict | None = None,
+    starts: dict | None = None,
 ) -> Path:
     """Build the `kind` ("plant" or "controller") FMU for a cylinder preset into `out_dir`; its path.
+
+    `starts`: start values over the defaults, by variable name (e.g. the system's plant ``{"noise": False}``); a
+    name that is not a parameter or input of the FMU is a ValueError.
 
     `str_settings`: `SelfTuningConfig` arguments over the controller's default configuration (e.g. issue 21's
     ``{"bumpless_start": True, "preview": True}``); its GUID changes with them.
@@ -262,6 +277,8 @@ def export_fmu(
             f"pneutune self-tuning controller (C core pt_str_*) for the {params.name} cylinder: "
             "the default robust design or the paper's (parameter paper)"
         )
+    if starts:
+        variables = _with_starts(variables, starts)
     token = guid(kind, fmi_version, variables, extra, __version__)
     files["model_vars.h"] = model_vars_header(ident, token, variables, bool(feedthrough), defines)
     c_files = sorted(n for n in files if n.endswith(".c"))
