@@ -10,8 +10,9 @@
  * no event mode, so fmi3EnterStepMode is refused). The InitialUnknowns are computed in Initialization
  * Mode on the first getter. A value refused by a setter (not finite; a parameter outside its declared
  * range) returns fmi3Error and leaves the instance in an error state with the reason; an input outside
- * its declared range discards the step (fmi3Discard, lastSuccessfulTime = the start of the step,
- * terminateSimulation = true). Float64, Int32 and Boolean variables. No event mode, no intermediate
+ * its declared range discards the step (fmi3Discard, lastSuccessfulTime = the start of the step): the
+ * instance stays in Step Mode as before the call, so the input can be corrected and the step repeated.
+ * Float64, Int32 and Boolean variables. No event mode, no intermediate
  * update, no FMU state: those functions, and Model Exchange and Scheduled Execution, return fmi3Error
  * (the Instantiate variants NULL).
  */
@@ -26,17 +27,15 @@
 #define FMU_VAR_TABLES
 #include "fmu_model.h"
 
-typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_STEP_FAILED, ST_TERMINATED, ST_ERROR } phase;
-static const char *const PHASE_NAME[] = {"Instantiated",        "Initialization Mode", "Step Mode",
-                                         "Step Mode (discarded)", "Terminated",         "error"};
+typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_TERMINATED, ST_ERROR } phase;
+static const char *const PHASE_NAME[] = {"Instantiated", "Initialization Mode", "Step Mode", "Terminated", "error"};
 #define M_INST (1u << ST_INSTANTIATED)
 #define M_INIT (1u << ST_INIT)
 #define M_STEP (1u << ST_STEP)
-#define M_FAIL (1u << ST_STEP_FAILED)
 #define M_TERM (1u << ST_TERMINATED)
 #define M_ERR (1u << ST_ERROR)
-#define M_ANY (M_INST | M_INIT | M_STEP | M_FAIL | M_TERM | M_ERR)
-#define M_GET (M_INIT | M_STEP | M_FAIL | M_TERM | M_ERR)
+#define M_ANY (M_INST | M_INIT | M_STEP | M_TERM | M_ERR)
+#define M_GET (M_INIT | M_STEP | M_TERM | M_ERR)
 #define M_SET (M_INST | M_INIT | M_STEP)
 
 enum { LOG_ERROR = 1, LOG_WARNING = 2, LOG_ALL = 4 };
@@ -91,8 +90,6 @@ static int allowed(fmu_instance *in, unsigned mask, const char *fn)
     memcpy(keep, in->why, sizeof keep);
     if (in->ph == ST_ERROR)
         logmsg(in, fmi3Error, "%s: not allowed after an error (%s); call fmi3Reset or fmi3FreeInstance", fn, keep);
-    else if (in->ph == ST_STEP_FAILED)
-        logmsg(in, fmi3Error, "%s: not allowed after a discarded step (%s); call fmi3Terminate or fmi3Reset", fn, keep);
     else
         logmsg(in, fmi3Error, "%s: not allowed in %s (FMI 3.0, section 4.2)", fn, PHASE_NAME[in->ph]);
     return 0;
@@ -291,7 +288,7 @@ fmi3Status fmi3EnterStepMode(fmi3Instance instance)
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     fmu_instance *in = (fmu_instance *)instance;
-    if (!allowed(in, M_STEP | M_FAIL, "fmi3Terminate")) return fmi3Error;
+    if (!allowed(in, M_STEP, "fmi3Terminate")) return fmi3Error;
     in->ph = ST_TERMINATED;
     return fmi3OK;
 }
@@ -441,13 +438,13 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         return refuse(in, fmi3Error, -1, "fmi3DoStep: currentCommunicationPoint = %.17g is not the FMU's time %.17g",
                       currentCommunicationPoint, in->v.r[0]);
     for (k = 1; k < N_REAL; ++k) /* an input outside its declared range: the step is discarded, nothing moves */
-        if (REAL_CAUS[k] == CAUS_INPUT && !in_range(in->v.r[k], REAL_MIN[k], REAL_MAX[k], REAL_OPEN[k])) {
-            if (terminateSimulation != NULL) *terminateSimulation = fmi3True;
-            return refuse(in, fmi3Discard, ST_STEP_FAILED,
+        if (REAL_CAUS[k] == CAUS_INPUT && !in_range(in->v.r[k], REAL_MIN[k], REAL_MAX[k], REAL_OPEN[k]))
+            /* FMI 3.0 section 2.2.3: Discard leaves the FMU as before the call (Step Mode): the importer may set
+               the input inside its range and step again, or terminate */
+            return refuse(in, fmi3Discard, -1,
                           "fmi3DoStep at t = %.17g s: input %s = %.15g is outside its range [%.15g, %.15g]: step "
                           "discarded (the state stays at t)",
                           in->v.r[0], REAL_NAME[k], in->v.r[k], REAL_MIN[k], REAL_MAX[k]);
-        }
     refresh(in);
     if (model_step(in->priv, &in->v, communicationStepSize, &why) != 0)
         return refuse(in, fmi3Error, ST_ERROR, "fmi3DoStep at t = %.17g s: %s", in->v.r[0], why);

@@ -218,7 +218,10 @@ ALLOWED = {
 @pytest.mark.parametrize("fmi", ["2", "3"])
 @pytest.mark.parametrize("kind", ["plant", "controller"])
 def test_state_machine_every_getter_and_setter_in_every_state(fmus, kind, fmi):
-    states = ["Instantiated", "Init", "Step", "Terminated", "Error"] + (["StepFailed"] if kind == "plant" else [])
+    # Step Failed: FMI 2 after a discarded step; FMI 3 stays in Step Mode after a Discard (section 2.2.3)
+    states = ["Instantiated", "Init", "Step", "Terminated", "Error"] + (
+        ["StepFailed"] if (kind, fmi) == ("plant", "2") else []
+    )
     for state in states:
         raw = Raw(fmus[kind, fmi], f"{kind}-{state}")
         try:
@@ -357,9 +360,13 @@ def test_plant_input_outside_its_range_discards_the_step(fmus, fmi):
         assert raw.step(TS) == DISCARD
         assert "u1_volts = 12" in raw.errors()[-1] and "[0, 10]" in raw.errors()[-1]
         assert raw.value("true_position_mm") == x  # nothing moved
-        if fmi == "2":
+        if fmi == "2":  # Step Failed: the last successful time, then only terminate or reset
             assert raw.fmu.getRealStatus(2) == pytest.approx(TS)  # fmi2LastSuccessfulTime
-        assert raw.step(TS) == ERROR and "discarded" in raw.errors()[-1]
+            assert raw.fmu.getBooleanStatus(3)  # fmi2Terminated: the slave asks to terminate
+            assert raw.step(TS) == ERROR and "discarded" in raw.errors()[-1]
+        else:  # FMI 3: as before the call, in Step Mode: the input corrected, the step repeated
+            assert raw.set("u1_volts", 2.0) == OK and raw.step(TS) == OK
+            assert raw.value("true_position_mm") != x
         assert raw.terminate() == OK
     finally:
         raw.close()

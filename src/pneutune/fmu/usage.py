@@ -21,8 +21,9 @@ a parameter outside its declared <code>min</code>/<code>max</code> likewise, wit
 Error the instance keeps the reason: every further call except the getters, Reset and FreeInstance is refused
 with it.</li>
 <li>An input outside its declared range at a step (the plant's regulator volts outside 0-10 V) discards the step:
-<b>Discard</b>, the state stays at the step's start (FMI 2: <code>fmi2GetRealStatus(fmi2LastSuccessfulTime)</code>;
-FMI 3: <code>lastSuccessfulTime</code>, <code>terminateSimulation</code> = true); then Terminate or Reset.</li>
+<b>Discard</b>, the state stays at the step's start. FMI 2: Step Failed
+(<code>fmi2GetRealStatus(fmi2LastSuccessfulTime)</code>), then Terminate or Reset; FMI 3: still in Step Mode
+(<code>lastSuccessfulTime</code> = the step's start): correct the input and step again, or terminate.</li>
 <li>Log categories: <code>logStatusError</code> (the reason of an Error or Discard), <code>logStatusWarning</code>,
 <code>logAll</code> (state changes and steps, with debug logging on).</li>
 <li>Pressures: unit <code>kPa_gauge</code> is gauge pressure (offset 101.325 kPa to absolute);
