@@ -62,13 +62,21 @@ typedef struct instance {
 
 static void logv(instance *in, fmi2Status st, const char *fmt, va_list ap)
 {
-    char msg[400];
+    char msg[400], esc[800];
+    size_t i, j = 0;
     int cat = st >= fmi2Discard ? 0 : (st == fmi2Warning ? 1 : 2);
     if (in == NULL || in->cb.logger == NULL) return;
     if (cat == 2 && !(in->log_mask & LOG_ALL)) return;
     if (cat == 1 && !(in->log_mask & LOG_WARNING)) return;
     vsnprintf(msg, sizeof msg, fmt, ap);
-    in->cb.logger(in->cb.componentEnvironment, in->name, st, LOG_NAME[cat], "%s", msg);
+    /* the message itself as the logger's format, '%' doubled: a logger that formats (FMI 2.0.4 section 2.1.5)
+       and one that cannot take C varargs (a ctypes callback) both show the text */
+    for (i = 0; msg[i] != '\0' && j + 2 < sizeof esc; ++i) {
+        if (msg[i] == '%') esc[j++] = '%';
+        esc[j++] = msg[i];
+    }
+    esc[j] = '\0';
+    in->cb.logger(in->cb.componentEnvironment, in->name, st, LOG_NAME[cat], esc);
 }
 
 static void logmsg(instance *in, fmi2Status st, const char *fmt, ...)
@@ -201,7 +209,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (fmuType != fmi2CoSimulation || fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
         if (functions->logger != NULL)
             functions->logger(functions->componentEnvironment, instanceName ? instanceName : "?", fmi2Error,
-                              "logStatusError", "%s", fmuType != fmi2CoSimulation
+                              "logStatusError", fmuType != fmi2CoSimulation
                                   ? "this FMU supports co-simulation only"
                                   : "GUID does not match this binary (re-extract the FMU)");
         return NULL;

@@ -18,7 +18,6 @@ import math
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
-from ctypes import byref
 
 import numpy as np
 import pytest
@@ -70,15 +69,14 @@ class Raw:
             cb.logger = fmi2CallbackLoggerTYPE(self._log2)
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
             cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
+            # no fmpy.logging.addLoggerProxy: it keeps one logger for the process (a freed one crashes the next
+            # FMU); the FMU passes its message as the format, '%' doubled, which a ctypes callback reads as is
             self._cb = cb
             self.fmu.instantiate(callbacks=cb)
         self.time = 0.0
 
     def _log2(self, env, name, status, category, message):
-        self.log.append((status, category.decode(), message.decode()))
+        self.log.append((status, category.decode(), message.decode().replace("%%", "%")))
 
     def _log3(self, env, status, category, message):
         self.log.append((status, category.decode(), message.decode()))
