@@ -50,7 +50,7 @@ def test_cli_export_system(tmp_path):
     from pneutune import cli
 
     assert cli.main(["fmu", "export", "system", "--out", str(tmp_path), "--cylinder", "lip-seal"]) == 0
-    assert (tmp_path / "pneutune_system_lip_seal.ssp").is_file()
+    assert [p.name for p in tmp_path.iterdir()] == ["pneutune_system_lip_seal.ssp"]  # only the package
     assert cli.main(["fmu", "export", "system", "--out", str(tmp_path), "--fmi", "3"]) == 2
 
 

@@ -113,12 +113,18 @@ def system_structure(name: str, description: str, stop_time_s: float) -> str:
 
 def export_system(out_dir, *, cylinder: str = "airpel", cc: str | None = None, stop_time_s: float = 20.0) -> Path:
     """Build ``pneutune_system_<cylinder>.ssp`` in `out_dir`: the plant (noise off) and the default self-tuner
-    as FMI 2.0 co-simulation FMUs, connected; its path. The two FMUs are also left beside it."""
+    as FMI 2.0 co-simulation FMUs, connected; its path. Only the .ssp is written (the system's plant starts
+    noise-free, so it must not replace a plant FMU exported beside it)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     ident = cylinder.replace("-", "_")
-    plant = export_fmu("plant", out_dir, cylinder=cylinder, fmi_version="2", cc=cc, starts={"noise": False})
-    ctrl = export_fmu("controller", out_dir, cylinder=cylinder, fmi_version="2", cc=cc)
+    with tempfile.TemporaryDirectory(prefix="pneutune-ssp-") as tmp:
+        return _pack(out_dir, Path(tmp), ident, cylinder, cc, stop_time_s)
+
+
+def _pack(out_dir: Path, tmp: Path, ident: str, cylinder: str, cc: str | None, stop_time_s: float) -> Path:
+    plant = export_fmu("plant", tmp, cylinder=cylinder, fmi_version="2", cc=cc, starts={"noise": False})
+    ctrl = export_fmu("controller", tmp, cylinder=cylinder, fmi_version="2", cc=cc)
     ssd = system_structure(
         f"pneutune_system_{ident}",
         f"pneutune closed loop, {cylinder} cylinder: the physics twin (sensor noise off) under the default "
