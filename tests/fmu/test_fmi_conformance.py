@@ -499,3 +499,14 @@ def test_fmu_loop_reproduces_pneutune_simulate_noise_off(fmus, fmi, tmp_path):
     for col in ("position_mm", "true_position_mm", "u_prime_kpa", "u1_volts", "p1_kpa", "a1", "balance_kpa"):
         np.testing.assert_array_equal(co[col], run[col], err_msg=col)
     assert np.ptp(run["true_position_mm"]) > 5.0  # it moved
+
+
+def test_fmpy_simulate_fmu_stops_cleanly_at_a_discarded_step(fmus, capfd):
+    """FMPy's own driver ramps u1 past 10 V: the FMU discards that step, FMPy reads fmi2Terminated and the last
+    successful time and ends the run there with every earlier sample kept."""
+    sig = np.array([(0.0, 2.0), (0.5, 12.0)], dtype=[("time", float), ("u1_volts", float)])
+    res = fmpy.simulate_fmu(
+        str(fmus["plant", "2"]), stop_time=1.0, output_interval=TS, input=sig, output=["true_position_mm", "u1_volts"]
+    )
+    assert res["time"][-1] < 0.5 and res["u1_volts"][-1] > 10.0 and len(res) > 5
+    assert "u1_volts = 10.03 is outside its range [0, 10]" in capfd.readouterr().out
