@@ -20,6 +20,7 @@ from pathlib import Path
 
 from pneutune import __version__
 from pneutune.fmu.model_description import build_description, guid, model_description, model_vars_header
+from pneutune.fmu.usage import usage_page
 from pneutune.fmu.variables import controller_variables, plant_variables
 
 KINDS = ("plant", "controller")
@@ -170,6 +171,17 @@ def compile_binary(sources_dir: Path, model_identifier: str, out_path: Path, cc:
         raise BuildError(f"compiling the FMU {model_identifier} failed ({' '.join(cmd)}):\n{res.stderr.strip()}")
 
 
+def _with_starts(variables: list, starts: dict) -> list:
+    """The variable table with other start values for some parameters or inputs (checked by name)."""
+    import dataclasses
+
+    settable = {v.name: v for v in variables if v.causality in ("parameter", "input")}
+    unknown = sorted(set(starts) - set(settable))
+    if unknown:
+        raise ValueError(f"starts: {', '.join(unknown)} not a parameter or input (one of {', '.join(settable)})")
+    return [dataclasses.replace(v, start=starts[v.name]) if v.name in starts else v for v in variables]
+
+
 def _cylinder_params(cylinder: str):
     from pneutune.rig import preset
 
@@ -185,8 +197,12 @@ def export_fmu(
     cc: str | None = None,
     stop_time_s: float = 20.0,
     str_settings: dict | None = None,
+    starts: dict | None = None,
 ) -> Path:
     """Build the `kind` ("plant" or "controller") FMU for a cylinder preset into `out_dir`; its path.
+
+    `starts`: start values over the defaults, by variable name (e.g. the system's plant ``{"noise": False}``); a
+    name that is not a parameter or input of the FMU is a ValueError.
 
     `str_settings`: `SelfTuningConfig` arguments over the controller's default configuration (e.g. issue 21's
     ``{"bumpless_start": True, "preview": True}``); its GUID changes with them.
@@ -228,6 +244,7 @@ def export_fmu(
         files["plant_model.c"] = fmu_src / "plant_model.c"
         defines: dict[str, float] = {}
         feedthrough: tuple[str, ...] = ()
+        fixed_step: float | None = None  # the plant integrates any step size (docs/fmu.md)
         description = (
             f"pneutune physics twin of the {params.name} cylinder rig (Richardson, Plummer & Brown): "
             "two VY1100 regulators, chambers, piston + load with friction and end stops, sensors"
@@ -255,10 +272,13 @@ def export_fmu(
             "STR_SAMPLE_TIME_S": params.sample_time,
         }
         feedthrough = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa")
+        fixed_step = params.sample_time  # it samples on its own grid whatever the communication step
         description = (
             f"pneutune self-tuning controller (C core pt_str_*) for the {params.name} cylinder: "
             "the default robust design or the paper's (parameter paper)"
         )
+    if starts:
+        variables = _with_starts(variables, starts)
     token = guid(kind, fmi_version, variables, extra, __version__)
     files["model_vars.h"] = model_vars_header(ident, token, variables, bool(feedthrough), defines)
     c_files = sorted(n for n in files if n.endswith(".c"))
@@ -275,6 +295,7 @@ def export_fmu(
         stop_time=stop_time_s,
         source_files=c_files,
         feedthrough=feedthrough,
+        fixed_internal_step=fixed_step,
     )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -297,8 +318,7 @@ def export_fmu(
         compile_binary(root / "sources", ident, bdir / f"{ident}{suffix}", cc=cc)
         (root / "documentation").mkdir()
         (root / "documentation" / "index.html").write_text(
-            f"<html><body><h1>{ident}</h1><p>{description}.</p><p>Built by pneutune {__version__}; "
-            "see docs/fmu.md of pneutune for the variables and how the FMU is verified.</p></body></html>\n"
+            usage_page(kind, ident, description, variables, __version__), encoding="utf-8"
         )
         tmp_zip = fmu_path.with_suffix(".fmu.part")
         with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
