@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 LOCK   := requirements/lock.txt
 EXTRAS := test,control,bench
 
-.PHONY: test lint reproduce venv embedded clean bench lock check-fresh
+.PHONY: test lint reproduce report-pdf venv embedded clean bench lock check-fresh
 
 # The environment comes from the lock (every package pinned, with hashes), so every machine tests the same
 # versions; pyproject.toml keeps the compatible ranges a user's `pip install pneutune` resolves. The editable
@@ -78,3 +78,8 @@ bench: venv embedded
 clean:
 	rm -rf $(VENV) $(FRESH) report build dist src/*.egg-info src/pneutune/_lib
 	@if [ -f embedded/Makefile ]; then $(MAKE) -C embedded clean; fi
+
+# The report as a PDF a reviewer prints (its print stylesheet, the 200 dpi figures) through headless Chromium
+# (Debian's /usr/bin/chromium; Playwright from the test extra): report/report.pdf from `make reproduce`'s report.
+report-pdf: venv
+	$(BIN)/python -m pneutune.report.pdf report/index.html --out report/report.pdf

@@ -160,6 +160,49 @@ def test_every_image_loads_in_a_browser(report, tmp_path):
     assert all(w > 0 for w in widths), widths
 
 
+def test_the_page_reads_as_a_reviewer_reads_it(report):
+    """No cell reading None / False / nan, no name from the code, the run's provenance once."""
+    from pneutune.report.html import reader_problems
+
+    out, _ = report
+    page = (out / "index.html").read_text()
+    assert reader_problems(page) == {}
+    assert page.count("noise seed 0") == 1
+    assert page.count("<table class='matrix'>") >= 5  # Figs. 9-12, session change, design margin, controllers, envelope
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium not installed (.ci/run installs it)")
+def test_the_report_prints_to_a_pdf_and_its_controllers_section_is_short(report, tmp_path):
+    """The print stylesheet through headless Chromium: a PDF of A4 pages with every figure in it (the 200 dpi
+    copies); on a 1400 px screen the controllers section is under 3 screens (1400 x 900)."""
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright not installed (the test extra)")
+    import re
+
+    from pneutune.report.pdf import write_pdf
+
+    out, _ = report
+    pdf = write_pdf(out / "index.html", tmp_path / "report.pdf", chromium=_chromium())
+    data = pdf.read_bytes()
+    assert data.startswith(b"%PDF-")
+    pages = len(re.findall(rb"/Type\s*/Page[^s]", data))
+    assert 9 <= pages <= 60, pages  # every section from a new page, none split into slivers
+    assert len(re.findall(rb"/Subtype\s*/Image", data)) >= len(FIGURES)
+    assert b"/MediaBox [0 0 594.9" in data or b"/MediaBox [0 0 595" in data  # A4 (595 x 842 pt)
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=_chromium(), args=["--no-sandbox", "--disable-gpu"])
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.goto((out / "index.html").as_uri())
+            height = page.evaluate(
+                "() => document.getElementById('envelope').getBoundingClientRect().top"
+                " - document.getElementById('controllers').getBoundingClientRect().top"
+            )
+        finally:
+            browser.close()
+    assert 0 < height < 3 * 900, height
+
+
 def test_default_self_tuner_shows_a_user_no_overshoot_contact_or_refusal(report):
     """Issue 9's nominal acceptance on Fig. 9's run: worst overshoot <= 10 % both ways, no stop
     contact after 2 s, no refused redesign after 5 s — and a lower RMS error than the paper's algorithm."""

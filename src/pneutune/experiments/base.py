@@ -37,6 +37,9 @@ class ExperimentResult:
     plot: Callable[[ExperimentResult, Path], list[Path]] | None = None  #: writes the PNGs
     figures: list[Path] = field(default_factory=list)  #: PNGs written by `plot`
     captions: dict[str, str] = field(default_factory=dict)  #: figure stem (e.g. "fig15") -> its own caption
+    #: the study's tables as the report draws them (`pneutune.report.tables.Matrix.to_json`); none: its
+    #: metrics key by key
+    tables: list[dict] = field(default_factory=list)
 
 
 @dataclass

@@ -52,11 +52,12 @@ from pneutune.factory import CONTROLLERS as FACTORY_CONTROLLERS
 from pneutune.factory import build_controller
 from pneutune.metrics import SPECS, Spec, classify, compute_metrics, move_metrics, start_metrics
 from pneutune.reference import MotionProfile, Reference, TrapezoidalMove
-from pneutune.report.plots import Panel, Series, save_figure
+from pneutune.report.plots import DotPanel, Panel, Series, save_figure
+from pneutune.report.tables import Line, Matrix, fmt, fmt_unit
 from pneutune.rig import RigParams, preset
 
 CLAIM = (
-    "Beyond the paper (issue 9): the default self-tuner, from no knowledge of the plant, has no hard failure "
+    "Beyond the paper: the default self-tuner, from no knowledge of the plant, has no hard failure "
     "on any plant of the comparison, and its RMS error is within 10 % of the best baseline's (PID, fixed pole "
     "placement, P) or better."
 )
@@ -291,53 +292,27 @@ def run(ctx: Context) -> ExperimentResult:
     metrics: dict[str, Mapping[str, Any]] = dict(groups)
     metrics["controllers"] = summary
     holds = not default_hard
+    worst_case = max(rows, key=lambda c: _rms(rows[c]["default"]) / _rms(rows[c][_best(rows[c])]))
+    worst_ratio = _rms(rows[worst_case]["default"]) / _rms(rows[worst_case][_best(rows[worst_case])])
+    best_moves = min(BASELINES, key=lambda n: tracking[n]["move_error_during_mm"])
     verdict = (
-        f"Default RMS / best baseline's RMS per plant: {'; '.join(notes)}. "
-        + (
-            "Within 10 % of the best baseline or better on every plant. "
-            if not fails
-            else f"NOT within 10 % of the best baseline on {len(fails)} of {n_cases}: {'; '.join(fails)}. "
-        )
-        + (
-            "The default has no hard failure on any plant."
-            if holds
-            else f"The default FAILS HARD on: {'; '.join(default_hard)}."
-        )
-        + (
-            " Before the first step the default stays inside the soft limits on every plant."
-            if not start_bad
-            else f" Before the first step the default passes the soft limits or touches a stop on "
-            f"{len(start_bad)} of {n_cases}: {'; '.join(start_bad)}."
-        )
-        + " Tracking on the nominal Airpel (max / RMS error after 10 s, sine 8 mm @ 0.5 Hz; trapezoidal 10 mm "
-        "moves: max error during the moves): "
-        + "; ".join(
-            f"{n} {tracking[n]['sine_max_error_mm']:.3f} / {tracking[n]['sine_rms_error_mm']:.3f} mm, "
-            f"moves {tracking[n]['move_error_during_mm']:.3f} mm"
-            for n in CONTROLLERS
-        )
-        + "."
+        f"The default self-tuner fails hard on {len(default_hard) or 'none'} of the {n_cases} cases "
+        f"and its RMS error is within 10 % of the best baseline's on {n_cases - len(fails)} of them "
+        f"(worst: {fmt(worst_ratio)} × on {labels[_case_key(worst_case)]}). "
+        f"Before the first step it stays inside the soft limits on {n_cases - len(start_bad)} of {n_cases}, and "
+        f"its largest error during the tracking moves is {fmt_unit(tracking['default']['move_error_during_mm'], 'mm')} "
+        f"against {fmt_unit(tracking[best_moves]['move_error_during_mm'], 'mm')} for the best baseline "
+        f"({LABELS[best_moves]})."
     )
+    tables = _tables(rows, labels, tracking)
     caption = (
-        f"Every controller on the same plants, square waves at {FREQ_HZ:g} Hz about mid-stroke, "
-        f"{duration:g} s, metrics after {SETTLE_S:g} s (`pneutune.metrics`; the session change: after the "
-        f"4.5 → {SESSION_NEW_MASS_KG:g} kg change at {SESSION_T1_S:g} s). Rise ratio: median upward 10–90 % "
-        "rise of the run over the minimum-time bound `rise_time_bound_s(step = 2 × amplitude, up)` — the "
-        "10–90 % rise of the bang-bang step from mid-stroke within the valve map's span (sub-sample resolution); "
-        "the run's rise is counted in whole samples, so it moves in steps of Ts over the bound "
-        "(nominal: 36.5 ms / 29.9 ms = 1.22). PID and fixed pole "
-        "placement are commissioned once on a twin of each plant (on the delayed plant without the delay: "
-        "`commission_fixed` has no delay option; in the session change at 4.5 kg); P is told the true "
-        "(pre-change) balance; only the default self-tuner is told the extra sample of delay. last_stop_contact_s "
-        "is empty when the load never touched a stop. First second (start_*): before the first step at 1 s, "
-        "the reference held at mid-stroke: stop contacts, passages of the soft limits (1 mm inside each stop, "
-        "where the runtime trips), largest excursion from the held reference; soft_limit_passages: over the "
-        "whole run. controllers_tracking: the nominal Airpel from no knowledge, "
-        f"{tracking_s:g} s, metrics after {SETTLE_S:g} s: sine 8 mm at 0.5 Hz, and trapezoidal ±10 mm moves "
-        "(100 mm/s, 2000 mm/s², 1 s dwell): max and RMS error, the error during the moves, the overshoot past "
-        "the target, the worst settling into ±0.02 mm held 0.1 s after the profile's end and the fraction "
-        "of moves that settled (`pneutune.metrics.move_metrics`). Top: the nominal ±"
-        f"{plants(ctx.quick)[0].amplitudes_mm[0]:g} mm runs; bottom: RMS error per plant."
+        f"Every controller on the same plants: square waves at {FREQ_HZ:g} Hz about mid-stroke, {duration:g} s, "
+        f"judged after {SETTLE_S:g} s (the session change: after the 4.5 → {SESSION_NEW_MASS_KG:g} kg change at "
+        f"{SESSION_T1_S:g} s). PID and fixed pole placement are commissioned once on a twin of each plant (the "
+        "delayed plant's twin without its delay, the session change's at 4.5 kg); P is told the true balance "
+        "before any change; only the default self-tuner is told the extra sample of delay. Tracking: the nominal "
+        f"Airpel from no knowledge, {tracking_s:g} s, judged after {SETTLE_S:g} s: a sine of 8 mm at 0.5 Hz, and "
+        "trapezoidal ±10 mm moves (100 mm/s, 2000 mm/s², 1 s dwell)."
     )
     return ExperimentResult(
         key="controllers",
@@ -348,7 +323,12 @@ def run(ctx: Context) -> ExperimentResult:
         holds=holds,
         verdict=verdict,
         traces=traces,
-        plot=lambda r, out: _plot(r, out, rms_plot),
+        plot=lambda r, out: _plot(r, out, rms_plot, labels),
+        tables=tables,
+        captions={
+            "controllers": "Top: the nominal runs from each controller's first sample (dashed: the reference). "
+            "Bottom: the first table's RMS errors, one row per plant and square wave (log scale)."
+        },
     )
 
 
@@ -361,33 +341,136 @@ def _rms(row: dict) -> float:
     return v if math.isfinite(v) else math.inf
 
 
-def _case_legend(cases: list[str], per_line: int = 5) -> str:
-    items = [f"{i} = {c}" for i, c in enumerate(cases)]
-    return "\n".join(", ".join(items[j : j + per_line]) for j in range(0, len(items), per_line))
+def _best(by: dict) -> str:
+    return min(BASELINES, key=lambda n: _rms(by[n]))
 
 
-def _plot(r: ExperimentResult, out: Path, rms_plot: dict) -> list[Path]:
+def _case_key(case: tuple[str, float]) -> str:
+    return f"{case[0]}_{case[1]:g}mm"
+
+
+_COLUMNS = [Line(LABELS[n]) for n in CONTROLLERS]
+#: The hard failures of `pneutune.metrics.classify` (the start of its reason) -> a table's mark and footnote.
+HARD_MARKS = (
+    ("limit cycle", "†", "hard failure: a limit cycle on every level"),
+    ("stop contact", "‡", "hard failure: a stop contact after settling"),
+    ("stuck", "§", "hard failure: stuck, followed none of the steps"),
+    ("diverged", "¶", "hard failure: diverged"),
+)
+
+
+def _tables(rows: dict, labels: dict[str, str], tracking: dict[str, dict]) -> list[dict]:
+    """The study's matrices: cases x controllers for the RMS error (hard failures marked), the tracking
+    references' metrics x controllers, and (folded) the other per-case metrics."""
+    cases = list(rows)
+    row_lines = [Line(labels[_case_key(c)]) for c in cases]
+    hard: dict[tuple[int, int], str] = {}
+    for i, c in enumerate(cases):
+        for j, n in enumerate(CONTROLLERS):
+            if rows[c][n]["hard_failure"]:
+                why = str(rows[c][n]["_reasons"])
+                hard[i, j] = "".join(m for prefix, m, _ in HARD_MARKS if prefix in why) or HARD_MARKS[-1][1]
+
+    def per_case(title: str, get, **kw) -> dict:
+        cells = [[get(rows[c][n]) for n in CONTROLLERS] for c in cases]
+        return Matrix(title, row_lines, _COLUMNS, cells, corner="plant, square wave", **kw).to_json()
+
+    out = [
+        per_case(
+            "RMS error after settling",
+            lambda r: r["rms_error_mm"],
+            unit="mm",
+            marks=hard,
+            notes={m: note for _, m, note in HARD_MARKS if any(m in v for v in hard.values())},
+            missing="the run diverged",
+        )
+    ]
+    track = [
+        ("sine: max error", "mm", "sine_max_error_mm", "number", "lower"),
+        ("sine: RMS error", "mm", "sine_rms_error_mm", "number", "lower"),
+        ("moves: max error", "mm", "move_max_error_mm", "number", "lower"),
+        ("moves: RMS error", "mm", "move_rms_error_mm", "number", "lower"),
+        ("moves: max error during the moves", "mm", "move_error_during_mm", "number", "lower"),
+        ("moves: overshoot past the target", "mm", "move_overshoot_mm", "number", "lower"),
+        ("moves: worst settling into ±0.02 mm held 0.1 s", "s", "move_settling_time_s", "number", "lower"),
+        ("moves settled", "%", "moves_completed_frac", "number", "higher"),
+    ]
+    out.append(
+        Matrix(
+            "Tracking on the nominal Airpel",
+            [Line(label, unit, kind, better) for label, unit, _, kind, better in track],
+            _COLUMNS,
+            [
+                [tracking[n][k] * (100.0 if k == "moves_completed_frac" else 1.0) for n in CONTROLLERS]
+                for *_, k, _, _ in track
+            ],
+            corner="after settling",
+            missing="no move settled",
+        ).to_json()
+    )
+    out += [
+        per_case(
+            "Worst overshoot, up or down",
+            lambda r: max(r["overshoot_up_pct"], r["overshoot_down_pct"]),
+            unit="%",
+            folded=True,
+            missing="no step completed",
+        ),
+        per_case(
+            "Rise time over the minimum-time bound",
+            lambda r: r["rise_ratio"],
+            unit="×",
+            better="",  # a ratio to a bound, not a contest: under 1 is a sample-count artefact, not a win
+            folded=True,
+            missing="the load never rose through 90 % of a step",
+            note="median upward 10–90 % rise of the run over the 10–90 % rise of the bang-bang step within the "
+            "valve span, from mid-stroke (the run's rise counts whole samples)",
+        ),
+        per_case(
+            "Stop contacts after settling",
+            lambda r: r["stop_contacts"],
+            kind="count",
+            folded=True,
+        ),
+        per_case(
+            "The first second: soft-limit passages before the first step",
+            lambda r: r["start_soft_limit_passages"],
+            kind="count",
+            folded=True,
+            note="soft limits 1 mm inside each stop (where the runtime trips); the reference held at mid-stroke "
+            "until the first step at 1 s",
+        ),
+        per_case(
+            "The first second: largest excursion from the held reference",
+            lambda r: r["start_max_excursion_mm"],
+            unit="mm",
+            folded=True,
+        ),
+    ]
+    return out
+
+
+def _plot(r: ExperimentResult, out: Path, rms_plot: dict, labels: dict[str, str]) -> list[Path]:
     tr = r.traces
     t = tr["default"]["time_s"]
     top = [Series(t, tr["default"]["reference_mm"], "reference", "k--")]
     top += [Series(tr[n]["time_s"], tr[n]["position_mm"], LABELS[n]) for n in CONTROLLERS]
     cases = list(rms_plot)
-    x = np.arange(len(cases), dtype=float)
-    markers = {"default": "o-", "paper": "s:", "pid": "^:", "pole_placement": "v:", "p": "x:"}
-    bottom = [Series(x, [min(rms_plot[c][n], 50.0) for c in cases], LABELS[n], markers[n]) for n in CONTROLLERS]
+    dots = DotPanel(
+        [labels[c] for c in cases],
+        {LABELS[n]: [rms_plot[c][n] for c in cases] for n in CONTROLLERS},
+        "RMS error after settling (mm, log scale)",
+        title="RMS error per plant and square wave",
+        cap=50.0,
+        height=0.11 * len(cases) + 0.5,
+    )
+    first = r.traces["default"]
+    amp = float(np.nanmax(first["reference_mm"]) - np.nanmin(first["reference_mm"])) / 2
     return [
         save_figure(
             out / "controllers.png",
             "Every controller on the same plants",
-            [
-                Panel(top, "position (mm)", title="nominal Airpel"),
-                Panel(
-                    bottom,
-                    "RMS error (mm)",
-                    xlabel=_case_legend(cases),
-                    title="RMS error after settling, per plant and amplitude",
-                ),
-            ],
-            width_in=9.0,
+            [Panel(top, "position (mm)", title=f"nominal Airpel, ±{fmt(amp)} mm square wave"), dots],
+            width_in=8.0,
         )
     ]

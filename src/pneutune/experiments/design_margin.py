@@ -18,6 +18,7 @@ from pneutune.experiments.fig05 import square_steps, updown_metrics
 from pneutune.experiments.runs import IDENT_EXCITATION, commission, poor_initial_str, simulate_run
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
+from pneutune.report.tables import Line, Matrix, fmt, fmt_unit
 
 #: The observer pole of the alternative design (z-plane, real).
 OBSERVER_POLE = 0.5
@@ -73,20 +74,42 @@ def run(ctx: Context) -> ExperimentResult:
         metrics={"design_margin": metrics},
         holds=None,
         verdict=(
-            f"command ringing {metrics['command_ringing_rms_kpa_origin']:.1f} kPa (origin) vs "
-            f"{metrics['command_ringing_rms_kpa_observer']:.1f} kPa (observer at {OBSERVER_POLE:g}) — "
-            f"{'calmer' if calmer else 'not calmer'}; upward overshoot {metrics['overshoot_pct_origin']:.1f} "
-            f"% vs {metrics['overshoot_pct_observer']:.1f} %, rise {metrics['rise_time_s_origin']:.3f} s vs "
-            f"{metrics['rise_time_s_observer']:.3f} s. Self-tuning: ringing "
-            f"{metrics['str_command_ringing_rms_kpa_origin']:.1f} vs "
-            f"{metrics['str_command_ringing_rms_kpa_observer']:.1f} kPa, "
-            f"downward overshoot {metrics['str_overshoot_pct_down_origin']:.0f} % vs "
-            f"{metrics['str_overshoot_pct_down_observer']:.0f} %, {metrics['str_rejected_designs_origin']} vs "
-            f"{metrics['str_rejected_designs_observer']} redesigns refused."
+            f"The observer pole at {OBSERVER_POLE:g} calms the fixed design's command ringing from "
+            f"{fmt_unit(metrics['command_ringing_rms_kpa_origin'], 'kPa')} to "
+            f"{fmt_unit(metrics['command_ringing_rms_kpa_observer'], 'kPa')}"
+            f"{'' if calmer else ' — it does not: the ringing is not lower'}, for an upward overshoot of "
+            f"{fmt_unit(metrics['overshoot_pct_observer'], '%')} against "
+            f"{fmt_unit(metrics['overshoot_pct_origin'], '%')}. "
+            f"On the self-tuner from the poor guess it takes the refused redesigns from "
+            f"{fmt(metrics['str_rejected_designs_origin'])} to {fmt(metrics['str_rejected_designs_observer'])}."
         ),
+        tables=[_table(metrics)],
         traces={k: dict(v.data) for k, v in traces.items()},
         plot=_plot,
     )
+
+
+def _table(m: dict) -> dict:
+    rows = [
+        (Line("fixed design: command ringing", "kPa"), "command_ringing_rms_kpa"),
+        (Line("fixed design: overshoot, first step up", "%"), "overshoot_pct"),
+        (Line("fixed design: overshoot, first step down", "%"), "overshoot_pct_down"),
+        (Line("fixed design: rise time, first step up", "s"), "rise_time_s"),
+        (
+            Line("fixed design: controller pole (root of F)", better="", missing="F has no single root"),
+            "controller_pole",
+        ),
+        (Line("self-tuner: command ringing", "kPa"), "str_command_ringing_rms_kpa"),
+        (Line("self-tuner: overshoot down, last cycle", "%"), "str_overshoot_pct_down"),
+        (Line("self-tuner: redesigns refused", kind="count"), "str_rejected_designs"),
+        (Line("self-tuner: a1 at the end", better=""), "str_a1_final"),
+    ]
+    return Matrix(
+        "Observer at the origin against an observer polynomial",
+        [r for r, _ in rows],
+        [Line("observer at the origin (the paper)"), Line(f"observer pole at {OBSERVER_POLE:g}")],
+        [[m[f"{k}_origin"], m[f"{k}_observer"]] for _, k in rows],
+    ).to_json()
 
 
 def _plot(r: ExperimentResult, out: Path) -> list[Path]:

@@ -15,6 +15,7 @@ from pneutune.experiments.base import Context, ExperimentResult, step_metrics
 from pneutune.experiments.runs import IDENT_EXCITATION, commission
 from pneutune.reference import STEP_DELAY_S
 from pneutune.report.plots import Panel, Series, save_figure
+from pneutune.report.tables import fmt, fmt_unit
 from pneutune.simulation import Trace
 
 CLAIM = (
@@ -79,9 +80,11 @@ def run(ctx: Context) -> ExperimentResult:
         and abs(model.balance_kpa - bal_true) <= 0.05 * abs(bal_true)
     )
     verdict = (
-        f"overshoot {m['overshoot_pct']:.0f} % up / {m['overshoot_pct_down']:.0f} % down, rise time "
-        f"{m['rise_time_s']:.2f} s up; identified a1 = {model.a1:.3f}, b2 = {model.b2:.4f} mm/kPa/sample², balance "
-        f"{model.balance_kpa:.1f} kPa (true {bal_true:.1f}) at Ts = {params.sample_time * 1e3:.0f} ms."
+        f"P control overshoots by {fmt_unit(m['overshoot_pct'], '%')} up and {fmt_unit(m['overshoot_pct_down'], '%')} "
+        f"down with a rise time of {fmt_unit(m['rise_time_s'], 's')} up. Least squares on its data gives "
+        f"a1 = {fmt(model.a1)}, b2 = {fmt(model.b2)} mm/kPa/sample² and a balance of "
+        f"{fmt_unit(model.balance_kpa, 'kPa')} (true {fmt_unit(bal_true, 'kPa')}) at "
+        f"Ts = {fmt_unit(params.sample_time * 1e3, 'ms')}."
     )
     return ExperimentResult(
         key="fig05",

@@ -15,6 +15,7 @@ from pneutune.experiments.fig05 import square_steps, updown_metrics
 from pneutune.experiments.runs import IDENT_EXCITATION, commission, simulate_run
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
+from pneutune.report.tables import fmt, fmt_unit
 
 CLAIM = "Pole placement (poles 0.4 ± 0.1i) gives less overshoot and a shorter rise time than P control (Fig. 5)."
 
@@ -32,16 +33,17 @@ def run(ctx: Context) -> ExperimentResult:
     p = updown_metrics(p_trace, t_up, half)
     holds = m["overshoot_pct"] < p["overshoot_pct"] and m["rise_time_s"] < p["rise_time_s"]
     verdict = (
-        f"upward step: overshoot {m['overshoot_pct']:.1f} % vs P's {p['overshoot_pct']:.1f} %, rise time "
-        f"{m['rise_time_s']:.3f} s vs P's {p['rise_time_s']:.3f} s; downward: overshoot "
-        f"{m['overshoot_pct_down']:.1f} % vs {p['overshoot_pct_down']:.1f} %."
+        f"On the upward step pole placement overshoots by {fmt_unit(m['overshoot_pct'], '%')} against P's "
+        f"{fmt_unit(p['overshoot_pct'], '%')}, with a rise time of {fmt_unit(m['rise_time_s'], 's')} against "
+        f"{fmt_unit(p['rise_time_s'], 's')}. Downwards it overshoots by {fmt_unit(m['overshoot_pct_down'], '%')} "
+        f"against {fmt_unit(p['overshoot_pct_down'], '%')}."
     )
     return ExperimentResult(
         key="fig07",
         title="Fig. 7 — Pole placement (0.4 ± 0.1i), Airpel",
         caption=(
-            f"Pole placement designed on the model identified from Fig. 5's data (a1 = {model.a1:.3f}, "
-            f"b2 = {model.b2:.4f}, balance {model.balance_kpa:.1f} kPa), observer pole at the origin, "
+            f"Pole placement designed on the model identified from Fig. 5's data (a1 = {fmt(model.a1)}, "
+            f"b2 = {fmt(model.b2)}, balance {fmt_unit(model.balance_kpa, 'kPa')}), observer pole at the origin, "
             "same square-wave reference as Fig. 5 (first step upward 5 mm, then downward 10 mm); "
             "P control drawn for comparison."
         ),

@@ -20,6 +20,7 @@ from pneutune.ident import fit_integrating_model
 from pneutune.metrics import STOP_BAND_MM, compute_metrics
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
+from pneutune.report.tables import Line, Matrix, fmt, fmt_unit
 
 CLAIM = (
     "From a poor initial guess the self-tuning controller converges after an initial tuning transient "
@@ -42,6 +43,10 @@ def converged_after_s(t, estimate, true_value, band: float = CONVERGED_BAND) -> 
 #: What a user sees, judged on the default self-tuner after `SETTLE_S` (issue 9's nominal acceptance).
 SETTLE_S = 10.0
 MAX_OVERSHOOT_PCT = 10.0
+GOAL = (
+    "; the goal: within 10 s, and for the default at most 10 % overshoot, no stop contact after 2 s and no "
+    "refused redesign after 5 s"
+)
 
 
 def _user_view(trace, params, bal_true: float, ctrl) -> dict[str, float]:
@@ -122,21 +127,17 @@ def run(ctx: Context) -> ExperimentResult:
         and d["refused_after_5s"] == 0
     )
     p = paper_view
+    worst_p = max(p["overshoot_up_pct"], p["overshoot_down_pct"])
     verdict = (
-        f"The paper's algorithm, from a1 = {guess[0]:.2f}, b2 = {guess[1]:.3f}, Bp = {guess[2]:.0f} kPa: balance "
-        f"{final['balance_final_kpa']:.1f} kPa vs true {bal_true:.1f} ({err_pct:.2f} % off), within 5 % "
-        f"from t = {conv:.2f} s; a1 → {final['a1_final']:.3f} (batch {model.a1:.3f}), b2 → "
-        f"{final['b2_final']:.4f} (batch {model.b2:.4f}) — but what a user sees after {SETTLE_S:g} s is "
-        f"overshoot {p['overshoot_up_pct']:.0f} % up / {p['overshoot_down_pct']:.0f} % down, command ringing "
-        f"{p['ringing_kpa']:.0f} kPa and {p['refused_redesigns']} of "
-        f"{p['refused_redesigns'] + p['accepted_designs']} redesigns refused (unstable F: the a1 estimate "
-        f"passes the design's margin at -0.80; batch LS on its own data gives a1 = {own.a1:.3f}). "
-        f"The default self-tuner, from no knowledge of the plant: balance within 5 % from t = {conv_d:.2f} s, "
-        f"overshoot {d['overshoot_up_pct']:.1f} % up / {d['overshoot_down_pct']:.1f} % down, steady error "
-        f"{d['steady_error_mm']:.3f} mm, ringing {d['ringing_kpa']:.1f} kPa, "
-        f"{'a' if d['stop_contact_after_2s'] else 'no'} stop contact after 2 s, {d['refused_redesigns']} "
-        f"redesigns refused; RMS error {d['rms_error_mm']:.2f} mm against the paper's {p['rms_error_mm']:.2f} mm."
+        f"From its poor guess the paper's algorithm brings the balance estimate within 5 % of the true balance "
+        f"after {fmt_unit(conv, 's')}, the default self-tuner from no knowledge "
+        f"{'from its first sample' if conv_d == 0 else 'after ' + fmt_unit(conv_d, 's')}"
+        f"{' (the goal: 10 s)' if holds else GOAL}. "
+        f"What a user sees after {SETTLE_S:g} s differs: up to {fmt_unit(worst_p, '%')} overshoot and "
+        f"{fmt(p['refused_redesigns'])} refused redesigns for the paper's algorithm, "
+        f"{fmt_unit(worst_d, '%')} and {fmt(d['refused_redesigns'])} for the default."
     )
+    tables = [_table(p, d, final, bal_true, model, own).to_json()]
     return ExperimentResult(
         key="fig09_12",
         title="Figs. 9–12 — Self-tuning control from a poor initial guess, Airpel",
@@ -146,7 +147,7 @@ def run(ctx: Context) -> ExperimentResult:
             "self-tuner from no knowledge of the plant (poles from 25 rad/s and damping 0.9, observer and "
             "integrator poles, setpoint filter), on the Airpel twin, square-wave reference ±5 mm about "
             f"mid-stroke. Overshoot, steady error and ringing are over the steps after {SETTLE_S:g} s "
-            "(pneutune.metrics). Dashed: batch least-squares values from Fig. 5's data; dotted: the twin's "
+            "(the definitions above). Dashed: batch least-squares values from Fig. 5's data; dotted: the twin's "
             "true balance."
         ),
         claim=CLAIM,
@@ -155,6 +156,48 @@ def run(ctx: Context) -> ExperimentResult:
         verdict=verdict,
         traces={"self_tuning": dict(trace.data), "self_tuning_default": dict(trace_d.data)},
         plot=lambda r, out: _plot(r, out, model, bal_true),
+        tables=tables,
+    )
+
+
+def _table(p: dict, d: dict, final: dict, bal_true: float, model, own) -> Matrix:
+    """The numbers behind the verdict: the paper's self-tuner beside the default, metric by metric."""
+    bal_err = [
+        100.0 * abs(final[k] - bal_true) / abs(bal_true) for k in ("balance_final_kpa", "default_balance_final_kpa")
+    ]
+    rows = [
+        (
+            Line("balance within 5 % of the true balance after", "s"),
+            [final["converged_after_s"], final["default_converged_after_s"]],
+        ),
+        (Line("balance estimate at the end, off the true balance", "%"), bal_err),
+        (
+            Line(f"a1 at the end (batch on Fig. 5's data {fmt(model.a1)}, on the run's own {fmt(own.a1)})", better=""),
+            [final["a1_final"], final["default_a1_final"]],
+        ),
+        (
+            Line(f"b2 at the end (batch {fmt(model.b2)})", "mm/kPa/sample²", better=""),
+            [final["b2_final"], final["default_b2_final"]],
+        ),
+        (Line("overshoot up", "%"), [p["overshoot_up_pct"], d["overshoot_up_pct"]]),
+        (Line("overshoot down", "%"), [p["overshoot_down_pct"], d["overshoot_down_pct"]]),
+        (Line("steady error", "mm"), [p["steady_error_mm"], d["steady_error_mm"]]),
+        (Line("RMS error", "mm"), [p["rms_error_mm"], d["rms_error_mm"]]),
+        (Line("command ringing", "kPa"), [p["ringing_kpa"], d["ringing_kpa"]]),
+        (Line("redesigns refused", kind="count"), [p["refused_redesigns"], d["refused_redesigns"]]),
+        (
+            Line("stop contact after 2 s", kind="flag", better=""),
+            [p["stop_contact_after_2s"], d["stop_contact_after_2s"]],
+        ),
+    ]
+    return Matrix(
+        title="The two self-tuners on the same square wave",
+        corner=f"after {SETTLE_S:g} s, unless said",
+        rows=[r for r, _ in rows],
+        columns=[Line("the paper's, from the poor guess"), Line("the default, from no knowledge")],
+        cells=[v for _, v in rows],
+        missing="never within the band to the end of the run",
+        note=f"The true balance: {fmt(bal_true)} kPa (M g / A1); the estimates' starting values in the table above.",
     )
 
 
@@ -214,7 +257,23 @@ def _plot(r: ExperimentResult, out: Path, model, bal_true: float) -> list[Path]:
                     ],
                     "balance Bp (kPa)",
                     hlines=[(model.balance_kpa, "batch LS (Fig. 5 data)", "--"), (bal_true, "true balance", ":")],
-                )
+                    title="the whole run",
+                    height=0.8,
+                ),
+                Panel(
+                    [
+                        Series(t, c["balance_kpa"], "Bp estimate (paper's STR)"),
+                        Series(t, dft["balance_kpa"], "Bp estimate (default)"),
+                    ],
+                    "balance Bp (kPa)",
+                    hlines=[
+                        (bal_true, "true balance", ":"),
+                        (bal_true * (1 + CONVERGED_BAND), f"+{CONVERGED_BAND * 100:g} %", "-."),
+                        (bal_true * (1 - CONVERGED_BAND), f"−{CONVERGED_BAND * 100:g} %", "-."),
+                    ],
+                    title=f"the convergence: ±{2 * CONVERGED_BAND * 100:g} % of the true balance",
+                    ylim=(bal_true * (1 - 2 * CONVERGED_BAND), bal_true * (1 + 2 * CONVERGED_BAND)),
+                ),
             ],
         ),
     ]

@@ -15,6 +15,7 @@ from pneutune.experiments.base import Context, ExperimentResult, rms
 from pneutune.experiments.runs import commission, simulate_run
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
+from pneutune.report.tables import fmt, fmt_unit
 
 CLAIM = (
     "Under pole placement the Airpel cylinder tracks a slow sine much more smoothly than the conventional "
@@ -67,7 +68,8 @@ def run(ctx: Context) -> ExperimentResult:
         metrics={"fig13_14": metrics},
         holds=bool(ratio >= 3.0),
         verdict=(
-            f"RMS error {err['lip-seal']:.3f} mm (lip seal) vs {err['airpel']:.3f} mm (Airpel): ratio {ratio:.1f}."
+            f"Tracking the same sine, the lip-seal cylinder's RMS error is {fmt_unit(err['lip-seal'], 'mm')} against "
+            f"the Airpel's {fmt_unit(err['airpel'], 'mm')}: {fmt(ratio)} times larger."
         ),
         traces={n.replace("-", "_"): dict(r["trace"].data) for n, r in runs.items()},
         plot=_plot,

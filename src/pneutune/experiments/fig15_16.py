@@ -24,6 +24,7 @@ from pneutune.devices import FORCE, GRAVITY_M_S2
 from pneutune.experiments.base import Context, ExperimentResult
 from pneutune.experiments.fig13_14 import SETTLE_S, SINE, sine_runs
 from pneutune.report.plots import Panel, Series, save_figure
+from pneutune.report.tables import fmt, fmt_unit
 
 CLAIM = (
     "The conventional cylinder shows large friction and stick-slip at low speed, the Airpel a much smaller "
@@ -119,8 +120,10 @@ def run(ctx: Context) -> ExperimentResult:
         metrics={"fig15_16": metrics},
         holds=bool(ratio >= 10.0),
         verdict=(
-            f"peak filtered friction {peak['lip-seal']:.2f} N (lip seal) vs {peak['airpel']:.3f} N (Airpel): "
-            f"ratio {ratio:.1f}; true peaks {true_peak['lip-seal']:.2f} N and {true_peak['airpel']:.3f} N."
+            f"The filtered friction estimate peaks at {fmt_unit(peak['lip-seal'], 'N')} on the lip seal and "
+            f"{fmt_unit(peak['airpel'], 'N')} on the Airpel, {fmt(ratio)} times smaller. The twin's true peaks are "
+            f"{fmt_unit(true_peak['lip-seal'], 'N')} and {fmt_unit(true_peak['airpel'], 'N')}: the Airpel's estimate "
+            "is the force transducer's noise."
         ),
         traces={f"{n.replace('-', '_')}_friction": v for n, v in est.items()},
         plot=_plot,

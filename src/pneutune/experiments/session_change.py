@@ -23,6 +23,7 @@ from pneutune.experiments.fig09_12 import converged_after_s
 from pneutune.experiments.runs import commission, session_str, simulate_run
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
+from pneutune.report.tables import Line, Matrix, fmt_unit
 
 CLAIM = (
     "After the plant changes (load 4.5 → 7 kg, then supply 7 → 5 bar) the self-tuning controller tracks "
@@ -98,14 +99,41 @@ def run(ctx: Context) -> ExperimentResult:
         metrics={"session_change": metrics},
         holds=holds,
         verdict=(
-            f"RMS error after the change: fixed {err['fixed']:.3f} mm, fixed told the new balance "
-            f"{err['fixed_new_balance']:.3f} mm, self-tuning {err['self_tuning']:.3f} mm (the paper's "
-            f"algorithm {err['self_tuning_paper']:.3f} mm); the default's balance "
-            f"estimate re-converged {reconv:.2f} s after the load change (true {true_bal[k1]:.1f} kPa)."
+            f"After the load change the default self-tuner's RMS error is {fmt_unit(err['self_tuning'], 'mm')} "
+            f"against {fmt_unit(err['fixed'], 'mm')} for fixed pole placement with the old model. A fixed design "
+            f"told the new balance at each change reaches {fmt_unit(err['fixed_new_balance'], 'mm')}, and the "
+            f"self-tuner's balance estimate is back within 5 % {fmt_unit(reconv, 's')} after the load change."
         ),
+        tables=[_table(err, reconv, t1)],
         traces={k: dict(v.data) for k, v in traces.items()},
         plot=lambda r, out: _plot(r, out, t1, t2, true_bal),
     )
+
+
+_NAMES = {
+    "fixed": "fixed pole placement, old model",
+    "fixed_new_balance": "fixed pole placement, told the new balance",
+    "self_tuning": "self-tuning (default)",
+    "self_tuning_paper": "self-tuning (paper)",
+}
+
+
+def _table(err: dict[str, float], reconv: float, t1: float) -> dict:
+    names = list(_NAMES)
+    return Matrix(
+        "The same session change under four controllers",
+        [
+            Line(f"RMS error from t = {t1:g} s", "mm"),
+            Line(
+                "balance estimate back within 5 % after the load change",
+                "s",
+                better="",
+                missing="n/a: a fixed design has no estimate (the paper's self-tuner's is not judged here)",
+            ),
+        ],
+        [Line(_NAMES[n]) for n in names],
+        [[err[n] for n in names], [reconv if n == "self_tuning" else None for n in names]],
+    ).to_json()
 
 
 def _plot(r: ExperimentResult, out: Path, t1, t2, true_bal) -> list[Path]:

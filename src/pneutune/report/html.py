@@ -5,7 +5,7 @@ from __future__ import annotations
 import base64
 import html
 import json
-import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +14,7 @@ from pneutune import __version__
 from pneutune._json import json_safe
 from pneutune.report.paper import FIGURE_CAPTIONS, PAPER_ROWS, metric_label
 from pneutune.report.plots import PRINT_DPI
+from pneutune.report.tables import MISSING, SIG, fmt, matrix_html
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1000px;margin:2em auto;padding:0 1em;color:#222}
@@ -23,6 +24,24 @@ th{background:#f4f4f4} .ok{color:#0a7a2f;font-weight:600} .no{color:#b00020;font
 .na{color:#666} figure{margin:1em 0} img{max-width:100%;border:1px solid #eee}
 figcaption{font-size:.92em;color:#444} .claim{background:#f7f7fb;border-left:4px solid #88a;padding:.4em .8em}
 code{background:#f2f2f2;padding:0 .2em} table.paper th{background:#eef3f8}
+table.matrix{font-size:.92em} table.matrix caption{text-align:left;font-weight:600;padding:.2em 0}
+table.matrix td{text-align:right;font-variant-numeric:tabular-nums} table.matrix td.best{font-weight:700}
+table.matrix thead th{vertical-align:bottom} table.matrix tbody th{font-weight:400;background:#fafafa}
+.tnote{font-size:.82em;color:#555;margin:-.2em 0 1em}
+details{margin:.4em 0} summary{cursor:pointer;color:#335}
+"""
+
+#: The print stylesheet: A4 pages a reviewer reads on paper — no link chrome, figures and tables kept whole,
+#: each study from a new page, the 200 dpi copies in place of the screen PNGs (`pneutune.report.pdf`).
+_PRINT_CSS = """
+@page{size:A4;margin:14mm 12mm}
+@media print{
+ body{max-width:none;margin:0;padding:0;font-size:10pt;color:#000}
+ h2{break-before:page;margin-top:0} h2.first{break-before:auto}
+ figure,table,.claim,.tnote{break-inside:avoid} figcaption a,.screen{display:none}
+ a{color:#000;text-decoration:none} img{border:none;max-height:190mm;object-fit:contain}
+ table.matrix{font-size:8.5pt} td,th{padding:.15em .4em} summary{display:none}
+}
 """
 
 DEFINITIONS = (
@@ -42,9 +61,7 @@ def _badge(holds: bool | None) -> str:
 
 
 def _fmt(v) -> str:
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.4g}"
-    return html.escape(str(v))
+    return html.escape(fmt(v))
 
 
 def write_traces(results: list, out: Path) -> list[Path]:
@@ -98,6 +115,7 @@ def _section(r, out: Path, run_info: dict, traces: list[Path]) -> dict:
         "verdict": r.verdict,
         "metrics": json_safe(r.metrics),
         "figures": [f.name for f in figs],
+        "tables": list(getattr(r, "tables", []) or []),
         "captions": {f.stem: r.captions.get(f.stem) or FIGURE_CAPTIONS.get(f.stem) or "" for f in figs},
         "files": owned,
         "run": json_safe(run_info),
@@ -161,12 +179,12 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def run_description(info: dict) -> str:
-    """``full run · seed 0 · 41.2 s`` from a run's information."""
+    """``full run · noise seed 0 · 41.2 s wall time`` from a run's information."""
     parts = ["quick run (--quick: shortened)" if info.get("quick") else "full run"]
     if "seed" in info:
         parts.append(f"noise seed {info['seed']}")
     if info.get("wall_time_s") is not None:
-        parts.append(f"{info['wall_time_s']} s wall time")
+        parts.append(f"{fmt(float(info['wall_time_s']))} s wall time")
     if info.get("interrupted"):
         parts.append("stopped early (an experiment failed or was interrupted)")
     if info.get("only"):
@@ -174,15 +192,32 @@ def run_description(info: dict) -> str:
     return " · ".join(parts)
 
 
+def _same_run(a: dict, b: dict) -> bool:
+    """Whether two sections' run information describe the same reproduction (provenance is said once)."""
+    keys = ("quick", "seed", "wall_time_s", "interrupted", "only")
+    return all(a.get(k) == b.get(k) for k in keys)
+
+
+def _label(key: str) -> str:
+    """A metrics.json key as a reader's words (no underscores: they are the code's names, not a reader's)."""
+    return metric_label(key).replace("_", " ")
+
+
 def _metrics_table(metrics: dict[str, dict]) -> list[str]:
+    """The section's numbers, key by key: for the sections that hand the report no matrix."""
     rows = ["<table><tr><th>metric</th><th>value</th></tr>"]
     many = len(metrics) > 1
+    missing = False
     for group, vals in metrics.items():
         if many:
             rows.append(f"<tr><th colspan='2'>{html.escape(GROUP_NAMES.get(group, group.replace('_', ' ')))}</th></tr>")
         for k, v in vals.items():
-            rows.append(f"<tr><td>{html.escape(metric_label(k))}</td><td>{_fmt(v)}</td></tr>")
+            text = fmt(v)
+            missing |= text == MISSING
+            rows.append(f"<tr><td>{html.escape(_label(k))}</td><td>{html.escape(text)}</td></tr>")
     rows.append("</table>")
+    if missing:
+        rows.append(f"<p class='tnote'>{MISSING}: not defined for this run (see the definitions above)</p>")
     return rows
 
 
@@ -195,15 +230,23 @@ def _paper_table(key: str, metrics: dict[str, dict]) -> list[str]:
         try:
             mine = ours(metrics)
         except Exception:  # noqa: BLE001 - a missing number shows as a dash, not a broken report
-            mine = "–"
+            mine = MISSING
         out.append(f"<tr><td>{html.escape(what)}</td><td>{html.escape(paper)}</td><td>{html.escape(mine)}</td></tr>")
     out.append("</table>")
     return out
 
 
+def _figure_label(stem: str) -> str:
+    """``fig09`` -> ``Fig. 9. `` (the paper's numbering); a study's own figure has no number."""
+    if stem.startswith("fig") and stem[3:].isdigit():
+        return f"<strong>Fig. {int(stem[3:])}.</strong> "
+    return ""
+
+
 def write_index_sections(sections: list[dict], out: Path, run_info: dict) -> Path:
-    """index.html from stored sections: each figure (embedded, so the page stands alone, with a link
-    to its print copy) under its own caption, the paper's numbers beside ours, claim, metrics, verdict."""
+    """index.html from stored sections: the run's provenance once at the top; per section its caption,
+    claim, a two-sentence verdict, the paper's numbers beside ours, its matrices (or its numbers key by
+    key), and each figure (embedded, so the page stands alone, with a link to its print copy)."""
     all_metrics: dict[str, dict] = {}
     for sec in sections:
         for group, vals in sec["metrics"].items():
@@ -211,33 +254,51 @@ def write_index_sections(sections: list[dict], out: Path, run_info: dict) -> Pat
     failed = [s["title"] for s in sections if s["holds"] is False]
     parts = [
         "<!doctype html><html lang='en'><head><meta charset='utf-8'>",
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>",
         "<title>pneutune — reproduction of Richardson, Plummer &amp; Brown</title>",
-        f"<style>{_CSS}</style></head><body>",
+        f"<style>{_CSS}{_PRINT_CSS}</style></head><body>",
         "<h1>pneutune reproduction</h1>",
         "<p>Richardson, Plummer &amp; Brown, <em>Self-Tuning Control of a Low-Friction Pneumatic Actuator "
         "Under the Influence of Gravity</em>: every figure, reproduced on pneutune's physics twin of the rig.</p>",
-        f"<p class='na'>pneutune {html.escape(__version__)} · last run: {html.escape(run_description(run_info))}</p>",
-        f"<p><strong>Definitions.</strong> {html.escape(DEFINITIONS)}</p>",
+        f"<p class='na'>pneutune {html.escape(__version__)} · {html.escape(run_description(run_info))}. "
+        "Every number of the page is in <a href='metrics.json'>metrics.json</a>, every trace in traces/.</p>",
+        f"<p><strong>Definitions.</strong> {html.escape(DEFINITIONS)} Numbers to {SIG_WORDS}; "
+        f"{MISSING}: a value that does not exist for that run (a footnote says why).</p>",
     ]
     if failed:
         parts.append(f"<p class='no'>Claims that do not hold: {html.escape('; '.join(failed))}.</p>")
-    parts.append("<h2>Summary</h2><table><tr><th>experiment</th><th>claim</th><th>verdict</th><th>made by</th></tr>")
+    parts.append("<h2 class='first'>Summary</h2><table><tr><th>experiment</th><th>claim</th><th>verdict</th></tr>")
     for s in sections:
         parts.append(
             f"<tr><td><a href='#{html.escape(s['key'])}'>{html.escape(s['title'])}</a></td>"
-            f"<td>{html.escape(s['claim'])}</td>"
-            f"<td>{_badge(s['holds'])}</td><td class='na'>{html.escape(run_description(s.get('run', {})))}</td></tr>"
+            f"<td>{html.escape(s['claim'])}</td><td>{_badge(s['holds'])}</td></tr>"
         )
     parts.append("</table>")
     for s in sections:
         parts.append(f"<h2 id='{html.escape(s['key'])}'>{html.escape(s['title'])}</h2>")
+        if not _same_run(s.get("run", {}), run_info):
+            parts.append(
+                f"<p class='na'>This section is from an earlier run: {html.escape(run_description(s['run']))}.</p>"
+            )
         own = s.get("captions", {})
         if any(own.get(Path(n).stem) for n in s["figures"]) or not s["figures"]:
             parts.append(f"<p>{html.escape(s['caption'])}</p>")  # the whole experiment; each figure has its own
         parts.append(f"<p class='claim'><strong>Claim.</strong> {html.escape(s['claim'])}</p>")
         parts.append(f"<p><strong>Verdict:</strong> {_badge(s['holds'])} — {html.escape(s['verdict'])}</p>")
         parts.extend(_paper_table(s["key"], all_metrics))
-        parts.extend(_metrics_table(s["metrics"]))
+        tables = s.get("tables") or []
+        if tables:
+            shown, more = [m for m in tables if not m.get("folded")], [m for m in tables if m.get("folded")]
+            parts.extend(matrix_html(m) for m in shown)
+            if more:
+                parts.append(
+                    f"<details><summary>{len(more)} more table{'s' if len(more) > 1 else ''}: "
+                    f"{html.escape('; '.join(m['title'] for m in more))}</summary>"
+                )
+                parts.extend(matrix_html(m) for m in more)
+                parts.append("</details>")
+        else:
+            parts.extend(_metrics_table(s["metrics"]))
         for name in s["figures"]:
             png = out / name
             if not png.exists():
@@ -249,19 +310,50 @@ def write_index_sections(sections: list[dict], out: Path, run_info: dict) -> Pat
             data = base64.b64encode(png.read_bytes()).decode("ascii")
             stem = Path(name).stem
             cap = s.get("captions", {}).get(stem) or s["caption"]
-            link = (
-                f" <a href='print/{html.escape(name)}'>print resolution ({PRINT_DPI} dpi)</a>"
-                if (out / "print" / name).exists()
-                else ""
-            )
+            has_print = (out / "print" / name).exists()
+            link = f" <a href='print/{html.escape(name)}'>print resolution ({PRINT_DPI} dpi)</a>" if has_print else ""
+            print_attr = f" data-print='print/{html.escape(name)}'" if has_print else ""
             parts.append(
-                f"<figure><img alt='{html.escape(stem)}' src='data:image/png;base64,{data}'>"
-                f"<figcaption><strong>{html.escape(stem)}.</strong> {html.escape(cap)}{link}</figcaption></figure>"
+                f"<figure><img alt='{html.escape(stem)}'{print_attr} src='data:image/png;base64,{data}'>"
+                f"<figcaption>{_figure_label(stem)}{html.escape(cap)}{link}</figcaption></figure>"
             )
     parts.append("</body></html>\n")
     p = out / "index.html"
     _write_atomic(p, "\n".join(parts))
     return p
+
+
+#: Words of the code a reader must not meet in the report's text: issue numbers, calls, snake_case and dotted
+#: names, code quotes.
+INTERNAL_NAMES = {
+    "issue number": r"\bissue \d+",
+    "a call": r"\b[a-z_]+\([^)]*\)",
+    "a snake_case name": r"\b[a-z0-9]+_[a-z0-9_]+\b",
+    "a module": r"\bpneutune\.[a-z_]+",
+    "code quotes": r"`",
+}
+
+
+def reader_problems(page: str) -> dict[str, list[str]]:
+    """What a reviewer should not read in a report page: None / True / False / nan / inf in a table cell,
+    None / False / nan / inf in the text, a name from the code (`INTERNAL_NAMES`); {} when the page is clean."""
+    body = re.sub(r"<(style|script)\b.*?</\1>", " ", page, flags=re.S)
+    text = html.unescape(re.sub(r"<[^>]+>", " ", body))
+    cells = [
+        html.unescape(re.sub(r"<[^>]+>", " ", c)).strip()
+        for c in re.findall(r"<t[dh]\b[^>]*>(.*?)</t[dh]>", body, flags=re.S)
+    ]
+    found = {
+        "cell": [c for c in cells if re.search(r"\b(None|True|False|nan|NaN|inf)\b", c)],
+        "text": sorted(set(re.findall(r"\b(None|nan|NaN|inf|False)\b", text))),
+    }
+    for what, pat in INTERNAL_NAMES.items():
+        found[what] = sorted(set(re.findall(pat, text)))
+    return {k: v for k, v in found.items() if v}
+
+
+#: The precision of the report's numbers, in words.
+SIG_WORDS = f"{SIG} significant figures"
 
 
 #: metrics.json group -> heading in a section's metric table (where a section has several groups).

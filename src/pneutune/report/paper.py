@@ -17,6 +17,7 @@ import re
 from collections.abc import Callable
 
 from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP
+from pneutune.report.tables import fmt_unit
 
 Metrics = dict[str, dict]
 
@@ -26,9 +27,10 @@ def _g(m: Metrics, group: str, key: str):
     return v if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else None
 
 
-def _num(m: Metrics, group: str, key: str, fmt: str, unit: str = "") -> str:
-    v = _g(m, group, key)
-    return "–" if v is None else f"{v:{fmt}}{(' ' + unit) if unit else ''}"
+def _num(m: Metrics, group: str, key: str, fmt: str = "", unit: str = "") -> str:
+    """A number of metrics.json as the report shows every number (`pneutune.report.tables.fmt`), with its
+    unit; `fmt` ("d": a count) is the kind of number, not its precision."""
+    return fmt_unit(_g(m, group, key), unit, "count" if fmt.endswith("d") else "number")
 
 
 def _both(m: Metrics, group: str, up: str, down: str, fmt: str, unit: str) -> str:
@@ -120,7 +122,7 @@ PAPER_ROWS: dict[str, list[Row]] = {
             "—",
             lambda m: (
                 f"overshoot {_both(m, 'fig09', 'overshoot_up_pct', 'overshoot_down_pct', '.0f', '%')}, "
-                f"{_num(m, 'fig09', 'refused_redesigns', '.0f')} redesigns refused"
+                f"{_num(m, 'fig09', 'refused_redesigns', 'd')} redesigns refused"
             ),
         ),
     ],
@@ -173,8 +175,9 @@ FIGURE_CAPTIONS: dict[str, str] = {
     ),
     "fig12": (
         "The balance estimate Bp of both self-tuners. Horizontal lines: the batch least-squares balance from "
-        "Fig. 5's data (wide, pale) and the twin's true balance (thin, on top) — they nearly coincide. A "
-        "start-up transient of the estimate, if any, is clipped and marked so the converged range stays visible."
+        "Fig. 5's data (wide, pale) and the twin's true balance (thin, on top) — they nearly coincide. Top: the "
+        "whole run (a start-up transient of the estimate, if any, clipped and said so in the legend); bottom: "
+        "the convergence, ±10 % about the true balance, with the ±5 % band the estimate must stay in."
     ),
 }
 

@@ -8,12 +8,18 @@ Two habits keep the interesting range in view:
   behind (Fig. 12's first samples) is clipped, and the clipping is marked on the axes (not on
   position axes: the stroke bounds them, and a run into a stop is part of the story);
 - horizontal reference lines that coincide (the batch estimate on the true balance) are drawn
-  so both stay visible — the first wide and pale, the next thin on top — each label with its value.
+  so both stay visible — the first wide and pale, the next thin on top — each label with its value;
+- every legend sits outside the axes, to their right, so it never hides a line; the clipping
+  note is an entry of that legend, not a label on the curves.
+
+A `Panel` may fix its own ranges (`ylim`, `xlim`: a zoomed panel on what a figure exists for);
+a `DotPanel` is a per-case comparison: one row per case, one marker per series (a dot chart).
 """
 
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +28,8 @@ import matplotlib
 matplotlib.use("Agg")  # files only: no display on CI or a headless rig PC
 import matplotlib.pyplot as plt
 import numpy as np
+
+from pneutune.report.tables import fmt
 
 #: Resolution of the screen PNGs (embedded in the report) and of the print copies (dpi).
 SCREEN_DPI = 100
@@ -55,6 +63,23 @@ class Panel:
     xlabel: str = "time (s)"
     hlines: list[tuple[float, str, str]] = field(default_factory=list)
     title: str = ""
+    ylim: tuple[float, float] | None = None  #: fixed y range (a zoomed panel); None: the data's (clipped)
+    xlim: tuple[float, float] | None = None
+    height: float = 1.0  #: relative height of the panel in its figure
+
+
+@dataclass
+class DotPanel:
+    """A per-case comparison: `cases` down the y axis, one marker per series (label -> one value per
+    case) along x; values beyond `cap` are drawn at the cap as an open marker and said so in the legend."""
+
+    cases: list[str]
+    values: dict[str, list[float]]
+    xlabel: str
+    title: str = ""
+    log: bool = True
+    cap: float | None = None
+    height: float = 1.0
 
 
 @contextlib.contextmanager
@@ -110,16 +135,9 @@ def _clip_startup(ax, p: Panel) -> None:
     ax.set_ylim(lo - pad, hi + pad)
     peak = e_hi if e_hi - hi >= lo - e_lo else e_lo
     where = "top" if peak > hi else "bottom"
-    ax.annotate(
-        f"start-up transient to {peak:.4g} clipped",
-        xy=(0.01, 0.97 if where == "top" else 0.03),
-        xycoords="axes fraction",
-        va=where,
-        ha="left",
-        fontsize=7.5,
-        color="0.3",
-        bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.7", "alpha": 0.85},
-    )
+    arrow = "↑" if where == "top" else "↓"
+    # an entry of the legend (outside the axes), not a label on the curves
+    ax.plot([], [], " ", label=f"{arrow} start-up transient to {fmt(peak)} clipped")
 
 
 def _hlines(ax, p: Panel) -> None:
@@ -133,28 +151,72 @@ def _hlines(ax, p: Panel) -> None:
         follows = any(abs(value - v) <= near for v, _, _ in p.hlines[i + 1 :])
         lw, alpha = (0.9, 1.0) if under or not follows else (3.0, 0.45)
         ax.axhline(
-            value, ls=style, color=color, lw=lw, alpha=alpha, label=f"{label} ({value:.4g})", zorder=3 if under else 2
+            value, ls=style, color=color, lw=lw, alpha=alpha, label=f"{label} ({fmt(value)})", zorder=3 if under else 2
         )
         drawn.append(value)
 
 
-def save_figure(path: Path, title: str, panels: list[Panel], width_in: float = 7.5) -> Path:
+_MARKERS = ("o", "s", "^", "v", "D", "x", "P", "*")
+
+
+def _dots(ax, p: DotPanel) -> None:
+    """A dot chart: cases top to bottom, the series side by side within each case's row."""
+    n = len(p.values)
+    y = np.arange(len(p.cases), dtype=float)
+    for k, (label, vals) in enumerate(p.values.items()):
+        v = np.asarray(vals, dtype=float)
+        off = (k - (n - 1) / 2) * min(0.6 / max(n, 1), 0.15)
+        capped = np.zeros(v.shape, dtype=bool) if p.cap is None else v > p.cap
+        shown = np.where(capped, p.cap if p.cap is not None else v, v)
+        color = f"C{k}"
+        ax.plot(shown[~capped], y[~capped] + off, _MARKERS[k % len(_MARKERS)], color=color, ms=5.5, label=label)
+        if capped.any():
+            ax.plot(shown[capped], y[capped] + off, _MARKERS[k % len(_MARKERS)], mfc="none", color=color, ms=7)
+    if p.cap is not None and any((np.asarray(v, dtype=float) > p.cap).any() for v in p.values.values()):
+        ax.plot([], [], "o", mfc="none", color="0.3", label=f"open: beyond {fmt(p.cap)}, drawn at it")
+    ax.set_yticks(y, p.cases, fontsize=8)
+    ax.set_ylim(len(p.cases) - 0.5, -0.5)  # the first case on top, as in the table
+    for k in range(1, len(p.cases)):
+        ax.axhline(k - 0.5, color="0.88", lw=0.6)
+    if p.log:
+        ax.set_xscale("log")
+    ax.set_xlabel(p.xlabel)
+    ax.grid(True, axis="x", which="both", alpha=0.3)
+
+
+def save_figure(path: Path, title: str, panels: Sequence[Panel | DotPanel], width_in: float = 7.5) -> Path:
     """Draw `panels` stacked vertically under `title` and save a PNG at `path` (and a print copy
-    inside `print_copies`)."""
-    fig, axes = plt.subplots(len(panels), 1, figsize=(width_in, 2.6 * len(panels) + 0.6), squeeze=False)
+    inside `print_copies`).  `width_in` is the plotting width; the legends go outside, to its right."""
+    heights = [p.height for p in panels]
+    fig, axes = plt.subplots(
+        len(panels),
+        1,
+        figsize=(width_in + 2.6, 2.6 * sum(heights) + 0.6),
+        squeeze=False,
+        layout="constrained",
+        gridspec_kw={"height_ratios": heights},
+    )
     for ax, p in zip(axes[:, 0], panels, strict=True):
-        for s in p.series:
-            ax.plot(s.x, s.y, s.style, label=s.label, **({"lw": 1.2} | s.kwargs))
-        _clip_startup(ax, p)
-        _hlines(ax, p)
-        ax.set_ylabel(p.ylabel)
-        ax.set_xlabel(p.xlabel)
+        if isinstance(p, DotPanel):
+            _dots(ax, p)
+        else:
+            for s in p.series:
+                ax.plot(s.x, s.y, s.style, label=s.label, **({"lw": 1.2} | s.kwargs))
+            if p.ylim is None:
+                _clip_startup(ax, p)
+            else:
+                ax.set_ylim(*p.ylim)
+            if p.xlim is not None:
+                ax.set_xlim(*p.xlim)
+            _hlines(ax, p)
+            ax.set_ylabel(p.ylabel)
+            ax.set_xlabel(p.xlabel)
+            ax.grid(True, alpha=0.3)
         if p.title:
             ax.set_title(p.title, fontsize=10)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=SCREEN_DPI)
     if _print_dir:

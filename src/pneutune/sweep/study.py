@@ -22,13 +22,14 @@ from pathlib import Path
 from typing import Any
 
 from pneutune.experiments.base import Context, ExperimentResult
+from pneutune.report.tables import Line, Matrix, fmt_unit
 from pneutune.sweep.engine import run_sweep
 from pneutune.sweep.report import _outcome, summarize
 from pneutune.sweep.spec import SweepSpec, parse_spec
 
 CLAIM = (
-    "The default self-tuner positions every plant of the envelope from no knowledge (issue 9's "
-    "acceptance: no hard failure and <= 20 % spec failures without delay; <= 5 % hard failures with "
+    "The default self-tuner positions every plant of the envelope from no knowledge (acceptance: "
+    "no hard failure and <= 20 % spec failures without delay; <= 5 % hard failures with "
     "one extra sample of delay it is told of)."
 )
 #: Plants per study (full reproduction, quick).
@@ -84,14 +85,14 @@ def run(ctx: Context) -> ExperimentResult:
     runs = RUNS[1] if ctx.quick else RUNS[0]
     workers = max(1, min(2, os.cpu_count() or 1))
     results = {}
-    tables = {}
+    rows = {}
     for told in (False, True):
         spec = envelope_spec(delay_told=told, runs=runs)
         table = run_sweep(spec, workers=workers, report=False)
         rates, worst = _entry(table, spec)
         key = "envelope_delay_told" if told else "envelope"
         results[key] = (rates, worst)
-        tables[key] = table.to_pylist()
+        rows[key] = table.to_pylist()
     (r0, w0), (r1, w1) = results["envelope"], results["envelope_delay_told"]
     # a spec rate over the quick run's 16 plants has a spread of +-12 %: judged on the full study only
     holds = bool(
@@ -101,23 +102,22 @@ def run(ctx: Context) -> ExperimentResult:
     )
     worst_bad = [w for w in w0 + w1 if w.get("reasons")][:6]
     verdict = (
-        f"Without delay: {r0['hard_failures']} hard failures and {r0['spec_failures']} spec failures in "
-        f"{r0['runs']} plants ({100 * r0['spec_failure_rate']:.1f} %; goal 0 and <= 20 %"
-        f"{', the rate judged on the full study only' if ctx.quick else ''}); with one sample of "
-        f"delay told: {r1['hard_failures']} hard ({100 * r1['hard_failure_rate']:.1f} %, goal <= 5 %) and "
-        f"{r1['spec_failures']} spec failures; {r0['infeasible']} infeasible plants left out. Worst: "
-        + "; ".join(_worst_line(w) for w in worst_bad)
-        + "."
+        f"Without delay the default self-tuner fails hard on {r0['hard_failures']} of {r0['runs']} plants and "
+        f"misses the spec on {fmt_unit(100 * r0['spec_failure_rate'], '%')} of them (goals: 0 and 20 %"
+        f"{', the rate judged on the full study only' if ctx.quick else ''}). With one sample of delay it is "
+        f"told of it fails hard on {fmt_unit(100 * r1['hard_failure_rate'], '%')} (goal: 5 %), and "
+        f"{r0['infeasible']} plants no controller can hold were left out."
     )
+    tables = [_rates_table(r0, r1), _worst_table(worst_bad)]
     metrics: dict[str, Any] = {"envelope": r0, "envelope_delay_told": r1}
     return ExperimentResult(
         key="envelope",
         title="Beyond the paper — the default self-tuner over the envelope of plants",
         caption=(
-            f"{runs} plants drawn from the envelope of issue 9 (both cylinders, 1–11 kg, 4–8 bar, regulator "
+            f"{runs} plants drawn from the envelope (both cylinders, 1–11 kg, 4–8 bar, regulator "
             "conductance ×0.5–×2, LVDT noise ×0–×3, Ts 20–50 ms; ±5 mm, the lip seal ±5 or ±15 mm; 30 s), run "
-            "by `pneutune sweep` with the shipped envelope.toml, as is and with one extra sample of delay the "
-            "self-tuner is told of. Judged after 10 s by pneutune.metrics; hard failure: diverged, stuck, stop "
+            "by pneutune sweep with the shipped envelope.toml, as is and with one extra sample of delay the "
+            "self-tuner is told of. Judged after 10 s; hard failure: diverged, stuck, stop "
             "contact after settling or a limit cycle on every level; spec: worst overshoot ≤ 25 %, median "
             "steady error ≤ 0.2 mm (Airpel) / 1.0 mm (lip seal)."
         ),
@@ -125,8 +125,76 @@ def run(ctx: Context) -> ExperimentResult:
         metrics=metrics,
         holds=holds,
         verdict=verdict,
-        plot=lambda r, out: _plot(tables, out),
+        plot=lambda r, out: _plot(rows, out),
+        tables=tables,
     )
+
+
+def _rates_table(r0: dict, r1: dict) -> dict:
+    cols = [
+        Line("plants run", kind="count", better=""),
+        Line("hard failures", kind="count"),
+        Line("hard failures", "%"),
+        Line("spec failures", kind="count"),
+        Line("spec failures", "%"),
+        Line("infeasible, left out", kind="count", better=""),
+    ]
+    cells = [
+        [
+            r["runs"],
+            r["hard_failures"],
+            100 * r["hard_failure_rate"],
+            r["spec_failures"],
+            100 * r["spec_failure_rate"],
+            r["infeasible"],
+        ]
+        for r in (r0, r1)
+    ]
+    return Matrix(
+        "The envelope's outcomes",
+        [Line("no extra delay"), Line("one sample of delay, told")],
+        cols,
+        cells,
+        better="",
+        missing="no plant run",
+    ).to_json()
+
+
+def _worst_table(worst: list[dict]) -> dict:
+    def num(w: dict, k: str, scale: float = 1.0):
+        v = w.get(k)
+        return v * scale if isinstance(v, (int, float)) else None
+
+    return Matrix(
+        "The worst plants, and why",
+        [
+            Line(
+                f"run {str(w.get('run_id', '')).split('-', 1)[0]}"
+                + (", delay told" if "told" in str(w.get("run_id")) else "")
+            )
+            for w in worst
+        ],
+        [
+            Line("cylinder", kind="text"),
+            Line("load", "kg"),
+            Line("supply", "kPa"),
+            Line("sample time", "ms"),
+            Line("why", kind="text"),
+        ],
+        [
+            [
+                w.get("cylinder") or None,
+                num(w, "mass_kg"),
+                num(w, "supply_kpa"),
+                num(w, "sample_time", 1e3),
+                w.get("reasons") or None,
+            ]
+            for w in worst
+        ],
+        better="",
+        missing="not drawn for this plant",
+        folded=True,
+    ).to_json()
 
 
 def _plot(tables: dict[str, list[dict]], out: Path) -> list[Path]:
