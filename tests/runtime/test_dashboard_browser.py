@@ -269,6 +269,93 @@ def test_replay_of_a_log_shows_the_same_data_with_a_time_slider(browser, tmp_pat
         cli.proc.wait(timeout=10)
 
 
+def ticks(page, panel: str) -> tuple[list[float], list[float]]:
+    """The x and y ticks uPlot drew on a panel."""
+    return tuple(page.evaluate(f"window.__dash.ticks('{panel}')"))
+
+
+def test_replay_opens_on_the_whole_run_with_ticks_on_every_axis_and_a_noise_floor(browser, tmp_path):
+    """Issue 26: the replay shows the whole run (its transient); every axis has ticks (the pressure axis had one,
+    "0"); autoscale on a load at rest is no narrower than the sensor's noise floor; a simulated clock's period
+    errors (1e-16 s) draw no period panel."""
+    log = tmp_path / "run.csv"
+    r = subprocess.run(
+        [*CLI, "run", "--fast", "--duration", "10", "--reference", "step:10", "--log", str(log), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    rows = read_log(log)
+    assert np.nanmax(np.abs(rows["period_error_s"])) < 1e-9  # --fast: a simulated clock
+    cli = Cli("dashboard", str(log), "--port", "0", "--duration", "60")
+    try:
+        page = open_page(browser.new_context(), cli.url)
+        wait_ended(page)
+        x = page.evaluate("window.__dash.plotted('position')[0]")
+        assert x[0] == pytest.approx(rows["time_s"][0]) and x[-1] == pytest.approx(rows["time_s"][-1])
+        panels = page.evaluate("window.__dash.state.hello.panels.map((p) => p.id)")
+        assert {"position", "pressure", "volts", "balance"} <= set(panels)
+        for panel in panels:
+            xt, yt = ticks(page, panel)
+            assert len(xt) >= 3 and len(yt) >= 3, (panel, xt, yt)
+        lo, hi = page.evaluate("window.__dash.yRange('pressure')")
+        assert sum(lo <= v <= hi for v in ticks(page, "pressure")[1]) >= 3
+        # the load at rest after the step: the last second of the run
+        page.fill("#window", "1")
+        page.evaluate("window.__dash.redraw()")
+        floor = page.evaluate("window.__dash.state.hello.panels.find((p) => p.id === 'position').min_span")
+        from pneutune.rig import AIRPEL
+
+        assert floor == pytest.approx(50 * AIRPEL.position_noise_mm)
+        lo, hi = page.evaluate("window.__dash.yRange('position')")
+        tail = rows["position_mm"][rows["time_s"] >= rows["time_s"][-1] - 1.0]
+        assert np.ptp(tail) < floor  # the noise alone would fill a bare autoscale
+        assert hi - lo == pytest.approx(floor) and lo <= tail.min() and tail.max() <= hi
+        # no periods: no period series, no distribution
+        timing = page.evaluate("window.__dash.state.hello.panels.find((p) => p.id === 'timing')")
+        assert timing is None or "period_error_s" not in [s[0] for s in timing["series"]]
+        assert page.evaluate("document.getElementById('histpanel').hidden")
+        assert page.errors == []
+    finally:
+        cli.proc.terminate()
+        cli.proc.wait(timeout=10)
+
+
+def test_timing_statistics_p99_never_above_max_and_numbers_keep_their_zeros(browser, tmp_path):
+    """Issue 26: the live caption read "p99 5782.4 µs, max 3159 µs": fmt stripped the zero of 31590.  The page's
+    own functions on random samples, and the caption of a real-clock run's distribution."""
+    log = tmp_path / "run.csv"
+    r = subprocess.run(
+        [*CLI, "run", "--duration", "4", "--log", str(log), "--quiet"], capture_output=True, text=True, timeout=120
+    )
+    assert r.returncode == 0, r.stderr
+    cli = Cli("dashboard", str(log), "--port", "0", "--duration", "60")
+    try:
+        page = open_page(browser.new_context(), cli.url)
+        wait_ended(page)
+        for v, text in ((31590, "31590"), (100, "100"), (0.5, "0.5"), (12.30, "12.3"), (-0.0012345, "-0.0012345")):
+            assert page.evaluate(f"window.__dash.fmt({v})") == text
+        rng = np.random.default_rng(0)
+        for _ in range(20):
+            v = list(rng.standard_exponential(int(rng.integers(1, 400))) * 10 ** rng.uniform(0, 5))
+            st = page.evaluate("(v) => window.__dash.stats(v)", v)
+            assert st["min"] <= st["p50"] <= st["p99"] <= st["max"] == max(v)
+            assert st["p99"] == pytest.approx(np.percentile(v, 99, method="inverted_cdf"))
+        rows = read_log(log)
+        assert np.nanmax(np.abs(rows["period_error_s"])) > 1e-6  # a real clock: the distribution is drawn
+        page.wait_for_function("document.getElementById('histtext').textContent.includes('max')", timeout=10_000)
+        assert not page.evaluate("document.getElementById('histpanel').hidden")
+        text = page.inner_text("#histtext")
+        p99, mx = (float(re.search(rf"{k} (-?[\d.e+-]+) µs", text).group(1)) for k in ("p99", "max"))
+        pe = rows["period_error_s"][np.isfinite(rows["period_error_s"])] * 1e6
+        assert p99 <= mx and mx == pytest.approx(pe.max(), rel=1e-4), text
+        assert page.errors == []
+    finally:
+        cli.proc.terminate()
+        cli.proc.wait(timeout=10)
+
+
 def test_dashboard_control_sets_a_reference_only_with_the_token(browser, tmp_path):
     log = tmp_path / "run.csv"
     cli = Cli(

@@ -152,7 +152,13 @@ def plants(quick: bool) -> list[Plant]:
         Plant("supply5", "Airpel 5 bar supply", replace(a, supply_kpa=500.0), (2.5, 5.0)),
         Plant("lipseal", "lip seal", ls, (5.0, 15.0)),
         Plant("delay1", "Airpel, 1 extra sample of delay", a, (2.5, 5.0), delay_samples=1),
-        Plant("session", "Airpel 4.5 → 7 kg at T1", a, (2.5, 5.0), session_change=True),
+        Plant(
+            "session",
+            f"Airpel 4.5 → {SESSION_NEW_MASS_KG:g} kg at {SESSION_T1_S:g} s",
+            a,
+            (2.5, 5.0),
+            session_change=True,
+        ),
     ]
 
 

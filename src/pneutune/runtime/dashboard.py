@@ -78,12 +78,35 @@ TWIN_COLUMNS = (
 #: Bytes of socket buffer between the loop and the server (bounded: a full buffer drops view rows).
 SNDBUF_BYTES = 256 * 1024
 
+#: Autoscale never narrows a panel below this many noise standard deviations of its sensor (the twin's
+#: `RigParams` noise: LVDT 0.01 mm, pressure transducer 0.1 kPa), so 0.01 mm of LVDT noise on a load at rest is
+#: a thin band (±3 sigma = 12 % of the height), not full-height wiggles.
+FLOOR_NOISE_STDS = 50.0
+#: The smallest step of a regulator command (V): the LabJack T7's DAC, 12 bits over 0-5 V (T7 datasheet).
+DAC_STEP_V = 5.0 / 4096
+#: Period errors below this (s) are a simulated clock's rounding, not a period: no timing distribution drawn.
+PERIOD_FLOOR_S = 1e-6
+
+
+def span_floors() -> dict[str, float]:
+    """Panel id -> the smallest y span autoscale shows (its unit), from the sensors' noise and the DAC step."""
+    from pneutune.rig import AIRPEL
+
+    return {
+        "position": FLOOR_NOISE_STDS * AIRPEL.position_noise_mm,
+        "pressure": FLOOR_NOISE_STDS * AIRPEL.pressure_noise_kpa,
+        "balance": FLOOR_NOISE_STDS * AIRPEL.pressure_noise_kpa,
+        "volts": FLOOR_NOISE_STDS * DAC_STEP_V,
+    }
+
 
 def run_panels(limits_kpa: tuple[float, float] | None) -> list[dict]:
-    """The plots of a run's page: title, y unit, series (column, label), constant lines."""
+    """The plots of a run's page: title, y unit, series (column, label), constant lines, and where a sensor
+    bounds it, the smallest span autoscale shows (`min_span`, `span_floors`)."""
     lo, hi = limits_kpa if limits_kpa else (math.nan, math.nan)
     consts = [{"label": "u' min", "value": lo}, {"label": "u' max", "value": hi}] if limits_kpa else []
-    return [
+    floors = span_floors()
+    panels: list[dict] = [
         {
             "id": "position",
             "title": "Position and reference",
@@ -118,6 +141,10 @@ def run_panels(limits_kpa: tuple[float, float] | None) -> list[dict]:
             "series": [["period_error_s", "period error"], ["compute_time_s", "compute"], ["io_read_s", "read"]],
         },
     ]
+    for p in panels:
+        if p["id"] in floors:
+            p["min_span"] = floors[p["id"]]
+    return panels
 
 
 def twin_panels() -> list[dict]:

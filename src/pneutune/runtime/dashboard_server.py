@@ -392,6 +392,8 @@ def replay_hub(log_path: str | Path) -> Hub:
     panels = []
     for p in d.run_panels(limits):  # a column without a single number (a1 of a fixed controller) draws no empty panel
         series = [s for s in p["series"] if s[0] in cols and np.isfinite(cols[s[0]]).any()]
+        if p["id"] == "timing" and not _has_periods(cols.get("period_error_s")):
+            series = [s for s in series if s[0] != "period_error_s"]  # a simulated clock's: no periods to show
         if series:
             panels.append(dict(p, series=series))
     shown = {s[0] for p in panels for s in p["series"]} | {"time_s", "state"}
@@ -408,6 +410,20 @@ def replay_hub(log_path: str | Path) -> Hub:
         hub.trip = {"time_s": reasons[0][0], "reason": reasons[0][1], "state": "tripped"}
     hub.end = dict(meta.get("outcome") or {}, replay=True, rows_in_log=n)
     return hub
+
+
+def _has_periods(period_error_s) -> bool:
+    """Whether a log's period errors are a real clock's (some beyond `dashboard.PERIOD_FLOOR_S`), not a
+    simulated clock's rounding."""
+    import numpy as np
+
+    from pneutune.runtime.dashboard import PERIOD_FLOOR_S
+
+    if period_error_s is None:
+        return False
+    v = np.asarray(period_error_s, dtype=float)
+    v = v[np.isfinite(v)]
+    return bool(v.size and np.max(np.abs(v)) >= PERIOD_FLOOR_S)
 
 
 def _unit_of(col: str) -> str:

@@ -106,7 +106,8 @@ def run(ctx: Context) -> ExperimentResult:
         f"misses the spec on {fmt_unit(100 * r0['spec_failure_rate'], '%')} of them (goals: 0 and 20 %"
         f"{', the rate judged on the full study only' if ctx.quick else ''}). With one sample of delay it is "
         f"told of it fails hard on {fmt_unit(100 * r1['hard_failure_rate'], '%')} (goal: 5 %), and "
-        f"{r0['infeasible']} plants no controller can hold were left out."
+        f"{r0['infeasible']} plant{'' if r0['infeasible'] == 1 else 's'} no controller can hold "
+        f"{'was' if r0['infeasible'] == 1 else 'were'} left out."
     )
     tables = [_rates_table(r0, r1), _worst_table(worst_bad)]
     metrics: dict[str, Any] = {"envelope": r0, "envelope_delay_told": r1}

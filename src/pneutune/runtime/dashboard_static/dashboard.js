@@ -4,6 +4,7 @@
 "use strict";
 (function () {
   const MAX_ROWS = 600000;
+  const PERIOD_FLOOR_S = 1e-6;  // below: a simulated clock's rounding, not a period (dashboard.PERIOD_FLOOR_S)
   const REDRAW_MS = 200;
   const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf", "#7f7f7f"];
   const $ = (id) => document.getElementById(id);
@@ -11,14 +12,32 @@
   const S = {
     hello: null, cols: [], idx: {}, data: [], n: 0, first: 0, charts: [], paused: false, frozen: {},
     viewEnd: null, dirty: false, droppedPage: 0, ended: null, trip: null, lastDraw: 0,
-    latencies: [], received: 0, drawMs: 0, stopSent: false, ws: null, hist: null, histAt: 0, errors: [],
+    latencies: [], received: 0, drawMs: 0, stopSent: false, ws: null, hist: null, histAt: -Infinity, errors: [],
   };
 
+  // 5 significant figures; trailing zeros dropped only after a decimal point (31590 stays 31590, not 3159)
   function fmt(v, unit) {
     if (v === null || v === undefined || !isFinite(v)) return "–";
     const a = Math.abs(v);
-    const s = a !== 0 && (a < 1e-3 || a >= 1e6) ? v.toExponential(3) : v.toPrecision(5).replace(/\.?0+$/, "");
+    let s = a !== 0 && (a < 1e-3 || a >= 1e6) ? v.toExponential(3) : v.toPrecision(5);
+    if (s.indexOf(".") >= 0 && s.indexOf("e") < 0) s = s.replace(/0+$/, "").replace(/\.$/, "");
     return unit && unit !== "1" ? s + " " + unit : s;
+  }
+  // y ticks every 1, 2, 2.5 or 5 x 10^k: with 1-2-5 alone a span of ±444 kPa gets one tick ("0") at 500
+  const INCRS = [];
+  for (let e = -12; e <= 12; e++) for (const m of [1, 2, 2.5, 5]) INCRS.push(+(m * Math.pow(10, e)).toPrecision(3));
+  // p50 / p99 / max of finite values (nearest rank on the sorted copy: p99 <= max by construction)
+  function stats(values) {
+    const v = values.filter((x) => x !== null && x !== undefined && isFinite(x)).sort((a, b) => a - b);
+    if (!v.length) return null;
+    const rank = (q) => v[Math.min(v.length - 1, Math.max(0, Math.ceil(q * v.length) - 1))];
+    return { n: v.length, p50: rank(0.5), p99: rank(0.99), max: v[v.length - 1], min: v[0], sorted: v };
+  }
+  function hasPeriods() {
+    const c = col("period_error_s");
+    if (!c) return false;
+    for (let i = c.length - 1; i >= 0; i--) if (c[i] !== null && Math.abs(c[i]) >= PERIOD_FLOOR_S) return true;
+    return false;
   }
   function col(name) { const i = S.idx[name]; return i === undefined ? null : S.data[i]; }
   function lastOf(name) { const c = col(name); return c && c.length ? c[c.length - 1] : null; }
@@ -37,6 +56,11 @@
     $("stop").hidden = kind !== "run";
     $("ctl").hidden = !hello.control;
     $("sliderbox").style.visibility = kind === "replay" ? "visible" : "hidden";
+    // a replay opens on the whole run (its transient included); a live run follows the last WINDOW seconds
+    $("window").value = kind === "replay" ? "" : ($("window").value || "10");
+    $("window").placeholder = "all";
+    S.viewEnd = null;
+    S.moved = false;
     if (kind === "replay") setBadge("replay", "replay");
     $("config").textContent = JSON.stringify(hello.meta || {}, null, 1);
     const be = (hello.meta || {}).backend;
@@ -61,7 +85,7 @@
       const opts = {
         width: Math.max(480, div.clientWidth - 16), height: 200,
         scales: { x: { time: false }, y: { range: (u, lo, hi) => yRange(id, lo, hi) } },
-        axes: [{ label: "time (s)" }, { label: p.unit === "1" ? "(dimensionless)" : p.unit, size: 64 }],
+        axes: [{ label: "time (s)", space: 50 }, { label: p.unit === "1" ? "(dimensionless)" : p.unit, size: 64, space: 16, incrs: INCRS }],
         series, legend: { live: true },
       };
       const u = new uPlot(opts, [[], ...series.slice(1).map(() => [])], div.querySelector(".chart"));
@@ -73,23 +97,28 @@
     S.dirty = true;
   }
 
+  // autoscale, never narrower than the panel's floor (its sensor's noise: dashboard.span_floors)
   function yRange(id, lo, hi) {
     if (!$("autoscale").checked && S.frozen[id]) return S.frozen[id];
     if (lo === null || hi === null || !isFinite(lo) || !isFinite(hi)) return [0, 1];
-    if (lo === hi) { const d = Math.abs(lo) * 0.05 || 1; return [lo - d, hi + d]; }
+    const ch = S.charts.find((c) => c.p.id === id);
+    const floor = ch && ch.p.min_span ? ch.p.min_span : 0;
     const pad = (hi - lo) * 0.05;
-    return [lo - pad, hi + pad];
+    let a = lo - pad, b = hi + pad;
+    if (b - a < floor) { const mid = (lo + hi) / 2; a = mid - floor / 2; b = mid + floor / 2; }
+    if (a === b) { const d = Math.abs(a) * 0.05 || 1; a -= d; b += d; }
+    return [a, b];
   }
 
   function setupHist() {
     const host = $("hist");
     host.innerHTML = "";
     const show = S.idx.period_error_s !== undefined;
-    $("histpanel").hidden = !show;
+    $("histpanel").hidden = true;  // shown by draw() once the column holds a real clock's periods
     if (!show) { S.hist = null; return; }
     S.hist = new uPlot({
       width: 680, height: 180, scales: { x: { time: false } },
-      axes: [{ label: "period error (µs)" }, { label: "samples", size: 60 }],
+      axes: [{ label: "period error (µs)" }, { label: "samples", size: 60, space: 16, incrs: INCRS }],
       series: [{ label: "bin (µs)" }, { label: "samples", stroke: "#1f77b4", fill: "#1f77b455",
         paths: uPlot.paths.bars({ size: [0.9, 40] }) }],
     }, [[], []], host);
@@ -127,7 +156,7 @@
     else if (m.t === "trip") { S.trip = m; $("trip").textContent = "trip at " + fmt(m.time_s) + " s: " + m.reason; S.dirty = true; }
     else if (m.t === "end") {
       S.ended = m;
-      S.histAt = 0;  // the distribution of the whole run, now
+      S.histAt = -Infinity;  // the distribution of the whole run, at the next draw (a replay ends within 1 s)
       $("outcome").textContent = JSON.stringify(m, null, 1);
       if (S.hello && S.hello.kind !== "replay") { setBadge("ended", "ended"); $("stop").disabled = true; }
       if (S.hello && S.hello.kind === "replay") $("sliderbox").style.visibility = "visible";
@@ -149,7 +178,8 @@
     const tEnd = t[t.length - 1];
     const slider = $("slider");
     slider.min = t[0]; slider.max = tEnd;
-    const follow = !S.paused && S.hello.kind !== "replay";
+    // live: follow the last sample unless paused; a replay follows its rows in until the slider is moved
+    const follow = !S.paused && (S.hello.kind !== "replay" || !S.moved);
     if (follow || S.viewEnd === null) { S.viewEnd = tEnd; slider.value = tEnd; }
     const end = Math.min(S.viewEnd, tEnd);
     $("slidertime").textContent = end.toFixed(3);
@@ -171,6 +201,8 @@
       }
     }
     drawStats(i1);
+    const periods = hasPeriods();  // the timing distribution only where there are periods (a real clock's)
+    if (S.hist && $("histpanel").hidden === periods) $("histpanel").hidden = !periods;
     S.dirty = false;
   }
 
@@ -232,12 +264,12 @@
 
   function drawHist(i1) {
     const c = col("period_error_s");
-    if (!c) return;
+    if (!c || !hasPeriods()) return;
     const lo = Math.max(0, i1 - 50000);
-    const v = c.slice(lo, i1).filter((x) => x !== null).map((x) => x * 1e6).sort((a, b) => a - b);
-    if (!v.length) return;
-    const p50 = percentile(v, 0.5), p99 = percentile(v, 0.99), mx = v[v.length - 1];
-    $("histtext").textContent = "last " + v.length + " samples: p50 " + fmt(p50, "µs") + ", p99 " + fmt(p99, "µs") + ", max " + fmt(mx, "µs");
+    const st = stats(c.slice(lo, i1).map((x) => (x === null ? null : x * 1e6)));
+    if (!st) return;
+    const v = st.sorted;
+    $("histtext").textContent = "last " + st.n + " samples: p50 " + fmt(st.p50, "µs") + ", p99 " + fmt(st.p99, "µs") + ", max " + fmt(st.max, "µs");
     const a = percentile(v, 0.001), b = Math.max(percentile(v, 0.999), a + 1);
     const nb = 40, wbin = (b - a) / nb, xs = [], ys = new Array(nb).fill(0);
     for (let i = 0; i < nb; i++) xs.push(a + (i + 0.5) * wbin);
@@ -283,7 +315,7 @@
     S.dirty = true;
   });
   $("window").addEventListener("input", () => (S.dirty = true));
-  $("slider").addEventListener("input", () => { S.viewEnd = parseFloat($("slider").value); S.dirty = true; });
+  $("slider").addEventListener("input", () => { S.viewEnd = parseFloat($("slider").value); S.moved = true; S.dirty = true; });
   $("setref").addEventListener("click", () => send({ cmd: "reference", mm: parseFloat($("refmm").value), token: $("token").value }));
   window.addEventListener("resize", () => {
     for (const ch of S.charts) ch.u.setSize({ width: Math.max(480, ch.u.root.parentNode.clientWidth - 16), height: 200 });
@@ -309,6 +341,10 @@
     droppedPage: () => S.droppedPage,
     redraw: () => { S.dirty = true; draw(); },
     errors: () => S.errors.slice(),
+    fmt: (v, unit) => fmt(v, unit),
+    stats: (values) => { const s = stats(values); if (s) delete s.sorted; return s; },
+    ticks: (id) => { const ch = S.charts.find((c) => c.p.id === id); return ch ? [ch.u.axes[0]._splits || [], ch.u.axes[1]._splits || []] : null; },
+    yRange: (id) => { const ch = S.charts.find((c) => c.p.id === id); return ch ? [ch.u.scales.y.min, ch.u.scales.y.max] : null; },
     state: S,
   };
   connect();
