@@ -124,3 +124,12 @@ def test_the_checker_sees_what_the_issue_found():
     found = reader_problems(bad)
     assert set(found) == {"cell", "text", "issue number", "a call", "a snake_case name", "code quotes"}
     assert found["cell"] == ["None", "False", "nan"]
+
+
+def test_pdf_of_a_missing_report_is_one_line_and_exit_2(tmp_path, capsys):
+    from pneutune.report import pdf
+
+    assert pdf.main([str(tmp_path / "nowhere" / "index.html")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no such page" in err and "Traceback" not in err
+    assert pdf.main([str(tmp_path), "--chromium", str(tmp_path / "no-browser")]) == 2  # a folder without a page
