@@ -433,10 +433,12 @@ def _tables(rows: dict, labels: dict[str, str], tracking: dict[str, dict]) -> li
             "valve span, from mid-stroke (the run's rise counts whole samples)",
         ),
         per_case(
-            "Stop contacts after settling",
+            "Stop contacts over the whole run",
             lambda r: r["stop_contacts"],
             kind="count",
             folded=True,
+            note="from the first sample: a contact before settling is part of the start; one after it is a hard "
+            "failure (marked in the first table)",
         ),
         per_case(
             "The first second: soft-limit passages before the first step",
