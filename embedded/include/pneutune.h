@@ -78,6 +78,8 @@ extern "C" {
 #define pt_held_balance_kpa pt_held_balance_kpa_f32
 #define pt_str_estimate pt_str_estimate_f32
 #define pt_str_t_poly pt_str_t_poly_f32
+#define pt_friction_reset pt_friction_reset_f32
+#define pt_friction_step pt_friction_step_f32
 #define pt_transducer_volts_valid pt_transducer_volts_valid_f32
 #define pt_transducer_from_volts pt_transducer_from_volts_f32
 #define pt_trip_name pt_trip_name_f32
@@ -337,6 +339,44 @@ typedef enum pt_str_reason {
 /** A short constant description of a rejection reason (the Python _kernels.REASONS strings). Never NULL. */
 const char *pt_str_reason_name(pt_str_reason r);
 
+/* ---- Friction compensation (issue 22; pneutune.control.friction_comp, statement for statement) --------------
+ * A per-direction Coulomb feed-forward added to the self-tuner's command: c = +c_up while the law drives up,
+ * -c_down while it drives down (the direction the target moves in; with the target at rest, towards it once the
+ * load rests outside a band), moved towards by at most slew per sample; both levels adapt on line from the law's
+ * own output while the load moves; optionally (ramp > 0) a breakaway ramp while the load is stuck off target.
+ * Off (on = 0, pt_str_default_config's value): c = 0 and pt_str_step is the law without it. */
+
+/** The compensation's settings (kPa of u', mm, per sample): SelfTuningConfig's friction_* resolved. */
+typedef struct pt_friction_params {
+    int on;            /**< 1: compensation on; 0 (default): off */
+    pt_real c_up0;     /**< initial Coulomb level driving up (kPa; a prior's N / A1 x 1000, or 0), in [0, c_max] */
+    pt_real c_down0;   /**< initial Coulomb level driving down (kPa), in [0, c_max] */
+    pt_real rate;      /**< adaptation rate per sample (Ts / tau), [0, 1]; 0: the levels stay */
+    pt_real band;      /**< direction latch band on |target - y| (mm), >= 0 */
+    pt_real gate;      /**< motion gate (mm per sample), >= 0: adapt only while |y'| exceeds it */
+    pt_real c_max;     /**< bound on each level (kPa), >= 0 */
+    pt_real slew;      /**< most the compensation changes per sample (kPa), > 0 */
+    pt_real ramp;      /**< breakaway ramp (kPa per sample) while stuck off target, >= 0; 0 (default): none */
+} pt_friction_params;
+
+/** The compensation's state. */
+typedef struct pt_friction {
+    pt_real direction; /**< latched direction: +1 up, -1 down, 0 none yet */
+    pt_real c_up;      /**< Coulomb level driving up in use (kPa) */
+    pt_real c_down;    /**< Coulomb level driving down in use (kPa) */
+    pt_real comp;      /**< the compensation of the last sample, without the ramp (kPa) */
+    pt_real extra;     /**< the breakaway ramp's level (kPa, signed) */
+    pt_real target_prev_mm; /**< the target last sample (mm; NaN after reset) */
+} pt_friction;
+
+/** The state after construction: no direction, the levels at c_up0 / c_down0. Nothing happens for NULL. */
+void pt_friction_reset(const pt_friction_params *p, pt_friction *s);
+
+/** This sample's compensation (kPa) from the law's target and the position (mm), the motion dy_mm = y'(t) and
+    the law's output v_kpa (balance and compensation excluded); 0 when off. p and s must not be NULL. */
+pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real target_mm, pt_real y_mm, pt_real dy_mm,
+                         pt_real v_kpa);
+
 /**
  * SelfTuningController's settings as plain, resolved numbers: what pneutune.control.SelfTuningConfig
  * holds after checking (the Python binding packs it field by field). Start from pt_str_default_config()
@@ -397,6 +437,7 @@ typedef struct pt_str_config {
                                      response instead of the model's inverse; [0, 1] (0: no such bound); default 0.5 */
     pt_real preview_max_accel_mm; /**< ... and beyond this (mm per sample^2, >= 0; 0: no such bound); Python:
                                        preview_max_accel_mm_s2 x sample_time_s^2; default 3000 mm/s^2 at 36.5 ms */
+    pt_friction_params friction; /**< issue 22: the friction compensation (pt_friction_params); default off */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
@@ -430,6 +471,7 @@ typedef struct pt_str_params {
     pt_real authority;           /**< preview: jumps beyond this fraction of b2 x the room (0: no such bound) */
     pt_real max_accel;           /**< preview: jumps beyond this acceleration, mm per sample^2 (0: none) */
     int preview;                 /**< 1: T = Am / b2 on the reference ahead */
+    pt_friction_params friction; /**< issue 22: the friction compensation's settings */
 } pt_str_params;
 
 /** Scratch of the redesign (Gauss-Jordan, Schur-Cohn-Jury, robust check): contents are meaningless
@@ -479,6 +521,7 @@ typedef struct pt_str {
     int started;            /**< 1 once pt_str_start took the first measurement */
     int previewed;          /**< 1 when the last step had a reference ahead (the first one's offset is a jump) */
     pt_str_work work;       /**< scratch of the redesign (not state) */
+    pt_friction friction;   /**< issue 22: the friction compensation's state */
 } pt_str;
 
 /** SelfTuningController()'s defaults (the robust design of issue 9) at the default sample time 36.5 ms and

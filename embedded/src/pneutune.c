@@ -679,6 +679,17 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     cfg->preview = 0;
     cfg->preview_authority = PT_R(0.5);
     cfg->preview_max_accel_mm = PT_R(3000.0) * PT_R(0.0365) * PT_R(0.0365); /* 3000 mm/s^2 at Ts = 36.5 ms */
+    /* issue 22: the friction compensation, off without a prior (SelfTuningConfig's friction_* at 36.5 ms):
+       tau 2 s, band 0.1 mm, levels up to a quarter of half the span, 1000 kPa/s, no breakaway ramp */
+    cfg->friction.on = 0;
+    cfg->friction.c_up0 = PT_R(0.0);
+    cfg->friction.c_down0 = PT_R(0.0);
+    cfg->friction.rate = PT_R(0.0365) / PT_R(2.0);
+    cfg->friction.band = PT_R(0.1);
+    cfg->friction.gate = PT_R(0.0); /* the stuck gate's: off here, 3 mm/s in the default */
+    cfg->friction.c_max = PT_R(0.25) * (PT_R(0.5) * (u_max_kpa - u_min_kpa));
+    cfg->friction.slew = PT_R(1000.0) * PT_R(0.0365);
+    cfg->friction.ramp = PT_R(0.0);
 }
 
 pt_status pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa)
@@ -704,6 +715,8 @@ pt_status pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u
        the bumpless start is the pt_str_start call before the first step) */
     cfg->cautious_step_mm = PT_R(10.0) * PT_R(0.0365);
     cfg->preview = 1;
+    /* issue 22: the friction compensation's gate is the stuck gate's speed */
+    cfg->friction.gate = PT_R(3.0) * PT_R(0.0365);
     return PT_OK;
 }
 
@@ -936,6 +949,8 @@ static int finite_pair_ordered(pt_real lo, pt_real hi)
     return !isnan(lo) && !isnan(hi) && lo <= hi;
 }
 
+static int friction_params_ok(const pt_friction_params *f);
+
 pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
 {
     /* Built in locals and copied out on success: *p and *s are untouched on error. */
@@ -984,6 +999,7 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     if (!PT_FINITE(cfg->preview_max_accel_mm) || cfg->preview_max_accel_mm < PT_R(0.0)) return PT_ERR_ARG;
     /* the jumps' history: W samples hold Ao's terms 2 + d samples late */
     if (cfg->preview && cfg->n_ao + 2u + cfg->delay_samples > PT_W) return PT_ERR_ARG;
+    if (!friction_params_ok(&cfg->friction)) return PT_ERR_ARG;
     memset(&tp, 0, sizeof tp);
     /* theta0 = [-a1, b2, d] with d = -b2 Bp (eqs. 12, 14) */
     theta0[0] = -cfg->a1_0;
@@ -1028,6 +1044,8 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     tp.authority = cfg->preview_authority;
     tp.max_accel = cfg->preview_max_accel_mm;
     tp.preview = cfg->preview ? 1 : 0;
+    tp.friction = cfg->friction;
+    tp.friction.on = cfg->friction.on ? 1 : 0;
     tp.n_f = 2u + tp.delay + (uint32_t)tp.nyquist_zero + (uint32_t)tp.integral;
     tp.n_g = 2u + (uint32_t)tp.integral + (uint32_t)tp.nyquist_zero;
     if (str_design(&tp, cfg->a1_0, cfg->b2_0, tp.f0, tp.g0, &kappa, &wk) != PT_STR_OK) return PT_ERR_DESIGN;
@@ -1063,6 +1081,7 @@ pt_status pt_str_reset(const pt_str_params *p, pt_str *s)
     s->cautious = p->slew > PT_R(0.0) ? 1 : 0;
     s->started = 0;
     s->previewed = 0;
+    pt_friction_reset(&p->friction, &s->friction);
     return PT_OK;
 }
 
@@ -1142,7 +1161,7 @@ pt_status pt_str_step_preview(const pt_str_params *p, pt_str *s, pt_real referen
 {
     const pt_real r = reference_mm, y = position_mm;
     const pt_real *sn, *f, *g, *ao;
-    pt_real dy = PT_R(0.0), bal, v, up, phi[3] = {PT_R(0.0), PT_R(0.0), PT_R(0.0)};
+    pt_real dy = PT_R(0.0), bal, v, up, fc, phi[3] = {PT_R(0.0), PT_R(0.0), PT_R(0.0)};
     pt_real target, tp0, tgt, q;
     uint32_t i, d;
     int stuck, preview;
@@ -1281,15 +1300,16 @@ pt_status pt_str_step_preview(const pt_str_params *p, pt_str *s, pt_real referen
         for (i = 1u; i < PT_W; ++i) v -= f[i] * s->v_kpa[i - 1u];
     }
     /* 5. u' = sat(v + Bp) (eq. 3) to the valves' span; histories hold the applied command. */
-    up = v + bal;
+    fc = pt_friction_step(&p->friction, &s->friction, tgt, y, dy, v); /* issue 22: 0 when off */
+    up = v + bal + fc;
     if (up < p->u_min_kpa)
         up = p->u_min_kpa;
     else if (up > p->u_max_kpa)
         up = p->u_max_kpa;
     s->v0_kpa = v;
-    shift_in(s->ua_kpa, up - bal);
+    shift_in(s->ua_kpa, up - bal - fc);
     shift_in(s->v_kpa, v);
-    shift_in(s->up_kpa, up);
+    shift_in(s->up_kpa, up - fc); /* the regressor's command: what acts against the friction left */
     if (s->k < UINT32_MAX) s->k++;
     if (s->window < UINT32_MAX) s->window++;
     *u_prime_kpa = up;
@@ -1505,4 +1525,77 @@ pt_trip pt_supervisor_check_estimate(const pt_supervisor_config *cfg, pt_supervi
     if (s->sane_estimates < UINT32_MAX) s->sane_estimates += 1u;
     if (s->sane_estimates > cfg->estimator_warmup_samples) s->safe_balance_kpa = balance_kpa;
     return s->trip;
+}
+
+/* ---- Friction compensation (issue 22): pneutune.control.friction_comp, statement for statement ---------- */
+
+/* SelfTuningConfig's checks of the friction settings, as the resolved numbers arrive here. */
+static int friction_params_ok(const pt_friction_params *f)
+{
+    if (!f->on) return 1; /* off: the settings are not used */
+    if (!(f->c_max >= PT_R(0.0)) || !PT_FINITE(f->c_max)) return 0;
+    if (!(f->c_up0 >= PT_R(0.0) && f->c_up0 <= f->c_max)) return 0;
+    if (!(f->c_down0 >= PT_R(0.0) && f->c_down0 <= f->c_max)) return 0;
+    if (!(f->rate >= PT_R(0.0) && f->rate <= PT_R(1.0))) return 0;
+    if (!(f->band >= PT_R(0.0)) || !PT_FINITE(f->band)) return 0;
+    if (!(f->gate >= PT_R(0.0)) || !PT_FINITE(f->gate)) return 0;
+    if (!(f->slew > PT_R(0.0)) || !PT_FINITE(f->slew)) return 0;
+    if (!(f->ramp >= PT_R(0.0)) || !PT_FINITE(f->ramp)) return 0;
+    return 1;
+}
+
+void pt_friction_reset(const pt_friction_params *p, pt_friction *s)
+{
+    if (p == NULL || s == NULL) return;
+    s->direction = PT_R(0.0);
+    s->c_up = p->c_up0;
+    s->c_down = p->c_down0;
+    s->comp = PT_R(0.0);
+    s->extra = PT_R(0.0);
+    s->target_prev_mm = (pt_real)NAN; /* no target yet: the first one is no move */
+}
+
+pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real target_mm, pt_real y_mm, pt_real dy_mm,
+                         pt_real v_kpa)
+{
+    pt_real e_mm, direction, target, c, extra;
+    /* 1. off: nothing */
+    if (!p->on) return PT_R(0.0);
+    /* 2. the direction: the target's while it moves; with it at rest, towards it once the load rests outside
+          the band (a load still slipping keeps the direction it slips in: no hunting about the target) */
+    e_mm = target_mm - y_mm;
+    if (target_mm > s->target_prev_mm)
+        s->direction = PT_R(1.0);
+    else if (target_mm < s->target_prev_mm)
+        s->direction = PT_R(-1.0);
+    else if (s->direction == PT_R(0.0) || PT_FABS(dy_mm) < p->gate) {
+        if (e_mm > p->band)
+            s->direction = PT_R(1.0);
+        else if (e_mm < -p->band)
+            s->direction = PT_R(-1.0);
+    }
+    s->target_prev_mm = target_mm;
+    direction = s->direction;
+    /* 3. adapt the level of the direction moved in from the law's own effort */
+    if (direction > PT_R(0.0) && dy_mm > p->gate)
+        s->c_up = py_min(py_max(s->c_up + p->rate * v_kpa, PT_R(0.0)), p->c_max);
+    else if (direction < PT_R(0.0) && dy_mm < -p->gate)
+        s->c_down = py_min(py_max(s->c_down - p->rate * v_kpa, PT_R(0.0)), p->c_max);
+    /* 4. towards +c_up, -c_down or 0, at most slew per sample */
+    target = PT_R(0.0);
+    if (direction > PT_R(0.0))
+        target = s->c_up;
+    else if (direction < PT_R(0.0))
+        target = -s->c_down;
+    c = s->comp;
+    c += py_min(py_max(target - c, -p->slew), p->slew);
+    s->comp = c;
+    /* 5. breakaway: stuck off target, a ramp towards the target beyond the Coulomb level, dropped once it moves */
+    extra = PT_R(0.0);
+    if (PT_FABS(dy_mm) < p->gate && PT_FABS(e_mm) > p->band) {
+        extra = s->extra + (e_mm > PT_R(0.0) ? p->ramp : -p->ramp);
+        extra = py_min(py_max(extra, -p->c_max), p->c_max);
+    }
+    s->extra = extra;
+    return c + extra;
 }

@@ -43,23 +43,30 @@ enum {
  * x: u_min_kpa, u_max_kpa, a1_0, b2_0, balance0_kpa, forgetting, max_trace (0 = n), dead_zone_mm, a1_lo,
  *    a1_hi, b2_lo, b2_hi, balance_lo_kpa, balance_hi_kpa, max_condition, controller_radius, robust_band_lo,
  *    robust_band_hi (0, 0 = off), stuck_gate_mm, cautious_step_mm, trust_travel_mm, preview_authority,
- *    preview_max_accel_mm, covariance0 (9 values, row-major)
- * flags: directional, project, nyquist_zero, anti_windup, delay_samples, integral, setpoint_filter, preview
+ *    preview_max_accel_mm, covariance0 (9 values, row-major), then issue 22's friction compensation:
+ *    friction_c_up0_kpa, friction_c_down0_kpa, friction_rate, friction_band_mm, friction_gate_mm,
+ *    friction_max_kpa, friction_slew_kpa, friction_ramp_kpa (pt_friction_params, per sample)
+ * flags: directional, project, nyquist_zero, anti_windup, delay_samples, integral, setpoint_filter, preview,
+ *    friction
  */
 enum {
     X_U_MIN = 0, X_U_MAX, X_A1_0, X_B2_0, X_BAL0, X_FORGETTING, X_MAX_TRACE, X_DEAD_ZONE, X_A1_LO, X_A1_HI, X_B2_LO,
     X_B2_HI, X_BAL_LO, X_BAL_HI, X_MAX_COND, X_RADIUS, X_BAND_LO, X_BAND_HI, X_STUCK_GATE, X_SLEW, X_TRAVEL,
     X_AUTHORITY, X_AMAX, X_COV,
-    X_N = X_COV + 9
+    X_FR_C_UP0 = X_COV + 9, X_FR_C_DN0, X_FR_RATE, X_FR_BAND, X_FR_GATE, X_FR_MAX, X_FR_SLEW, X_FR_RAMP,
+    X_N
 };
-enum { FL_DIRECTIONAL = 0, FL_PROJECT, FL_NYQUIST, FL_ANTIWINDUP, FL_DELAY, FL_INTEGRAL, FL_SETPOINT, FL_PREVIEW, FL_N };
+enum {
+    FL_DIRECTIONAL = 0, FL_PROJECT, FL_NYQUIST, FL_ANTIWINDUP, FL_DELAY, FL_INTEGRAL, FL_SETPOINT, FL_PREVIEW,
+    FL_FRICTION, FL_N
+};
 
 /* Layout of pt_ffi_str_read's output (kept in step with pneutune/embedded/_ffi.py READOUT, checked there). */
 enum {
     RO_A1 = 0, RO_B2, RO_BAL, RO_F0, RO_G0 = RO_F0 + PT_W, RO_T0 = RO_G0 + PT_W, RO_KAPPA = RO_T0 + PT_W,
     RO_DESIGN_OK, RO_ACCEPTED, RO_REJECTED, RO_REASON, RO_K, RO_TH0, RO_P00 = RO_TH0 + 3, /* 9 entries of P */
     RO_ERROR = RO_P00 + 9, RO_PRED, RO_GAIN0, RO_NUPD = RO_GAIN0 + 3, RO_NSKIP, RO_NRESET, RO_NCLAMP, RO_V0,
-    RO_LAST_REJECT_K, RO_WINDOW, RO_GATED, RO_N
+    RO_LAST_REJECT_K, RO_WINDOW, RO_GATED, RO_FR_DIR, RO_FR_CU, RO_FR_CD, RO_FR_COMP, RO_FR_EXTRA, RO_N
 };
 
 /* Layout of pt_ffi_str_params_read's output: the x and flags packing as the C parameters hold it, then
@@ -130,6 +137,15 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
     c.integral = flags[FL_INTEGRAL];
     c.setpoint_filter = flags[FL_SETPOINT];
     c.preview = flags[FL_PREVIEW];
+    c.friction.on = flags[FL_FRICTION];
+    c.friction.c_up0 = (pt_real)x[X_FR_C_UP0];
+    c.friction.c_down0 = (pt_real)x[X_FR_C_DN0];
+    c.friction.rate = (pt_real)x[X_FR_RATE];
+    c.friction.band = (pt_real)x[X_FR_BAND];
+    c.friction.gate = (pt_real)x[X_FR_GATE];
+    c.friction.c_max = (pt_real)x[X_FR_MAX];
+    c.friction.slew = (pt_real)x[X_FR_SLEW];
+    c.friction.ramp = (pt_real)x[X_FR_RAMP];
     return (int)pt_str_init((pt_str_params *)params, (pt_str *)state, &c);
 }
 
@@ -173,6 +189,15 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_FLAGS + FL_INTEGRAL] = (double)p->integral;
     out[PR_FLAGS + FL_SETPOINT] = (double)p->setpoint_filter;
     out[PR_FLAGS + FL_PREVIEW] = (double)p->preview;
+    out[PR_FLAGS + FL_FRICTION] = (double)p->friction.on;
+    out[PR_X + X_FR_C_UP0] = (double)p->friction.c_up0;
+    out[PR_X + X_FR_C_DN0] = (double)p->friction.c_down0;
+    out[PR_X + X_FR_RATE] = (double)p->friction.rate;
+    out[PR_X + X_FR_BAND] = (double)p->friction.band;
+    out[PR_X + X_FR_GATE] = (double)p->friction.gate;
+    out[PR_X + X_FR_MAX] = (double)p->friction.c_max;
+    out[PR_X + X_FR_SLEW] = (double)p->friction.slew;
+    out[PR_X + X_FR_RAMP] = (double)p->friction.ramp;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];
@@ -260,6 +285,11 @@ void pt_ffi_str_read(const void *params, const void *state, double *out)
     out[RO_LAST_REJECT_K] = (double)s->last_rejected_k;
     out[RO_WINDOW] = (double)s->window;
     out[RO_GATED] = (double)s->gated;
+    out[RO_FR_DIR] = (double)s->friction.direction;
+    out[RO_FR_CU] = (double)s->friction.c_up;
+    out[RO_FR_CD] = (double)s->friction.c_down;
+    out[RO_FR_COMP] = (double)s->friction.comp;
+    out[RO_FR_EXTRA] = (double)s->friction.extra;
 }
 
 /*

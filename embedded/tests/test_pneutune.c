@@ -586,9 +586,14 @@ static const char *const STR_X_COLS[] = {"u_min_kpa", "u_max_kpa", "a1_0", "b2_0
                                          "max_trace", "dead_zone_mm", "a1_lo", "a1_hi", "b2_lo", "b2_hi",
                                          "balance_lo_kpa", "balance_hi_kpa", "max_condition", "controller_radius",
                                          "robust_band_lo", "robust_band_hi", "stuck_gate_mm", "cautious_step_mm",
-                                         "trust_travel_mm", "preview_authority", "preview_max_accel_mm"};
+                                         "trust_travel_mm", "preview_authority", "preview_max_accel_mm",
+                                         /* issue 22: the friction compensation */
+                                         "friction_c_up0_kpa", "friction_c_down0_kpa", "friction_rate",
+                                         "friction_band_mm", "friction_gate_mm", "friction_max_kpa",
+                                         "friction_slew_kpa", "friction_ramp_kpa"};
 static const char *const STR_FLAG_COLS[] = {"directional", "project", "nyquist_zero", "anti_windup",
-                                            "delay_samples", "integral", "setpoint_filter", "preview"};
+                                            "delay_samples", "integral", "setpoint_filter", "preview",
+                                            "friction"};
 #define N_STR_X (sizeof STR_X_COLS / sizeof STR_X_COLS[0])
 #define N_STR_FLAGS (sizeof STR_FLAG_COLS / sizeof STR_FLAG_COLS[0])
 
@@ -621,6 +626,14 @@ static void str_config_fields(pt_str_config *c, pt_real *x[N_STR_X], int *fl[N_S
     xs[20] = &c->trust_travel_mm;
     xs[21] = &c->preview_authority;
     xs[22] = &c->preview_max_accel_mm;
+    xs[23] = &c->friction.c_up0;
+    xs[24] = &c->friction.c_down0;
+    xs[25] = &c->friction.rate;
+    xs[26] = &c->friction.band;
+    xs[27] = &c->friction.gate;
+    xs[28] = &c->friction.c_max;
+    xs[29] = &c->friction.slew;
+    xs[30] = &c->friction.ramp;
     fs[0] = &c->directional;
     fs[1] = &c->project;
     fs[2] = &c->nyquist_zero;
@@ -629,6 +642,7 @@ static void str_config_fields(pt_str_config *c, pt_real *x[N_STR_X], int *fl[N_S
     fs[5] = &c->integral;
     fs[6] = &c->setpoint_filter;
     fs[7] = &c->preview;
+    fs[8] = &c->friction.on;
     for (i = 0; i < N_STR_X; ++i) x[i] = xs[i];
     for (i = 0; i < N_STR_FLAGS; ++i) fl[i] = fs[i];
     *delay = &c->delay_samples;
@@ -784,6 +798,12 @@ static void str_inject(pt_str *s, const vt_table *t, long r)
     s->travel_mm = (pt_real)vt_get(t, r, "travel");
     s->jump_mm = (pt_real)vt_get(t, r, "jump");
     s->previewed = (int)vt_get(t, r, "previewed");
+    s->friction.direction = (pt_real)vt_get(t, r, "fr_dir");
+    s->friction.c_up = (pt_real)vt_get(t, r, "fr_cu");
+    s->friction.c_down = (pt_real)vt_get(t, r, "fr_cd");
+    s->friction.comp = (pt_real)vt_get(t, r, "fr_comp");
+    s->friction.extra = (pt_real)vt_get(t, r, "fr_extra");
+    s->friction.target_prev_mm = (pt_real)vt_get(t, r, "fr_tprev");
     s->cautious = (int)vt_get(t, r, "cautious");
     s->balance_kpa = (pt_real)vt_get(t, r, "balance_kpa");
     s->kappa = (pt_real)vt_get(t, r, "kappa");
@@ -924,6 +944,17 @@ static void str_compare(vt_stats *s, const vt_table *t, long r, long r0, long r1
                 floor = tscale * fabs((double)p->ao[j]);
             vt_close(s, REL_TOL, rows[i][j], vt_at(t, r, c), floor, name, r);
         }
+    {   /* issue 22: the friction compensation's state (levels in kPa, judged against the law's terms) */
+        static const char *const fr_cols[] = {"fr_dir", "fr_cu", "fr_cd", "fr_comp", "fr_extra"};
+        const pt_real fr_val[] = {st->friction.direction, st->friction.c_up, st->friction.c_down, st->friction.comp,
+                                  st->friction.extra};
+        for (i = 0; i < sizeof fr_cols / sizeof fr_cols[0]; ++i) {
+            int c = vt_col(t, fr_cols[i]);
+            double floor = FLOOR_FRACTION * col_scale(t, c, r0, r1);
+            if (i > 0 && law > floor) floor = law;
+            vt_close(s, REL_TOL, fr_val[i], vt_at(t, r, c), floor, fr_cols[i], r);
+        }
+    }
     for (i = 0; i < 3u; ++i) {
         int c;
         snprintf(name, sizeof name, "thn%u", (unsigned)i);

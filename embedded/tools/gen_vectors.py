@@ -515,6 +515,7 @@ STR_STATE_COLS = (
     + [f"pn{i}{j}" for i in range(3) for j in range(3)]
     + ["error", "prediction", "n_updates", "n_skipped", "n_resets", "n_trace_clamps", "guard_margin"]
     + ["b2_design", "q", "q_prev", "target_prev", "travel", "cautious", "jump", "previewed"]  # issue 21
+    + ["fr_dir", "fr_cu", "fr_cd", "fr_comp", "fr_extra", "fr_tprev"]  # issue 22: the friction compensation
 )
 
 
@@ -555,6 +556,7 @@ def _guard_margin(c, attempted: bool) -> float:
 def _str_state(c, attempted: bool) -> dict:
     """The STR's whole state after a step (Python internals: the kernel arrays), for compare and inject."""
     from pneutune.control import _kernels as K
+    from pneutune.control import friction_comp as FR
 
     h, poly, hh, rls = c._hist, c._poly, c._hh, c.rls
     est = c.estimate
@@ -605,6 +607,12 @@ def _str_state(c, attempted: bool) -> dict:
         cautious=h[K.H_CAUTIOUS],
         jump=h[K.H_JUMP],
         previewed=h[K.H_PREVIEWED],
+        fr_dir=c._fr[FR.FR_DIR],
+        fr_cu=c._fr[FR.FR_CU],
+        fr_cd=c._fr[FR.FR_CD],
+        fr_comp=c._fr[FR.FR_COMP],
+        fr_extra=c._fr[FR.FR_EXTRA],
+        fr_tprev=c._fr[FR.FR_TPREV],
     )
     return out
 
@@ -816,6 +824,31 @@ STR_CASES = [
         200,
         (),
         "issue 21: the preview with little command room above the balance (13 kPa): moves become jumps",
+    ),
+    (
+        "default",
+        dict(stuck_speed_mm_s=0.5, friction_coulomb_n=(4.0, 3.0), friction_area_mm2=200.0, friction_ramp_kpa_s=300.0),
+        # (the ramp is off by default; on here so the vectors cover it)
+        dict(PAPER_PLANT, period=60, stiction_kpa=25.0),
+        150,  # the two friction cases keep str_steps.csv under 4096 rows (the Cortex-M4 image's RAM, check-m4)
+        (70,),
+        "issue 22: the friction compensation from a prior (20 / 15 kPa) on a plant with stiction: the breakaway ramp",
+    ),
+    (
+        "default",
+        dict(
+            bumpless_start=True,
+            preview=True,
+            friction_compensation=True,
+            friction_time_constant_s=0.2,
+            friction_band_mm=0.05,
+            friction_slew_kpa_s=200.0,
+            limits_kpa=(-100.0, 400.0),
+        ),
+        dict(PAPER_PLANT, period=50, stiction_kpa=15.0, amplitude_mm=3.0),
+        150,
+        (),
+        "issue 22: the friction compensation from no knowledge, adapting, with the preview and a slower slew",
     ),
 ]
 

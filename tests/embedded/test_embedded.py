@@ -143,6 +143,15 @@ NON_DEFAULT = dict(
     preview=True,
     preview_authority=0.2,
     preview_max_accel_mm_s2=1500.0,
+    friction_compensation=True,  # issue 22
+    friction_coulomb_n=(5.0, 4.0),
+    friction_area_mm2=300.0,
+    friction_time_constant_s=1.5,
+    friction_band_mm=0.2,
+    friction_max_kpa=60.0,
+    friction_slew_kpa_s=500.0,
+    friction_ramp_kpa_s=30.0,
+    friction_prior_fraction=0.8,
 )
 
 
@@ -552,8 +561,20 @@ class _Tape:
         ),
         ({"bumpless_start": True, "preview": True, "delay_samples": 1}, "sine", "lip-seal"),
         ({"preview": True, "preview_authority": 0.0}, "sine", "airpel"),
+        # issue 22: the friction compensation from a session's prior and from no knowledge
+        ({"friction_coulomb_n": (6.7, 6.0), "friction_area_mm2": 314.16}, "square", "lip-seal"),
+        ({"friction_compensation": True}, "square", "lip-seal"),
+        ({"friction_compensation": True}, "sine", "airpel"),
     ],
-    ids=["start", "start-preview-square", "preview-delay1-lip-seal", "preview-ungoverned"],
+    ids=[
+        "start",
+        "start-preview-square",
+        "preview-delay1-lip-seal",
+        "preview-ungoverned",
+        "friction-prior-lip-seal",
+        "friction-adapting-lip-seal",
+        "friction-adapting-airpel",
+    ],
 )
 def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):
     """Issue 21: the start (pt_str_start from the first reading) and the preview (pt_str_step_preview) of the
@@ -587,6 +608,9 @@ def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):
     assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
     _assert_same_state(c, py2)
     assert py2.estimate == py.estimate  # the replay is the run
+    assert np.allclose(c.friction, py2.friction, rtol=1e-9, atol=1e-12)
+    if any(k.startswith("friction") for k in kwargs):  # the compensation acted
+        assert py2.config.friction_compensation and np.any(np.abs(py2.friction) > 0)
     if kwargs.get("bumpless_start"):
         assert c.estimate.balance_kpa != c.config.balance0_kpa or c.samples > 0
 

@@ -37,6 +37,8 @@ from ._master import Slave, cosimulate  # noqa: E402
 QUIET = dict(position_noise_mm=0.0, pressure_noise_kpa=0.0, force_noise_n=0.0)
 #: Issue 21's start and preview settings (docs/control.md, "Start and preview").
 ISSUE21 = dict(bumpless_start=True, cautious_rate_mm_s=10.0, preview=True)
+#: Issue 22: the friction compensation from a session's prior (the nominal lip seal's Coulomb level, N).
+FRICTION = dict(friction_coulomb_n=(6.7, 6.0), friction_area_mm2=314.16)
 
 
 @pytest.fixture(scope="module")
@@ -57,6 +59,9 @@ def fmus(tmp_path_factory):
         built["controller-issue21", cyl, fmi] = export_fmu(
             "controller", out / "issue21", cylinder=cyl, fmi_version=fmi, str_settings=ISSUE21
         )
+    built["controller-friction", "lip-seal", "2"] = export_fmu(
+        "controller", out / "issue22", cylinder="lip-seal", fmi_version="2", str_settings=FRICTION
+    )
     return built
 
 
@@ -485,3 +490,28 @@ def test_cosimulation_with_start_and_preview_matches_pneutune_simulate(fmus, cyl
     for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
         np.testing.assert_array_equal(co[col], trace[col], err_msg=col)
     assert abs(trace["balance_kpa"][0] - params.nominal_balance_kpa) < 2.0  # it started from the chambers
+
+
+def test_cosimulation_with_friction_compensation_matches_pneutune_simulate(fmus):
+    """Issue 22: the controller FMU exported with a friction prior co-simulated against simulate_run on the lip
+    seal: bit for bit, 12 s of a +-2.5 mm square wave (stick-slip, reversals, breakaway ramps), noise off."""
+    params = preset("lip-seal")
+    vm = ValveMap.for_rig(params)
+    controller = SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, **FRICTION)
+    assert controller.config.friction_compensation
+    quiet = dataclasses.replace(params, **QUIET)
+    ref = parse_reference("square:2.5@0.25")
+    n = int(round(12.0 / params.sample_time))
+    trace = simulate_run(quiet, controller, vm, ref, 12.0)
+    y0 = params.mid_stroke_mm
+    co = cosimulate(
+        fmus["plant", "lip-seal", "2"],
+        fmus["controller-friction", "lip-seal", "2"],
+        lambda t: y0 + ref(t),
+        n,
+        params.sample_time,
+        QUIET,
+    )
+    for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
+        np.testing.assert_array_equal(co[col], trace[col], err_msg=col)
+    assert controller.friction.up_kpa > 0 and controller.friction.down_kpa > 0  # it compensated

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 from pneutune._typing import FloatArray, njit
+from pneutune.control.friction_comp import friction_step
 
 # --- RLS vector rows: V has shape (N_VROWS, n) -------------------------------------------------
 V_TH = 0  #: normalised parameter estimate theta~ = theta / s
@@ -540,11 +541,13 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
     r: float,
     y: float,
     ra: float,
+    fr: FloatArray,
 ) -> float:
     """One sample of the self-tuning controller: estimate, redesign, control law, clip -> u' (kPa).
 
     `ra` is the reference 2 + d samples ahead (used with the preview, D_PREVIEW; else ignored); NaN: none
-    this sample (a caller without a preview gets the law without it).
+    this sample (a caller without a preview gets the law without it).  `fr` is the friction compensation's
+    array (`friction_comp`, issue 22; off: c = 0 and the step is the one without it).
 
     Steps (docs/control.md, "self-tuning step"):
       0. k == 0: the position and reference histories are filled with y (at rest before the run)
@@ -562,7 +565,8 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
          design in use (preview), Ao G(1) / Ao(1) (two degrees of freedom) or T = G
       4. v = T q - G y + (Ao - F) u_a - (Ao - 1) v   (anti-windup form; else F v = T q - G y); with the
          preview also + Ao G(1) / Ao(1) J(t - 2 - d): the jumps get the robust reference response
-      5. u' = clip(v + Bp) (eq. 3); u_a = u' - Bp; shift histories; k += 1
+      5. friction compensation c = friction_step(fr, target, y, y', v) (issue 22, `friction_comp`)
+      6. u' = clip(v + Bp + c) (eq. 3); u_a = u' - Bp - c; the regressor's u' - c; shift histories; k += 1
     """
     k = hist[H_K]
     w = hist[H_WINDOW]  # y' and the regressor need consecutive measured samples
@@ -687,15 +691,16 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
     else:
         for i in range(1, W):
             v -= F[i] * hv[i - 1]
-    up: float = v + bal
+    fc = friction_step(fr, tgt, y, dy, v)  # issue 22: 0 when off
+    up: float = v + bal + fc
     if up < dcfg[D_ULO]:
         up = dcfg[D_ULO]
     elif up > dcfg[D_UHI]:
         up = dcfg[D_UHI]
     hist[H_V0] = v
-    _shift_in(hua, up - bal)
+    _shift_in(hua, up - bal - fc)
     _shift_in(hv, v)
-    _shift_in(hup, up)
+    _shift_in(hup, up - fc)  # the regressor's command: what acts against the friction left
     hist[H_K] = k + 1.0
     hist[H_WINDOW] = w + 1.0
     return up

@@ -43,6 +43,7 @@ import numpy.typing as npt
 
 from pneutune._typing import FloatArray
 from pneutune.control import _kernels as K
+from pneutune.control import friction_comp as FR
 from pneutune.control.polynomials import (
     MAX_CONDITION,
     as_poly,
@@ -74,6 +75,11 @@ DEFAULT_LIMITS_KPA = ValveMap(p_eq_kpa=202.0, supply_kpa=700.0).limits_kpa
 #: What the self-tuning controller knows of the plant: a1, b2 (mm per kPa per sample^2), balance (kPa).
 Estimate = namedtuple("Estimate", ["a1", "b2", "balance_kpa"])
 Estimate.__doc__ = "The self-tuning controller's plant estimate (a1, b2, balance_kpa), eqs. (7), (12)."
+#: The friction compensation's state (issue 22): the Coulomb levels driving up and down and the last output (kPa).
+FrictionState = namedtuple("FrictionState", ["up_kpa", "down_kpa", "applied_kpa"])
+FrictionState.__doc__ = (
+    "The friction compensation's Coulomb levels (up_kpa, down_kpa) and the last compensation applied (kPa of u')."
+)
 
 
 class PolynomialModel(Protocol):
@@ -302,6 +308,20 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
+#: The paper's piston area A1 (mm^2): bore 18 mm (Table I); converts a friction prior in N to kPa of u'.
+PAPER_AREA_MM2 = math.pi * 18.0**2 / 4.0
+#: Fraction of a friction prior the compensation applies (issue 22).  The full Coulomb level made the nominal lip
+#: seal hunt about its targets (1.1-1.25 mm peak to peak in 4 of 9 square-wave runs: a reversal at rest swings
+#: 2 Fc at once, the seal breaks away with the chambers charged and slips past); half of it did not in 9 of 9
+#: and kept most of the gain in overshoot (docs/control.md, "Friction").  Under-compensating Coulomb friction is
+#: the safe side (Armstrong-Helouvry, Dupont & Canudas de Wit 1994, Sec. 5.2).
+FRICTION_PRIOR_FRACTION = 0.5
+#: Time constant (s) of the friction levels' on-line adaptation from no knowledge (issue 22; with a prior: none).
+FRICTION_TIME_CONSTANT_S = 2.0
+#: Largest Coulomb level the friction compensation adapts to, as a fraction of half the command span.
+#: The lip-seal envelope's largest (x2 friction at 8 bar, ~21 N on 314 mm^2, ~67 kPa) is within 0.25 x 404.
+FRICTION_MAX_FRACTION = 0.25
+
 #: The twin's calibrated sample interval (s, docs/rig.md: b2 = 0.0591 at 36.5 ms); the self-tuner's
 #: sample time when none is given.
 DEFAULT_SAMPLE_TIME_S = 0.0365
@@ -389,6 +409,15 @@ class SelfTuningConfig:
     preview: bool = True
     preview_authority: float = 0.5
     preview_max_accel_mm_s2: float = 3000.0
+    friction_compensation: bool | None = None
+    friction_coulomb_n: tuple[float, float] | None = None
+    friction_area_mm2: float | None = None
+    friction_time_constant_s: float | None = None
+    friction_band_mm: float = 0.1
+    friction_max_kpa: float | None = None
+    friction_slew_kpa_s: float = 1000.0
+    friction_ramp_kpa_s: float = 0.0
+    friction_prior_fraction: float = FRICTION_PRIOR_FRACTION
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -481,12 +510,70 @@ class SelfTuningConfig:
             preview=bool(self.preview),
             preview_authority=authority,
             preview_max_accel_mm_s2=amax,
+            **self._check_friction(limits),
             Ac=_read_only(Ac),
             Ao=_read_only(Ao),
             Am=_read_only(Am),
         )
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here
+
+    def _check_friction(self, limits: tuple[float, float]) -> dict[str, Any]:
+        """The friction compensation's settings (issue 22, `pneutune.control.friction_comp`), defaults resolved."""
+        prior = self.friction_coulomb_n
+        coulomb: tuple[float, float] | None = None
+        if prior is not None:
+            try:
+                up, down = (float(v) for v in prior)
+            except (TypeError, ValueError):
+                raise ValueError(f"friction_coulomb_n must be a pair (up, down) in N, got {prior!r}") from None
+            if not (math.isfinite(up) and math.isfinite(down) and up >= 0 and down >= 0):
+                raise ValueError(f"friction_coulomb_n must be finite and >= 0 (N), got {prior!r}")
+            coulomb = (up, down)
+        area_given = self.friction_area_mm2
+        area = PAPER_AREA_MM2 if area_given is None else _finite("friction_area_mm2", area_given)
+        if not area > 0:
+            raise ValueError(f"friction_area_mm2 must be > 0 (mm^2), got {self.friction_area_mm2!r}")
+        if self.friction_time_constant_s is None:  # a session's fit is trusted; from no knowledge it is learnt
+            tau = 0.0 if coulomb is not None else FRICTION_TIME_CONSTANT_S
+        else:
+            tau = _finite("friction_time_constant_s", self.friction_time_constant_s)
+        if tau < 0:
+            raise ValueError(f"friction_time_constant_s must be >= 0 (s; 0 = no adaptation), got {tau!r}")
+        band = _finite("friction_band_mm", self.friction_band_mm)
+        if band < 0:
+            raise ValueError(f"friction_band_mm must be >= 0 (mm), got {band!r}")
+        half_span = 0.5 * (limits[1] - limits[0])
+        cmax = (
+            FRICTION_MAX_FRACTION * half_span
+            if self.friction_max_kpa is None
+            else _finite("friction_max_kpa", self.friction_max_kpa)
+        )
+        if cmax < 0:
+            raise ValueError(f"friction_max_kpa must be >= 0 (kPa), got {self.friction_max_kpa!r}")
+        slew = _finite("friction_slew_kpa_s", self.friction_slew_kpa_s)
+        if not slew > 0:
+            raise ValueError(f"friction_slew_kpa_s must be > 0 (kPa/s), got {slew!r}")
+        ramp = _finite("friction_ramp_kpa_s", self.friction_ramp_kpa_s)
+        if ramp < 0:
+            raise ValueError(f"friction_ramp_kpa_s must be >= 0 (kPa/s; 0 = none), got {ramp!r}")
+        fraction = _finite("friction_prior_fraction", self.friction_prior_fraction)
+        if not 0 <= fraction <= 1:
+            raise ValueError(f"friction_prior_fraction must be in [0, 1], got {self.friction_prior_fraction!r}")
+        return dict(
+            # None: on exactly when a prior is given (a session's fit); no prior, no compensation
+            friction_compensation=(coulomb is not None)
+            if self.friction_compensation is None
+            else bool(self.friction_compensation),
+            friction_coulomb_n=coulomb,
+            friction_area_mm2=area,
+            friction_time_constant_s=tau,
+            friction_band_mm=band,
+            friction_max_kpa=cmax,
+            friction_slew_kpa_s=slew,
+            friction_ramp_kpa_s=ramp,
+            friction_prior_fraction=fraction,
+        )
 
     def _check_timing(self) -> tuple[float, float]:
         """The sample time (s) and the scale of b2's prior with it."""
@@ -565,6 +652,30 @@ class SelfTuningConfig:
             if not (0 < band[0] <= 1.0 <= band[1] and math.isfinite(band[1])):
                 raise ValueError(f"robust_band must satisfy 0 < lo <= 1 <= hi < inf, got {self.robust_band!r}")
         return band
+
+
+def friction_array(cfg: SelfTuningConfig) -> FloatArray:
+    """The friction compensation's kernel array (`friction_comp`, settings set, state reset) for a config."""
+    fr = np.zeros(FR.N_FR)
+    ts = cast(float, cfg.sample_time_s)
+    fr[FR.FR_ON] = 1.0 if cfg.friction_compensation else 0.0
+    if cfg.friction_coulomb_n is not None:  # N over mm^2 is MPa: x 1000 for kPa of u' (force = A1 u', eqs. 1-3)
+        area = cast(float, cfg.friction_area_mm2)
+        k = cfg.friction_prior_fraction * 1e3
+        fr[FR.FR_C_UP0] = cfg.friction_coulomb_n[0] / area * k
+        fr[FR.FR_C_DN0] = cfg.friction_coulomb_n[1] / area * k
+    cmax = cast(float, cfg.friction_max_kpa)
+    fr[FR.FR_C_UP0] = min(fr[FR.FR_C_UP0], cmax)
+    fr[FR.FR_C_DN0] = min(fr[FR.FR_C_DN0], cmax)
+    tau = cast(float, cfg.friction_time_constant_s)  # resolved by the config: never None
+    fr[FR.FR_RATE] = 0.0 if tau == 0 else min(1.0, ts / tau)
+    fr[FR.FR_BAND] = cfg.friction_band_mm
+    fr[FR.FR_GATE] = cfg.stuck_speed_mm_s * ts  # mm per sample: the stuck gate's speed
+    fr[FR.FR_MAX] = cmax
+    fr[FR.FR_SLEW] = cfg.friction_slew_kpa_s * ts
+    fr[FR.FR_RAMP] = cfg.friction_ramp_kpa_s * ts
+    FR.friction_reset(fr)
+    return fr
 
 
 #: The paper's algorithm as published (Section III-C) with the safeguards of the first release:
@@ -690,6 +801,38 @@ class SelfTuningController:
         (default 3000 mm/s^2; 0: no such bound: what the model is trusted with) is a jump: jumps are summed
         into J and get the setpoint filter's robust response (the default's without preview), the rest
         (q = target - J) the model's inverse.  A step is a jump; a sine or a 2000 mm/s^2 profile is not.
+    friction_compensation:
+        Seal-friction compensation (issue 22, `pneutune.control.friction_comp`; docs/control.md, "Friction"):
+        a per-direction Coulomb feed-forward added to u' in the direction the law drives (the target's
+        motion), adapted on line from no knowledge.  Default None: on exactly when
+        ``friction_coulomb_n`` is given (a session's fit), off otherwise (the default from no knowledge is
+        the controller without it); True / False force it.
+    friction_coulomb_n:
+        (up, down): the Coulomb friction (N) driving up and down, a prior from a session's friction fit
+        (`pneutune.ident.fit_friction`); default None: the levels start at 0.
+    friction_prior_fraction:
+        The fraction of the prior the levels start at (default `FRICTION_PRIOR_FRACTION`, 0.5: the full level
+        made the lip seal hunt about its targets).
+    friction_area_mm2:
+        Cap-side piston area A1 (mm^2) converting N to kPa of u' (force = A1 u', eqs. 1-3); default the
+        paper's 18 mm bore (Table I), `PAPER_AREA_MM2`.
+    friction_time_constant_s:
+        Time constant (s) of the levels' on-line adaptation from the law's effort while the load moves
+        (0: the levels stay at the prior); default None: 0 with ``friction_coulomb_n`` (the session's fit is
+        trusted: adapting on the law's effort, which carries the preview's inertial feed-forward, drifted the
+        Airpel's levels off zero and cost it its sine tracking), `FRICTION_TIME_CONSTANT_S` (2 s) without.
+    friction_band_mm:
+        The direction latch's band (mm, default 0.1): with the target at rest, the feed-forward turns towards
+        it only once the load rests outside +-band (a load resting near its target does not switch it); the
+        breakaway ramp acts only outside it.  While the target moves, the direction is the target's.
+    friction_max_kpa:
+        Bound on each Coulomb level and on the ramp (kPa); default a quarter of half the command span.
+    friction_slew_kpa_s:
+        Most the feed-forward changes per second (kPa/s, default 1000): a reversal is a ramp, not a jump.
+    friction_ramp_kpa_s:
+        Breakaway ramp (kPa/s; default 0: none): while the load is stuck (|y'| below the stuck gate's speed)
+        outside the band, a command added towards the target rising at this rate, dropped the sample the load
+        moves.  It cuts the time stuck but makes the seal hunt (docs/control.md, "Friction"): for study.
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -742,6 +885,7 @@ class SelfTuningController:
         self._gj = np.zeros((K.W + 3, 2 * K.W + 1))
         self._hist = np.zeros(K.N_HIST)
         self._hh = np.zeros((K.N_HH, K.W))
+        self._fr = friction_array(cfg)
         code, _ = K.str_design(cfg.a1_0, b2_0, self._poly, self._dcfg, self._gj)
         if code != K.REASON_OK:
             raise ValueError(f"the initial estimates give a rejected design: {K.REASONS[code]}")
@@ -773,6 +917,7 @@ class SelfTuningController:
         self._poly[K.P_F] = self._F0
         self._poly[K.P_G] = self._G0
         self._ahead = math.nan
+        FR.friction_reset(self._fr)
 
     def start(self, measurement: Any) -> None:
         """The loop's first measurement, before the first `step` (the `pneutune.loop.Controller` extension).
@@ -816,7 +961,19 @@ class SelfTuningController:
         self._ahead = math.nan
         rls = self.rls
         return K.str_step(
-            rls._V, rls._M, rls._rcfg, rls._stats, self._dcfg, self._poly, self._gj, self._hist, self._hh, r, y, ra
+            rls._V,
+            rls._M,
+            rls._rcfg,
+            rls._stats,
+            self._dcfg,
+            self._poly,
+            self._gj,
+            self._hist,
+            self._hh,
+            r,
+            y,
+            ra,
+            self._fr,
         )
 
     def mark_gap(self) -> None:
@@ -883,6 +1040,13 @@ class SelfTuningController:
     def stuck_skips(self) -> int:
         """Estimator updates skipped by the stuck gate since reset (``stuck_speed_mm_s``)."""
         return int(self._hist[K.H_GATED])
+
+    @property
+    def friction(self) -> FrictionState:
+        """The friction compensation's Coulomb levels and its last output, breakaway ramp included (kPa of u';
+        x ``config.friction_area_mm2`` / 1000 for N); zeros when it is off."""
+        fr = self._fr
+        return FrictionState(float(fr[FR.FR_CU]), float(fr[FR.FR_CD]), float(fr[FR.FR_COMP] + fr[FR.FR_EXTRA]))
 
     @property
     def last_rejection(self) -> str | None:

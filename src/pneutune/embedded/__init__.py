@@ -22,7 +22,15 @@ import math
 import numpy as np
 
 from pneutune.control import _kernels as K
-from pneutune.control.controllers import PAPER_POLES, PAPER_SETTINGS, Estimate, SelfTuningConfig
+from pneutune.control import friction_comp as FR
+from pneutune.control.controllers import (
+    PAPER_POLES,
+    PAPER_SETTINGS,
+    Estimate,
+    FrictionState,
+    SelfTuningConfig,
+    friction_array,
+)
 from pneutune.embedded._ffi import PR, RO, STATUS, STR_FLAGS, STR_X, LibraryNotBuilt, ffi, library_path, load
 
 __all__ = [
@@ -52,6 +60,10 @@ CONFIG_TO_C = {
         "stuck_gate_mm",
         "cautious_step_mm",
         "preview_max_accel_mm",
+        "friction_rate",
+        "friction_gate_mm",
+        "friction_slew_kpa",
+        "friction_ramp_kpa",
     ),
     "bandwidth_rad_s": ("am",),
     "damping": ("am",),
@@ -61,8 +73,8 @@ CONFIG_TO_C = {
     "integral": ("integral",),
     "setpoint_filter": ("setpoint_filter",),
     "robust_band": ("robust_band_lo", "robust_band_hi"),
-    "stuck_speed_mm_s": ("stuck_gate_mm",),
-    "limits_kpa": ("u_min_kpa", "u_max_kpa"),
+    "stuck_speed_mm_s": ("stuck_gate_mm", "friction_gate_mm"),
+    "limits_kpa": ("u_min_kpa", "u_max_kpa", "friction_max_kpa"),
     "a1_0": ("a1_0",),
     "b2_0": ("b2_0",),
     "balance0_kpa": ("balance0_kpa",),
@@ -86,6 +98,16 @@ CONFIG_TO_C = {
     "preview": ("preview",),
     "preview_authority": ("preview_authority",),
     "preview_max_accel_mm_s2": ("preview_max_accel_mm",),
+    # issue 22: the friction compensation, resolved by `controllers.friction_array` (kPa and per sample)
+    "friction_compensation": ("friction",),
+    "friction_coulomb_n": ("friction_c_up0_kpa", "friction_c_down0_kpa", "friction"),
+    "friction_area_mm2": ("friction_c_up0_kpa", "friction_c_down0_kpa"),
+    "friction_time_constant_s": ("friction_rate",),
+    "friction_band_mm": ("friction_band_mm",),
+    "friction_max_kpa": ("friction_max_kpa", "friction_c_up0_kpa", "friction_c_down0_kpa"),
+    "friction_slew_kpa_s": ("friction_slew_kpa",),
+    "friction_ramp_kpa_s": ("friction_ramp_kpa",),
+    "friction_prior_fraction": ("friction_c_up0_kpa", "friction_c_down0_kpa"),
     "Ac": ("am",),
     "Ao": ("ao",),
     "Am": ("am",),
@@ -127,6 +149,19 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         "preview_max_accel_mm": cfg.preview_max_accel_mm_s2 * ts * ts,  # mm per sample^2, as SelfTuningController
     }
     x.update({f"cov{i}{j}": cov0[i, j] for i in range(3) for j in range(3)})
+    fr = friction_array(cfg)  # the numbers the Python kernel runs on: one resolution for both
+    x.update(
+        {
+            "friction_c_up0_kpa": fr[FR.FR_C_UP0],
+            "friction_c_down0_kpa": fr[FR.FR_C_DN0],
+            "friction_rate": fr[FR.FR_RATE],
+            "friction_band_mm": fr[FR.FR_BAND],
+            "friction_gate_mm": fr[FR.FR_GATE],
+            "friction_max_kpa": fr[FR.FR_MAX],
+            "friction_slew_kpa": fr[FR.FR_SLEW],
+            "friction_ramp_kpa": fr[FR.FR_RAMP],
+        }
+    )
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,
@@ -136,6 +171,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         "integral": cfg.integral,
         "setpoint_filter": cfg.setpoint_filter,
         "preview": cfg.preview,
+        "friction": fr[FR.FR_ON] != 0.0,
     }
     return {
         "am": [float(v) for v in cfg.Am],
@@ -416,6 +452,16 @@ class CSelfTuningController:
     def stuck_skips(self) -> int:
         """Estimator updates skipped by the stuck gate since reset (``stuck_speed_mm_s``)."""
         return int(self._read()[RO["gated"]])
+
+    @property
+    def friction(self) -> FrictionState:
+        """The friction compensation's levels and output (`SelfTuningController.friction`)."""
+        r = self._read()
+        return FrictionState(
+            float(r[RO["friction_c_up_kpa"]]),
+            float(r[RO["friction_c_down_kpa"]]),
+            float(r[RO["friction_comp_kpa"]] + r[RO["friction_extra_kpa"]]),
+        )
 
     @property
     def accepted_designs(self) -> int:

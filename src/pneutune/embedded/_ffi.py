@@ -63,30 +63,44 @@ W = 8
 
 #: pt_ffi_str_init's x: the real settings, in order (embedded/src/pt_ffi.c X_*; covariance0 row-major last).
 STR_X = (
-    "u_min_kpa",
-    "u_max_kpa",
-    "a1_0",
-    "b2_0",
-    "balance0_kpa",
-    "forgetting",
-    "max_trace",
-    "dead_zone_mm",
-    "a1_lo",
-    "a1_hi",
-    "b2_lo",
-    "b2_hi",
-    "balance_lo_kpa",
-    "balance_hi_kpa",
-    "max_condition",
-    "controller_radius",
-    "robust_band_lo",
-    "robust_band_hi",
-    "stuck_gate_mm",
-    "cautious_step_mm",
-    "trust_travel_mm",
-    "preview_authority",
-    "preview_max_accel_mm",
-) + tuple(f"cov{i}{j}" for i in range(3) for j in range(3))
+    (
+        "u_min_kpa",
+        "u_max_kpa",
+        "a1_0",
+        "b2_0",
+        "balance0_kpa",
+        "forgetting",
+        "max_trace",
+        "dead_zone_mm",
+        "a1_lo",
+        "a1_hi",
+        "b2_lo",
+        "b2_hi",
+        "balance_lo_kpa",
+        "balance_hi_kpa",
+        "max_condition",
+        "controller_radius",
+        "robust_band_lo",
+        "robust_band_hi",
+        "stuck_gate_mm",
+        "cautious_step_mm",
+        "trust_travel_mm",
+        "preview_authority",
+        "preview_max_accel_mm",
+    )
+    + tuple(f"cov{i}{j}" for i in range(3) for j in range(3))
+    + (
+        # issue 22: the friction compensation (pt_friction_params; per sample)
+        "friction_c_up0_kpa",
+        "friction_c_down0_kpa",
+        "friction_rate",
+        "friction_band_mm",
+        "friction_gate_mm",
+        "friction_max_kpa",
+        "friction_slew_kpa",
+        "friction_ramp_kpa",
+    )
+)
 #: pt_ffi_str_init's flags: the integer settings, in order (embedded/src/pt_ffi.c FL_*).
 STR_FLAGS = (
     "directional",
@@ -97,6 +111,7 @@ STR_FLAGS = (
     "integral",
     "setpoint_filter",
     "preview",
+    "friction",
 )
 
 #: Names of pt_ffi_str_read's output entries, in order (embedded/src/pt_ffi.c, RO_*).
@@ -121,6 +136,11 @@ READOUT = (
         "last_rejected_sample",
         "window",
         "gated",
+        "friction_direction",
+        "friction_c_up_kpa",
+        "friction_c_down_kpa",
+        "friction_comp_kpa",
+        "friction_extra_kpa",
     ]
 )
 RO = {name: i for i, name in enumerate(READOUT)}

@@ -51,6 +51,15 @@ STR_X_TO_C = {
     "preview_authority": "preview_authority",
     "preview_max_accel_mm": "preview_max_accel_mm",
     **{f"cov{i}{j}": f"covariance0[{i}][{j}]" for i in range(3) for j in range(3)},
+    # issue 22: the friction compensation (pt_friction_params inside pt_str_config)
+    "friction_c_up0_kpa": "friction.c_up0",
+    "friction_c_down0_kpa": "friction.c_down0",
+    "friction_rate": "friction.rate",
+    "friction_band_mm": "friction.band",
+    "friction_gate_mm": "friction.gate",
+    "friction_max_kpa": "friction.c_max",
+    "friction_slew_kpa": "friction.slew",
+    "friction_ramp_kpa": "friction.ramp",
 }
 STR_FLAGS_TO_C = {
     "directional": "directional",
@@ -61,6 +70,7 @@ STR_FLAGS_TO_C = {
     "integral": "integral",
     "setpoint_filter": "setpoint_filter",
     "preview": "preview",
+    "friction": "friction.on",
 }
 
 

@@ -1,0 +1,135 @@
+"""Seal-friction compensation of the default self-tuner (issue 22): a per-direction Coulomb feed-forward.
+
+A lip seal opposes motion with a Coulomb force Fc per direction (and holds the load up to a breakaway force
+Fs > Fc while stuck; docs/rig.md).  The self-tuner's integrator carries that force as part of its command,
+so each reversal needs the integrator to swing by (Fc_up + Fc_down) / A1 kPa: it winds up while the seal
+holds, the load breaks away late and slips past.  The compensation adds the Coulomb force of the direction
+the law wants to move in to the command, so the linear law sees (nearly) the frictionless plant it models:
+
+    c(t) = +c_up  while the law drives up,   -c_down  while it drives down      (kPa, u' = v + Bp + c)
+
+(the classical Coulomb feed-forward, Armstrong-Helouvry, Dupont & Canudas de Wit 1994, Sec. 5.2; per
+direction as Zhu & Barth 2010).  The direction is the one the law's target moves in (the desired velocity's
+sign, as Zhu & Barth's feed-forward uses it); with the target at rest, it turns towards the target only once the
+load *rests* outside a band of +-``band`` mm: a load still slipping past keeps the direction it slips in (flipping
+then pushes it back while the chambers still hold the breakaway force, and the seal hunts about the target: a
+1-1.5 mm limit cycle on the nominal lip seal, measured), and a load resting near its target does not switch the
+feed-forward back and forth (no chatter of the regulators).  c moves towards its new value by at most ``slew``
+kPa per sample (the regulators see a ramp, not a jump).
+
+**From no knowledge** the two levels start at 0 and adapt on line while the load moves in the latched
+direction: the law's own output v (balance and compensation excluded) is what the linear law still adds
+against the plant, and averaged over a move (where the inertial part integrates to zero) it is the friction
+left uncompensated, so
+
+    c_up   += rate x v     while moving up   (y' > gate and driving up)
+    c_down -= rate x v     while moving down (y' < -gate and driving down)
+
+each kept within [0, c_max] (Zhu & Barth 2010's adaptive Coulomb law, its sliding variable replaced by the
+law's effort).  **With a prior** (``friction_coulomb_n`` over the piston area: a session's fit) the levels
+start at ``friction_prior_fraction`` (0.5) of it and, by default, stay (rate 0): the law's effort also
+carries the preview's inertial feed-forward, and adapting on it drifted an air bearing's levels off its
+~0.1 kPa (the Airpel's sine 8 mm @ 0.1 Hz RMS error went 0.013 -> 0.060 mm).  The full level made the lip seal
+hunt about its targets (`controllers.FRICTION_PRIOR_FRACTION`).  On an air bearing the prior is ~0.02 N and the
+compensation does next to nothing.
+
+**Breakaway ramp** (``ramp`` > 0; off by default): while the load is stuck (|y'| < gate) outside the band, a
+command towards the target rising by ``ramp`` per sample, dropped the sample the load moves.  It breaks the seal
+free sooner, but the chambers still hold the breakaway force when it drops, and the slip that follows
+(2 (Fs - Fc) / k, `pneutune.experiments.stick_slip`) carries the load past the band: on the nominal lip seal it
+hunts with 0.8-1.5 mm peak to peak.  It is kept for study, not used by default.
+
+The kernel works on one caller-owned float64 array (`N_FR` entries: settings then state), as `_kernels`
+does; the C core mirrors it statement for statement (embedded/src/pt_friction.c, pneutune.h "Friction").
+"""
+
+from __future__ import annotations
+
+import math
+
+from pneutune._typing import FloatArray, njit
+
+# --- settings (set once from SelfTuningConfig) ----------------------------------------------------------
+FR_ON = 0  #: 1.0: compensation on; 0.0: friction_step returns 0 and changes nothing
+FR_C_UP0 = 1  #: initial Coulomb level driving up (kPa of u': the prior's N / A1, or 0)
+FR_C_DN0 = 2  #: initial Coulomb level driving down (kPa, >= 0)
+FR_RATE = 3  #: adaptation rate per sample (Ts / tau); 0: the levels stay at the prior
+FR_BAND = 4  #: direction latch band on |tgt - y| (mm)
+FR_GATE = 5  #: motion gate (mm per sample): adapt only while |y'| exceeds it
+FR_MAX = 6  #: bound on each level (kPa)
+FR_SLEW = 7  #: most the compensation changes per sample (kPa)
+FR_RAMP = 8  #: breakaway ramp (kPa per sample) while stuck off target; 0: none
+# --- state (reset by friction_reset) ----------------------------------------------------------------------
+FR_DIR = 9  #: latched direction: +1 up, -1 down, 0 none yet
+FR_CU = 10  #: Coulomb level driving up in use (kPa)
+FR_CD = 11  #: Coulomb level driving down in use (kPa)
+FR_COMP = 12  #: the compensation of the last sample (kPa)
+FR_EXTRA = 13  #: the breakaway ramp's level (kPa, signed)
+FR_TPREV = 14  #: the target last sample (mm)
+N_FR = 15
+
+
+@njit()
+def friction_reset(fr: FloatArray) -> None:
+    """The state after construction: no direction yet, the levels at their initial values, no compensation."""
+    fr[FR_DIR] = 0.0
+    fr[FR_CU] = fr[FR_C_UP0]
+    fr[FR_CD] = fr[FR_C_DN0]
+    fr[FR_COMP] = 0.0
+    fr[FR_EXTRA] = 0.0
+    fr[FR_TPREV] = math.nan  # no target yet: the first one is no move
+
+
+@njit()
+def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v_kpa: float) -> float:
+    """This sample's compensation c (kPa) from the law's target `target_mm` and the position `y_mm` (e = target
+    - y), the motion `dy_mm` = y'(t) and the law's output `v_kpa` (balance and compensation excluded).  Steps
+    (module docstring):
+
+      1. off: return 0
+      2. direction: the sign of the target's change when it moves; else, with the load at rest (|y'| < gate)
+         or no direction yet, +1 when e > band, -1 when e < -band; else the last one
+      3. adapt: driving up and y' > gate: c_up += rate v; driving down and y' < -gate: c_down -= rate v;
+         each clipped to [0, c_max]
+      4. c moves towards +c_up (up), -c_down (down) or 0 (no direction yet) by at most slew
+    """
+    if fr[FR_ON] == 0.0:
+        return 0.0
+    band = fr[FR_BAND]
+    gate = fr[FR_GATE]
+    e_mm = target_mm - y_mm
+    if target_mm > fr[FR_TPREV]:  # the target moves: the direction it moves in (the desired velocity's sign)
+        fr[FR_DIR] = 1.0
+    elif target_mm < fr[FR_TPREV]:
+        fr[FR_DIR] = -1.0
+    elif fr[FR_DIR] == 0.0 or abs(dy_mm) < gate:
+        # the target at rest: towards it once the load rests outside the band (a load still slipping keeps the
+        # direction it slips in: flipping then pushes it back while the chambers hold the breakaway force, and
+        # the seal hunts about the target)
+        if e_mm > band:
+            fr[FR_DIR] = 1.0
+        elif e_mm < -band:
+            fr[FR_DIR] = -1.0
+    fr[FR_TPREV] = target_mm
+    direction = fr[FR_DIR]
+    cmax = fr[FR_MAX]
+    if direction > 0.0 and dy_mm > gate:
+        fr[FR_CU] = min(max(fr[FR_CU] + fr[FR_RATE] * v_kpa, 0.0), cmax)
+    elif direction < 0.0 and dy_mm < -gate:
+        fr[FR_CD] = min(max(fr[FR_CD] - fr[FR_RATE] * v_kpa, 0.0), cmax)
+    target = 0.0
+    if direction > 0.0:
+        target = fr[FR_CU]
+    elif direction < 0.0:
+        target = -fr[FR_CD]
+    c: float = fr[FR_COMP]
+    slew = fr[FR_SLEW]
+    c += min(max(target - c, -slew), slew)
+    fr[FR_COMP] = c
+    # breakaway: stuck off target, a ramp towards the target beyond the Coulomb level, dropped once it moves
+    extra: float = 0.0
+    if abs(dy_mm) < gate and abs(e_mm) > band:
+        extra = fr[FR_EXTRA] + (fr[FR_RAMP] if e_mm > 0.0 else -fr[FR_RAMP])
+        extra = min(max(extra, -cmax), cmax)
+    fr[FR_EXTRA] = extra
+    return c + extra
