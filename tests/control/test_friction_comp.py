@@ -133,9 +133,9 @@ LIP_PRIOR = dict(friction_coulomb_n=(6.7, 6.7), friction_area_mm2=LIP_SEAL.area_
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_lip_seal_squares_with_a_prior(seed):
-    """+-5 mm: the worst overshoot after 10 s falls (measured 40-43 % -> 13-25 % over seeds 0-2); +-15 mm: the
-    median steady error falls (0.75-0.85 mm -> 0.42-0.52 mm); neither hunts, and the regulators' ringing
-    (`metrics` ringing_kpa) is not above today's."""
+    """+-5 mm: the worst overshoot after 10 s falls (measured 40-43 % -> 17-25 % over seeds 0-2,
+    benchmarks/friction_comp.py); +-15 mm: the median steady error falls (0.75-0.85 mm -> 0.36-0.47 mm);
+    neither hunts, and the regulators' ringing (`metrics` ringing_kpa) is not above today's."""
     ref = Reference("square", 5.0, 0.25)
     _, base, _ = _run(LIP_SEAL, ref, seed)
     _, comp, c = _run(LIP_SEAL, ref, seed, **LIP_PRIOR)

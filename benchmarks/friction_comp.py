@@ -1,0 +1,179 @@
+"""Issue 22's friction compensation against today's default: the nominal twins and the lip-seal envelope, printed.
+
+Nominal (`--nominal`): the lip seal (and the Airpel) after 10 s of 30 s runs, seeds given: squares +-2.5, +-5,
++-15 mm at 0.25 Hz (worst overshoot both ways, median steady error, limit cycle, `ringing_kpa`, and the RMS of
+the sample-to-sample change of u' over the holds' last quarters after 20 s), sines 8 mm @ 0.1 Hz (RMS) and
+30 mm @ 0.5 Hz (max).  With the compensation, each cylinder's prior is the twin's Coulomb level at the run's
+pressures (lip seal 6.7 N: 2.5 N + 0.010 N/kPa x ~420 kPa, docs/rig.md; Airpel 0.02 N), as a session's fit
+gives it.  Goals (issue 22): overshoot <= 10 %, steady error <= 0.05 mm, sine 8 RMS <= 0.3 mm, sine 30 max
+<= 2.0 mm.
+
+Envelope (`--envelope N`): N lip-seal plants drawn as examples/sweeps/envelope-lipseal.toml draws them (1-11 kg,
+4-8 bar, conductance x0.5-x2, friction x0.5-x2, Stribeck 1-20 mm/s, noise x0-x3, Ts 20-50 ms, +-5 or +-15 mm),
+each run with today's default and with its own prior (its Coulomb level at the first run's mean p1 + p2);
+spec: worst overshoot <= 25 %, median steady error <= 0.2 mm, limit cycle <= 0.4 mm (goal: <= 10 % failing).
+
+    python benchmarks/friction_comp.py --nominal --seeds 0,1,2
+    python benchmarks/friction_comp.py --envelope 40 --seed 2022
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+
+CASES = [("square", 2.5, 0.25), ("square", 5.0, 0.25), ("square", 15.0, 0.25), ("sine", 8.0, 0.1), ("sine", 30.0, 0.5)]
+PRIORS_N = {"lip-seal": 6.7, "airpel": 0.02}
+
+
+def _hold_delta_rms(tr) -> float:
+    """RMS of u'(t) - u'(t-1) over the last quarter of each hold starting after 20 s (kPa)."""
+    from pneutune.metrics import _last_quarter, step_segments
+
+    u = np.asarray(tr.data["u_prime_kpa"])
+    parts = [np.diff(u[_last_quarter(s)]) for s in step_segments(tr) if s.t_s >= 20.0]
+    du = np.concatenate(parts) if parts else np.array([math.nan])
+    return float(np.sqrt(np.mean(du * du)))
+
+
+def nominal_one(cyl: str, case: tuple, seed: int, comp: bool, extra: dict) -> dict:
+    """One nominal run's figures."""
+    from pneutune.control import SelfTuningController, ValveMap
+    from pneutune.experiments.runs import simulate_run
+    from pneutune.metrics import compute_metrics
+    from pneutune.reference import Reference
+    from pneutune.rig import preset
+
+    p = preset(cyl)
+    vm = ValveMap.for_rig(p, choked=False)
+    kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa)
+    if comp:
+        fc = PRIORS_N[cyl]
+        kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
+    tr = simulate_run(p, SelfTuningController(**kw), vm, Reference(*case), 30.0, seed=seed)
+    m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
+    out = {k: m[k] for k in ("steady_error_mm", "limit_cycle_mm", "ringing_kpa", "rms_error_mm", "max_abs_error_mm")}
+    out["overshoot_pct"] = max(m["overshoot_up_pct"], m["overshoot_down_pct"])
+    out["hold_du_rms_kpa"] = _hold_delta_rms(tr) if case[0] == "square" else math.nan
+    return out
+
+
+def envelope_draws(n: int, seed: int) -> list[dict]:
+    """`n` lip-seal plants (module docstring)."""
+    rng = np.random.default_rng(seed)
+
+    def lu(a: float, b: float) -> float:
+        return float(math.exp(rng.uniform(math.log(a), math.log(b))))
+
+    return [
+        dict(
+            mass=float(rng.uniform(1, 11)),
+            supply=float(rng.uniform(400, 800)),
+            cx=lu(0.5, 2),
+            fs=lu(0.5, 2),
+            vs=lu(1, 20),
+            nx=float(rng.uniform(0, 3)),
+            ts=float(rng.uniform(0.02, 0.05)),
+            amp=[5.0, 15.0][int(rng.integers(2))],
+            seed=int(rng.integers(2**31)),
+        )
+        for _ in range(n)
+    ]
+
+
+def envelope_one(d: dict, extra: dict) -> dict | None:
+    """Today's default and the compensation with the plant's prior on one draw; None when infeasible."""
+    from pneutune.control import SelfTuningController, ValveMap
+    from pneutune.experiments.runs import simulate_run
+    from pneutune.metrics import compute_metrics
+    from pneutune.reference import Reference
+    from pneutune.rig import LIP_SEAL
+    from pneutune.sweep.spec import scale_friction
+    from pneutune.sweep.worker import infeasible_reason
+
+    p = replace(
+        scale_friction(LIP_SEAL, d["fs"]),
+        mass_kg=d["mass"],
+        supply_kpa=d["supply"],
+        sonic_conductance_dm3_s_bar=LIP_SEAL.sonic_conductance_dm3_s_bar * d["cx"],
+        stribeck_velocity_mm_s=d["vs"],
+        position_noise_mm=LIP_SEAL.position_noise_mm * d["nx"],
+        sample_time=d["ts"],
+        substeps=max(1, round(d["ts"] / 0.0005)),
+    )
+    if infeasible_reason(p) is not None:
+        return None
+    vm = ValveMap.for_rig(p, choked=False)
+    res: dict = {}
+    psum = 0.0
+    for name in ("today", "comp"):
+        kw: dict = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa)
+        if name == "comp":
+            fc = p.coulomb_n + p.coulomb_n_per_kpa * psum
+            kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
+        tr = simulate_run(p, SelfTuningController(**kw), vm, Reference("square", d["amp"], 0.25), 30.0, seed=d["seed"])
+        if name == "today":
+            psum = float(np.mean(np.asarray(tr.data["p1_kpa"]) + np.asarray(tr.data["p2_kpa"])))
+        m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
+        os_ = max(m["overshoot_up_pct"], m["overshoot_down_pct"])
+        res[name] = dict(
+            hard=bool(m["diverged"] or m["stop_contact_after_settle"]),
+            spec=bool(os_ > 25.0 or m["steady_error_mm"] > 0.2 or m["limit_cycle_mm"] > 0.4),
+            os=os_,
+            st=m["steady_error_mm"],
+            lc=m["limit_cycle_mm"],
+            rg=m["ringing_kpa"],
+        )
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    ap.add_argument("--nominal", action="store_true", help="the nominal twins' figures")
+    ap.add_argument("--cylinders", default="lip-seal,airpel")
+    ap.add_argument("--seeds", default="0,1,2", help="nominal: noise seeds")
+    ap.add_argument("--envelope", type=int, default=0, help="lip-seal plants drawn (0: none)")
+    ap.add_argument("--seed", type=int, default=2022, help="envelope: the draw's seed")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--str", dest="extra", type=json.loads, default={}, help="extra friction settings as JSON")
+    args = ap.parse_args()
+    from joblib import Parallel, delayed
+
+    if args.nominal:
+        seeds = [int(s) for s in args.seeds.split(",")]
+        cyls = args.cylinders.split(",")
+        jobs = [(c, case, s, comp) for c in cyls for case in CASES for comp in (False, True) for s in seeds]
+        rows = Parallel(n_jobs=args.workers)(
+            delayed(nominal_one)(c, case, s, comp, args.extra) for c, case, s, comp in jobs
+        )
+        res = dict(zip(jobs, rows, strict=True))
+        keys = {"square": ("overshoot_pct", "steady_error_mm", "limit_cycle_mm", "ringing_kpa", "hold_du_rms_kpa")}
+        keys["sine"] = ("rms_error_mm", "max_abs_error_mm", "ringing_kpa")
+        for c in cyls:
+            for case in CASES:
+                for comp in (False, True):
+                    vals = [res[c, case, s, comp] for s in seeds]
+                    text = "  ".join(f"{k} " + "/".join(f"{v[k]:.3g}" for v in vals) for k in keys[case[0]])
+                    tag = "prior" if comp else "today"
+                    print(f"{c:8s} {case[0]} {case[1]:g} mm @ {case[2]:g} Hz  {tag:5s}  {text}")
+    if args.envelope:
+        draws = envelope_draws(args.envelope, args.seed)
+        rows = [r for r in Parallel(n_jobs=args.workers)(delayed(envelope_one)(d, args.extra) for d in draws) if r]
+        print(f"lip-seal envelope: {len(rows)} feasible of {len(draws)} plants (seed {args.seed}); goal <= 10 % spec")
+        for name in ("today", "comp"):
+            rs = [r[name] for r in rows]
+            oss = [r["os"] for r in rs]
+            print(
+                f"  {name:5s} hard {sum(r['hard'] for r in rs)}  spec {sum(r['spec'] for r in rs)} / {len(rs)}  "
+                f"overshoot median {np.median(oss):.1f} % p90 {np.percentile(oss, 90):.1f} %  "
+                f"steady median {np.median([r['st'] for r in rs]):.3f} mm  limit cycles > 0.4 mm "
+                f"{sum(r['lc'] > 0.4 for r in rs)}  ringing median {np.median([r['rg'] for r in rs]):.1f} kPa"
+            )
+
+
+if __name__ == "__main__":
+    main()
