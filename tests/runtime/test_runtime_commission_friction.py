@@ -237,3 +237,17 @@ def test_the_prior_falls_back_to_the_fits_pressure_sum_without_hold_pressures(tm
     for end in ({}, {"hold_p1_kpa": math.nan, "hold_p2_kpa": 250.0}):
         s["end"] = end
         assert friction_prior_n(s) == pytest.approx((6.0, 5.0))  # at S0 = 400 kPa
+
+
+def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
+    """`run --session` with a usable fit: the default self-tuner compensates the session's Coulomb levels at the
+    commissioned pressures, over this cylinder's piston area; the paper's self-tuner is left as published."""
+    p = _with_friction(tmp_path)
+    prior = friction_prior_n(load_session(p))
+    setup = prepare_run(cylinder="lip-seal", reference="step:5", duration_s=1.0, session_path=p, realtime=False)
+    cfg = setup.controller.config
+    assert cfg.friction_compensation is True and cfg.friction_coulomb_n == pytest.approx(prior)
+    assert cfg.friction_area_mm2 == pytest.approx(LIP_SEAL.area_cap_mm2)
+    assert setup.runner.run().ok
+    paper = prepare_run(controller="self-tuning-paper", cylinder="lip-seal", session_path=p, realtime=False)
+    assert not paper.controller.config.friction_compensation

@@ -246,10 +246,8 @@ def _self_tuner(
         init = self_tuning_init(session)
     extra: dict[str, Any] = {} if paper else {"sample_time_s": sample_time}
     prior = None if session is None or paper else friction_prior_n(session)
-    # ISSUE 22 MERGE POINT: the session's Coulomb prior (up, down; N at the commissioned operating point) goes
-    # to the default self-tuner here, e.g. extra["config"] = SelfTuningConfig(..., friction_coulomb_n=prior),
-    # once SelfTuningConfig.friction_coulomb_n exists (built in parallel, issue 22 item 2).  Until then it is
-    # only named in the description.
+    if prior is not None:  # the default self-tuner compensates the seal's Coulomb friction from the fit
+        extra.update(friction_coulomb_n=prior, friction_area_mm2=plant.area_cap_mm2)
     ctrl = factory_build(kind, plant, valve_map, **extra, **init)
     if session is not None:
         who = "the paper's self-tuner" if paper else "the default self-tuner"
