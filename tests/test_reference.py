@@ -153,3 +153,9 @@ def test_profiles_checked_against_the_stroke(tmp_path):
     # unknown start (hardware): the span must fit
     with pytest.raises(ValueError, match="spans 40 mm"):
         check_reference(parse_reference("moves:+20,-40@100,2000"), stroke_mm=38.0, sample_time_s=0.0365)
+
+
+def test_a_move_past_any_stroke_is_refused_not_overflowed():
+    # 1e103 mm once overflowed the segment table (an OverflowError, not the one-line ValueError of a bad spec)
+    with pytest.raises(ValueError, match=r"the distance D must be a number != 0 within"):
+        parse_reference("move:10e102@1,1")

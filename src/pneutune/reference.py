@@ -150,6 +150,11 @@ def check_reference(
     return ref
 
 
+#: The largest move distance accepted (mm): far past any stroke, small enough that a profile's arithmetic stays
+#: finite (a distance of 1e103 mm overflowed the segment table's cube).
+MAX_DISTANCE_MM = 1e6
+
+
 # --- motion profiles (issue 21): point-to-point moves, sequences of them, trajectories from a CSV ------------
 #
 # A move of D mm under velocity, acceleration and optional jerk limits is the textbook minimum-time profile
@@ -194,8 +199,8 @@ class TrapezoidalMove:
 
     def __post_init__(self) -> None:
         spec = self.spec()
-        if not math.isfinite(self.distance_mm) or self.distance_mm == 0:
-            raise ValueError(f"reference {spec!r}: the distance D must be a finite number != 0 mm")
+        if not (math.isfinite(self.distance_mm) and 0 < abs(self.distance_mm) <= MAX_DISTANCE_MM):
+            raise ValueError(f"reference {spec!r}: the distance D must be a number != 0 within ±{MAX_DISTANCE_MM:g} mm")
         _limit(spec, "velocity V", self.velocity_mm_s, "mm/s")
         _limit(spec, "acceleration A", self.accel_mm_s2, "mm/s^2")
         if self.jerk_mm_s3 is not None:
