@@ -181,3 +181,127 @@ def test_simulate_prints_move_complete(tmp_path, capsys):
         == 0
     )
     assert " move" not in capsys.readouterr().out.replace(str(out), "")
+
+
+# --- issue 26: the plant options of `simulate`, every controller name, completion, the reference warning ----------
+
+
+def _csv(path):
+    import numpy as np
+
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    return {k: data[k] for k in data.dtype.names}
+
+
+def test_simulate_plant_options_are_the_plant(tmp_path, capsys):
+    """`--mass-kg 7 --supply-kpa 500 --sample-time 0.03` runs the twin of that plant: the same trace, bit for bit,
+    as `simulate_run` on the preset with those fields replaced (the sweep's way of making a plant), to the CSV's
+    10 significant digits."""
+    import dataclasses
+
+    import numpy as np
+
+    from pneutune import cli
+    from pneutune.control import ValveMap
+    from pneutune.experiments.runs import simulate_run
+    from pneutune.factory import build_controller
+    from pneutune.reference import parse_reference
+    from pneutune.rig import preset
+
+    out = tmp_path / "heavy.csv"
+    argv = ["simulate", "--controller", "p", "--mass-kg", "7", "--supply-kpa", "500", "--sample-time", "0.03"]
+    assert cli.main([*argv, "--duration", "3", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "at 30.0 ms" in text and "(mass-kg 7, supply-kpa 500, sample-time 0.03)" in text, text
+    params = dataclasses.replace(preset("airpel"), mass_kg=7.0, supply_kpa=500.0, sample_time=0.03)
+    vm = ValveMap.for_rig(params, choked=False)
+    trace = simulate_run(params, build_controller("p", params, vm), vm, parse_reference("step:10"), 3.0)
+    got = _csv(out)
+    assert np.allclose(got["position_mm"], trace["position_mm"], rtol=1e-9, atol=0)
+    assert np.allclose(got["u_prime_kpa"], trace["u_prime_kpa"], rtol=1e-9, atol=0)
+    # and it is another plant than the preset's: P control holds the heavier load at a higher command
+    assert cli.main(["simulate", "--controller", "p", "--duration", "3", "--out", str(tmp_path / "nominal.csv")]) == 0
+    nominal = _csv(tmp_path / "nominal.csv")
+    assert got["u_prime_kpa"][-1] > nominal["u_prime_kpa"][-1] + 50.0
+
+
+def test_simulate_scales_and_config(tmp_path, capsys):
+    """--noise-scale 0 gives noiseless sensors; --config's [rig] and [loop] set the plant as the options do."""
+    import numpy as np
+
+    from pneutune import cli
+
+    quiet = tmp_path / "quiet.csv"
+    base = ["simulate", "--controller", "p", "--reference", "step:0", "--duration", "2"]
+    assert cli.main([*base, "--noise-scale", "0", "--out", str(quiet)]) == 0
+    assert cli.main([*base, "--noise-scale", "0", "--seed", "7", "--out", str(tmp_path / "quiet7.csv")]) == 0
+    # no noise: the seed changes nothing
+    assert np.array_equal(_csv(quiet)["position_mm"], _csv(tmp_path / "quiet7.csv")["position_mm"])
+    assert cli.main([*base, "--out", str(tmp_path / "noisy.csv")]) == 0
+    assert not np.array_equal(_csv(quiet)["position_mm"], _csv(tmp_path / "noisy.csv")["position_mm"])
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text("[rig]\nsupply_kpa = 600.0\n[loop]\nsample_time_s = 0.025\n")
+    capsys.readouterr()
+    assert cli.main([*base, "--config", str(cfg), "--out", str(tmp_path / "cfg.csv")]) == 0
+    assert f"supply_kpa 600 from {cfg}" in capsys.readouterr().out
+    opt = ["--supply-kpa", "600", "--sample-time", "0.025"]
+    assert cli.main([*base, *opt, "--out", str(tmp_path / "opt.csv")]) == 0
+    assert np.array_equal(_csv(tmp_path / "cfg.csv")["position_mm"], _csv(tmp_path / "opt.csv")["position_mm"])
+    # an option overrides the file
+    assert cli.main([*base, "--config", str(cfg), "--sample-time", "0.03", "--out", str(tmp_path / "o.csv")]) == 0
+    assert "at 30.0 ms" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["pid", "pole-placement-commissioned", "self-tuning-c", "STR"])
+def test_every_table_name_simulates_and_runs(name, tmp_path, capsys):
+    """`--controller` of `simulate` and `run` takes the table's names (and aliases), PID included."""
+    from _c_core import require_library
+    from pneutune import cli
+
+    if name.endswith("-c"):
+        require_library()
+    assert cli.main(["simulate", "--controller", name, "--duration", "2", "--out", str(tmp_path / "s.csv")]) == 0
+    log = tmp_path / "r.csv"
+    assert cli.main(["run", "--fast", "--quiet", "--controller", name, "--duration", "2", "--log", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert "run: 55 samples (armed) on sim" in out, out
+    import json
+
+    meta = json.loads(log.with_suffix(".json").read_text())
+    assert meta["controller"] == name.lower().replace("str", "self-tuning")
+
+
+def test_reference_in_metres_is_warned(tmp_path, capsys):
+    """`--reference step:0.005` (5 mm typed in metres) runs, with a warning naming the sensor's resolution."""
+    from pneutune import cli
+
+    out = tmp_path / "m.csv"
+    assert cli.main(["simulate", "--reference", "step:0.005", "--duration", "2", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: --reference step:0.005 moves at most 0.005 mm" in err
+    assert "resolution 0.0046 mm" in err and "typed in metres? 0.005 m is 5 mm" in err
+    assert out.exists()
+    log = tmp_path / "r.csv"
+    assert (
+        cli.main(["run", "--fast", "--quiet", "--reference", "step:0.005", "--duration", "1", "--log", str(log)]) == 0
+    )
+    assert "typed in metres?" in capsys.readouterr().err
+    assert cli.main(["simulate", "--reference", "step:0.5", "--duration", "2", "--out", str(out)]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_shell_completion(tmp_path):
+    """Completion (typer's): the commands, and --controller's names from the table."""
+    import os
+
+    env = dict(
+        os.environ, _PNEUTUNE_COMPLETE="complete_bash", COMP_WORDS="pneutune simulate --controller pole", COMP_CWORD="3"
+    )
+    exe = Path(sys.executable).parent / "pneutune"
+    r = subprocess.run([str(exe)], env=env, capture_output=True, text=True, timeout=60)
+    assert r.stdout.split() == ["pole-placement", "pole-placement-commissioned"], (r.stdout, r.stderr)
+    env.update(COMP_WORDS="pneutune sim", COMP_CWORD="1")
+    r = subprocess.run([str(exe)], env=env, capture_output=True, text=True, timeout=60)
+    assert r.stdout.split() == ["simulate"], r.stdout
+    r = _cli("--show-completion", "bash")
+    assert r.returncode == 0 and "_PNEUTUNE_COMPLETE" in r.stdout, (r.stdout, r.stderr)

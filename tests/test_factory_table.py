@@ -17,7 +17,8 @@ from pneutune.rig import AIRPEL, LIP_SEAL, preset
 
 
 def test_every_cli_name_is_a_table_name():
-    assert {k.value for k in ControllerKind} <= set(factory.CONTROLLERS)
+    """`simulate` and `run` take every controller of the table (issue 26), by the same names."""
+    assert {k.value for k in ControllerKind} == set(factory.CONTROLLERS)
 
 
 def test_every_alias_names_a_table_entry():
@@ -44,12 +45,35 @@ def test_canonical_names_and_the_run_restriction():
     assert factory.canonical_controller(" PP ") == "pole-placement"
     assert factory.canonical_controller("Self_Tuning") == "self-tuning"
     assert factory.canonical_controller("pid") == "pid"  # the whole table by default
-    with pytest.raises(
-        ValueError, match=r"--controller 'pid': choose p, pole-placement, self-tuning, self-tuning-paper "
-    ):
-        factory.canonical_controller("pid", CONTROLLERS)
+    assert factory.canonical_controller("pid", CONTROLLERS) == "pid"  # and `run` takes it too (issue 26)
+    with pytest.raises(ValueError, match=r"--controller 'pid': not available here; choose p, pole-placement$"):
+        factory.canonical_controller("pid", ("p", "pole-placement"))
     with pytest.raises(ValueError, match=r"aliases: proportional = p, .*paper = self-tuning-paper\)$"):
         factory.canonical_controller("nope", CONTROLLERS)
+
+
+@pytest.mark.parametrize(
+    "typed,hint",
+    [
+        ("selftuning", "(did you mean 'self-tuning'?)"),
+        ("self-tunning-paper", "(did you mean 'self-tuning-paper'?)"),
+        ("PID2", "(did you mean 'pid'?)"),
+        ("propotional", "(did you mean 'proportional' = 'p'?)"),
+    ],
+)
+def test_an_unknown_name_says_what_was_meant(typed, hint):
+    """A typo is answered with the closest name of the table (difflib), or the alias it resembles."""
+    with pytest.raises(ValueError) as err:
+        factory.canonical_controller(typed)
+    msg = str(err.value)
+    assert msg.startswith(f"--controller {typed!r}: unknown controller {hint}; choose p, "), msg
+    assert "\n" not in msg
+
+
+def test_no_hint_for_a_name_like_none():
+    with pytest.raises(ValueError) as err:
+        factory.canonical_controller("xyzzy")
+    assert "did you mean" not in str(err.value)
 
 
 @pytest.mark.parametrize("cylinder", ["airpel", "lip-seal"])
@@ -130,5 +154,5 @@ def test_make_controller_reaches_every_table_name():
     for name in ("pid", "pole-placement-commissioned"):
         ctrl, params, vm = make_controller(name, "airpel", seed=1)
         assert vm.limits_kpa[0] <= ctrl.step(params.mid_stroke_mm + 1.0, params.mid_stroke_mm) <= vm.limits_kpa[1]
-    with pytest.raises(ValueError, match="unknown controller 'pi'; choose from p, "):
+    with pytest.raises(ValueError, match=r"unknown controller 'pi' \(did you mean 'pid'\?\); choose from p, "):
         make_controller("pi", "airpel")

@@ -65,6 +65,23 @@ def _one_line_error(capsys, *argv, must=()):
         (["--seed", "-1"], ["--seed"]),
         (["--out", ""], ["--out", "empty"]),
         (["--plot", ""], ["--plot", "empty"]),
+        # issue 26: the plant options, each error blaming the option at fault
+        (["--sample-time", "36.5"], ["--sample-time 36.5 s", "<= 1 s", "36.5 ms is 0.0365 s"]),
+        (["--sample-time", "0"], ["--sample-time", "> 0"]),
+        (["--sample-time", "0.5", "--duration", "0.1"], ["--duration", "one sample", "500 ms"]),
+        (["--mass-kg", "0"], ["--mass-kg 0 kg", "> 0 kg"]),
+        (["--mass-kg", "nan"], ["--mass-kg", "finite"]),
+        (["--mass-kg", "1000"], ["--mass-kg 1000 kg", "<= 100 kg"]),
+        (["--supply-kpa", "-5"], ["--supply-kpa -5 kPa", "> 0 kPa"]),
+        (["--mass-kg", "7", "--supply-kpa", "200"], ["the plant (mass-kg 7, supply-kpa 200)", "cannot be delivered"]),
+        (["--conductance-scale", "0"], ["--conductance-scale 0", "> 0"]),
+        (["--noise-scale", "-1"], ["--noise-scale -1", ">= 0"]),
+        (["--friction-scale", "inf"], ["--friction-scale", "finite"]),
+        (["--delay-samples", "-1"], ["--delay-samples -1", ">= 0"]),
+        (["--delay-samples", "50"], ["--delay-samples 50", "<= 20"]),
+        (["--sample-time", "0.2"], ["--controller self-tuning on the plant (sample-time 0.2)"]),
+        (["--controller", "selftuning"], ["--controller 'selftuning'", "did you mean 'self-tuning'?"]),
+        (["--controller", "pid", "--impl", "c"], ["--impl c", "self-tuning-c"]),
     ],
 )
 def test_simulate_refuses(capsys, tmp_path, argv, must):
@@ -79,7 +96,9 @@ def test_simulate_refuses(capsys, tmp_path, argv, must):
     [
         (["--duration", "0.001"], ["--duration", "one sample"]),
         (["--duration", "inf"], ["--duration", "finite"]),
-        (["--sample-time", "10", "--duration", "1"], ["--duration", "one sample", "10000 ms"]),
+        (["--sample-time", "0.5", "--duration", "0.1"], ["--duration", "one sample", "500 ms"]),
+        (["--sample-time", "36.5"], ["--sample-time 36.5 s", "<= 1 s", "36.5 ms is 0.0365 s"]),
+        (["--controller", "selftuning"], ["--controller 'selftuning'", "did you mean 'self-tuning'?"]),
         (["--sample-time", "0"], ["--sample-time", "> 0"]),
         (["--sample-time", "nan"], ["--sample-time"]),
         (["--reference", "step:100"], ["--reference", "stroke"]),
@@ -97,6 +116,23 @@ def test_simulate_refuses(capsys, tmp_path, argv, must):
 def test_run_refuses(capsys, tmp_path, argv, must):
     _one_line_error(capsys, "run", "--fast", "--quiet", "--log", str(tmp_path / "r.csv"), *argv, must=must)
     assert not (tmp_path / "r.csv").exists()
+
+
+@pytest.mark.parametrize(
+    "toml,must",
+    [
+        ("[rig]\nsuply_kpa = 600.0\n", ["[rig] suply_kpa = 600.0: unknown key (did you mean 'supply_kpa'?)"]),
+        ("[rig]\nstroke_mm = -3.0\n", ["[rig] stroke_mm = -3.0", "> 0"]),
+        ("[loop]\nsample_time_s = 36.5\n", ["[loop] sample_time_s = 36.5 s", "<= 1 s"]),
+        ("[rig]\nsupply_kpa = 150.0\n", ["the plant (supply_kpa 150 from", "cannot be delivered"]),
+    ],
+)
+def test_simulate_config_refuses(capsys, tmp_path, toml, must):
+    """`simulate --config rig.toml`: a bad key or value is blamed on the file and the key (issue 26)."""
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(toml)
+    _one_line_error(capsys, "simulate", "--config", str(cfg), "--out", str(tmp_path / "o.csv"), must=[str(cfg), *must])
+    assert not (tmp_path / "o.csv").exists()
 
 
 def test_run_on_hardware_checks_the_span_without_a_start(capsys, tmp_path):

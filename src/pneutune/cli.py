@@ -21,7 +21,7 @@ app = typer.Typer(
     name="pneutune",
     help="Self-tuning control of pneumatic servo actuators.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion for bash, zsh, fish, PowerShell
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )

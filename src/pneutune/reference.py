@@ -4,7 +4,9 @@ motion profiles ``move:10@100,2000`` (``,J`` for jerk), ``moves:+10,-10@100,2000
 A reference is a function of time (s) returning a position (mm) relative to the run's
 starting position, so the same spec works on either cylinder.  Every reference is defined at
 every time, ahead of its end too (a move holds its target, a trajectory its last point), so a
-controller that previews the reference calls it at t + k Ts.
+controller that previews the reference calls it at t + k Ts.  `check_reference` refuses what no rig can
+do; `reference_warnings` warns of what a user likely did not mean (a move under the sensor's resolution,
+metres typed for mm).
 """
 
 from __future__ import annotations
@@ -148,6 +150,37 @@ def check_reference(
             f"+-{min(-a_lo, a_hi):g} mm"
         )
     return ref
+
+
+#: A reference whose largest offset is below this many sensor counts (or noise standard deviations) is
+#: warned about: the controller cannot tell such a move from the sensor's own steps and noise.
+RESOLVABLE_COUNTS = 3.0
+
+
+def reference_warnings(
+    ref: AnyReference,
+    *,
+    resolution_mm: float,
+    noise_mm: float = 0.0,
+    stroke_mm: float | None = None,
+    name: str = "--reference",
+) -> list[str]:
+    """Why `ref` may not be what the user meant (a warning each, one line; [] when none): a move smaller than
+    `RESOLVABLE_COUNTS` x the position sensor's resolution `resolution_mm` or noise std `noise_mm`, and, when
+    its numbers in metres would be a move of the `stroke_mm` stroke, that it looks typed in metres
+    (``step:0.005`` for ``step:5``)."""
+    lo, hi = reference_span_mm(ref)
+    reach = max(abs(lo), abs(hi))
+    floor = RESOLVABLE_COUNTS * max(resolution_mm, noise_mm)
+    if not 0.0 < reach < floor:
+        return []
+    sensor = f"the position sensor's resolution {resolution_mm:.2g} mm" + (
+        f" and noise {noise_mm:.2g} mm" if noise_mm > 0 else ""
+    )
+    msg = f"{name} {ref.spec()} moves at most {reach:.3g} mm: under {RESOLVABLE_COUNTS:g} x {sensor}"
+    if stroke_mm is not None and 1e3 * (hi - lo) < stroke_mm:
+        msg += f"; typed in metres? {reach:g} m is {reach * 1e3:g} mm (the units are mm)"
+    return [msg]
 
 
 # --- motion profiles (issue 21): point-to-point moves, sequences of them, trajectories from a CSV ------------

@@ -74,6 +74,22 @@ def whole(name: str, value, *, ge: int | None = None, le: int | None = None) -> 
     return v
 
 
+#: Longest sample time accepted (s): the regulators answer in ~20 ms and the load crosses its stroke in well
+#: under a second (the paper samples at 36.5 ms), so a period of seconds controls nothing; a value above it is
+#: most likely milliseconds typed for seconds (``--sample-time 36.5``).
+MAX_SAMPLE_TIME_S = 1.0
+
+
+def sample_time(name: str, value) -> float:
+    """`value` as a sample time in seconds: finite, > 0 and at most `MAX_SAMPLE_TIME_S`; a value that reads as
+    milliseconds is answered with the seconds it likely means (``36.5 -> 0.0365 s``)."""
+    v = number(name, value, gt=0.0, unit="s")
+    if v > MAX_SAMPLE_TIME_S:
+        hint = f" (in seconds: {v:g} ms is {v / 1e3:g} s)" if v <= 1e3 else ""
+        raise ConfigError(f"{name} {v:g} s: must be <= {MAX_SAMPLE_TIME_S:g} s{hint}")
+    return v
+
+
 def sample_count(name: str, duration_s, sample_time_s: float, *, columns: int | None = None) -> int:
     """Samples in a run of `duration_s` at `sample_time_s`: at least one, and (with `columns`, the
     float64 columns held per sample) few enough to fit in `MAX_TRACE_BYTES`."""

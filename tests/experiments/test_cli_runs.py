@@ -173,3 +173,85 @@ def test_identify_phase_on_a_log_without_phases(tmp_path):
     assert _cli("simulate", "--controller", "p", "--duration", "3", "--out", str(csv)).returncode == 0
     r = _cli("identify", str(csv), "--phase", "balance")
     assert r.returncode == 2 and "has no phases" in r.stderr
+
+
+# --- issue 26: identify --json, the held-out fit %, the transfer function, --plot ----------------------------------
+
+
+@pytest.fixture(scope="module")
+def square_log(tmp_path_factory):
+    from pneutune import cli
+
+    csv = tmp_path_factory.mktemp("ident") / "run.csv"
+    argv = ["simulate", "--controller", "p", "--reference", "square:5@0.25", "--duration", "16", "--out", str(csv)]
+    assert cli.main(argv) == 0
+    return csv
+
+
+def test_identify_json_holds_the_model_the_fit_and_the_transfer_function(square_log, capsys, tmp_path):
+    """`identify --json`: one JSON object, the same model as the text, the held-out fit % as `holdout_fit`
+    computes it on the same samples, the TransferFunction's coefficients; the plot is drawn too."""
+    import json
+
+    import numpy as np
+
+    from pneutune import cli
+    from pneutune.ident import fit_integrating_model, holdout_fit
+
+    capsys.readouterr()
+    png = tmp_path / "resid.png"
+    assert cli.main(["identify", str(square_log), "--json", "--plot", str(png)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    log = np.genfromtxt(square_log, delimiter=",", names=True)
+    y, u = log["position_mm"], log["u_prime_kpa"]
+    m = fit_integrating_model(y, u, sample_time=data["sample_time_s"])
+    assert data["model"]["a1"] == m.a1 and data["model"]["b2"] == m.b2 and data["samples"] == len(y)
+    h = holdout_fit(y, u)
+    assert data["fit_pct_holdout"] == h.fit_pct and data["holdout_samples"] == h.n_holdout == round(0.3 * len(y))
+    assert 50.0 < data["fit_pct_holdout"] < 100.0
+    tf = data["transfer_function"]
+    assert tf["num"] == [m.b2] and tf["den"] == [1.0, m.a1 - 1.0, -m.a1] and tf["output"] == "position_mm"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    # the text form says the same
+    assert cli.main(["identify", str(square_log), "--holdout", "0.5"]) == 0
+    out = capsys.readouterr().out
+    h5 = holdout_fit(y, u, holdout=0.5)
+    assert f"fit          {h5.fit_pct:.1f} % on held-out data" in out, out
+    assert "python-control TransferFunction from u' (kPa) to y (mm)" in out and "z^2 - 1." in out
+
+
+def test_identify_without_python_control_says_how_to_get_it(square_log, capsys, monkeypatch):
+    import builtins
+
+    from pneutune import cli
+
+    real = builtins.__import__
+
+    def no_control(name, *args, **kwargs):
+        if name == "control" or name.startswith("control."):
+            raise ImportError("No module named 'control'")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_control)
+    capsys.readouterr()
+    assert cli.main(["identify", str(square_log)]) == 0
+    out = capsys.readouterr().out
+    assert "transfer fn  install the control extra (pip install 'pneutune[control]')" in out
+    assert cli.main(["identify", str(square_log), "--json"]) == 0
+    import json
+
+    data = json.loads(capsys.readouterr().out)
+    assert data["transfer_function"] is None and "pneutune[control]" in data["transfer_function_note"]
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--holdout", "0.99"], "--holdout 0.99: must be <= 0.9"),
+        (["--plot", "/no/such/dir/r.png"], "--plot /no/such/dir/r.png"),
+        (["--plot", ""], "--plot"),
+    ],
+)
+def test_identify_option_errors(square_log, args, needle):
+    r = _cli("identify", str(square_log), *args)
+    assert r.returncode == 2 and needle in r.stderr and r.stderr.count("\n") == 1, r.stderr

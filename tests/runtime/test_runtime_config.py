@@ -51,7 +51,11 @@ def test_user_file_merges_over_the_default(tmp_path):
         ("[sensors.temperature]\nain = 4\n", "[sensors.temperature]", "unknown sensor"),
         ("[supervisor]\noverrun_policy = 'panic'\n", "[supervisor] overrun_policy", "'panic'"),
         ("[supervisor]\nstuck_samples = 1\n", "[supervisor] stuck_samples", "1"),
-        ("[supervisor]\nwatchdog_timeout = 0.1\n", "[supervisor] watchdog_timeout", "unknown key"),
+        (
+            "[supervisor]\nwatchdog_timeout = 0.1\n",
+            "[supervisor] watchdog_timeout",
+            "did you mean 'watchdog_timeout_s'?",
+        ),
         ("[regulators]\nu2_dac = 0\n", "[regulators] u2_dac", "0"),
         ("[regulators]\nv_max = 9.0\n", "[regulators] v_min..v_max", "9.0"),
         ("[daq]\ndac_registers = [2, 1002]\n", "[daq] dac_registers", "[2, 1002]"),

@@ -170,7 +170,10 @@ def test_bad_options_are_value_errors(tmp_path):
         ({"backend": "modbus://:99999"}, "--backend"),
         ({"reference": "ramp:3"}, "reference"),
         ({"duration_s": -1.0}, "--duration"),
-        ({"controller": "pid"}, "--controller"),
+        (
+            {"controller": "selftuning"},
+            r"--controller 'selftuning': unknown controller \(did you mean 'self-tuning'\?\)",
+        ),
         ({"faults": ["melt:p1@1"]}, "--fault"),
         ({"faults": ["nan:p3@1"]}, "--fault"),
     ):

@@ -26,7 +26,7 @@ def test_every_entry_builds_and_steps(name):
 
 
 def test_unknown_name_lists_the_choices():
-    with pytest.raises(ValueError, match="unknown controller 'pi'; choose from p, "):
+    with pytest.raises(ValueError, match=r"unknown controller 'pi' \(did you mean 'pid'\?\); choose from p, "):
         factory.build_controller("pi", AIRPEL, ValveMap.for_rig(AIRPEL))
 
 

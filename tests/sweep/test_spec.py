@@ -52,7 +52,7 @@ def test_defaults_and_normal_forms():
         ),
         ("[plant.mass_kg]\ndist = 'loguniform'\nlow = 0\nhigh = 3", "[plant.mass_kg] low = 0.0: expected a number > 0"),
         ("[plant.mass_kg]\ndist = 'uniform'\nhigh = 3", "[plant.mass_kg] dist = 'uniform': missing key low"),
-        ("[plant]\nmass = 3", "[plant] mass: unknown parameter"),
+        ("[plant]\nmass = 3", "[plant] mass: unknown parameter (did you mean 'mass_kg'?)"),
         ("[plant]\nsubsteps = { dist = 'uniform', low = 10, high = 20 }", "[plant.substeps] dist = 'uniform'"),
         ("[plant]\ncylinder = 'steel'", "[plant.cylinder] value = 'steel': expected a cylinder preset"),
         ("[plant]\ndelay_samples = -1", "[plant.delay_samples] value = -1: expected a whole number >= 0"),
@@ -72,7 +72,7 @@ def test_defaults_and_normal_forms():
         ),
         ("[sweep]\nruns = 0", "[sweep] runs = 0: expected a whole number >= 1"),
         ("[sweep]\nsettle_s = 40", "[sweep] settle_s = 40.0: must be shorter than duration_s = 30"),
-        ("[sweep]\nrunz = 3", "[sweep] runz: unknown key"),
+        ("[sweep]\nrunz = 3", "[sweep] runz: unknown key (did you mean 'runs'?)"),
         (
             "[sweep]\nmap = ['mass_kg', 'nope']\n[plant]\nmass_kg = 3",
             "[sweep] map = ['mass_kg', 'nope']: 'nope' is not a parameter of [plant]",
@@ -104,7 +104,10 @@ def test_errors_name_the_key_and_the_value(edit, message):
 def test_controller_entries_are_checked():
     with pytest.raises(ConfigError, match=r"\[\[controllers\]\]: missing"):
         parse_spec("[sweep]\nruns = 2\n")
-    with pytest.raises(ConfigError, match=r"\[controllers #1\] name = 'pi': unknown controller; choose from p, "):
+    with pytest.raises(
+        ConfigError,
+        match=r"\[controllers #1\] name = 'pi': unknown controller \(did you mean 'pid'\?\); choose from p, ",
+    ):
         parse_spec("[[controllers]]\nname = 'pi'\n")
     with pytest.raises(ConfigError, match=r"\[controllers #2\] label = 'p': used twice"):
         parse_spec("[[controllers]]\nname = 'p'\n[[controllers]]\nname = 'p'\n")

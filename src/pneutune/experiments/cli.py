@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import typer
 
+from pneutune.ident import HOLDOUT_FRACTION
 from pneutune.metrics import MOVE_BAND_MM, MOVE_MONITORING_S
 from pneutune.names import ControllerKind, Cylinder
 from pneutune.reference import REFERENCE_HELP
@@ -120,8 +121,28 @@ def reproduce(
         raise SystemExit(1)
 
 
+#: The --controller help of `simulate`: every name of the factory table (`pneutune.factory.CONTROLLERS`).
+CONTROLLER_HELP = (
+    "p | pole-placement | self-tuning | self-tuning-paper | pid | pole-placement-commissioned | self-tuning-c | "
+    "self-tuning-paper-c (aliases: proportional, pp, str, paper); the table in docs/control.md."
+)
+
+
+def complete_controller(incomplete: str) -> list[str]:
+    """Shell completion of --controller: the names of the factory table starting with `incomplete`."""
+    from pneutune.names import ControllerKind
+
+    return [k.value for k in ControllerKind if k.value.startswith(incomplete)]
+
+
 def simulate(
-    controller: ControllerKind = typer.Option(ControllerKind.self_tuning, "--controller", help="Which controller."),
+    controller: str = typer.Option(
+        ControllerKind.self_tuning.value,
+        "--controller",
+        metavar="NAME",
+        help=CONTROLLER_HELP,
+        autocompletion=complete_controller,
+    ),
     cylinder: Cylinder = typer.Option(Cylinder.airpel, "--cylinder", help="Which cylinder preset."),
     reference: str = typer.Option("step:10", "--reference", metavar="SPEC", help=REFERENCE_HELP),
     duration: float = typer.Option(20.0, "--duration", help="Simulated time (s): at least one sample."),
@@ -141,37 +162,125 @@ def simulate(
     monitoring: float = typer.Option(
         MOVE_MONITORING_S, "--monitoring", metavar="S", help="Move complete: time the load stays in the band (s)."
     ),
+    mass_kg: float | None = typer.Option(
+        None, "--mass-kg", metavar="KG", help="The plant: load mass M (kg); default the preset's 4.5 kg (Table I)."
+    ),
+    supply_kpa: float | None = typer.Option(
+        None,
+        "--supply-kpa",
+        metavar="KPA",
+        help="The plant: supply pressure (kPa gauge); default the rig TOML's [rig] supply_kpa, else the preset's 700.",
+    ),
+    sample_time: float | None = typer.Option(
+        None,
+        "--sample-time",
+        metavar="S",
+        help="The plant: sample time (s, <= 1); default the rig TOML's [loop] sample_time_s, else the preset's "
+        "0.0365 (as a sweep's sample_time: the twin's RK4 sub-steps per sample are the preset's).",
+    ),
+    conductance_scale: float | None = typer.Option(
+        None,
+        "--conductance-scale",
+        metavar="X",
+        help="The plant: factor on the regulators' sonic conductance C (ISO 6358; the envelope spans 0.5-2).",
+    ),
+    noise_scale: float | None = typer.Option(
+        None,
+        "--noise-scale",
+        metavar="X",
+        help="The plant: factor on every sensor's noise (LVDT, pressures, force; 0 = none, the ADC's "
+        "quantization stays).",
+    ),
+    friction_scale: float | None = typer.Option(
+        None,
+        "--friction-scale",
+        metavar="X",
+        help="The plant: factor on the Coulomb and breakaway friction (as a sweep's friction_scale).",
+    ),
+    delay_samples: int = typer.Option(
+        0, "--delay-samples", metavar="N", help="The plant: transport delay of the actuation (whole samples, >= 0)."
+    ),
+    config: Path | None = typer.Option(
+        None,
+        "--config",
+        metavar="TOML",
+        help="A rig TOML (docs/runtime.md): its [rig] stroke_mm, supply_kpa, balance_kpa and [loop] sample_time_s "
+        "set the twin and the valve map; the plant options above override it.",
+    ),
 ) -> None:
     """Simulate one closed-loop run against the physics twin and log it to CSV.
 
-    Pole placement uses the model identified on the same twin under P control (as the
-    paper did); P control and the fixed design are told the preset's static balance.
-    When the reference has moves or steps, prints their "move complete" figures
-    (`pneutune.metrics.move_metrics`: error during the moves, overshoot, settling into --band
-    held for --monitoring).
+    Pole placement, PID and pole-placement-commissioned use the model identified on the same
+    twin under P control (as the paper did); P control is told the plant's static balance (or
+    the rig TOML's [rig] balance_kpa).  The plant options (--mass-kg, --supply-kpa,
+    --sample-time, --conductance-scale, --noise-scale, --friction-scale, --delay-samples) are
+    those of a sweep spec's [plant].  When the reference has moves or steps, prints their
+    "move complete" figures (`pneutune.metrics.move_metrics`: error during the moves,
+    overshoot, settling into --band held for --monitoring).
     """
     from pneutune.experiments.runs import make_controller, simulate_run
-    from pneutune.reference import check_reference, parse_reference
-    from pneutune.rig import preset
+    from pneutune.factory import canonical_controller
+    from pneutune.reference import check_reference, parse_reference, reference_warnings
     from pneutune.runtime.log import part_path, unique_path
     from pneutune.simulation import TRACE_COLUMNS
     from pneutune.validate import nonempty_path, number, sample_count
 
+    kind = canonical_controller(controller)
     out_path = unique_path("sim") if out is None else Path(nonempty_path("--out", out))
     plot_path = Path(nonempty_path("--plot", plot)) if plot is not None else None
     ref = parse_reference(reference)
     number("--band", band, ge=0.0, unit="mm")
     number("--monitoring", monitoring, ge=0.0, unit="s")
-    p0 = preset(cylinder.value)
-    sample_count("--duration", duration, p0.sample_time, columns=len(TRACE_COLUMNS))
-    check_reference(ref, stroke_mm=p0.stroke_mm, sample_time_s=p0.sample_time, start_mm=p0.mid_stroke_mm)
-    if impl is Impl.c and controller not in (ControllerKind.self_tuning, ControllerKind.self_tuning_paper):
-        raise ValueError("--impl c is available for --controller self-tuning and self-tuning-paper only")
+    params, balance_kpa, plant_note = plant_from_options(
+        cylinder.value,
+        mass_kg=mass_kg,
+        supply_kpa=supply_kpa,
+        sample_time_s=sample_time,
+        conductance_scale=conductance_scale,
+        noise_scale=noise_scale,
+        friction_scale=friction_scale,
+        config=config,
+    )
+    from pneutune.validate import whole
+
+    whole("--delay-samples", delay_samples, ge=0, le=MAX_DELAY_SAMPLES)
+    sample_count("--duration", duration, params.sample_time, columns=len(TRACE_COLUMNS))
+    check_reference(ref, stroke_mm=params.stroke_mm, sample_time_s=params.sample_time, start_mm=params.mid_stroke_mm)
+    for warning in reference_warnings(
+        ref, resolution_mm=params.position_resolution_mm, noise_mm=params.position_noise_mm, stroke_mm=params.stroke_mm
+    ):
+        typer.echo(f"pneutune: warning: {warning}", err=True)
+    if impl is Impl.c and kind not in ("self-tuning", "self-tuning-paper"):
+        raise ValueError(
+            "--impl c is available for --controller self-tuning and self-tuning-paper only "
+            "(or name the C port: --controller self-tuning-c)"
+        )
     for flag, path in (("--out", out_path), ("--plot", plot_path)):
         if path is not None and not path.parent.exists():
             raise OSError(f"cannot write {flag} {path}: directory {path.parent} does not exist")
-    ctrl, params, vm = make_controller(controller.value, cylinder.value, impl=impl.value, seed=seed)
-    trace = simulate_run(params, ctrl, vm, ref, duration, seed=seed)
+    changed = plant_note is not None
+    if changed:  # a load the supply cannot hold: say which options made the plant
+        from pneutune.control import ValveMap
+
+        try:
+            ValveMap.for_rig(params, balance_kpa=balance_kpa, choked=False)
+        except ValueError as exc:
+            raise ValueError(f"the plant ({plant_note}): {exc}") from None
+    try:
+        ctrl, params, vm = make_controller(
+            kind,
+            cylinder.value,
+            impl=impl.value,
+            seed=seed,
+            params=params if changed else None,
+            balance_kpa=balance_kpa,
+        )
+    except ValueError as exc:
+        if not changed:
+            raise
+        # a controller that cannot start on this plant (e.g. the self-tuner's defaults at a 0.2 s sample time)
+        raise ValueError(f"--controller {kind} on the plant ({plant_note}): {exc}") from None
+    trace = simulate_run(params, ctrl, vm, ref, duration, seed=seed, delay_samples=delay_samples)
     part = part_path(out_path)  # the whole trace, then renamed: an older file is never left truncated
     try:
         trace.to_csv(part)
@@ -183,7 +292,7 @@ def simulate(
     e = trace["reference_mm"] - trace["position_mm"]
     typer.echo(
         f"wrote {out_path}: {len(trace)} samples at {params.sample_time * 1e3:.1f} ms, "
-        f"RMS error {np.sqrt(np.mean(e**2)):.3f} mm"
+        f"RMS error {np.sqrt(np.mean(e**2)):.3f} mm" + (f" ({plant_note})" if plant_note else "")
     )
     line = move_summary(trace, band_mm=band, monitoring_s=monitoring)
     if line:
@@ -191,8 +300,112 @@ def simulate(
     if plot_path is not None:
         from pneutune.experiments.runs import plot_run
 
-        plot_run(trace, plot_path, f"{controller.value}, {cylinder.value}, {ref.spec()}")
+        plot_run(
+            trace, plot_path, f"{kind}, {cylinder.value}, {ref.spec()}" + (f"; {plant_note}" if plant_note else "")
+        )
         typer.echo(f"wrote {plot_path}")
+
+
+#: Longest transport delay `simulate --delay-samples` takes (samples): the envelope studies 0-1; 20 samples
+#: (0.73 s at 36.5 ms) is far past what any of the controllers holds, and bounds the delay line's memory.
+MAX_DELAY_SAMPLES = 20
+#: Upper bounds of the plant options (a typo, not a plant): the rig-server's for mass and supply, and a factor
+#: of 100 for the scales (the envelope spans 0.5-3).
+_PLANT_BOUNDS = {"--mass-kg": 100.0, "--supply-kpa": 1000.0}
+_MAX_SCALE = 100.0
+
+
+def plant_from_options(
+    cylinder: str,
+    *,
+    mass_kg: float | None = None,
+    supply_kpa: float | None = None,
+    sample_time_s: float | None = None,
+    conductance_scale: float | None = None,
+    noise_scale: float | None = None,
+    friction_scale: float | None = None,
+    config: Path | None = None,
+) -> tuple[Any, float | None, str | None]:
+    """(RigParams, balance_kpa or None, a note of what differs from the preset or None) of `simulate`'s plant
+    options over the preset `cylinder` and a rig TOML's [rig] / [loop] values; an error names the option."""
+    import dataclasses
+
+    from pneutune.rig import preset
+    from pneutune.validate import number, sample_time
+
+    params = preset(cylinder)
+    over, balance_kpa = _config_overrides(config)
+    if mass_kg is not None:
+        v = number("--mass-kg", mass_kg, gt=0.0, le=_PLANT_BOUNDS["--mass-kg"], unit="kg")
+        over.append(("--mass-kg", v, {"mass_kg": v}))
+    if supply_kpa is not None:
+        v = number("--supply-kpa", supply_kpa, gt=0.0, le=_PLANT_BOUNDS["--supply-kpa"], unit="kPa")
+        over.append(("--supply-kpa", v, {"supply_kpa": v}))
+    if sample_time_s is not None:
+        v = sample_time("--sample-time", sample_time_s)
+        over.append(("--sample-time", v, {"sample_time": v}))
+    over.extend(_scale_overrides(params, conductance_scale, noise_scale, friction_scale))
+    notes = []
+    for src, v, fields_ in over:
+        try:
+            params = dataclasses.replace(params, **fields_)
+        except ValueError as exc:  # RigParams' own check, blamed on the option (or the TOML key) that set it
+            raise ValueError(f"{src} {v:g}: {exc}" if src.startswith("--") else f"{src} = {v:g}: {exc}") from None
+        if not src.startswith("--"):
+            notes.append(f"{src.rsplit(' ', 1)[-1]} {v:g} from {config}")
+        elif not src.endswith("-scale"):
+            notes.append(f"{src[2:]} {v:g}")
+    if balance_kpa is not None:
+        notes.append(f"balance {balance_kpa:g} kPa from {config}")
+    factors = (("conductance", conductance_scale), ("noise", noise_scale), ("friction", friction_scale))
+    notes.extend(f"{what} x{x:g}" for what, x in factors if x is not None)
+    return params, balance_kpa, ", ".join(notes) or None
+
+
+#: One change of the preset: (where from: an option or a TOML key, its value, the RigParams fields it sets).
+_Override = tuple[str, float, dict[str, Any]]
+
+
+def _config_overrides(config: Path | None) -> tuple[list[_Override], float | None]:
+    """(the changes, balance_kpa) of a rig TOML's [rig] and [loop] values."""
+    if config is None:
+        return [], None
+    from pneutune.runtime.config import load_rig_config
+
+    cfg = load_rig_config(config)
+    over: list[_Override] = [
+        (f"{config}: [rig] {fname}", v, {fname: v})
+        for fname, v in (("stroke_mm", cfg.rig.stroke_mm), ("supply_kpa", cfg.rig.supply_kpa))
+        if v is not None
+    ]
+    if cfg.loop.sample_time_s is not None:
+        from pneutune.validate import sample_time
+
+        ts = sample_time(f"{config}: [loop] sample_time_s =", cfg.loop.sample_time_s)
+        over.append((f"{config}: [loop] sample_time_s", ts, {"sample_time": ts}))
+    return over, cfg.rig.balance_kpa
+
+
+def _scale_overrides(params, conductance: float | None, noise: float | None, friction: float | None) -> list[_Override]:
+    """The changes of the factor options, each on the preset's values of its fields (set together: friction's
+    breakaway stays >= its Coulomb level)."""
+    from pneutune.rig.params import FRICTION_FIELDS
+    from pneutune.validate import number
+
+    out: list[_Override] = []
+    for flag, v, fields_ in (
+        ("--conductance-scale", conductance, ("sonic_conductance_dm3_s_bar",)),
+        ("--noise-scale", noise, ("position_noise_mm", "pressure_noise_kpa", "force_noise_n")),
+        ("--friction-scale", friction, FRICTION_FIELDS),
+    ):
+        if v is None:
+            continue
+        if flag == "--conductance-scale":  # no conductance is no plant; no noise or no friction is one
+            x = number(flag, v, gt=0.0, le=_MAX_SCALE)
+        else:
+            x = number(flag, v, ge=0.0, le=_MAX_SCALE)
+        out.append((flag, x, {f: x * getattr(params, f) for f in fields_}))
+    return out
 
 
 def move_summary(trace, *, band_mm: float, monitoring_s: float) -> str:
@@ -229,17 +442,42 @@ def identify(
         help="A commissioning log: fit this phase only (names in its sidecar; 'all' = the whole log). "
         "Default (without --start/--end): its last identification phase, the one the session's model was fitted on.",
     ),
+    holdout: float = typer.Option(
+        HOLDOUT_FRACTION,
+        "--holdout",
+        metavar="FRACTION",
+        help="Share of the samples (the last ones) held out to validate on: the fit % is the model fitted to the "
+        "rest predicting their velocity (between 0.05 and 0.9).",
+    ),
+    plot: str | None = typer.Option(
+        None,
+        "--plot",
+        metavar="PNG",
+        help="Draw the measured and predicted velocity and the residuals (fitted and held-out samples) into this PNG.",
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", help="Print the model, the fit % and the transfer function as one JSON object on stdout."
+    ),
 ) -> None:
-    """Fit the paper's integrating model, eq. (11), to a logged run and print it; warn when the fit is poor."""
-    from pneutune.ident import fit_integrating_model
+    """Fit the paper's integrating model, eq. (11), to a logged run and print it; warn when the fit is poor.
+
+    Also prints the fit % on held-out data (the model fitted to the first part of the samples
+    predicting the velocity of the last --holdout, which it never saw) and, with the `control`
+    extra installed, the model as a python-control TransferFunction from u' (kPa) to y (mm).
+    """
+    from pneutune.ident import fit_integrating_model, holdout_fit
     from pneutune.runtime.log import read_log_lines
-    from pneutune.validate import number
+    from pneutune.validate import nonempty_path, number
 
     for flag, v in (("--start", start), ("--end", end)):
         if v is not None:
             number(flag, v, unit="s")
     if start is not None and end is not None and not end > start:
         raise ValueError(f"--end {end:g} s: must be after --start {start:g} s")
+    number("--holdout", holdout, ge=0.05, le=0.9)
+    plot_path = Path(nonempty_path("--plot", plot)) if plot is not None else None
+    if plot_path is not None and not plot_path.parent.exists():
+        raise OSError(f"cannot write --plot {plot_path}: directory {plot_path.parent} does not exist")
     cols, lines = read_log_lines(log, numeric=("position_mm", "u_prime_kpa"), numeric_if_present=("time_s",))
     y_all, u_all = cols["position_mm"], cols["u_prime_kpa"]
     t = cols.get("time_s")
@@ -256,18 +494,45 @@ def identify(
     except ValueError as exc:
         where = f"lines {lines[run.start]}-{lines[run.stop - 1]}" if run.stop > run.start else "no usable rows"
         raise ValueError(f"{log}: {where}{f' of {what}' if what else ''}: {exc}") from None
+    try:
+        held = holdout_fit(y, u, holdout=holdout, sample_time=ts)
+        held_note = ""
+    except ValueError as exc:  # too short to hold a part out, or its first part does not excite the model
+        held, held_note = None, str(exc)
     n_all = int(sel.sum())
+    warnings = _fit_warnings(log, m, y, u, ts)
+    tf, tf_note = _transfer_function(m)
+    stretch = (
+        f" (longest unbroken stretch of {n_all}, lines {lines[run.start]}-{lines[run.stop - 1]})"
+        if len(y) < n_all
+        else ""
+    )
+    if as_json:
+        typer.echo(_identify_json(log, m, y, ts, what, stretch, held, held_note, tf, tf_note, warnings))
+    else:
+        _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note)
+    for warning in warnings:
+        typer.echo(f"warning: {warning}", err=True)
+    if plot_path is not None:
+        t_run = t[run] if t is not None else np.arange(len(y)) * (ts or 1.0)
+        _plot_residuals(plot_path, log, m, y, u, t_run, held, ts)
+        if not as_json:
+            typer.echo(f"wrote {plot_path}")
+
+
+def _transfer_function(m) -> tuple[Any, str]:
+    """(the python-control TransferFunction of `m`, "") or (None, why not: the extra is not installed)."""
+    try:
+        return m.to_control(), ""
+    except ImportError:
+        return None, "install the control extra (pip install 'pneutune[control]') for a python-control TransferFunction"
+
+
+def _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note) -> None:
+    """`identify`'s printout: the selection, the parameters, the polynomials, the fit % and the transfer function."""
     if what:
         typer.echo(f"selection    {what}")
-    typer.echo(
-        f"samples      {len(y)}"
-        + (f" at {ts * 1e3:.2f} ms" if ts else "")
-        + (
-            f" (longest unbroken stretch of {n_all}, lines {lines[run.start]}-{lines[run.stop - 1]})"
-            if len(y) < n_all
-            else ""
-        )
-    )
+    typer.echo(f"samples      {len(y)}" + (f" at {ts * 1e3:.2f} ms" if ts else "") + stretch)
     typer.echo(f"a1           {m.a1:.4f}")
     typer.echo(f"b2           {m.b2:.5f} mm/kPa/sample²")
     typer.echo(f"balance      {m.balance_kpa:.2f} kPa")
@@ -279,8 +544,96 @@ def identify(
         + (f", Ts = {ts * 1e3:.2f} ms" if ts else "")
         + " (eq. 11)"
     )
-    for warning in _fit_warnings(log, m, y, u, ts):
-        typer.echo(f"warning: {warning}", err=True)
+    if held is not None:
+        typer.echo(
+            f"fit          {held.fit_pct:.1f} % on held-out data: the model fitted to the first {held.n_fit} samples "
+            f"predicts the velocity of the last {held.n_holdout} one step ahead ({held.fit_pct_train:.1f} % on "
+            "those it was fitted on; 100 % = exact, 0 % = no better than their mean)"
+        )
+    else:
+        typer.echo(f"fit          no held-out fit: {held_note}")
+    if tf is not None:
+        body = str(tf).split("\n\n", 1)[-1]  # the fraction, without python-control's header of signal names
+        where = f", Ts {ts * 1e3:.2f} ms" if ts else ""
+        typer.echo(f"transfer fn  python-control TransferFunction from u' (kPa) to y (mm), balance removed{where}:")
+        typer.echo(body.rstrip("\n"))
+    else:
+        typer.echo(f"transfer fn  {tf_note}")
+
+
+def _identify_json(log, m, y, ts, what, stretch, held, held_note, tf, tf_note, warnings) -> str:
+    """`identify --json`: one object (strict JSON: NaN as null) with the model, the fit and the transfer function."""
+    import json
+
+    from pneutune._json import json_safe
+
+    out: dict[str, Any] = {
+        "log": str(log),
+        "selection": what or None,
+        "samples": len(y),
+        "stretch": stretch.strip(" ()") or None,
+        "sample_time_s": ts,
+        "model": {
+            "a1": m.a1,
+            "b2": m.b2,
+            "d": m.d,
+            "balance_kpa": m.balance_kpa,
+            "residual_std": m.residual_std,
+            "A": [float(c) for c in m.A],
+            "B": [float(c) for c in m.B],
+        },
+        "fit_pct_holdout": None if held is None else held.fit_pct,
+        "fit_pct_train": None if held is None else held.fit_pct_train,
+        "holdout_samples": None if held is None else held.n_holdout,
+        "holdout_note": held_note or None,
+        "transfer_function": None
+        if tf is None
+        else {
+            "num": [float(c) for c in np.ravel(tf.num[0][0])],
+            "den": [float(c) for c in np.ravel(tf.den[0][0])],
+            "dt": ts,
+            "input": "u_prime_kpa",
+            "output": "position_mm",
+        },
+        "transfer_function_note": tf_note or None,
+        "warnings": list(warnings),
+    }
+    return json.dumps(json_safe(out), indent=2, allow_nan=False)
+
+
+def _plot_residuals(path: Path, log: Path, m, y, u, t, held, ts) -> None:
+    """The measured and predicted velocity (one step ahead, eq. 11) and the residuals, fitted and held-out apart."""
+    from pneutune.ident import predict_velocity
+    from pneutune.report.plots import Panel, Series, save_figure
+
+    dy = np.diff(y)[1:]
+    pred = predict_velocity(m, y, u)
+    tt = np.asarray(t, dtype=float)[2:]
+    per = " / sample"
+    split = None if held is None else held.n_fit - 2  # index of the first held-out prediction
+    resid = dy - pred
+    panels = [
+        Panel(
+            [Series(tt, dy, "measured y(k) - y(k-1)"), Series(tt, pred, "predicted (eq. 11, one step)", "--")],
+            f"velocity (mm{per})",
+        )
+    ]
+    dots = {"ms": 3}
+    if held is not None and split is not None:
+        r_held = dy - predict_velocity(held.model, y, u)  # the model that never saw the held-out part
+        panels.append(
+            Panel(
+                [
+                    Series(tt[:split], r_held[:split], f"fitted samples ({held.fit_pct_train:.1f} % fit)", ".", dots),
+                    Series(tt[split:], r_held[split:], f"held-out samples ({held.fit_pct:.1f} % fit)", ".", dots),
+                ],
+                f"residual, held-out fit (mm{per})",
+                hlines=[(0.0, "zero", ":")],
+            )
+        )
+    panels.append(Panel([Series(tt, resid, "residual of the printed model", ".", dots)], f"residual (mm{per})"))
+    title = f"identify {Path(log).name}: a1 {m.a1:.3f}, b2 {m.b2:.4f}, balance {m.balance_kpa:.1f} kPa"
+    save_figure(path, title, panels)
 
 
 #: The share of the velocity's variance a usable eq. (11) fit explains at least: the commissioning's own

@@ -114,7 +114,14 @@ _C_PORTS = {"self-tuning": "self-tuning-c", "self-tuning-paper": "self-tuning-pa
 
 
 def make_controller(
-    kind: str, cylinder: str, *, impl: str = "python", seed: int = 0, **str_kwargs: Any
+    kind: str,
+    cylinder: str,
+    *,
+    impl: str = "python",
+    seed: int = 0,
+    params: RigParams | None = None,
+    balance_kpa: float | None = None,
+    **str_kwargs: Any,
 ) -> tuple[Controller, RigParams, ValveMap]:
     """(controller, params, valve_map) for a controller name of `pneutune.factory.CONTROLLERS`, configured as in
     the paper: the preset `cylinder`, its valve map ``ValveMap.for_rig(params)`` (Peq in the choked range).
@@ -124,9 +131,20 @@ def make_controller(
     the identification run of the controllers that identify a model on the twin (``pole-placement``: the same
     model as `identify_preset(cylinder, seed=seed)`).  `str_kwargs` go to the builder (the self-tuners' settings,
     e.g. ``delay_samples``).
+
+    `params` replaces the preset (another load, supply, sample time...: `pneutune simulate --mass-kg` etc.);
+    its valve map is then the sweep's, ``ValveMap.for_rig(params, choked=False)`` (the choked one wherever it
+    exists, so a heavy load or a low supply still gets a map).  `balance_kpa` (a rig TOML's ``[rig]
+    balance_kpa``) is what the valve map's Peq and P control are given instead of the plant's M g / A1.
     """
-    params = preset(cylinder)
-    vm = ValveMap.for_rig(params)
+    if params is None and balance_kpa is None:
+        params = preset(cylinder)
+        vm = ValveMap.for_rig(params)
+    else:
+        params = preset(cylinder) if params is None else params
+        vm = ValveMap.for_rig(params, balance_kpa=balance_kpa, choked=False)
+        if balance_kpa is not None and kind == "p":
+            str_kwargs.setdefault("balance_kpa", balance_kpa)
     name = _C_PORTS.get(kind, kind) if impl == "c" else kind
     kwargs = dict(str_kwargs)
     entry = CONTROLLERS.get(name)

@@ -33,6 +33,7 @@ from pneutune.control import (
     SelfTuningController,
     ValveMap,
 )
+from pneutune.errors import closest, did_you_mean
 from pneutune.factory.commissioning import (
     IDENT_EXCITATION,
     commission_fixed,
@@ -180,8 +181,17 @@ def canonical_controller(name: str, choices: Iterable[str] | None = None) -> str
             return cand
         if CONTROLLER_ALIASES.get(cand) in names:
             return CONTROLLER_ALIASES[cand]
-    aliases = ", ".join(f"{a} = {c}" for a, c in CONTROLLER_ALIASES.items() if c in names)
-    raise ValueError(f"--controller {name!r}: choose {', '.join(names)} (aliases: {aliases})")
+    for cand in (key, key.replace("_", "-")):
+        full = CONTROLLER_ALIASES.get(cand, cand)
+        if full in CONTROLLERS:  # a controller of the table this command cannot run
+            raise ValueError(f"--controller {name!r}: not available here; choose {', '.join(names)}")
+    aliases = {a: c for a, c in CONTROLLER_ALIASES.items() if c in names}
+    match = closest(key, names) or closest(key, aliases)  # a table name first: an alias only says less
+    hint = ""
+    if match is not None:
+        hint = f" (did you mean {match!r}" + (f" = {aliases[match]!r}" if match in aliases else "") + "?)"
+    listed = ", ".join(f"{a} = {c}" for a, c in aliases.items())
+    raise ValueError(f"--controller {name!r}: unknown controller{hint}; choose {', '.join(names)} (aliases: {listed})")
 
 
 def build_controller(name: str, params: RigParams, valve_map: ValveMap, **kwargs: Any) -> Any:
@@ -193,5 +203,6 @@ def build_controller(name: str, params: RigParams, valve_map: ValveMap, **kwargs
     try:
         entry = CONTROLLERS[name]
     except KeyError:
-        raise ValueError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}") from None
+        hint = did_you_mean(name, CONTROLLERS)
+        raise ValueError(f"unknown controller {name!r}{hint}; choose from {', '.join(CONTROLLERS)}") from None
     return entry.build(params, valve_map, **kwargs)

@@ -11,19 +11,33 @@ from pneutune.ident.friction import (
     implausible_friction,
     observe_friction,
 )
-from pneutune.ident.models import IntegratingModel, fit_integrating_model, longest_finite_run
+from pneutune.ident.models import (
+    HOLDOUT_FRACTION,
+    HoldoutFit,
+    IntegratingModel,
+    fit_integrating_model,
+    fit_percent,
+    holdout_fit,
+    longest_finite_run,
+    predict_velocity,
+)
 
 __all__ = [
+    "HOLDOUT_FRACTION",
     "ArxModel",
     "FrictionExcitation",
     "FrictionFit",
     "FrictionObservation",
+    "HoldoutFit",
     "IntegratingModel",
     "excitation_problem",
     "fit_arx",
     "fit_friction",
     "fit_integrating_model",
+    "fit_percent",
+    "holdout_fit",
     "implausible_friction",
     "longest_finite_run",
     "observe_friction",
+    "predict_velocity",
 ]

@@ -43,14 +43,22 @@ class IntegratingModel:
         return np.array([0.0, 0.0, self.b2])
 
     def to_control(self) -> Any:
-        """This model (from u to y, balance removed) as a python-control TransferFunction with its dt."""
+        """This model (from u' in kPa to y in mm, balance removed) as a python-control TransferFunction with its
+        dt (True when the sample time is unknown) and named signals; ImportError without python-control."""
         try:
             import control
         except ImportError as exc:  # optional extra
             raise ImportError("to_control() needs python-control: pip install 'pneutune[control]'") from exc
         # B and A have equal length n: times z^(n-1), ascending powers of z^-1 become
         # descending powers of z, so the coefficient lists carry over unchanged.
-        return control.tf(self.B.tolist(), self.A.tolist(), self.sample_time or True)
+        return control.tf(
+            self.B.tolist(),
+            self.A.tolist(),
+            self.sample_time or True,
+            inputs=["u_prime_kpa"],
+            outputs=["position_mm"],
+            name="integrating_model",  # eq. (11)
+        )
 
 
 def longest_finite_run(*series: npt.ArrayLike) -> slice:
@@ -114,4 +122,70 @@ def fit_integrating_model(
         balance_kpa=float(-d / b2),
         residual_std=float(np.std(resid)),
         sample_time=sample_time,
+    )
+
+
+def predict_velocity(model: IntegratingModel, y_mm: npt.ArrayLike, u_prime_kpa: npt.ArrayLike) -> FloatArray:
+    """The model's one-step prediction of the velocity y'(t) = y(t) - y(t-1) (mm/sample) from eq. (11):
+    y'(t) = -a1 y'(t-1) + b2 u'(t-2) + d, for t = 2 .. n-1 (n - 2 values, aligned with ``np.diff(y)[1:]``)."""
+    y = _as_series("y_mm", y_mm)
+    u = _as_series("u_prime_kpa", u_prime_kpa)
+    dy = np.diff(y)
+    return np.asarray(-model.a1 * dy[:-1] + model.b2 * u[: len(dy) - 1] + model.d, dtype=float)
+
+
+def fit_percent(measured: npt.ArrayLike, predicted: npt.ArrayLike) -> float:
+    """The normalised fit 100 (1 - |measured - predicted| / |measured - mean(measured)|) (%, 2-norms): 100 is a
+    perfect prediction, 0 no better than the mean (Ljung, "System Identification", 2nd ed., Sec. 16.4; MATLAB's
+    ``compare``).  NaN when the measured series is constant."""
+    m = np.asarray(measured, dtype=float)
+    p = np.asarray(predicted, dtype=float)
+    spread = float(np.linalg.norm(m - m.mean()))
+    return 100.0 * (1.0 - float(np.linalg.norm(m - p)) / spread) if spread > 0 else float("nan")
+
+
+#: Share of an identification record `holdout_fit` keeps apart to validate on (the last 30 %).
+HOLDOUT_FRACTION = 0.3
+
+
+@dataclass(frozen=True)
+class HoldoutFit:
+    """An eq. (11) fit on the first part of a record judged on the rest, which it never saw."""
+
+    model: IntegratingModel  #: fitted to the first `n_fit` samples
+    n_fit: int  #: samples it was fitted on
+    n_holdout: int  #: samples it is judged on (the record's last ones)
+    fit_pct: float  #: `fit_percent` of its one-step velocity prediction on the held-out samples (%)
+    fit_pct_train: float  #: the same on the samples it was fitted on (%), for comparison
+
+
+def holdout_fit(
+    y_mm: npt.ArrayLike,
+    u_prime_kpa: npt.ArrayLike,
+    *,
+    holdout: float = HOLDOUT_FRACTION,
+    sample_time: float | None = None,
+) -> HoldoutFit:
+    """Fit eq. (11) to the first ``1 - holdout`` of a record and score its one-step velocity prediction
+    (`predict_velocity`, `fit_percent`) on the last `holdout`, which the fit never saw (cross-validation,
+    Ljung Sec. 16.4).  ValueError when either part is too short or the first does not excite the model."""
+    y = _as_series("y_mm", y_mm)
+    u = _as_series("u_prime_kpa", u_prime_kpa)
+    if not 0.0 < holdout < 1.0:
+        raise ValueError(f"holdout must lie between 0 and 1, got {holdout:g}")
+    n_fit = int(round((1.0 - holdout) * len(y)))
+    n_test = len(y) - n_fit
+    if n_test < MIN_ROWS + 3:
+        raise ValueError(f"too short to hold {holdout:.0%} out: {n_test} samples, need at least {MIN_ROWS + 3}")
+    model = fit_integrating_model(y[:n_fit], u[:n_fit], sample_time=sample_time)
+    # the held-out predictions start 2 samples into the test part's history: y'(t-1) and u'(t-2) are known
+    test_y, test_u = y[n_fit - 2 :], u[n_fit - 2 :]
+    pred = predict_velocity(model, test_y, test_u)
+    train = predict_velocity(model, y[:n_fit], u[:n_fit])
+    return HoldoutFit(
+        model=model,
+        n_fit=n_fit,
+        n_holdout=n_test,
+        fit_pct=fit_percent(np.diff(test_y)[1:], pred),
+        fit_pct_train=fit_percent(np.diff(y[:n_fit])[1:], train),
     )

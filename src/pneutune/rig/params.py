@@ -12,7 +12,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from pneutune.devices import GRAVITY_M_S2, P_ATM_KPA_ABS
+from pneutune.devices import GRAVITY_M_S2, LVDT, P_ATM_KPA_ABS
 from pneutune.operating_point import CRITICAL_RATIO, ROD_GAIN
 
 #: A1/A2: the paper's gain of 1.1 on the P2 command "compensates for differences in
@@ -23,6 +23,12 @@ R_AIR = 287.05
 #: ISO 8778 standard reference atmosphere (ANR) for sonic conductance: 20 degC, 100 kPa.
 T_REF_K = 293.15
 RHO_REF_KG_M3 = 1.185  # density of air at the ISO 8778 reference (kg/m^3), ISO 6358-1
+
+
+#: The RigParams fields a friction scale multiplies together (issue 22: "friction x0.5-x2, Coulomb and
+#: breakaway"): both levels and both pressure slopes, so breakaway >= Coulomb holds for any factor
+#: (a sweep's ``friction_scale``, `pneutune simulate --friction-scale`).
+FRICTION_FIELDS = ("coulomb_n", "breakaway_n", "coulomb_n_per_kpa", "breakaway_n_per_kpa")
 
 
 @dataclass(frozen=True)
@@ -163,6 +169,13 @@ class RigParams:
     def moving_mass_kg(self) -> float:
         """Everything that moves with the piston (kg): load + piston/rod."""
         return self.mass_kg + self.piston_mass_kg
+
+    @property
+    def position_resolution_mm(self) -> float:
+        """One ADC count of the LVDT channel (mm): its scaling (`devices.LVDT`, 15 mm/V) times the DAQ's step
+        2 adc_range_v / 2^adc_bits (0.0046 mm for 16 bits over +-10 V), as the twin quantizes it."""
+        mm_per_v = (LVDT.hi - LVDT.lo) / (LVDT.v_hi - LVDT.v_lo)
+        return abs(mm_per_v) * 2.0 * self.adc_range_v / 2.0**self.adc_bits
 
     @property
     def nominal_balance_kpa(self) -> float:

@@ -130,12 +130,20 @@ def _both(
     return on_sample
 
 
+def _complete_controller(incomplete: str) -> list[str]:
+    """Shell completion of --controller: the names of the factory table starting with `incomplete`."""
+    return [kind.value for kind in ControllerKind if kind.value.startswith(incomplete)]
+
+
 def run_cmd(
     controller: str = typer.Option(
         ControllerKind.self_tuning.value,
         "--controller",
         metavar="NAME",
-        help="p | pole-placement | self-tuning | self-tuning-paper (aliases: proportional, pp, str, paper).",
+        help="p | pole-placement | self-tuning | self-tuning-paper | pid | pole-placement-commissioned | "
+        "self-tuning-c | self-tuning-paper-c (aliases: proportional, pp, str, paper); pole placement, pid and "
+        "pole-placement-commissioned are designed on --model, the --session's model or the paper's.",
+        autocompletion=_complete_controller,
     ),
     backend: str = BACKEND_OPTION,
     reference: str = typer.Option("step:10", "--reference", metavar="SPEC", help=REFERENCE_HELP),
@@ -179,7 +187,11 @@ def run_cmd(
     overrun_policy: Policy | None = typer.Option(
         None, "--overrun-policy", help="skip | warn | trip (default from the rig TOML: warn)."
     ),
-    sample_time: float | None = typer.Option(None, "--sample-time", help="Loop period (s); default the preset's."),
+    sample_time: float | None = typer.Option(
+        None,
+        "--sample-time",
+        help="Loop period (s, <= 1); default the rig TOML's [loop] sample_time_s, else the preset's.",
+    ),
     quiet: bool = typer.Option(False, "--quiet", help="No live line."),
     session: Path | None = typer.Option(
         None,
@@ -246,6 +258,8 @@ def run_cmd(
         centre_mm=centre,
     )
     runner = setup.runner
+    for warning in setup.warnings:
+        typer.echo(f"pneutune: warning: {warning}", err=True)
     try:
         _run_and_report(setup, log_file, quiet, dashboard, dashboard_control)
     finally:

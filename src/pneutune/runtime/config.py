@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from pneutune.devices import VY1100, Regulator, Transducer
-from pneutune.errors import ConfigError
+from pneutune.errors import ConfigError, did_you_mean
 from pneutune.operating_point import ROD_GAIN
 
 #: Package-data name of the default rig configuration.
@@ -196,8 +196,8 @@ class _Section:
         unknown = sorted(set(table) - allowed)
         if unknown:
             raise ConfigError(
-                f"{where}: [{name}] {unknown[0]} = {table[unknown[0]]!r}: unknown key "
-                f"(known: {', '.join(sorted(allowed))})"
+                f"{where}: [{name}] {unknown[0]} = {table[unknown[0]]!r}: unknown key"
+                f"{did_you_mean(unknown[0], allowed)} (known: {', '.join(sorted(allowed))})"
             )
         self.t = table
 
@@ -343,7 +343,10 @@ def _parse_sensors(s_tab: Any, where: str) -> dict[str, SensorConfig]:
         raise ConfigError(f"{where}: [sensors] must be a table, got {s_tab!r}")
     unknown = sorted(set(s_tab) - set(SENSOR_ROLES))
     if unknown:
-        raise ConfigError(f"{where}: [sensors.{unknown[0]}]: unknown sensor (known: {', '.join(SENSOR_ROLES)})")
+        raise ConfigError(
+            f"{where}: [sensors.{unknown[0]}]: unknown sensor{did_you_mean(unknown[0], SENSOR_ROLES)} "
+            f"(known: {', '.join(SENSOR_ROLES)})"
+        )
     sensors: dict[str, SensorConfig] = {}
     for role in SENSOR_ROLES:
         if role not in s_tab:

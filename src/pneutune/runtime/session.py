@@ -52,8 +52,12 @@ __all__ = [
 #: polynomial F (a heavy load: 9 kg on the Airpel puts F's root at -1.04; with it at -0.54).
 SESSION_OBSERVER_POLE = 0.5
 #: The names of `pneutune.factory.CONTROLLERS` that `pneutune run` builds on a rig (the CLI enum
-#: `ControllerKind`): the ones that need no twin of the plant, or take the rig's model instead.
+#: `ControllerKind`: all of them): the ones that need a model of the plant take the rig's instead of
+#: identifying one on a twin (`_rig_model`: --model, the session's or the paper's eqs. 5-6).
 CONTROLLERS: tuple[str, ...] = tuple(k.value for k in ControllerKind)
+#: The fixed baselines of the table by name, and the design `pneutune.control.fixed_controller` makes on the
+#: rig's model (the twin's commissioning fit is what they are built on in a simulation).
+_FIXED_DESIGNS = {"pid": "pid", "pole-placement-commissioned": "pole-placement"}
 
 
 def check_model(model, limits_kpa: tuple[float, float], source) -> None:
@@ -114,7 +118,10 @@ def build_controller(
       given (nothing is identified on the twin: on a rig the twin is not the plant);
     - ``self-tuning``: the robust default self-tuner (issue 9) at this sample time, its balance
       estimate starting at `balance_kpa`;
-    - ``self-tuning-paper``: the paper's STR as published, balance estimate from `balance_kpa`.
+    - ``self-tuning-paper``: the paper's STR as published, balance estimate from `balance_kpa`;
+    - ``self-tuning-c``, ``self-tuning-paper-c``: the same on the C99 core;
+    - ``pid``, ``pole-placement-commissioned``: the fixed baselines designed once on the model pole placement
+      uses (`model_path`, the session's or the paper's), not on a twin's commissioning fit.
 
     `session` (a `pneutune commission` session file's content): pole placement is designed on its
     model, the self-tuners start from its fit (`session_file.self_tuning_init`).
@@ -130,7 +137,27 @@ def build_controller(
         return ctrl, f"P, kp = {kp:g} kPa/mm"
     if kind == "pole-placement":
         return _pole_placement(plant, valve_map, balance_kpa, sample_time, model_path, session)
+    if kind in _FIXED_DESIGNS:
+        return _fixed_design(kind, valve_map, balance_kpa, sample_time, model_path, session)
     return _self_tuner(kind, plant, valve_map, balance_kpa, sample_time, session)
+
+
+def _fixed_design(
+    kind: str,
+    valve_map: ValveMap,
+    balance_kpa: float,
+    sample_time: float,
+    model_path: Path | None,
+    session: dict[str, Any] | None,
+) -> tuple[Any, str]:
+    """A fixed baseline of the table (``pid``, ``pole-placement-commissioned``) designed once on the rig's model
+    (`_rig_model`), as the table's builder designs it on a twin's commissioning fit (`fixed_controller`)."""
+    from pneutune.control.baselines import fixed_controller
+
+    model, src = _rig_model(valve_map, balance_kpa, sample_time, model_path, session)
+    ctrl = fixed_controller(model, _FIXED_DESIGNS[kind], sample_time_s=sample_time, limits_kpa=valve_map.limits_kpa)
+    what = "PID with gravity feed-forward (SIMC)" if kind == "pid" else "fixed pole placement with an observer pole"
+    return ctrl, (f"{what} on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, balance {model.balance_kpa:.1f} kPa)")
 
 
 def _rig_model(
@@ -209,7 +236,7 @@ def _self_tuner(
     """The self-tuner `kind` of a rig, with its description: started from the session's fit, or with its
     balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
     stop before the estimator had seen anything)."""
-    paper = kind == "self-tuning-paper"
+    paper = kind.startswith("self-tuning-paper")  # the Python reference or its C99 port
     init: dict[str, Any] = {"balance0_kpa": balance_kpa}
     if session is not None:
         from pneutune.runtime.session_file import self_tuning_init
@@ -246,6 +273,8 @@ class RunSetup:
     armed: bool  #: commands reach the outputs
     balance_kpa: float  #: the configured balance (safe state until an estimate is validated)
     meta: dict[str, Any]  #: what the sidecar records
+    #: what the user likely did not mean (`reference.reference_warnings`), one line each; the CLI prints them
+    warnings: list[str] = dataclasses.field(default_factory=list)
 
 
 def prepare_run(
@@ -385,7 +414,25 @@ def prepare_run(
         reference_origin_mm=centre,
         approach=centre is not None,
     )
-    return RunSetup(runner, be, ctrl, vm, sup, params, cfg, armed, balance, meta)
+    warnings = _reference_warnings(ref, params, cfg, sim=kind == "sim")
+    if warnings:
+        meta["warnings"] = list(warnings)
+    return RunSetup(runner, be, ctrl, vm, sup, params, cfg, armed, balance, meta, warnings)
+
+
+def _reference_warnings(ref: AnyReference, params: RigParams, cfg: RigConfig, *, sim: bool) -> list[str]:
+    """`reference_warnings` with the position sensor of this run: the twin's (resolution and noise) on the sim
+    backend, else one count of the rig TOML's LVDT scaling on the twin's ADC over the channel's range."""
+    from pneutune.reference import reference_warnings
+
+    if sim:
+        res, noise = params.position_resolution_mm, params.position_noise_mm
+    else:
+        sc = cfg.sensors["position"]
+        range_v = sc.range_v or 10.0  # 0 = the T7's default +-10 V
+        res = abs((sc.hi - sc.lo) / (sc.v_hi - sc.v_lo)) * 2.0 * range_v / 2.0**params.adc_bits
+        noise = 0.0
+    return reference_warnings(ref, resolution_mm=res, noise_mm=noise, stroke_mm=params.stroke_mm)
 
 
 def _centre(centre_mm: float | None, session: dict[str, Any] | None, params: RigParams, cfg: RigConfig) -> float | None:
@@ -408,13 +455,13 @@ def _check_options(
 ) -> AnyReference:
     """The reference parsed, and the numbers of the command line checked (one line naming the option)."""
     from pneutune.reference import parse_reference
-    from pneutune.validate import number, whole
+    from pneutune.validate import number, sample_time, whole
 
     ref = parse_reference(reference)
     number("--duration", duration_s, gt=0.0, unit="s")
     whole("--seed", seed, ge=0)
     if sample_time_s is not None:
-        number("--sample-time", sample_time_s, gt=0.0, unit="s")
+        sample_time("--sample-time", sample_time_s)
     number("--kp", kp, gt=0.0, unit="kPa/mm")
     return ref
 

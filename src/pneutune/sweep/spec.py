@@ -28,10 +28,10 @@ from typing import Any, cast
 
 import numpy as np
 
-from pneutune.errors import ConfigError
+from pneutune.errors import ConfigError, did_you_mean
 from pneutune.metrics import SPECS, Spec
 from pneutune.reference import parse_reference, reference_span_mm
-from pneutune.rig.params import PRESETS, RigParams
+from pneutune.rig.params import FRICTION_FIELDS, PRESETS, RigParams
 
 #: Version of the checked spec's layout (stored in spec.json).
 FORMAT = 1
@@ -54,9 +54,6 @@ _FIELD_TYPES = {f.name: cast(str, f.type) for f in dataclasses.fields(RigParams)
 #: Plant entries that are not RigParams fields: the base preset, the transport delay (samples) and the
 #: friction scale.
 PLANT_EXTRAS = ("cylinder", "delay_samples", "friction_scale")
-#: The RigParams fields `friction_scale` multiplies together (issue 22: "friction x0.5-x2, Coulomb and
-#: breakaway"): both levels and both pressure slopes, so breakaway >= Coulomb holds for any factor.
-FRICTION_FIELDS = ("coulomb_n", "breakaway_n", "coulomb_n_per_kpa", "breakaway_n_per_kpa")
 _LABEL = re.compile(r"^[A-Za-z0-9_.+][A-Za-z0-9_.+-]*$")
 
 
@@ -91,7 +88,8 @@ class _Where:
             for k in obj:
                 if k not in allowed:
                     raise ConfigError(
-                        f"{self.source}: [{table}] {_key(k)}: unknown key; expected one of {', '.join(allowed)}"
+                        f"{self.source}: [{table}] {_key(k)}: unknown key{did_you_mean(k, allowed)}; "
+                        f"expected one of {', '.join(allowed)}"
                     )
         return obj
 
@@ -245,7 +243,8 @@ def _check_plant(w: _Where, obj) -> dict:
             kind = _FIELD_TYPES[name]
         else:
             raise ConfigError(
-                f"{w.source}: [plant] {_key(name)}: unknown parameter; choose cylinder, delay_samples, "
+                f"{w.source}: [plant] {_key(name)}: unknown parameter"
+                f"{did_you_mean(name, ('cylinder', *PLANT_EXTRAS, *_FIELD_TYPES))}; choose cylinder, delay_samples, "
                 f"friction_scale or a RigParams field ({', '.join(_FIELD_TYPES)})"
             )
         d = _check_dist(w, name, v, kind)
@@ -446,7 +445,12 @@ def _check_controllers(w: _Where, obj) -> list[dict]:
             raise ConfigError(f"{w.source}: [{table}]: missing key name; choose from {', '.join(CONTROLLERS)}")
         name = w.string(table, "name", c["name"])
         if name not in CONTROLLERS:
-            raise w.error(table, "name", name, f"unknown controller; choose from {', '.join(CONTROLLERS)}")
+            raise w.error(
+                table,
+                "name",
+                name,
+                f"unknown controller{did_you_mean(name, CONTROLLERS)}; choose from {', '.join(CONTROLLERS)}",
+            )
         label = w.string(table, "label", c.get("label", name))
         if not _LABEL.match(label):
             raise w.error(table, "label", label, "use letters, digits and . _ + - (not first)")
