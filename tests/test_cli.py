@@ -56,6 +56,7 @@ SUBCOMMANDS = [
     "reproduce",
     "simulate",
     "identify",
+    "report",
     "run",
     "rig-server",
     "sweep",
