@@ -124,7 +124,7 @@ def reproduce(
 #: The --controller help of `simulate`: every name of the factory table (`pneutune.factory.CONTROLLERS`).
 CONTROLLER_HELP = (
     "p | pole-placement | self-tuning | self-tuning-paper | pid | pole-placement-commissioned | self-tuning-c | "
-    "self-tuning-paper-c (aliases: proportional, pp, str, paper); the table in docs/control.md."
+    "self-tuning-paper-c (aliases: proportional, pp, str, paper): pneutune.factory.CONTROLLERS."
 )
 
 
@@ -169,13 +169,14 @@ def simulate(
         None,
         "--supply-kpa",
         metavar="KPA",
-        help="The plant: supply pressure (kPa gauge); default the rig TOML's [rig] supply_kpa, else the preset's 700.",
+        help="The plant: supply pressure (kPa gauge); default the rig TOML's \\[rig] supply_kpa, "
+        "else the preset's 700.",
     ),
     sample_time: float | None = typer.Option(
         None,
         "--sample-time",
         metavar="S",
-        help="The plant: sample time (s, <= 1); default the rig TOML's [loop] sample_time_s, else the preset's "
+        help="The plant: sample time (s, <= 1); default the rig TOML's \\[loop] sample_time_s, else the preset's "
         "0.0365 (as a sweep's sample_time: the twin's RK4 sub-steps per sample are the preset's).",
     ),
     conductance_scale: float | None = typer.Option(
@@ -204,7 +205,7 @@ def simulate(
         None,
         "--config",
         metavar="TOML",
-        help="A rig TOML (docs/runtime.md): its [rig] stroke_mm, supply_kpa, balance_kpa and [loop] sample_time_s "
+        help="A rig TOML (docs/runtime.md): its \\[rig] stroke_mm, supply_kpa, balance_kpa and \\[loop] sample_time_s "
         "set the twin and the valve map; the plant options above override it.",
     ),
 ) -> None:
@@ -212,9 +213,9 @@ def simulate(
 
     Pole placement, PID and pole-placement-commissioned use the model identified on the same
     twin under P control (as the paper did); P control is told the plant's static balance (or
-    the rig TOML's [rig] balance_kpa).  The plant options (--mass-kg, --supply-kpa,
+    the rig TOML's balance_kpa).  The plant options (--mass-kg, --supply-kpa,
     --sample-time, --conductance-scale, --noise-scale, --friction-scale, --delay-samples) are
-    those of a sweep spec's [plant].  When the reference has moves or steps, prints their
+    those of a sweep spec's plant table.  When the reference has moves or steps, prints their
     "move complete" figures (`pneutune.metrics.move_metrics`: error during the moves,
     overshoot, settling into --band held for --monitoring).
     """

@@ -190,7 +190,7 @@ def run_cmd(
     sample_time: float | None = typer.Option(
         None,
         "--sample-time",
-        help="Loop period (s, <= 1); default the rig TOML's [loop] sample_time_s, else the preset's.",
+        help="Loop period (s, <= 1); default the rig TOML's \\[loop] sample_time_s, else the preset's.",
     ),
     quiet: bool = typer.Option(False, "--quiet", help="No live line."),
     session: Path | None = typer.Option(
