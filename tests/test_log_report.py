@@ -70,6 +70,7 @@ def test_report_of_a_simulated_run(sim_log, tmp_path, capsys):
     assert (m["hard_failure"], m["spec_failure"]) == (hard, soft)
     assert m["balance_error_pct"] is None  # a trace without a sidecar: the plant's balance is not known
     text = _page_text(out / "index.html")
+    assert "not recorded with the log; the stroke and spec of the airpel preset" in text
     assert f"<td class='n'>{fmt(want['rms_error_mm'])}</td>" in text
     for name in ("position", "command", "pressures", "estimates"):
         assert (out / f"{name}.png").stat().st_size > 10_000
@@ -89,7 +90,7 @@ def test_report_of_a_rig_log_with_io_misses(rig_log, tmp_path, capsys):
     assert m["balance_error_pct"] is not None and abs(m["balance_error_pct"]) < 5.0
     text = _page_text(out / "index.html")
     assert "5 rows without a reading left out" in text
-    assert "pneutune run" in text and "self-tuning pole placement" in text
+    assert "pneutune run" in text and "self-tuning pole placement" in text and "airpel, 4.5 kg, 700 kPa supply" in text
     assert (out / "timing.png").exists()  # a run log has the loop's timing columns
 
 

@@ -863,9 +863,11 @@ def report(
     name = cylinder.value if cylinder is not None else str(meta.get("cylinder") or "airpel")
     params = preset(name if name in ("airpel", "lip-seal") else "airpel")
     true_balance = None
+    recorded = False
     if isinstance(meta.get("params"), dict):
         try:
             params = RigParams(**meta["params"])
+            recorded = True
             if meta.get("backend") == "sim":  # the twin's own balance: known only where the plant is the twin
                 true_balance = params.nominal_balance_kpa
         except (TypeError, ValueError):
@@ -881,7 +883,11 @@ def report(
     ):
         if meta.get(key) not in (None, ""):
             about.append((label, str(meta[key])))
-    about.append(("plant", f"{params.name}, {params.mass_kg:g} kg, {params.supply_kpa:g} kPa supply"))
+    if recorded:
+        about.append(("plant", f"{params.name}, {params.mass_kg:g} kg, {params.supply_kpa:g} kPa supply"))
+    else:  # a trace of `simulate` has no sidecar: say what is assumed, not a load it may not have had
+        assumed = f"not recorded with the log; the stroke and spec of the {params.name} preset (--cylinder)"
+        about.append(("plant", assumed))
     res = write_log_report(
         cols,
         out_dir,
