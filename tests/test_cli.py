@@ -306,3 +306,20 @@ def test_shell_completion(tmp_path):
     assert r.stdout.split() == ["simulate"], r.stdout
     r = _cli("--show-completion", "bash")
     assert r.returncode == 0 and "_PNEUTUNE_COMPLETE" in r.stdout, (r.stdout, r.stderr)
+
+
+@pytest.mark.parametrize(
+    "argv,line",
+    [
+        (["simulate", "--cylinder", "airpl"], "Invalid value for '--cylinder': 'airpl' (did you mean 'airpel'?); "),
+        (["simulate", "--impl", "cc"], "Invalid value for '--impl': 'cc' (did you mean 'c'?); choose python, c"),
+        (["simulate", "--cylinder", "zzz"], "Invalid value for '--cylinder': 'zzz'; choose airpel, lip-seal"),
+    ],
+)
+def test_a_refused_choice_says_what_was_meant(argv, line, capsys):
+    """typer's "Value error, 'x' is not one of ..." becomes one plain line with the closest choice (issue 26)."""
+    from pneutune import cli
+
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"pneutune: {line}") and err.count("\n") == 1 and "Value error" not in err, err

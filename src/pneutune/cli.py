@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         if type(exc).__name__ == "NoArgsIsHelpError":
             return 0
         msg = exc.format_message() if hasattr(exc, "format_message") else str(exc)
-        typer.echo(f"pneutune: {msg}", err=True)
+        typer.echo(f"pneutune: {_choice_hint(msg)}", err=True)
         return int(getattr(exc, "exit_code", 2) or 2)
     except KeyboardInterrupt:
         typer.echo("pneutune: interrupted", err=True)
@@ -128,6 +128,20 @@ def main(argv: list[str] | None = None) -> int:
             err=True,
         )
         return EXIT_INTERNAL
+
+
+def _choice_hint(msg: str) -> str:
+    """A refused choice (typer's "Value error, 'airpl' is not one of 'airpel', 'lip-seal'.") as one plain line with
+    the closest choice: "Invalid value for '--cylinder': 'airpl' (did you mean 'airpel'?); choose airpel, lip-seal"."""
+    import re
+
+    from pneutune.errors import did_you_mean
+
+    m = re.search(r"(?:Value error, )?'([^']*)' is not one of ((?:'[^']*'(?:, )?)+)\.?$", msg)
+    if m is None:
+        return msg
+    value, choices = m.group(1), re.findall(r"'([^']*)'", m.group(2))
+    return f"{msg[: m.start()]}{value!r}{did_you_mean(value, choices)}; choose {', '.join(choices)}"
 
 
 def _one_line(exc: BaseException) -> str:
