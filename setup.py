@@ -1,16 +1,18 @@
 """The C libraries in the wheel: setuptools compiles embedded/ into pneutune/_lib (metadata: pyproject.toml).
 
-Three plain shared libraries, loaded by cffi in ABI mode (no Python C API, no compiler at run time):
+Four plain shared libraries, loaded by cffi in ABI mode (no Python C API, no compiler at run time):
 
   libpneutune       the controller core + FFI shim, pt_real = double  (embedded/src/pneutune.c, pt_ffi.c)
   libpneutune_f32   the same with -DPT_REAL_FLOAT                      (symbols suffixed _f32)
   libpneutune_rig   the twin + its FFI shim, double                    (embedded/src/pt_rig.c, pt_rig_ffi.c)
+  libpneutune_loop  the whole closed loop (issue 27), double: the core, the twin, the loop and its FFI shim
+                    (embedded/src/pneutune.c, pt_rig.c, pt_loop.c, pt_loop_ffi.c)
 
 Flags as embedded/Makefile's: C99, -O3, -ffp-contract=off and never -ffast-math, so that the wheel's
 libraries round exactly as the Python reference does (the lockstep tests hold the make build bit for bit).
 The libraries do not depend on the Python ABI, so the wheel is tagged py3-none-<platform>.
 
-An editable install (`pip install -e .`, what `make test` does) compiles the same three libraries into the
+An editable install (`pip install -e .`, what `make test` does) compiles the same four libraries into the
 source tree, src/pneutune/_lib (setuptools builds extensions in place in editable mode), so `pneutune
 simulate --impl c` works after a bare `pip install -e .`; `make -C embedded all` builds embedded/build, which
 pneutune.native searches first (the C tests' own build, rebuilt on every change to the sources).
@@ -35,7 +37,8 @@ except ImportError:  # setuptools < 70.1
 SUFFIX = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
 CORE = ["embedded/src/pneutune.c", "embedded/src/pt_ffi.c"]
 TWIN = ["embedded/src/pt_rig.c", "embedded/src/pt_rig_ffi.c"]
-HEADERS = ["embedded/include/pneutune.h", "embedded/include/pt_rig.h"]
+LOOP = ["embedded/src/pneutune.c", "embedded/src/pt_rig.c", "embedded/src/pt_loop.c", "embedded/src/pt_loop_ffi.c"]
+HEADERS = ["embedded/include/pneutune.h", "embedded/include/pt_rig.h", "embedded/include/pt_loop.h"]
 
 
 class CLibrary(Extension):
@@ -121,6 +124,7 @@ setup(
         CLibrary("libpneutune", CORE),
         CLibrary("libpneutune_f32", CORE, [("PT_REAL_FLOAT", None)]),
         CLibrary("libpneutune_rig", TWIN),
+        CLibrary("libpneutune_loop", LOOP),
     ],
     cmdclass={"build_ext": BuildCLibraries, "build_py": BuildPyWithCSources, "bdist_wheel": PlatformWheel},
 )

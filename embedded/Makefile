@@ -38,11 +38,15 @@ CORE    := include/pneutune.h src/pneutune.c
 TESTSRC := tests/test_pneutune.c tests/vectors.h
 VECTORS := $(wildcard tests/vectors/*.csv)
 
-.PHONY: all check clean target-m4 check-m4 figures-m4 tools-m4 example-host test-plain test-asan test-float test-contract test-rig audit audit-rig link-guard stack analyze
+.PHONY: all check clean target-m4 check-m4 figures-m4 tools-m4 example-host test-plain test-asan test-float test-contract test-rig test-loop audit audit-rig audit-loop link-guard stack analyze
 
 RIG     := include/pt_rig.h src/pt_rig.c include/pneutune.h
+# The whole closed loop in C (issue 27): the twin, the core's controllers, the valve map and the sensors for a run of
+# n samples (double only, like the twin); src/pt_loop_ffi.c is its flat entry point for pneutune.embedded.loop.
+LOOP    := include/pt_loop.h src/pt_loop.c $(RIG) $(CORE)
+LOOPSRC := src/pneutune.c src/pt_rig.c src/pt_loop.c
 
-all: $(B)/libpneutune.so $(B)/libpneutune_f32.so $(B)/libpneutune_rig.so
+all: $(B)/libpneutune.so $(B)/libpneutune_f32.so $(B)/libpneutune_rig.so $(B)/libpneutune_loop.so
 
 $(B):
 	mkdir -p $(B)
@@ -56,6 +60,9 @@ $(B)/libpneutune_f32.so: $(CORE) src/pt_ffi.c | $(B)
 
 $(B)/libpneutune_rig.so: $(RIG) src/pt_rig_ffi.c | $(B)
 	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ src/pt_rig.c src/pt_rig_ffi.c -lm
+
+$(B)/libpneutune_loop.so: $(LOOP) src/pt_loop_ffi.c | $(B)
+	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ $(LOOPSRC) src/pt_loop_ffi.c -lm
 
 # Test runners: the same test source, three builds.
 $(B)/test_plain: $(CORE) $(TESTSRC) | $(B)
@@ -115,6 +122,34 @@ test-rig: $(B)/test_rig $(B)/test_rig_asan
 	./$(B)/test_rig
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 ./$(B)/test_rig_asan
 
+# The closed loop's tests (its calling contract, a run split in two = the run whole, the delay, the laws), plainly and
+# under ASan+UBSan, through the flat entry point too.
+$(B)/test_loop: $(LOOP) src/pt_loop_ffi.c tests/test_loop.c | $(B)
+	$(CC) $(CFLAGS_TEST) -o $@ $(LOOPSRC) src/pt_loop_ffi.c tests/test_loop.c -lm
+
+$(B)/test_loop_asan: $(LOOP) src/pt_loop_ffi.c tests/test_loop.c | $(B)
+	$(CC) $(CSTD_TEST) -O1 -g $(FPFLAGS) $(SAN) -Iinclude -o $@ $(LOOPSRC) src/pt_loop_ffi.c tests/test_loop.c -lm
+
+test-loop: $(B)/test_loop $(B)/test_loop_asan
+	./$(B)/test_loop
+	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 ./$(B)/test_loop_asan
+
+$(B)/pt_loop.o: $(LOOP) | $(B)
+	$(CC) $(CFLAGS_CORE) -c -o $@ src/pt_loop.c
+
+# The loop calls the core and the twin, and only <math.h> beyond them.
+ALLOWED_UNDEF_LOOP = $(ALLOWED_UNDEF) pt_str_start pt_str_step_preview pt_str_estimate pt_held_balance_kpa \
+                      pt_valve_clip pt_valve_map pt_rig_advance pt_rig_setpoint_pa_abs pt_rig_channel_read
+audit-loop: $(B)/pt_loop.o
+	@bad=$$(nm $< | awk '$$2 ~ /^[BbDdCcGgSs]$$/ {print $$3}'); \
+	  if [ -n "$$bad" ]; then echo "audit: $< has writable globals: $$bad"; exit 1; fi; \
+	  for s in $$(nm -u $< | awk '{print $$2}'); do \
+	    case " $(ALLOWED_UNDEF_LOOP) " in *" $$s "*) ;; *) echo "audit: $< calls $$s (not allowed)"; exit 1;; esac; \
+	  done
+	@bad=$$(grep -hE '^[[:space:]]*#[[:space:]]*include' include/pt_loop.h src/pt_loop.c | grep -vE '<(math|string|stddef|stdint)\.h>|"(pneutune|pt_rig|pt_loop)\.h"'); \
+	  if [ -n "$$bad" ]; then echo "audit: forbidden include: $$bad"; exit 1; fi
+	@echo "audit: the loop has no writable globals, undefined symbols within the core's, the twin's and {$(ALLOWED_UNDEF)}"
+
 test-plain: $(B)/test_plain
 	./$(B)/test_plain tests/vectors
 
@@ -153,7 +188,7 @@ audit-rig: $(B)/pt_rig.o
 	  if [ -n "$$bad" ]; then echo "audit: forbidden include: $$bad"; exit 1; fi
 	@echo "audit: twin has no writable globals, undefined symbols within {$(ALLOWED_UNDEF_RIG)}"
 
-check: audit link-guard test-plain test-asan test-float test-contract audit-rig test-rig
+check: audit link-guard test-plain test-asan test-float test-contract audit-rig test-rig audit-loop test-loop
 
 # Static analysis (issue 13): gcc's -fanalyzer (gcc >= 10) follows the paths through every function of the library
 # -- the core, its FFI, the twin and the firmware example's tick, in both precisions -- for NULL dereferences,
@@ -161,11 +196,16 @@ check: audit link-guard test-plain test-asan test-float test-contract audit-rig 
 # remove code before the analyser sees it (a leaked malloc vanishes at -O1). It only reads: nothing is written
 # (-o /dev/null).
 ANALYZE_SRC := src/pneutune.c src/pt_ffi.c src/pt_rig.c src/pt_rig_ffi.c examples/fw_tick.c
+# The loop is double only (pt_loop.h refuses the float build).
+ANALYZE_LOOP := src/pt_loop.c src/pt_loop_ffi.c
 analyze:
 	@for f in $(ANALYZE_SRC); do for v in "" "-DPT_REAL_FLOAT"; do \
 	  $(CC) $(CSTD) -O0 $(FPFLAGS) -fanalyzer -Werror -Iinclude -Iexamples $$v -c -o /dev/null $$f || exit 1; \
 	done; done
-	@echo "analyze: gcc -fanalyzer finds nothing in $(ANALYZE_SRC) (double and float)"
+	@for f in $(ANALYZE_LOOP); do \
+	  $(CC) $(CSTD) -O0 $(FPFLAGS) -fanalyzer -Werror -Iinclude -c -o /dev/null $$f || exit 1; \
+	done
+	@echo "analyze: gcc -fanalyzer finds nothing in $(ANALYZE_SRC) (double and float) and $(ANALYZE_LOOP) (double)"
 
 # Stack use per function (gcc -fstack-usage), both precisions: the figures in README.md.
 stack: | $(B)

@@ -30,7 +30,10 @@ import numpy as np
 from pneutune.loop import Controller, FakeClock, Runner, TwinBackend, Unsupervised
 from pneutune.validate import sample_count
 
-__all__ = ["TRACE_COLUMNS", "Controller", "Trace", "run_closed_loop"]
+__all__ = ["IMPLS", "TRACE_COLUMNS", "Controller", "Trace", "has_c_port", "run_closed_loop"]
+
+#: The implementations of the loop: the Python loop (`pneutune.loop.Runner`) and the whole loop in C (issue 27).
+IMPLS = ("python", "c")
 
 
 #: Columns of a trace, in order; also the CSV columns of a simulated run.
@@ -119,6 +122,7 @@ def run_closed_loop(
     *,
     on_sample: Callable[[int, Any], None] | None = None,
     delay_samples: int = 0,
+    impl: str = "python",
 ) -> Trace:
     """Run `controller` against `rig` for `duration_s` seconds from the rig's current state.
 
@@ -134,9 +138,18 @@ def run_closed_loop(
 
     Columns the controller cannot fill stay NaN: ``a1``, ``b2``, ``balance_kpa`` from its
     ``estimate``, ``rejected_designs`` from its ``rejected_designs`` counter (cumulative).
+
+    ``impl="c"`` runs the whole loop in one C call (`pneutune.embedded.loop`, embedded/include/pt_loop.h): the
+    same run as this loop's with the C twin (``Rig(..., integrator="c")``), bit for bit, for a controller with a C
+    port (`CSelfTuningController`, `ProportionalController`, `PolePlacementController`; TypeError otherwise) and
+    without `on_sample`. The twin then integrates on the C port whichever integrator `rig` was built with.
     """
     if not callable(reference_mm):
         raise TypeError(f"reference_mm must be a function of time (s) -> mm, got {type(reference_mm).__name__}")
+    if impl not in IMPLS:
+        raise ValueError(f"impl must be one of {', '.join(IMPLS)}, got {impl!r}")
+    if impl == "c":
+        return _run_c(rig, controller, valve_map, reference_mm, duration_s, on_sample, delay_samples)
     twin = TwinBackend(rig, delay_samples=delay_samples, before_read=on_sample)
     ts = rig.params.sample_time
     n = sample_count("duration_s", duration_s, ts, columns=len(TRACE_COLUMNS))
@@ -156,3 +169,29 @@ def run_closed_loop(
     )
     runner.run()
     return recorder.trace(ts)
+
+
+def has_c_port(controller: Any) -> bool:
+    """True when `impl="c"` can run `controller` (`pneutune.embedded.loop.c_kind`)."""
+    from pneutune.embedded.loop import c_kind
+
+    return c_kind(controller) is not None
+
+
+def _run_c(
+    rig: Any,
+    controller: Controller,
+    valve_map: Any,
+    reference_mm: Callable[[float], float],
+    duration_s: float,
+    on_sample: Callable[[int, Any], None] | None,
+    delay_samples: int,
+) -> Trace:
+    """`run_closed_loop(..., impl="c")`: the run in C, its trace."""
+    from pneutune.embedded.loop import run_loop
+
+    if on_sample is not None:
+        raise ValueError("on_sample is not available with impl='c' (the plant cannot change inside the C loop)")
+    ts = rig.params.sample_time
+    n = sample_count("duration_s", duration_s, ts, columns=len(TRACE_COLUMNS))
+    return Trace(run_loop(rig, controller, valve_map, reference_mm, n, delay_samples=delay_samples), ts)

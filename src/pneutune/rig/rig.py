@@ -207,6 +207,38 @@ class Rig:
         self._last = self._read()
         return self._last
 
+    # --- runs stepped outside Python (the C closed loop, pneutune.embedded.loop) -------------------------
+    def draw_noise(self, n: int) -> np.ndarray:
+        """The sensor noise of the next `n` readings: (n, 4) standard normal draws (position, p1, p2, force), taken
+        from this twin's stream exactly as `n` calls of `step` take them (the same blocks, the same order), so a
+        loop that steps the twin elsewhere reads with the noise this twin would have read; the stream goes on
+        after them."""
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"n must be >= 0, got {n!r}")
+        out = np.empty((n, 4))
+        k = 0
+        while k < n:
+            if self._noise_i >= _NOISE_BLOCK:  # as _read: a new block once this one is used up
+                self._noise = self._rng.standard_normal((_NOISE_BLOCK, 4))
+                self._noise_i = 0
+            take = min(n - k, _NOISE_BLOCK - self._noise_i)
+            out[k : k + take] = self._noise[self._noise_i : self._noise_i + take]
+            self._noise_i += take
+            k += take
+        return out
+
+    def adopt(self, y: np.ndarray, mode: int, diag: np.ndarray, samples: int, reading: Measurement) -> None:
+        """Take the state a run stepped outside Python left (after `draw_noise` gave it the noise): the continuous
+        state `y`, the `mode`, the diagnostics, `samples` more samples since the reset and the last reading."""
+        if self._last is None:
+            raise RuntimeError("the rig has not been reset")
+        self._y[:] = y
+        self._mode = int(mode)
+        self._diag[:] = diag
+        self._k += int(samples)
+        self._last = reading
+
     # --- sensors ------------------------------------------------------------------------
     def _channel(self, value: float, tr: Transducer) -> tuple[float, float]:
         # transducer -> conditioner saturation -> DAQ range -> ADC quantization -> units
