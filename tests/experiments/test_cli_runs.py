@@ -79,15 +79,17 @@ def test_identify_fits_the_longest_unbroken_stretch_of_a_log_with_gaps(tmp_path)
     assert -0.85 < a1 < -0.65
 
 
-def test_simulate_with_the_c_core_matches_python(tmp_path):
-    """Software in the loop: `--impl c` runs the C core against the twin; double precision logs the same run."""
+@pytest.mark.parametrize("controller", ["self-tuning", "p", "pole-placement"])
+def test_simulate_with_the_c_loop_matches_python(tmp_path, controller):
+    """`--impl c` runs the whole loop in C (the C twin, the controller's C port, issue 27); it logs the Python
+    loop's run (the numba twin and the C twin agree to rounding, the CSV's 10 digits print them alike)."""
     out = {}
     for impl in ("python", "c"):
         out[impl] = tmp_path / f"{impl}.csv"
         r = _cli(
             "simulate",
             "--controller",
-            "self-tuning",
+            controller,
             "--impl",
             impl,
             "--reference",
@@ -99,8 +101,6 @@ def test_simulate_with_the_c_core_matches_python(tmp_path):
         )
         assert r.returncode == 0, r.stderr
     assert out["python"].read_text() == out["c"].read_text()
-    r = _cli("simulate", "--controller", "p", "--impl", "c", "--out", str(tmp_path / "x.csv"))
-    assert r.returncode == 2 and "self-tuning and self-tuning-paper only" in r.stderr
 
 
 def _fitted(stdout: str) -> tuple[float, float]:

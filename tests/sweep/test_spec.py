@@ -73,6 +73,7 @@ def test_defaults_and_normal_forms():
         ("[sweep]\nruns = 0", "[sweep] runs = 0: expected a whole number >= 1"),
         ("[sweep]\nsettle_s = 40", "[sweep] settle_s = 40.0: must be shorter than duration_s = 30"),
         ("[sweep]\nrunz = 3", "[sweep] runz: unknown key"),
+        ("[sweep]\nimpl = 'numba'", "[sweep] impl = 'numba': expected one of 'python', 'c'"),
         (
             "[sweep]\nmap = ['mass_kg', 'nope']\n[plant]\nmass_kg = 3",
             "[sweep] map = ['mass_kg', 'nope']: 'nope' is not a parameter of [plant]",
@@ -246,3 +247,11 @@ def test_friction_scale_multiplies_coulomb_and_breakaway_and_leaves_older_specs_
         assert pa.stribeck_velocity_mm_s == 12.5 and pa.viscous_n_s_m == pb.viscous_n_s_m
         seen.append(a.friction_scale)
     assert min(seen) < 0.8 and max(seen) > 1.4
+
+
+def test_impl_defaults_to_python_and_leaves_the_identity_of_older_studies_alone():
+    text = QUICK
+    s, c = parse_spec(text), parse_spec(text.replace("[sweep]", "[sweep]\nimpl = 'c'", 1))
+    assert s.data["sweep"]["impl"] == "python" and c.data["sweep"]["impl"] == "c"
+    assert "impl" not in s.identity()["sweep"]  # a study's spec.json from before the key resumes
+    assert c.identity()["sweep"]["impl"] == "c"  # another loop: other rows, another study

@@ -245,3 +245,38 @@ def test_ctrl_c_just_after_a_study_ends_prints_no_traceback(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert first.startswith("wrote ") and proc.returncode == 0
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
+@pytest.mark.parametrize("told", [False, True], ids=["as-shipped", "delay-told"])
+def test_the_envelope_with_impl_c_gives_the_python_loops_rows_on_the_c_parts(told):
+    # issue 27: the shipped envelope spec's rows with [sweep] impl = "c" (the whole loop in C) are those of the
+    # Python loop on the C twin with the C self-tuner, bit for bit; airpel and lip-seal plants, every metric
+    from pneutune.sweep.study import envelope_spec
+    from pneutune.sweep.worker import run_one
+
+    spec = envelope_spec(delay_told=told, runs=200, impl="c")
+    assert spec.data["sweep"]["impl"] == "c"
+    rows_c, rows_py = [], []
+    for i in (0, 3, 9, 27, 95, 168):
+        rows_c.append(run_one(spec.data, i, 0))
+        rows_py.append(run_one(spec.data, i, 0, impl="python", c_parts=True))
+    assert {r["cylinder"] for r in rows_c} == {"airpel", "lip-seal"}
+    assert all(r["error"] is None for r in rows_c)
+    for a, b in zip(rows_c, rows_py, strict=True):
+        for k, va in a.items():
+            vb = b[k]
+            assert va == vb or (isinstance(va, float) and math.isnan(va) and math.isnan(vb)), (a["run_id"], k)
+
+
+def test_impl_c_runs_a_controller_without_a_c_port_in_the_python_loop():
+    # PID has no C port: with impl = "c" it runs in the Python loop over the C twin (a row, not an error)
+    from pneutune.sweep.worker import run_one
+
+    text = QUICK.replace("[sweep]", "[sweep]\nimpl = 'c'", 1) + "\n[[controllers]]\nname = 'pid'\n"
+    spec = parse_spec(text)
+    j = spec.labels.index("pid")
+    row = run_one(spec.data, 0, j)
+    assert row["error"] is None and math.isfinite(row["rms_error_mm"])
+    other = run_one(spec.data, 0, j, impl="python", c_parts=True)
+    for k, va in row.items():
+        assert va == other[k] or (isinstance(va, float) and math.isnan(va) and math.isnan(other[k])), k

@@ -18,7 +18,8 @@ from pneutune.reference import REFERENCE_HELP
 
 
 class Impl(str, enum.Enum):
-    """Which implementation of the self-tuning controller runs: the Python reference or the C core."""
+    """Which implementation of the closed loop runs: the Python loop (the numba twin, the Python controllers) or
+    the whole loop in C (the C twin, the C core's self-tuner, P and pole placement ported: issue 27)."""
 
     python = "python"
     c = "c"
@@ -133,7 +134,12 @@ def simulate(
         "only by the complete new one.",
     ),
     plot: str | None = typer.Option(None, "--plot", metavar="PNG", help="Also draw the run into this PNG."),
-    impl: Impl = typer.Option(Impl.python, "--impl", help="Self-tuning controller implementation: python or c."),
+    impl: Impl = typer.Option(
+        Impl.python,
+        "--impl",
+        help="python: the Python loop (numba twin, Python controllers); c: the whole loop in C (the C twin and the "
+        "controller's C port; the same run as the Python loop on the C twin, bit for bit).",
+    ),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the rig's sensor noise (>= 0)."),
     band: float = typer.Option(
         MOVE_BAND_MM, "--band", metavar="MM", help="Move complete: tolerance band about each target (mm, >= 0)."
@@ -165,13 +171,11 @@ def simulate(
     p0 = preset(cylinder.value)
     sample_count("--duration", duration, p0.sample_time, columns=len(TRACE_COLUMNS))
     check_reference(ref, stroke_mm=p0.stroke_mm, sample_time_s=p0.sample_time, start_mm=p0.mid_stroke_mm)
-    if impl is Impl.c and controller not in (ControllerKind.self_tuning, ControllerKind.self_tuning_paper):
-        raise ValueError("--impl c is available for --controller self-tuning and self-tuning-paper only")
     for flag, path in (("--out", out_path), ("--plot", plot_path)):
         if path is not None and not path.parent.exists():
             raise OSError(f"cannot write {flag} {path}: directory {path.parent} does not exist")
     ctrl, params, vm = make_controller(controller.value, cylinder.value, impl=impl.value, seed=seed)
-    trace = simulate_run(params, ctrl, vm, ref, duration, seed=seed)
+    trace = simulate_run(params, ctrl, vm, ref, duration, seed=seed, impl=impl.value)
     part = part_path(out_path)  # the whole trace, then renamed: an older file is never left truncated
     try:
         trace.to_csv(part)

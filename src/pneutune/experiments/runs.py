@@ -25,6 +25,7 @@ from pneutune.simulation import Controller, Trace, run_closed_loop
 
 __all__ = [
     "IDENT_EXCITATION",
+    "C_PORTS",
     "POOR_GUESS",
     "Commissioned",
     "commission",
@@ -48,10 +49,14 @@ def simulate_run(
     start_mm: float | None = None,
     on_sample=None,
     delay_samples: int = 0,
+    impl: str = "python",
+    integrator: str | None = None,
 ) -> Trace:
     """A fresh twin at rest at `start_mm` (default mid-stroke) under `controller` for `duration_s`.
 
-    `delay_samples`: transport delay of the actuation in samples (`run_closed_loop`).
+    `delay_samples`: transport delay of the actuation in samples (`run_closed_loop`). ``impl="c"``: the whole loop
+    in C (`run_closed_loop`; the twin built with ``integrator="c"``, the C port it runs on); `integrator` picks the
+    twin's integrator of the Python loop (default numba).
     """
     from pneutune.rig import Rig
 
@@ -60,7 +65,7 @@ def simulate_run(
             f"reference must be a Reference (parse_reference('step:10')) or a function of time, "
             f"got {type(reference).__name__} {reference!r}"
         )
-    rig = Rig(params, seed=seed)
+    rig = Rig(params, seed=seed, integrator="c" if impl == "c" else (integrator or "numba"))
     y0 = params.mid_stroke_mm if start_mm is None else start_mm
     rig.reset(position_mm=y0)
     return run_closed_loop(
@@ -71,6 +76,7 @@ def simulate_run(
         duration_s,
         on_sample=on_sample,
         delay_samples=delay_samples,
+        impl=impl,
     )
 
 
@@ -110,7 +116,7 @@ def commission(name: str, seed: int = 0, quick: bool = False) -> Commissioned:
 
 
 #: The self-tuners that have a C99 port, by name: ``impl="c"`` builds the port's table entry.
-_C_PORTS = {"self-tuning": "self-tuning-c", "self-tuning-paper": "self-tuning-paper-c"}
+C_PORTS = {"self-tuning": "self-tuning-c", "self-tuning-paper": "self-tuning-paper-c"}
 
 
 def make_controller(
@@ -120,14 +126,15 @@ def make_controller(
     the paper: the preset `cylinder`, its valve map ``ValveMap.for_rig(params)`` (Peq in the choked range).
 
     ``impl="c"`` builds a self-tuner on the C99 core (``self-tuning`` -> ``self-tuning-c``, ``self-tuning-paper``
-    -> ``self-tuning-paper-c``); the other controllers have one implementation.  `seed` is the noise seed of
+    -> ``self-tuning-paper-c``); the other controllers have one implementation (P and pole placement: their laws
+    are ported into the C loop, `pneutune.embedded.loop`).  `seed` is the noise seed of
     the identification run of the controllers that identify a model on the twin (``pole-placement``: the same
     model as `identify_preset(cylinder, seed=seed)`).  `str_kwargs` go to the builder (the self-tuners' settings,
     e.g. ``delay_samples``).
     """
     params = preset(cylinder)
     vm = ValveMap.for_rig(params)
-    name = _C_PORTS.get(kind, kind) if impl == "c" else kind
+    name = C_PORTS.get(kind, kind) if impl == "c" else kind
     kwargs = dict(str_kwargs)
     entry = CONTROLLERS.get(name)
     if entry is not None and entry.identifies:

@@ -168,11 +168,21 @@ def _error_rows(data: dict, chunk, exc: BaseException) -> list[dict]:
 _warmed: set[str] = set()
 
 
+#: Controllers whose runs with ``[sweep] impl = "c"`` call no numba kernel: the whole loop in C, and no model
+#: identified on the (numba) twin first.
+C_LOOP_ONLY = ("self-tuning", "self-tuning-paper", "self-tuning-c", "self-tuning-paper-c", "p")
+
+
+def _no_numba(data: dict) -> bool:
+    """True when no run of the spec calls a numba kernel (nothing to warm): impl "c" and `C_LOOP_ONLY` controllers."""
+    return data["sweep"].get("impl") == "c" and all(c["name"] in C_LOOP_ONLY for c in data["controllers"])
+
+
 def _warm(data: dict) -> None:
     """Warm numba's cache for the spec's controllers in a subprocess, once per process and set of
     controllers (worker module docstring: why rows are computed only in processes started after)."""
     key = json.dumps(sorted({c["name"] for c in data["controllers"]}))
-    if key in _warmed:
+    if key in _warmed or _no_numba(data):
         return
     r = subprocess.run(
         [sys.executable, "-m", "pneutune.sweep.worker", "-"], input=json.dumps(data), text=True, capture_output=True

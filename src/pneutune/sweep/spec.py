@@ -48,7 +48,11 @@ _SWEEP_DEFAULTS = {
     "map": [],
     "batch_size": 32,
     "chunk_size": 0,
+    "impl": "python",
 }
+#: [sweep] impl: the Python loop (numba twin, Python controllers) or the whole loop in C (issue 27: the C twin and
+#: the controllers' C ports; a controller without one, PID, runs in the Python loop over the C twin).
+IMPLS = ("python", "c")
 #: RigParams field -> its annotation as text ("float", "int", "bool": the module has postponed annotations).
 _FIELD_TYPES = {f.name: cast(str, f.type) for f in dataclasses.fields(RigParams) if f.name != "name"}
 #: Plant entries that are not RigParams fields: the base preset, the transport delay (samples) and the
@@ -152,6 +156,8 @@ class SweepSpec:
         data = copy.deepcopy(self.data)
         for k in EXECUTION_KEYS:
             data["sweep"].pop(k, None)
+        if data["sweep"].get("impl", "python") == "python":  # a study from before [sweep] impl existed resumes
+            data["sweep"].pop("impl", None)
         return data
 
     def to_json(self) -> str:
@@ -225,6 +231,11 @@ def _check_sweep(w: _Where, obj, plant: dict) -> dict:
             if x not in plant:
                 raise w.error("sweep", "map", m, f"{x!r} is not a parameter of [plant]; choose from {', '.join(plant)}")
         out["map"] = list(m)
+    if "impl" in t:
+        v = t["impl"]
+        if v not in IMPLS:
+            raise w.error("sweep", "impl", v, f"expected one of {', '.join(repr(x) for x in IMPLS)}")
+        out["impl"] = v
     return out
 
 

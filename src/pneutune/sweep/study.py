@@ -3,11 +3,11 @@
 The spec is the shipped `pneutune/data/envelope.toml` (also `examples/sweeps/envelope.toml`): both
 cylinders, 1-11 kg, 4-8 bar, regulator conductance x0.5-x2, LVDT noise x0-x3, Ts 20-50 ms; +-5 mm
 (the lip seal +-5 or +-15 mm), 30 s, judged after 10 s by `pneutune.metrics`.  It is run twice by
-the sweep engine: as shipped (no extra delay), and with one extra sample of transport delay in
-every plant that the self-tuner is told of (``delay_samples = 1``).  Issue 9's acceptance: no
-hard failure without delay, at most 20 % of the runs failing the spec; at most 5 % hard failures
-with the delay told.  Plants no controller can hold (`pneutune.sweep.worker.infeasible_reason`)
-are listed apart.
+the sweep engine (with ``[sweep] impl = "c"``: the whole loop in C, issue 27): as shipped (no extra
+delay), and with one extra sample of transport delay in every plant that the self-tuner is told of
+(``delay_samples = 1``).  Issue 9's acceptance: no hard failure without delay, at most 20 % of
+the runs failing the spec; at most 5 % hard failures with the delay told.  Plants no controller can
+hold (`pneutune.sweep.worker.infeasible_reason`) are listed apart.
 
 This module lives in the sweep room (it runs the sweep engine) and is registered as the
 experiment ``envelope`` of `pneutune reproduce` by name, like every experiment.
@@ -33,17 +33,22 @@ CLAIM = (
 )
 #: Plants per study (full reproduction, quick).
 RUNS = (200, 16)
+#: The loop the study runs: the whole loop in C (issue 27), the same rows as the Python loop on the C twin with the
+#: C self-tuner (tests/sweep) at a third of the cost.
+IMPL = "c"
 #: Issue 9's goals.
 MAX_SPEC_RATE = 0.20
 MAX_HARD_RATE_DELAY = 0.05
 
 
-def envelope_spec(*, delay_told: bool = False, runs: int | None = None) -> SweepSpec:
+def envelope_spec(*, delay_told: bool = False, runs: int | None = None, impl: str | None = None) -> SweepSpec:
     """The shipped envelope spec; with `delay_told`, one extra sample of delay in every plant, told to the
-    self-tuner."""
+    self-tuner; `impl` sets ``[sweep] impl`` (the study runs ``"c"``, `IMPL`)."""
     raw = tomllib.loads(resources.files("pneutune.data").joinpath("envelope.toml").read_text(encoding="utf-8"))
     if runs is not None:
         raw["sweep"]["runs"] = runs
+    if impl is not None:
+        raw["sweep"]["impl"] = impl
     if delay_told:
         raw["plant"]["delay_samples"] = 1
         raw["controllers"] = [{"name": "self-tuning", "label": "self-tuning-told-delay", "args": {"delay_samples": 1}}]
@@ -86,7 +91,7 @@ def run(ctx: Context) -> ExperimentResult:
     results = {}
     tables = {}
     for told in (False, True):
-        spec = envelope_spec(delay_told=told, runs=runs)
+        spec = envelope_spec(delay_told=told, runs=runs, impl=IMPL)
         table = run_sweep(spec, workers=workers, report=False)
         rates, worst = _entry(table, spec)
         key = "envelope_delay_told" if told else "envelope"

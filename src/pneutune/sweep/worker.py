@@ -96,16 +96,29 @@ def row_schema(data: dict) -> pa.Schema:
     return pa.schema(cols)
 
 
-def run_one(data: dict, plant_id: int, controller_index: int, *, keep_trace: bool = False):
+def run_one(
+    data: dict,
+    plant_id: int,
+    controller_index: int,
+    *,
+    keep_trace: bool = False,
+    impl: str | None = None,
+    c_parts: bool = False,
+):
     """Run controller `controller_index` on plant `plant_id` of the checked spec `data`.
 
     Returns the row (a dict keyed as `row_schema`), or ``(row, trace)`` with `keep_trace`
-    (the trace is None when the run crashed).
+    (the trace is None when the run crashed). `impl` overrides the spec's ``[sweep] impl``; `c_parts` runs the
+    Python loop on the parts the C loop uses (the C twin, the self-tuners' C ports): what ``impl = "c"`` must equal
+    bit for bit (tests/sweep, benchmarks/sweep_scaling.py).
     """
     from pneutune.control import ValveMap
-    from pneutune.experiments.runs import simulate_run
+    from pneutune.experiments.runs import C_PORTS, simulate_run
     from pneutune.factory import build_controller
     from pneutune.reference import parse_reference
+    from pneutune.simulation import has_c_port
+
+    impl = data["sweep"].get("impl", "python") if impl is None else impl
 
     c = data["controllers"][controller_index]
     row: dict = {
@@ -134,7 +147,11 @@ def run_one(data: dict, plant_id: int, controller_index: int, *, keep_trace: boo
             row.update(hard_failure=False, spec_failure=False, reasons=why, error=None, infeasible=True)
             return (row, None) if keep_trace else row
         vm = ValveMap.for_rig(params, choked=False)
-        ctrl = build_controller(c["name"], params, vm, **c["args"])
+        c_build = impl == "c" or c_parts
+        name = C_PORTS.get(c["name"], c["name"]) if c_build else c["name"]
+        ctrl = build_controller(name, params, vm, **c["args"])
+        # impl = "c": the whole loop in C for a controller with a C port, the Python loop over the C twin otherwise
+        loop = "c" if impl == "c" and has_c_port(ctrl) else "python"
         trace = simulate_run(
             params,
             ctrl,
@@ -143,6 +160,8 @@ def run_one(data: dict, plant_id: int, controller_index: int, *, keep_trace: boo
             data["sweep"]["duration_s"],
             seed=plant.seed,
             delay_samples=plant.delay_samples,
+            impl=loop,
+            integrator="c" if c_build else None,
         )
         m = compute_metrics(
             trace,
