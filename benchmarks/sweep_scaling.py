@@ -9,19 +9,25 @@ tasks) and the journal's cost per row, which bound a cluster; from those it proj
 cores.  Printed, not asserted.  Goals (issue 10): Dask overhead <= 10 % at 2 workers (ratio
 Dask/joblib >= 0.9), parallel efficiency >= 90 % (runs/s per worker against the bare loop).
 
-    .venv/bin/python benchmarks/sweep_scaling.py [--runs 40] [--repeat 3]
+Both loops (issue 27): ``[sweep] impl = "python"`` (the Python loop, numba twin, Python self-tuner) and ``"c"``
+(the whole loop in C), each with its bare loop (runs/s per core, us per sample, real-time factor), its loky and
+Dask figures and its Dask/joblib ratio at 2 workers; then the ratio of the C path's runs/s per core to the numba
+path's (goal >= 3x) and whether its rows equal the Python loop's on the C parts.
+
+    .venv/bin/python benchmarks/sweep_scaling.py [--runs 40] [--repeat 3] [--impl both|python|c]
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import tempfile
 import time
 from pathlib import Path
 
-from pneutune.sweep import load_spec, run_one, run_sweep
+from pneutune.sweep import parse_spec, run_one, run_sweep, sample_plant
 from pneutune.sweep.engine import MAX_CHUNK, Journal
 from pneutune.sweep.worker import warm_cache
 
@@ -67,10 +73,41 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=40, help="plants per measurement (default 40)")
     ap.add_argument("--repeat", type=int, default=3, help="timed repetitions, the best kept (default 3)")
+    ap.add_argument("--impl", choices=("both", "python", "c"), default="both", help="the loops measured")
     args = ap.parse_args()
+    impls = ("python", "c") if args.impl == "both" else (args.impl,)
+    bare_rates = {}
+    for impl in impls:
+        print(f"== [sweep] impl = {impl!r}")
+        bare_rates[impl] = measure(impl, args)
+    if len(impls) == 2:
+        ratio = bare_rates["c"] / bare_rates["python"]
+        print(f"C path / numba path, runs/s per core (bare loop)   {ratio:5.2f}x   (goal >= 3x)")
+        spec = _spec("c", args.runs)
+        same = all(
+            _same(run_one(spec.data, i, j), run_one(spec.data, i, j, impl="python", c_parts=True))
+            for i in range(min(spec.runs, 8))
+            for j in range(len(spec.labels))
+        )
+        print(f"impl 'c' rows = the Python loop's on the C twin and C self-tuner, bit for bit: {same}")
+
+
+def _same(a: dict, b: dict) -> bool:
+    """Two rows equal, NaN equal to NaN."""
+    return all(v == b[k] or (isinstance(v, float) and math.isnan(v) and math.isnan(b[k])) for k, v in a.items())
+
+
+def _spec(impl: str, runs: int):
+    """The shipped envelope spec with [sweep] impl = `impl` and `runs` plants."""
+    text = SPEC.read_text().replace("[sweep]", f"[sweep]\nimpl = {impl!r}", 1)
+    return parse_spec(text, source=str(SPEC)).with_runs(runs)
+
+
+def measure(impl: str, args) -> float:
+    """Every figure of one loop; returns the bare loop's runs/s (one core)."""
     from distributed import Client, LocalCluster
 
-    spec = load_spec(SPEC).with_runs(args.runs)
+    spec = _spec(impl, args.runs)
     warm = spec.with_runs(4)
     n = spec.runs * len(spec.labels)
     print(
@@ -87,6 +124,12 @@ def main() -> None:
                 run_one(spec.data, i, j)
 
     bare = rate("bare loop, 1 process", n, best(bare_loop, args.repeat))
+    duration = spec.data["sweep"]["duration_s"]
+    samples = sum(duration / sample_plant(spec.data, i).params().sample_time for i in range(spec.runs)) / spec.runs
+    print(
+        f"{'bare loop per sample':<34} {1e6 / (bare * samples):7.1f} us/sample   real-time factor "
+        f"{bare * duration:5.0f}x   ({samples:.0f} samples per run on average)"
+    )
     from joblib.externals.loky import get_reusable_executor
 
     pool = get_reusable_executor(max_workers=2)
@@ -173,6 +216,7 @@ def main() -> None:
             f"projection {cores:>3} cores                {proj:7.0f} runs/s  (bound: {bound}; compute {compute:.0f}, "
             f"scheduler {scheduler_cap:.0f}, client {client_cap:.0f}; {per_run_s * 1e3:.0f} ms per run)"
         )
+    return bare
 
 
 if __name__ == "__main__":

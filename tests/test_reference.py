@@ -153,3 +153,24 @@ def test_profiles_checked_against_the_stroke(tmp_path):
     # unknown start (hardware): the span must fit
     with pytest.raises(ValueError, match="spans 40 mm"):
         check_reference(parse_reference("moves:+20,-40@100,2000"), stroke_mm=38.0, sample_time_s=0.0365)
+
+
+def test_values_evaluate_step_and_square_bit_for_bit():
+    # Reference.values (the C loop's reference, issue 27) equals __call__ at every time, on the edges too
+    import numpy as np
+
+    from pneutune.reference import Reference
+
+    ts = 0.0365
+    t = np.concatenate([np.arange(3000) * ts, np.arange(3000) * 0.02 + 2 * 0.02, [1.0, 3.0, 5.0, 0.999999999, 7.0]])
+    for ref in (
+        Reference("step", 10.0),
+        Reference("step", -3.5),
+        Reference("square", 5.0, 0.25),
+        Reference("square", 15.0, 0.5),
+        Reference("square", 2.5, 0.3),
+    ):
+        got = ref.values(t)
+        want = np.array([ref(float(x)) for x in t])
+        assert np.array_equal(got, want), ref
+    assert Reference("sine", 8.0, 0.2).values(t) is None  # evaluated point by point

@@ -46,6 +46,20 @@ class Reference:
         phase = ((t_s - self.delay_s) * self.frequency_hz) % 1.0
         return self.amplitude_mm if phase < 0.5 else -self.amplitude_mm
 
+    def values(self, t_s):  # numpy array in, numpy array out (numpy is imported lazily: a base room)
+        """`__call__` at every time of the array `t_s`, bit for bit (the C loop's reference, issue 27); None for a
+        sine (numpy's sin need not round as math.sin does: the caller evaluates it point by point)."""
+        import numpy as np
+
+        t = np.asarray(t_s, dtype=float)
+        if self.kind == "step":
+            return np.where(t >= self.delay_s, self.amplitude_mm, 0.0)
+        if self.kind == "sine":
+            return None
+        # np.remainder rounds as Python's float % (fmod, then the divisor's sign)
+        phase = np.remainder((t - self.delay_s) * self.frequency_hz, 1.0)
+        return np.where(t < self.delay_s, 0.0, np.where(phase < 0.5, self.amplitude_mm, -self.amplitude_mm))
+
     def spec(self) -> str:
         """The spec string this reference parses from."""
         if self.kind == "step":

@@ -196,3 +196,18 @@ def test_the_c_loop_is_faster_than_the_python_loop():
             best = min(best, time.process_time() - t0)
         cost[impl] = best
     assert cost["c"] * 1.5 < cost["python"], cost
+
+
+@pytest.mark.parametrize("spec", ["square:5@0.25", "step:10", "sine:8@0.2", "move:10@100,2000"])
+def test_simulate_run_c_equals_the_python_loop_on_the_c_parts(spec):
+    # simulate_run hands the C loop its reference evaluated at once where the reference can (Reference.values)
+    from pneutune.experiments.runs import simulate_run
+
+    params, vm = LIP_SEAL, ValveMap.for_rig(LIP_SEAL)
+    ref = parse_reference(spec)
+    traces = {}
+    for impl in ("python", "c"):
+        ctrl = CSelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa)
+        traces[impl] = simulate_run(params, ctrl, vm, ref, 6.0, seed=4, impl=impl, integrator="c")
+    for col in TRACE_COLUMNS:
+        np.testing.assert_array_equal(traces["python"][col], traces["c"][col], err_msg=col)

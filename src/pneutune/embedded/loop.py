@@ -248,10 +248,20 @@ def references(reference_mm: Callable[[float], float], n: int, ts: float, ahead:
     Ts)`` (an unsupervised run: origin 0 mm, no soft limits, no lift-off), and with `ahead` > 0 the one `ahead`
     samples later that its preview passes (``reference(k Ts + ahead Ts)``, as `_ReferenceShaper.ahead`); else None."""
     origin = 0.0
-    r = np.fromiter((origin + reference_mm(k * ts) for k in range(n)), dtype=float, count=n)
+    vals = getattr(reference_mm, "values", None)  # a reference that evaluates arrays bit for bit (Reference.values)
+    t = np.arange(n) * ts  # k * Ts, as float(k) * Ts
+    r = vals(t) if vals is not None else None
+    if r is None:
+        r = np.fromiter((origin + reference_mm(k * ts) for k in range(n)), dtype=float, count=n)
+    else:
+        r = origin + r
     if not ahead:
         return r, None
-    ra = np.fromiter((origin + reference_mm(k * ts + ahead * ts) for k in range(n)), dtype=float, count=n)
+    ra = vals(t + ahead * ts) if vals is not None else None
+    if ra is None:
+        ra = np.fromiter((origin + reference_mm(k * ts + ahead * ts) for k in range(n)), dtype=float, count=n)
+    else:
+        ra = origin + ra
     return r, ra
 
 

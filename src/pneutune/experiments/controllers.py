@@ -47,13 +47,14 @@ import numpy as np
 from pneutune.control import ValveMap
 from pneutune.experiments.base import Context, ExperimentResult
 from pneutune.experiments.minimum_time import rise_time_bound_s
-from pneutune.experiments.runs import simulate_run
+from pneutune.experiments.runs import C_PORTS, simulate_run
 from pneutune.factory import CONTROLLERS as FACTORY_CONTROLLERS
 from pneutune.factory import build_controller
 from pneutune.metrics import SPECS, Spec, classify, compute_metrics, move_metrics, start_metrics
 from pneutune.reference import MotionProfile, Reference, TrapezoidalMove
 from pneutune.report.plots import Panel, Series, save_figure
 from pneutune.rig import RigParams, preset
+from pneutune.simulation import has_c_port
 
 CLAIM = (
     "Beyond the paper (issue 9): the default self-tuner, from no knowledge of the plant, has no hard failure "
@@ -155,8 +156,15 @@ def plants(quick: bool) -> list[Plant]:
     ]
 
 
-def build(name: str, plant: Plant, vm: ValveMap, seed: int):
-    """A fresh controller `name` (a study key) for `plant`, by `build_controller(FACTORY_NAMES[name], ...)`.
+#: The loop of the study's runs (issue 27): the whole loop in C for a controller with a C port on a plant that does
+#: not change during the run (the Python loop's run on the C twin, bit for bit, at a third of the cost); the session
+#: change and PID run in the Python loop.
+IMPL = "c"
+
+
+def build(name: str, plant: Plant, vm: ValveMap, seed: int, impl: str = "python"):
+    """A fresh controller `name` (a study key) for `plant`, by `build_controller(FACTORY_NAMES[name], ...)`; with
+    ``impl="c"`` the self-tuners' C ports (`C_PORTS`).
 
     Only the default self-tuner is told the plant's extra delay; the controllers that identify a
     model (the baselines) are commissioned on the undelayed, unchanged twin with the run's `seed`.
@@ -165,6 +173,8 @@ def build(name: str, plant: Plant, vm: ValveMap, seed: int):
         factory_name = FACTORY_NAMES[name]
     except KeyError:
         raise ValueError(f"unknown controller {name!r}") from None
+    if impl == "c":
+        factory_name = C_PORTS.get(factory_name, factory_name)
     kwargs: dict[str, Any] = {}
     if name == "default":
         kwargs["delay_samples"] = plant.delay_samples
@@ -173,11 +183,20 @@ def build(name: str, plant: Plant, vm: ValveMap, seed: int):
     return build_controller(factory_name, plant.params, vm, **kwargs)
 
 
+def _loop(ctrl: Any, impl: str) -> dict[str, Any]:
+    """`simulate_run`'s loop arguments for `ctrl`: the C loop where it has a C port (with ``impl="c"``), else the
+    Python loop (on the C twin with ``impl="c"``: the same parts)."""
+    if impl != "c":
+        return {}
+    return {"impl": "c" if has_c_port(ctrl) else "python", "integrator": "c"}
+
+
 def run_one(plant: Plant, name: str, amp: float, duration_s: float, seed: int):
     """(metrics row, trace) of controller `name` on `plant` with the +-`amp` square wave."""
     p = plant.params
     vm = ValveMap.for_rig(p, choked=False)
-    ctrl = build(name, plant, vm, seed)
+    impl = "python" if plant.session_change else IMPL  # the plant changes mid-run: the Python loop's on_sample
+    ctrl = build(name, plant, vm, seed, impl)
     on_sample, settle, true_bal = None, SETTLE_S, p.nominal_balance_kpa
     if plant.session_change:
         k1 = int(round(SESSION_T1_S / p.sample_time))
@@ -197,6 +216,7 @@ def run_one(plant: Plant, name: str, amp: float, duration_s: float, seed: int):
         seed=seed,
         on_sample=on_sample,
         delay_samples=plant.delay_samples,
+        **_loop(ctrl, impl),
     )
     m = compute_metrics(tr, settle_s=settle, stroke_mm=p.stroke_mm, true_balance_kpa=true_bal)
     hard, _, reasons = classify(m, SPECS.get(p.name, Spec()))
@@ -216,7 +236,8 @@ def run_tracking(name: str, duration_s: float, seed: int) -> dict[str, float]:
     vm = ValveMap.for_rig(p, choked=False)
     out: dict[str, float] = {}
     for key, ref in (("sine", TRACKING_SINE), ("move", TRACKING_MOVES)):
-        tr = simulate_run(p, build(name, plant, vm, seed), vm, ref, duration_s, seed=seed)
+        ctrl = build(name, plant, vm, seed, IMPL)
+        tr = simulate_run(p, ctrl, vm, ref, duration_s, seed=seed, **_loop(ctrl, IMPL))
         m = compute_metrics(tr, settle_s=SETTLE_S, stroke_mm=p.stroke_mm)
         out[f"{key}_max_error_mm"] = float(m["max_abs_error_mm"])
         out[f"{key}_rms_error_mm"] = float(m["rms_error_mm"])

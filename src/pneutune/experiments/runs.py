@@ -72,12 +72,30 @@ def simulate_run(
         rig,
         controller,
         valve_map,
-        lambda t: y0 + reference(t),
+        _Offset(y0, reference),
         duration_s,
         on_sample=on_sample,
         delay_samples=delay_samples,
         impl=impl,
     )
+
+
+class _Offset:
+    """``y0 + reference(t)``: an absolute reference from one relative to the start; with ``values(t_array)`` when
+    the reference has it (the C loop evaluates it at once, bit for bit: `pneutune.embedded.loop.references`)."""
+
+    def __init__(self, y0_mm: float, reference: Any) -> None:
+        self.y0_mm = y0_mm
+        self.reference = reference
+
+    def __call__(self, t: float) -> float:
+        return self.y0_mm + self.reference(t)
+
+    def values(self, t: np.ndarray) -> np.ndarray | None:
+        """The reference at every time of `t`, or None when it can only be evaluated point by point."""
+        vals = getattr(self.reference, "values", None)
+        v = vals(t) if vals is not None else None
+        return None if v is None else self.y0_mm + v
 
 
 def identify_preset(name: str, seed: int = 0, quick: bool = False) -> tuple[IntegratingModel, Trace]:
