@@ -30,7 +30,7 @@ import numpy as np
 from pneutune.loop import Controller, FakeClock, Runner, TwinBackend, Unsupervised
 from pneutune.validate import sample_count
 
-__all__ = ["IMPLS", "TRACE_COLUMNS", "Controller", "Trace", "has_c_port", "run_closed_loop"]
+__all__ = ["IMPLS", "TRACE_COLUMNS", "Controller", "Trace", "c_loop_available", "has_c_port", "run_closed_loop"]
 
 #: The implementations of the loop: the Python loop (`pneutune.loop.Runner`) and the whole loop in C (issue 27).
 IMPLS = ("python", "c")
@@ -169,6 +169,16 @@ def run_closed_loop(
     )
     runner.run()
     return recorder.trace(ts)
+
+
+def c_loop_available() -> bool:
+    """True when the C loop's library is built, and the C core's (whose self-tuner it steps) and the C twin's
+    (`Rig(integrator="c")`, the rig a C run leaves) with it."""
+    from pneutune.embedded import available
+    from pneutune.embedded.loop import available as loop_available
+    from pneutune.rig import c_path
+
+    return loop_available() and available("double") and c_path.available()
 
 
 def has_c_port(controller: Any) -> bool:

@@ -73,12 +73,16 @@ def reproduce(
     info: dict[str, Any] = {"quick": quick, "seed": seed}
     if only or len(names) < len(EXPERIMENTS):
         info["only"] = names
+    # The studies that compute on worker processes (the envelope's sweep) start first, in a thread that only waits
+    # for their workers, so this process computes the other experiments meanwhile (issue 27: the two cores busy);
+    # each result is taken at its turn, in the order of the report.
+    background = {n: _in_background(n, ctx) for n in names if n in BACKGROUND and len(names) > 1}
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), transient=False) as prog:
             tasks = {n: prog.add_task(f"{n:<15}", total=3, start=False) for n in names}
             for n in names:
                 prog.start_task(tasks[n])
-                r = run_experiment(n, ctx)
+                r = background[n]() if n in background else run_experiment(n, ctx)
                 prog.advance(tasks[n], 2)
                 if r.plot is not None:
                     with print_copies():
@@ -119,6 +123,37 @@ def reproduce(
     if failed:
         typer.echo(f"pneutune: claims not reproduced: {', '.join(failed)}", err=True)
         raise SystemExit(1)
+
+
+#: Experiments whose computation runs on worker processes (`pneutune.sweep.study`: a local process pool).
+BACKGROUND = ("envelope",)
+
+
+def _in_background(name: str, ctx: Any) -> Any:
+    """Start experiment `name` in a daemon thread; returns a function that waits for its result (or re-raises its
+    error). A daemon: an interrupted reproduction does not wait for it."""
+    import threading
+
+    from pneutune.experiments import run_experiment
+
+    box: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            box["result"] = run_experiment(name, ctx)
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread at the experiment's turn
+            box["error"] = exc
+
+    thread = threading.Thread(target=work, name=f"reproduce-{name}", daemon=True)
+    thread.start()
+
+    def result() -> Any:
+        thread.join()
+        if "error" in box:
+            raise box["error"]
+        return box["result"]
+
+    return result
 
 
 def simulate(

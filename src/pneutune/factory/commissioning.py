@@ -28,7 +28,7 @@ from pneutune.control.baselines import FIXED_KINDS, fixed_controller
 from pneutune.ident import IntegratingModel, fit_integrating_model
 from pneutune.reference import Reference
 from pneutune.rig import Rig, RigParams
-from pneutune.simulation import Trace, run_closed_loop
+from pneutune.simulation import Trace, c_loop_available, run_closed_loop
 
 #: Identification excitation per cylinder (square-wave amplitude mm, frequency Hz, duration s).
 #: The lip seal needs a larger one to break free of its seal friction: +-5 mm under
@@ -90,12 +90,15 @@ def identify_plant(
     vm = ValveMap.for_rig(params, choked=False) if valve_map is None else valve_map
     amp, freq, dur = identification_excitation(params) if excitation is None else excitation
     bal = params.nominal_balance_kpa if balance_kpa is None else balance_kpa
-    rig = Rig(params, seed=seed)
+    # the whole loop in C where it is built (issue 27): the Python loop's run on the C twin bit for bit (and the
+    # numba twin's: they round alike), at a third of the cost
+    impl = "c" if c_loop_available() else "python"
+    rig = Rig(params, seed=seed, integrator="c" if impl == "c" else "numba")
     y0 = params.mid_stroke_mm if position_mm is None else position_mm
     rig.reset(position_mm=y0)
     ref = Reference("square", amp, freq)
     ctrl = ProportionalController(kp, balance_kpa=bal, limits_kpa=vm.limits_kpa)
-    trace = run_closed_loop(rig, ctrl, vm, lambda t: y0 + ref(t), dur)
+    trace = run_closed_loop(rig, ctrl, vm, lambda t: y0 + ref(t), dur, impl=impl)
     model = fit_integrating_model(trace["position_mm"], trace["u_prime_kpa"], sample_time=params.sample_time)
     return model, trace
 
