@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 from pneutune.sweep import parse_spec, run_one, run_sweep, sample_plant
-from pneutune.sweep.engine import MAX_CHUNK, Journal
+from pneutune.sweep.engine import MAX_CHUNK, Journal, _ignore_sigint
 from pneutune.sweep.worker import warm_cache
 
 SPEC = Path(__file__).parents[1] / "examples" / "sweeps" / "envelope.toml"
@@ -132,7 +132,7 @@ def measure(impl: str, args) -> float:
     )
     from joblib.externals.loky import get_reusable_executor
 
-    pool = get_reusable_executor(max_workers=2)
+    pool = get_reusable_executor(max_workers=2, initializer=_ignore_sigint)
     list(pool.map(_spin, [10, 10]))
     t_one = best(lambda: [_spin(3_000_000) for _ in range(2)], args.repeat)
     t_two = best(lambda: list(pool.map(_spin, [3_000_000, 3_000_000])), args.repeat)
@@ -150,8 +150,10 @@ def measure(impl: str, args) -> float:
 
         for workers in (1, 2):
             run_sweep(warm, workers=workers)  # warms numba's cache, sizes the reusable loky pool
-            # every worker of the pool up and its kernels loaded before the timing
-            list(get_reusable_executor(max_workers=workers).map(_warm_worker, [spec.data] * (2 * workers)))
+            # every worker of the pool up and its kernels loaded before the timing (the pool run_sweep uses: the same
+            # initializer, or loky would start a new one inside the timing)
+            pool_n = get_reusable_executor(max_workers=workers, initializer=_ignore_sigint)
+            list(pool_n.map(_warm_worker, [spec.data] * (2 * workers)))
             name = f"run_sweep, {workers} worker{'s' if workers > 1 else ''} (joblib/loky)"
             results[("joblib", workers)] = rate(name, n, best(study(workers=workers), args.repeat), bare, workers)
         for workers in (1, 2):
