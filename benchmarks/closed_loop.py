@@ -24,6 +24,7 @@ import numpy as np
 
 from pneutune.control import SelfTuningController, ValveMap
 from pneutune.embedded import CSelfTuningController
+from pneutune.experiments.runs import OffsetReference
 from pneutune.reference import Reference
 from pneutune.rig import AIRPEL, Rig
 from pneutune.simulation import TRACE_COLUMNS, run_closed_loop
@@ -41,8 +42,8 @@ def _setup(c_parts: bool = False):
     vm = ValveMap.for_rig(params)
     cls = CSelfTuningController if c_parts else SelfTuningController
     ctrl = cls(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa)
-    ref = Reference("square", 2.5, 0.25)
-    return rig, vm, ctrl, (lambda t: y0 + ref(t))
+    # the reference as simulate_run hands it to the loop (the C loop evaluates it at once: Reference.values)
+    return rig, vm, ctrl, OffsetReference(y0, Reference("square", 2.5, 0.25))
 
 
 def bare_loop():

@@ -62,7 +62,7 @@ $(B)/libpneutune_rig.so: $(RIG) src/pt_rig_ffi.c | $(B)
 	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ src/pt_rig.c src/pt_rig_ffi.c -lm
 
 $(B)/libpneutune_loop.so: $(LOOP) src/pt_loop_ffi.c | $(B)
-	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ $(LOOPSRC) src/pt_loop_ffi.c -lm
+	$(CC) $(CFLAGS_CORE) -fPIC -fno-semantic-interposition -fno-math-errno -shared -o $@ $(LOOPSRC) src/pt_loop_ffi.c -lm
 
 # Test runners: the same test source, three builds.
 $(B)/test_plain: $(CORE) $(TESTSRC) | $(B)

@@ -72,7 +72,7 @@ def simulate_run(
         rig,
         controller,
         valve_map,
-        _Offset(y0, reference),
+        OffsetReference(y0, reference),
         duration_s,
         on_sample=on_sample,
         delay_samples=delay_samples,
@@ -80,7 +80,7 @@ def simulate_run(
     )
 
 
-class _Offset:
+class OffsetReference:
     """``y0 + reference(t)``: an absolute reference from one relative to the start; with ``values(t_array)`` when
     the reference has it (the C loop evaluates it at once, bit for bit: `pneutune.embedded.loop.references`)."""
 
@@ -89,6 +89,7 @@ class _Offset:
         self.reference = reference
 
     def __call__(self, t: float) -> float:
+        """The absolute reference (mm) at time `t` (s)."""
         return self.y0_mm + self.reference(t)
 
     def values(self, t: np.ndarray) -> np.ndarray | None:
