@@ -82,7 +82,7 @@ def main() -> None:
         bare_rates[impl] = measure(impl, args)
     if len(impls) == 2:
         ratio = bare_rates["c"] / bare_rates["python"]
-        print(f"C path / numba path, runs/s per core (bare loop)   {ratio:5.2f}x   (goal >= 3x)")
+        print(f"C path / numba path, runs/s per core (bare loop, CPU time)   {ratio:5.2f}x   (goal >= 3x)")
         spec = _spec("c", args.runs)
         same = all(
             _same(run_one(spec.data, i, j), run_one(spec.data, i, j, impl="python", c_parts=True))
@@ -104,7 +104,7 @@ def _spec(impl: str, runs: int):
 
 
 def measure(impl: str, args) -> float:
-    """Every figure of one loop; returns the bare loop's runs/s (one core)."""
+    """Every figure of one loop; returns the bare loop's runs/s per core by CPU time."""
     from distributed import Client, LocalCluster
 
     spec = _spec(impl, args.runs)
@@ -123,7 +123,10 @@ def measure(impl: str, args) -> float:
             for j in range(len(spec.labels)):
                 run_one(spec.data, i, j)
 
+    c0 = time.process_time()
     bare = rate("bare loop, 1 process", n, best(bare_loop, args.repeat))
+    cpu_per_run = (time.process_time() - c0) / (n * args.repeat)  # this process's CPU: what one core pays
+    print(f"{'bare loop by CPU time':<34} {1.0 / cpu_per_run:7.2f} runs/s per core  ({cpu_per_run * 1e3:.1f} ms/run)")
     duration = spec.data["sweep"]["duration_s"]
     samples = sum(duration / sample_plant(spec.data, i).params().sample_time for i in range(spec.runs)) / spec.runs
     print(
@@ -218,7 +221,7 @@ def measure(impl: str, args) -> float:
             f"projection {cores:>3} cores                {proj:7.0f} runs/s  (bound: {bound}; compute {compute:.0f}, "
             f"scheduler {scheduler_cap:.0f}, client {client_cap:.0f}; {per_run_s * 1e3:.0f} ms per run)"
         )
-    return bare
+    return 1.0 / cpu_per_run
 
 
 if __name__ == "__main__":
