@@ -16,7 +16,7 @@
  *
  * The reference, the reference ahead and the sensor noise are inputs: the caller evaluates the reference (any of
  * pneutune.reference's specs) and draws the noise from the Python twin's own generator, so a run here and a run of
- * the Python loop with the same seed are the same run (tests/test_c_loop.py holds them bit for bit).
+ * the Python loop with the same seed are the same run (tests/embedded/test_c_loop.py holds them bit for bit).
  *
  * Rules as pt_rig.h: C99, no allocation, no globals, no I/O; double only (the twin is a simulation model); every
  * struct owned by the caller; errors are values.

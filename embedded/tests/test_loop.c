@@ -1,7 +1,7 @@
 /*
  * test_loop.c -- the closed loop in C (pt_loop.h): its calling contract, a run split in two equal to the run whole
  * (bit for bit, for each controller), the transport delay, and the loop holding the Airpel preset at its reference.
- * Python against C (the loop against pneutune.loop.Runner, bit for bit) is tests/test_c_loop.py.
+ * Python against C (the loop against pneutune.loop.Runner, bit for bit) is tests/embedded/test_c_loop.py.
  */
 #include <math.h>
 #include <stdio.h>
