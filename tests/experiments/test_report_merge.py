@@ -139,3 +139,15 @@ def test_ctrl_c_keeps_the_experiments_done_and_says_how_to_finish(tmp_path, caps
         f"to finish: pneutune reproduce --out {tmp_path} --quick --only fig07,fig09_12"
     )
     assert (tmp_path / "sections" / "fig05.json").exists()
+
+
+def test_a_background_study_hands_its_result_or_its_error_to_the_main_thread(monkeypatch):
+    # issue 27: reproduce starts the envelope study in a thread; its result, or its exception, arrives at its turn
+    import pneutune.experiments as experiments
+    from pneutune.experiments import Context
+    from pneutune.experiments.cli import _in_background
+
+    with pytest.raises(ValueError, match="unknown experiment 'nope'"):
+        _in_background("nope", Context(quick=True))()
+    monkeypatch.setattr(experiments, "run_experiment", lambda name, ctx: ("ran", name, ctx.quick))
+    assert _in_background("envelope", Context(quick=True))() == ("ran", "envelope", True)
