@@ -19,7 +19,8 @@ from pneutune.reference import REFERENCE_HELP
 
 
 class Impl(str, enum.Enum):
-    """Which implementation of the self-tuning controller runs: the Python reference or the C core."""
+    """Which implementation of the closed loop runs: the Python loop (the numba twin, the Python controllers) or
+    the whole loop in C (the C twin, the C core's self-tuner, P and pole placement ported: issue 27)."""
 
     python = "python"
     c = "c"
@@ -80,12 +81,16 @@ def reproduce(
     info: dict[str, Any] = {"quick": quick, "seed": seed}
     if only or len(names) < len(EXPERIMENTS):
         info["only"] = names
+    # The studies that compute on worker processes (the envelope's sweep) start first, in a thread that only waits
+    # for their workers, so this process computes the other experiments meanwhile (issue 27: the two cores busy);
+    # each result is taken at its turn, in the order of the report.
+    background = {n: _in_background(n, ctx) for n in names if n in BACKGROUND and len(names) > 1}
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), transient=False) as prog:
             tasks = {n: prog.add_task(f"{n:<15}", total=3, start=False) for n in names}
             for n in names:
                 prog.start_task(tasks[n])
-                r = run_experiment(n, ctx)
+                r = background[n]() if n in background else run_experiment(n, ctx)
                 prog.advance(tasks[n], 2)
                 if r.plot is not None:
                     with print_copies():
@@ -142,6 +147,37 @@ def complete_controller(incomplete: str) -> list[str]:
     return [k.value for k in ControllerKind if k.value.startswith(incomplete)]
 
 
+#: Experiments whose computation runs on worker processes (`pneutune.sweep.study`: a local process pool).
+BACKGROUND = ("envelope",)
+
+
+def _in_background(name: str, ctx: Any) -> Any:
+    """Start experiment `name` in a daemon thread; returns a function that waits for its result (or re-raises its
+    error). A daemon: an interrupted reproduction does not wait for it."""
+    import threading
+
+    from pneutune.experiments import run_experiment
+
+    box: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            box["result"] = run_experiment(name, ctx)
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread at the experiment's turn
+            box["error"] = exc
+
+    thread = threading.Thread(target=work, name=f"reproduce-{name}", daemon=True)
+    thread.start()
+
+    def result() -> Any:
+        thread.join()
+        if "error" in box:
+            raise box["error"]
+        return box["result"]
+
+    return result
+
+
 def simulate(
     controller: str = typer.Option(
         ControllerKind.self_tuning.value,
@@ -161,7 +197,12 @@ def simulate(
         "only by the complete new one.",
     ),
     plot: str | None = typer.Option(None, "--plot", metavar="PNG", help="Also draw the run into this PNG."),
-    impl: Impl = typer.Option(Impl.python, "--impl", help="Self-tuning controller implementation: python or c."),
+    impl: Impl = typer.Option(
+        Impl.python,
+        "--impl",
+        help="python: the Python loop (numba twin, Python controllers); c: the whole loop in C (the C twin and the "
+        "controller's C port; the same run as the Python loop on the C twin, bit for bit).",
+    ),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the rig's sensor noise (>= 0)."),
     noise: Noise = typer.Option(
         Noise.on,
@@ -264,11 +305,6 @@ def simulate(
         ref, resolution_mm=params.position_resolution_mm, noise_mm=params.position_noise_mm, stroke_mm=params.stroke_mm
     ):
         typer.echo(f"pneutune: warning: {warning}", err=True)
-    if impl is Impl.c and kind not in ("self-tuning", "self-tuning-paper"):
-        raise ValueError(
-            "--impl c is available for --controller self-tuning and self-tuning-paper only "
-            "(or name the C port: --controller self-tuning-c)"
-        )
     for flag, path in (("--out", out_path), ("--plot", plot_path)):
         if path is not None and not path.parent.exists():
             raise OSError(f"cannot write {flag} {path}: directory {path.parent} does not exist")
@@ -294,11 +330,16 @@ def simulate(
             raise
         # a controller that cannot start on this plant (e.g. the self-tuner's defaults at a 0.2 s sample time)
         raise ValueError(f"--controller {kind} on the plant ({plant_note}): {exc}") from None
+    if impl is Impl.c:
+        from pneutune.simulation import has_c_port
+
+        if not has_c_port(ctrl):
+            raise ValueError(f"--impl c: --controller {kind} has no C port (p, pole-placement and the self-tuners do)")
     if noise is Noise.off:
         from pneutune.simulation import without_noise
 
         params = without_noise(params)  # the run's twin only: a controller's identification keeps its own
-    trace = simulate_run(params, ctrl, vm, ref, duration, seed=seed, delay_samples=delay_samples)
+    trace = simulate_run(params, ctrl, vm, ref, duration, seed=seed, delay_samples=delay_samples, impl=impl.value)
     part = part_path(out_path)  # the whole trace, then renamed: an older file is never left truncated
     try:
         trace.to_csv(part)
