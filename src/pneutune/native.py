@@ -71,6 +71,15 @@ def search_dirs() -> list[Path]:
     return dirs
 
 
+def find(stem: str) -> Path | None:
+    """The first ``stem`` library (e.g. ``libpneutune_loop``) on the search path, or None."""
+    name = lib_filename(stem)
+    for d in search_dirs():
+        if (d / name).is_file():
+            return d / name
+    return None
+
+
 class LibraryNotBuilt(ImportError):
     """A compiled C library is missing or out of step; its message is one line that says how to get it.
 
