@@ -36,7 +36,7 @@ import math
 
 from pneutune.devices import Transducer
 from pneutune.loop.runner import Trip
-from pneutune.measurement import Measurement
+from pneutune.measurement import ROLE_FIELDS, Measurement
 from pneutune.operating_point import ROD_GAIN
 from pneutune.runtime.config import SENSOR_ROLES, SupervisorConfig
 
@@ -188,7 +188,7 @@ class Supervisor:
         """Step 1 of `check_measurement`, sensor by sensor on its raw voltage: NaN/inf, outside the span widened
         by v_margin, bit-identical for stuck_samples samples in a row."""
         for role in SENSOR_ROLES:
-            v = m.volts(role)
+            v = getattr(m, ROLE_FIELDS[role][1])  # any reading with the voltage fields, not only a Measurement
             t = self.transducers[role]
             if not math.isfinite(v):
                 return self._trip("sensor-nan", f"{role} sensor reads {v!r} V (not a number)", time_s)
