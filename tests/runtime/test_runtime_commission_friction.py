@@ -251,3 +251,9 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     assert setup.runner.run().ok
     paper = prepare_run(controller="self-tuning-paper", cylinder="lip-seal", session_path=p, realtime=False)
     assert not paper.controller.config.friction_compensation
+
+
+def test_a_seal_free_fit_scattered_below_zero_is_a_zero_prior(tmp_path):
+    """An air bearing's fit scatters about 0 N (-0.006 N seen on an Airpel at 700 kPa): the prior is a magnitude, 0."""
+    s = load_session(_with_friction(tmp_path, coulomb_up_n=-0.006, coulomb_down_n=0.011, coulomb_n_per_kpa=0.0))
+    assert friction_prior_n(s) == (0.0, pytest.approx(0.011))

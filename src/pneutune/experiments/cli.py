@@ -334,7 +334,10 @@ def simulate(
         from pneutune.simulation import has_c_port
 
         if not has_c_port(ctrl):
-            raise ValueError(f"--impl c: --controller {kind} has no C port (p, pole-placement and the self-tuners do)")
+            raise ValueError(
+                f"--impl c: --controller {kind} has no C port (p, pole-placement, self-tuning and "
+                "self-tuning-paper have; self-tuning-c names the C self-tuner in the Python loop)"
+            )
     if noise is Noise.off:
         from pneutune.simulation import without_noise
 

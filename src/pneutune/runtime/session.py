@@ -86,7 +86,8 @@ def friction_prior_n(
     p2 = end.get("hold_p2_kpa") if p2_kpa is None else p2_kpa
     finite = all(isinstance(v, (int, float)) and math.isfinite(v) for v in (p1, p2))
     total = float(p1) + float(p2) if finite else fit.pressure_sum_kpa  # type: ignore[arg-type]
-    return fit.coulomb_at(total, 1), fit.coulomb_at(total, -1)
+    # magnitudes: a seal-free cylinder's fit scatters about 0 N (-0.006 N on an Airpel at 700 kPa) and is 0
+    return max(0.0, fit.coulomb_at(total, 1)), max(0.0, fit.coulomb_at(total, -1))
 
 
 def check_model(model, limits_kpa: tuple[float, float], source) -> None:
