@@ -1,7 +1,8 @@
 """The one closed loop, below both the simulation and the runtime.
 
 `Runner` runs any controller on any `Backend` at absolute deadlines of a `Clock`, with a
-supervisor in between (read -> check -> update -> write -> log, see `pneutune.loop.runner`).
+supervisor crossed twice per sample (read -> check_input -> step -> check_output -> map -> write -> log, see
+`pneutune.loop.runner`; the protocols in `pneutune.loop.protocols`, the reference shaping in `pneutune.loop.shaping`).
 `pneutune.simulation.run_closed_loop` runs it on a `TwinBackend` with a `FakeClock` and
 `Unsupervised`; `pneutune run` on a rig backend (`pneutune.runtime`) with a `MonotonicClock` and
 the rig's `Supervisor`.  This room imports only the base modules (`measurement`), so the
@@ -20,19 +21,9 @@ from pneutune.loop.clock import (
     probe_timing,
 )
 from pneutune.loop.phases import Law, Output, PhaseRunner, PhaseStopped
-from pneutune.loop.runner import (
-    Controller,
-    LoopSupervisor,
-    RowSink,
-    RunInterrupted,
-    Runner,
-    RunResult,
-    Trip,
-    Unsupervised,
-    new_row,
-    overrun_trip,
-    read_row,
-)
+from pneutune.loop.protocols import Controller, Estimate, LoopSupervisor, RowSink, Trip, Unsupervised
+from pneutune.loop.runner import RunInterrupted, Runner, RunResult, log_measurement, new_row, overrun_trip, read_row
+from pneutune.loop.shaping import ReferenceShaper
 
 __all__ = [
     "Backend",
@@ -40,6 +31,7 @@ __all__ = [
     "Clock",
     "Controller",
     "DeadlineScheduler",
+    "Estimate",
     "FakeClock",
     "LifecycleError",
     "LifecycleState",
@@ -50,6 +42,7 @@ __all__ = [
     "OverrunPolicy",
     "PhaseRunner",
     "PhaseStopped",
+    "ReferenceShaper",
     "RowSink",
     "RunInterrupted",
     "RunResult",
@@ -59,6 +52,7 @@ __all__ = [
     "Trip",
     "TwinBackend",
     "Unsupervised",
+    "log_measurement",
     "new_row",
     "overrun_trip",
     "probe_timing",

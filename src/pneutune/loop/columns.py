@@ -7,6 +7,8 @@ The first part is the trace a rig can measure (the columns of `pneutune.simulati
 
 from __future__ import annotations
 
+from pneutune.measurement import ROLE_FIELDS
+
 #: The trace columns shared with `pneutune.simulation.TRACE_COLUMNS` (same names, same meaning).
 TRACE_PART = (
     "time_s",  # scheduled sample time since the start of the run (s)
@@ -45,3 +47,5 @@ RUNTIME_PART = (
 LOG_COLUMNS = TRACE_PART + RUNTIME_PART
 #: Columns holding text, not numbers.
 TEXT_COLUMNS = ("supervisor_state", "trip_reason")
+#: The columns a reading fills, engineering values then voltages (`Measurement`'s fields, by `ROLE_FIELDS`).
+MEASUREMENT_COLUMNS = tuple(f for f, _ in ROLE_FIELDS.values()) + tuple(v for _, v in ROLE_FIELDS.values())

@@ -26,7 +26,9 @@ from typing import Any, NamedTuple, Protocol
 
 from pneutune.loop.backend import Backend
 from pneutune.loop.clock import Clock, OverrunPolicy
-from pneutune.loop.runner import LoopSupervisor, RowSink, Runner, RunResult, Trip, _ReferenceShaper
+from pneutune.loop.protocols import LoopSupervisor, RowSink, Trip
+from pneutune.loop.runner import Runner, RunResult
+from pneutune.loop.shaping import ReferenceShaper
 from pneutune.measurement import Measurement
 
 
@@ -119,7 +121,7 @@ class PhaseRunner(Runner):
         self._law: Law | None = None
         self._out = (math.nan, math.nan)
         self._t0 = 0.0
-        self._shaper: _ReferenceShaper | None = None
+        self._shaper: ReferenceShaper | None = None
         self._result = RunResult()
 
     # ------------------------------------------------------------------ the safe state
@@ -160,7 +162,7 @@ class PhaseRunner(Runner):
     # ------------------------------------------------------------------ one sample: the law in place of the controller
 
     def _update(
-        self, m: Measurement, t: float, row: dict[str, Any], shaper: _ReferenceShaper
+        self, m: Measurement, r_raw: float, t: float, row: dict[str, Any], shaper: ReferenceShaper
     ) -> tuple[float, Trip | None]:
         """The law's outputs for this sample; a non-finite one trips (check ``command``) as a controller's does."""
         assert self._law is not None  # drive() set it
@@ -170,7 +172,7 @@ class PhaseRunner(Runner):
         if not (math.isfinite(v1) and math.isfinite(v2)):
             u = math.nan
         row.update(reference_mm=out.reference_mm, balance_kpa=out.balance_kpa)
-        trip = self.supervisor.check_command(u, t)
+        trip = self.supervisor.check_output(u, None, t)  # a law has no estimate
         if trip is not None:
             return math.nan, trip
         row["u_prime_kpa"] = u

@@ -1,27 +1,31 @@
 """The one closed loop: any controller on any backend, supervised and logged — on a rig and in simulation.
 
-Per sample (ros2_control's read -> update -> write, with the supervisor in between):
+One sample (ros2_control's read -> update -> write, with the supervisor crossed twice):
 
 1. wait for the absolute deadline (`DeadlineScheduler`);
-2. ``backend.read()``; an I/O failure goes to the watchdog until it trips: meanwhile
+2. **read**: ``backend.read()``; an I/O failure goes to the watchdog until it trips: meanwhile
    each such sample drives the safe balance, is logged as ``io-miss`` and tells the
    controller (``mark_gap``, when it has one) that it saw no measurement;
-3. supervisor checks on the measurement;
-4. the reference, kept inside the soft limits (and ramped for a load lifting off an end stop);
-   the controller's ``step(reference_mm, position_mm) -> u'`` (kPa), clipped to the valve
-   span; estimator sanity when the controller has an ``estimate``;
-5. the valve map turns u' into the two regulator voltages; written if armed;
-6. the safe voltages follow the supervisor's validated balance;
-7. the row is logged; an overrun is counted and handled by the policy.
+3. **check_input**: the supervisor's checks on the reading, the operator's stop and the reference
+   (``origin + reference(t)``, `pneutune.loop.shaping`);
+4. **step**: the reference kept inside the soft limits (and ramped for a load lifting off an end stop),
+   the controller's ``step(reference_mm, position_mm) -> u'`` (kPa);
+5. **check_output**: the command (before clipping) and the estimator's sanity when the controller has an
+   ``estimate``; u' clipped to the valve span;
+6. **map** and **write**: the valve map turns u' into the two regulator voltages; written if armed;
+   the safe voltages follow the supervisor's validated balance;
+7. **log**: the row is logged; an overrun is counted and handled by the policy.
 
-A trip at step 2-4 or 7 drives ``backend.safe_state()`` in that same sample, logs the
+A trip at step 2-6 or 7 drives ``backend.safe_state()`` in that same sample, logs the
 row with the reason and ends the run.  Whatever ends the run (duration, trip, Ctrl-C,
 an exception), the backend is deactivated through the safe state and cleaned up.
 
 `pneutune.simulation.run_closed_loop` is this same loop with the twin behind a
 `TwinBackend`, a `FakeClock`, `Unsupervised` (no checks: a research run may hit the stops)
 and a fixed reference origin of 0 mm: a simulated run and a rig run share every step from
-the controller's call to the logged row.
+the controller's call to the logged row.  The protocols (`Controller`, `RowSink`, `LoopSupervisor`,
+`Unsupervised`, `Trip`) live in `pneutune.loop.protocols`, the reference shaping in `pneutune.loop.shaping`;
+both are re-exported here.
 """
 
 from __future__ import annotations
@@ -31,190 +35,44 @@ import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 from pneutune.loop.backend import Backend, BackendIOError, LifecycleState
 from pneutune.loop.clock import Clock, DeadlineScheduler, MonotonicClock, OverrunPolicy, Tick
+from pneutune.loop.columns import MEASUREMENT_COLUMNS
+from pneutune.loop.protocols import (
+    OPERATOR_STOP,
+    Controller,
+    Estimate,
+    LoopSupervisor,
+    ReferenceLimits,
+    RowSink,
+    Trip,
+    Unsupervised,
+)
+from pneutune.loop.shaping import ReferenceShaper
 from pneutune.measurement import Measurement
 
+__all__ = [
+    "Controller",
+    "Estimate",
+    "LoopSupervisor",
+    "ReferenceLimits",
+    "ReferenceShaper",
+    "RowSink",
+    "RunInterrupted",
+    "RunResult",
+    "Runner",
+    "Trip",
+    "Unsupervised",
+    "log_measurement",
+    "new_row",
+    "overrun_trip",
+    "read_row",
+]
 
-@dataclass(frozen=True)
-class Trip:
-    """Why a run stopped: the check that failed, a one-line reason, when (s since start)."""
-
-    #: watchdog | sensor-nan | sensor-range | sensor-stuck | stroke | pressure | supply | command | estimator |
-    #: overrun | interrupt | operator-stop
-    check: str
-    reason: str  #: human-readable, one line, with the numbers
-    time_s: float  #: run time of the sample that tripped (s)
-
-
-class Controller(Protocol):
-    """What the loop needs of a controller (every controller of `pneutune.control` qualifies).
-
-    Optional attributes the loop uses when present: ``estimate`` ``(a1, b2, balance_kpa)``
-    (logged and checked by the supervisor), ``rejected_designs`` (cumulative count, logged),
-    ``mark_gap()`` (told when a sample brought no usable measurement), and (issue 21):
-
-    - ``start(measurement)``: called once with the first `Measurement` read (position, both chamber
-      pressures, force), before the first ``step`` — a controller starts from what the rig holds now; not
-      called for a load that starts on an end stop (the supervisor's lift-off: the stop carries part of it);
-    - ``preview_samples`` (int) and ``preview(reference_ahead_mm)``: with ``preview_samples`` = N > 0, each
-      sample before ``step`` the loop passes the reference of the next N samples (a tuple, element i at
-      t + (i + 1) Ts), shaped as the reference itself is (the same origin, kept inside the soft limits);
-      none while the load lifts off an end stop.
-    """
-
-    def step(self, reference_mm: float, position_mm: float) -> float:  # pragma: no cover - protocol
-        """The differential command u' (kPa, balance included) for this sample."""
-        ...
-
-
-class RowSink(Protocol):
-    """Where the loop logs its rows: a `RunLogger` (CSV + sidecar) or a simulation's trace recorder."""
-
-    def write(self, row: dict[str, Any]) -> None:  # pragma: no cover - protocol
-        """Take one sample's row."""
-        ...
-
-    def close(self, outcome: dict[str, Any] | None = None) -> None:  # pragma: no cover - protocol
-        """The run ended with `outcome` (`RunResult.summary`)."""
-        ...
-
-
-class ReferenceLimits(Protocol):
-    """What the loop reads of a supervisor's configuration."""
-
-    @property
-    def reference_margin_mm(self) -> float:  # pragma: no cover - protocol
-        """How far inside the soft stroke limits the reference is kept (mm)."""
-        ...
-
-    @property
-    def liftoff_rate_mm_s(self) -> float:  # pragma: no cover - protocol
-        """The lift-off ramp's rate (mm/s)."""
-        ...
-
-
-class LoopSupervisor(Protocol):
-    """What the loop needs of a supervisor: `pneutune.runtime.Supervisor` on a rig, `Unsupervised` in simulation."""
-
-    safe_balance_kpa: float
-    trip: Trip | None
-    io_misses: int
-    liftoff_done_s: float
-    stroke_min_mm: float
-    stroke_max_mm: float
-
-    @property
-    def config(self) -> ReferenceLimits:  # pragma: no cover - protocol
-        """The thresholds (the loop reads the reference limits)."""
-        ...
-
-    @property
-    def tripped(self) -> bool:  # pragma: no cover - protocol
-        """True once a trip has latched."""
-        ...
-
-    @property
-    def lifting_off(self) -> bool:  # pragma: no cover - protocol
-        """True while a load that started on an end stop has not yet been inside the soft limits."""
-        ...
-
-    def start(self, now_s: float) -> None:  # pragma: no cover - protocol
-        """Arm the watchdog at clock time `now_s`."""
-
-    def io_ok(self, now_s: float, kind: str = "read") -> None:  # pragma: no cover - protocol
-        """A good exchange."""
-
-    def io_failed(
-        self, error: BaseException, now_s: float, time_s: float, kind: str = "read"
-    ) -> Trip | None:  # pragma: no cover - protocol
-        """A failed exchange: a trip once the watchdog runs out."""
-
-    def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:  # pragma: no cover - protocol
-        """The per-sample checks on a reading."""
-
-    def check_reference(self, reference_mm: float, time_s: float) -> Trip | None:  # pragma: no cover - protocol
-        """The reference the controller is about to get."""
-
-    def check_command(self, u_prime_kpa: float, time_s: float) -> Trip | None:  # pragma: no cover - protocol
-        """The controller's command, before clipping."""
-
-    def check_estimate(
-        self, a1: float, b2: float, balance_kpa: float, time_s: float
-    ) -> Trip | None:  # pragma: no cover - protocol
-        """Estimator sanity."""
-
-    def force_trip(self, check: str, reason: str, time_s: float) -> Trip:  # pragma: no cover - protocol
-        """Latch a trip found outside the supervisor."""
-        ...
-
-
-@dataclass(frozen=True)
-class _FreeLimits:
-    """The reference limits of an unsupervised run: none."""
-
-    reference_margin_mm: float = 0.0
-    liftoff_rate_mm_s: float = math.inf
-
-
-class Unsupervised:
-    """The supervisor of a simulation: no check, no trip, no limit on the reference, no lift-off ramp.
-
-    A research run must be free to do what a rig's supervisor forbids — the paper's algorithm
-    overshoots into the end stops in Fig. 9 — and the twin has no failing I/O to watch.  It has
-    the attributes the loop reads of a `Supervisor`; only `force_trip` (an overrun under the
-    ``trip`` policy) can end its run.
-    """
-
-    stroke_min_mm = -math.inf
-    stroke_max_mm = math.inf
-    lifting_off = False
-    io_misses = 0
-    liftoff_done_s = math.nan
-
-    def __init__(self, safe_balance_kpa: float = 0.0) -> None:
-        self.config = _FreeLimits()
-        self.safe_balance_kpa = float(safe_balance_kpa)  #: what a safe state would hold (kPa)
-        self.trip: Trip | None = None
-
-    @property
-    def tripped(self) -> bool:
-        """True after `force_trip`."""
-        return self.trip is not None
-
-    def force_trip(self, check: str, reason: str, time_s: float) -> Trip:
-        """Latch a trip found outside the supervisor (an overrun)."""
-        if self.trip is None:
-            self.trip = Trip(check, reason, time_s)
-        return self.trip
-
-    def start(self, now_s: float) -> None:
-        """Nothing to arm."""
-
-    def io_ok(self, now_s: float, kind: str = "read") -> None:
-        """Nothing to watch."""
-
-    def io_failed(self, error: BaseException, now_s: float, time_s: float, kind: str = "read") -> Trip | None:
-        """A failed exchange in a simulation is a bug: it ends the run at once."""
-        return self.force_trip("watchdog", f"{kind} failed: {error}", time_s)
-
-    def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:
-        """No check."""
-        return None
-
-    def check_reference(self, reference_mm: float, time_s: float) -> Trip | None:
-        """No check (a non-finite reference is the controller's to refuse)."""
-        return None
-
-    def check_command(self, u_prime_kpa: float, time_s: float) -> Trip | None:
-        """No check (the valve map clips what the controller returns)."""
-        return None
-
-    def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
-        """No check."""
-        return None
+#: The old private name of `ReferenceShaper` (kept for callers that imported it from here).
+_ReferenceShaper = ReferenceShaper
 
 
 def new_row(tick: Tick, t0: float, *, armed: bool, safe_balance_kpa: float) -> dict[str, Any]:
@@ -230,14 +88,22 @@ def new_row(tick: Tick, t0: float, *, armed: bool, safe_balance_kpa: float) -> d
     }
 
 
-def read_row(
-    backend: Backend, supervisor: LoopSupervisor, clock: Clock, row: dict[str, Any], t: float
-) -> tuple[Measurement | None, Trip | None]:
-    """Read one sample into `row` and supervise it: (the reading or None after an I/O failure, the trip or None).
+def log_measurement(row: dict[str, Any], m: Measurement, io_read_s: float) -> None:
+    """A reading into a sample's row: its eight sensor columns (`MEASUREMENT_COLUMNS`) and the read's duration."""
+    for name in MEASUREMENT_COLUMNS:
+        row[name] = getattr(m, name)
+    row["io_read_s"] = io_read_s
 
-    The one read step of every loop on a rig (the runner's, the commissioner's): a good read feeds the
-    watchdog and goes through the measurement checks; a failed one goes to the watchdog, which
-    tolerates it (no trip) until its timeout.
+
+def read_row(
+    backend: Backend, supervisor: Any, clock: Clock, row: dict[str, Any], t: float
+) -> tuple[Measurement | None, Trip | None]:
+    """Read one sample into `row` and check the reading: (the reading or None after an I/O failure, the trip or None).
+
+    Deprecated: the `Runner` reads and calls ``supervisor.check_input`` (which also checks the reference); this
+    is kept for outside callers.  A good read feeds the watchdog and goes through the measurement checks
+    (``supervisor.check_measurement``); a failed one goes to the watchdog, which tolerates it (no trip) until
+    its timeout.
     """
     try:
         m = backend.read()
@@ -245,17 +111,7 @@ def read_row(
         row["io_read_s"] = backend.last_read_s
         return None, supervisor.io_failed(exc, clock.now(), t, "read")
     supervisor.io_ok(clock.now(), "read")
-    row.update(
-        position_mm=m.position_mm,
-        p1_kpa=m.p1_kpa,
-        p2_kpa=m.p2_kpa,
-        force_n=m.force_n,
-        position_v=m.position_v,
-        p1_v=m.p1_v,
-        p2_v=m.p2_v,
-        force_v=m.force_v,
-        io_read_s=backend.last_read_s,
-    )
+    log_measurement(row, m, backend.last_read_s)
     return m, supervisor.check_measurement(m, t)
 
 
@@ -276,75 +132,6 @@ def overrun_trip(
         f"sample overran its deadline by {late_ms:.2f} ms (overrun {scheduler.overruns}, {why})",
         time_s,
     )
-
-
-class _ReferenceShaper:
-    """The reference the controller is given at run time t.
-
-    ``origin + reference(t)``, the origin being the first position read (a rig run's references
-    are offsets from where the load stands) or a fixed one (0 mm: an absolute reference); kept
-    within ``[lo, hi]`` so the controller is never asked to go where the supervisor trips; and a
-    load that starts on an end stop lifts off along a ramp at `rate_mm_s` from its first reading
-    until it meets that reference.
-    """
-
-    def __init__(
-        self,
-        reference: Callable[[float], float],
-        lo: float,
-        hi: float,
-        origin_mm: float | None,
-        rate_mm_s: float,
-        approach: bool = False,
-    ) -> None:
-        self.reference = reference
-        self.approach = approach  #: ramp from the first reading to the reference wherever the load starts
-        self.lo, self.hi = lo, hi
-        self.origin_mm = math.nan if origin_mm is None else float(origin_mm)
-        self.first_mm = math.nan  #: the first finite position read (mm)
-        self.rate_mm_s = rate_mm_s
-        self.ramp_mm: float | None = None  #: None before the first call; inf once the ramp has met the reference
-
-    def observe(self, position_mm: float) -> bool:
-        """Note a reading; True when it is the first finite one (it fixes a free origin)."""
-        if not (math.isnan(self.first_mm) and math.isfinite(position_mm)):
-            return False
-        self.first_mm = position_mm
-        if math.isnan(self.origin_mm):
-            self.origin_mm = position_mm
-        return True
-
-    def __call__(self, t: float, lifting_off: bool, period_s: float) -> float:
-        """The reference (mm) for run time `t` (s)."""
-        r = self.origin_mm + self.reference(t)
-        if not math.isfinite(r):  # left as it is for the supervisor: clamping would turn a NaN into a limit
-            return r
-        r = min(self.hi, max(self.lo, r))
-        if self.ramp_mm is None:  # first reading: a load on an end stop (or any, approaching) moves along a ramp
-            self.ramp_mm = self.first_mm if (lifting_off or self.approach) else math.inf
-        if math.isfinite(self.ramp_mm):  # ...at the lift-off rate until it meets the reference
-            dr = self.rate_mm_s * period_s
-            ramp = min(self.ramp_mm + dr, r) if r >= self.ramp_mm else max(self.ramp_mm - dr, r)
-            r, self.ramp_mm = ramp, (math.inf if ramp == r else ramp)
-        return r
-
-    def ahead(self, t: float, n: int, period_s: float) -> tuple[float, ...]:
-        """The reference of the `n` samples after run time `t` (s), as `__call__` will give it (no state changed).
-
-        Called after `__call__` for `t`: the lift-off ramp, if still running, is continued from where it is.
-        """
-        out = []
-        ramp = self.ramp_mm
-        dr = self.rate_mm_s * period_s
-        for i in range(1, n + 1):
-            r = self.origin_mm + self.reference(t + i * period_s)
-            if math.isfinite(r):
-                r = min(self.hi, max(self.lo, r))
-                if ramp is not None and math.isfinite(ramp):
-                    nxt = min(ramp + dr, r) if r >= ramp else max(ramp - dr, r)
-                    r, ramp = nxt, (math.inf if nxt == r else nxt)
-            out.append(r)
-        return tuple(out)
 
 
 class RunInterrupted(Exception):
@@ -530,11 +317,10 @@ class Runner:
             except OSError:
                 pass
 
-    def _operator_trip(self, t: float) -> Trip | None:
-        """An operator's stop (polled every sample): a trip through the safe state in this sample."""
-        if self.operator_stop is None or self.supervisor.tripped or not self.operator_stop():
-            return None
-        return self.supervisor.force_trip("operator-stop", "operator-stop (dashboard)", t)
+    def _stop_requested(self) -> bool:
+        """Poll the operator's stop (every sample, before the reference is read: the dashboard's poll may also
+        set a new one)."""
+        return self.operator_stop is not None and not self.supervisor.tripped and bool(self.operator_stop())
 
     def _mark_gap(self) -> None:
         """Tell a controller that keeps data histories (the STR's estimator) about an I/O miss."""
@@ -587,21 +373,21 @@ class Runner:
         if start is not None and not self.supervisor.lifting_off:
             start(m)
 
-    def _preview(self, shaper: _ReferenceShaper, t: float) -> None:
+    def _preview(self, shaper: ReferenceShaper, t: float) -> None:
         """The controller's optional preview: the shaped reference of its next ``preview_samples`` samples (none
         while the load lifts off an end stop: the stop holds it, no model of the free load applies)."""
         n = int(getattr(self.controller, "preview_samples", 0) or 0)
         if n > 0 and not self.supervisor.lifting_off:
             self.controller.preview(shaper.ahead(t, n, self.scheduler.period_s))  # type: ignore[attr-defined]
 
-    def _reference_shaper(self) -> _ReferenceShaper:
+    def _reference_shaper(self) -> ReferenceShaper:
         """The reference kept `reference_margin_mm` inside the soft stroke limits (the middle if they leave none)."""
         sup = self.supervisor
         margin = sup.config.reference_margin_mm
         lo, hi = sup.stroke_min_mm + margin, sup.stroke_max_mm - margin
         if lo > hi:
             lo = hi = 0.5 * (sup.stroke_min_mm + sup.stroke_max_mm)
-        return _ReferenceShaper(
+        return ReferenceShaper(
             self.reference, lo, hi, self.reference_origin_mm, sup.config.liftoff_rate_mm_s, self.approach
         )
 
@@ -618,19 +404,20 @@ class Runner:
             if not self._sample(self.scheduler.wait(), t0, shaper, result):
                 break
 
-    def _sample(self, tick: Tick, t0: float, shaper: _ReferenceShaper, result: RunResult) -> bool:
-        """One sample: read, check, update, write, log (steps 2-7).  False ends the run."""
+    def _sample(self, tick: Tick, t0: float, shaper: ReferenceShaper, result: RunResult) -> bool:
+        """One sample: read -> check_input -> step -> check_output -> map -> write -> log (steps 2-7).  False ends
+        the run."""
         be, sup = self.backend, self.supervisor
         t = tick.deadline_s - t0
         row = new_row(tick, t0, armed=be.state is LifecycleState.active, safe_balance_kpa=sup.safe_balance_kpa)
-        m, trip = self._read(row, t, shaper, result)
+        m, r, trip = self._read(row, t, shaper, result)
         if m is None and trip is None:  # an I/O miss the watchdog still tolerates
             self._hold_safe(row)
             self._finish(tick, row, result)
             return not sup.tripped
         u = math.nan
         if trip is None and m is not None:
-            u, trip = self._update(m, t, row, shaper)
+            u, trip = self._update(m, r, t, row, shaper)
         if trip is None:
             trip = self._write(u, t, row)
         if trip is not None:
@@ -643,13 +430,29 @@ class Runner:
         return not sup.tripped  # an overrun may have tripped while finishing
 
     def _read(
-        self, row: dict[str, Any], t: float, shaper: _ReferenceShaper, result: RunResult
-    ) -> tuple[Measurement | None, Trip | None]:
-        """Step 2-3: the reading (None after an I/O failure) and the trip it causes, if any."""
-        m, trip = read_row(self.backend, self.supervisor, self.clock, row, t)
-        if m is not None and shaper.observe(m.position_mm) and self.reference_origin_mm is None:
+        self, row: dict[str, Any], t: float, shaper: ReferenceShaper, result: RunResult
+    ) -> tuple[Measurement | None, float, Trip | None]:
+        """Steps 2-3: the reading (None after an I/O failure), the raw reference (mm), and the trip of
+        ``check_input`` (or of the watchdog), if any."""
+        be, sup = self.backend, self.supervisor
+        try:
+            m = be.read()
+        except BackendIOError as exc:
+            row["io_read_s"] = be.last_read_s
+            trip = sup.io_failed(exc, self.clock.now(), t, "read")
+            if trip is None and self._stop_requested():  # the operator's stop holds during an I/O miss too
+                trip = sup.force_trip(*OPERATOR_STOP, t)
+            return None, math.nan, trip
+        read_at_s = self.clock.now()
+        log_measurement(row, m, be.last_read_s)
+        if shaper.observe(m.position_mm) and self.reference_origin_mm is None:
             result.start_position_mm = m.position_mm
-        return m, trip or self._operator_trip(t)
+        stop = self._stop_requested()
+        r = shaper.raw(t)
+        trip = sup.check_input(m, r, t, read_at_s=read_at_s, stop_requested=stop)
+        if trip is not None and trip.check == "command":  # the reference refused (check_input's only "command")
+            row["reference_mm"] = r
+        return m, r, trip
 
     def _hold_safe(self, row: dict[str, Any]) -> None:
         """An I/O miss: the outputs go to the safe balance, not the last command (a saturated command
@@ -662,35 +465,36 @@ class Runner:
         self._mark_gap()
 
     def _update(
-        self, m: Measurement, t: float, row: dict[str, Any], shaper: _ReferenceShaper
+        self, m: Measurement, r_raw: float, t: float, row: dict[str, Any], shaper: ReferenceShaper
     ) -> tuple[float, Trip | None]:
-        """Step 4: the reference, the controller's command clipped to the valve span, the estimator's sanity."""
+        """Steps 4-5: the shaped reference, the controller's step, ``check_output`` on its command and estimate,
+        the command clipped to the valve span."""
         sup = self.supervisor
-        r = shaper(t, sup.lifting_off, self.scheduler.period_s)
+        r = shaper.shape(r_raw, sup.lifting_off, self.scheduler.period_s)
         row["reference_mm"] = r
-        trip = sup.check_reference(r, t)
-        if trip is not None:
-            return math.nan, trip
         if not self._started:
             self._start_controller(m)
         if sup.lifting_off:  # the stop holds the load: its samples say nothing of the plant
             self._mark_gap()
         self._preview(shaper, t)
         u_raw = self.controller.step(r, m.position_mm)
-        trip = sup.check_command(u_raw, t)
-        if trip is not None:
+        est = self._estimate()
+        trip = sup.check_output(u_raw, est, t)
+        if trip is not None and trip.check == "command":  # the command refused: none of it is logged
             return math.nan, trip
         u = self.valve_map.clip(u_raw)
         row["u_prime_kpa"] = u
         rejected = getattr(self.controller, "rejected_designs", None)
         if rejected is not None:
             row["rejected_designs"] = rejected
+        if est is not None:
+            row["a1"], row["b2"], row["balance_kpa"] = est
+        return u, trip
+
+    def _estimate(self) -> Estimate | None:
+        """The controller's (a1, b2, balance_kpa) as floats, or None for a controller without an estimate."""
         est = getattr(self.controller, "estimate", None)
-        if est is None:
-            return u, None
-        a1, b2, bal = float(est[0]), float(est[1]), float(est[2])
-        row["a1"], row["b2"], row["balance_kpa"] = a1, b2, bal
-        return u, sup.check_estimate(a1, b2, bal, t)
+        return None if est is None else (float(est[0]), float(est[1]), float(est[2]))
 
     def _write(self, u: float, t: float, row: dict[str, Any]) -> Trip | None:
         """Steps 5-6: u' through the valve map to the outputs (if active); the safe voltages follow the balance."""

@@ -24,6 +24,12 @@ the order they run each sample (thresholds from `SupervisorConfig`, docs/runtime
    command would otherwise be clipped to a full-down command with no trip); estimator sanity
    (self-tuning): b2 > 0, |a1| < 1, balance inside the valve span.
 
+The loop crosses into the supervisor twice per sample: `Supervisor.check_input` (a good read for the
+watchdog, checks 2-3, the operator's stop, the reference of check 4) and `Supervisor.check_output` (the
+command and the estimator of check 4); the watchdog hears of failed exchanges (`io_failed`) and accepted
+writes (`io_ok`).  The per-check methods (`check_measurement`, `check_reference`, `check_command`,
+`check_estimate`) are the same checks one at a time, kept for outside callers (deprecated).
+
 The first failing check trips: the supervisor latches a `Trip` (its reason, check
 name and time) and stays tripped.  The safe state holds "the last validated balance":
 the preset's (or configured) balance until the estimator has run
@@ -35,7 +41,7 @@ from __future__ import annotations
 import math
 
 from pneutune.devices import Transducer
-from pneutune.loop.runner import Trip
+from pneutune.loop.protocols import OPERATOR_STOP, Estimate, Trip
 from pneutune.measurement import Measurement
 from pneutune.operating_point import ROD_GAIN
 from pneutune.runtime.config import SENSOR_ROLES, SupervisorConfig
@@ -173,9 +179,60 @@ class Supervisor:
                 )
         return None
 
-    # ------------------------------------------------------------------ measurement checks
+    # ------------------------------------------------------------------ the two checks of a sample
+
+    def check_input(
+        self,
+        m: Measurement,
+        reference_mm: float,
+        time_s: float,
+        *,
+        read_at_s: float | None = None,
+        stop_requested: bool = False,
+    ) -> Trip | None:
+        """What a sample read, before the controller steps: the good read at clock time `read_at_s` (s; for the
+        watchdog, None: not reported here), the reading (sensors, stroke, pressures, supply), the operator's stop,
+        then the reference (mm, before the soft limits: a non-finite one passes the shaping unchanged).  The
+        first failing check trips."""
+        if read_at_s is not None:
+            self.io_ok(read_at_s, "read")
+        return (
+            self._check_reading(m, time_s)
+            or (self._trip(*OPERATOR_STOP, time_s) if stop_requested else None)
+            or self._check_reference(reference_mm, time_s)
+        )
+
+    def check_output(self, u_prime_kpa: float, estimate: Estimate | None, time_s: float) -> Trip | None:
+        """What the controller returned: its command u' (kPa, before clipping), then, when it has one, its estimate
+        (a1, b2, balance_kpa) — a sane one may become the safe balance.  The first failing check trips."""
+        trip = self._check_command(u_prime_kpa, time_s)
+        if trip is None and estimate is not None:
+            trip = self._check_estimate(*estimate, time_s)
+        return trip
+
+    # ------------------------------------------------------------------ the checks one at a time (deprecated)
 
     def check_measurement(self, m: Measurement, time_s: float) -> Trip | None:
+        """Sensor validity (NaN, range, stuck), soft stroke limits, pressure limits and the supply.
+
+        Deprecated: `check_input` runs these with the reference check; kept for outside callers."""
+        return self._check_reading(m, time_s)
+
+    def check_reference(self, reference_mm: float, time_s: float) -> Trip | None:
+        """The reference must be a finite number.  Deprecated: part of `check_input`."""
+        return self._check_reference(reference_mm, time_s)
+
+    def check_command(self, u_prime_kpa: float, time_s: float) -> Trip | None:
+        """The controller's command u' (before clipping) must be finite.  Deprecated: part of `check_output`."""
+        return self._check_command(u_prime_kpa, time_s)
+
+    def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
+        """Estimator sanity (b2 > 0, |a1| < 1, balance inside the valve span).  Deprecated: part of `check_output`."""
+        return self._check_estimate(a1, b2, balance_kpa, time_s)
+
+    # ------------------------------------------------------------------ measurement checks
+
+    def _check_reading(self, m: Measurement, time_s: float) -> Trip | None:
         """Sensor validity (NaN, range, stuck), soft stroke limits and pressure limits."""
         return (
             self._check_sensors(m, time_s)
@@ -185,7 +242,7 @@ class Supervisor:
         )
 
     def _check_sensors(self, m: Measurement, time_s: float) -> Trip | None:
-        """Step 1 of `check_measurement`, sensor by sensor on its raw voltage: NaN/inf, outside the span widened
+        """Step 1 of the reading's checks, sensor by sensor on its raw voltage: NaN/inf, outside the span widened
         by v_margin, bit-identical for stuck_samples samples in a row."""
         for role in SENSOR_ROLES:
             v = m.volts(role)
@@ -224,7 +281,7 @@ class Supervisor:
         return f"readings frozen: every sensor unchanged for {n} samples, not one stuck sensor; {why}"
 
     def _check_stroke(self, y: float, time_s: float) -> Trip | None:
-        """Step 2 of `check_measurement`: the soft stroke limits, or, while a load that started on an end stop
+        """Step 2 of the reading's checks: the soft stroke limits, or, while a load that started on an end stop
         lifts off, the end stops themselves and the lift-off timeout (the first reading decides which)."""
         inside = self.stroke_min_mm <= y <= self.stroke_max_mm
         if self.liftoff is None:  # the first reading: does the load rest on an end stop?
@@ -262,7 +319,7 @@ class Supervisor:
         return None
 
     def _check_pressures(self, m: Measurement, time_s: float) -> Trip | None:
-        """Step 3 of `check_measurement`: each chamber pressure inside [p_min_kpa, p_max_kpa]."""
+        """Step 3 of the reading's checks: each chamber pressure inside [p_min_kpa, p_max_kpa]."""
         for name, p in (("p1", m.p1_kpa), ("p2", m.p2_kpa)):
             if not (self.config.p_min_kpa <= p <= self.config.p_max_kpa):
                 what = "below" if p < self.config.p_min_kpa else "above"
@@ -275,7 +332,7 @@ class Supervisor:
         return None
 
     def _check_supply(self, m: Measurement, time_s: float) -> Trip | None:
-        """Step 4 of `check_measurement`: the mean chamber pressure (p1 + p2/rod_gain)/2 at or above
+        """Step 4 of the reading's checks: the mean chamber pressure (p1 + p2/rod_gain)/2 at or above
         supply_check_fraction x Peq (supply lost otherwise), waived while vented chambers fill on a lift-off."""
         p_mean = 0.5 * (m.p1_kpa + m.p2_kpa / self.rod_gain)
         p_floor = self.config.supply_check_fraction * self.p_eq_kpa
@@ -307,19 +364,19 @@ class Supervisor:
 
     # ------------------------------------------------------------------ command and estimator checks
 
-    def check_reference(self, reference_mm: float, time_s: float) -> Trip | None:
+    def _check_reference(self, reference_mm: float, time_s: float) -> Trip | None:
         """The reference must be a finite number (a NaN would reach the controller, or the lower soft limit)."""
         if math.isfinite(reference_mm):
             return None
         return self._trip("command", f"reference {reference_mm!r} mm is not a finite number", time_s)
 
-    def check_command(self, u_prime_kpa: float, time_s: float) -> Trip | None:
+    def _check_command(self, u_prime_kpa: float, time_s: float) -> Trip | None:
         """The controller's command u' (before clipping) must be a finite number."""
         if math.isfinite(u_prime_kpa):
             return None
         return self._trip("command", f"controller command u' = {u_prime_kpa!r} kPa is not a finite number", time_s)
 
-    def check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
+    def _check_estimate(self, a1: float, b2: float, balance_kpa: float, time_s: float) -> Trip | None:
         """Estimator sanity: b2 > 0, |a1| < 1, balance inside the valve span; a sane one may become the safe balance."""
         bad = implausible_model(a1, b2, balance_kpa, self.u_prime_limits_kpa)
         if bad:
