@@ -50,19 +50,15 @@ class DeviceCheckError(BackendIOError):
 
 
 def measurement_from_volts(volts: dict[str, float], config: RigConfig, time_s: float) -> Measurement:
-    """Scale a role -> volts dict into a `Measurement` with the rig TOML's sensor maps."""
-    vals = {}
+    """Scale a role -> volts dict into a `Measurement` with the rig TOML's sensor maps (each role's value and
+    voltage fields from `ROLE_FIELDS`; NaN where the voltage is not finite)."""
+    fields = {}
     for role in SENSOR_ROLES:
         v = volts[role]
-        vals[ROLE_FIELDS[role][0]] = config.sensors[role].transducer().from_volts(v) if math.isfinite(v) else math.nan
-    return Measurement(
-        time=time_s,
-        **vals,
-        position_v=volts["position"],
-        p1_v=volts["p1"],
-        p2_v=volts["p2"],
-        force_v=volts["force"],
-    )
+        value_field, volt_field = ROLE_FIELDS[role]
+        fields[value_field] = config.sensors[role].transducer().from_volts(v) if math.isfinite(v) else math.nan
+        fields[volt_field] = v
+    return Measurement(time=time_s, **fields)
 
 
 class Backend(LoopBackend):
