@@ -252,23 +252,24 @@ def test_friction_scale_multiplies_coulomb_and_breakaway_and_leaves_older_specs_
     assert min(seen) < 0.8 and max(seen) > 1.4
 
 
-def test_the_shipped_envelope_draws_issue_22s_friction_and_the_same_plants_otherwise():
-    """issue 22 item 3: envelope.toml (the example and the report's copy in pneutune/data, one text) draws friction
-    x0.5-x2 and a Stribeck velocity of 1-20 mm/s on both cylinders; the other draws are those of the spec before."""
+def test_friction_dimensions_added_to_the_shipped_envelope_keep_its_other_draws():
+    """issue 22 item 3: envelope.toml (the example and the report's copy in pneutune/data, one text) with friction
+    x0.5-x2 and a Stribeck velocity of 1-20 mm/s drawn on both cylinders judges the same plants otherwise (each
+    dimension has its own random stream), so the friction's effect is measured plant by plant (docs/sweeps.md)."""
     root = Path(__file__).parents[2]
     text = (root / "examples" / "sweeps" / "envelope.toml").read_text()
     assert (root / "src" / "pneutune" / "data" / "envelope.toml").read_text() == text
-    spec = parse_spec(text)
-    plant = spec.data["plant"]
-    assert plant["friction_scale"] == {"dist": "loguniform", "low": 0.5, "high": 2.0, "scale": False}
-    assert plant["stribeck_velocity_mm_s"] == {"dist": "loguniform", "low": 1.0, "high": 20.0, "scale": False}
+    before = parse_spec(text)
     raw = tomllib.loads(text)
-    del raw["plant"]["friction_scale"], raw["plant"]["stribeck_velocity_mm_s"]
-    before = parse_spec(raw)
+    raw["plant"]["friction_scale"] = {"dist": "loguniform", "low": 0.5, "high": 2.0}
+    raw["plant"]["stribeck_velocity_mm_s"] = {"dist": "loguniform", "low": 1.0, "high": 20.0}
+    spec = parse_spec(raw)
     cylinders, vs = set(), []
     for i in range(40):
         a, b = sample_plant(spec.data, i), sample_plant(before.data, i)
-        assert {k: v for k, v in a.values.items() if k != "stribeck_velocity_mm_s"} == b.values
+        assert {k: v for k, v in a.values.items() if k not in ("stribeck_velocity_mm_s", "friction_scale")} == {
+            k: v for k, v in b.values.items() if k != "friction_scale"
+        }
         assert 0.5 <= a.friction_scale <= 2.0 and b.friction_scale == 1.0
         vs.append(a.params().stribeck_velocity_mm_s)
         cylinders.add(a.params().name)

@@ -1,8 +1,7 @@
 """The report's envelope study (issue 9, part 5): the default self-tuner over a seeded random sample of plants.
 
 The spec is the shipped `pneutune/data/envelope.toml` (also `examples/sweeps/envelope.toml`): both
-cylinders, 1-11 kg, 4-8 bar, regulator conductance x0.5-x2, LVDT noise x0-x3, Ts 20-50 ms, and (issue 22)
-seal friction x0.5-x2 (Coulomb and breakaway) and a Stribeck velocity of 1-20 mm/s; +-5 mm
+cylinders, 1-11 kg, 4-8 bar, regulator conductance x0.5-x2, LVDT noise x0-x3, Ts 20-50 ms; +-5 mm
 (the lip seal +-5 or +-15 mm), 30 s, judged after 10 s by `pneutune.metrics`.  It is run twice by
 the sweep engine (with ``[sweep] impl = "c"``: the whole loop in C, issue 27): as shipped (no extra
 delay), and with one extra sample of transport delay in every plant that the self-tuner is told of
@@ -123,8 +122,7 @@ def run(ctx: Context) -> ExperimentResult:
         title="Beyond the paper — the default self-tuner over the envelope of plants",
         caption=(
             f"{runs} plants drawn from the envelope (both cylinders, 1–11 kg, 4–8 bar, regulator "
-            "conductance ×0.5–×2, LVDT noise ×0–×3, Ts 20–50 ms, seal friction ×0.5–×2 (Coulomb and breakaway) "
-            "and Stribeck velocity 1–20 mm/s; ±5 mm, the lip seal ±5 or ±15 mm; 30 s), run "
+            "conductance ×0.5–×2, LVDT noise ×0–×3, Ts 20–50 ms; ±5 mm, the lip seal ±5 or ±15 mm; 30 s), run "
             "by pneutune sweep with the shipped envelope.toml, as is and with one extra sample of delay the "
             "self-tuner is told of. Judged after 10 s; hard failure: diverged, stuck, stop "
             "contact after settling or a limit cycle on every level; spec: worst overshoot ≤ 25 %, median "
