@@ -222,6 +222,7 @@ def save_figure(path: Path, title: str, panels: Sequence[Panel | DotPanel], widt
     if _print_dir:
         pp = path.parent / _print_dir[-1] / path.name
         pp.parent.mkdir(parents=True, exist_ok=True)
+        fig.set_layout_engine("none")  # the layout is in inches: the screen copy's holds at any dpi, not redone
         fig.savefig(pp, dpi=PRINT_DPI)
     plt.close(fig)
     return path
