@@ -160,6 +160,26 @@ def test_a_missing_c_library_is_one_line_that_says_how_to_build_it(monkeypatch, 
     assert not (tmp_path / "x.csv").exists()
 
 
+def test_a_bug_is_an_internal_error_not_the_users(monkeypatch, tmp_path, capsys):
+    """A TypeError or KeyError inside a command is a bug: exit 4, one line saying "internal error" (not exit 2, which
+    blames the user's input); `--debug` shows the traceback instead."""
+    from pneutune import cli
+    from pneutune.experiments import runs
+
+    def broken(*args, **kwargs):
+        raise KeyError("u_prime")
+
+    monkeypatch.setattr(runs, "simulate_run", broken)
+    monkeypatch.delenv("PNEUTUNE_DEBUG", raising=False)
+    rc = cli.main(["simulate", "--duration", "1", "--out", str(tmp_path / "x.csv")])
+    err = capsys.readouterr().err
+    assert rc == cli.EXIT_INTERNAL == 4, err
+    assert err.count("\n") == 1 and "internal error: KeyError: u_prime" in err and "--debug" in err, err
+    with pytest.raises(KeyError):
+        cli.main(["--debug", "simulate", "--duration", "1", "--out", str(tmp_path / "x.csv")])
+    monkeypatch.delenv("PNEUTUNE_DEBUG", raising=False)
+
+
 def test_simulate_prints_move_complete(tmp_path, capsys):
     """`simulate` prints the move-complete figures of a move, computed from the run it wrote; none for a sine."""
     import numpy as np

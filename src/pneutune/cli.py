@@ -64,8 +64,13 @@ def _root(
     version: bool = typer.Option(
         False, "--version", "-V", help="Print the pneutune version and exit.", callback=_print_version, is_eager=True
     ),
+    debug: bool = typer.Option(
+        False, "--debug", help="On an internal error, print the traceback (as PNEUTUNE_DEBUG=1 does)."
+    ),
 ) -> None:
     """Self-tuning control of pneumatic servo actuators."""
+    if debug:
+        os.environ["PNEUTUNE_DEBUG"] = "1"
 
 
 @app.command()
@@ -115,8 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         typer.echo("pneutune: interrupted", err=True)
         return 130
-    except (ValueError, TypeError, OSError, KeyError, native.LibraryNotBuilt) as exc:
-        # LibraryNotBuilt: an installation to fix; its message says how (an ImportError, caught here by name)
+    except (ValueError, OSError, native.LibraryNotBuilt) as exc:
+        # a user's input or file, or an installation to fix (LibraryNotBuilt's message says how). A TypeError or
+        # KeyError is a bug, not the user's: it is an internal error below, so it is not hidden as one.
         typer.echo(f"pneutune: {_one_line(exc)}", err=True)
         return 2
     except Exception as exc:  # never a traceback for the user
@@ -124,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         typer.echo(
             f"pneutune: internal error: {type(exc).__name__}: {_one_line(exc)} "
-            "(set PNEUTUNE_DEBUG=1 for the traceback)",
+            "(run with --debug, or PNEUTUNE_DEBUG=1, for the traceback)",
             err=True,
         )
         return EXIT_INTERNAL
