@@ -14,6 +14,8 @@ import inspect
 import re
 from dataclasses import dataclass
 
+from pneutune.rig.params import NON_NEGATIVE_FIELDS, POSITIVE_FIELDS
+
 #: Units used by the FMUs: name -> SI base-unit exponents, factor and offset (FMI <BaseUnit>:
 #: value_SI = factor * value + offset). A gauge pressure is ``kPa_gauge`` (offset: the standard
 #: atmosphere, 101.325 kPa, the twin's PT_RIG_P_ATM_KPA_ABS); a pressure difference is plain ``kPa``.
@@ -44,39 +46,8 @@ FMU_NAMES = {"sample_time": "sample_time_s"}
 _POS = (0.0, None, True, False)
 _NONNEG = (0.0, None, False, False)
 FIELD_RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
-    **{
-        k: _POS
-        for k in (
-            "bore_mm",
-            "stroke_mm",
-            "sample_time",
-            "mass_kg",
-            "supply_kpa",
-            "temperature_k",
-            "dead_volume_cap_cm3",
-            "dead_volume_rod_cm3",
-            "regulator_lag_s",
-            "opening_band_kpa",
-            "stribeck_velocity_mm_s",
-            "smooth_velocity_mm_s",
-            "adc_range_v",
-        )
-    },
-    **{
-        k: _NONNEG
-        for k in (
-            "piston_mass_kg",
-            "sonic_conductance_dm3_s_bar",
-            "coulomb_n",
-            "breakaway_n",
-            "coulomb_n_per_kpa",
-            "breakaway_n_per_kpa",
-            "viscous_n_s_m",
-            "position_noise_mm",
-            "pressure_noise_kpa",
-            "force_noise_n",
-        )
-    },
+    **{k: _POS for k in POSITIVE_FIELDS},
+    **{k: _NONNEG for k in NON_NEGATIVE_FIELDS},
     "substeps": (1, 1_000_000, False, False),
     "critical_ratio": (0.0, 1.0, True, True),
     "polytropic_n": (1.0, 1.4, False, False),

@@ -31,6 +31,37 @@ RHO_REF_KG_M3 = 1.185  # density of air at the ISO 8778 reference (kg/m^3), ISO 
 FRICTION_FIELDS = ("coulomb_n", "breakaway_n", "coulomb_n_per_kpa", "breakaway_n_per_kpa")
 
 
+#: The RigParams fields that must be > 0 (sizes, times, scales) and >= 0 (masses, conductances, friction, noise):
+#: checked here, and declared as the plant FMU's min (`pneutune.fmu.variables.FIELD_RANGES`).
+POSITIVE_FIELDS = (
+    "bore_mm",
+    "stroke_mm",
+    "sample_time",
+    "mass_kg",
+    "supply_kpa",
+    "temperature_k",
+    "dead_volume_cap_cm3",
+    "dead_volume_rod_cm3",
+    "regulator_lag_s",
+    "opening_band_kpa",
+    "stribeck_velocity_mm_s",
+    "smooth_velocity_mm_s",
+    "adc_range_v",
+)
+NON_NEGATIVE_FIELDS = (
+    "piston_mass_kg",
+    "sonic_conductance_dm3_s_bar",
+    "coulomb_n",
+    "breakaway_n",
+    "coulomb_n_per_kpa",
+    "breakaway_n_per_kpa",
+    "viscous_n_s_m",
+    "position_noise_mm",
+    "pressure_noise_kpa",
+    "force_noise_n",
+)
+
+
 @dataclass(frozen=True)
 class RigParams:
     """Physical parameters of one cylinder rig (see docs/rig.md for every source).
@@ -98,37 +129,10 @@ class RigParams:
 
     def _check_signs(self) -> None:
         """Sizes, times and scales > 0; masses, conductances, friction and noise >= 0; counts whole and >= 1."""
-        positive = (
-            "bore_mm",
-            "stroke_mm",
-            "sample_time",
-            "mass_kg",
-            "supply_kpa",
-            "temperature_k",
-            "dead_volume_cap_cm3",
-            "dead_volume_rod_cm3",
-            "regulator_lag_s",
-            "opening_band_kpa",
-            "stribeck_velocity_mm_s",
-            "smooth_velocity_mm_s",
-            "adc_range_v",
-        )
-        for name in positive:
+        for name in POSITIVE_FIELDS:
             if not getattr(self, name) > 0:
                 raise self._bad(name, "must be > 0")
-        non_negative = (
-            "piston_mass_kg",
-            "sonic_conductance_dm3_s_bar",
-            "coulomb_n",
-            "breakaway_n",
-            "coulomb_n_per_kpa",
-            "breakaway_n_per_kpa",
-            "viscous_n_s_m",
-            "position_noise_mm",
-            "pressure_noise_kpa",
-            "force_noise_n",
-        )
-        for name in non_negative:
+        for name in NON_NEGATIVE_FIELDS:
             if not getattr(self, name) >= 0:
                 raise self._bad(name, "must be >= 0")
         for name in ("substeps", "adc_bits"):
