@@ -2,11 +2,11 @@
 
 Four plain shared libraries, loaded by cffi in ABI mode (no Python C API, no compiler at run time):
 
-  libpneutune       the controller core + FFI shim, pt_real = double  (embedded/src/pneutune.c, pt_ffi.c)
+  libpneutune       the controller core + FFI shim, pt_real = double  (embedded/src/pt_*.c: CORE_SRC, pt_ffi.c)
   libpneutune_f32   the same with -DPT_REAL_FLOAT                      (symbols suffixed _f32)
   libpneutune_rig   the twin + its FFI shim, double                    (embedded/src/pt_rig.c, pt_rig_ffi.c)
   libpneutune_loop  the whole closed loop (issue 27), double: the core, the twin, the loop and its FFI shim
-                    (embedded/src/pneutune.c, pt_rig.c, pt_loop.c, pt_loop_ffi.c)
+                    (CORE_SRC, pt_rig.c, pt_loop.c, pt_loop_ffi.c)
 
 Flags as embedded/Makefile's: C99, -O3, -ffp-contract=off and never -ffast-math, so that the wheel's
 libraries round exactly as the Python reference does (the lockstep tests hold the make build bit for bit).
@@ -35,10 +35,21 @@ except ImportError:  # setuptools < 70.1
     from wheel.bdist_wheel import bdist_wheel
 
 SUFFIX = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
-CORE = ["embedded/src/pneutune.c", "embedded/src/pt_ffi.c"]
+#: The C core, one file per group (embedded/Makefile CORE_SRC, pneutune.embedded._ffi.CORE_SOURCES; a test checks
+#: the three agree).
+CORE_SRC = [
+    f"embedded/src/{name}.c"
+    for name in ("pt_util", "pt_valves", "pt_poly", "pt_rls", "pt_str", "pt_friction", "pt_supervisor")
+]
+CORE = [*CORE_SRC, "embedded/src/pt_ffi.c"]
 TWIN = ["embedded/src/pt_rig.c", "embedded/src/pt_rig_ffi.c"]
-LOOP = ["embedded/src/pneutune.c", "embedded/src/pt_rig.c", "embedded/src/pt_loop.c", "embedded/src/pt_loop_ffi.c"]
-HEADERS = ["embedded/include/pneutune.h", "embedded/include/pt_rig.h", "embedded/include/pt_loop.h"]
+LOOP = [*CORE_SRC, "embedded/src/pt_rig.c", "embedded/src/pt_loop.c", "embedded/src/pt_loop_ffi.c"]
+HEADERS = [
+    "embedded/include/pneutune.h",
+    "embedded/include/pt_rig.h",
+    "embedded/include/pt_loop.h",
+    "embedded/src/pt_internal.h",
+]
 
 
 class CLibrary(Extension):
@@ -86,7 +97,8 @@ class BuildCLibraries(build_ext):
 FMU_SOURCES = [
     "embedded/include/pneutune.h",
     "embedded/include/pt_rig.h",
-    "embedded/src/pneutune.c",
+    *CORE_SRC,
+    "embedded/src/pt_internal.h",
     "embedded/src/pt_rig.c",
     "embedded/fmu/*.c",
     "embedded/fmu/*.h",

@@ -16,9 +16,9 @@
 # (build/libpneutune_rig.so). `check` also builds the twin's smoke test plainly and under ASan+UBSan and
 # audits its object like the core's.
 #
-# The core is two files, include/pneutune.h and src/pneutune.c; src/pt_ffi.c only adds
-# to the shared library: flat entry points for the Python binding and the benchmark loop (it is not
-# part of what a firmware project drops in).
+# The core is one public header, include/pneutune.h, and one file per group (CORE_SRC; as CMSIS-DSP is laid out),
+# with src/pt_internal.h the helpers they share; src/pt_ffi.c only adds to the shared library: flat entry points
+# for the Python binding and the benchmark loop (it is not part of what a firmware project drops in).
 
 CC      ?= cc
 CSTD    := -std=c99 -pedantic -Wall -Wextra -Werror -Wshadow -Wdouble-promotion -Wvla -Wstrict-prototypes \
@@ -34,7 +34,12 @@ CFLAGS_TEST := $(CSTD_TEST) $(OPT) $(FPFLAGS) -Iinclude
 SAN     := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
 B       := build
-CORE    := include/pneutune.h src/pneutune.c
+# One file per group: version and status names; valve map (eqs. 1-3); polynomials (LU, Diophantine eq. 15,
+# conditioning, Schur test); the estimator (RLS); the self-tuner; the friction compensation; the supervisor.
+# (Also listed in setup.py and pneutune/embedded/_ffi.py CORE_SOURCES; tests/embedded checks the three agree.)
+CORE_SRC := src/pt_util.c src/pt_valves.c src/pt_poly.c src/pt_rls.c src/pt_str.c src/pt_friction.c \
+            src/pt_supervisor.c
+CORE    := include/pneutune.h src/pt_internal.h $(CORE_SRC)
 TESTSRC := tests/test_pneutune.c tests/vectors.h
 VECTORS := $(wildcard tests/vectors/*.csv)
 
@@ -44,7 +49,7 @@ RIG     := include/pt_rig.h src/pt_rig.c include/pneutune.h
 # The whole closed loop in C (issue 27): the twin, the core's controllers, the valve map and the sensors for a run of
 # n samples (double only, like the twin); src/pt_loop_ffi.c is its flat entry point for pneutune.embedded.loop.
 LOOP    := include/pt_loop.h src/pt_loop.c $(RIG) $(CORE)
-LOOPSRC := src/pneutune.c src/pt_rig.c src/pt_loop.c
+LOOPSRC := $(CORE_SRC) src/pt_rig.c src/pt_loop.c
 
 all: $(B)/libpneutune.so $(B)/libpneutune_f32.so $(B)/libpneutune_rig.so $(B)/libpneutune_loop.so
 
@@ -53,10 +58,10 @@ $(B):
 
 # Shared libraries for the Python binding (cffi ABI mode: no compiler at import time).
 $(B)/libpneutune.so: $(CORE) src/pt_ffi.c | $(B)
-	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ src/pneutune.c src/pt_ffi.c -lm
+	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ $(CORE_SRC) src/pt_ffi.c -lm
 
 $(B)/libpneutune_f32.so: $(CORE) src/pt_ffi.c | $(B)
-	$(CC) $(CFLAGS_CORE) -DPT_REAL_FLOAT -fPIC -shared -o $@ src/pneutune.c src/pt_ffi.c -lm
+	$(CC) $(CFLAGS_CORE) -DPT_REAL_FLOAT -fPIC -shared -o $@ $(CORE_SRC) src/pt_ffi.c -lm
 
 $(B)/libpneutune_rig.so: $(RIG) src/pt_rig_ffi.c | $(B)
 	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ src/pt_rig.c src/pt_rig_ffi.c -lm
@@ -66,23 +71,23 @@ $(B)/libpneutune_loop.so: $(LOOP) src/pt_loop_ffi.c | $(B)
 
 # Test runners: the same test source, three builds.
 $(B)/test_plain: $(CORE) $(TESTSRC) | $(B)
-	$(CC) $(CFLAGS_TEST) -o $@ src/pneutune.c tests/test_pneutune.c -lm
+	$(CC) $(CFLAGS_TEST) -o $@ $(CORE_SRC) tests/test_pneutune.c -lm
 
 $(B)/test_asan: $(CORE) $(TESTSRC) | $(B)
-	$(CC) $(CSTD_TEST) -O1 -g $(FPFLAGS) $(SAN) -Iinclude -o $@ src/pneutune.c tests/test_pneutune.c -lm
+	$(CC) $(CSTD_TEST) -O1 -g $(FPFLAGS) $(SAN) -Iinclude -o $@ $(CORE_SRC) tests/test_pneutune.c -lm
 
 $(B)/test_float: $(CORE) $(TESTSRC) | $(B)
-	$(CC) $(CFLAGS_TEST) -DPT_REAL_FLOAT -o $@ src/pneutune.c tests/test_pneutune.c -lm
+	$(CC) $(CFLAGS_TEST) -DPT_REAL_FLOAT -o $@ $(CORE_SRC) tests/test_pneutune.c -lm
 
 # The calling contract (NULL checks, every status, outputs untouched on error), the same three builds.
 $(B)/contract_plain: $(CORE) tests/test_contract.c | $(B)
-	$(CC) $(CFLAGS_TEST) -o $@ src/pneutune.c tests/test_contract.c -lm
+	$(CC) $(CFLAGS_TEST) -o $@ $(CORE_SRC) tests/test_contract.c -lm
 
 $(B)/contract_asan: $(CORE) tests/test_contract.c | $(B)
-	$(CC) $(CSTD_TEST) -O1 -g $(FPFLAGS) $(SAN) -Iinclude -o $@ src/pneutune.c tests/test_contract.c -lm
+	$(CC) $(CSTD_TEST) -O1 -g $(FPFLAGS) $(SAN) -Iinclude -o $@ $(CORE_SRC) tests/test_contract.c -lm
 
 $(B)/contract_float: $(CORE) tests/test_contract.c | $(B)
-	$(CC) $(CFLAGS_TEST) -DPT_REAL_FLOAT -o $@ src/pneutune.c tests/test_contract.c -lm
+	$(CC) $(CFLAGS_TEST) -DPT_REAL_FLOAT -o $@ $(CORE_SRC) tests/test_contract.c -lm
 
 test-contract: $(B)/contract_plain $(B)/contract_asan $(B)/contract_float
 	./$(B)/contract_plain
@@ -102,12 +107,13 @@ link-guard: $(B)/pneutune.o $(B)/pneutune_f32.o
 	@$(CC) -o $(B)/guard_both $(B)/guard_double.o $(B)/pneutune.o $(B)/pneutune_f32.o -lm
 	@echo "link-guard: each precision links only against its own build (both builds link into one program)"
 
-# The core object alone, for the symbol audit.
+# The core's objects linked into one relocatable object (ld -r), for the symbol audit and the link guard: what a
+# firmware project links, its undefined symbols the core's calls outside itself.
 $(B)/pneutune.o: $(CORE) | $(B)
-	$(CC) $(CFLAGS_CORE) -c -o $@ src/pneutune.c
+	$(CC) $(CFLAGS_CORE) -r -nostdlib -o $@ $(CORE_SRC)
 
 $(B)/pneutune_f32.o: $(CORE) | $(B)
-	$(CC) $(CFLAGS_CORE) -DPT_REAL_FLOAT -c -o $@ src/pneutune.c
+	$(CC) $(CFLAGS_CORE) -DPT_REAL_FLOAT -r -nostdlib -o $@ $(CORE_SRC)
 
 $(B)/pt_rig.o: $(RIG) | $(B)
 	$(CC) $(CFLAGS_CORE) -c -o $@ src/pt_rig.c
@@ -172,7 +178,7 @@ audit: $(B)/pneutune.o $(B)/pneutune_f32.o
 	    case " $(ALLOWED_UNDEF) " in *" $$s "*) ;; *) echo "audit: $$o calls $$s (not allowed)"; exit 1;; esac; \
 	  done; \
 	done
-	@bad=$$(grep -hE '^[[:space:]]*#[[:space:]]*include' $(CORE) | grep -vE '<(math|string|stddef|stdint)\.h>|"pneutune\.h"'); \
+	@bad=$$(grep -hE '^[[:space:]]*#[[:space:]]*include' $(CORE) | grep -vE '<(math|string|stddef|stdint)\.h>|"(pneutune|pt_internal)\.h"'); \
 	  if [ -n "$$bad" ]; then echo "audit: forbidden include: $$bad"; exit 1; fi
 	@echo "audit: no writable globals, undefined symbols within {$(ALLOWED_UNDEF)}, includes allowed"
 
@@ -195,7 +201,7 @@ check: audit link-guard test-plain test-asan test-float test-contract audit-rig 
 # use of uninitialised values, out-of-bounds accesses and leaks; any finding is an error. -O0: optimisation would
 # remove code before the analyser sees it (a leaked malloc vanishes at -O1). It only reads: nothing is written
 # (-o /dev/null).
-ANALYZE_SRC := src/pneutune.c src/pt_ffi.c src/pt_rig.c src/pt_rig_ffi.c examples/fw_tick.c
+ANALYZE_SRC := $(CORE_SRC) src/pt_ffi.c src/pt_rig.c src/pt_rig_ffi.c examples/fw_tick.c
 # The loop is double only (pt_loop.h refuses the float build).
 ANALYZE_LOOP := src/pt_loop.c src/pt_loop_ffi.c
 analyze:
@@ -210,9 +216,12 @@ analyze:
 # Stack use per function (gcc -fstack-usage), both precisions: the figures in README.md.
 stack: | $(B)
 	@for v in "" "-DPT_REAL_FLOAT"; do \
-	  $(CC) $(CFLAGS_CORE) $$v -fstack-usage -c -o $(B)/stack.o src/pneutune.c && \
+	  rm -f $(B)/stack_*.su; \
+	  for f in $(CORE_SRC); do \
+	    $(CC) $(CFLAGS_CORE) $$v -fstack-usage -c -o $(B)/stack_$$(basename $$f .c).o $$f || exit 1; \
+	  done; \
 	  echo "== stack bytes per function $${v:-(double)}" && \
-	  sort -t"$$(printf '\t')" -k2 -nr $(B)/stack.su | awk -F'\t' '{split($$1, a, ":"); printf "  %-34s %6s\n", a[4], $$2}'; \
+	  cat $(B)/stack_*.su | sort -t"$$(printf '\t')" -k2 -nr | awk -F'\t' '{split($$1, a, ":"); printf "  %-34s %6s\n", a[4], $$2}'; \
 	done
 
 # ------------------------------------------------------------------------------------------------------------
@@ -235,7 +244,7 @@ M4_START := target/m4/startup.c
 QEMU_RUN := timeout 300 $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none -semihosting \
             -semihosting-config enable=on,target=native -kernel
 EXAMPLE  := examples/fw_tick.h examples/fw_tick.c
-TWIN_SRC := examples/twin_loop.c examples/fw_tick.c src/pneutune.c src/pt_rig.c
+TWIN_SRC := examples/twin_loop.c examples/fw_tick.c $(CORE_SRC) src/pt_rig.c
 
 tools-m4:
 	@for t in $(ARM_CC) $(ARM_SIZE) $(QEMU_ARM); do command -v $$t >/dev/null 2>&1 || { \
@@ -247,9 +256,17 @@ tools-m4:
 $(M4):
 	mkdir -p $@
 
-# The objects a firmware project links: the core and the example's tick, each with its stack figures and call graph.
-$(M4)/pneutune.o: $(CORE) | $(M4)
-	$(ARM_CC) $(CSTD) $(M4_FLAGS) -fstack-usage -fcallgraph-info=su -c -o $@ src/pneutune.c
+# The objects a firmware project links: the core's files and the example's tick, each with its stack figures and
+# call graph; pneutune.o is the core's objects in one (ld -r), the module whose size the figures give.
+M4_CORE_OBJ := $(patsubst src/%.c,$(M4)/core/%.o,$(CORE_SRC))
+$(M4)/core:
+	mkdir -p $@
+
+$(M4)/core/%.o: src/%.c include/pneutune.h src/pt_internal.h | $(M4)/core
+	$(ARM_CC) $(CSTD) $(M4_FLAGS) -fstack-usage -fcallgraph-info=su -c -o $@ $<
+
+$(M4)/pneutune.o: $(M4_CORE_OBJ)
+	$(ARM_CC) $(M4_ARCH) -r -nostdlib -o $@ $(M4_CORE_OBJ)
 
 $(M4)/fw_tick.o: $(EXAMPLE) include/pneutune.h | $(M4)
 	$(ARM_CC) $(CSTD) $(M4_FLAGS) -fstack-usage -fcallgraph-info=su -c -o $@ examples/fw_tick.c
@@ -257,7 +274,7 @@ $(M4)/fw_tick.o: $(EXAMPLE) include/pneutune.h | $(M4)
 # The vector tests: the host's test source as it is (float build, the same 1e-4 tolerance). -Wno-format for the
 # test harness alone: it prints uint32_t with %u, and newlib's uint32_t is `long unsigned` (both 32 bit here).
 $(M4)/test_float.elf: $(CORE) $(TESTSRC) $(M4_START) target/m4/mps2_an386.ld | $(M4)
-	$(ARM_CC) $(CSTD_TEST) -Wno-format $(M4_FLAGS) $(M4_LD) -o $@ $(M4_START) src/pneutune.c tests/test_pneutune.c -lm
+	$(ARM_CC) $(CSTD_TEST) -Wno-format $(M4_FLAGS) $(M4_LD) -o $@ $(M4_START) $(CORE_SRC) tests/test_pneutune.c -lm
 
 # The firmware example closed around the twin (double, soft-float on the M4: a simulation, not firmware).
 $(M4)/twin_loop.elf: $(TWIN_SRC) $(EXAMPLE) $(RIG) $(M4_START) | $(M4)
@@ -265,14 +282,14 @@ $(M4)/twin_loop.elf: $(TWIN_SRC) $(EXAMPLE) $(RIG) $(M4_START) | $(M4)
 
 # Instructions and stack of one pt_str_step (target/m4/cycles.c).
 $(M4)/cycles.elf: $(CORE) target/m4/cycles.c $(M4_START) | $(M4)
-	$(ARM_CC) $(CSTD_TEST) $(M4_FLAGS) $(M4_LD) -o $@ $(M4_START) src/pneutune.c target/m4/cycles.c -lm
+	$(ARM_CC) $(CSTD_TEST) $(M4_FLAGS) $(M4_LD) -o $@ $(M4_START) $(CORE_SRC) target/m4/cycles.c -lm
 
 # A whole firmware image: the port template (SysTick timer, the board's ADC/DAC left as stubs), the example's tick
 # and the core, no semihosting, no printf (newlib-nano for memset/memcpy/sqrtf): its size is a firmware's footprint.
 $(M4)/fw_image.elf: examples/port_template.c $(EXAMPLE) $(CORE) $(M4_START) target/m4/mps2_an386.ld | $(M4)
 	$(ARM_CC) $(CSTD) $(M4_FLAGS) -DFW_BARE_IMAGE $(M4_ARCH) -nostartfiles --specs=nano.specs --specs=nosys.specs \
 	  -Ttarget/m4/mps2_an386.ld -Wl,--gc-sections -o $@ $(M4_START) examples/port_template.c examples/fw_tick.c \
-	  src/pneutune.c -lm
+	  $(CORE_SRC) -lm
 
 # The same example on the host (float core, double twin): the trace the target's is compared with.
 $(B)/twin_loop_host: $(TWIN_SRC) $(EXAMPLE) $(RIG) | $(B)
@@ -328,7 +345,7 @@ figures-m4: $(M4)/pneutune.o $(M4)/fw_tick.o $(M4)/fw_image.elf $(M4)/cycles.out
 	@echo "   $(M4_OPT); the image links only what the tick calls: --gc-sections)"
 	@$(ARM_SIZE) $(M4)/pneutune.o $(M4)/fw_tick.o $(M4)/fw_image.elf
 	@echo "== worst stack (static: -fstack-usage frames along -fcallgraph-info's deepest chain)"
-	@python3 tools/callgraph_stack.py $(M4)/pneutune.ci $(M4)/fw_tick.ci -- pt_str_step_f32 pt_str_init_f32 \
+	@python3 tools/callgraph_stack.py $(M4_CORE_OBJ:.o=.ci) $(M4)/fw_tick.ci -- pt_str_step_f32 pt_str_init_f32 \
 	  pt_valve_map_f32 pt_supervisor_check_measurement_f32 pt_supervisor_check_estimate_f32 fw_tick
 	@echo "== instructions per pt_str_step (QEMU -icount shift=0, SysTick; instructions, not cycles)"
 	@cat $(M4)/cycles.out

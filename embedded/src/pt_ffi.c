@@ -1,7 +1,7 @@
 /*
  * pt_ffi.c -- flat entry points for the Python binding (pneutune.embedded) and the benchmark loop.
  *
- * Not part of the firmware core (a project drops in pneutune.h and pneutune.c only). Everything here
+ * Not part of the firmware core (a project drops in pneutune.h and the core's pt_*.c files only). Everything here
  * takes and returns double and opaque pointers, so the binding (cffi ABI mode) needs no struct
  * layouts and the same binding drives the double and the float build of the core. The caller
  * allocates pt_ffi_sizeof(...) bytes for each object (suitably aligned: Python's ffi.new is).

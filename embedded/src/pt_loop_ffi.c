@@ -2,7 +2,7 @@
  * pt_loop_ffi.c -- the flat entry point of the C closed loop (pt_loop.h) for the Python binding
  * (pneutune.embedded.loop). Doubles, sizes and opaque pointers only, so the binding (cffi ABI mode) needs no
  * struct layout; the self-tuner's parameter and state blocks are CSelfTuningController's own (libpneutune's
- * layout: the same pneutune.c compiled with the same flags, checked through pt_ffi_loop_sizeof).
+ * layout: the same core files compiled with the same flags, checked through pt_ffi_loop_sizeof).
  */
 #include <math.h>
 #include <stddef.h>

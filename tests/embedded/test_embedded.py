@@ -472,6 +472,24 @@ def test_the_library_and_the_header_state_this_package_version():
     )
 
 
+def test_the_core_is_one_file_per_group_listed_alike_everywhere():
+    """The C core's files (one per group, issue 24) are the same list in embedded/Makefile's CORE_SRC, setup.py's
+    CORE_SRC and `_ffi.CORE_SOURCES` (the controller FMU's sources), and every one exists: a file added to one
+    list and not the others would build a library or an FMU without it."""
+    make = (ROOT / "embedded" / "Makefile").read_text()
+    m = re.search(r"^CORE_SRC := ((?:.*\\\n)*.*)$", make, re.MULTILINE)
+    assert m is not None
+    in_make = [Path(s).name for s in m.group(1).replace("\\\n", " ").split()]
+    setup = (ROOT / "setup.py").read_text()
+    s = re.search(r"for name in \(([^)]*)\)", setup)
+    assert s is not None
+    in_setup = [f"{n.strip().strip(chr(34))}.c" for n in s.group(1).split(",") if n.strip()]
+    assert in_make == in_setup == list(_ffi.CORE_SOURCES)
+    for name in _ffi.CORE_SOURCES:
+        assert (ROOT / "embedded" / "src" / name).is_file(), name
+    assert not (ROOT / "embedded" / "src" / "pneutune.c").exists()  # split: nothing left behind
+
+
 def test_a_library_of_the_other_precision_is_refused():
     """The float build's symbols carry _f32: asked for double, the float library is named as such."""
     require_library("float")

@@ -157,8 +157,20 @@ STATUS = {0: "PT_OK", -1: "PT_ERR_ARG", -2: "PT_ERR_SINGULAR", -3: "PT_ERR_DEGRE
 #: Library stems per precision (pneutune.native adds the platform's suffix).
 LIB_STEMS = {"double": "libpneutune", "float": "libpneutune_f32"}
 LIB_NAMES = {k: native.lib_filename(v) for k, v in LIB_STEMS.items()}
+#: The C core's files under embedded/src, one per group (embedded/Makefile CORE_SRC, setup.py CORE_SRC; the
+#: controller FMU's sources): version and status names, valve map, polynomials, estimator, self-tuner,
+#: friction compensation, supervisor; src/pt_internal.h is what they share.
+CORE_SOURCES = (
+    "pt_util.c",
+    "pt_valves.c",
+    "pt_poly.c",
+    "pt_rls.c",
+    "pt_str.c",
+    "pt_friction.c",
+    "pt_supervisor.c",
+)
 #: The C sources the libraries are built from (for the stale-build warning in a source checkout).
-SOURCES = ["src/pneutune.c", "include/pneutune.h", "src/pt_ffi.c"]
+SOURCES = [f"src/{name}" for name in CORE_SOURCES] + ["src/pt_internal.h", "include/pneutune.h", "src/pt_ffi.c"]
 
 
 def version_number(version: str = __version__) -> int:

@@ -221,6 +221,7 @@ def export_fmu(
     ``pneutune_<kind>_<cylinder>`` (the binary's name).
     """
     from pneutune.control.valves import ValveMap
+    from pneutune.embedded._ffi import CORE_SOURCES
 
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
@@ -273,7 +274,8 @@ def export_fmu(
             "rod_gain": vm.rod_gain,
             "supply": supply_kpa,
         }
-        files["pneutune.c"] = src / "src" / "pneutune.c"
+        for name in (*CORE_SOURCES, "pt_internal.h"):  # the C core, one file per group
+            files[name] = src / "src" / name
         files["controller_model.c"] = fmu_src / "controller_model.c"
         defines = {
             "VM_P_EQ_KPA": vm.p_eq_kpa,
