@@ -49,6 +49,7 @@ HEADERS = [
     "embedded/include/pt_rig.h",
     "embedded/include/pt_loop.h",
     "embedded/src/pt_internal.h",
+    "embedded/src/pt_config_fields.h",
 ]
 
 

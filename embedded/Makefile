@@ -57,10 +57,11 @@ $(B):
 	mkdir -p $(B)
 
 # Shared libraries for the Python binding (cffi ABI mode: no compiler at import time).
-$(B)/libpneutune.so: $(CORE) src/pt_ffi.c | $(B)
+FFI     := src/pt_ffi.c src/pt_config_fields.h
+$(B)/libpneutune.so: $(CORE) $(FFI) | $(B)
 	$(CC) $(CFLAGS_CORE) -fPIC -shared -o $@ $(CORE_SRC) src/pt_ffi.c -lm
 
-$(B)/libpneutune_f32.so: $(CORE) src/pt_ffi.c | $(B)
+$(B)/libpneutune_f32.so: $(CORE) $(FFI) | $(B)
 	$(CC) $(CFLAGS_CORE) -DPT_REAL_FLOAT -fPIC -shared -o $@ $(CORE_SRC) src/pt_ffi.c -lm
 
 $(B)/libpneutune_rig.so: $(RIG) src/pt_rig_ffi.c | $(B)

@@ -9,6 +9,7 @@
 #define _POSIX_C_SOURCE 199309L /* clock_gettime for pt_bench_str */
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 #include <time.h>
 
 #include "pneutune.h"
@@ -37,29 +38,11 @@ enum {
     FFI_MAX_DELAY = 7, FFI_N_X = 8, FFI_N_FLAGS = 9, FFI_PARAMS_READOUT = 10, FFI_STR_WORK = 11
 };
 
-/*
- * pt_ffi_str_init's packing of a SelfTuningConfig (pneutune/embedded/_ffi.py STR_X and STR_FLAGS, the one
- * table the binding, this shim and the tests share; the lengths are checked, n_x == X_N, n_flags == FL_N).
- * x: u_min_kpa, u_max_kpa, a1_0, b2_0, balance0_kpa, forgetting, max_trace (0 = n), dead_zone_mm, a1_lo,
- *    a1_hi, b2_lo, b2_hi, balance_lo_kpa, balance_hi_kpa, max_condition, controller_radius, robust_band_lo,
- *    robust_band_hi (0, 0 = off), stuck_gate_mm, cautious_step_mm, trust_travel_mm, preview_authority,
- *    preview_max_accel_mm, covariance0 (9 values, row-major), then issue 22's friction compensation:
- *    friction_c_up0_kpa, friction_c_down0_kpa, friction_rate, friction_band_mm, friction_gate_mm,
- *    friction_max_kpa, friction_slew_kpa, friction_ramp_kpa (pt_friction_params, per sample)
- * flags: directional, project, nyquist_zero, anti_windup, delay_samples, integral, setpoint_filter, preview,
- *    friction
- */
-enum {
-    X_U_MIN = 0, X_U_MAX, X_A1_0, X_B2_0, X_BAL0, X_FORGETTING, X_MAX_TRACE, X_DEAD_ZONE, X_A1_LO, X_A1_HI, X_B2_LO,
-    X_B2_HI, X_BAL_LO, X_BAL_HI, X_MAX_COND, X_RADIUS, X_BAND_LO, X_BAND_HI, X_STUCK_GATE, X_SLEW, X_TRAVEL,
-    X_AUTHORITY, X_AMAX, X_COV,
-    X_FR_C_UP0 = X_COV + 9, X_FR_C_DN0, X_FR_RATE, X_FR_BAND, X_FR_GATE, X_FR_MAX, X_FR_SLEW, X_FR_RAMP,
-    X_N
-};
-enum {
-    FL_DIRECTIONAL = 0, FL_PROJECT, FL_NYQUIST, FL_ANTIWINDUP, FL_DELAY, FL_INTEGRAL, FL_SETPOINT, FL_PREVIEW,
-    FL_FRICTION, FL_N
-};
+/* pt_ffi_str_init's packing of a SelfTuningConfig: x[] (the real settings) and flags[] (the integer ones), their
+   X_ / FL_ enums and the X-macros that unpack them, all generated from the Python table
+   (pneutune.embedded.config_fields, embedded/tools/gen_config_fields.py); the lengths are checked, n_x == X_N,
+   n_flags == FL_N. */
+#include "pt_config_fields.h"
 
 /* Layout of pt_ffi_str_read's output (kept in step with pneutune/embedded/_ffi.py READOUT, checked there). */
 enum {
@@ -96,56 +79,22 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
                     const double *x, unsigned n_x, const int *flags, unsigned n_flags)
 {
     pt_str_config c;
-    unsigned i, j;
+    unsigned i;
     if (n_x != (unsigned)X_N || n_flags != (unsigned)FL_N) return PT_ERR_ARG; /* packing out of step */
     if (n_am > PT_STR_MAX_AM || n_ao > PT_STR_MAX_AO) return PT_ERR_DEGREE;
-    if (flags[FL_DELAY] < 0) return PT_ERR_ARG;
-    pt_str_default_config(&c, (pt_real)x[X_U_MIN], (pt_real)x[X_U_MAX]);
-    for (i = 0; i < PT_W; ++i) c.am[i] = c.ao[i] = (pt_real)0;
+    if (flags[FL_DELAY_SAMPLES] < 0) return PT_ERR_ARG;
+    /* Every member is set here: Am, Ao, and the table's (tests/embedded checks it covers pt_str_config). */
+    memset(&c, 0, sizeof c);
     for (i = 0; i < n_am; ++i) c.am[i] = (pt_real)am[i];
     c.n_am = n_am;
     for (i = 0; i < n_ao; ++i) c.ao[i] = (pt_real)ao[i];
     c.n_ao = n_ao;
-    c.a1_0 = (pt_real)x[X_A1_0];
-    c.b2_0 = (pt_real)x[X_B2_0];
-    c.balance0_kpa = (pt_real)x[X_BAL0];
-    c.forgetting = (pt_real)x[X_FORGETTING];
-    c.max_trace = (pt_real)x[X_MAX_TRACE];
-    c.dead_zone_mm = (pt_real)x[X_DEAD_ZONE];
-    c.a1_lo = (pt_real)x[X_A1_LO];
-    c.a1_hi = (pt_real)x[X_A1_HI];
-    c.b2_lo = (pt_real)x[X_B2_LO];
-    c.b2_hi = (pt_real)x[X_B2_HI];
-    c.balance_lo_kpa = (pt_real)x[X_BAL_LO];
-    c.balance_hi_kpa = (pt_real)x[X_BAL_HI];
-    c.max_condition = (pt_real)x[X_MAX_COND];
-    c.controller_radius = (pt_real)x[X_RADIUS];
-    c.robust_band_lo = (pt_real)x[X_BAND_LO];
-    c.robust_band_hi = (pt_real)x[X_BAND_HI];
-    c.stuck_gate_mm = (pt_real)x[X_STUCK_GATE];
-    c.cautious_step_mm = (pt_real)x[X_SLEW];
-    c.trust_travel_mm = (pt_real)x[X_TRAVEL];
-    c.preview_authority = (pt_real)x[X_AUTHORITY];
-    c.preview_max_accel_mm = (pt_real)x[X_AMAX];
-    for (i = 0; i < 3u; ++i)
-        for (j = 0; j < 3u; ++j) c.covariance0[i][j] = (pt_real)x[X_COV + 3 * i + j];
-    c.directional = flags[FL_DIRECTIONAL];
-    c.project = flags[FL_PROJECT];
-    c.nyquist_zero = flags[FL_NYQUIST];
-    c.anti_windup = flags[FL_ANTIWINDUP];
-    c.delay_samples = (uint32_t)flags[FL_DELAY];
-    c.integral = flags[FL_INTEGRAL];
-    c.setpoint_filter = flags[FL_SETPOINT];
-    c.preview = flags[FL_PREVIEW];
-    c.friction.on = flags[FL_FRICTION];
-    c.friction.c_up0 = (pt_real)x[X_FR_C_UP0];
-    c.friction.c_down0 = (pt_real)x[X_FR_C_DN0];
-    c.friction.rate = (pt_real)x[X_FR_RATE];
-    c.friction.band = (pt_real)x[X_FR_BAND];
-    c.friction.gate = (pt_real)x[X_FR_GATE];
-    c.friction.c_max = (pt_real)x[X_FR_MAX];
-    c.friction.slew = (pt_real)x[X_FR_SLEW];
-    c.friction.ramp = (pt_real)x[X_FR_RAMP];
+#define PT_UNPACK_X(id, member) c.member = (pt_real)x[X_##id];
+#define PT_UNPACK_FLAG(id, member, type) c.member = (type)flags[FL_##id];
+    PT_CONFIG_X_FIELDS(PT_UNPACK_X)
+    PT_CONFIG_FLAG_FIELDS(PT_UNPACK_FLAG)
+#undef PT_UNPACK_X
+#undef PT_UNPACK_FLAG
     return (int)pt_str_init((pt_str_params *)params, (pt_str *)state, &c);
 }
 
@@ -156,48 +105,48 @@ void pt_ffi_str_params_read(const void *params, double *out)
     const pt_str_params *p = (const pt_str_params *)params;
     const pt_rls_params *r = &p->rls;
     int i, j;
-    out[PR_X + X_U_MIN] = (double)p->u_min_kpa;
-    out[PR_X + X_U_MAX] = (double)p->u_max_kpa;
+    out[PR_X + X_U_MIN_KPA] = (double)p->u_min_kpa;
+    out[PR_X + X_U_MAX_KPA] = (double)p->u_max_kpa;
     out[PR_X + X_A1_0] = (double)(-(r->s[0] * r->theta0[0]));
     out[PR_X + X_B2_0] = (double)(r->s[1] * r->theta0[1]);
-    out[PR_X + X_BAL0] = (double)p->balance0_kpa;
+    out[PR_X + X_BALANCE0_KPA] = (double)p->balance0_kpa;
     out[PR_X + X_FORGETTING] = (double)r->lambda;
     out[PR_X + X_MAX_TRACE] = (double)r->max_trace;
-    out[PR_X + X_DEAD_ZONE] = (double)r->dead_zone;
+    out[PR_X + X_DEAD_ZONE_MM] = (double)r->dead_zone;
     out[PR_X + X_A1_LO] = (double)(-(r->hi[0] * r->s[0]));
     out[PR_X + X_A1_HI] = (double)(-(r->lo[0] * r->s[0]));
     out[PR_X + X_B2_LO] = (double)(r->lo[1] * r->s[1]);
     out[PR_X + X_B2_HI] = (double)(r->hi[1] * r->s[1]);
-    out[PR_X + X_BAL_LO] = (double)p->balance_lo_kpa;
-    out[PR_X + X_BAL_HI] = (double)p->balance_hi_kpa;
-    out[PR_X + X_MAX_COND] = (double)p->max_condition;
-    out[PR_X + X_RADIUS] = (double)p->radius;
-    out[PR_X + X_BAND_LO] = (double)p->band_lo;
-    out[PR_X + X_BAND_HI] = (double)p->band_hi;
-    out[PR_X + X_STUCK_GATE] = (double)p->stuck_gate;
-    out[PR_X + X_SLEW] = (double)p->slew;
-    out[PR_X + X_TRAVEL] = (double)p->trust_travel;
-    out[PR_X + X_AUTHORITY] = (double)p->authority;
-    out[PR_X + X_AMAX] = (double)p->max_accel;
+    out[PR_X + X_BALANCE_LO_KPA] = (double)p->balance_lo_kpa;
+    out[PR_X + X_BALANCE_HI_KPA] = (double)p->balance_hi_kpa;
+    out[PR_X + X_MAX_CONDITION] = (double)p->max_condition;
+    out[PR_X + X_CONTROLLER_RADIUS] = (double)p->radius;
+    out[PR_X + X_ROBUST_BAND_LO] = (double)p->band_lo;
+    out[PR_X + X_ROBUST_BAND_HI] = (double)p->band_hi;
+    out[PR_X + X_STUCK_GATE_MM] = (double)p->stuck_gate;
+    out[PR_X + X_CAUTIOUS_STEP_MM] = (double)p->slew;
+    out[PR_X + X_TRUST_TRAVEL_MM] = (double)p->trust_travel;
+    out[PR_X + X_PREVIEW_AUTHORITY] = (double)p->authority;
+    out[PR_X + X_PREVIEW_MAX_ACCEL_MM] = (double)p->max_accel;
     for (i = 0; i < 3; ++i)
-        for (j = 0; j < 3; ++j) out[PR_X + X_COV + 3 * i + j] = (double)(r->p0[i][j] * (r->s[i] * r->s[j]));
+        for (j = 0; j < 3; ++j) out[PR_X + X_COV00 + 3 * i + j] = (double)(r->p0[i][j] * (r->s[i] * r->s[j]));
     out[PR_FLAGS + FL_DIRECTIONAL] = (double)r->directional;
     out[PR_FLAGS + FL_PROJECT] = (double)r->project;
-    out[PR_FLAGS + FL_NYQUIST] = (double)p->nyquist_zero;
-    out[PR_FLAGS + FL_ANTIWINDUP] = (double)p->anti_windup;
-    out[PR_FLAGS + FL_DELAY] = (double)p->delay;
+    out[PR_FLAGS + FL_NYQUIST_ZERO] = (double)p->nyquist_zero;
+    out[PR_FLAGS + FL_ANTI_WINDUP] = (double)p->anti_windup;
+    out[PR_FLAGS + FL_DELAY_SAMPLES] = (double)p->delay;
     out[PR_FLAGS + FL_INTEGRAL] = (double)p->integral;
-    out[PR_FLAGS + FL_SETPOINT] = (double)p->setpoint_filter;
+    out[PR_FLAGS + FL_SETPOINT_FILTER] = (double)p->setpoint_filter;
     out[PR_FLAGS + FL_PREVIEW] = (double)p->preview;
     out[PR_FLAGS + FL_FRICTION] = (double)p->friction.on;
-    out[PR_X + X_FR_C_UP0] = (double)p->friction.c_up0;
-    out[PR_X + X_FR_C_DN0] = (double)p->friction.c_down0;
-    out[PR_X + X_FR_RATE] = (double)p->friction.rate;
-    out[PR_X + X_FR_BAND] = (double)p->friction.band;
-    out[PR_X + X_FR_GATE] = (double)p->friction.gate;
-    out[PR_X + X_FR_MAX] = (double)p->friction.c_max;
-    out[PR_X + X_FR_SLEW] = (double)p->friction.slew;
-    out[PR_X + X_FR_RAMP] = (double)p->friction.ramp;
+    out[PR_X + X_FRICTION_C_UP0_KPA] = (double)p->friction.c_up0;
+    out[PR_X + X_FRICTION_C_DOWN0_KPA] = (double)p->friction.c_down0;
+    out[PR_X + X_FRICTION_RATE] = (double)p->friction.rate;
+    out[PR_X + X_FRICTION_BAND_MM] = (double)p->friction.band;
+    out[PR_X + X_FRICTION_GATE_MM] = (double)p->friction.gate;
+    out[PR_X + X_FRICTION_MAX_KPA] = (double)p->friction.c_max;
+    out[PR_X + X_FRICTION_SLEW_KPA] = (double)p->friction.slew;
+    out[PR_X + X_FRICTION_RAMP_KPA] = (double)p->friction.ramp;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

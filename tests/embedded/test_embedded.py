@@ -490,6 +490,52 @@ def test_the_core_is_one_file_per_group_listed_alike_everywhere():
     assert not (ROOT / "embedded" / "src" / "pneutune.c").exists()  # split: nothing left behind
 
 
+def _struct_members(header: str, name: str) -> dict[str, str]:
+    """`typedef struct name {...} name;` of a C header: member -> its type (comments dropped)."""
+    m = re.search(rf"typedef struct {name} \{{(.*?)\}} {name};", header, re.S)
+    assert m is not None, name
+    out = {}
+    for decl in re.sub(r"/\*.*?\*/", "", m.group(1), flags=re.S).split(";"):
+        if decl.strip():
+            ctype, names = decl.split(None, 1)
+            out.update({n.strip(): ctype for n in names.split(",")})
+    return out
+
+
+def test_the_config_header_is_generated_from_the_python_table():
+    """embedded/src/pt_config_fields.h (pt_ffi.c's X_ / FL_ enums and the X-macros that unpack x[] and flags[]) is
+    what `config_fields.c_header` writes from the table now: run embedded/tools/gen_config_fields.py when not."""
+    from pneutune.embedded import config_fields as CF
+
+    assert (ROOT / "embedded" / CF.HEADER_PATH).read_text() == CF.c_header()
+    assert (_ffi.STR_X, _ffi.STR_FLAGS) == (CF.STR_X, CF.STR_FLAGS)  # the binding packs in the table's order
+
+
+def test_the_table_covers_pt_str_config_member_for_member():
+    """Each row of the table sets a pt_str_config member of its type, and every member is set by a row or is Am/Ao:
+    pt_ffi_str_init zeroes the struct and unpacks the table, so a member left out would be 0, not a default."""
+    from pneutune.embedded import config_fields as CF
+
+    header = (ROOT / "embedded" / "include" / "pneutune.h").read_text()
+    members: dict[str, str] = {}
+    for name, ctype in _struct_members(header, "pt_str_config").items():
+        base = name.split("[")[0]
+        if base == "covariance0":
+            members.update({f"covariance0[{i}][{j}]": ctype for i in range(3) for j in range(3)})
+        elif ctype == "pt_friction_params":
+            fr = _struct_members(header, "pt_friction_params")
+            members.update({f"{base}.{m}": t for m, t in fr.items()})
+        else:
+            members[base] = ctype
+    rows = {f.member: f.ctype for f in CF.X_FIELDS + CF.FLAG_FIELDS}
+    assert len(rows) == len(CF.X_FIELDS) + len(CF.FLAG_FIELDS)  # no member set twice
+    assert set(rows) | set(CF.POLY_MEMBERS) == set(members)
+    assert {m: members[m] for m in rows} == rows
+    assert CF.c_member("friction_rate") == "friction.rate"
+    with pytest.raises(KeyError, match="not a packed"):
+        CF.c_member("no_such_setting")
+
+
 def test_a_library_of_the_other_precision_is_refused():
     """The float build's symbols carry _f32: asked for double, the float library is named as such."""
     require_library("float")

@@ -20,6 +20,7 @@ from pathlib import Path
 import cffi
 
 from pneutune import __version__, native
+from pneutune.embedded import config_fields
 
 CDEF = """
 long pt_version(void);
@@ -61,58 +62,9 @@ double pt_bench_str(const void *params, void *state, const double *reference_mm,
 #: Width of the C core's polynomial and history rows (PT_W); `load` checks the library agrees.
 W = 8
 
-#: pt_ffi_str_init's x: the real settings, in order (embedded/src/pt_ffi.c X_*; covariance0 row-major last).
-STR_X = (
-    (
-        "u_min_kpa",
-        "u_max_kpa",
-        "a1_0",
-        "b2_0",
-        "balance0_kpa",
-        "forgetting",
-        "max_trace",
-        "dead_zone_mm",
-        "a1_lo",
-        "a1_hi",
-        "b2_lo",
-        "b2_hi",
-        "balance_lo_kpa",
-        "balance_hi_kpa",
-        "max_condition",
-        "controller_radius",
-        "robust_band_lo",
-        "robust_band_hi",
-        "stuck_gate_mm",
-        "cautious_step_mm",
-        "trust_travel_mm",
-        "preview_authority",
-        "preview_max_accel_mm",
-    )
-    + tuple(f"cov{i}{j}" for i in range(3) for j in range(3))
-    + (
-        # issue 22: the friction compensation (pt_friction_params; per sample)
-        "friction_c_up0_kpa",
-        "friction_c_down0_kpa",
-        "friction_rate",
-        "friction_band_mm",
-        "friction_gate_mm",
-        "friction_max_kpa",
-        "friction_slew_kpa",
-        "friction_ramp_kpa",
-    )
-)
-#: pt_ffi_str_init's flags: the integer settings, in order (embedded/src/pt_ffi.c FL_*).
-STR_FLAGS = (
-    "directional",
-    "project",
-    "nyquist_zero",
-    "anti_windup",
-    "delay_samples",
-    "integral",
-    "setpoint_filter",
-    "preview",
-    "friction",
-)
+#: pt_ffi_str_init's x and flags, in order: the one table (`pneutune.embedded.config_fields`, which also writes
+#: embedded/src/pt_config_fields.h, the X_ / FL_ enums pt_ffi.c unpacks with).
+STR_X, STR_FLAGS = config_fields.STR_X, config_fields.STR_FLAGS
 
 #: Names of pt_ffi_str_read's output entries, in order (embedded/src/pt_ffi.c, RO_*).
 READOUT = (
@@ -170,7 +122,12 @@ CORE_SOURCES = (
     "pt_supervisor.c",
 )
 #: The C sources the libraries are built from (for the stale-build warning in a source checkout).
-SOURCES = [f"src/{name}" for name in CORE_SOURCES] + ["src/pt_internal.h", "include/pneutune.h", "src/pt_ffi.c"]
+SOURCES = [f"src/{name}" for name in CORE_SOURCES] + [
+    "src/pt_internal.h",
+    "include/pneutune.h",
+    "src/pt_ffi.c",
+    config_fields.HEADER_PATH,
+]
 
 
 def version_number(version: str = __version__) -> int:

@@ -294,21 +294,7 @@ def run_loop(
     r, ra = references(reference_mm, n, ts, ahead)
     setting = _setting(rig, controller, kind, valve_map, int(delay_samples))
     packed = np.ascontiguousarray(rig._P, dtype=float)
-    twin = np.empty(NTWIN)
-    twin[0:6] = rig._y
-    twin[6] = rig._mode
-    twin[7:10] = rig._diag
-    twin[10] = rig._k
-    twin[11:19] = (
-        last.position_mm,
-        last.p1_kpa,
-        last.p2_kpa,
-        last.force_n,
-        last.position_v,
-        last.p1_v,
-        last.p2_v,
-        last.force_v,
-    )
+    twin = _twin_state(rig, last)
     k0 = rig._k
     pp = _pp_state(controller) if kind == KIND_PP else np.zeros(3 * PP_MAX)
     noise = rig.draw_noise(n)
@@ -343,11 +329,36 @@ def run_loop(
     reading = Measurement((k0 + steps) * ts, *(float(v) for v in twin[11:19]))
     rig.adopt(twin[0:6], int(twin[6]), twin[7:10], steps, reading)
     if status != 0:  # the controller refused sample k (as its Python step raises), or the setting
-        if k < n and not math.isfinite(r[k]):
-            raise ValueError(f"reference_mm must be finite, got {float(r[k])!r}")
-        if k < n and ra is not None and not math.isfinite(ra[k]):
-            raise ValueError(f"the reference previewed must be finite, got {float(ra[k])!r}")
-        if k < n and not math.isfinite(twin[11]):
-            raise ValueError(f"position_mm must be finite, got {float(twin[11])!r}")
-        raise RuntimeError(f"pt_loop_run refused its setting (status {status})")  # a bug of this binding
+        _raise_refusal(status, k, n, r, ra, twin)
     return {c: trace[i] for i, c in enumerate(COLUMNS)}
+
+
+def _twin_state(rig: Any, last: Any) -> np.ndarray:
+    """pt_ffi_loop_run's twin block: the state, mode, diagnostics, sample count and last reading of `rig`."""
+    twin = np.empty(NTWIN)
+    twin[0:6] = rig._y
+    twin[6] = rig._mode
+    twin[7:10] = rig._diag
+    twin[10] = rig._k
+    twin[11:19] = (
+        last.position_mm,
+        last.p1_kpa,
+        last.p2_kpa,
+        last.force_n,
+        last.position_v,
+        last.p1_v,
+        last.p2_v,
+        last.force_v,
+    )
+    return twin
+
+
+def _raise_refusal(status: int, k: int, n: int, r: np.ndarray, ra: np.ndarray | None, twin: np.ndarray) -> None:
+    """The error the Python step would have raised at sample k, or a RuntimeError for a refused setting."""
+    if k < n and not math.isfinite(r[k]):
+        raise ValueError(f"reference_mm must be finite, got {float(r[k])!r}")
+    if k < n and ra is not None and not math.isfinite(ra[k]):
+        raise ValueError(f"the reference previewed must be finite, got {float(ra[k])!r}")
+    if k < n and not math.isfinite(twin[11]):
+        raise ValueError(f"position_mm must be finite, got {float(twin[11])!r}")
+    raise RuntimeError(f"pt_loop_run refused its setting (status {status})")  # a bug of this binding

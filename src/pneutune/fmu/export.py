@@ -17,8 +17,10 @@ import tempfile
 import zipfile
 from importlib import resources
 from pathlib import Path
+from typing import NamedTuple
 
 from pneutune import __version__
+from pneutune.embedded.config_fields import FLAG_FIELDS, X_FIELDS
 from pneutune.fmu.model_description import build_description, guid, model_description, model_vars_header
 from pneutune.fmu.usage import usage_page
 from pneutune.fmu.variables import controller_variables, plant_variables
@@ -26,53 +28,11 @@ from pneutune.fmu.variables import controller_variables, plant_variables
 KINDS = ("plant", "controller")
 FMI_VERSIONS = ("2", "3")
 
-#: pt_ffi_str_init's packing (pneutune.embedded._ffi STR_X, STR_FLAGS) -> the pt_str_config field it sets.
-STR_X_TO_C = {
-    "u_min_kpa": "u_min_kpa",
-    "u_max_kpa": "u_max_kpa",
-    "a1_0": "a1_0",
-    "b2_0": "b2_0",
-    "balance0_kpa": "balance0_kpa",
-    "forgetting": "forgetting",
-    "max_trace": "max_trace",
-    "dead_zone_mm": "dead_zone_mm",
-    "a1_lo": "a1_lo",
-    "a1_hi": "a1_hi",
-    "b2_lo": "b2_lo",
-    "b2_hi": "b2_hi",
-    "balance_lo_kpa": "balance_lo_kpa",
-    "balance_hi_kpa": "balance_hi_kpa",
-    "max_condition": "max_condition",
-    "controller_radius": "controller_radius",
-    "robust_band_lo": "robust_band_lo",
-    "robust_band_hi": "robust_band_hi",
-    "stuck_gate_mm": "stuck_gate_mm",
-    "cautious_step_mm": "cautious_step_mm",
-    "trust_travel_mm": "trust_travel_mm",
-    "preview_authority": "preview_authority",
-    "preview_max_accel_mm": "preview_max_accel_mm",
-    **{f"cov{i}{j}": f"covariance0[{i}][{j}]" for i in range(3) for j in range(3)},
-    # issue 22: the friction compensation (pt_friction_params inside pt_str_config)
-    "friction_c_up0_kpa": "friction.c_up0",
-    "friction_c_down0_kpa": "friction.c_down0",
-    "friction_rate": "friction.rate",
-    "friction_band_mm": "friction.band",
-    "friction_gate_mm": "friction.gate",
-    "friction_max_kpa": "friction.c_max",
-    "friction_slew_kpa": "friction.slew",
-    "friction_ramp_kpa": "friction.ramp",
-}
-STR_FLAGS_TO_C = {
-    "directional": "directional",
-    "project": "project",
-    "nyquist_zero": "nyquist_zero",
-    "anti_windup": "anti_windup",
-    "delay_samples": "delay_samples",
-    "integral": "integral",
-    "setpoint_filter": "setpoint_filter",
-    "preview": "preview",
-    "friction": "friction.on",
-}
+#: pt_ffi_str_init's packing -> the pt_str_config member each entry sets: read from the one table
+#: (`pneutune.embedded.config_fields`), as pt_ffi.c's unpacking is generated from it.
+STR_X_TO_C = {f.name: f.member for f in X_FIELDS}
+STR_FLAGS_TO_C = {f.name: f.member for f in FLAG_FIELDS}
+_FLAG_CAST = {f.name: "" if f.ctype == "int" else f"({f.ctype})" for f in FLAG_FIELDS}
 
 
 class BuildError(OSError):
@@ -106,8 +66,6 @@ def _str_configs_header(params, valve_map, str_settings: dict | None = None) -> 
     from pneutune.embedded import pack_config
     from pneutune.embedded._ffi import STR_FLAGS, STR_X
 
-    if set(STR_X) != set(STR_X_TO_C) or set(STR_FLAGS) != set(STR_FLAGS_TO_C):  # pragma: no cover - schema guard
-        raise RuntimeError("pneutune.fmu.export's pt_str_config mapping is out of step with pneutune.embedded")
     # as pneutune.factory builds them for `pneutune simulate`
     configs = {
         "default": SelfTuningConfig(
@@ -142,8 +100,7 @@ def _str_configs_header(params, valve_map, str_settings: dict | None = None) -> 
         for key, value in zip(STR_X, packed["x"], strict=False):
             lines.append(f"    c->{STR_X_TO_C[key]} = {_c(value)};")
         for key, value in zip(STR_FLAGS, packed["flags"], strict=False):
-            cast = "(uint32_t)" if key == "delay_samples" else ""
-            lines.append(f"    c->{STR_FLAGS_TO_C[key]} = {cast}{int(value)};")
+            lines.append(f"    c->{STR_FLAGS_TO_C[key]} = {_FLAG_CAST[key]}{int(value)};")
         lines.append("}")
     lines += ["#endif", ""]
     return "\n".join(lines), packed_all
@@ -220,9 +177,6 @@ def export_fmu(
     The FMU file is ``pneutune_<kind>_<cylinder>_fmi<version>.fmu`` and its model identifier
     ``pneutune_<kind>_<cylinder>`` (the binary's name).
     """
-    from pneutune.control.valves import ValveMap
-    from pneutune.embedded._ffi import CORE_SOURCES
-
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
     fmi_version = str(fmi_version)
@@ -236,69 +190,21 @@ def export_fmu(
             f"the FMU's C sources are not here ({src / 'fmu'}): install pneutune from a wheel or run "
             "from a source checkout"
         )
-    files: dict[str, str | Path] = {}
-    fmu_src = src / "fmu"
-    for h in sorted((fmu_src / "include").glob(f"fmi{fmi_version}*.h")):
-        files[h.name] = h
-    files[f"LICENSE-FMI{fmi_version}.txt"] = fmu_src / "include" / f"LICENSE-FMI{fmi_version}.txt"
-    files["fmu_model.h"] = fmu_src / "fmu_model.h"
-    files[f"fmi{fmi_version}_wrapper.c"] = fmu_src / f"fmi{fmi_version}_wrapper.c"
-    files["pneutune.h"] = src / "include" / "pneutune.h"
-    files["LICENSE-pneutune.txt"] = src / "LICENSE" if (src / "LICENSE").is_file() else src.parent / "LICENSE"
-    if kind == "plant":
-        vm = ValveMap.for_rig(params, choked=False)  # what Rig.reset starts from
-        bal_volts = ValveMap.for_rig(params).volts(params.nominal_balance_kpa)
-        variables = plant_variables(params, vm.p_eq_kpa, bal_volts)
-        extra: dict = {"cylinder": cylinder}
-        files["pt_rig.h"] = src / "include" / "pt_rig.h"
-        files["pt_rig.c"] = src / "src" / "pt_rig.c"
-        files["plant_model.c"] = fmu_src / "plant_model.c"
-        defines: dict[str, float] = {}
-        feedthrough: tuple[str, ...] = ()
-        fixed_step: float | None = None  # the plant integrates any step size (docs/fmu.md)
-        description = (
-            f"pneutune physics twin of the {params.name} cylinder rig (Richardson, Plummer & Brown): "
-            "two VY1100 regulators, chambers, piston + load with friction and end stops, sensors"
-        )
-    else:
-        vm = ValveMap.for_rig(params)
-        supply_kpa = vm.supply_kpa
-        assert supply_kpa is not None  # for_rig takes it from the preset
-        variables = controller_variables(params, vm)
-        text, packed = _str_configs_header(params, vm, str_settings)
-        files["str_configs.h"] = text
-        extra = {
-            "cylinder": cylinder,
-            "str": packed,
-            "p_eq": vm.p_eq_kpa,
-            "rod_gain": vm.rod_gain,
-            "supply": supply_kpa,
-        }
-        for name in (*CORE_SOURCES, "pt_internal.h"):  # the C core, one file per group
-            files[name] = src / "src" / name
-        files["controller_model.c"] = fmu_src / "controller_model.c"
-        defines = {
-            "VM_P_EQ_KPA": vm.p_eq_kpa,
-            "VM_ROD_GAIN": vm.rod_gain,
-            "VM_SUPPLY_KPA": supply_kpa,
-            "STR_SAMPLE_TIME_S": params.sample_time,
-        }
-        feedthrough = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa")
-        fixed_step = params.sample_time  # it samples on its own grid whatever the communication step
-        description = (
-            f"pneutune self-tuning controller (C core pt_str_*) for the {params.name} cylinder: "
-            "the default robust design or the paper's (parameter paper)"
-        )
-    if starts:
-        variables = _with_starts(variables, starts)
-    token = guid(kind, fmi_version, variables, extra, __version__)
-    files["model_vars.h"] = model_vars_header(ident, token, variables, bool(feedthrough), defines)
+    files = _common_files(src, fmi_version)
+    model = (
+        _plant_model(params, cylinder, src)
+        if kind == "plant"
+        else _controller_model(params, cylinder, src, str_settings)
+    )
+    files.update(model.files)
+    variables = _with_starts(model.variables, starts) if starts else model.variables
+    token = guid(kind, fmi_version, variables, model.extra, __version__)
+    files["model_vars.h"] = model_vars_header(ident, token, variables, bool(model.feedthrough), model.defines)
     c_files = sorted(n for n in files if n.endswith(".c"))
     md = model_description(
-        kind=kind,
         model_identifier=ident,
         model_name=ident,
-        description=description,
+        description=model.description,
         fmi_version=fmi_version,
         variables=variables,
         guid_text=token,
@@ -306,12 +212,95 @@ def export_fmu(
         step_size=params.sample_time,
         stop_time=stop_time_s,
         source_files=c_files,
-        feedthrough=feedthrough,
-        fixed_internal_step=fixed_step,
+        feedthrough=model.feedthrough,
+        fixed_internal_step=model.fixed_step,
     )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     fmu_path = out_dir / f"pneutune_{kind}_{cylinder.replace('-', '_')}_fmi{fmi_version}.fmu"
+    usage = usage_page(kind, ident, model.description, variables, __version__)
+    _package(fmu_path, files, md, usage, ident, fmi_version, c_files, cc)
+    return fmu_path
+
+
+class _Model(NamedTuple):
+    """What one kind of FMU adds to the common files: its sources, variables, GUID inputs and description."""
+
+    files: dict[str, str | Path]
+    variables: list
+    extra: dict
+    defines: dict[str, float]
+    feedthrough: tuple[str, ...]
+    fixed_step: float | None
+    description: str
+
+
+def _common_files(src: Path, fmi_version: str) -> dict[str, str | Path]:
+    """The sources every FMU carries: the FMI standard's headers and licence, the wrapper, pneutune.h."""
+    fmu_src = src / "fmu"
+    files: dict[str, str | Path] = {}
+    for h in sorted((fmu_src / "include").glob(f"fmi{fmi_version}*.h")):
+        files[h.name] = h
+    files[f"LICENSE-FMI{fmi_version}.txt"] = fmu_src / "include" / f"LICENSE-FMI{fmi_version}.txt"
+    files["fmu_model.h"] = fmu_src / "fmu_model.h"
+    files[f"fmi{fmi_version}_wrapper.c"] = fmu_src / f"fmi{fmi_version}_wrapper.c"
+    files["pneutune.h"] = src / "include" / "pneutune.h"
+    files["LICENSE-pneutune.txt"] = src / "LICENSE" if (src / "LICENSE").is_file() else src.parent / "LICENSE"
+    return files
+
+
+def _plant_model(params, cylinder: str, src: Path) -> _Model:
+    """The plant FMU: the C twin (pt_rig) and its model, starting settled at the balance."""
+    from pneutune.control.valves import ValveMap
+
+    vm = ValveMap.for_rig(params, choked=False)  # what Rig.reset starts from
+    bal_volts = ValveMap.for_rig(params).volts(params.nominal_balance_kpa)
+    files: dict[str, str | Path] = {
+        "pt_rig.h": src / "include" / "pt_rig.h",
+        "pt_rig.c": src / "src" / "pt_rig.c",
+        "plant_model.c": src / "fmu" / "plant_model.c",
+    }
+    description = (
+        f"pneutune physics twin of the {params.name} cylinder rig (Richardson, Plummer & Brown): "
+        "two VY1100 regulators, chambers, piston + load with friction and end stops, sensors"
+    )
+    variables = plant_variables(params, vm.p_eq_kpa, bal_volts)
+    # the plant integrates any step size (docs/fmu.md): no fixed step, no feedthrough
+    return _Model(files, variables, {"cylinder": cylinder}, {}, (), None, description)
+
+
+def _controller_model(params, cylinder: str, src: Path, str_settings: dict | None) -> _Model:
+    """The controller FMU: the C core's self-tuner (every file of the core), its configurations and model."""
+    from pneutune.control.valves import ValveMap
+    from pneutune.embedded._ffi import CORE_SOURCES
+
+    vm = ValveMap.for_rig(params)
+    supply_kpa = vm.supply_kpa
+    assert supply_kpa is not None  # for_rig takes it from the preset
+    text, packed = _str_configs_header(params, vm, str_settings)
+    files: dict[str, str | Path] = {"str_configs.h": text}
+    for name in (*CORE_SOURCES, "pt_internal.h"):  # the C core, one file per group
+        files[name] = src / "src" / name
+    files["controller_model.c"] = src / "fmu" / "controller_model.c"
+    extra = {"cylinder": cylinder, "str": packed, "p_eq": vm.p_eq_kpa, "rod_gain": vm.rod_gain, "supply": supply_kpa}
+    defines = {
+        "VM_P_EQ_KPA": vm.p_eq_kpa,
+        "VM_ROD_GAIN": vm.rod_gain,
+        "VM_SUPPLY_KPA": supply_kpa,
+        "STR_SAMPLE_TIME_S": params.sample_time,
+    }
+    feedthrough = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa")
+    description = (
+        f"pneutune self-tuning controller (C core pt_str_*) for the {params.name} cylinder: "
+        "the default robust design or the paper's (parameter paper)"
+    )
+    # it samples on its own grid whatever the communication step
+    return _Model(files, controller_variables(params), extra, defines, feedthrough, params.sample_time, description)
+
+
+def _package(fmu_path: Path, files: dict, md: str, usage: str, ident: str, fmi_version: str, c_files, cc) -> None:
+    """Write the sources, modelDescription.xml, the binary compiled from them and the usage page into the zip at
+    `fmu_path` (written beside it and moved into place: never a half-written FMU)."""
     with tempfile.TemporaryDirectory(prefix="pneutune-fmu-") as tmp:
         root = Path(tmp)
         (root / "sources").mkdir()
@@ -329,13 +318,10 @@ def export_fmu(
         suffix = {"win32": ".dll", "darwin": ".dylib"}.get(sys.platform, ".so")
         compile_binary(root / "sources", ident, bdir / f"{ident}{suffix}", cc=cc)
         (root / "documentation").mkdir()
-        (root / "documentation" / "index.html").write_text(
-            usage_page(kind, ident, description, variables, __version__), encoding="utf-8"
-        )
+        (root / "documentation" / "index.html").write_text(usage, encoding="utf-8")
         tmp_zip = fmu_path.with_suffix(".fmu.part")
         with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
             for p in sorted(root.rglob("*")):
                 if p.is_file():
                     z.write(p, p.relative_to(root).as_posix())
         os.replace(tmp_zip, fmu_path)
-    return fmu_path

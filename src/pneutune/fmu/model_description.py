@@ -86,7 +86,6 @@ def _outputs(variables: list[Var], feedthrough: tuple[str, ...]):
 
 def model_description(
     *,
-    kind: str,
     model_identifier: str,
     model_name: str,
     description: str,

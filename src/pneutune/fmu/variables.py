@@ -127,10 +127,17 @@ def _ordered(variables: list[Var]) -> list[Var]:
 
 def plant_variables(params, p_eq_kpa: float, balance_volts: tuple[float, float]) -> list[Var]:
     """The plant FMU's variables for a RigParams preset (start values = the preset's)."""
+    out = [Var("time", "Real", "independent", "continuous", "simulation time", "s")]
+    out += _rig_parameters(params) + _plant_setup(params, p_eq_kpa, balance_volts) + list(_PLANT_OUTPUTS)
+    return _ordered(out)
+
+
+def _rig_parameters(params) -> list[Var]:
+    """One parameter per RigParams field of `params` (its documentation, unit, range and value)."""
     from pneutune.rig import RigParams
 
     docs = field_docs(RigParams)
-    out = [Var("time", "Real", "independent", "continuous", "simulation time", "s")]
+    out = []
     typ = {bool: "Boolean", int: "Integer", float: "Real"}
     for f in dataclasses.fields(params):
         if f.name == "name":
@@ -155,7 +162,12 @@ def plant_variables(params, p_eq_kpa: float, balance_volts: tuple[float, float])
                 hi_open,
             )
         )
-    out += [
+    return out
+
+
+def _plant_setup(params, p_eq_kpa: float, balance_volts: tuple[float, float]) -> list[Var]:
+    """The plant's start (position, Peq, noise) and its inputs (the regulator volts, at the balance)."""
+    return [
         Var(
             "initial_position_mm",
             "Real",
@@ -228,52 +240,60 @@ def plant_variables(params, p_eq_kpa: float, balance_volts: tuple[float, float])
             0.0,
             10.0,
         ),
-        Var("position_mm", "Real", "output", "discrete", "LVDT reading (mm): truth + noise, 16-bit ADC", "mm"),
-        Var("p1_kpa", "Real", "output", "discrete", "cap-side pressure reading (kPa gauge)", "kPa_gauge"),
-        Var("p2_kpa", "Real", "output", "discrete", "rod-side pressure reading (kPa gauge)", "kPa_gauge"),
-        Var("force_n", "Real", "output", "discrete", "force-cell reading (N): load mass x (g + a)", "N"),
-        Var(
-            "true_position_mm", "Real", "output", "continuous", "true piston position (mm), 0 at the bottom stop", "mm"
-        ),
-        Var("true_velocity_mm_s", "Real", "output", "continuous", "true velocity (mm/s), + up", "mm/s"),
-        Var("true_acceleration_mm_s2", "Real", "output", "continuous", "true acceleration (mm/s2), + up", "mm/s2"),
-        Var(
-            "true_friction_n",
-            "Real",
-            "output",
-            "continuous",
-            "friction (N) opposing + motion; while stuck, what holds the load",
-            "N",
-        ),
-        Var("pneumatic_force_n", "Real", "output", "continuous", "p1g A1 - p2g A2 (N), + up", "N"),
-        Var("rod_force_n", "Real", "output", "continuous", "true rod-load force (N) = load mass x (g + a)", "N"),
-        Var("true_p1_kpa", "Real", "output", "continuous", "true cap-side pressure (kPa gauge)", "kPa_gauge"),
-        Var("true_p2_kpa", "Real", "output", "continuous", "true rod-side pressure (kPa gauge)", "kPa_gauge"),
-        Var(
-            "p1_pilot_kpa",
-            "Real",
-            "output",
-            "continuous",
-            "cap-side regulator's lagged set-point (kPa gauge)",
-            "kPa_gauge",
-        ),
-        Var(
-            "p2_pilot_kpa",
-            "Real",
-            "output",
-            "continuous",
-            "rod-side regulator's lagged set-point (kPa gauge)",
-            "kPa_gauge",
-        ),
-        Var("held", "Boolean", "output", "discrete", "stuck by stiction or resting on an end stop (velocity 0)"),
     ]
-    return _ordered(out)
 
 
-def controller_variables(params, valve_map) -> list[Var]:
-    """The controller FMU's variables (the self-tuner resolved for `params`' sample time and `valve_map`)."""
-    y0 = float(params.mid_stroke_mm)
-    out = [
+#: The plant's outputs: the sensor readings and the truth.
+_PLANT_OUTPUTS = (
+    Var("position_mm", "Real", "output", "discrete", "LVDT reading (mm): truth + noise, 16-bit ADC", "mm"),
+    Var("p1_kpa", "Real", "output", "discrete", "cap-side pressure reading (kPa gauge)", "kPa_gauge"),
+    Var("p2_kpa", "Real", "output", "discrete", "rod-side pressure reading (kPa gauge)", "kPa_gauge"),
+    Var("force_n", "Real", "output", "discrete", "force-cell reading (N): load mass x (g + a)", "N"),
+    Var("true_position_mm", "Real", "output", "continuous", "true piston position (mm), 0 at the bottom stop", "mm"),
+    Var("true_velocity_mm_s", "Real", "output", "continuous", "true velocity (mm/s), + up", "mm/s"),
+    Var("true_acceleration_mm_s2", "Real", "output", "continuous", "true acceleration (mm/s2), + up", "mm/s2"),
+    Var(
+        "true_friction_n",
+        "Real",
+        "output",
+        "continuous",
+        "friction (N) opposing + motion; while stuck, what holds the load",
+        "N",
+    ),
+    Var("pneumatic_force_n", "Real", "output", "continuous", "p1g A1 - p2g A2 (N), + up", "N"),
+    Var("rod_force_n", "Real", "output", "continuous", "true rod-load force (N) = load mass x (g + a)", "N"),
+    Var("true_p1_kpa", "Real", "output", "continuous", "true cap-side pressure (kPa gauge)", "kPa_gauge"),
+    Var("true_p2_kpa", "Real", "output", "continuous", "true rod-side pressure (kPa gauge)", "kPa_gauge"),
+    Var(
+        "p1_pilot_kpa",
+        "Real",
+        "output",
+        "continuous",
+        "cap-side regulator's lagged set-point (kPa gauge)",
+        "kPa_gauge",
+    ),
+    Var(
+        "p2_pilot_kpa",
+        "Real",
+        "output",
+        "continuous",
+        "rod-side regulator's lagged set-point (kPa gauge)",
+        "kPa_gauge",
+    ),
+    Var("held", "Boolean", "output", "discrete", "stuck by stiction or resting on an end stop (velocity 0)"),
+)
+
+
+def controller_variables(params) -> list[Var]:
+    """The controller FMU's variables (the self-tuner resolved for `params`' sample time; the valve map's numbers
+    are calculated parameters the FMU computes)."""
+    inputs = _controller_inputs(float(params.mid_stroke_mm))
+    return _ordered(_controller_parameters() + inputs + list(_CONTROLLER_OUTPUTS))
+
+
+def _controller_parameters() -> list[Var]:
+    """The controller's time, parameters and calculated parameters."""
+    return [
         Var("time", "Real", "independent", "continuous", "simulation time", "s"),
         Var(
             "paper",
@@ -306,6 +326,20 @@ def controller_variables(params, valve_map) -> list[Var]:
         Var("rod_gain", "Real", "calculatedParameter", "fixed", "rod-side set-point gain (A1/A2), eq. (2)"),
         Var("u_min_kpa", "Real", "calculatedParameter", "fixed", "lowest deliverable u' (kPa)", "kPa"),
         Var("u_max_kpa", "Real", "calculatedParameter", "fixed", "highest deliverable u' (kPa)", "kPa"),
+        Var(
+            "preview_samples",
+            "Integer",
+            "calculatedParameter",
+            "fixed",
+            "how far ahead reference_ahead_mm is (samples): 2 + delay with the preview, 0 without it or with "
+            "use_preview false (then reference_ahead_mm is ignored)",
+        ),
+    ]
+
+
+def _controller_inputs(y0: float) -> list[Var]:
+    """The controller's inputs, starting at rest at `y0` (mm) with vented chambers."""
+    return [
         Var("reference_mm", "Real", "input", "discrete", "reference position r (mm), sampled at each step", "mm", y0),
         Var("position_mm", "Real", "input", "discrete", "measured position y (mm), sampled at each step", "mm", y0),
         Var(
@@ -335,32 +369,28 @@ def controller_variables(params, valve_map) -> list[Var]:
             "kPa_gauge",
             0.0,
         ),
-        Var(
-            "preview_samples",
-            "Integer",
-            "calculatedParameter",
-            "fixed",
-            "how far ahead reference_ahead_mm is (samples): 2 + delay with the preview, 0 without it or with "
-            "use_preview false (then reference_ahead_mm is ignored)",
-        ),
-        Var(
-            "u_prime_kpa",
-            "Real",
-            "output",
-            "discrete",
-            "differential command u' (kPa), balance included (eq. 3), clipped to the valve span",
-            "kPa",
-        ),
-        Var("u1_volts", "Real", "output", "discrete", "cap-side regulator command (V), eq. (1)", "V"),
-        Var("u2_volts", "Real", "output", "discrete", "rod-side regulator command (V), eq. (2)", "V"),
-        Var("a1", "Real", "output", "discrete", "estimated a1 of eq. (7) (dimensionless)"),
-        Var("b2", "Real", "output", "discrete", "estimated b2 of eq. (7) (mm per kPa per sample^2)"),
-        Var("balance_kpa", "Real", "output", "discrete", "balance Bp in use (kPa), eq. (12)", "kPa"),
-        Var("accepted_designs", "Integer", "output", "discrete", "redesigns applied since the start"),
-        Var("rejected_designs", "Integer", "output", "discrete", "redesigns refused by the guards since the start"),
-        Var("design_ok", "Boolean", "output", "discrete", "the last design attempt was accepted"),
     ]
-    return _ordered(out)
+
+
+#: The controller's outputs.
+_CONTROLLER_OUTPUTS = (
+    Var(
+        "u_prime_kpa",
+        "Real",
+        "output",
+        "discrete",
+        "differential command u' (kPa), balance included (eq. 3), clipped to the valve span",
+        "kPa",
+    ),
+    Var("u1_volts", "Real", "output", "discrete", "cap-side regulator command (V), eq. (1)", "V"),
+    Var("u2_volts", "Real", "output", "discrete", "rod-side regulator command (V), eq. (2)", "V"),
+    Var("a1", "Real", "output", "discrete", "estimated a1 of eq. (7) (dimensionless)"),
+    Var("b2", "Real", "output", "discrete", "estimated b2 of eq. (7) (mm per kPa per sample^2)"),
+    Var("balance_kpa", "Real", "output", "discrete", "balance Bp in use (kPa), eq. (12)", "kPa"),
+    Var("accepted_designs", "Integer", "output", "discrete", "redesigns applied since the start"),
+    Var("rejected_designs", "Integer", "output", "discrete", "redesigns refused by the guards since the start"),
+    Var("design_ok", "Boolean", "output", "discrete", "the last design attempt was accepted"),
+)
 
 
 def value_references(variables: list[Var]) -> dict[str, int]:

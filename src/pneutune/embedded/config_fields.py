@@ -1,0 +1,148 @@
+"""The one table of the self-tuner's settings across the C boundary (issue 24: one settings schema).
+
+Each row names one number `pack_config` resolves from a `SelfTuningConfig` (its name in ``x``/``flags``), the
+``pt_str_config`` member of include/pneutune.h it sets, and its C type.  Everything else is read from here:
+
+- `STR_X` / `STR_FLAGS` (the order of pt_ffi_str_init's ``x`` and ``flags`` arrays, `pneutune.embedded._ffi`);
+- ``embedded/src/pt_config_fields.h``, written by `c_header` (``embedded/tools/gen_config_fields.py``; a test
+  fails when the committed file is stale): the ``X_*`` / ``FL_*`` enums and the X-macros pt_ffi.c unpacks with;
+- the controller FMU's ``str_configs.h`` (`pneutune.fmu.export`, `c_member`).
+
+`pneutune.embedded.CONFIG_TO_C` says which `SelfTuningConfig` field feeds which row (tests/embedded checks
+both directions), and tests/embedded checks this table against ``pt_str_config``'s members in the header.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class CField(NamedTuple):
+    """One packed setting: its name, the ``pt_str_config`` member it sets, its C type."""
+
+    name: str
+    member: str
+    ctype: str  # "pt_real" (in x), "int" or "uint32_t" (in flags)
+
+    @property
+    def ident(self) -> str:
+        """The C enum's stem: ``u_min_kpa`` -> ``U_MIN_KPA`` (X_U_MIN_KPA, FL_DELAY_SAMPLES)."""
+        return self.name.upper()
+
+
+def _x(name: str, member: str | None = None) -> CField:
+    return CField(name, member or name, "pt_real")
+
+
+#: pt_ffi_str_init's x: the real settings, in order (covariance0 row-major, then issue 22's friction).
+X_FIELDS: tuple[CField, ...] = (
+    _x("u_min_kpa"),
+    _x("u_max_kpa"),
+    _x("a1_0"),
+    _x("b2_0"),
+    _x("balance0_kpa"),
+    _x("forgetting"),
+    _x("max_trace"),  # 0 = n (PT_RLS_TRACE_N)
+    _x("dead_zone_mm"),
+    _x("a1_lo"),
+    _x("a1_hi"),
+    _x("b2_lo"),
+    _x("b2_hi"),
+    _x("balance_lo_kpa"),
+    _x("balance_hi_kpa"),
+    _x("max_condition"),
+    _x("controller_radius"),
+    _x("robust_band_lo"),  # (0, 0): off
+    _x("robust_band_hi"),
+    _x("stuck_gate_mm"),
+    _x("cautious_step_mm"),
+    _x("trust_travel_mm"),
+    _x("preview_authority"),
+    _x("preview_max_accel_mm"),
+    *(_x(f"cov{i}{j}", f"covariance0[{i}][{j}]") for i in range(3) for j in range(3)),
+    # issue 22: the friction compensation (pt_friction_params inside pt_str_config; per sample)
+    _x("friction_c_up0_kpa", "friction.c_up0"),
+    _x("friction_c_down0_kpa", "friction.c_down0"),
+    _x("friction_rate", "friction.rate"),
+    _x("friction_band_mm", "friction.band"),
+    _x("friction_gate_mm", "friction.gate"),
+    _x("friction_max_kpa", "friction.c_max"),
+    _x("friction_slew_kpa", "friction.slew"),
+    _x("friction_ramp_kpa", "friction.ramp"),
+)
+
+#: pt_ffi_str_init's flags: the integer settings, in order.
+FLAG_FIELDS: tuple[CField, ...] = (
+    CField("directional", "directional", "int"),
+    CField("project", "project", "int"),
+    CField("nyquist_zero", "nyquist_zero", "int"),
+    CField("anti_windup", "anti_windup", "int"),
+    CField("delay_samples", "delay_samples", "uint32_t"),
+    CField("integral", "integral", "int"),
+    CField("setpoint_filter", "setpoint_filter", "int"),
+    CField("preview", "preview", "int"),
+    CField("friction", "friction.on", "int"),
+)
+
+#: The names of x and flags, in order (what `pack_config` fills and pt_ffi_str_init reads).
+STR_X: tuple[str, ...] = tuple(f.name for f in X_FIELDS)
+STR_FLAGS: tuple[str, ...] = tuple(f.name for f in FLAG_FIELDS)
+
+#: pt_str_config's members set apart from x and flags (pt_ffi_str_init's am/ao arguments).
+POLY_MEMBERS = ("am", "n_am", "ao", "n_ao")
+
+HEADER_PATH = "src/pt_config_fields.h"  # under embedded/
+
+
+def c_member(name: str) -> str:
+    """The ``pt_str_config`` member a packed name sets (``friction_rate`` -> ``friction.rate``)."""
+    for f in X_FIELDS + FLAG_FIELDS:
+        if f.name == name:
+            return f.member
+    raise KeyError(f"{name!r} is not a packed self-tuner setting (pneutune.embedded.config_fields)")
+
+
+def _macro(name: str, rows: list[str]) -> list[str]:
+    return [f"#define {name}(F) \\"] + [f"    {r} \\" for r in rows[:-1]] + [f"    {rows[-1]}"]
+
+
+def c_header() -> str:
+    """The text of embedded/src/pt_config_fields.h: the enums and X-macros of this table."""
+    x_rows = [f"F({f.ident}, {f.member})" for f in X_FIELDS]
+    fl_rows = [f"F({f.ident}, {f.member}, {f.ctype})" for f in FLAG_FIELDS]
+    x_enum = ", ".join(f"X_{f.ident}" for f in X_FIELDS)
+    fl_enum = ", ".join(f"FL_{f.ident}" for f in FLAG_FIELDS)
+    lines = [
+        "/* pt_config_fields.h -- written by embedded/tools/gen_config_fields.py from pneutune.embedded.config_fields",
+        "   (the one table of the self-tuner's settings across the C boundary). Do not edit: change the table and",
+        "   run the tool; tests/embedded fails while this file is stale.",
+        "   x[] and flags[] of pt_ffi_str_init, in order; F(ID, member[, type]) per entry (a pt_str_config member). */",
+        "#ifndef PT_CONFIG_FIELDS_H",
+        "#define PT_CONFIG_FIELDS_H",
+        "",
+        *_macro("PT_CONFIG_X_FIELDS", x_rows),
+        "",
+        *_macro("PT_CONFIG_FLAG_FIELDS", fl_rows),
+        "",
+        f"enum {{ {x_enum}, X_N }};",
+        f"enum {{ {fl_enum}, FL_N }};",
+        "",
+        "#endif /* PT_CONFIG_FIELDS_H */",
+        "",
+    ]
+    return "\n".join(_wrap(line) for line in lines)
+
+
+def _wrap(line: str, width: int = 118) -> str:
+    """An enum line folded at commas (the C style's width)."""
+    if len(line) <= width or not line.startswith("enum"):
+        return line
+    out, cur = [], ""
+    for part in line.split(", "):
+        if cur and len(cur) + len(part) + 2 > width:
+            out.append(cur + ",")
+            cur = "    " + part
+        else:
+            cur = f"{cur}, {part}" if cur else part
+    out.append(cur)
+    return "\n".join(out)
