@@ -65,6 +65,7 @@ extern "C" {
 #define pt_rls_update pt_rls_update_f32
 #define pt_rls_theta pt_rls_theta_f32
 #define pt_rls_covariance pt_rls_covariance_f32
+#define pt_rls_read pt_rls_read_f32
 #define pt_str_reason_name pt_str_reason_name_f32
 #define pt_str_default_config pt_str_default_config_f32
 #define pt_str_paper_config pt_str_paper_config_f32
@@ -77,6 +78,7 @@ extern "C" {
 #define pt_str_step_preview pt_str_step_preview_f32
 #define pt_held_balance_kpa pt_held_balance_kpa_f32
 #define pt_str_estimate pt_str_estimate_f32
+#define pt_str_rls pt_str_rls_f32
 #define pt_str_t_poly pt_str_t_poly_f32
 #define pt_friction_reset pt_friction_reset_f32
 #define pt_friction_step pt_friction_step_f32
@@ -310,6 +312,22 @@ pt_status pt_rls_update(const pt_rls_params *p, pt_rls *s, const pt_real *phi, p
 pt_status pt_rls_theta(const pt_rls_params *p, const pt_rls *s, pt_real *theta);
 /** Covariance in physical units (s s^T * P~), n x n row-major. PT_ERR_ARG for NULL. */
 pt_status pt_rls_covariance(const pt_rls_params *p, const pt_rls *s, pt_real *cov);
+
+/** The estimator's state in physical units, named as RecursiveLeastSquares's attributes (pt_rls_read): what a
+    caller reads instead of the normalised fields of pt_rls. */
+typedef struct pt_rls_view {
+    uint32_t n;                                     /**< number of parameters */
+    pt_real theta[PT_RLS_MAX_N];                    /**< theta (pt_rls_theta), length n */
+    pt_real covariance[PT_RLS_MAX_N * PT_RLS_MAX_N]; /**< P (pt_rls_covariance), n x n row-major */
+    pt_real gain[PT_RLS_MAX_N];                     /**< gain K = s * K~ of the last update, length n */
+    pt_real error;                                  /**< a-priori prediction error of the last update; NaN before */
+    pt_real prediction;                             /**< phi^T theta before the last update; NaN before */
+    uint32_t n_updates, n_skipped, n_resets, n_trace_clamps; /**< pt_rls's counters since reset */
+    int updated;                                    /**< 1 when the last call changed theta and P */
+} pt_rls_view;
+
+/** The estimator's state (pt_rls_view) of p, s. PT_ERR_ARG for NULL (*out untouched). */
+pt_status pt_rls_read(const pt_rls_params *p, const pt_rls *s, pt_rls_view *out);
 
 /* ---------------------------------------------------------------------------------------------- */
 /* Self-tuning controller: mirrors pneutune.control.SelfTuningController (Section III-C, Fig. 8)  */
@@ -600,6 +618,9 @@ pt_real pt_held_balance_kpa(pt_real p1_kpa, pt_real p2_kpa);
 /** The plant estimate (eqs. 7, 12): a1 (dimensionless), b2 (mm/kPa/sample^2), the balance in use (kPa).
     Any output pointer may be NULL; PT_ERR_ARG (nothing written) when p or s is NULL. */
 pt_status pt_str_estimate(const pt_str_params *p, const pt_str *s, pt_real *a1, pt_real *b2, pt_real *balance_kpa);
+/** The self-tuner's estimator (theta = [-a1, b2, d], eq. 14; P; the last update) as pt_rls_read reads it, for a
+    caller that would otherwise reach into s->rls. PT_ERR_ARG (nothing written) for NULL. */
+pt_status pt_str_rls(const pt_str_params *p, const pt_str *s, pt_rls_view *out);
 /** T of the design in use, t[PT_W] (zero padded): Am / b2 with the preview (it acts on the reference ahead),
     else Ao G(1) / Ao(1) with the setpoint filter, else G.
     PT_ERR_ARG for NULL. */

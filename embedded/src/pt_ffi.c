@@ -199,11 +199,11 @@ void pt_ffi_str_read(const void *params, const void *state, double *out)
 {
     const pt_str_params *p = (const pt_str_params *)params;
     const pt_str *s = (const pt_str *)state;
-    pt_real a1, b2, bal, th[3], cov[9], t[PT_W];
+    pt_real a1, b2, bal, t[PT_W];
+    pt_rls_view e; /* the estimator through its accessor, not s->rls's normalised fields */
     int i;
     pt_str_estimate(p, s, &a1, &b2, &bal);
-    pt_rls_theta(&p->rls, &s->rls, th);
-    pt_rls_covariance(&p->rls, &s->rls, cov);
+    pt_str_rls(p, s, &e);
     pt_str_t_poly(p, s, t);
     out[RO_A1] = (double)a1;
     out[RO_B2] = (double)b2;
@@ -214,22 +214,22 @@ void pt_ffi_str_read(const void *params, const void *state, double *out)
         out[RO_T0 + i] = (double)t[i];
     }
     for (i = 0; i < 3; ++i) {
-        out[RO_TH0 + i] = (double)th[i];
-        out[RO_GAIN0 + i] = (double)(p->rls.s[i] * s->rls.gain[i]);
+        out[RO_TH0 + i] = (double)e.theta[i];
+        out[RO_GAIN0 + i] = (double)e.gain[i];
     }
-    for (i = 0; i < 9; ++i) out[RO_P00 + i] = (double)cov[i];
+    for (i = 0; i < 9; ++i) out[RO_P00 + i] = (double)e.covariance[i];
     out[RO_KAPPA] = (double)s->kappa;
     out[RO_DESIGN_OK] = (double)s->design_ok;
     out[RO_ACCEPTED] = (double)s->accepted;
     out[RO_REJECTED] = (double)s->rejected;
     out[RO_REASON] = (double)s->reason;
     out[RO_K] = (double)s->k;
-    out[RO_ERROR] = (double)s->rls.error;
-    out[RO_PRED] = (double)s->rls.prediction;
-    out[RO_NUPD] = (double)s->rls.n_updates;
-    out[RO_NSKIP] = (double)s->rls.n_skipped;
-    out[RO_NRESET] = (double)s->rls.n_resets;
-    out[RO_NCLAMP] = (double)s->rls.n_trace_clamps;
+    out[RO_ERROR] = (double)e.error;
+    out[RO_PRED] = (double)e.prediction;
+    out[RO_NUPD] = (double)e.n_updates;
+    out[RO_NSKIP] = (double)e.n_skipped;
+    out[RO_NRESET] = (double)e.n_resets;
+    out[RO_NCLAMP] = (double)e.n_trace_clamps;
     out[RO_V0] = (double)s->v0_kpa;
     out[RO_LAST_REJECT_K] = (double)s->last_rejected_k;
     out[RO_WINDOW] = (double)s->window;

@@ -262,3 +262,25 @@ pt_status pt_rls_covariance(const pt_rls_params *p, const pt_rls *s, pt_real *co
         for (j = 0; j < p->n; ++j) cov[i * p->n + j] = s->p[i][j] * (p->s[i] * p->s[j]);
     return PT_OK;
 }
+
+pt_status pt_rls_read(const pt_rls_params *p, const pt_rls *s, pt_rls_view *out)
+{
+    /* RecursiveLeastSquares's attributes: theta, covariance and gain in physical units, the counters as they are */
+    pt_rls_view v;
+    uint32_t i;
+    if (p == NULL || s == NULL || out == NULL) return PT_ERR_ARG;
+    memset(&v, 0, sizeof v);
+    v.n = p->n;
+    (void)pt_rls_theta(p, s, v.theta);
+    (void)pt_rls_covariance(p, s, v.covariance);
+    for (i = 0; i < p->n; ++i) v.gain[i] = p->s[i] * s->gain[i];
+    v.error = s->error;
+    v.prediction = s->prediction;
+    v.n_updates = s->n_updates;
+    v.n_skipped = s->n_skipped;
+    v.n_resets = s->n_resets;
+    v.n_trace_clamps = s->n_trace_clamps;
+    v.updated = s->updated;
+    *out = v;
+    return PT_OK;
+}

@@ -734,6 +734,12 @@ pt_status pt_str_estimate(const pt_str_params *p, const pt_str *s, pt_real *a1, 
     return PT_OK;
 }
 
+pt_status pt_str_rls(const pt_str_params *p, const pt_str *s, pt_rls_view *out)
+{
+    if (p == NULL || s == NULL) return PT_ERR_ARG;
+    return pt_rls_read(&p->rls, &s->rls, out);
+}
+
 pt_status pt_str_t_poly(const pt_str_params *p, const pt_str *s, pt_real t[PT_W])
 {
     /* SelfTuningController.T; t0 summed as pt_str_step sums it, so T r is the law's term exactly. */

@@ -226,6 +226,19 @@ static void test_rls(void)
     EXPECT(pt_rls_covariance(NULL, &s, out) == PT_ERR_ARG && pt_rls_covariance(&p, NULL, out) == PT_ERR_ARG &&
            pt_rls_covariance(&p, &s, NULL) == PT_ERR_ARG && SAME(out, outb));
     EXPECT(pt_rls_theta(&p, &s, out) == PT_OK && pt_rls_covariance(&p, &s, out) == PT_OK);
+    {
+        /* pt_rls_read: the accessor gives what pt_rls_theta and pt_rls_covariance give; *out untouched on NULL */
+        pt_rls_view v, vb;
+        pt_real th2[PT_RLS_MAX_N], cov2[PT_RLS_MAX_N * PT_RLS_MAX_N];
+        size_t i;
+        POISON(v, vb);
+        EXPECT(pt_rls_read(NULL, &s, &v) == PT_ERR_ARG && pt_rls_read(&p, NULL, &v) == PT_ERR_ARG &&
+               pt_rls_read(&p, &s, NULL) == PT_ERR_ARG && SAME(v, vb));
+        EXPECT(pt_rls_read(&p, &s, &v) == PT_OK && v.n == 3u && v.n_updates == s.n_updates && v.updated == s.updated);
+        EXPECT(pt_rls_theta(&p, &s, th2) == PT_OK && pt_rls_covariance(&p, &s, cov2) == PT_OK);
+        for (i = 0; i < 3u; ++i) EXPECT(v.theta[i] == th2[i] && v.gain[i] == p.s[i] * s.gain[i]);
+        for (i = 0; i < 9u; ++i) EXPECT(v.covariance[i] == cov2[i]);
+    }
 #undef RLS_REFUSED
 }
 
@@ -364,6 +377,14 @@ static void test_str(void)
     EXPECT(pt_str_t_poly(NULL, &s, t) == PT_ERR_ARG && pt_str_t_poly(&p, NULL, t) == PT_ERR_ARG &&
            pt_str_t_poly(&p, &s, NULL) == PT_ERR_ARG && SAME(t, tb));
     EXPECT(pt_str_t_poly(&p, &s, t) == PT_OK);
+    {
+        /* pt_str_rls: the self-tuner's estimator through the accessor, b2 = theta[1] as pt_str_estimate gives it */
+        pt_rls_view v, vb;
+        POISON(v, vb);
+        EXPECT(pt_str_rls(NULL, &s, &v) == PT_ERR_ARG && pt_str_rls(&p, NULL, &v) == PT_ERR_ARG &&
+               pt_str_rls(&p, &s, NULL) == PT_ERR_ARG && SAME(v, vb));
+        EXPECT(pt_str_rls(&p, &s, &v) == PT_OK && v.n == 3u && v.theta[1] == b2 && v.theta[0] == -a1);
+    }
     EXPECT(pt_str_gap(&s) == PT_OK && s.window == 0u);
     EXPECT(pt_str_reset(&p, &s) == PT_OK && s.k == 0u);
 }

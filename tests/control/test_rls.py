@@ -211,3 +211,16 @@ def test_the_textbook_update_fails_the_same_week():
     rls, checks, _ = _run_week(directional=False, max_trace=math.inf, reset_on_indefinite=False)
     broken = ~np.isfinite(checks).all(axis=1) | (checks[:, 3] <= 0) | (checks[:, 0] > 1e6)
     assert broken.any()
+
+
+def test_kernel_state_is_the_estimators_own_arrays():
+    """`kernel_state()` hands a kernel the estimator's arrays themselves (views: what the kernel writes is the
+    estimate), in the normalised coordinates `theta` undoes; the C core's pt_str_rls is its mirror."""
+    rls = RecursiveLeastSquares(2, forgetting=0.98, theta0=[1.0, 2.0], covariance0=np.diag([4.0, 9.0]))
+    ks = rls.kernel_state()
+    assert np.array_equal(ks.V[K.V_S] * ks.V[K.V_TH], rls.theta)
+    ks.V[K.V_TH, 0] = 0.25  # theta~ = theta / s: theta_0 = 2 * 0.25
+    assert rls.theta[0] == 0.5
+    ks.V[K.V_PHI] = [1.0, 0.0]
+    e, _ = K.rls_update(*ks, 3.0)  # a kernel on the accessor's arrays updates the estimator
+    assert rls.n_updates == 1 and rls.error == e

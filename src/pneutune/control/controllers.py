@@ -937,8 +937,7 @@ class SelfTuningController:
         bal = held_balance_kpa(measurement)
         K.str_start(self._hist, self._hh, self._dcfg, y, bal)
         if math.isfinite(bal):
-            rls = self.rls
-            V = rls._V
+            V = self.rls.kernel_state().V
             b2 = V[K.V_S, 1] * V[K.V_TH, 1]
             V[K.V_TH, 2] = -b2 * self._hist[K.H_BAL] / V[K.V_S, 2]
 
@@ -959,12 +958,12 @@ class SelfTuningController:
         if math.isinf(ra):
             raise ValueError(f"the reference previewed must be finite, got {ra!r}")
         self._ahead = math.nan
-        rls = self.rls
+        V, M, rcfg, stats = self.rls.kernel_state()
         return K.str_step(
-            rls._V,
-            rls._M,
-            rls._rcfg,
-            rls._stats,
+            V,
+            M,
+            rcfg,
+            stats,
             self._dcfg,
             self._poly,
             self._gj,

@@ -35,12 +35,24 @@ step in docs/control.md for the C core.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from pneutune._typing import FloatArray
 from pneutune.control import _kernels as K
+
+
+class RLSKernelState(NamedTuple):
+    """The estimator's state as the kernels take it (`_kernels.rls_update`, `_kernels.str_step`; the C core's
+    `pt_rls`): the vectors (s, theta~, gain, phi, bounds), the matrices (P~, P~0), the settings and the counters,
+    in the normalised coordinates.  Views, not copies: a kernel updates them in place."""
+
+    V: FloatArray
+    M: FloatArray
+    rcfg: FloatArray
+    stats: FloatArray
 
 
 def _check_forgetting(forgetting: float) -> float:
@@ -210,6 +222,11 @@ class RecursiveLeastSquares:
         self._V[K.V_PHI] = phi
         e, _ = K.rls_update(self._V, self._M, self._rcfg, self._stats, y)
         return float(e)
+
+    def kernel_state(self) -> RLSKernelState:
+        """The arrays a kernel steps in place (`RLSKernelState`): the accessor the self-tuner hands its kernel, the
+        Python mirror of the C core's pt_rls_read / pt_str_rls (which give the same state in physical units)."""
+        return RLSKernelState(self._V, self._M, self._rcfg, self._stats)
 
     # --- readable state (filterpy style) -------------------------------------------------------
     @property
