@@ -40,7 +40,7 @@ B       := build
 CORE_SRC := src/pt_util.c src/pt_valves.c src/pt_poly.c src/pt_rls.c src/pt_str.c src/pt_friction.c \
             src/pt_supervisor.c
 CORE    := include/pneutune.h src/pt_internal.h $(CORE_SRC)
-TESTSRC := tests/test_pneutune.c tests/vectors.h
+TESTSRC := tests/test_pneutune.c tests/vectors.h src/pt_config_fields.h
 VECTORS := $(wildcard tests/vectors/*.csv)
 
 .PHONY: all check clean target-m4 check-m4 figures-m4 tools-m4 example-host test-plain test-asan test-float test-contract test-rig test-loop audit audit-rig audit-loop link-guard stack analyze

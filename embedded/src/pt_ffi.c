@@ -89,8 +89,8 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
     c.n_am = n_am;
     for (i = 0; i < n_ao; ++i) c.ao[i] = (pt_real)ao[i];
     c.n_ao = n_ao;
-#define PT_UNPACK_X(id, member) c.member = (pt_real)x[X_##id];
-#define PT_UNPACK_FLAG(id, member, type) c.member = (type)flags[FL_##id];
+#define PT_UNPACK_X(id, member, name) c.member = (pt_real)x[X_##id];
+#define PT_UNPACK_FLAG(id, member, type, name) c.member = (type)flags[FL_##id];
     PT_CONFIG_X_FIELDS(PT_UNPACK_X)
     PT_CONFIG_FLAG_FIELDS(PT_UNPACK_FLAG)
 #undef PT_UNPACK_X

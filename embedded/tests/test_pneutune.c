@@ -7,6 +7,7 @@
  */
 #include "pneutune.h"
 #include "vectors.h"
+#include "../src/pt_config_fields.h" /* the packing of pt_str_config: the one table, generated */
 
 #ifdef PT_REAL_FLOAT
 /* The issue's tolerance for the float build: 1e-4 relative. */
@@ -581,70 +582,29 @@ static void test_rls(void)
 /* Self-tuning controller                                                                         */
 /* ---------------------------------------------------------------------------------------------- */
 
-/* The packing of pt_str_config in the vectors: the binding's _ffi.STR_X (without covariance0) and STR_FLAGS. */
-static const char *const STR_X_COLS[] = {"u_min_kpa", "u_max_kpa", "a1_0", "b2_0", "balance0_kpa", "forgetting",
-                                         "max_trace", "dead_zone_mm", "a1_lo", "a1_hi", "b2_lo", "b2_hi",
-                                         "balance_lo_kpa", "balance_hi_kpa", "max_condition", "controller_radius",
-                                         "robust_band_lo", "robust_band_hi", "stuck_gate_mm", "cautious_step_mm",
-                                         "trust_travel_mm", "preview_authority", "preview_max_accel_mm",
-                                         /* issue 22: the friction compensation */
-                                         "friction_c_up0_kpa", "friction_c_down0_kpa", "friction_rate",
-                                         "friction_band_mm", "friction_gate_mm", "friction_max_kpa",
-                                         "friction_slew_kpa", "friction_ramp_kpa"};
-static const char *const STR_FLAG_COLS[] = {"directional", "project", "nyquist_zero", "anti_windup",
-                                            "delay_samples", "integral", "setpoint_filter", "preview",
-                                            "friction"};
-#define N_STR_X (sizeof STR_X_COLS / sizeof STR_X_COLS[0])
-#define N_STR_FLAGS (sizeof STR_FLAG_COLS / sizeof STR_FLAG_COLS[0])
+/* The packing of pt_str_config in the vectors: the one table (pneutune.embedded.config_fields, generated into
+   src/pt_config_fields.h): the binding's _ffi.STR_X and STR_FLAGS, their columns and the members they set. */
+#define PT_X_COL(id, member, name) name,
+#define PT_FL_COL(id, member, type, name) name,
+static const char *const STR_X_COLS[] = {PT_CONFIG_X_FIELDS(PT_X_COL)};
+static const char *const STR_FLAG_COLS[] = {PT_CONFIG_FLAG_FIELDS(PT_FL_COL)};
+#undef PT_X_COL
+#undef PT_FL_COL
+#define N_STR_X ((size_t)X_N)
+#define N_STR_FLAGS ((size_t)FL_N)
 
-/* Pointers to the config's fields, in the order of STR_X_COLS / STR_FLAG_COLS. */
+/* Pointers to the config's fields, in the order of STR_X_COLS / STR_FLAG_COLS; the one unsigned flag
+   (delay_samples) is NULL in fl and given as *delay. */
+#define PT_FLAG_PTR_int(m) &(m)
+#define PT_FLAG_PTR_uint32_t(m) NULL
 static void str_config_fields(pt_str_config *c, pt_real *x[N_STR_X], int *fl[N_STR_FLAGS], uint32_t **delay)
 {
-    pt_real *xs[N_STR_X];
-    int *fs[N_STR_FLAGS];
-    size_t i;
-    xs[0] = &c->u_min_kpa;
-    xs[1] = &c->u_max_kpa;
-    xs[2] = &c->a1_0;
-    xs[3] = &c->b2_0;
-    xs[4] = &c->balance0_kpa;
-    xs[5] = &c->forgetting;
-    xs[6] = &c->max_trace;
-    xs[7] = &c->dead_zone_mm;
-    xs[8] = &c->a1_lo;
-    xs[9] = &c->a1_hi;
-    xs[10] = &c->b2_lo;
-    xs[11] = &c->b2_hi;
-    xs[12] = &c->balance_lo_kpa;
-    xs[13] = &c->balance_hi_kpa;
-    xs[14] = &c->max_condition;
-    xs[15] = &c->controller_radius;
-    xs[16] = &c->robust_band_lo;
-    xs[17] = &c->robust_band_hi;
-    xs[18] = &c->stuck_gate_mm;
-    xs[19] = &c->cautious_step_mm;
-    xs[20] = &c->trust_travel_mm;
-    xs[21] = &c->preview_authority;
-    xs[22] = &c->preview_max_accel_mm;
-    xs[23] = &c->friction.c_up0;
-    xs[24] = &c->friction.c_down0;
-    xs[25] = &c->friction.rate;
-    xs[26] = &c->friction.band;
-    xs[27] = &c->friction.gate;
-    xs[28] = &c->friction.c_max;
-    xs[29] = &c->friction.slew;
-    xs[30] = &c->friction.ramp;
-    fs[0] = &c->directional;
-    fs[1] = &c->project;
-    fs[2] = &c->nyquist_zero;
-    fs[3] = &c->anti_windup;
-    fs[4] = NULL; /* delay_samples is unsigned: *delay */
-    fs[5] = &c->integral;
-    fs[6] = &c->setpoint_filter;
-    fs[7] = &c->preview;
-    fs[8] = &c->friction.on;
-    for (i = 0; i < N_STR_X; ++i) x[i] = xs[i];
-    for (i = 0; i < N_STR_FLAGS; ++i) fl[i] = fs[i];
+#define PT_X_PTR(id, member, name) x[X_##id] = &c->member;
+#define PT_FL_PTR(id, member, type, name) fl[FL_##id] = PT_FLAG_PTR_##type(c->member);
+    PT_CONFIG_X_FIELDS(PT_X_PTR)
+    PT_CONFIG_FLAG_FIELDS(PT_FL_PTR)
+#undef PT_X_PTR
+#undef PT_FL_PTR
     *delay = &c->delay_samples;
 }
 

@@ -108,15 +108,16 @@ def _macro(name: str, rows: list[str]) -> list[str]:
 
 def c_header() -> str:
     """The text of embedded/src/pt_config_fields.h: the enums and X-macros of this table."""
-    x_rows = [f"F({f.ident}, {f.member})" for f in X_FIELDS]
-    fl_rows = [f"F({f.ident}, {f.member}, {f.ctype})" for f in FLAG_FIELDS]
+    x_rows = [f'F({f.ident}, {f.member}, "{f.name}")' for f in X_FIELDS]
+    fl_rows = [f'F({f.ident}, {f.member}, {f.ctype}, "{f.name}")' for f in FLAG_FIELDS]
     x_enum = ", ".join(f"X_{f.ident}" for f in X_FIELDS)
     fl_enum = ", ".join(f"FL_{f.ident}" for f in FLAG_FIELDS)
     lines = [
         "/* pt_config_fields.h -- written by embedded/tools/gen_config_fields.py from pneutune.embedded.config_fields",
         "   (the one table of the self-tuner's settings across the C boundary). Do not edit: change the table and",
         "   run the tool; tests/embedded fails while this file is stale.",
-        "   x[] and flags[] of pt_ffi_str_init, in order; F(ID, member[, type]) per entry (a pt_str_config member). */",
+        "   x[] and flags[] of pt_ffi_str_init, in order: F(ID, member, [type,] name) per entry, member of",
+        "   pt_str_config, name the binding's and the vectors' column. */",
         "#ifndef PT_CONFIG_FIELDS_H",
         "#define PT_CONFIG_FIELDS_H",
         "",
