@@ -38,7 +38,7 @@ import cmath
 from collections.abc import Iterable
 from typing import Any, Protocol
 
-from pneutune.control.controllers import PAPER_POLES, PolePlacementController, PolynomialModel, _finite
+from pneutune.control.fixed import PAPER_POLES, PolePlacementController, PolynomialModel, _finite
 from pneutune.control.pid import IntegratingPlantModel, PIDController
 
 #: Closed-loop poles of the fixed pole-placement baseline at `POLES_SAMPLE_TIME_S`: the paper's (Section III-B).

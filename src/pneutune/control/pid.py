@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from typing import Any, Protocol
 
-from pneutune.control.controllers import _check_step, _finite, _limits
+from pneutune.control.fixed import _check_step, _finite, _limits
 
 #: Derivative filter N (the derivative's gain at high frequency is N times K): Åström &
 #: Hägglund (2006, Ch. 3) give N typically 8-20; 10 is their usual choice.

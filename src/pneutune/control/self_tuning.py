@@ -1,0 +1,418 @@
+"""The self-tuning controller (the paper's Section III-C, Fig. 8, made robust): `SelfTuningController`.
+
+Its per-sample path is the numba kernel `pneutune.control._kernels.str_step` (the spec the C core follows,
+docs/control.md); its settings are checked by `pneutune.control.self_tuning_config.SelfTuningConfig`.
+The law's anti-windup form is the one of `pneutune.control.fixed` (its module docstring).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+from typing import Any, cast
+
+import numpy as np
+
+from pneutune._typing import FloatArray
+from pneutune.control import _kernels as K
+from pneutune.control import friction_comp as FR
+from pneutune.control.fixed import PAPER_POLES, _check_step
+from pneutune.control.rls import RecursiveLeastSquares
+from pneutune.control.self_tuning_config import PAPER_SETTINGS, SelfTuningConfig, friction_array
+from pneutune.operating_point import ROD_GAIN
+
+#: What the self-tuning controller knows of the plant: a1, b2 (mm per kPa per sample^2), balance (kPa).
+Estimate = namedtuple("Estimate", ["a1", "b2", "balance_kpa"])
+Estimate.__doc__ = "The self-tuning controller's plant estimate (a1, b2, balance_kpa), eqs. (7), (12)."
+#: The friction compensation's state (issue 22): the Coulomb levels driving up and down and the last output (kPa).
+FrictionState = namedtuple("FrictionState", ["up_kpa", "down_kpa", "applied_kpa"])
+FrictionState.__doc__ = (
+    "The friction compensation's Coulomb levels (up_kpa, down_kpa) and the last compensation applied (kPa of u')."
+)
+
+
+#: Chambers below this gauge pressure (kPa) on both sides are vented: their reading says nothing of the
+#: balance (a regulator's set-point resolution is ~2 kPa, VY1100 datasheet; a loaded rod needs far more).
+VENTED_KPA = 10.0
+
+
+def held_balance_kpa(measurement: Any) -> float:
+    """The u' (kPa) the chambers hold now: p1 - p2 / 1.1 (eqs. 1-3 inverted; NaN when vented or not finite).
+
+    At rest, with the regulators settled, that is the command that holds the load: the balance.
+    """
+    p1 = float(getattr(measurement, "p1_kpa", math.nan))
+    p2 = float(getattr(measurement, "p2_kpa", math.nan))
+    if not (math.isfinite(p1) and math.isfinite(p2)) or max(p1, p2) < VENTED_KPA:
+        return math.nan
+    return p1 - p2 / ROD_GAIN
+
+
+class SelfTuningController:
+    """Self-tuning pole placement with balance estimation (the paper's Section III-C, Fig. 8), made robust.
+
+    Each sample (docs/control.md states it step by step for the C core):
+
+    1. RLS on eq. (11): psi = [y'(t-1), u'(t-2-d), 1] (eq. 13; d the told extra delay),
+       theta = [-a1, b2, d] (eq. 14), y' = y(t) - y(t-1) (eq. 9), with the command u' actually applied;
+    2. projection (covariance-weighted): |a1|, b2 and the balance Bp = -d / b2 (eq. 12) kept within bounds;
+    3. redesign: F A + G B = Am (eq. 15) for A = (1 - z^-1)(1 + a1 z^-1), B = b2 z^-(2+d) (eq. 7),
+       with F = F' (1 - z^-1) when ``integral`` (the Diophantine is then solved for A (1 - z^-1));
+       the design is applied only when it passes every guard (b2 > 0, conditioning, F' inside
+       ``controller_radius``, and with ``robust_band`` a stable loop for b2 off by that factor) —
+       otherwise the last accepted design stays (``rejected_designs`` counts it);
+    4. the two-degree-of-freedom law F u = T r - G y with T = Ao G(1) / Ao(1), in the anti-windup
+       form of `pneutune.control.fixed`'s docstring, plus the balance estimate, clipped to the limits
+       (``setpoint_filter=False``: the paper's error feedback F u = G (r - y)).
+
+    **The default** is the robust design of issue 9, measured over an envelope of plants
+    (docs/control.md, "The default self-tuner"): closed-loop poles from a continuous-time
+    bandwidth and damping (so it scales with the sample time), two observer poles given as
+    time constants, integral action (seal friction and balance errors are integrated out rather
+    than left to the estimator), the setpoint filter T (the reference response is
+    z^-(2+d) Ac(1) / Ac: the observer and integrator poles act on disturbances only),
+    exponential forgetting (directional forgetting keeps the initial a1 guess forever in closed
+    loop, where y'(t-1) and u'(t-2) are nearly collinear), and the stuck gate (no estimator
+    update while a seal holds the load); since issue 21 also the bumpless, cautious start from the
+    first measurement (`start`) and the reference preview (`preview`; docs/control.md, "Start and
+    preview").  `SelfTuningController.paper` is the paper's algorithm as published.
+
+    The arguments are checked by `SelfTuningConfig` (shared with the C core's binding);
+    ``config`` holds the result, read-only, every default resolved.
+
+    Parameters
+    ----------
+    poles:
+        Closed-loop poles (z-plane, conjugate pairs); default None: from ``bandwidth_rad_s`` and
+        ``damping`` at ``sample_time_s``.
+    sample_time_s:
+        The loop's sample interval (s); default `DEFAULT_SAMPLE_TIME_S` (the twin's 36.5 ms).
+    bandwidth_rad_s, damping:
+        Natural frequency wn (rad/s) and damping zeta of the closed-loop pole pair; default
+        25 rad/s x sqrt(2 / (2 + delay_samples)) and 0.9 + 0.3 delay_samples (chosen over the envelope
+        of plants, docs/control.md).
+    observer_poles:
+        Further poles Ao (z-plane); default None: exp(-Ts / tau) for each of
+        ``observer_time_constants_s`` (default 0.07 s and 0.22 s).
+    delay_samples:
+        Extra transport delay the loop is known to have (samples, 0..2): B = b2 z^-(2+d).
+    integral:
+        Integral action, a fixed factor (1 - z^-1) in F (default True).
+    setpoint_filter:
+        Two-degree-of-freedom law with T = Ao G(1) / Ao(1) (default True); False: error feedback.
+    robust_band:
+        (lo, hi): accept a design only if the loop stays stable for b2 x lo and b2 x hi (default None: off).
+    stuck_speed_mm_s:
+        Stuck gate (mm/s; default 3, 0 = off): no estimator update while the load moved slower than this
+        over both samples of the regression although the model predicted faster motion — a seal
+        holding the load (stick-slip) fits no linear model, and fitting it drove b2 3x low on the lip seal.
+    limits_kpa:
+        (lo, hi) command limits on u' (kPa); default the paper's mapping, about +-404.
+    a1_0, b2_0, balance0_kpa:
+        Initial estimates; defaults a1 = -0.5, b2 = 0.03 (Ts / 36.5 ms)^2 mm/kPa/sample^2 (half the
+        paper's, scaled with the sample time), balance at mid-span of the limits.
+    covariance0:
+        Initial covariance of theta = [-a1, b2, d] (scalar, length-3 diagonal or 3x3); default
+        diag(0.5^2, (0.05 s)^2, (10 s)^2) with s = (Ts / 36.5 ms)^2.
+    forgetting, directional, max_trace, dead_zone_mm:
+        The estimator's settings (`RecursiveLeastSquares`): default lambda = 0.98, exponential
+        forgetting, trace bound 3, no dead zone (mm per sample).
+    a1_bounds, b2_bounds, balance_bounds_kpa:
+        Projection bounds; defaults (-0.99, 0.99), (1e-4, 1.0) and the command limits.
+    project:
+        Apply the projection (default True).
+    max_condition:
+        Largest conditioning measure of the Sylvester matrix accepted (default 1e10).
+    controller_radius:
+        Every root of F' must lie strictly inside this radius (default 0.99).
+    nyquist_zero:
+        Fixed factor (1 + z^-1) in G (no controller gain at the Nyquist frequency).
+    anti_windup:
+        Anti-windup form of the law (default True).
+    bumpless_start:
+        Start from the first measurement (`start`, issue 21): the balance in use is what the valves hold
+        now, p1 - p2 / 1.1 (eqs. 1-3 at rest: the u' that holds a free load), not mid-span; vented chambers
+        (both pressures below `VENTED_KPA`) or a non-finite reading keep ``balance0_kpa`` (default True;
+        docs/control.md, "Start and preview", says what it costs the lip seal).
+    cautious_rate_mm_s, cautious_travel_mm:
+        Cautious start (issue 21): until its estimates have seen motion, the controller's authority is
+        limited — the reference it acts on moves at most ``cautious_rate_mm_s`` (mm/s; default 10; 0: off;
+        a quarter of it once the stuck gate has skipped an update: a seal that sticks breaks away behind a
+        slow reference and slips less far past it), and the limit ends once that reference has travelled
+        ``cautious_travel_mm`` (default 5 mm) and met the reference given, or has travelled three times
+        as far (small moves before large ones, on data it has identified on the way).
+    preview:
+        Reference preview (issue 21, default True): T = Am / b2 of the design in use acting on the
+        reference 2 + d samples ahead (`preview_samples`; the loop passes it to `preview`), so y
+        follows r without the closed loop's lag when the model is right (B = b2 z^-(2+d) has no zeros:
+        the inverse is exact, Tomizuka 1987's ZPETC with nothing to cancel); the disturbance response (F, G)
+        is unchanged.  A sample without a `preview` call gets the law without it (the setpoint filter).
+    preview_authority, preview_max_accel_mm_s2:
+        With the preview, a change of the reference ahead beyond its smooth part's own motion by more than
+        ``preview_authority`` (default 0.5; 0: no such bound) x b2 x the command room min(hi - Bp, Bp - lo)
+        (mm per sample^2: what the valves can give by the model) or more than ``preview_max_accel_mm_s2``
+        (default 3000 mm/s^2; 0: no such bound: what the model is trusted with) is a jump: jumps are summed
+        into J and get the setpoint filter's robust response (the default's without preview), the rest
+        (q = target - J) the model's inverse.  A step is a jump; a sine or a 2000 mm/s^2 profile is not.
+    friction_compensation:
+        Seal-friction compensation (issue 22, `pneutune.control.friction_comp`; docs/control.md, "Friction"):
+        a per-direction Coulomb feed-forward added to u' in the direction the law drives (the target's
+        motion), adapted on line from no knowledge.  Default None: on exactly when
+        ``friction_coulomb_n`` is given (a session's fit), off otherwise (the default from no knowledge is
+        the controller without it); True / False force it.
+    friction_coulomb_n:
+        (up, down): the Coulomb friction (N) driving up and down, a prior from a session's friction fit
+        (`pneutune.ident.fit_friction`); default None: the levels start at 0.
+    friction_prior_fraction:
+        The fraction of the prior the levels start at (default `FRICTION_PRIOR_FRACTION`, 0.5: the full level
+        made the lip seal hunt about its targets).
+    friction_area_mm2:
+        Cap-side piston area A1 (mm^2) converting N to kPa of u' (force = A1 u', eqs. 1-3); default the
+        paper's 18 mm bore (Table I), `PAPER_AREA_MM2`.
+    friction_time_constant_s:
+        Time constant (s) of the levels' on-line adaptation from the law's effort while the load moves
+        (0: the levels stay at the prior); default None: 0 with ``friction_coulomb_n`` (the session's fit is
+        trusted: adapting on the law's effort, which carries the preview's inertial feed-forward, drifted the
+        Airpel's levels off zero and cost it its sine tracking), `FRICTION_TIME_CONSTANT_S` (2 s) without.
+    friction_band_mm:
+        The direction latch's band (mm, default 0.1): with the target at rest, the feed-forward turns towards
+        it only once the load rests outside +-band (a load resting near its target does not switch it); the
+        breakaway ramp acts only outside it.  While the target moves, the direction is the target's.
+    friction_max_kpa:
+        Bound on each Coulomb level and on the ramp (kPa); default a quarter of half the command span.
+    friction_slew_kpa_s:
+        Most the feed-forward changes per second (kPa/s, default 1000): a reversal is a ramp, not a jump.
+    friction_ramp_kpa_s:
+        Breakaway ramp (kPa/s; default 0: none): while the load is stuck (|y'| below the stuck gate's speed)
+        outside the band, a command added towards the target rising at this rate, dropped the sample the load
+        moves.  It cuts the time stuck but makes the seal hunt (docs/control.md, "Friction"): for study.
+    """
+
+    def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
+        cfg = SelfTuningConfig(poles, **kwargs)
+        # __post_init__ resolved every default: these are numbers and pairs now, never None
+        b2_0, bal0 = cast(float, cfg.b2_0), cast(float, cfg.balance0_kpa)
+        limits = cast(tuple[float, float], cfg.limits_kpa)
+        self.config = cfg
+        self.limits_kpa = cfg.limits_kpa
+        self.nyquist_zero = cfg.nyquist_zero
+        self.Ac, self.Ao, self.Am = cfg.Ac, cfg.Ao, cfg.Am
+        (a1_lo, a1_hi), (b2_lo, b2_hi) = cfg.a1_bounds, cfg.b2_bounds
+        bounds = ((-a1_hi, b2_lo, -np.inf), (-a1_lo, b2_hi, np.inf)) if cfg.project else None
+        self.rls = RecursiveLeastSquares(
+            3,
+            cfg.forgetting,
+            theta0=[-cfg.a1_0, b2_0, -b2_0 * bal0],
+            covariance0=cast(FloatArray, cfg.covariance0),
+            directional=cfg.directional,
+            max_trace=cfg.max_trace,
+            dead_zone=cfg.dead_zone_mm,
+            bounds=bounds,
+        )
+        self._dcfg = dcfg = np.zeros(K.N_DCFG)
+        dcfg[K.D_NYQ] = 1.0 if self.nyquist_zero else 0.0
+        dcfg[K.D_MAX_COND] = cfg.max_condition
+        dcfg[K.D_RADIUS] = cfg.controller_radius
+        dcfg[K.D_ULO], dcfg[K.D_UHI] = limits
+        dcfg[K.D_BLO], dcfg[K.D_BHI] = cast(tuple[float, float], cfg.balance_bounds_kpa)
+        dcfg[K.D_PROJECT_BAL] = 1.0 if cfg.project else 0.0
+        dcfg[K.D_ANTIWINDUP] = 1.0 if cfg.anti_windup else 0.0
+        dcfg[K.D_DELAY] = float(cfg.delay_samples)
+        dcfg[K.D_INTEGRAL] = 1.0 if cfg.integral else 0.0
+        dcfg[K.D_SETPOINT] = 1.0 if cfg.setpoint_filter else 0.0
+        if cfg.robust_band is not None:
+            dcfg[K.D_BAND_LO], dcfg[K.D_BAND_HI] = cfg.robust_band
+        dcfg[K.D_MOTION] = cfg.stuck_speed_mm_s * cast(float, cfg.sample_time_s)  # mm per sample
+        dcfg[K.D_PREVIEW] = 1.0 if cfg.preview else 0.0
+        dcfg[K.D_SLEW] = cfg.cautious_rate_mm_s * cast(float, cfg.sample_time_s)  # mm per sample
+        dcfg[K.D_TRUST_TRAVEL] = cfg.cautious_travel_mm
+        dcfg[K.D_AUTHORITY] = cfg.preview_authority
+        ts = cast(float, cfg.sample_time_s)
+        dcfg[K.D_AMAX] = cfg.preview_max_accel_mm_s2 * ts * ts  # mm per sample^2
+        #: samples of reference ahead the law uses (the loop's `preview` call): 2 + d with the preview, else 0
+        self.preview_samples = 2 + cfg.delay_samples if cfg.preview else 0
+        self._ahead = math.nan
+        self._poly = np.zeros((K.N_PROWS, K.W))
+        self._poly[K.P_AM, : len(self.Am)] = self.Am
+        self._poly[K.P_AO, : len(self.Ao)] = self.Ao
+        self._gj = np.zeros((K.W + 3, 2 * K.W + 1))
+        self._hist = np.zeros(K.N_HIST)
+        self._hh = np.zeros((K.N_HH, K.W))
+        self._fr = friction_array(cfg)
+        code, _ = K.str_design(cfg.a1_0, b2_0, self._poly, self._dcfg, self._gj)
+        if code != K.REASON_OK:
+            raise ValueError(f"the initial estimates give a rejected design: {K.REASONS[code]}")
+        self._F0 = self._poly[K.P_FC].copy()
+        self._G0 = self._poly[K.P_GC].copy()
+        self._bal0 = cfg.balance0_kpa
+        na, nb = K.degrees(cfg.nyquist_zero, cfg.delay_samples, cfg.integral)
+        self._nf = nb + (1 if cfg.integral else 0)  # coefficients of F (integrator included)
+        self._ng = na + (1 if cfg.nyquist_zero else 0)  # coefficients of G (Nyquist factor included)
+        self.reset()
+
+    @classmethod
+    def paper(cls, poles: tuple[complex, ...] = PAPER_POLES, **kwargs: Any) -> SelfTuningController:
+        """The paper's self-tuner as published (Section III-C): its poles 0.4 +- 0.1i, no observer,
+        error feedback, no integrator (`PAPER_SETTINGS`); keyword arguments override."""
+        return cls(**{**PAPER_SETTINGS, **kwargs, "poles": poles})
+
+    def reset(self) -> None:
+        """Back to the initial estimates, covariance and design; histories and counters cleared."""
+        self.rls.reset()
+        self._hist[:] = 0.0
+        self._hh[:] = 0.0
+        self._hist[K.H_BAL] = self._bal0
+        self._hist[K.H_DESIGN_OK] = 1.0
+        self._hist[K.H_KAPPA] = math.nan
+        self._hist[K.H_LAST_REJECT_K] = -1.0
+        self._hist[K.H_B2D] = self.config.b2_0
+        self._hist[K.H_CAUTIOUS] = 1.0 if self.config.cautious_rate_mm_s > 0 else 0.0
+        self._poly[K.P_F] = self._F0
+        self._poly[K.P_G] = self._G0
+        self._ahead = math.nan
+        FR.friction_reset(self._fr)
+
+    def start(self, measurement: Any) -> None:
+        """The loop's first measurement, before the first `step` (the `pneutune.loop.Controller` extension).
+
+        With ``bumpless_start``: the histories start at the measured position (at rest there), and the
+        balance in use is the u' the chambers hold now, p1 - p2 / rod gain (eqs. 1-3: the set-points of
+        u' give p1 - p2 / 1.1 = u'), so the first command holds the load where it is; the estimator's
+        d = -b2 Bp (eq. 12) starts there too.  Vented chambers (p1 and p2 below `VENTED_KPA`: no
+        pressure information) or a non-finite reading keep the initial balance.  Without
+        ``bumpless_start``, or after the first step, nothing happens.
+        """
+        if not self.config.bumpless_start or self._hist[K.H_K] != 0.0:
+            return
+        y = float(getattr(measurement, "position_mm", math.nan))
+        if not math.isfinite(y):
+            return
+        bal = held_balance_kpa(measurement)
+        K.str_start(self._hist, self._hh, self._dcfg, y, bal)
+        if math.isfinite(bal):
+            rls = self.rls
+            V = rls._V
+            b2 = V[K.V_S, 1] * V[K.V_TH, 1]
+            V[K.V_TH, 2] = -b2 * self._hist[K.H_BAL] / V[K.V_S, 2]
+
+    def preview(self, reference_ahead_mm: Any) -> None:
+        """The reference of the next samples (mm; element i is i + 1 samples ahead), before this sample's
+        `step` (the `pneutune.loop.Controller` extension); the law uses element ``preview_samples - 1``."""
+        n = self.preview_samples
+        if n:
+            self._ahead = float(reference_ahead_mm[n - 1])
+
+    def step(self, reference_mm: float, position_mm: float) -> float:
+        """u' (kPa) for this sample: estimate, redesign, law, balance (eq. 3), clip."""
+        r = float(reference_mm)
+        y = float(position_mm)
+        if not (math.isfinite(r) and math.isfinite(y)):
+            _check_step(reference_mm, position_mm)
+        ra = self._ahead  # NaN: no preview this sample (the law without it)
+        if math.isinf(ra):
+            raise ValueError(f"the reference previewed must be finite, got {ra!r}")
+        self._ahead = math.nan
+        rls = self.rls
+        return K.str_step(
+            rls._V,
+            rls._M,
+            rls._rcfg,
+            rls._stats,
+            self._dcfg,
+            self._poly,
+            self._gj,
+            self._hist,
+            self._hh,
+            r,
+            y,
+            ra,
+            self._fr,
+        )
+
+    def mark_gap(self) -> None:
+        """Tell the controller a sample passed without a measurement (e.g. an I/O miss on a rig).
+
+        Eq. (11) regresses on consecutive samples: the next 2 + delay_samples steps make no
+        estimator update, the one after resumes; estimates, covariance, design and the law's
+        memory are kept.  Without it the first step after a gap would regress a two-sample y'
+        on the wrong command.
+        """
+        K.str_gap(self._hist)
+
+    # --- readable state ---------------------------------------------------------------------------
+    @property
+    def estimate(self) -> Estimate:
+        """(a1, b2, balance_kpa): the current plant estimate, eqs. (7), (12); the balance is the one in use."""
+        th = self.rls.theta
+        return Estimate(float(-th[0]), float(th[1]), float(self._hist[K.H_BAL]))
+
+    @property
+    def F(self) -> np.ndarray:
+        """F of the design in use (ascending powers of z^-1; the integrator factor included)."""
+        return self._poly[K.P_F, : self._nf].copy()
+
+    @property
+    def G(self) -> np.ndarray:
+        """G of the design in use (ascending powers of z^-1; the Nyquist factor included)."""
+        return self._poly[K.P_G, : self._ng].copy()
+
+    @property
+    def T(self) -> np.ndarray:
+        """T of the design in use: Am / b2 with the preview (acting on the reference ahead), else Ao G(1) / Ao(1)
+        with the setpoint filter, else G."""
+        if self.config.preview:
+            tp: FloatArray = self.Am * (1.0 / self._hist[K.H_B2D])
+            return tp
+        if not self.config.setpoint_filter:
+            return self.G
+        t: FloatArray = self.Ao * (self.G.sum() / self.Ao.sum())
+        return t
+
+    @property
+    def design_ok(self) -> bool:
+        """True when the last design attempt was accepted (also before the first attempt)."""
+        return bool(self._hist[K.H_DESIGN_OK])
+
+    @property
+    def rejected_designs(self) -> int:
+        """Design attempts rejected by the guard since reset."""
+        return int(self._hist[K.H_REJECTED])
+
+    @property
+    def last_rejected_sample(self) -> int | None:
+        """Sample index (since reset) of the most recent rejected design, or None if none was."""
+        k = int(self._hist[K.H_LAST_REJECT_K])
+        return None if k < 0 else k
+
+    @property
+    def accepted_designs(self) -> int:
+        """Design attempts accepted since reset."""
+        return int(self._hist[K.H_ACCEPTED])
+
+    @property
+    def stuck_skips(self) -> int:
+        """Estimator updates skipped by the stuck gate since reset (``stuck_speed_mm_s``)."""
+        return int(self._hist[K.H_GATED])
+
+    @property
+    def friction(self) -> FrictionState:
+        """The friction compensation's Coulomb levels and its last output, breakaway ramp included (kPa of u';
+        x ``config.friction_area_mm2`` / 1000 for N); zeros when it is off."""
+        fr = self._fr
+        return FrictionState(float(fr[FR.FR_CU]), float(fr[FR.FR_CD]), float(fr[FR.FR_COMP] + fr[FR.FR_EXTRA]))
+
+    @property
+    def last_rejection(self) -> str | None:
+        """Why the most recent rejected design was rejected, or None if none was."""
+        code = int(self._hist[K.H_REASON])
+        return None if code == K.REASON_OK else K.REASONS[code]
+
+    @property
+    def condition(self) -> float:
+        """Conditioning measure of the last design attempt (NaN before the first)."""
+        return float(self._hist[K.H_KAPPA])
+
+    @property
+    def samples(self) -> int:
+        """Samples stepped since reset."""
+        return int(self._hist[K.H_K])
