@@ -25,7 +25,7 @@ output as the paper adds it to its controllers' (eq. 3): the integral then only 
 remove the error of Bp, not the whole weight, and starts from 0 at rest.
 
 `PIDController.from_model` tunes it from an identified integrating model of eq. (7) by
-Skogestad's SIMC rule for an integrating process with lag (the method's docstring states
+Skogestad's SIMC rule for an integrating process with lag (`simc_gains`' docstring states
 the rule and the choices).
 """
 
@@ -40,7 +40,7 @@ from pneutune.control.fixed import _check_step, _finite, _limits
 #: Hägglund (2006, Ch. 3) give N typically 8-20; 10 is their usual choice.
 DEFAULT_DERIVATIVE_FILTER_N = 10.0
 #: SIMC closed-loop time constant tauc as a multiple of the effective delay theta:
-#: 2, more robust than Skogestad's "tight" tauc = theta (`PIDController.from_model` says why).
+#: 2, more robust than Skogestad's "tight" tauc = theta (`simc_gains` says why).
 DEFAULT_TAUC_PER_DELAY = 2.0
 #: Reference-step overshoot (%) `PIDController.from_model` tunes the set-point weight for:
 #: the self-tuner's acceptance bound of issue 9 (worst overshoot <= 10 %), so both meet one spec.
@@ -65,6 +65,21 @@ def _positive(name: str, value: float) -> float:
     if not v > 0:
         raise ValueError(f"{name} must be > 0, got {value!r}")
     return v
+
+
+def _model_numbers(model: IntegratingPlantModel, sample_time_s: float | None) -> tuple[float, float, float]:
+    """h (s), a1 and b2 of the model `PIDController.from_model` tunes on, checked (ValueError naming the field)."""
+    h = sample_time_s if sample_time_s is not None else getattr(model, "sample_time", None)
+    if h is None:
+        raise ValueError("sample_time_s is needed: the model does not know its sample time")
+    h = _positive("sample_time_s", h)
+    a1 = _finite("model.a1", model.a1)
+    b2 = _finite("model.b2", model.b2)
+    if not -1.0 < a1 < 0.0:
+        raise ValueError(f"model.a1 must lie in (-1, 0) (a real lag pole -a1 in (0, 1)), got {model.a1!r}")
+    if not b2 > 0:
+        raise ValueError(f"model.b2 must be > 0 (mm per kPa per sample^2), got {model.b2!r}")
+    return h, a1, b2
 
 
 class PIDController:
@@ -170,29 +185,8 @@ class PIDController:
     ) -> PIDController:
         """SIMC tuning (Skogestad 2003) from an identified integrating model of eq. (7).
 
-        The model: A = (1 - z^-1)(1 + a1 z^-1), B = b2 z^-2 (mm per kPa per sample^2), with
-        0 < -a1 < 1 (`pneutune.ident.IntegratingModel`).  Its continuous equivalent is an
-        integrator with a lag and a delay, g(s) = k' e^(-theta s) / (s (tau s + 1)):
-
-        - tau = -h / ln(-a1) (s): the discrete pole -a1 = e^(-h / tau);
-        - k' = b2 / ((1 + a1) h) (mm/s per kPa): the steady velocity per kPa, B(1) / A'(1) / h
-          with A' = 1 + a1 z^-1;
-        - theta = h by default: sampled with a zero-order hold, g with theta = h/2 has the
-          step response of b2 z^-2 / A (its late asymptote matches: B = b2 z^-2 carries half
-          a sample of delay beyond b1 z^-1 + b2 z^-2), and Skogestad adds h/2 for the
-          controller's own hold in a digital implementation (his half rule, Sec. 3: the
-          effective delay includes h/2 for a digital implementation with sample time h).
-
-        The rule (Skogestad, "Simple analytic rules for model reduction and PID controller
-        tuning", J. Process Control 13 (2003) 291-309, Table 1, integrating process with
-        lag; series form c(s) = Kc (1 + 1/(tauI s)) (1 + tauD s))::
-
-            Kc = 1 / (k' (tauc + theta)),   tauI = 4 (tauc + theta),   tauD = tau
-
-        with **tauc = 2 theta** (`DEFAULT_TAUC_PER_DELAY`), converted to this class's ideal
-        (parallel) form (Skogestad 2003, the series-to-ideal conversion)::
-
-            K = Kc (1 + tauD / tauI),   Ti = tauI + tauD,   Td = tauI tauD / (tauI + tauD)
+        The rule and its choices (the model reduction, the effective delay theta, tauc = 2 theta) are stated in
+        `simc_gains`, which computes the gains.
 
         SIMC's PI-like integral on an integrating process overshoots a reference step by
         about 30 % with b = 1 (the zero of the integral term).  The set-point weight b is
@@ -201,15 +195,6 @@ class PIDController:
         (default 10 %, the overshoot the self-tuner's acceptance asks for, issue 9), found by
         bisection (the response is affine in b, so its overshoot is convex in b:
         `setpoint_weight_for_overshoot`).  It does not change the disturbance response.
-
-        Why tauc = 2 theta and not Skogestad's "tight" tauc = theta: the model does not see
-        all of the plant.  It misses the regulators' ~20 ms lag (at h = 20 ms its theta = h
-        is too short: with tauc = theta the twin's loop is unstable there), and on a seal
-        with stiction the fit of stick-slip data gives a b2 about 4x below the sliding gain
-        (lip-seal twin: 0.020 against ~0.08 from A1/M, physics notes): with tauc = theta
-        that loop is unstable on a +-15 mm square wave.  With tauc = 2 theta (half the gain,
-        twice the integral time) both stay stable; on the nominal Airpel twin it costs ~10 %
-        of RMS error on a +-5 mm square wave (2.75 against 2.50 mm).
 
         The balance feed-forward Bp is the model's ``balance_kpa`` (eq. 12, -d / b2).
 
@@ -222,9 +207,9 @@ class PIDController:
         limits_kpa:
             Command limits (kPa), as the constructor.
         closed_loop_time_s:
-            tauc (s); default 2 theta (above).
+            tauc (s); default 2 theta (`simc_gains`).
         delay_s:
-            theta (s); default h (above).
+            theta (s); default h (`simc_gains`).
         setpoint_weight:
             b; default chosen for ``max_overshoot_pct`` as above.
         max_overshoot_pct:
@@ -233,16 +218,7 @@ class PIDController:
             Further constructor arguments (``derivative_filter_n``, ``tracking_time_s``,
             ``anti_windup``; ``balance_kpa`` overrides the model's).
         """
-        h = sample_time_s if sample_time_s is not None else getattr(model, "sample_time", None)
-        if h is None:
-            raise ValueError("sample_time_s is needed: the model does not know its sample time")
-        h = _positive("sample_time_s", h)
-        a1 = _finite("model.a1", model.a1)
-        b2 = _finite("model.b2", model.b2)
-        if not -1.0 < a1 < 0.0:
-            raise ValueError(f"model.a1 must lie in (-1, 0) (a real lag pole -a1 in (0, 1)), got {model.a1!r}")
-        if not b2 > 0:
-            raise ValueError(f"model.b2 must be > 0 (mm per kPa per sample^2), got {model.b2!r}")
+        h, a1, b2 = _model_numbers(model, sample_time_s)
         gains = simc_gains(a1, b2, h, closed_loop_time_s=closed_loop_time_s, delay_s=delay_s)
         kwargs.setdefault("balance_kpa", _finite("model.balance_kpa", model.balance_kpa))
         if setpoint_weight is None:
@@ -303,7 +279,40 @@ class PIDController:
 def simc_gains(
     a1: float, b2: float, sample_time_s: float, *, closed_loop_time_s: float | None = None, delay_s: float | None = None
 ) -> dict[str, float]:
-    """The SIMC numbers of `PIDController.from_model` for a1, b2 at sample time h (see there).
+    """The SIMC numbers of `PIDController.from_model` for a1, b2 at sample time h.
+
+    The model: A = (1 - z^-1)(1 + a1 z^-1), B = b2 z^-2 (mm per kPa per sample^2), with
+    0 < -a1 < 1 (`pneutune.ident.IntegratingModel`).  Its continuous equivalent is an
+    integrator with a lag and a delay, g(s) = k' e^(-theta s) / (s (tau s + 1)):
+
+    - tau = -h / ln(-a1) (s): the discrete pole -a1 = e^(-h / tau);
+    - k' = b2 / ((1 + a1) h) (mm/s per kPa): the steady velocity per kPa, B(1) / A'(1) / h
+      with A' = 1 + a1 z^-1;
+    - theta = h by default: sampled with a zero-order hold, g with theta = h/2 has the
+      step response of b2 z^-2 / A (its late asymptote matches: B = b2 z^-2 carries half
+      a sample of delay beyond b1 z^-1 + b2 z^-2), and Skogestad adds h/2 for the
+      controller's own hold in a digital implementation (his half rule, Sec. 3: the
+      effective delay includes h/2 for a digital implementation with sample time h).
+
+    The rule (Skogestad, "Simple analytic rules for model reduction and PID controller
+    tuning", J. Process Control 13 (2003) 291-309, Table 1, integrating process with
+    lag; series form c(s) = Kc (1 + 1/(tauI s)) (1 + tauD s))::
+
+        Kc = 1 / (k' (tauc + theta)),   tauI = 4 (tauc + theta),   tauD = tau
+
+    with **tauc = 2 theta** (`DEFAULT_TAUC_PER_DELAY`), converted to this class's ideal
+    (parallel) form (Skogestad 2003, the series-to-ideal conversion)::
+
+        K = Kc (1 + tauD / tauI),   Ti = tauI + tauD,   Td = tauI tauD / (tauI + tauD)
+
+    Why tauc = 2 theta and not Skogestad's "tight" tauc = theta: the model does not see
+    all of the plant.  It misses the regulators' ~20 ms lag (at h = 20 ms its theta = h
+    is too short: with tauc = theta the twin's loop is unstable there), and on a seal
+    with stiction the fit of stick-slip data gives a b2 about 4x below the sliding gain
+    (lip-seal twin: 0.020 against ~0.08 from A1/M, physics notes): with tauc = theta
+    that loop is unstable on a +-15 mm square wave.  With tauc = 2 theta (half the gain,
+    twice the integral time) both stay stable; on the nominal Airpel twin it costs ~10 %
+    of RMS error on a +-5 mm square wave (2.75 against 2.50 mm).
 
     Returns ``tau_s``, ``k_mm_s_per_kpa`` (k'), ``theta_s``, ``tauc_s``, the series form
     ``kc``, ``taui_s``, ``taud_s`` and the ideal form ``kp`` (kPa/mm), ``ti_s``, ``td_s``.

@@ -147,12 +147,58 @@ class SelfTuningConfig:
     Am: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
+        # the checks in a fixed order (the first bad setting is the one named), each its own method
         limits = _limits(self.limits_kpa)
         ts, gain_scale = self._check_timing()
         nyquist_zero = bool(self.nyquist_zero)
         integral = bool(self.integral)
         delay = self._check_delay()
         bandwidth, damping, poles, observer_poles = self._check_design(ts, delay)
+        Ac, Ao, Am = self._check_model_order(poles, observer_poles, nyquist_zero, delay, integral)
+        a1_0, b2_0, bal0, (a1_lo, a1_hi), (b2_lo, b2_hi), (b_lo, b_hi), project = self._check_estimates(
+            limits, gain_scale
+        )
+        checked: dict[str, Any] = dict(
+            poles=poles,
+            sample_time_s=ts,
+            bandwidth_rad_s=bandwidth,
+            damping=damping,
+            observer_poles=observer_poles,
+            delay_samples=delay,
+            integral=integral,
+            setpoint_filter=bool(self.setpoint_filter),
+            robust_band=self._check_robust_band(),
+            limits_kpa=limits,
+            a1_0=a1_0,
+            b2_0=b2_0,
+            balance0_kpa=bal0,
+            a1_bounds=(a1_lo, a1_hi),
+            b2_bounds=(b2_lo, b2_hi),
+            balance_bounds_kpa=(b_lo, b_hi),
+            project=project,
+        )
+        checked.update(self._check_estimator(gain_scale))
+        checked.update(self._check_design_guards())
+        checked.update(
+            nyquist_zero=nyquist_zero,
+            anti_windup=bool(self.anti_windup),
+            bumpless_start=bool(self.bumpless_start),
+            **self._check_start_and_preview(len(Ao), delay),
+        )
+        checked.update(self._check_friction(limits))
+        checked.update(Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am))
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)  # frozen: set once, here
+
+    @staticmethod
+    def _check_model_order(
+        poles: tuple[complex, ...],
+        observer_poles: tuple[complex, ...],
+        nyquist_zero: bool,
+        delay: int,
+        integral: bool,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(Ac, Ao, Am) of the poles, refused when Am has more poles than this model's Diophantine equation places."""
         Ac, Ao, Am = _closed_loop(poles, observer_poles)
         na, nb = K.degrees(nyquist_zero, delay, integral)
         if len(Am) > na + nb:
@@ -160,10 +206,10 @@ class SelfTuningConfig:
                 f"poles plus observer_poles number {len(Am) - 1}; this model (integral={integral}, "
                 f"delay_samples={delay}, nyquist_zero={nyquist_zero}) allows at most {na + nb - 1}"
             )
-        a1_0, b2_0, bal0, (a1_lo, a1_hi), (b2_lo, b2_hi), (b_lo, b_hi), project = self._check_estimates(
-            limits, gain_scale
-        )
-        band = self._check_robust_band()
+        return Ac, Ao, Am
+
+    def _check_estimator(self, gain_scale: float) -> dict[str, Any]:
+        """The estimator's settings: the stuck gate, forgetting, initial covariance, trace bound, dead zone."""
         stuck_speed = _finite("stuck_speed_mm_s", self.stuck_speed_mm_s)
         if stuck_speed < 0:
             raise ValueError(f"stuck_speed_mm_s must be >= 0 (mm/s), got {self.stuck_speed_mm_s!r}")
@@ -175,23 +221,36 @@ class SelfTuningConfig:
         else:
             cov0 = self.covariance0
         cov = _covariance_matrix(3, cov0)
-        max_trace = _check_max_trace(3, self.max_trace)
-        dead_zone = _check_dead_zone(self.dead_zone_mm)
+        return dict(
+            stuck_speed_mm_s=stuck_speed,
+            forgetting=forgetting,
+            covariance0=_read_only(cov),
+            directional=bool(self.directional),
+            max_trace=_check_max_trace(3, self.max_trace),
+            dead_zone_mm=_check_dead_zone(self.dead_zone_mm),
+        )
+
+    def _check_design_guards(self) -> dict[str, Any]:
+        """The redesign's guards: the largest conditioning accepted and the radius F's roots must lie within."""
         max_condition = float(self.max_condition)
         if not max_condition > 0:
             raise ValueError(f"max_condition must be > 0, got {self.max_condition!r}")
         radius = _finite("controller_radius", self.controller_radius)
         if not 0 < radius <= 1:
             raise ValueError(f"controller_radius must be in (0, 1], got {self.controller_radius!r}")
+        return dict(max_condition=max_condition, controller_radius=radius)
+
+    def _check_start_and_preview(self, n_ao: int, delay: int) -> dict[str, Any]:
+        """The cautious start's rate and travel, and the preview's settings (issue 21); `n_ao`: len(Ao)."""
         rate = _finite("cautious_rate_mm_s", self.cautious_rate_mm_s)
         if rate < 0:
             raise ValueError(f"cautious_rate_mm_s must be >= 0 (mm/s; 0 = off), got {self.cautious_rate_mm_s!r}")
         travel = _finite("cautious_travel_mm", self.cautious_travel_mm)
         if travel < 0:
             raise ValueError(f"cautious_travel_mm must be >= 0 (mm), got {self.cautious_travel_mm!r}")
-        if self.preview and len(Ao) + 2 + delay > K.W:
+        if self.preview and n_ao + 2 + delay > K.W:
             raise ValueError(
-                f"preview with {len(Ao) - 1} observer poles and delay_samples={delay}: at most {K.W - 3 - delay} "
+                f"preview with {n_ao - 1} observer poles and delay_samples={delay}: at most {K.W - 3 - delay} "
                 "observer poles (the jumps' history is W samples)"
             )
         authority = _finite("preview_authority", self.preview_authority)
@@ -200,47 +259,13 @@ class SelfTuningConfig:
         amax = _finite("preview_max_accel_mm_s2", self.preview_max_accel_mm_s2)
         if amax < 0:
             raise ValueError(f"preview_max_accel_mm_s2 must be >= 0 (mm/s^2; 0 = no bound), got {amax!r}")
-        checked = dict(
-            poles=poles,
-            sample_time_s=ts,
-            bandwidth_rad_s=bandwidth,
-            damping=damping,
-            observer_poles=observer_poles,
-            delay_samples=delay,
-            integral=integral,
-            setpoint_filter=bool(self.setpoint_filter),
-            robust_band=band,
-            stuck_speed_mm_s=stuck_speed,
-            limits_kpa=limits,
-            a1_0=a1_0,
-            b2_0=b2_0,
-            balance0_kpa=bal0,
-            covariance0=_read_only(cov),
-            forgetting=forgetting,
-            directional=bool(self.directional),
-            max_trace=max_trace,
-            dead_zone_mm=dead_zone,
-            a1_bounds=(a1_lo, a1_hi),
-            b2_bounds=(b2_lo, b2_hi),
-            balance_bounds_kpa=(b_lo, b_hi),
-            project=project,
-            max_condition=max_condition,
-            controller_radius=radius,
-            nyquist_zero=nyquist_zero,
-            anti_windup=bool(self.anti_windup),
-            bumpless_start=bool(self.bumpless_start),
+        return dict(
             cautious_rate_mm_s=rate,
             cautious_travel_mm=travel,
             preview=bool(self.preview),
             preview_authority=authority,
             preview_max_accel_mm_s2=amax,
-            **self._check_friction(limits),
-            Ac=_read_only(Ac),
-            Ao=_read_only(Ao),
-            Am=_read_only(Am),
         )
-        for name, value in checked.items():
-            object.__setattr__(self, name, value)  # frozen: set once, here
 
     def _check_friction(self, limits: tuple[float, float]) -> dict[str, Any]:
         """The friction compensation's settings (issue 22, `pneutune.control.friction_comp`), defaults resolved."""
