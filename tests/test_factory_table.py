@@ -28,7 +28,7 @@ def test_every_alias_names_a_table_entry():
 
 def test_the_old_names_are_the_same_objects():
     from pneutune.experiments import baselines, runs
-    from pneutune.runtime import session
+    from pneutune.runtime import run_controller, session
 
     assert runs.IDENT_EXCITATION is factory.IDENT_EXCITATION is baselines.IDENT_EXCITATION
     assert baselines.commission_fixed is factory.commission_fixed
@@ -37,6 +37,8 @@ def test_the_old_names_are_the_same_objects():
     assert session.CONTROLLER_ALIASES is factory.CONTROLLER_ALIASES
     assert session.canonical_controller is factory.canonical_controller
     assert set(session.CONTROLLERS) == {k.value for k in ControllerKind}
+    for name in run_controller.__all__:  # the rig's controller moved out of session.py (issue 24): same objects
+        assert getattr(session, name) is getattr(run_controller, name)
 
 
 def test_canonical_names_and_the_run_restriction():
@@ -112,7 +114,7 @@ def test_self_tuner_overrides():
 
 
 def test_the_runtime_builds_through_the_factory(monkeypatch):
-    from pneutune.runtime import session
+    from pneutune.runtime import run_controller, session
 
     calls = []
     real = factory.build_controller
@@ -121,7 +123,7 @@ def test_the_runtime_builds_through_the_factory(monkeypatch):
         calls.append((name, params, sorted(kwargs)))
         return real(name, params, vm, **kwargs)
 
-    monkeypatch.setattr(session, "factory_build", spy)
+    monkeypatch.setattr(run_controller, "factory_build", spy)
     params = replace(AIRPEL, stroke_mm=90.0)
     vm = ValveMap.for_rig(params, choked=False)
     for kind in ("p", "pp", "str", "paper"):

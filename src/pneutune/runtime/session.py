@@ -4,26 +4,22 @@
 `RunSetup` whose `runner.run()` performs the run; tests and benchmarks use it to run
 exactly the CLI's stack, with an injected clock if they like.
 
-The controller is built by the one name table, `pneutune.factory` (`build_controller` here only
-chooses what a rig has instead of a twin: the model of a session file, of `--model` or the paper's
-eqs. 5-6, and the configured balance the self-tuners start from).
+The controller is built by the one name table, `pneutune.factory`, through
+`pneutune.runtime.run_controller.build_controller` (what a rig has instead of a twin: the model of a session
+file, of `--model` or the paper's eqs. 5-6, and the configured balance); its names are re-exported here.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP, PAPER_POLES, ValveMap
+from pneutune.control import PAPER_KP, ValveMap
 from pneutune.factory import CONTROLLER_ALIASES, canonical_controller
-from pneutune.factory import build_controller as factory_build
-from pneutune.ident import IntegratingModel
-from pneutune.names import ControllerKind
 from pneutune.reference import AnyReference
 from pneutune.rig import RigParams, preset
 from pneutune.runtime.backends import Backend, ModbusBackend, SimBackend, parse_backend_spec
@@ -31,15 +27,21 @@ from pneutune.runtime.clock import Clock, FakeClock, MonotonicClock
 from pneutune.runtime.config import RigConfig, load_rig_config
 from pneutune.runtime.faults import FaultInjector, FaultSpec, parse_fault
 from pneutune.runtime.log import RunLogger
+from pneutune.runtime.run_controller import (
+    CONTROLLERS,
+    SESSION_OBSERVER_POLE,
+    build_controller,
+    check_model,
+    friction_prior_n,
+    load_model,
+)
 from pneutune.runtime.runner import Runner
 from pneutune.runtime.session_file import Session
-from pneutune.runtime.supervisor import Supervisor, implausible_model
+from pneutune.runtime.supervisor import Supervisor
 
 __all__ = [
     "CONTROLLERS",
     "CONTROLLER_ALIASES",
-    "PAPER_A1",
-    "PAPER_B2",
     "SESSION_OBSERVER_POLE",
     "RunSetup",
     "build_controller",
@@ -50,247 +52,6 @@ __all__ = [
     "load_model",
     "prepare_run",
 ]
-
-#: The observer pole a session's fixed design adds when the paper's poles alone give an unstable controller
-#: polynomial F (a heavy load: 9 kg on the Airpel puts F's root at -1.04; with it at -0.54).
-SESSION_OBSERVER_POLE = 0.5
-#: The names of `pneutune.factory.CONTROLLERS` that `pneutune run` builds on a rig (the CLI enum
-#: `ControllerKind`: all of them): the ones that need a model of the plant take the rig's instead of
-#: identifying one on a twin (`_rig_model`: --model, the session's or the paper's eqs. 5-6).
-CONTROLLERS: tuple[str, ...] = tuple(k.value for k in ControllerKind)
-#: The fixed baselines of the table by name, and the design `pneutune.control.fixed_controller` makes on the
-#: rig's model (the twin's commissioning fit is what they are built on in a simulation).
-_FIXED_DESIGNS = {"pid": "pid", "pole-placement-commissioned": "pole-placement"}
-
-
-def friction_prior_n(
-    session: dict[str, Any], p1_kpa: float | None = None, p2_kpa: float | None = None
-) -> tuple[float, float] | None:
-    """The commissioned Coulomb friction (up, down; N, magnitudes) at chamber pressures `p1_kpa`, `p2_kpa`
-    (kPa gauge), or None when the session has no usable friction fit (an older file, or a fit refused).
-
-    The fit's levels at its reference pressure sum moved along its pressure slope (`FrictionFit.coulomb_at`,
-    the lip's load grows with p1 + p2).  Without pressures: the chambers' where commissioning left the load
-    held at its balance (``end.hold_p1_kpa`` / ``hold_p2_kpa``), the run's operating point; where those are missing
-    (a /1 file) or not finite, the fit's own reference pressure sum.
-    ValueError (one line) for a non-finite pressure.
-    """
-    fit = Session(session).friction
-    if fit is None:
-        return None
-    for name, value in (("p1_kpa", p1_kpa), ("p2_kpa", p2_kpa)):
-        if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value)):
-            raise ValueError(f"friction_prior_n: {name} = {value!r} must be a finite number (kPa gauge)")
-    end = session.get("end") or {}
-    p1 = end.get("hold_p1_kpa") if p1_kpa is None else p1_kpa
-    p2 = end.get("hold_p2_kpa") if p2_kpa is None else p2_kpa
-    finite = all(isinstance(v, (int, float)) and math.isfinite(v) for v in (p1, p2))
-    total = float(p1) + float(p2) if finite else fit.pressure_sum_kpa  # type: ignore[arg-type]
-    # magnitudes: a seal-free cylinder's fit scatters about 0 N (-0.006 N on an Airpel at 700 kPa) and is 0
-    return max(0.0, fit.coulomb_at(total, 1)), max(0.0, fit.coulomb_at(total, -1))
-
-
-def check_model(model, limits_kpa: tuple[float, float], source) -> None:
-    """Refuse a fixed-design model the plant cannot have, as the supervisor refuses such estimates and the
-    rig TOML such a balance: b2 > 0, |a1| < 1 (eq. 7's pole), balance inside the valve span."""
-    why = implausible_model(float(model.a1), float(model.b2), float(model.balance_kpa), limits_kpa)
-    if why is not None:
-        raise ValueError(f"--model {source}: {why}; nothing was armed")
-
-
-def load_model(path: Path, sample_time: float, balance_kpa: float):
-    """A pole-placement model from `path`: a JSON with a1, b2 (and balance_kpa), or a run log CSV fitted by eq. (11)."""
-    from pneutune.ident import IntegratingModel, fit_integrating_model, longest_finite_run
-    from pneutune.runtime.log import read_log
-
-    path = Path(path)
-    if path.suffix.lower() == ".json":
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise OSError(f"cannot read --model {path}: {exc.strerror or exc}") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--model {path}: not valid JSON ({exc})") from None
-        if isinstance(data, dict) and isinstance(data.get("model"), dict):
-            data = data["model"]
-        try:
-            a1, b2 = float(data["a1"]), float(data["b2"])
-            bal = float(data.get("balance_kpa", balance_kpa))
-        except (KeyError, TypeError, ValueError, AttributeError):
-            raise ValueError(f"--model {path}: needs numeric a1 and b2 (and optionally balance_kpa)") from None
-        return IntegratingModel(
-            a1=a1, b2=b2, d=-b2 * bal, balance_kpa=bal, residual_std=math.nan, sample_time=sample_time
-        )
-    try:
-        log = read_log(path, numeric=("position_mm", "u_prime_kpa"))
-    except ValueError as exc:
-        raise ValueError(f"--model: {exc} (expected a run log or a simulated trace)") from None
-    y, u = log["position_mm"], log["u_prime_kpa"]
-    run = longest_finite_run(y, u)  # eq. (11) needs consecutive samples: skip I/O-miss rows
-    return fit_integrating_model(y[run], u[run], sample_time=sample_time)
-
-
-def build_controller(
-    kind: str,
-    valve_map: ValveMap,
-    balance_kpa: float,
-    sample_time: float,
-    *,
-    kp: float = PAPER_KP,
-    model_path: Path | None = None,
-    session: dict[str, Any] | None = None,
-    params: RigParams | None = None,
-) -> tuple[Any, str]:
-    """(controller, description) for a CLI controller name, built by `pneutune.factory.build_controller`.
-
-    - ``p``: Kp (kPa/mm) with the configured balance (Fig. 4);
-    - ``pole-placement``: poles 0.4 +- 0.1i on `model_path` or the paper's eqs. (5)-(6), the model used as
-      given (nothing is identified on the twin: on a rig the twin is not the plant);
-    - ``self-tuning``: the robust default self-tuner (issue 9) at this sample time, its balance
-      estimate starting at `balance_kpa`;
-    - ``self-tuning-paper``: the paper's STR as published, balance estimate from `balance_kpa`;
-    - ``self-tuning-c``, ``self-tuning-paper-c``: the same on the C99 core;
-    - ``pid``, ``pole-placement-commissioned``: the fixed baselines designed once on the model pole placement
-      uses (`model_path`, the session's or the paper's), not on a twin's commissioning fit.
-
-    `session` (a `pneutune commission` session file's content): pole placement is designed on its
-    model, the self-tuners start from its fit (`session_file.self_tuning_init`).
-
-    `params`: the plant's `RigParams` the factory's builders get (`prepare_run` passes the run's; default
-    the Airpel preset).  What they would take from it (balance, sample time, model) is all given here,
-    from the rig's configuration.
-    """
-    kind = canonical_controller(kind, CONTROLLERS)
-    plant = preset("airpel") if params is None else params
-    if kind == "p":
-        ctrl = factory_build("p", plant, valve_map, kp=kp, balance_kpa=balance_kpa)
-        return ctrl, f"P, kp = {kp:g} kPa/mm"
-    if kind == "pole-placement":
-        return _pole_placement(plant, valve_map, balance_kpa, sample_time, model_path, session)
-    if kind in _FIXED_DESIGNS:
-        return _fixed_design(kind, valve_map, balance_kpa, sample_time, model_path, session)
-    return _self_tuner(kind, plant, valve_map, balance_kpa, sample_time, session)
-
-
-def _fixed_design(
-    kind: str,
-    valve_map: ValveMap,
-    balance_kpa: float,
-    sample_time: float,
-    model_path: Path | None,
-    session: dict[str, Any] | None,
-) -> tuple[Any, str]:
-    """A fixed baseline of the table (``pid``, ``pole-placement-commissioned``) designed once on the rig's model
-    (`_rig_model`), as the table's builder designs it on a twin's commissioning fit (`fixed_controller`)."""
-    from pneutune.control.baselines import fixed_controller
-
-    model, src = _rig_model(valve_map, balance_kpa, sample_time, model_path, session)
-    ctrl = fixed_controller(model, _FIXED_DESIGNS[kind], sample_time_s=sample_time, limits_kpa=valve_map.limits_kpa)
-    what = "PID with gravity feed-forward (SIMC)" if kind == "pid" else "fixed pole placement with an observer pole"
-    return ctrl, (f"{what} on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, balance {model.balance_kpa:.1f} kPa)")
-
-
-def _rig_model(
-    valve_map: ValveMap,
-    balance_kpa: float,
-    sample_time: float,
-    model_path: Path | None,
-    session: dict[str, Any] | None,
-) -> tuple[IntegratingModel, str]:
-    """The model a rig's pole placement is designed on, and where it is from.
-
-    `model_path` (a JSON, or a log fitted by eq. 11) first, else the session file's model, else the paper's
-    eqs. (5)-(6) at the configured balance.  A model from a file is refused (`check_model`) when the plant
-    cannot have it.
-    """
-    lim = valve_map.limits_kpa
-    if model_path is not None:
-        model = load_model(model_path, sample_time, balance_kpa)
-        check_model(model, lim, model_path)
-        return model, f"the model from {model_path}"
-    if session is not None:
-        from pneutune.runtime.session_file import session_model
-
-        model = session_model(session, sample_time)
-        check_model(model, lim, "(the session file)")
-        return model, "the session's model"
-    model = IntegratingModel(
-        a1=PAPER_A1,
-        b2=PAPER_B2,
-        d=-PAPER_B2 * balance_kpa,
-        balance_kpa=balance_kpa,
-        residual_std=math.nan,
-        sample_time=sample_time,
-    )
-    return model, "the paper's model, eqs. (5)-(6)"
-
-
-def _pole_placement(
-    plant: RigParams,
-    valve_map: ValveMap,
-    balance_kpa: float,
-    sample_time: float,
-    model_path: Path | None,
-    session: dict[str, Any] | None,
-) -> tuple[Any, str]:
-    """The fixed pole placement of a rig on `_rig_model`'s model, with its description.
-
-    On the session's model, a design whose F is unstable (a heavy load) gets one observer pole at
-    `SESSION_OBSERVER_POLE`, which moves F's root inside the unit circle.
-    """
-    model, src = _rig_model(valve_map, balance_kpa, sample_time, model_path, session)
-    obs = ""
-    try:
-        ctrl = factory_build("pole-placement", plant, valve_map, model=model, poles=PAPER_POLES)
-    except ValueError:
-        if model_path is not None or session is None:
-            raise
-        ctrl = factory_build(
-            "pole-placement", plant, valve_map, model=model, poles=PAPER_POLES, observer_poles=(SESSION_OBSERVER_POLE,)
-        )
-        obs = f" and an observer pole at {SESSION_OBSERVER_POLE:g} (without it F would be unstable)"
-    return ctrl, (
-        f"pole placement at 0.4 +- 0.1i{obs} on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, "
-        f"balance {model.balance_kpa:.1f} kPa)"
-    )
-
-
-def _self_tuner(
-    kind: str,
-    plant: RigParams,
-    valve_map: ValveMap,
-    balance_kpa: float,
-    sample_time: float,
-    session: dict[str, Any] | None,
-) -> tuple[Any, str]:
-    """The self-tuner `kind` of a rig, with its description: started from the session's fit, or with its
-    balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
-    stop before the estimator had seen anything)."""
-    paper = kind.startswith("self-tuning-paper")  # the Python reference or its C99 port
-    init: dict[str, Any] = {"balance0_kpa": balance_kpa}
-    if session is not None:
-        from pneutune.runtime.session_file import self_tuning_init
-
-        init = self_tuning_init(session)
-    extra: dict[str, Any] = {} if paper else {"sample_time_s": sample_time}
-    prior = None if session is None or paper else friction_prior_n(session)
-    if prior is not None:  # the default self-tuner compensates the seal's Coulomb friction from the fit
-        extra.update(friction_coulomb_n=prior, friction_area_mm2=plant.area_cap_mm2)
-    ctrl = factory_build(kind, plant, valve_map, **extra, **init)
-    if session is not None:
-        who = "the paper's self-tuner" if paper else "the default self-tuner"
-        cov = ", covariance of the fit" if "covariance0" in init else ""
-        fr = "" if prior is None else f"; session friction {prior[0]:.2f} N up / {prior[1]:.2f} N down"
-        return ctrl, (
-            f"{who} started from the session (a1 {init['a1_0']:.3f}, b2 {init['b2_0']:.4f}, balance "
-            f"{init['balance0_kpa']:.1f} kPa{cov}{fr})"
-        )
-    if paper:
-        return ctrl, f"the paper's self-tuner at 0.4 +- 0.1i, balance estimate from {balance_kpa:.1f} kPa"
-    return ctrl, (
-        f"self-tuning pole placement (default: {ctrl.config.bandwidth_rad_s:g} rad/s, damping "
-        f"{ctrl.config.damping:g}, integral action), balance estimate from {balance_kpa:.1f} kPa"
-    )
 
 
 @dataclass
