@@ -1,6 +1,8 @@
 """One controller factory, one name table (issue 13): a controller name means the same thing in `pneutune sweep`,
 `pneutune simulate` (`make_controller`) and `pneutune run` (`runtime.session.build_controller`)."""
 
+import csv
+import json
 import math
 from dataclasses import replace
 
@@ -17,8 +19,15 @@ from pneutune.rig import AIRPEL, LIP_SEAL, preset
 
 
 def test_every_cli_name_is_a_table_name():
-    """`simulate` and `run` take every controller of the table (issue 26), by the same names."""
-    assert {k.value for k in ControllerKind} == set(factory.CONTROLLERS)
+    """`simulate` and `run` take every controller of the table (issue 26), by the same names; the enum names the
+    built-in ones (the commands read the table: a controller added to it needs no enum member, issue 24)."""
+    assert {k.value for k in ControllerKind} <= set(factory.CONTROLLERS)  # the built-in ones (all, as shipped)
+    from pneutune.experiments.cli import CONTROLLER_HELP, complete_controller
+    from pneutune.runtime.cli import _complete_controller
+
+    assert complete_controller("") == list(factory.CONTROLLERS) == _complete_controller("")
+    assert complete_controller("self-tuning-p") == ["self-tuning-paper", "self-tuning-paper-c"]
+    assert CONTROLLER_HELP.startswith(" | ".join(factory.CONTROLLERS) + " (aliases: proportional, pp, str, ")
 
 
 def test_every_alias_names_a_table_entry():
@@ -36,7 +45,7 @@ def test_the_old_names_are_the_same_objects():
     assert baselines.identification_excitation is factory.identification_excitation
     assert session.CONTROLLER_ALIASES is factory.CONTROLLER_ALIASES
     assert session.canonical_controller is factory.canonical_controller
-    assert set(session.CONTROLLERS) == {k.value for k in ControllerKind}
+    assert session.CONTROLLERS is factory.RIG_CONTROLLERS and set(session.CONTROLLERS) == set(factory.CONTROLLERS)
     for name in run_controller.__all__:  # the rig's controller moved out of session.py (issue 24): same objects
         assert getattr(session, name) is getattr(run_controller, name)
 
@@ -158,3 +167,165 @@ def test_make_controller_reaches_every_table_name():
         assert vm.limits_kpa[0] <= ctrl.step(params.mid_stroke_mm + 1.0, params.mid_stroke_mm) <= vm.limits_kpa[1]
     with pytest.raises(ValueError, match=r"unknown controller 'pi' \(did you mean 'pid'\?\); choose from p, "):
         make_controller("pi", "airpel")
+
+
+# --- one table for every command (issue 24) ---------------------------------------------------------------------
+
+
+def test_the_table_says_what_every_command_needs():
+    """C ports name entries that run in the C loop; the fixed designs need a model; every entry runs on a rig."""
+    for entry in factory.CONTROLLERS.values():
+        if entry.c_port is not None:
+            assert factory.CONTROLLERS[entry.c_port].c_loop and factory.CONTROLLERS[entry.c_port].c_port is None
+        assert entry.run in factory.RIG_RECIPES
+        assert entry.needs_model is entry.identifies
+    assert factory.c_port_of("self-tuning") == "self-tuning-c" and factory.c_port_of("pid") == "pid"
+    assert tuple(factory.C_LOOP_CONTROLLERS) == (
+        "p",
+        "pole-placement",
+        "self-tuning",
+        "self-tuning-paper",
+        "self-tuning-c",
+        "self-tuning-paper-c",
+    )
+    assert set(factory.RIG_CONTROLLERS) == set(factory.CONTROLLERS)
+    with pytest.raises(ValueError, match=r"ControllerEntry.run = 'rig': choose one of plant, p, "):
+        factory.ControllerEntry(lambda p, vm: None, "x", run="rig")
+
+
+def test_the_old_lists_are_table_reads():
+    from pneutune.experiments.runs import C_PORTS
+    from pneutune.sweep import engine
+
+    assert C_PORTS == {"self-tuning": "self-tuning-c", "self-tuning-paper": "self-tuning-paper-c"}
+    assert set(engine.C_LOOP_ONLY) == {"self-tuning", "self-tuning-paper", "self-tuning-c", "self-tuning-paper-c", "p"}
+
+
+def test_the_fmu_holds_the_configurations_the_table_names():
+    """`pneutune fmu export controller` (floor 5, below the table) packs the configurations the table's `fmu`
+    names: the default self-tuner and the paper's, for the Python and the C entries alike."""
+    require_library()
+    from pneutune.fmu.export import _str_configs_header
+
+    vm = ValveMap.for_rig(AIRPEL)
+    _, packed = _str_configs_header(AIRPEL, vm)
+    assert {e.fmu for e in factory.CONTROLLERS.values() if e.fmu} == set(packed)
+    fmu = ("self-tuning", "self-tuning-paper", "self-tuning-c", "self-tuning-paper-c")
+    assert tuple(factory.FMU_CONTROLLERS) == fmu
+
+
+def test_an_unknown_name_is_refused_by_the_run_never_built_as_a_self_tuner():
+    from pneutune.runtime import session
+
+    vm = ValveMap.for_rig(AIRPEL)
+    with pytest.raises(ValueError) as err:
+        session.build_controller("self-tuning-fast", vm, 170.0, 0.0365)
+    msg = str(err.value)
+    assert msg.startswith("--controller 'self-tuning-fast': unknown controller (did you mean 'self-tuning") and (
+        "\n" not in msg
+    )
+    with pytest.raises(ValueError, match=r"unknown controller 'nope'"):
+        factory.controller_entry("nope")
+
+
+def test_a_controller_off_the_rig_is_refused_by_run(monkeypatch):
+    """An entry with ``run=None`` is not built on a rig: refused by name, in one line."""
+    from pneutune.runtime import session
+
+    monkeypatch.setitem(factory.CONTROLLERS, "sim-only", factory.ControllerEntry(_build_toy, "twin only", run=None))
+    assert "sim-only" not in factory.RIG_CONTROLLERS and "sim-only" not in session.CONTROLLERS
+    with pytest.raises(ValueError, match=r"^--controller 'sim-only': not available here; choose p, "):
+        session.build_controller("sim-only", ValveMap.for_rig(AIRPEL), 170.0, 0.0365)
+
+
+def test_simulate_and_run_take_pid(tmp_path, capsys):
+    """`pneutune simulate --controller pid` and `pneutune run --controller pid` (sim backend) work (issue 24)."""
+    from pneutune import cli
+
+    sim = tmp_path / "sim.csv"
+    assert cli.main(["simulate", "--controller", "pid", "--duration", "3", "--out", str(sim)]) == 0
+    log = tmp_path / "run.csv"
+    argv = ["run", "--controller", "pid", "--backend", "sim", "--fast", "--duration", "3", "--log", str(log)]
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    meta = json.loads(log.with_suffix(".json").read_text())
+    assert meta["controller"] == "pid" and "designed once on the paper's model" in meta["controller_description"]
+    for path in (sim, log):
+        rows = list(csv.DictReader(path.open()))
+        ref, pos = (np.array([float(r[k]) for r in rows[-10:]]) for k in ("reference_mm", "position_mm"))
+        assert np.all(np.abs(pos - ref) < 1.5), (path, pos - ref)  # the PID holds the step's target
+
+
+def test_the_rig_pid_is_the_fixed_design_on_the_rig_model():
+    """On a rig `pid` is `fixed_controller` on the rig's model at the loop's period (not a twin's fit)."""
+    from pneutune.control.baselines import fixed_controller
+    from pneutune.runtime import session
+
+    vm = ValveMap.for_rig(AIRPEL)
+    ctrl, desc = session.build_controller("pid", vm, 170.0, 0.02, params=AIRPEL)
+    model = IntegratingModel(
+        a1=-0.75, b2=0.0591, d=-0.0591 * 170.0, balance_kpa=170.0, residual_std=math.nan, sample_time=0.02
+    )
+    ref = fixed_controller(model, "pid", sample_time_s=0.02, limits_kpa=vm.limits_kpa)
+    assert (ctrl.kp, ctrl.ti_s, ctrl.td_s, ctrl.setpoint_weight, ctrl.balance_kpa) == (
+        ref.kp,
+        ref.ti_s,
+        ref.td_s,
+        ref.setpoint_weight,
+        ref.balance_kpa,
+    )
+    assert desc.startswith("pid designed once on the paper's model, eqs. (5)-(6) (a1 = -0.750")
+
+
+class _Toy:
+    """A controller a user adds: u' = balance + k (r - y), clipped; with a sample counter to see it ran."""
+
+    def __init__(self, balance_kpa: float, limits_kpa: tuple[float, float], k: float, sample_time_s: float) -> None:
+        self.balance_kpa, self.limits_kpa, self.k, self.sample_time_s = balance_kpa, limits_kpa, k, sample_time_s
+        self.steps = 0
+
+    def reset(self) -> None:
+        self.steps = 0
+
+    def step(self, reference_mm: float, position_mm: float) -> float:
+        self.steps += 1
+        lo, hi = self.limits_kpa
+        return min(hi, max(lo, self.balance_kpa + self.k * (reference_mm - position_mm)))
+
+
+def _build_toy(params, vm, *, k: float = 2.0):
+    return _Toy(params.nominal_balance_kpa, vm.limits_kpa, k, params.sample_time)
+
+
+def test_a_new_controller_is_its_module_and_one_table_entry(monkeypatch, tmp_path, capsys):
+    """ARCHITECTURE.md's steps to add a controller: its module (here `_Toy`), one entry of the table, a test —
+    and it runs from `simulate`, `run` (sim backend) and a sweep, with nothing else edited (issue 24)."""
+    from pneutune import cli
+    from pneutune.runtime.session import prepare_run
+    from pneutune.sweep import parse_spec
+    from pneutune.sweep.worker import run_one
+
+    monkeypatch.setitem(factory.CONTROLLERS, "toy", factory.ControllerEntry(_build_toy, "a toy P law about M g / A1"))
+    # simulate: the CLI in this process (the table as patched)
+    out = tmp_path / "toy.csv"
+    assert cli.main(["simulate", "--controller", "toy", "--duration", "2", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == round(2.0 / AIRPEL.sample_time) and float(rows[-1]["u_prime_kpa"]) != 0.0
+    # its --impl c is refused by the table, naming the controllers that have a C port
+    capsys.readouterr()
+    assert cli.main(["simulate", "--controller", "toy", "--impl", "c", "--duration", "2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pneutune: --impl c: --controller toy has no C port (p, pole-placement, self-tuning,"), err
+    assert "\n" not in err
+    # run on the sim backend, at a loop period other than the preset's: the builder gets the rig's plant at it
+    setup = prepare_run(controller="toy", backend="sim", realtime=False, duration_s=2.0, sample_time_s=0.02)
+    assert isinstance(setup.controller, _Toy) and setup.controller.sample_time_s == 0.02
+    assert setup.meta["controller_description"] == "toy: a toy P law about M g / A1"
+    assert setup.runner.run().ok and setup.controller.steps == 100
+    # a one-row sweep: the spec checked against the table, the row computed by the worker (in this process)
+    spec = parse_spec(
+        '[sweep]\nruns = 1\nseed = 3\nduration_s = 2.0\nsettle_s = 0.5\n[plant]\ncylinder = "airpel"\n'
+        '[reference]\ndefault = "square:5@0.5"\n[[controllers]]\nname = "toy"\nargs = { k = 1.5 }\n'
+    )
+    row = run_one(spec.data, 0, 0)
+    assert row["controller"] == "toy" and row["error"] is None and math.isfinite(row["rms_error_mm"])

@@ -1,8 +1,9 @@
 """Command-line names shared by the rooms (a neutral module: the CLI of each room imports it, not `pneutune.cli`).
 
-`Cylinder` names the paper's two cylinders (Table I); `ControllerKind` the controllers a run or a
-simulation can be started with: the names of the one table `pneutune.factory.CONTROLLERS`
-(tests/test_factory_table.py checks that they are the same).  `pneutune.cli` re-exports both under their old names.
+`Cylinder` names the paper's two cylinders (Table I); `ControllerKind` the built-in controllers by name: the
+names of the one table `pneutune.factory.CONTROLLERS` as shipped (tests/test_factory_table.py checks that each is
+one).  The commands read the table itself (`simulate`, `run`, `sweep`, their help and shell completion), so a
+controller added to the table needs no member here.  `pneutune.cli` re-exports both under their old names.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ class Cylinder(str, enum.Enum):
 
 
 class ControllerKind(str, enum.Enum):
-    """The controllers by command-line name: the paper's three, its self-tuner as published, the self-tuners on
-    the C99 core and the fixed baselines (PID, pole placement with an observer pole) — every name of the table."""
+    """The built-in controllers by command-line name: the paper's three, its self-tuner as published, the self-tuners
+    on the C99 core and the fixed baselines (PID, pole placement with an observer pole) — names of the table."""
 
     p = "p"
     pole_placement = "pole-placement"

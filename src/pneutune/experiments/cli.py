@@ -133,18 +133,37 @@ def reproduce(
         raise SystemExit(1)
 
 
+def _controller_help() -> str:
+    """The --controller help of `simulate`: every name of the factory table (`pneutune.factory.CONTROLLERS`)."""
+    from pneutune.factory import CONTROLLER_ALIASES, CONTROLLERS
+
+    aliases = ", ".join(a for a in CONTROLLER_ALIASES if "_" not in a)
+    return f"{' | '.join(CONTROLLERS)} (aliases: {aliases}): pneutune.factory.CONTROLLERS."
+
+
 #: The --controller help of `simulate`: every name of the factory table (`pneutune.factory.CONTROLLERS`).
-CONTROLLER_HELP = (
-    "p | pole-placement | self-tuning | self-tuning-paper | pid | pole-placement-commissioned | self-tuning-c | "
-    "self-tuning-paper-c (aliases: proportional, pp, str, paper): pneutune.factory.CONTROLLERS."
-)
+CONTROLLER_HELP = _controller_help()
 
 
 def complete_controller(incomplete: str) -> list[str]:
-    """Shell completion of --controller: the names of the factory table starting with `incomplete`."""
-    from pneutune.names import ControllerKind
+    """Shell completion of --controller: the names of the factory table starting with `incomplete` (read from the
+    table now: a controller added to it is completed too)."""
+    from pneutune.factory import CONTROLLERS
 
-    return [k.value for k in ControllerKind if k.value.startswith(incomplete)]
+    return [name for name in CONTROLLERS if name.startswith(incomplete)]
+
+
+def check_impl_c(kind: str) -> None:
+    """Refuse ``--impl c`` for a table name without a C port (`pneutune.factory.C_LOOP_CONTROLLERS`), one line
+    naming the ones that have one, before anything is built (a design identified on the twin costs seconds)."""
+    from pneutune.factory import C_LOOP_CONTROLLERS, CONTROLLERS
+
+    if kind not in C_LOOP_CONTROLLERS:
+        ported = ", ".join(e.c_port for e in CONTROLLERS.values() if e.c_port)
+        raise ValueError(
+            f"--impl c: --controller {kind} has no C port ({', '.join(C_LOOP_CONTROLLERS)} have; {ported} "
+            "name the C self-tuners, also in the Python loop)"
+        )
 
 
 #: Experiments whose computation runs on worker processes (`pneutune.sweep.study`: a local process pool).
@@ -281,6 +300,8 @@ def simulate(
     from pneutune.validate import nonempty_path, number, sample_count
 
     kind = canonical_controller(controller)
+    if impl is Impl.c:
+        check_impl_c(kind)
     out_path = unique_path("sim") if out is None else Path(nonempty_path("--out", out))
     plot_path = Path(nonempty_path("--plot", plot)) if plot is not None else None
     ref = parse_reference(reference)
@@ -333,11 +354,8 @@ def simulate(
     if impl is Impl.c:
         from pneutune.simulation import has_c_port
 
-        if not has_c_port(ctrl):
-            raise ValueError(
-                f"--impl c: --controller {kind} has no C port (p, pole-placement, self-tuning and "
-                "self-tuning-paper have; self-tuning-c names the C self-tuner in the Python loop)"
-            )
+        if not has_c_port(ctrl):  # the table (`ControllerEntry.c_loop`) says otherwise: a bug, not the user's
+            raise RuntimeError(f"pneutune.factory.CONTROLLERS[{kind!r}] runs in the C loop, but {ctrl!r} has no C port")
     if noise is Noise.off:
         from pneutune.simulation import without_noise
 

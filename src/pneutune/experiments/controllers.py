@@ -47,9 +47,9 @@ import numpy as np
 from pneutune.control import ValveMap
 from pneutune.experiments.base import Context, ExperimentResult
 from pneutune.experiments.minimum_time import rise_time_bound_s
-from pneutune.experiments.runs import C_PORTS, simulate_run
+from pneutune.experiments.runs import simulate_run
 from pneutune.factory import CONTROLLERS as FACTORY_CONTROLLERS
-from pneutune.factory import build_controller
+from pneutune.factory import build_controller, c_port_of
 from pneutune.metrics import SPECS, Spec, classify, compute_metrics, move_metrics, start_metrics
 from pneutune.reference import MotionProfile, Reference, TrapezoidalMove
 from pneutune.report.plots import DotPanel, Panel, Series, save_figure
@@ -171,7 +171,7 @@ IMPL = "c"
 
 def build(name: str, plant: Plant, vm: ValveMap, seed: int, impl: str = "python"):
     """A fresh controller `name` (a study key) for `plant`, by `build_controller(FACTORY_NAMES[name], ...)`; with
-    ``impl="c"`` the self-tuners' C ports (`C_PORTS`).
+    ``impl="c"`` the self-tuners' C ports (`pneutune.factory.c_port_of`).
 
     Only the default self-tuner is told the plant's extra delay; the controllers that identify a
     model (the baselines) are commissioned on the undelayed, unchanged twin with the run's `seed`.
@@ -181,7 +181,7 @@ def build(name: str, plant: Plant, vm: ValveMap, seed: int, impl: str = "python"
     except KeyError:
         raise ValueError(f"unknown controller {name!r}") from None
     if impl == "c":
-        factory_name = C_PORTS.get(factory_name, factory_name)
+        factory_name = c_port_of(factory_name)
     kwargs: dict[str, Any] = {}
     if name == "default":
         kwargs["delay_samples"] = plant.delay_samples

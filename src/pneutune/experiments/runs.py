@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from pneutune.control import ValveMap
-from pneutune.factory import CONTROLLERS, IDENT_EXCITATION, build_controller, identify_plant
+from pneutune.factory import CONTROLLERS, IDENT_EXCITATION, build_controller, c_port_of, identify_plant
 from pneutune.ident import IntegratingModel
 from pneutune.reference import AnyReference
 from pneutune.rig import RigParams, preset
@@ -134,8 +134,9 @@ def commission(name: str, seed: int = 0, quick: bool = False) -> Commissioned:
     return Commissioned(params, ValveMap.for_rig(params), model, trace)
 
 
-#: The self-tuners that have a C99 port, by name: ``impl="c"`` builds the port's table entry.
-C_PORTS = {"self-tuning": "self-tuning-c", "self-tuning-paper": "self-tuning-paper-c"}
+#: The self-tuners that have a C99 port, by name: ``impl="c"`` builds the port's table entry (read from the
+#: table, `ControllerEntry.c_port`; `pneutune.factory.c_port_of` reads it at each use).
+C_PORTS = {name: entry.c_port for name, entry in CONTROLLERS.items() if entry.c_port}
 
 
 def make_controller(
@@ -171,7 +172,7 @@ def make_controller(
         vm = ValveMap.for_rig(params, balance_kpa=balance_kpa, choked=False)
         if balance_kpa is not None and kind == "p":
             str_kwargs.setdefault("balance_kpa", balance_kpa)
-    name = C_PORTS.get(kind, kind) if impl == "c" else kind
+    name = c_port_of(kind) if impl == "c" else kind
     kwargs = dict(str_kwargs)
     entry = CONTROLLERS.get(name)
     if entry is not None and entry.identifies:

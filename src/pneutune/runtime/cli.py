@@ -131,8 +131,23 @@ def _both(
 
 
 def _complete_controller(incomplete: str) -> list[str]:
-    """Shell completion of --controller: the names of the factory table starting with `incomplete`."""
-    return [kind.value for kind in ControllerKind if kind.value.startswith(incomplete)]
+    """Shell completion of --controller: the names of the factory table `run` builds on a rig starting with
+    `incomplete` (read from the table now: a controller added to it is completed too)."""
+    from pneutune.factory import RIG_CONTROLLERS
+
+    return [name for name in RIG_CONTROLLERS if name.startswith(incomplete)]
+
+
+def _controller_help() -> str:
+    """The --controller help of `run`: the table's names a rig runs, its aliases, and which are designed on a model."""
+    from pneutune.factory import CONTROLLER_ALIASES, CONTROLLERS, RIG_CONTROLLERS
+
+    on_model = ", ".join(n for n in RIG_CONTROLLERS if CONTROLLERS[n].needs_model)
+    aliases = ", ".join(a for a, n in CONTROLLER_ALIASES.items() if n in RIG_CONTROLLERS and "_" not in a)
+    return (
+        f"{' | '.join(RIG_CONTROLLERS)} (aliases: {aliases}): pneutune.factory.CONTROLLERS; {on_model} are "
+        "designed on --model, the --session's model or the paper's."
+    )
 
 
 def run_cmd(
@@ -140,9 +155,7 @@ def run_cmd(
         ControllerKind.self_tuning.value,
         "--controller",
         metavar="NAME",
-        help="p | pole-placement | self-tuning | self-tuning-paper | pid | pole-placement-commissioned | "
-        "self-tuning-c | self-tuning-paper-c (aliases: proportional, pp, str, paper); pole placement, pid and "
-        "pole-placement-commissioned are designed on --model, the --session's model or the paper's.",
+        help=_controller_help(),
         autocompletion=_complete_controller,
     ),
     backend: str = BACKEND_OPTION,

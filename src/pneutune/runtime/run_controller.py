@@ -9,16 +9,16 @@ read and check a fixed design's model; `friction_prior_n` the session's friction
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
 from typing import Any
 
 from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP, PAPER_POLES, ValveMap
+from pneutune.factory import RIG_CONTROLLERS, canonical_controller, controller_entry
 from pneutune.factory import build_controller as factory_build
-from pneutune.factory import canonical_controller
 from pneutune.ident import IntegratingModel
-from pneutune.names import ControllerKind
 from pneutune.rig import RigParams, preset
 from pneutune.runtime.session_file import Session
 from pneutune.runtime.supervisor import implausible_model
@@ -35,13 +35,10 @@ __all__ = [
 #: The observer pole a session's fixed design adds when the paper's poles alone give an unstable controller
 #: polynomial F (a heavy load: 9 kg on the Airpel puts F's root at -1.04; with it at -0.54).
 SESSION_OBSERVER_POLE = 0.5
-#: The names of `pneutune.factory.CONTROLLERS` that `pneutune run` builds on a rig (the CLI enum
-#: `ControllerKind`: all of them): the ones that need a model of the plant take the rig's instead of
+#: The names of `pneutune.factory.CONTROLLERS` that `pneutune run` builds on a rig (an entry's ``run`` is not
+#: None), read from the table at each use: the ones that need a model of the plant take the rig's instead of
 #: identifying one on a twin (`_rig_model`: --model, the session's or the paper's eqs. 5-6).
-CONTROLLERS: tuple[str, ...] = tuple(k.value for k in ControllerKind)
-#: The fixed baselines of the table by name, and the design `pneutune.control.fixed_controller` makes on the
-#: rig's model (the twin's commissioning fit is what they are built on in a simulation).
-_FIXED_DESIGNS = {"pid": "pid", "pole-placement-commissioned": "pole-placement"}
+CONTROLLERS = RIG_CONTROLLERS
 
 
 def friction_prior_n(
@@ -122,53 +119,65 @@ def build_controller(
     session: dict[str, Any] | None = None,
     params: RigParams | None = None,
 ) -> tuple[Any, str]:
-    """(controller, description) for a CLI controller name, built by `pneutune.factory.build_controller`.
+    """(controller, description) for a CLI controller name, built by `pneutune.factory.build_controller` the way
+    its table entry says (`ControllerEntry.run`, one of `pneutune.factory.RIG_RECIPES`):
 
     - ``p``: Kp (kPa/mm) with the configured balance (Fig. 4);
     - ``pole-placement``: poles 0.4 +- 0.1i on `model_path` or the paper's eqs. (5)-(6), the model used as
       given (nothing is identified on the twin: on a rig the twin is not the plant);
-    - ``self-tuning``: the robust default self-tuner (issue 9) at this sample time, its balance
-      estimate starting at `balance_kpa`;
-    - ``self-tuning-paper``: the paper's STR as published, balance estimate from `balance_kpa`;
-    - ``self-tuning-c``, ``self-tuning-paper-c``: the same on the C99 core;
-    - ``pid``, ``pole-placement-commissioned``: the fixed baselines designed once on the model pole placement
-      uses (`model_path`, the session's or the paper's), not on a twin's commissioning fit.
+    - ``self-tuner`` (``self-tuning``, ``self-tuning-c``): the robust default self-tuner (issue 9) at this sample
+      time, its balance estimate starting at `balance_kpa`;
+    - ``self-tuner-paper`` (``self-tuning-paper``, ``self-tuning-paper-c``): the paper's STR as published, balance
+      estimate from `balance_kpa`;
+    - ``plant`` (``pid``, ``pole-placement-commissioned``, and a controller added to the table): the builder on
+      the rig's RigParams at this sample time; one that needs a model (`ControllerEntry.needs_model`) is designed
+      once on the model pole placement uses (`model_path`, the session's or the paper's), not on a twin's
+      commissioning fit.
 
     `session` (a `pneutune commission` session file's content): pole placement is designed on its
     model, the self-tuners start from its fit (`session_file.self_tuning_init`).
 
     `params`: the plant's `RigParams` the factory's builders get (`prepare_run` passes the run's; default
     the Airpel preset).  What they would take from it (balance, sample time, model) is all given here,
-    from the rig's configuration.
+    from the rig's configuration.  A name the table does not know, or cannot run on a rig, is refused
+    (ValueError, one line naming the choices): never built as another controller.
     """
-    kind = canonical_controller(kind, CONTROLLERS)
+    kind = canonical_controller(kind, RIG_CONTROLLERS)
+    recipe = controller_entry(kind).run
     plant = preset("airpel") if params is None else params
-    if kind == "p":
+    if recipe == "p":
         ctrl = factory_build("p", plant, valve_map, kp=kp, balance_kpa=balance_kpa)
         return ctrl, f"P, kp = {kp:g} kPa/mm"
-    if kind == "pole-placement":
-        return _pole_placement(plant, valve_map, balance_kpa, sample_time, model_path, session)
-    if kind in _FIXED_DESIGNS:
-        return _fixed_design(kind, valve_map, balance_kpa, sample_time, model_path, session)
-    return _self_tuner(kind, plant, valve_map, balance_kpa, sample_time, session)
+    if recipe == "pole-placement":
+        return _pole_placement(kind, plant, valve_map, balance_kpa, sample_time, model_path, session)
+    if recipe in ("self-tuner", "self-tuner-paper"):
+        paper = recipe == "self-tuner-paper"
+        return _self_tuner(kind, paper, plant, valve_map, balance_kpa, sample_time, session)
+    return _on_plant(kind, plant, valve_map, balance_kpa, sample_time, model_path, session)
 
 
-def _fixed_design(
+def _on_plant(
     kind: str,
+    plant: RigParams,
     valve_map: ValveMap,
     balance_kpa: float,
     sample_time: float,
     model_path: Path | None,
     session: dict[str, Any] | None,
 ) -> tuple[Any, str]:
-    """A fixed baseline of the table (``pid``, ``pole-placement-commissioned``) designed once on the rig's model
-    (`_rig_model`), as the table's builder designs it on a twin's commissioning fit (`fixed_controller`)."""
-    from pneutune.control.baselines import fixed_controller
-
+    """The ``plant`` recipe: the table's builder on the rig's RigParams at the loop's period, given the rig's model
+    (`_rig_model`) when the entry needs one (the fixed baselines: designed once on it, as the table's builder
+    designs them on a twin's commissioning fit)."""
+    if plant.sample_time != sample_time:  # the loop's period (--sample-time, the TOML's [loop]) is the plant's
+        plant = dataclasses.replace(plant, sample_time=sample_time)
+    entry = controller_entry(kind)
+    if not entry.needs_model:
+        return factory_build(kind, plant, valve_map), f"{kind}: {entry.doc}"
     model, src = _rig_model(valve_map, balance_kpa, sample_time, model_path, session)
-    ctrl = fixed_controller(model, _FIXED_DESIGNS[kind], sample_time_s=sample_time, limits_kpa=valve_map.limits_kpa)
-    what = "PID with gravity feed-forward (SIMC)" if kind == "pid" else "fixed pole placement with an observer pole"
-    return ctrl, (f"{what} on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, balance {model.balance_kpa:.1f} kPa)")
+    ctrl = factory_build(kind, plant, valve_map, model=model)
+    return ctrl, (
+        f"{kind} designed once on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, balance {model.balance_kpa:.1f} kPa)"
+    )
 
 
 def _rig_model(
@@ -207,6 +216,7 @@ def _rig_model(
 
 
 def _pole_placement(
+    kind: str,
     plant: RigParams,
     valve_map: ValveMap,
     balance_kpa: float,
@@ -222,12 +232,12 @@ def _pole_placement(
     model, src = _rig_model(valve_map, balance_kpa, sample_time, model_path, session)
     obs = ""
     try:
-        ctrl = factory_build("pole-placement", plant, valve_map, model=model, poles=PAPER_POLES)
+        ctrl = factory_build(kind, plant, valve_map, model=model, poles=PAPER_POLES)
     except ValueError:
         if model_path is not None or session is None:
             raise
         ctrl = factory_build(
-            "pole-placement", plant, valve_map, model=model, poles=PAPER_POLES, observer_poles=(SESSION_OBSERVER_POLE,)
+            kind, plant, valve_map, model=model, poles=PAPER_POLES, observer_poles=(SESSION_OBSERVER_POLE,)
         )
         obs = f" and an observer pole at {SESSION_OBSERVER_POLE:g} (without it F would be unstable)"
     return ctrl, (
@@ -238,6 +248,7 @@ def _pole_placement(
 
 def _self_tuner(
     kind: str,
+    paper: bool,
     plant: RigParams,
     valve_map: ValveMap,
     balance_kpa: float,
@@ -247,7 +258,6 @@ def _self_tuner(
     """The self-tuner `kind` of a rig, with its description: started from the session's fit, or with its
     balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
     stop before the estimator had seen anything)."""
-    paper = kind.startswith("self-tuning-paper")  # the Python reference or its C99 port
     init: dict[str, Any] = {"balance0_kpa": balance_kpa}
     if session is not None:
         from pneutune.runtime.session_file import self_tuning_init

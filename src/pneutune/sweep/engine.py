@@ -24,6 +24,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -168,14 +169,27 @@ def _error_rows(data: dict, chunk, exc: BaseException) -> list[dict]:
 _warmed: set[str] = set()
 
 
-#: Controllers whose runs with ``[sweep] impl = "c"`` call no numba kernel: the whole loop in C, and no model
-#: identified on the (numba) twin first.
-C_LOOP_ONLY = ("self-tuning", "self-tuning-paper", "self-tuning-c", "self-tuning-paper-c", "p")
+def _c_loop_only(name: str) -> bool:
+    """True when a run of controller `name` with ``[sweep] impl = "c"`` calls no numba kernel: the whole loop in C
+    (`pneutune.factory.C_LOOP_CONTROLLERS`), and no model identified on the (numba) twin first."""
+    from pneutune.factory import C_LOOP_CONTROLLERS, controller_entry
+
+    return name in C_LOOP_CONTROLLERS and not controller_entry(name).identifies
+
+
+def __getattr__(name: str) -> Any:
+    """`C_LOOP_ONLY` (the old tuple of `_c_loop_only` names), read from the table when asked for: importing the
+    table costs the factory's imports, which a sweep's start does not need."""
+    if name == "C_LOOP_ONLY":
+        from pneutune.factory import CONTROLLERS
+
+        return tuple(n for n in CONTROLLERS if _c_loop_only(n))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _no_numba(data: dict) -> bool:
-    """True when no run of the spec calls a numba kernel (nothing to warm): impl "c" and `C_LOOP_ONLY` controllers."""
-    return data["sweep"].get("impl") == "c" and all(c["name"] in C_LOOP_ONLY for c in data["controllers"])
+    """True when no run of the spec calls a numba kernel (nothing to warm): impl "c" and `_c_loop_only` controllers."""
+    return data["sweep"].get("impl") == "c" and all(_c_loop_only(c["name"]) for c in data["controllers"])
 
 
 def _warm(data: dict) -> None:

@@ -113,8 +113,8 @@ def run_one(
     bit for bit (tests/sweep, benchmarks/sweep_scaling.py).
     """
     from pneutune.control import ValveMap
-    from pneutune.experiments.runs import C_PORTS, simulate_run
-    from pneutune.factory import build_controller
+    from pneutune.experiments.runs import simulate_run
+    from pneutune.factory import build_controller, c_port_of
     from pneutune.reference import parse_reference
     from pneutune.simulation import has_c_port
 
@@ -148,7 +148,7 @@ def run_one(
             return (row, None) if keep_trace else row
         vm = ValveMap.for_rig(params, choked=False)
         c_build = impl == "c" or c_parts
-        name = C_PORTS.get(c["name"], c["name"]) if c_build else c["name"]
+        name = c_port_of(c["name"]) if c_build else c["name"]
         ctrl = build_controller(name, params, vm, **c["args"])
         # impl = "c": the whole loop in C for a controller with a C port, the Python loop over the C twin otherwise
         loop = "c" if impl == "c" and has_c_port(ctrl) else "python"
