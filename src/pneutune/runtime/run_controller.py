@@ -146,7 +146,7 @@ def build_controller(
     recipe = controller_entry(kind).run
     plant = preset("airpel") if params is None else params
     if recipe == "p":
-        ctrl = factory_build("p", plant, valve_map, kp=kp, balance_kpa=balance_kpa)
+        ctrl = factory_build(kind, plant, valve_map, kp=kp, balance_kpa=balance_kpa)
         return ctrl, f"P, kp = {kp:g} kPa/mm"
     if recipe == "pole-placement":
         return _pole_placement(kind, plant, valve_map, balance_kpa, sample_time, model_path, session)
