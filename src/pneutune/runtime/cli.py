@@ -52,7 +52,7 @@ PROBE_WARN_FRACTION = 0.25
 
 
 class Policy(str, enum.Enum):
-    """Overrun policies (see `pneutune.runtime.clock.OverrunPolicy`)."""
+    """Overrun policies (see `pneutune.loop.clock.OverrunPolicy`)."""
 
     skip = "skip"
     warn = "warn"
@@ -99,7 +99,7 @@ class _Status:
 def _timing_probe(setup) -> None:
     """Before arming: `probe_timing` over ~1 s at the loop's period on its clock; a warning when the period
     error's p99 exceeds `PROBE_WARN_FRACTION` of the I/O watchdog (a stall that long trips the run)."""
-    from pneutune.runtime.clock import probe_timing
+    from pneutune.loop.clock import probe_timing
 
     runner = setup.runner
     probe = probe_timing(runner.clock, runner.scheduler.period_s)
@@ -135,94 +135,111 @@ def _complete_controller(incomplete: str) -> list[str]:
     return [kind.value for kind in ControllerKind if kind.value.startswith(incomplete)]
 
 
+#: `run`'s options, declared once here (each a `typer.Option` description, the default of its parameter).
+_CONTROLLER: str = typer.Option(
+    ControllerKind.self_tuning.value,
+    "--controller",
+    metavar="NAME",
+    help="p | pole-placement | self-tuning | self-tuning-paper | pid | pole-placement-commissioned | "
+    "self-tuning-c | self-tuning-paper-c (aliases: proportional, pp, str, paper); pole placement, pid and "
+    "pole-placement-commissioned are designed on --model, the --session's model or the paper's.",
+    autocompletion=_complete_controller,
+)
+_REFERENCE: str = typer.Option("step:10", "--reference", metavar="SPEC", help=REFERENCE_HELP)
+_RUN_LOG: str | None = typer.Option(
+    None,
+    "--log",
+    metavar="CSV",
+    help="CSV of every sample (flushed per sample) + a .json sidecar; default run-YYYYmmdd-HHMMSS.csv. "
+    "It replaces an older file of that name only once the first sample is logged.",
+)
+_ARM: bool = typer.Option(
+    False,
+    "--arm",
+    help="Hardware backends: write commands to the outputs. "
+    "Without it, a dry run (reads, computes, logs, writes nothing).",
+)
+_RUN_CYLINDER: Cylinder = typer.Option(
+    Cylinder.airpel,
+    "--cylinder",
+    help="Cylinder preset: sample time, stroke, supply, nominal balance (the rig table of --config overrides them).",
+)
+_MODEL: Path | None = typer.Option(
+    None,
+    "--model",
+    help="Pole placement: a run log CSV to fit (eq. 11) or a JSON with a1, b2, balance_kpa. "
+    "Default: the paper's model, eqs. (5)-(6), with the preset's balance.",
+)
+_KP: float = typer.Option(PAPER_KP, "--kp", help="P control gain (kPa/mm); the paper's 2.5 by default.")
+_RUN_FAULT: list[str] = typer.Option(
+    [],
+    "--fault",
+    metavar="KIND:SENSOR@T",
+    help="sim: inject a fault KIND:SENSOR@T (nan, stuck, wire-break; supply-loss@T takes no sensor), "
+    "e.g. nan:p1@5. Repeatable.",
+)
+_OVERRUN_POLICY: Policy | None = typer.Option(
+    None, "--overrun-policy", help="skip | warn | trip (default from the rig TOML: warn)."
+)
+_SAMPLE_TIME: float | None = typer.Option(
+    None,
+    "--sample-time",
+    help="Loop period (s, <= 1); default the rig TOML's \\[loop] sample_time_s, else the preset's.",
+)
+_SESSION: Path | None = typer.Option(
+    None,
+    "--session",
+    help="Start from a `pneutune commission` session file: its balance; pole placement designed on its "
+    "model; the self-tuner's initial estimates and covariance from its fit. "
+    "Refused from another rig config, cylinder or device.",
+)
+_FORCE: bool = typer.Option(
+    False, "--force", help="With --session: accept a session file from another rig config, cylinder or device."
+)
+_CENTRE: float | None = typer.Option(
+    None,
+    "--centre",
+    metavar="MM",
+    help="The absolute position (mm) the reference is given about; the load first moves to the reference's "
+    "start along the lift-off ramp. Default: the session's mid-stroke with --session, else where the load "
+    "is first read.",
+)
+_RUN_DASHBOARD: str | None = typer.Option(
+    None,
+    "--dashboard",
+    metavar="[HOST:]PORT",
+    help="Serve a live view of every sample in the browser, with an operator stop "
+    "(loopback unless HOST is given; docs/dashboard.md).",
+)
+_DASHBOARD_CONTROL: bool = typer.Option(
+    False,
+    "--dashboard-control",
+    help="With --dashboard: the page may also set a new reference, with the run's token printed here.",
+)
+
+
 def run_cmd(
-    controller: str = typer.Option(
-        ControllerKind.self_tuning.value,
-        "--controller",
-        metavar="NAME",
-        help="p | pole-placement | self-tuning | self-tuning-paper | pid | pole-placement-commissioned | "
-        "self-tuning-c | self-tuning-paper-c (aliases: proportional, pp, str, paper); pole placement, pid and "
-        "pole-placement-commissioned are designed on --model, the --session's model or the paper's.",
-        autocompletion=_complete_controller,
-    ),
+    controller: str = _CONTROLLER,
     backend: str = BACKEND_OPTION,
-    reference: str = typer.Option("step:10", "--reference", metavar="SPEC", help=REFERENCE_HELP),
+    reference: str = _REFERENCE,
     duration: float = typer.Option(20.0, "--duration", help="Run length (s)."),
-    log: str | None = typer.Option(
-        None,
-        "--log",
-        metavar="CSV",
-        help="CSV of every sample (flushed per sample) + a .json sidecar; default run-YYYYmmdd-HHMMSS.csv. "
-        "It replaces an older file of that name only once the first sample is logged.",
-    ),
-    arm: bool = typer.Option(
-        False,
-        "--arm",
-        help="Hardware backends: write commands to the outputs. "
-        "Without it, a dry run (reads, computes, logs, writes nothing).",
-    ),
-    cylinder: Cylinder = typer.Option(
-        Cylinder.airpel,
-        "--cylinder",
-        help="Cylinder preset: sample time, stroke, supply, nominal balance "
-        "(the rig table of --config overrides them).",
-    ),
+    log: str | None = _RUN_LOG,
+    arm: bool = _ARM,
+    cylinder: Cylinder = _RUN_CYLINDER,
     config: Path | None = CONFIG_OPTION,
-    model: Path | None = typer.Option(
-        None,
-        "--model",
-        help="Pole placement: a run log CSV to fit (eq. 11) or a JSON with a1, b2, balance_kpa. "
-        "Default: the paper's model, eqs. (5)-(6), with the preset's balance.",
-    ),
-    kp: float = typer.Option(PAPER_KP, "--kp", help="P control gain (kPa/mm); the paper's 2.5 by default."),
+    model: Path | None = _MODEL,
+    kp: float = _KP,
     realtime: bool = REALTIME_OPTION,
-    fault: list[str] = typer.Option(
-        [],
-        "--fault",
-        metavar="KIND:SENSOR@T",
-        help="sim: inject a fault KIND:SENSOR@T (nan, stuck, wire-break; supply-loss@T takes no sensor), "
-        "e.g. nan:p1@5. Repeatable.",
-    ),
+    fault: list[str] = _RUN_FAULT,
     seed: int = SEED_OPTION,
-    overrun_policy: Policy | None = typer.Option(
-        None, "--overrun-policy", help="skip | warn | trip (default from the rig TOML: warn)."
-    ),
-    sample_time: float | None = typer.Option(
-        None,
-        "--sample-time",
-        help="Loop period (s, <= 1); default the rig TOML's \\[loop] sample_time_s, else the preset's.",
-    ),
+    overrun_policy: Policy | None = _OVERRUN_POLICY,
+    sample_time: float | None = _SAMPLE_TIME,
     quiet: bool = typer.Option(False, "--quiet", help="No live line."),
-    session: Path | None = typer.Option(
-        None,
-        "--session",
-        help="Start from a `pneutune commission` session file: its balance; pole placement designed on its "
-        "model; the self-tuner's initial estimates and covariance from its fit. "
-        "Refused from another rig config, cylinder or device.",
-    ),
-    force: bool = typer.Option(
-        False, "--force", help="With --session: accept a session file from another rig config, cylinder or device."
-    ),
-    centre: float | None = typer.Option(
-        None,
-        "--centre",
-        metavar="MM",
-        help="The absolute position (mm) the reference is given about; the load first moves to the reference's "
-        "start along the lift-off ramp. Default: the session's mid-stroke with --session, else where the load "
-        "is first read.",
-    ),
-    dashboard: str | None = typer.Option(
-        None,
-        "--dashboard",
-        metavar="[HOST:]PORT",
-        help="Serve a live view of every sample in the browser, with an operator stop "
-        "(loopback unless HOST is given; docs/dashboard.md).",
-    ),
-    dashboard_control: bool = typer.Option(
-        False,
-        "--dashboard-control",
-        help="With --dashboard: the page may also set a new reference, with the run's token printed here.",
-    ),
+    session: Path | None = _SESSION,
+    force: bool = _FORCE,
+    centre: float | None = _CENTRE,
+    dashboard: str | None = _RUN_DASHBOARD,
+    dashboard_control: bool = _DASHBOARD_CONTROL,
 ) -> None:
     """Run a controller on the twin or on hardware, supervised, logging every sample.
 
@@ -269,9 +286,9 @@ def run_cmd(
 
 def _run_and_report(setup, log_file: Path, quiet: bool, dashboard: str | None, dashboard_control: bool) -> None:
     """`run`'s run: the dashboard (if asked), the loop with its live line, and the one-line outcome / exit code."""
-    from pneutune.runtime.clock import MonotonicClock
+    from pneutune.loop.clock import MonotonicClock
+    from pneutune.loop.runner import RunInterrupted
     from pneutune.runtime.log import RunLogger
-    from pneutune.runtime.runner import RunInterrupted
 
     runner, be, armed = setup.runner, setup.backend, setup.armed
     feed = None
@@ -316,7 +333,12 @@ def _run_and_report(setup, log_file: Path, quiet: bool, dashboard: str | None, d
         signal.signal(signal.SIGTERM, old_term)
         if feed is not None:
             feed.close(runner.logger.meta.get("outcome") if isinstance(runner.logger, RunLogger) else None)
+    _report(result, setup, log_file)
 
+
+def _report(result, setup, log_file: Path) -> None:
+    """The run's outcome in one line: a trip (exit 3) or an interrupt (exit 130) on stderr, else the summary."""
+    runner, armed = setup.runner, setup.armed
     wd = result.hw_watchdog.get("status")
     wd_note = f"; {wd}" if wd else ""
     if result.trip is not None:
@@ -343,7 +365,7 @@ def _run_and_report(setup, log_file: Path, quiet: bool, dashboard: str | None, d
     elif math.isfinite(last.get("balance_kpa", math.nan)):
         est = f", a1 {last['a1']:.3f}, b2 {last['b2']:.4f}, balance {last['balance_kpa']:.1f} kPa"
     typer.echo(
-        f"run: {result.samples} samples ({'armed' if armed else 'dry run'}) on {be.describe()}, "
+        f"run: {result.samples} samples ({'armed' if armed else 'dry run'}) on {setup.backend.describe()}, "
         f"{result.overruns} overruns, {result.io_misses} I/O misses; "
         f"final position {last.get('position_mm', math.nan):.2f} mm "
         f"(reference {last.get('reference_mm', math.nan):.2f}){est}; log {log_file}"
@@ -359,65 +381,76 @@ def _log_note(runner, log_file: Path) -> str:
     return f"no sample logged: {log_file} not written{kept}"
 
 
+#: `rig-server`'s options with long help, declared once here.
+_SERVER_HOST: str = typer.Option(
+    "127.0.0.1", "--host", help="Address to bind (loopback by default; 0.0.0.0 exposes the twin on the network)."
+)
+_SERVER_CONFIG: Path | None = typer.Option(
+    None, "--config", help="Rig TOML: which AIN carries which sensor, which DAC which regulator."
+)
+_SERVER_FAULT: list[str] = typer.Option(
+    [],
+    "--fault",
+    metavar="KIND:SENSOR@T",
+    help="Inject a fault KIND:SENSOR@T, T s after start: nan, stuck, wire-break, clear "
+    "(supply-loss@T takes no sensor); wiring faults swap-cylinder-lines, swap-pressure-sensors, "
+    "unplugged-regulator:1|2, blocked, lvdt-reversed. Repeatable.",
+)
+_LOCKSTEP: bool = typer.Option(
+    False,
+    "--lockstep",
+    help="Advance the twin one sample per DAC write instead of in real time: "
+    "deterministic HIL over the real protocol (tests, CI on machines that stall).",
+)
+_VENTED: bool = typer.Option(
+    False,
+    "--vented",
+    help="Start as after power-up: DACs at 0 V, chambers vented, the load on its stop "
+    "(with --start-position 0: the bottom stop).",
+)
+_SERVER_DASHBOARD: str | None = typer.Option(
+    None,
+    "--dashboard",
+    metavar="[HOST:]PORT",
+    help="Serve the twin's truth (position, velocity, friction) beside what the client wrote, "
+    "in the browser (loopback unless HOST is given).",
+)
+_MASS_KG: float | None = typer.Option(
+    None,
+    "--mass-kg",
+    help="The twin's load mass (kg); default the preset's 4.5 kg (an unknown load to commission).",
+)
+_REPLY_DELAY: str | None = typer.Option(
+    None,
+    "--reply-delay",
+    metavar="MS:FRACTION",
+    help="Answer that fraction of the requests MS ms late (chosen at random with --seed), e.g. 30:0.05: "
+    "tests a client's patience on loopback.",
+)
+
+
 def rig_server_cmd(
     cylinder: Cylinder = typer.Option(Cylinder.airpel, "--cylinder", help="Which twin to serve."),
-    host: str = typer.Option(
-        "127.0.0.1", "--host", help="Address to bind (loopback by default; 0.0.0.0 exposes the twin on the network)."
-    ),
+    host: str = _SERVER_HOST,
     port: int = typer.Option(5020, "--port", help="TCP port (0 = any free port; the ready line says which)."),
-    config: Path | None = typer.Option(
-        None, "--config", help="Rig TOML: which AIN carries which sensor, which DAC which regulator."
-    ),
-    fault: list[str] = typer.Option(
-        [],
-        "--fault",
-        metavar="KIND:SENSOR@T",
-        help="Inject a fault KIND:SENSOR@T, T s after start: nan, stuck, wire-break, clear "
-        "(supply-loss@T takes no sensor); wiring faults swap-cylinder-lines, swap-pressure-sensors, "
-        "unplugged-regulator:1|2, blocked, lvdt-reversed. Repeatable.",
-    ),
+    config: Path | None = _SERVER_CONFIG,
+    fault: list[str] = _SERVER_FAULT,
     tick: float = typer.Option(0.001, "--tick", help="Twin step in real time (s); DAC values are held over a tick."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the twin's sensor noise (>= 0)."),
-    lockstep: bool = typer.Option(
-        False,
-        "--lockstep",
-        help="Advance the twin one sample per DAC write instead of in real time: "
-        "deterministic HIL over the real protocol (tests, CI on machines that stall).",
-    ),
+    lockstep: bool = _LOCKSTEP,
     start_position: float | None = typer.Option(
         None, "--start-position", help="Where the load rests at start (mm); default mid-stroke."
     ),
-    vented: bool = typer.Option(
-        False,
-        "--vented",
-        help="Start as after power-up: DACs at 0 V, chambers vented, the load on its stop "
-        "(with --start-position 0: the bottom stop).",
-    ),
+    vented: bool = _VENTED,
     duration: float | None = typer.Option(
         None, "--duration", help="Stop after this many seconds (default: until SIGINT/SIGTERM)."
     ),
-    dashboard: str | None = typer.Option(
-        None,
-        "--dashboard",
-        metavar="[HOST:]PORT",
-        help="Serve the twin's truth (position, velocity, friction) beside what the client wrote, "
-        "in the browser (loopback unless HOST is given).",
-    ),
-    mass_kg: float | None = typer.Option(
-        None,
-        "--mass-kg",
-        help="The twin's load mass (kg); default the preset's 4.5 kg (an unknown load to commission).",
-    ),
+    dashboard: str | None = _SERVER_DASHBOARD,
+    mass_kg: float | None = _MASS_KG,
     supply_kpa: float | None = typer.Option(
         None, "--supply-kpa", help="The twin's supply pressure (kPa gauge); default the preset's 700."
     ),
-    reply_delay: str | None = typer.Option(
-        None,
-        "--reply-delay",
-        metavar="MS:FRACTION",
-        help="Answer that fraction of the requests MS ms late (chosen at random with --seed), e.g. 30:0.05: "
-        "tests a client's patience on loopback.",
-    ),
+    reply_delay: str | None = _REPLY_DELAY,
 ) -> None:
     """Serve the physics twin over Modbus TCP with the LabJack T-series map (docs/runtime.md).
 
@@ -426,8 +459,7 @@ def rig_server_cmd(
     Stops cleanly on SIGINT/SIGTERM.
     """
     from pneutune.rig import preset
-    from pneutune.runtime.config import load_rig_config
-    from pneutune.runtime.faults import parse_fault
+    from pneutune.runtime.bringup import fault_specs, rig_config, twin_params
     from pneutune.runtime.server import RigServer, parse_reply_delay, serve
     from pneutune.validate import number
 
@@ -436,21 +468,12 @@ def rig_server_cmd(
     if duration is not None:
         number("--duration", duration, gt=0.0, unit="s")
     number("--tick", tick, gt=0.0, le=1.0, unit="s")
-    params = preset(cylinder.value)
-    if mass_kg is not None or supply_kpa is not None:
-        import dataclasses
-
-        if mass_kg is not None:
-            number("--mass-kg", mass_kg, gt=0.0, le=100.0, unit="kg")
-        if supply_kpa is not None:
-            number("--supply-kpa", supply_kpa, gt=0.0, le=1000.0, unit="kPa")
-        over: dict[str, Any] = {k: v for k, v in (("mass_kg", mass_kg), ("supply_kpa", supply_kpa)) if v is not None}
-        params = dataclasses.replace(params, **over)
+    params = twin_params(preset(cylinder.value), mass_kg, supply_kpa)  # the preset, not the TOML's [rig]
     if start_position is not None:
         number("--start-position", start_position, ge=0.0, le=params.stroke_mm, unit="mm")
     delay = None if reply_delay is None else parse_reply_delay(reply_delay)
-    cfg = load_rig_config(config)
-    faults = [parse_fault(f) for f in fault]
+    cfg = rig_config(config)
+    faults = fault_specs(fault)  # the server injects every kind
     _check_listen(host, port)
     server = RigServer(
         params,

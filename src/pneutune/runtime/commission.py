@@ -65,10 +65,10 @@ import numpy as np
 from pneutune.control import PAPER_KP
 from pneutune.devices import GRAVITY_M_S2
 from pneutune.ident.friction import PASS_SPEEDS_MM_S
+from pneutune.loop.clock import Clock, FakeClock
 from pneutune.loop.phases import Output, PhaseRunner, PhaseStopped, hold
 from pneutune.loop.runner import Trip
 from pneutune.runtime.backends import Backend
-from pneutune.runtime.clock import Clock, FakeClock
 from pneutune.runtime.log import RunLogger
 from pneutune.runtime.supervisor import Supervisor, implausible_model
 
@@ -1025,50 +1025,22 @@ def prepare_commission(
 ) -> CommissionSetup:
     """Build the commissioning `pneutune commission` would do (see its --help).
 
-    `twin_params` (sim only) is the twin's true plant, when it differs from what the rig
+    The rig is brought up as for a run (`pneutune.runtime.bringup.bring_up`: rig TOML, backend, faults, the
+    preset with the TOML's overrides, the loop period); the safe state vents both regulators (no balance is
+    known yet).  `twin_params` (sim only) is the twin's true plant, when it differs from what the rig
     TOML and the preset tell the commissioning (an unknown load: mass, supply).
     """
     from pathlib import Path
 
-    from pneutune.rig import preset
-    from pneutune.runtime.backends import ModbusBackend, SimBackend, parse_backend_spec
-    from pneutune.runtime.clock import MonotonicClock
-    from pneutune.runtime.config import RigConfig, load_rig_config
-    from pneutune.runtime.faults import FaultInjector, FaultSpec, parse_fault
+    from pneutune.runtime.bringup import bring_up, vent_volts
 
-    cfg = config if isinstance(config, RigConfig) else load_rig_config(config)
-    kind, host, port = parse_backend_spec(backend, cfg.daq.port)
-    fault_specs = [f if isinstance(f, FaultSpec) else parse_fault(f) for f in faults]
-    if fault_specs and kind != "sim":
-        raise ValueError("--fault works with --backend sim; on modbus use `pneutune rig-server --fault`")
-    params = preset(cylinder)
-    stroke, supply = cfg.rig.stroke_mm, cfg.rig.supply_kpa
-    if stroke is not None or supply is not None:  # the rig TOML's overrides
-        params = dataclasses.replace(
-            params,
-            stroke_mm=params.stroke_mm if stroke is None else stroke,
-            supply_kpa=params.supply_kpa if supply is None else supply,
-        )
-    period = cfg.loop.sample_time_s or params.sample_time
-    vent = (cfg.regulators.regulator().volts(0.0),) * 2
-    if kind == "sim":
-        twin = twin_params if twin_params is not None else params
-        be: Backend = SimBackend(
-            twin,
-            cfg,
-            vent,
-            seed=seed,
-            faults=FaultInjector(fault_specs),
-            start_position_mm=start_position_mm,
-            period_s=period,  # re-times the twin only when it differs from the preset's
-        )
-        clk = clock or (MonotonicClock(cfg.loop.spin_s) if realtime else FakeClock())
-    else:
-        if twin_params is not None:
-            raise ValueError("twin_params is for --backend sim (a rig-server takes --mass-kg / --supply-kpa)")
-        assert host is not None and port is not None  # parse_backend_spec gives both for modbus://
-        be = ModbusBackend(host, port, cfg, vent, timeout_s=cfg.daq.timeout_s, sample_time_s=period)
-        clk = clock or MonotonicClock(cfg.loop.spin_s)
+    up = bring_up(backend, cylinder, config, faults)
+    cfg, params, period = up.config, up.params, up.period_s
+    if twin_params is not None and up.hardware:
+        raise ValueError("twin_params is for --backend sim (a rig-server takes --mass-kg / --supply-kpa)")
+    # re-times the twin only when the period differs from the preset's
+    be = up.backend(vent_volts(cfg), params=twin_params, seed=seed, start_position_mm=start_position_mm)
+    clk = up.clock(realtime=realtime, clock=clock)
     settings = settings or CommissionSettings()
     meta = {
         "command": "pneutune commission",
@@ -1079,8 +1051,8 @@ def prepare_commission(
         "sample_time_s": period,
         "params": dataclasses.asdict(params),
         "settings": dataclasses.asdict(settings),
-        "faults": [f.spec() for f in fault_specs],
-        "seed": seed if kind == "sim" else None,
+        "faults": [f.spec() for f in up.faults],
+        "seed": None if up.hardware else seed,
         "realtime": not isinstance(clk, FakeClock),
         "supervisor": dataclasses.asdict(cfg.supervisor),
         "rig_config_source": cfg.source,

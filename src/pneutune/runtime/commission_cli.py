@@ -114,15 +114,14 @@ def commission_cmd(
     stops at the safe state with one line naming the fault (exit 3).  Then:
     pneutune run --session session.json --controller pole-placement|self-tuning.
     """
-    from pneutune.runtime.backends import parse_backend_spec
+    from pneutune.runtime.bringup import backend_class, rig_config
     from pneutune.runtime.commission import prepare_commission
-    from pneutune.runtime.config import load_rig_config
 
     out_path, log_path = _output_paths(out, log)
-    cfg = load_rig_config(config)
-    kind, _, _ = parse_backend_spec(backend, cfg.daq.port)
-    twin = _twin_params(kind, cylinder.value, cfg, mass_kg, supply_kpa)
-    if kind != "sim" and not arm:
+    cfg = rig_config(config)
+    hardware = backend_class(backend, cfg).hardware
+    twin = _twin_params(hardware, cylinder.value, cfg, mass_kg, supply_kpa)
+    if hardware and not arm:
         _dry_look(backend, cfg, cylinder.value)
         return
     setup = prepare_commission(
@@ -161,27 +160,23 @@ def _output_paths(out: str, log: str | None) -> tuple[Path, Path]:
 
 
 def _twin_params(
-    kind: str, cylinder: str, cfg: RigConfig, mass_kg: float | None, supply_kpa: float | None
+    hardware: bool, cylinder: str, cfg: RigConfig, mass_kg: float | None, supply_kpa: float | None
 ) -> RigParams | None:
     """Step 2 of `commission_cmd`: the twin's true plant when --mass-kg / --supply-kpa make it differ from what
     the commissioning is told (the preset with the TOML's supply), else None; sim only."""
     import dataclasses
 
     from pneutune.rig import preset
-    from pneutune.validate import number
+    from pneutune.runtime.bringup import twin_params
 
     if mass_kg is None and supply_kpa is None:
         return None
-    if kind != "sim":
+    if hardware:
         raise ValueError("--mass-kg / --supply-kpa set the twin of --backend sim; a rig-server takes them itself")
     base = preset(cylinder)
     if cfg.rig.supply_kpa is not None:
         base = dataclasses.replace(base, supply_kpa=cfg.rig.supply_kpa)
-    mass = base.mass_kg if mass_kg is None else number("--mass-kg", mass_kg, gt=0.0, le=100.0, unit="kg")
-    supply = (
-        base.supply_kpa if supply_kpa is None else number("--supply-kpa", supply_kpa, gt=0.0, le=1000.0, unit="kPa")
-    )
-    return dataclasses.replace(base, mass_kg=mass, supply_kpa=supply)
+    return twin_params(base, mass_kg, supply_kpa)
 
 
 def _run(setup: CommissionSetup, quiet: bool, log_path: Path) -> CommissionResult:
@@ -324,19 +319,15 @@ def _dry_look(backend: str, cfg: RigConfig, cylinder: str) -> None:
     untouched."""
     import numpy as np
 
-    from pneutune.rig import preset
-    from pneutune.runtime.backends import ModbusBackend, parse_backend_spec
-    from pneutune.runtime.clock import DeadlineScheduler, MonotonicClock
+    from pneutune.loop.clock import DeadlineScheduler
+    from pneutune.runtime.bringup import bring_up, vent_volts
 
-    _, host, port = parse_backend_spec(backend, cfg.daq.port)
-    assert host is not None and port is not None  # commission_cmd looks only at modbus:// backends
-    params = preset(cylinder)
-    period = cfg.loop.sample_time_s or params.sample_time
-    vent = (cfg.regulators.regulator().volts(0.0),) * 2
-    be = ModbusBackend(host, port, cfg, vent, timeout_s=cfg.daq.timeout_s, sample_time_s=period)
+    up = bring_up(backend, cylinder, cfg)
+    period = up.period_s
+    be = up.backend(vent_volts(cfg))
     be.configure()
     try:
-        sched = DeadlineScheduler(period, MonotonicClock(cfg.loop.spin_s))
+        sched = DeadlineScheduler(period, up.clock())  # hardware: real time
         sched.start()
         ms = []
         for _ in range(max(1, int(round(1.0 / period)))):

@@ -23,16 +23,17 @@ from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP, PAPER_POLES, ValveMap
 from pneutune.factory import CONTROLLER_ALIASES, canonical_controller
 from pneutune.factory import build_controller as factory_build
 from pneutune.ident import IntegratingModel
+from pneutune.loop.clock import Clock, FakeClock
+from pneutune.loop.runner import Runner
 from pneutune.names import ControllerKind
 from pneutune.reference import AnyReference
 from pneutune.rig import RigParams, preset
-from pneutune.runtime.backends import Backend, ModbusBackend, SimBackend, parse_backend_spec
-from pneutune.runtime.clock import Clock, FakeClock, MonotonicClock
-from pneutune.runtime.config import RigConfig, load_rig_config
-from pneutune.runtime.faults import FaultInjector, FaultSpec, parse_fault
+from pneutune.runtime.bringup import BringUp, bring_up
+from pneutune.runtime.config import RigConfig
+from pneutune.runtime.faults import FaultSpec
 from pneutune.runtime.log import RunLogger
-from pneutune.runtime.runner import Runner
-from pneutune.runtime.session_file import Session
+from pneutune.runtime.rig_backend import Backend
+from pneutune.runtime.session_file import Session, guard_device
 from pneutune.runtime.supervisor import Supervisor, implausible_model
 
 __all__ = [
@@ -311,6 +312,10 @@ class RunSetup:
     warnings: list[str] = dataclasses.field(default_factory=list)
 
 
+#: Where else a hardware run's faults are injected (`bringup.fault_specs`).
+_FAULT_HINT = " or its fault registers"
+
+
 def prepare_run(
     *,
     controller: str = "self-tuning",
@@ -337,101 +342,72 @@ def prepare_run(
 ) -> RunSetup:
     """Build the run `pneutune run` would do with these options (see its --help).
 
-    `log_path` None runs without a log.  `clock` overrides the backend's default
-    (MonotonicClock; FakeClock for a sim run with ``realtime=False``).  On the sim
-    backend the run is always armed; `start_position_mm` places its twin.
+    `log_path` None runs without a log.  `clock` overrides the backend's default (MonotonicClock; FakeClock
+    for a sim run with ``realtime=False``).  On the sim backend the run is always armed; `start_position_mm`
+    places its twin.  `centre_mm` (``run --centre``) is the absolute position the reference is given about;
+    default the session's mid-stroke with `session_path`, else the first position read.
 
-    The steps, each its own function: the options checked (`_check_options`, `_fault_specs`,
-    `_log_file`), the plant and the loop period (`_plant`, `_loop_period`, `_check_start`), the
-    balance and the session (`_balance`), the valve map (`_valve_map`), the controller
-    (`build_controller`), the supervisor, the backend with its clock (`_backend`), the sidecar
-    (`_sidecar`) and the runner.
-
-    `centre_mm` (``run --centre``) is the absolute position the reference is given about; default the
-    session's mid-stroke with `session_path`, else the first position read (a reference relative to where the
-    load stands).  About a centre the load first moves to the reference's start along the lift-off ramp.
+    The steps: the options checked (`_check_options`); the rig brought up (`bringup.bring_up`: rig TOML,
+    backend class, faults, plant, loop period); the log path, the start, the balance and the session
+    (`_balance`), the valve map, the controller (`build_controller`), the supervisor, the backend and its
+    clock (`BringUp.backend`, `.clock`), the sidecar (`_sidecar`) and the runner (`_runner`).
     """
     ref = _check_options(reference, duration_s, seed, sample_time_s, kp)
-    cfg = config if isinstance(config, RigConfig) else load_rig_config(config)
-    kind, host, port = parse_backend_spec(backend, cfg.daq.port)
-    fault_specs = _fault_specs(faults, kind)
+    up = bring_up(
+        backend, cylinder, config, faults, sample_time_s=sample_time_s, duration_s=duration_s, fault_hint=_FAULT_HINT
+    )
     log_file = _log_file(log_path)
-    params = _plant(cylinder, cfg)
-    period = _loop_period(sample_time_s, cfg, params, duration_s)
-    _check_start(ref, params, cfg, period, start_position_mm, sim=kind == "sim")
+    params, cfg, period = up.params, up.config, up.period_s
+    _check_start(ref, params, cfg, period, start_position_mm, sim=not up.hardware)
     balance, session, session_diffs = _balance(cfg, params, cylinder, period, model_path, session_path, force)
     vm = _valve_map(params, cfg, balance, cylinder, session, session_path)
     name = canonical_controller(controller, CONTROLLERS)
+    model = Path(model_path) if model_path else None
     ctrl, ctrl_desc = build_controller(
-        name,
-        vm,
-        balance,
-        period,
-        kp=kp,
-        model_path=Path(model_path) if model_path else None,
-        session=session,
-        params=params,
+        name, vm, balance, period, kp=kp, model_path=model, session=session, params=params
     )
     sup = Supervisor(
         cfg.supervisor, cfg.transducers(), params.stroke_mm, vm.limits_kpa, balance, vm.p_eq_kpa, vm.rod_gain
     )
-    be, armed, clk = _backend(
-        kind,
-        host,
-        port,
-        params,
-        cfg,
-        vm.volts(balance),
-        period,
-        seed=seed,
-        fault_specs=fault_specs,
-        start_position_mm=start_position_mm,
-        realtime=realtime,
-        clock=clock,
-        arm=arm,
-        session=session,
-        session_path=session_path,
-        force=force,
-        session_diffs=session_diffs,
-    )
+    be = up.backend(vm.volts(balance), seed=seed, start_position_mm=start_position_mm)
+    if session is not None and up.hardware:  # the session's device checked at configure, before arming
+        guard_device(be, session, session_path, force=force, diffs=session_diffs)
+    armed, clk = up.armed(arm), up.clock(realtime=realtime, clock=clock)
     sup.armed = armed  # a frozen-readings trip names a dry run
     policy = overrun_policy or cfg.supervisor.overrun_policy
     meta = _sidecar(
-        argv=argv,
-        controller=name,
-        controller_description=ctrl_desc,
-        backend=be,
-        armed=armed,
-        reference=ref,
-        duration_s=duration_s,
-        period=period,
-        cylinder=cylinder,
-        params=params,
-        valve_map=vm,
-        balance=balance,
-        policy=policy,
-        fault_specs=fault_specs,
-        seed=seed if kind == "sim" else None,
-        realtime=(realtime if kind == "sim" else True) and not isinstance(clk, FakeClock),
-        cfg=cfg,
+        up, argv, name, ctrl_desc, be, armed, ref, duration_s, cylinder, vm, balance, policy, seed, realtime, clk
     )
     if session is not None:
         meta.update(session=str(session_path), session_forced=session_diffs)
-    centre = _centre(centre_mm, session, params, cfg)
-    if centre is not None:  # the reference about it inside the stroke less the margins
-        from pneutune.reference import check_reference
-
-        check_reference(
-            ref,
-            stroke_mm=params.stroke_mm,
-            sample_time_s=period,
-            start_mm=centre,
-            margin_mm=cfg.supervisor.stroke_margin_mm,
-        )
+    centre = _centre(centre_mm, session, params, cfg, ref, period)
     meta["reference_centre_mm"] = centre
     logger = RunLogger(log_file, meta) if log_file is not None else None
-    fake = isinstance(clk, FakeClock)
-    runner = Runner(
+    runner = _runner(be, ctrl, vm, sup, ref, duration_s, period, clk, policy, cfg, logger, armed, centre)
+    warnings = _reference_warnings(ref, params, cfg, sim=not up.hardware)
+    if warnings:
+        meta["warnings"] = list(warnings)
+    return RunSetup(runner, be, ctrl, vm, sup, params, cfg, armed, balance, meta, warnings)
+
+
+def _runner(
+    be: Backend,
+    ctrl: Any,
+    vm: ValveMap,
+    sup: Supervisor,
+    ref: AnyReference,
+    duration_s: float,
+    period: float,
+    clk: Clock,
+    policy: str,
+    cfg: RigConfig,
+    logger: RunLogger | None,
+    armed: bool,
+    centre: float | None,
+) -> Runner:
+    """The loop of the run: real-time priority only on a real clock; about a centre the load first moves to
+    the reference's start along the lift-off ramp."""
+    return Runner(
         be,
         ctrl,
         vm,
@@ -444,14 +420,10 @@ def prepare_run(
         max_overruns=cfg.supervisor.max_overruns,
         logger=logger,
         arm=armed,
-        rt_priority=0 if fake else cfg.loop.rt_priority,
+        rt_priority=0 if isinstance(clk, FakeClock) else cfg.loop.rt_priority,
         reference_origin_mm=centre,
         approach=centre is not None,
     )
-    warnings = _reference_warnings(ref, params, cfg, sim=kind == "sim")
-    if warnings:
-        meta["warnings"] = list(warnings)
-    return RunSetup(runner, be, ctrl, vm, sup, params, cfg, armed, balance, meta, warnings)
 
 
 def _reference_warnings(ref: AnyReference, params: RigParams, cfg: RigConfig, *, sim: bool) -> list[str]:
@@ -469,19 +441,36 @@ def _reference_warnings(ref: AnyReference, params: RigParams, cfg: RigConfig, *,
     return reference_warnings(ref, resolution_mm=res, noise_mm=noise, stroke_mm=params.stroke_mm)
 
 
-def _centre(centre_mm: float | None, session: dict[str, Any] | None, params: RigParams, cfg: RigConfig) -> float | None:
+def _centre(
+    centre_mm: float | None,
+    session: dict[str, Any] | None,
+    params: RigParams,
+    cfg: RigConfig,
+    ref: AnyReference,
+    period: float,
+) -> float | None:
     """The absolute centre of the reference (mm): --centre, else the session's mid-stroke, else None (relative to
-    the first position read); refused outside the range the reference may use (the soft limits less the margin)."""
+    the first position read); --centre refused outside the range the reference may use (the soft limits less the
+    margin), and the reference about a centre refused outside the stroke less the margins."""
+    from pneutune.reference import check_reference
     from pneutune.validate import number
 
+    centre: float | None = None
     if centre_mm is None and session is not None:
         mid = (session.get("end") or {}).get("mid_mm", (session.get("identification") or {}).get("mid_mm"))
-        return float(mid) if mid is not None and math.isfinite(float(mid)) else None
-    if centre_mm is None:
-        return None
-    sv = cfg.supervisor
-    lo = sv.stroke_margin_mm + sv.reference_margin_mm
-    return number("--centre", centre_mm, ge=lo, le=params.stroke_mm - lo, unit="mm")
+        centre = float(mid) if mid is not None and math.isfinite(float(mid)) else None
+    elif centre_mm is not None:
+        lo = cfg.supervisor.stroke_margin_mm + cfg.supervisor.reference_margin_mm
+        centre = number("--centre", centre_mm, ge=lo, le=params.stroke_mm - lo, unit="mm")
+    if centre is not None:
+        check_reference(
+            ref,
+            stroke_mm=params.stroke_mm,
+            sample_time_s=period,
+            start_mm=centre,
+            margin_mm=cfg.supervisor.stroke_margin_mm,
+        )
+    return centre
 
 
 def _check_options(
@@ -500,16 +489,6 @@ def _check_options(
     return ref
 
 
-def _fault_specs(faults: Sequence[str | FaultSpec], backend_kind: str) -> list[FaultSpec]:
-    """The --fault options parsed; refused on a hardware backend (the rig-server injects those)."""
-    specs = [f if isinstance(f, FaultSpec) else parse_fault(f) for f in faults]
-    if specs and backend_kind != "sim":
-        raise ValueError(
-            "--fault works with --backend sim; on modbus use `pneutune rig-server --fault` or its fault registers"
-        )
-    return specs
-
-
 def _log_file(log_path: str | Path | None) -> Path | None:
     """The --log path, refused (OSError) when its directory does not exist; None runs without a log."""
     if log_path is None:
@@ -518,27 +497,6 @@ def _log_file(log_path: str | Path | None) -> Path | None:
     if path.parent and not path.parent.exists():
         raise OSError(f"cannot write --log {path}: directory {path.parent} does not exist")
     return path
-
-
-def _plant(cylinder: str, cfg: RigConfig) -> RigParams:
-    """The cylinder preset with the rig TOML's [rig] stroke_mm and supply_kpa overrides."""
-    params = preset(cylinder)
-    over: dict[str, Any] = {
-        k: v for k, v in (("stroke_mm", cfg.rig.stroke_mm), ("supply_kpa", cfg.rig.supply_kpa)) if v is not None
-    }
-    return dataclasses.replace(params, **over) if over else params
-
-
-def _loop_period(sample_time_s: float | None, cfg: RigConfig, params: RigParams, duration_s: float) -> float:
-    """The loop period (s): --sample-time, else the rig TOML's [loop] sample_time_s, else the preset's;
-    --duration must hold at least one sample of it (the log streams: no memory bound)."""
-    from pneutune.validate import sample_count
-
-    period = sample_time_s if sample_time_s is not None else cfg.loop.sample_time_s or params.sample_time
-    if not (math.isfinite(period) and period > 0):
-        raise ValueError(f"--sample-time must be > 0 s, got {period}")
-    sample_count("--duration", duration_s, period)
-    return period
 
 
 def _check_start(
@@ -624,52 +582,8 @@ def _valve_map(
     return vm
 
 
-def _backend(
-    kind: str,
-    host: str | None,
-    port: int | None,
-    params: RigParams,
-    cfg: RigConfig,
-    safe: tuple[float, float],
-    period: float,
-    *,
-    seed: int,
-    fault_specs: list[FaultSpec],
-    start_position_mm: float | None,
-    realtime: bool,
-    clock: Clock | None,
-    arm: bool,
-    session: dict[str, Any] | None,
-    session_path: str | Path | None,
-    force: bool,
-    session_diffs: list[str],
-) -> tuple[Backend, bool, Clock]:
-    """(backend, armed, clock): the twin (always armed; real time or a fake clock) or a Modbus TCP device
-    (armed with --arm; a session's device serial checked at configure, before anything is armed)."""
-    if kind == "sim":
-        be: Backend = SimBackend(
-            params,
-            cfg,
-            safe,
-            seed=seed,
-            faults=FaultInjector(fault_specs),
-            start_position_mm=start_position_mm,
-            period_s=period,  # re-times the twin only when it differs from the preset's
-        )
-        clk = clock or (MonotonicClock(cfg.loop.spin_s) if realtime else FakeClock())
-        return be, True, clk  # the twin has nothing to protect: always armed
-    if host is None or port is None:  # parse_backend_spec gives both for modbus://
-        raise ValueError(f"--backend {kind}: no host and port")
-    mb = ModbusBackend(host, port, cfg, safe, timeout_s=cfg.daq.timeout_s, sample_time_s=period)
-    if session is not None:
-        from pneutune.runtime.session_file import guard_device
-
-        guard_device(mb, session, session_path, force=force, diffs=session_diffs)
-    return mb, bool(arm), clock or MonotonicClock(cfg.loop.spin_s)
-
-
 def _sidecar(
-    *,
+    up: BringUp,
     argv: Sequence[str],
     controller: str,
     controller_description: str,
@@ -677,18 +591,17 @@ def _sidecar(
     armed: bool,
     reference: AnyReference,
     duration_s: float,
-    period: float,
     cylinder: str,
-    params: RigParams,
     valve_map: ValveMap,
     balance: float,
     policy: str,
-    fault_specs: list[FaultSpec],
-    seed: int | None,
+    seed: int,
     realtime: bool,
-    cfg: RigConfig,
+    clock: Clock,
 ) -> dict[str, Any]:
-    """What the log's JSON sidecar records of the run, before its first sample."""
+    """What the log's JSON sidecar records of the run, before its first sample (the seed and the pace: the
+    twin's; a hardware run is real time)."""
+    cfg = up.config
     return {
         "command": "pneutune run",
         "argv": list(argv),
@@ -698,11 +611,11 @@ def _sidecar(
         "armed": armed,
         "reference": reference.spec(),
         "duration_s": duration_s,
-        "sample_time_s": period,
-        "io_timeout_s": backend.timeout_s if isinstance(backend, ModbusBackend) else None,
-        "setup_timeout_s": backend.setup_timeout_s if isinstance(backend, ModbusBackend) else None,
+        "sample_time_s": up.period_s,
+        "io_timeout_s": getattr(backend, "timeout_s", None),
+        "setup_timeout_s": getattr(backend, "setup_timeout_s", None),
         "cylinder": cylinder,
-        "params": dataclasses.asdict(params),
+        "params": dataclasses.asdict(up.params),
         "valve_map": {
             "p_eq_kpa": valve_map.p_eq_kpa,
             "rod_gain": valve_map.rod_gain,
@@ -710,9 +623,9 @@ def _sidecar(
         },
         "initial_balance_kpa": balance,
         "overrun_policy": policy,
-        "faults": [f.spec() for f in fault_specs],
-        "seed": seed,
-        "realtime": realtime,
+        "faults": [f.spec() for f in up.faults],
+        "seed": None if up.hardware else seed,
+        "realtime": (realtime or up.hardware) and not isinstance(clock, FakeClock),
         "loop": dataclasses.asdict(cfg.loop),
         "supervisor": dataclasses.asdict(cfg.supervisor),
         "rig_config_source": cfg.source,
