@@ -24,8 +24,8 @@ import numpy as np
 
 from pneutune.control import ValveMap
 from pneutune.experiments.calibration import identify_under_p_control
+from pneutune.loop.clock import FakeClock
 from pneutune.rig import preset
-from pneutune.runtime.clock import FakeClock
 from pneutune.runtime.commission import prepare_commission
 from pneutune.runtime.log import read_log
 from pneutune.runtime.session import prepare_run

@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "runtime"))
 from _runtime_helpers import ServerProcess
 
-from pneutune.runtime.clock import FakeClock, MonotonicClock
+from pneutune.loop.clock import FakeClock, MonotonicClock
 from pneutune.runtime.commission import prepare_commission
 from pneutune.runtime.log import read_log
 from pneutune.runtime.session import prepare_run

@@ -213,7 +213,7 @@ def client_vs_bare(seconds: float) -> dict:
 
 def runner_over_floor(rate_hz: float, seconds: float, spin_s: float, tmp: Path, chunks: int = 6) -> dict:
     """Measurement 5: p99 period error of the runner minus a bare deadline loop's, alternating chunks."""
-    from pneutune.runtime.clock import DeadlineScheduler, MonotonicClock
+    from pneutune.loop.clock import DeadlineScheduler, MonotonicClock
 
     period = 1.0 / rate_hz
     chunk_s = max(0.5, seconds / (2 * chunks))

@@ -6,13 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pneutune import simulation
 from pneutune.control import ProportionalController, SelfTuningController, ValveMap
+from pneutune.loop.clock import FakeClock
+from pneutune.loop.runner import Runner, Unsupervised
 from pneutune.rig import AIRPEL, Rig
-from pneutune.runtime import runner as runtime_runner
 from pneutune.runtime.backends import LifecycleState, TwinBackend
-from pneutune.runtime.clock import FakeClock
-from pneutune.runtime.runner import Runner, Unsupervised
 from pneutune.simulation import run_closed_loop
 
 
@@ -20,10 +18,6 @@ def _rig(seed: int = 1) -> Rig:
     rig = Rig(AIRPEL, seed=seed)
     rig.reset(position_mm=AIRPEL.mid_stroke_mm)
     return rig
-
-
-def test_one_controller_protocol():
-    assert simulation.Controller is runtime_runner.Controller
 
 
 def test_run_closed_loop_goes_through_the_runner(monkeypatch):

@@ -8,6 +8,7 @@ by monkeypatch).  `pneutune run` reaches it with no other change: `prepare_run` 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -207,6 +208,25 @@ def test_the_cli_runs_a_registered_backend(loopback, tmp_path, capsys):
     out = capsys.readouterr()
     assert code in (0, None), out.err
     assert "samples (armed) on loopback" in out.out and log.exists()
+
+
+def test_the_removed_shims_are_deprecated_aliases():
+    import pneutune.loop.clock
+    import pneutune.loop.runner
+    import pneutune.runtime as rt
+
+    with pytest.warns(DeprecationWarning, match="pneutune.runtime.runner is deprecated: use pneutune.loop.runner"):
+        assert rt.runner is pneutune.loop.runner
+    with pytest.warns(DeprecationWarning, match="use pneutune.loop.clock.probe_timing"):
+        assert rt.probe_timing is pneutune.loop.clock.probe_timing
+    with pytest.warns(DeprecationWarning):
+        from pneutune.runtime import clock
+    assert clock is pneutune.loop.clock
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the names the package exports itself are no aliases
+        assert rt.Runner is pneutune.loop.runner.Runner and rt.FakeClock is pneutune.loop.clock.FakeClock
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        rt.nothing  # noqa: B018
 
 
 def test_parse_backend_spec_is_deprecated_and_unchanged():

@@ -11,8 +11,8 @@ import urllib.request
 
 import pytest
 
+from pneutune.loop.clock import FakeClock
 from pneutune.runtime import dashboard as d
-from pneutune.runtime.clock import FakeClock
 from pneutune.runtime.log import read_log, read_sidecar
 from pneutune.runtime.session import prepare_run
 

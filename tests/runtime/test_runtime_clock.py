@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from pneutune.runtime.clock import DeadlineScheduler, FakeClock, MonotonicClock, OverrunPolicy
+from pneutune.loop.clock import DeadlineScheduler, FakeClock, MonotonicClock, OverrunPolicy
 from pneutune.runtime.log import read_log
 from pneutune.runtime.session import prepare_run
 
@@ -192,7 +192,7 @@ class _StallingClock(FakeClock):
 
 
 def test_probe_timing_measures_a_stall():
-    from pneutune.runtime.clock import probe_timing
+    from pneutune.loop.clock import probe_timing
 
     quiet = probe_timing(FakeClock(), 0.0365)
     assert quiet.samples == 28 and quiet.p99_s < 1e-12 and quiet.max_s < 1e-12  # ceil(1 / 0.0365) = 28 periods

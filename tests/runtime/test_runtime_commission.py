@@ -14,8 +14,8 @@ from _runtime_helpers import ServerProcess, run_cli
 
 from pneutune.control import ValveMap
 from pneutune.experiments.calibration import identify_under_p_control
+from pneutune.loop.clock import FakeClock
 from pneutune.rig import AIRPEL, preset
-from pneutune.runtime.clock import FakeClock
 from pneutune.runtime.commission import prepare_commission
 from pneutune.runtime.log import read_log, read_sidecar
 from pneutune.runtime.session import prepare_run

@@ -14,8 +14,8 @@ import pytest
 from _runtime_helpers import ServerProcess, run_cli
 
 from pneutune.ident import FrictionFit
+from pneutune.loop.clock import FakeClock
 from pneutune.rig import AIRPEL, LIP_SEAL, RigParams
-from pneutune.runtime.clock import FakeClock
 from pneutune.runtime.commission import prepare_commission
 from pneutune.runtime.commission_cli import friction_summary
 from pneutune.runtime.log import read_log

@@ -14,9 +14,9 @@ import pytest
 from _runtime_helpers import CLI, ServerProcess, WriteRecorder, run_cli
 from pymodbus.client import ModbusTcpClient
 
+from pneutune.loop.clock import FakeClock
 from pneutune.rig import AIRPEL
 from pneutune.runtime.backends import floats_to_registers, registers_to_floats
-from pneutune.runtime.clock import FakeClock
 from pneutune.runtime.log import read_log, read_sidecar
 from pneutune.runtime.server import DAC_REGISTERS, REG_COMMAND, REG_DAC_WRITES, REG_FAULT, REG_SUPPLY, REG_TRUE_BALANCE
 from pneutune.runtime.session import prepare_run

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from test_runtime_supervisor import BAL, CFG, VM, make, reading
 
+from pneutune.loop.clock import FakeClock
 from pneutune.rig import AIRPEL
 from pneutune.runtime.backends import BackendIOError, SimBackend
-from pneutune.runtime.clock import FakeClock
 from pneutune.runtime.log import read_log
 from pneutune.runtime.session import prepare_run
 

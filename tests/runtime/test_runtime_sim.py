@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from _runtime_helpers import WriteRecorder
 
+from pneutune.loop.clock import FakeClock
 from pneutune.runtime.backends import LifecycleError, LifecycleState, SimBackend
-from pneutune.runtime.clock import FakeClock
 from pneutune.runtime.log import read_log, read_sidecar
 from pneutune.runtime.session import prepare_run
 
