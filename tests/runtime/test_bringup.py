@@ -202,9 +202,10 @@ def test_the_cli_runs_a_registered_backend(loopback, tmp_path, capsys):
     """`pneutune run --backend loopback --arm`: one summary line naming the backend, exit 0."""
     from pneutune.cli import main
 
-    log = tmp_path / "cli.csv"
+    log, cfg = tmp_path / "cli.csv", tmp_path / "patient.toml"
+    cfg.write_text("[supervisor]\nwatchdog_timeout_s = 5.0\n")  # the subject is the table, not this host's stalls
     code = main(["run", "--backend", "loopback", "--arm", "--controller", "p", "--reference", "sine:3@0.5",
-                 "--duration", "0.5", "--log", str(log), "--quiet"])  # fmt: skip
+                 "--duration", "0.5", "--log", str(log), "--quiet", "--config", str(cfg)])  # fmt: skip
     out = capsys.readouterr()
     assert code in (0, None), out.err
     assert "samples (armed) on loopback" in out.out and log.exists()
