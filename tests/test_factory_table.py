@@ -27,13 +27,10 @@ def test_every_alias_names_a_table_entry():
 
 
 def test_the_old_names_are_the_same_objects():
-    from pneutune.experiments import baselines, runs
+    from pneutune.experiments import runs
     from pneutune.runtime import session
 
-    assert runs.IDENT_EXCITATION is factory.IDENT_EXCITATION is baselines.IDENT_EXCITATION
-    assert baselines.commission_fixed is factory.commission_fixed
-    assert baselines.identify_plant is factory.identify_plant
-    assert baselines.identification_excitation is factory.identification_excitation
+    assert runs.IDENT_EXCITATION is factory.IDENT_EXCITATION
     assert session.CONTROLLER_ALIASES is factory.CONTROLLER_ALIASES
     assert session.canonical_controller is factory.canonical_controller
     assert set(session.CONTROLLERS) == {k.value for k in ControllerKind}

@@ -14,8 +14,8 @@ from pneutune.control.baselines import (
     scaled_poles,
 )
 from pneutune.experiments.base import step_metrics
-from pneutune.experiments.baselines import commission_fixed, identification_excitation, identify_plant
 from pneutune.experiments.runs import IDENT_EXCITATION, simulate_run
+from pneutune.factory import commission_fixed, identification_excitation, identify_plant
 from pneutune.ident import IntegratingModel
 from pneutune.reference import Reference
 from pneutune.rig import AIRPEL, LIP_SEAL

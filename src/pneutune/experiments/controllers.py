@@ -270,33 +270,7 @@ def run(ctx: Context) -> ExperimentResult:
                 if plant.key == "nominal" and amp == plant.amplitudes_mm[0]:
                     traces[name] = {k: tr[k] for k in ("time_s", "reference_mm", "position_mm")}
 
-    groups: dict[str, dict[str, Any]] = {}
-    notes, fails, default_hard = [], [], []
-    rms_plot = {}
-    for (pk, amp), by in rows.items():
-        case = f"{pk}_{amp:g}mm"
-        g = groups.setdefault(f"controllers_{case}", {})
-        for name in CONTROLLERS:
-            for k in TABLE:
-                g[f"{name}_{k}"] = by[name][k]
-        best = min(BASELINES, key=lambda n: _rms(by[n]))
-        ratio = _rms(by["default"]) / _rms(by[best])
-        for name in CONTROLLERS:
-            for k in START_TABLE:
-                g[f"{name}_{k}"] = by[name][k]
-        g["best_baseline"] = best
-        g["default_rms_over_best_baseline"] = ratio
-        ok = ratio <= 1.10
-        g["default_within_10pct_of_best"] = float(ok)
-        rms_plot[case] = {n: _rms(by[n]) for n in CONTROLLERS}
-        if not ok:
-            fails.append(
-                f"{labels[case]}: default {_rms(by['default']):.3f} mm vs {LABELS[best]} "
-                f"{_rms(by[best]):.3f} mm ({(ratio - 1) * 100:+.0f} %)"
-            )
-        if by["default"]["hard_failure"]:
-            default_hard.append(f"{labels[case]} ({by['default']['_reasons']})")
-        notes.append(f"{labels[case]}: {ratio:.2f}× {best}")
+    groups, fails, default_hard, rms_plot = _groups(rows, labels)
     tracking_s = 15.0 if ctx.quick else 20.0
     tracking = {n: run_tracking(n, tracking_s, ctx.seed) for n in CONTROLLERS}
     groups["controllers_tracking"] = {f"{n}_{k}": tracking[n][k] for n in CONTROLLERS for k in TRACKING_TABLE}
@@ -359,6 +333,39 @@ def run(ctx: Context) -> ExperimentResult:
     )
 
 
+def _groups(rows: dict, labels: dict[str, str]) -> tuple[dict[str, dict[str, Any]], list[str], list[str], dict]:
+    """(metrics.json's group per case, the cases where the default is not within 10 % of the best baseline, the
+    default's hard failures, the RMS errors the plot draws) of the study's rows."""
+    groups: dict[str, dict[str, Any]] = {}
+    fails: list[str] = []
+    default_hard: list[str] = []
+    rms_plot = {}
+    for (pk, amp), by in rows.items():
+        case = f"{pk}_{amp:g}mm"
+        g = groups.setdefault(f"controllers_{case}", {})
+        for name in CONTROLLERS:
+            for k in TABLE:
+                g[f"{name}_{k}"] = by[name][k]
+        best = min(BASELINES, key=lambda n: _rms(by[n]))
+        ratio = _rms(by["default"]) / _rms(by[best])
+        for name in CONTROLLERS:
+            for k in START_TABLE:
+                g[f"{name}_{k}"] = by[name][k]
+        g["best_baseline"] = best
+        g["default_rms_over_best_baseline"] = ratio
+        ok = ratio <= 1.10
+        g["default_within_10pct_of_best"] = float(ok)
+        rms_plot[case] = {n: _rms(by[n]) for n in CONTROLLERS}
+        if not ok:
+            fails.append(
+                f"{labels[case]}: default {_rms(by['default']):.3f} mm vs {LABELS[best]} "
+                f"{_rms(by[best]):.3f} mm ({(ratio - 1) * 100:+.0f} %)"
+            )
+        if by["default"]["hard_failure"]:
+            default_hard.append(f"{labels[case]} ({by['default']['_reasons']})")
+    return groups, fails, default_hard, rms_plot
+
+
 def _case(plant: Plant, amp: float) -> str:
     return f"{plant.key}_{amp:g}mm"
 
@@ -386,17 +393,36 @@ HARD_MARKS = (
 )
 
 
-def _tables(rows: dict, labels: dict[str, str], tracking: dict[str, dict]) -> list[dict]:
-    """The study's matrices: cases x controllers for the RMS error (hard failures marked), the tracking
-    references' metrics x controllers, and (folded) the other per-case metrics."""
-    cases = list(rows)
-    row_lines = [Line(labels[_case_key(c)]) for c in cases]
+#: The tracking table's rows: (label, unit, metric, kind, which is better).
+_TRACKING_LINES = [
+    ("sine: max error", "mm", "sine_max_error_mm", "number", "lower"),
+    ("sine: RMS error", "mm", "sine_rms_error_mm", "number", "lower"),
+    ("moves: max error", "mm", "move_max_error_mm", "number", "lower"),
+    ("moves: RMS error", "mm", "move_rms_error_mm", "number", "lower"),
+    ("moves: max error during the moves", "mm", "move_error_during_mm", "number", "lower"),
+    ("moves: overshoot past the target", "mm", "move_overshoot_mm", "number", "lower"),
+    ("moves: worst settling into ±0.02 mm held 0.1 s", "s", "move_settling_time_s", "number", "lower"),
+    ("moves settled", "%", "moves_completed_frac", "number", "higher"),
+]
+
+
+def _hard_marks(rows: dict, cases: list) -> dict[tuple[int, int], str]:
+    """(case row, controller column) -> the marks of its hard failures (`HARD_MARKS`)."""
     hard: dict[tuple[int, int], str] = {}
     for i, c in enumerate(cases):
         for j, n in enumerate(CONTROLLERS):
             if rows[c][n]["hard_failure"]:
                 why = str(rows[c][n]["_reasons"])
                 hard[i, j] = "".join(m for prefix, m, _ in HARD_MARKS if prefix in why) or HARD_MARKS[-1][1]
+    return hard
+
+
+def _tables(rows: dict, labels: dict[str, str], tracking: dict[str, dict]) -> list[dict]:
+    """The study's matrices: cases x controllers for the RMS error (hard failures marked), the tracking
+    references' metrics x controllers, and (folded) the other per-case metrics."""
+    cases = list(rows)
+    row_lines = [Line(labels[_case_key(c)]) for c in cases]
+    hard = _hard_marks(rows, cases)
 
     def per_case(title: str, get, **kw) -> dict:
         cells = [[get(rows[c][n]) for n in CONTROLLERS] for c in cases]
@@ -412,24 +438,14 @@ def _tables(rows: dict, labels: dict[str, str], tracking: dict[str, dict]) -> li
             missing="the run diverged",
         )
     ]
-    track = [
-        ("sine: max error", "mm", "sine_max_error_mm", "number", "lower"),
-        ("sine: RMS error", "mm", "sine_rms_error_mm", "number", "lower"),
-        ("moves: max error", "mm", "move_max_error_mm", "number", "lower"),
-        ("moves: RMS error", "mm", "move_rms_error_mm", "number", "lower"),
-        ("moves: max error during the moves", "mm", "move_error_during_mm", "number", "lower"),
-        ("moves: overshoot past the target", "mm", "move_overshoot_mm", "number", "lower"),
-        ("moves: worst settling into ±0.02 mm held 0.1 s", "s", "move_settling_time_s", "number", "lower"),
-        ("moves settled", "%", "moves_completed_frac", "number", "higher"),
-    ]
     out.append(
         Matrix(
             "Tracking on the nominal Airpel",
-            [Line(label, unit, kind, better) for label, unit, _, kind, better in track],
+            [Line(label, unit, kind, better) for label, unit, _, kind, better in _TRACKING_LINES],
             _COLUMNS,
             [
                 [tracking[n][k] * (100.0 if k == "moves_completed_frac" else 1.0) for n in CONTROLLERS]
-                for *_, k, _, _ in track
+                for *_, k, _, _ in _TRACKING_LINES
             ],
             corner="after settling",
             missing="no move settled",

@@ -84,33 +84,10 @@ def run(ctx: Context) -> ExperimentResult:
     trace = simulate_run(params, ctrl, vm, ref, duration, seed=ctx.seed)
     default = build_controller("self-tuning", params, vm)
     trace_d = simulate_run(params, default, vm, ref, duration, seed=ctx.seed)
-    t = trace["time_s"]
-    conv = converged_after_s(t, trace["balance_kpa"], bal_true)
-    conv_d = converged_after_s(t, trace_d["balance_kpa"], bal_true)
     paper_view = _user_view(trace, params, bal_true, ctrl)
     default_view = _user_view(trace_d, params, bal_true, default)
-    final = {
-        "a1_final": float(trace["a1"][-1]),
-        "b2_final": float(trace["b2"][-1]),
-        "balance_final_kpa": float(trace["balance_kpa"][-1]),
-        "balance_true_kpa": bal_true,
-        "converged_after_s": conv,
-        "a1_initial": guess[0],
-        "b2_initial": guess[1],
-        "balance_initial_kpa": guess[2],
-        "rejected_designs": int(ctrl.rejected_designs),
-        "accepted_designs": int(ctrl.accepted_designs),
-        "default_a1_final": float(trace_d["a1"][-1]),
-        "default_b2_final": float(trace_d["b2"][-1]),
-        "default_balance_final_kpa": float(trace_d["balance_kpa"][-1]),
-        "default_converged_after_s": conv_d,
-    }
-    # The same batch least squares on the STR's own closed-loop data (after the first 5 s):
-    # tells estimator error apart from what the model structure makes of this excitation.
-    late = t >= 5.0
-    own = fit_integrating_model(trace["position_mm"][late], trace["u_prime_kpa"][late])
-    final["a1_batch_on_own_data"] = own.a1
-    final["b2_batch_on_own_data"] = own.b2
+    final, own = _estimates(trace, trace_d, ctrl, guess, bal_true)
+    conv, conv_d = final["converged_after_s"], final["default_converged_after_s"]
     err_pct = 100.0 * abs(final["balance_final_kpa"] - bal_true) / abs(bal_true)
     d = default_view
     worst_d = max(d["overshoot_up_pct"], d["overshoot_down_pct"])
@@ -158,6 +135,37 @@ def run(ctx: Context) -> ExperimentResult:
         plot=lambda r, out: _plot(r, out, model, bal_true),
         tables=tables,
     )
+
+
+def _estimates(trace, trace_d, ctrl, guess, bal_true: float) -> tuple[dict, object]:
+    """Figs. 10-12's numbers: the final and initial estimates of both self-tuners, when their balance converged,
+    and the batch least squares on the paper's STR's own closed-loop data (returned too, for the table)."""
+    t = trace["time_s"]
+    conv = converged_after_s(t, trace["balance_kpa"], bal_true)
+    conv_d = converged_after_s(t, trace_d["balance_kpa"], bal_true)
+    final = {
+        "a1_final": float(trace["a1"][-1]),
+        "b2_final": float(trace["b2"][-1]),
+        "balance_final_kpa": float(trace["balance_kpa"][-1]),
+        "balance_true_kpa": bal_true,
+        "converged_after_s": conv,
+        "a1_initial": guess[0],
+        "b2_initial": guess[1],
+        "balance_initial_kpa": guess[2],
+        "rejected_designs": int(ctrl.rejected_designs),
+        "accepted_designs": int(ctrl.accepted_designs),
+        "default_a1_final": float(trace_d["a1"][-1]),
+        "default_b2_final": float(trace_d["b2"][-1]),
+        "default_balance_final_kpa": float(trace_d["balance_kpa"][-1]),
+        "default_converged_after_s": conv_d,
+    }
+    # The same batch least squares on the STR's own closed-loop data (after the first 5 s):
+    # tells estimator error apart from what the model structure makes of this excitation.
+    late = t >= 5.0
+    own = fit_integrating_model(trace["position_mm"][late], trace["u_prime_kpa"][late])
+    final["a1_batch_on_own_data"] = own.a1
+    final["b2_batch_on_own_data"] = own.b2
+    return final, own
 
 
 def _table(p: dict, d: dict, final: dict, bal_true: float, model, own) -> Matrix:

@@ -255,48 +255,9 @@ def minimum_time_step(
     Raises ValueError for bad arguments, or when the load cannot reach the target (e.g.
     too heavy to lift with the span's drive).
     """
-    sign = _check_direction(direction)
-    if not isinstance(params, RigParams):
-        raise TypeError(f"params must be a RigParams, got {type(params).__name__}")
-    step = float(step_mm)
-    if not (math.isfinite(step) and step > 0):
-        raise ValueError(f"step_mm must be finite and > 0, got {step_mm!r}")
-    y0 = params.mid_stroke_mm if start_mm is None else float(start_mm)
-    if not (math.isfinite(y0) and 0.0 <= y0 <= params.stroke_mm):
-        raise ValueError(f"start_mm={start_mm!r} lies outside the stroke 0-{params.stroke_mm} mm")
-    target = y0 + sign * step
-    if not 0.0 < target < params.stroke_mm:
-        raise ValueError(f"step_mm={step_mm!r} {direction} from {y0} mm leaves the stroke 0-{params.stroke_mm} mm")
-    tol = float(tolerance_pct)
-    if not (math.isfinite(tol) and tol > 0):
-        raise ValueError(f"tolerance_pct must be finite and > 0, got {tolerance_pct!r}")
-    if span not in SPANS:
-        raise ValueError(f"span must be one of {', '.join(SPANS)}, got {span!r}")
+    sign, step, y0, target, tol = _check_step(params, step_mm, start_mm, direction, tolerance_pct, span)
     bb = _BangBang(params, y0, target, sign, span, 0 if seed is None else int(seed))
-
-    # bracket: no switch stops short of the target (error < 0); double the switch time until it does not
-    lo, f_lo = 0.0, bb.error_mm(0.0)
-    if f_lo >= 0.0:
-        raise ValueError(f"the load moves past the target without driving: check step_mm={step_mm!r}")
-    hi = 10.0 * bb.h
-    f_hi = bb.error_mm(hi)
-    while f_hi < 0.0:
-        lo, f_lo = hi, f_hi
-        hi *= 2.0
-        if hi > MAX_DRIVE_S:
-            raise ValueError(
-                f"{params.name}: the load cannot reach {target:.2f} mm ({direction}) within {MAX_DRIVE_S} s of full "
-                f"drive (u' = {bb.drive_kpa:.0f} kPa against a balance of {params.nominal_balance_kpa:.0f} kPa)"
-            )
-        f_hi = bb.error_mm(hi)
-    while hi - lo > SWITCH_RESOLUTION_S and min(-f_lo, f_hi) > STOP_RESOLUTION * step:
-        mid = 0.5 * (lo + hi)
-        f_mid = bb.error_mm(mid)
-        if f_mid < 0.0:
-            lo, f_lo = mid, f_mid
-        else:
-            hi, f_hi = mid, f_mid
-    switch = hi if f_hi <= -f_lo else lo
+    switch = _switch_time(bb, params, step, target, direction, step_mm)
 
     stop_mm, stop_t, ts, xs, _vs, rows = bb.run(switch, record=True)
     trace = bb.trace(rows)
@@ -326,6 +287,58 @@ def minimum_time_step(
         hold_kpa=bb.hold_kpa,
         trace=trace,
     )
+
+
+def _check_step(
+    params: RigParams, step_mm: float, start_mm: float | None, direction: str, tolerance_pct: float, span: str
+) -> tuple[float, float, float, float, float]:
+    """(sign, step, start, target, tolerance) of `minimum_time_step`'s arguments; TypeError / ValueError naming
+    the bad one."""
+    sign = _check_direction(direction)
+    if not isinstance(params, RigParams):
+        raise TypeError(f"params must be a RigParams, got {type(params).__name__}")
+    step = float(step_mm)
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"step_mm must be finite and > 0, got {step_mm!r}")
+    y0 = params.mid_stroke_mm if start_mm is None else float(start_mm)
+    if not (math.isfinite(y0) and 0.0 <= y0 <= params.stroke_mm):
+        raise ValueError(f"start_mm={start_mm!r} lies outside the stroke 0-{params.stroke_mm} mm")
+    target = y0 + sign * step
+    if not 0.0 < target < params.stroke_mm:
+        raise ValueError(f"step_mm={step_mm!r} {direction} from {y0} mm leaves the stroke 0-{params.stroke_mm} mm")
+    tol = float(tolerance_pct)
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tolerance_pct must be finite and > 0, got {tolerance_pct!r}")
+    if span not in SPANS:
+        raise ValueError(f"span must be one of {', '.join(SPANS)}, got {span!r}")
+    return sign, step, y0, target, tol
+
+
+def _switch_time(bb: _BangBang, params: RigParams, step: float, target: float, direction: str, step_mm: float) -> float:
+    """The switch time (s) whose stop lies closest to the target: bracketed (no switch stops short of the target,
+    error < 0; the switch time doubled until it does not), then bisected."""
+    lo, f_lo = 0.0, bb.error_mm(0.0)
+    if f_lo >= 0.0:
+        raise ValueError(f"the load moves past the target without driving: check step_mm={step_mm!r}")
+    hi = 10.0 * bb.h
+    f_hi = bb.error_mm(hi)
+    while f_hi < 0.0:
+        lo, f_lo = hi, f_hi
+        hi *= 2.0
+        if hi > MAX_DRIVE_S:
+            raise ValueError(
+                f"{params.name}: the load cannot reach {target:.2f} mm ({direction}) within {MAX_DRIVE_S} s of full "
+                f"drive (u' = {bb.drive_kpa:.0f} kPa against a balance of {params.nominal_balance_kpa:.0f} kPa)"
+            )
+        f_hi = bb.error_mm(hi)
+    while hi - lo > SWITCH_RESOLUTION_S and min(-f_lo, f_hi) > STOP_RESOLUTION * step:
+        mid = 0.5 * (lo + hi)
+        f_mid = bb.error_mm(mid)
+        if f_mid < 0.0:
+            lo, f_lo = mid, f_mid
+        else:
+            hi, f_hi = mid, f_mid
+    return hi if f_hi <= -f_lo else lo
 
 
 def rise_time_bound_s(

@@ -106,7 +106,7 @@ def run(ctx: Context) -> ExperimentResult:
         ),
         tables=[_table(err, reconv, t1)],
         traces={k: dict(v.data) for k, v in traces.items()},
-        plot=lambda r, out: _plot(r, out, t1, t2, true_bal),
+        plot=lambda r, out: _plot(r, out, t1, true_bal),
     )
 
 
@@ -136,7 +136,7 @@ def _table(err: dict[str, float], reconv: float, t1: float) -> dict:
     ).to_json()
 
 
-def _plot(r: ExperimentResult, out: Path, t1, t2, true_bal) -> list[Path]:
+def _plot(r: ExperimentResult, out: Path, t1, true_bal) -> list[Path]:
     tr = r.traces
     t = tr["fixed"]["time_s"]
     bal = np.where(t < t1, np.nan, list(true_bal.values())[0])

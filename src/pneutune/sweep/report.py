@@ -122,7 +122,7 @@ def summarize(table: pa.Table, spec: SweepSpec, out_dir=".") -> dict:
         for r in mine:
             for kind in {_reason_kind(x) for x in (r["reasons"] or "").split("; ") if x}:
                 reasons[kind] = reasons.get(kind, 0) + 1
-        entry["reasons"] = dict(sorted(reasons.items(), key=lambda kv: -kv[1]))
+        entry["reasons"] = dict(sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0])))  # ties by name: no set order
         metrics = {}
         for m in METRIC_NAMES:
             if m in FLAG_NAMES:

@@ -9,8 +9,8 @@ delay), and with one extra sample of transport delay in every plant that the sel
 the runs failing the spec; at most 5 % hard failures with the delay told.  Plants no controller can
 hold (`pneutune.sweep.worker.infeasible_reason`) are listed apart.
 
-This module lives in the sweep room (it runs the sweep engine) and is registered as the
-experiment ``envelope`` of `pneutune reproduce` by name, like every experiment.
+This module lives in the sweep room (it runs the sweep engine); `pneutune.sweep` registers it as the
+experiment ``envelope`` of `pneutune reproduce` (`pneutune.experiments.register_experiment`).
 """
 
 from __future__ import annotations
