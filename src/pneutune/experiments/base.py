@@ -1,14 +1,8 @@
-"""What every experiment returns, the shared context that caches runs, and response metrics.
+"""What every experiment returns and the shared context that caches runs.
 
-Metric definitions (stated in the report too):
-- overshoot (%): peak excursion past the new reference, as a percentage of the step
-  actually travelled (from the position at the step to the new reference);
-- rise time (s): time from 10 % to 90 % of that travel (first crossings, each interpolated
-  linearly between the two samples around it, so it is not quantised to the sample time);
-- steady-state error (mm): |mean position over the last quarter of the step's window
-  minus the reference|;
-- RMS error (mm): root mean square of reference minus measured position.
-Every number says the step direction (up = lifting the load, filling the cap side).
+The figures' step-response metrics (`StepMetrics`, `step_metrics`, `rms`) live in `pneutune.metrics`
+(`pneutune.metrics.step_response`, with their definitions) and are re-exported here; every number says the
+step direction (up = lifting the load, filling the cap side).
 """
 
 from __future__ import annotations
@@ -20,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from pneutune.metrics import rise_time
+from pneutune.metrics.step_response import StepMetrics, rms, step_metrics
 
 
 @dataclass
@@ -61,40 +55,4 @@ class Context:
         return self.cache[key]
 
 
-@dataclass(frozen=True)
-class StepMetrics:
-    """Response to one step of the reference (see the module docstring for definitions)."""
-
-    direction: str  #: "up" or "down"
-    overshoot_pct: float
-    rise_time_s: float
-    steady_state_error_mm: float
-
-
-def step_metrics(time_s, position_mm, reference_mm, t_step: float, t_end: float) -> StepMetrics:
-    """Overshoot, 10-90 % rise time and steady-state error of the step at `t_step` (window to `t_end`)."""
-    t = np.asarray(time_s)
-    y = np.asarray(position_mm)
-    r = np.asarray(reference_mm)
-    win = (t >= t_step) & (t < t_end)
-    if win.sum() < 8:
-        raise ValueError(f"step window {t_step}..{t_end} s holds too few samples")
-    k0 = int(np.argmax(win))
-    y0 = y[max(k0 - 1, 0)]
-    r1 = r[k0]
-    travel = r1 - y0
-    if travel == 0:
-        raise ValueError(f"no step at t = {t_step} s")
-    s = (y[win] - y0) / travel  # normalised response, 1 = at the reference
-    tw = t[win]
-    overshoot = max(0.0, float(s.max()) - 1.0) * 100.0
-
-    rise = rise_time(tw, s, interpolate=True)
-    tail = y[win][-max(2, win.sum() // 4) :]
-    return StepMetrics("up" if travel > 0 else "down", overshoot, rise, float(abs(tail.mean() - r1)))
-
-
-def rms(x) -> float:
-    """Root mean square of `x`."""
-    x = np.asarray(x, dtype=float)
-    return float(np.sqrt(np.mean(x * x)))
+__all__ = ["Context", "ExperimentResult", "StepMetrics", "rms", "step_metrics"]

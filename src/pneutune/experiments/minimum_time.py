@@ -49,6 +49,7 @@ import numpy as np
 
 from pneutune.control import ValveMap
 from pneutune.devices import VY1100
+from pneutune.metrics import crossing_time
 from pneutune.rig import Rig, RigParams
 from pneutune.simulation import TRACE_COLUMNS, Trace
 
@@ -208,18 +209,6 @@ class _BangBang:
         return Trace(data, self.h)
 
 
-def _crossing(ts: np.ndarray, s: np.ndarray, level: float) -> float:
-    """First time the normalised response `s` reaches `level` (linear interpolation), NaN if never."""
-    idx = np.nonzero(s >= level)[0]
-    if idx.size == 0:
-        return math.nan
-    k = int(idx[0])
-    if k == 0:
-        return float(ts[0])
-    frac = (level - s[k - 1]) / (s[k] - s[k - 1])
-    return float(ts[k - 1] + frac * (ts[k] - ts[k - 1]))
-
-
 def minimum_time_step(
     params: RigParams,
     *,
@@ -262,8 +251,8 @@ def minimum_time_step(
     stop_mm, stop_t, ts, xs, _vs, rows = bb.run(switch, record=True)
     trace = bb.trace(rows)
     s_norm = (xs - y0) / (target - y0)
-    t10 = _crossing(ts, s_norm, 0.1)
-    t90 = _crossing(ts, s_norm, 0.9)
+    t10 = crossing_time(ts, s_norm, 0.1, interpolate=True)
+    t90 = crossing_time(ts, s_norm, 0.9, interpolate=True)
     stop_err = (stop_mm - target) * sign / step * 100.0
     upto = ts <= stop_t
     past = max(0.0, float(np.max((xs[upto] - target) * sign)), (stop_mm - target) * sign)
