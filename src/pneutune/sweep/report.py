@@ -175,15 +175,18 @@ def summarize(table: pa.Table, spec: SweepSpec, out_dir=".") -> dict:
 
 
 def _plots(table: pa.Table, spec: SweepSpec, out_dir: Path) -> list[tuple[Path, str]]:
+    """The study's figures, each (PNG, caption): the outcomes per controller, the failure map, the histograms."""
     import matplotlib.pyplot as plt
 
     from pneutune.report import plots  # noqa: F401 - selects the file-only Agg backend
 
     rows = table.to_pylist()
     labels = spec.labels
-    figs = []
+    return [draw(plt, rows, labels, spec, out_dir) for draw in (_outcomes_plot, _failure_map, _histograms)]
 
-    # outcomes per controller, stacked
+
+def _outcomes_plot(plt, rows: list[dict], labels: list[str], spec: SweepSpec, out_dir: Path) -> tuple[Path, str]:
+    """Outcomes per controller, stacked."""
     fig, ax = plt.subplots(figsize=(7.5, 1.4 + 0.45 * len(labels)))  # room for the legend above the bars
     left = np.zeros(len(labels))
     for name, colour in _OUTCOMES:
@@ -200,9 +203,11 @@ def _plots(table: pa.Table, spec: SweepSpec, out_dir: Path) -> list[tuple[Path, 
     p = out_dir / "outcomes.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
-    figs.append((p, "Outcome of every run per controller: ok, spec failure, hard failure, crashed."))
+    return (p, "Outcome of every run per controller: ok, spec failure, hard failure, crashed.")
 
-    # failure map
+
+def _failure_map(plt, rows: list[dict], labels: list[str], spec: SweepSpec, out_dir: Path) -> tuple[Path, str]:
+    """Every run over the map's two plant axes, coloured by outcome."""
     xcol, ycol = map_axes(spec)
     ncol = min(3, len(labels))
     nrow = math.ceil(len(labels) / ncol)
@@ -236,11 +241,14 @@ def _plots(table: pa.Table, spec: SweepSpec, out_dir: Path) -> list[tuple[Path, 
     p = out_dir / "failure_map.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
-    figs.append(
-        (p, f"Failure map: every run over {xcol} and {ycol}, coloured by outcome (circles: Airpel, squares: lip seal).")
+    return (
+        p,
+        f"Failure map: every run over {xcol} and {ycol}, coloured by outcome (circles: Airpel, squares: lip seal).",
     )
 
-    # histograms
+
+def _histograms(plt, rows: list[dict], labels: list[str], spec: SweepSpec, out_dir: Path) -> tuple[Path, str]:
+    """The metrics' distributions per controller."""
     fig, axes = plt.subplots(2, 3, figsize=(11, 6.2), squeeze=False)
     for ax, m in zip(axes.flat, HISTOGRAMS, strict=False):  # the grid may have spare axes
         per = {lb: _finite(r[m] for r in rows if r["controller"] == lb and not r.get("error")) for lb in labels}
@@ -259,14 +267,10 @@ def _plots(table: pa.Table, spec: SweepSpec, out_dir: Path) -> list[tuple[Path, 
     p = out_dir / "histograms.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
-    figs.append(
-        (
-            p,
-            "Distribution of the metrics over the runs that did not crash, per controller "
-            "(definitions: pneutune.metrics).",
-        )
+    return (
+        p,
+        "Distribution of the metrics over the runs that did not crash, per controller (definitions: pneutune.metrics).",
     )
-    return figs
 
 
 _CSS = """

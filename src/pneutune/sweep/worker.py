@@ -112,12 +112,6 @@ def run_one(
     Python loop on the parts the C loop uses (the C twin, the self-tuners' C ports): what ``impl = "c"`` must equal
     bit for bit (tests/sweep, benchmarks/sweep_scaling.py).
     """
-    from pneutune.control import ValveMap
-    from pneutune.experiments.runs import C_PORTS, simulate_run
-    from pneutune.factory import build_controller
-    from pneutune.reference import parse_reference
-    from pneutune.simulation import has_c_port
-
     impl = data["sweep"].get("impl", "python") if impl is None else impl
 
     c = data["controllers"][controller_index]
@@ -146,29 +140,7 @@ def run_one(
             row.update({m: (None if m in FLAG_NAMES else math.nan) for m in METRIC_NAMES})
             row.update(hard_failure=False, spec_failure=False, reasons=why, error=None, infeasible=True)
             return (row, None) if keep_trace else row
-        vm = ValveMap.for_rig(params, choked=False)
-        c_build = impl == "c" or c_parts
-        name = C_PORTS.get(c["name"], c["name"]) if c_build else c["name"]
-        ctrl = build_controller(name, params, vm, **c["args"])
-        # impl = "c": the whole loop in C for a controller with a C port, the Python loop over the C twin otherwise
-        loop = "c" if impl == "c" and has_c_port(ctrl) else "python"
-        trace = simulate_run(
-            params,
-            ctrl,
-            vm,
-            parse_reference(plant.reference),
-            data["sweep"]["duration_s"],
-            seed=plant.seed,
-            delay_samples=plant.delay_samples,
-            impl=loop,
-            integrator="c" if c_build else None,
-        )
-        m = compute_metrics(
-            trace,
-            settle_s=data["sweep"]["settle_s"],
-            stroke_mm=params.stroke_mm,
-            true_balance_kpa=params.nominal_balance_kpa,
-        )
+        trace, m = _simulate(data, plant, params, c, impl, c_parts)
         hard, soft, reasons = classify(m, spec_for(data, plant.cylinder))
         row.update(m)
         row.update(hard_failure=hard, spec_failure=soft, reasons="; ".join(reasons), error=None, infeasible=False)
@@ -178,6 +150,41 @@ def run_one(
         row.update(hard_failure=True, spec_failure=True, reasons=f"crashed: {msg}", error=msg, infeasible=False)
         trace = None
     return (row, trace) if keep_trace else row
+
+
+def _simulate(data: dict, plant, params, c: dict, impl: str, c_parts: bool) -> tuple:
+    """(trace, metrics) of controller entry `c` on one sampled plant: built by the factory (its C port where the
+    loop is C), run, and judged by `pneutune.metrics.compute_metrics`."""
+    from pneutune.control import ValveMap
+    from pneutune.experiments.runs import C_PORTS, simulate_run
+    from pneutune.factory import build_controller
+    from pneutune.reference import parse_reference
+    from pneutune.simulation import has_c_port
+
+    vm = ValveMap.for_rig(params, choked=False)
+    c_build = impl == "c" or c_parts
+    name = C_PORTS.get(c["name"], c["name"]) if c_build else c["name"]
+    ctrl = build_controller(name, params, vm, **c["args"])
+    # impl = "c": the whole loop in C for a controller with a C port, the Python loop over the C twin otherwise
+    loop = "c" if impl == "c" and has_c_port(ctrl) else "python"
+    trace = simulate_run(
+        params,
+        ctrl,
+        vm,
+        parse_reference(plant.reference),
+        data["sweep"]["duration_s"],
+        seed=plant.seed,
+        delay_samples=plant.delay_samples,
+        impl=loop,
+        integrator="c" if c_build else None,
+    )
+    m = compute_metrics(
+        trace,
+        settle_s=data["sweep"]["settle_s"],
+        stroke_mm=params.stroke_mm,
+        true_balance_kpa=params.nominal_balance_kpa,
+    )
+    return trace, m
 
 
 def run_chunk(data: dict, tasks: list) -> list[dict]:
