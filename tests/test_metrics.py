@@ -5,7 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from pneutune.metrics import METRIC_NAMES, SPECS, Spec, classify, compute_metrics, rise_time, step_segments
+from pneutune.metrics import (
+    METRIC_NAMES,
+    SPECS,
+    Spec,
+    classify,
+    compute_metrics,
+    crossing_time,
+    rise_time,
+    step_segments,
+)
 from pneutune.reference import Reference
 from pneutune.simulation import Trace
 
@@ -320,3 +329,28 @@ def test_one_rise_time_counted_in_samples_or_interpolated():
     y = 10.0 * frac
     m = step_metrics(t, y, np.full_like(t, 10.0), 0.0, 3.0)
     assert m.rise_time_s == rise_time(t, frac, interpolate=True)
+
+
+def test_interpolated_rise_is_an_explicit_option_of_compute_metrics():
+    # issue 24: one definition, two ways to read the crossings; the counted one stays the default (the sweeps')
+    d = square_trace(duration_s=30.0, response=_overshooting)
+    counted = compute_metrics(d, settle_s=10.0)
+    fine = compute_metrics(d, settle_s=10.0, interpolate_rise=True)
+    # up: 1.2 x the 10 mm step in 50 samples, 0.024 of it per sample: 10 % to 90 % in 0.8 / 0.024 samples
+    assert fine["rise_time_up_s"] == pytest.approx(0.8 / 0.024 * TS, abs=1e-9)
+    assert fine["rise_time_down_s"] == pytest.approx(0.8 / 0.022 * TS, abs=1e-9)  # 1.1 x 10 mm in 50 samples
+    assert counted["rise_time_up_s"] == pytest.approx(33 * TS, abs=1e-9)
+    rises = {"rise_time_s", "rise_time_up_s", "rise_time_down_s"}
+    assert {k: v for k, v in fine.items() if k not in rises} == {k: v for k, v in counted.items() if k not in rises}
+
+
+def test_crossing_time_counted_or_interpolated():
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    s = np.array([0.0, 0.2, 0.6, 1.0])
+    assert crossing_time(t, s, 0.4) == 2.0
+    assert crossing_time(t, s, 0.4, interpolate=True) == pytest.approx(1.5)
+    assert crossing_time(t, s, 0.0, interpolate=True) == 0.0  # at the first sample: nothing to interpolate
+    assert math.isnan(crossing_time(t, s, 1.5))
+    assert rise_time(t, s, interpolate=True) == crossing_time(t, s, 0.9, interpolate=True) - crossing_time(
+        t, s, 0.1, interpolate=True
+    )

@@ -18,8 +18,9 @@ commissioning, P its 4.5 kg balance; metrics from ``T1``).  Square waves at 0.25
 mid-stroke, +-2.5 and +-5 mm (lip seal +-5 and +-15 mm), metrics after 10 s by
 `pneutune.metrics.compute_metrics`; hard failures by `pneutune.metrics.classify` with
 `pneutune.metrics.SPECS`.  The rise-time ratio is the median upward 10-90 % rise of the run
-over `rise_time_bound_s(plant, step_mm=2 x amplitude, direction="up")`: the 10-90 % rise of
-the bang-bang minimum-time step within the valve map's span, from mid-stroke.
+(its crossings interpolated, ``compute_metrics(interpolate_rise=True)``, as the bound's are) over
+`rise_time_bound_s(plant, step_mm=2 x amplitude, direction="up")`: the 10-90 % rise of the
+bang-bang minimum-time step within the valve map's span, from mid-stroke.
 
 The first second (issue 21), per plant and controller, from the same runs: before the square
 wave's first step at 1 s the reference is held at mid-stroke and every controller starts from
@@ -225,7 +226,8 @@ def run_one(plant: Plant, name: str, amp: float, duration_s: float, seed: int):
         delay_samples=plant.delay_samples,
         **_loop(ctrl, impl),
     )
-    m = compute_metrics(tr, settle_s=settle, stroke_mm=p.stroke_mm, true_balance_kpa=true_bal)
+    # the rise interpolated, as the bound's is: the ratio compares one quantity computed one way (issue 24)
+    m = compute_metrics(tr, settle_s=settle, stroke_mm=p.stroke_mm, true_balance_kpa=true_bal, interpolate_rise=True)
     hard, _, reasons = classify(m, SPECS.get(p.name, Spec()))
     bound = rise_time_bound_s(p, step_mm=2.0 * amp, direction="up")
     row: dict[str, float | str] = {k: float(m[k]) for k in TABLE if k in m}
@@ -463,11 +465,11 @@ def _tables(rows: dict, labels: dict[str, str], tracking: dict[str, dict]) -> li
             "Rise time over the minimum-time bound",
             lambda r: r["rise_ratio"],
             unit="×",
-            better="",  # a ratio to a bound, not a contest: under 1 is a sample-count artefact, not a win
+            better="",  # a ratio to a bound, not a contest
             folded=True,
             missing="the load never rose through 90 % of a step",
             note="median upward 10–90 % rise of the run over the 10–90 % rise of the bang-bang step within the "
-            "valve span, from mid-stroke (the run's rise counts whole samples)",
+            "valve span, from mid-stroke (both crossings interpolated between samples)",
         ),
         per_case(
             "Stop contacts over the whole run",

@@ -172,8 +172,8 @@ def rise_time(time_s: ArrayLike, fraction: ArrayLike, *, interpolate: bool = Fal
     )
 
 
-def _rise_time(t: FloatArray, y: FloatArray, s: Step) -> float:
-    return rise_time(t[s.k : s.k_end], (y[s.k : s.k_end] - s.from_mm) / s.size_mm)
+def _rise_time(t: FloatArray, y: FloatArray, s: Step, interpolate: bool = False) -> float:
+    return rise_time(t[s.k : s.k_end], (y[s.k : s.k_end] - s.from_mm) / s.size_mm, interpolate=interpolate)
 
 
 def _median(values: Iterable[float]) -> float:
@@ -192,6 +192,7 @@ def compute_metrics(
     stroke_mm: float | None = None,
     true_balance_kpa: float | None = None,
     sample_time_s: float | None = None,
+    interpolate_rise: bool = False,
 ) -> dict[str, float | bool]:
     """Every metric of the module docstring for one trace, keyed as `METRIC_NAMES`.
 
@@ -200,7 +201,9 @@ def compute_metrics(
     ``sample_time``: then t = k Ts); ``true_position_mm``, ``u_prime_kpa``, ``balance_kpa`` and
     ``rejected_designs`` used when present.  `stroke_mm` enables the top-stop and divergence
     checks; `true_balance_kpa` the balance error.  A log with I/O-miss rows (NaN position)
-    counts as diverged: pass its unbroken stretch.
+    counts as diverged: pass its unbroken stretch.  `interpolate_rise` interpolates the rise times' crossings
+    (`rise_time(interpolate=True)`), for a comparison with an interpolated rise such as the minimum-time bound;
+    by default they count whole samples, as the module docstring says.
     """
     data, ts = _columns(trace)
     r, t, y = _reference_time_position(data, sample_time_s or ts)
@@ -221,7 +224,7 @@ def compute_metrics(
             out["rms_error_mm"] = float(np.sqrt(np.mean(ea * ea)))
             out["max_abs_error_mm"] = float(np.max(np.abs(ea)))
 
-        out.update(_step_metrics(t, r, y, settle_s))
+        out.update(_step_metrics(t, r, y, settle_s, interpolate_rise))
 
         # --- end stops ----------------------------------------------------------------
         contact = y <= STOP_BAND_MM
@@ -236,7 +239,7 @@ def compute_metrics(
     return out
 
 
-def _step_metrics(t: FloatArray, r: FloatArray, y: FloatArray, settle_s: float) -> dict[str, float]:
+def _step_metrics(t: FloatArray, r: FloatArray, y: FloatArray, settle_s: float, interpolate: bool) -> dict[str, float]:
     """The step metrics of `compute_metrics` (overshoot, steady error, limit cycle, rise time, steps followed)."""
     out: dict[str, float] = {}
     steps = [s for s in _steps(t, r) if s.t_s >= settle_s]
@@ -264,7 +267,7 @@ def _step_metrics(t: FloatArray, r: FloatArray, y: FloatArray, settle_s: float) 
         p = _detrended_ptp(t[q], y[q])
         pp.append(p)
         level_pp.setdefault(round(s.to_mm, 6), []).append(p)
-        rt = _rise_time(t, y, s)
+        rt = _rise_time(t, y, s, interpolate)
         rise.append(rt)
         (rise_up if sign > 0 else rise_down).append(rt)
     out["overshoot_up_pct"] = _worst(up_os)

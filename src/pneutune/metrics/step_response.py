@@ -8,7 +8,7 @@ Used by the figures (`pneutune.experiments.fig05` and those built on it); moved 
   `compute_metrics` takes the reference's step size;
 - rise time (s): time from 10 % to 90 % of that travel (first crossings, each interpolated
   linearly between the two samples around it, `rise_time(interpolate=True)`, so it is not
-  quantised to the sample time), where `compute_metrics` counts whole samples;
+  quantised to the sample time), where `compute_metrics` counts whole samples (unless `interpolate_rise`);
 - steady-state error (mm): |mean position over the last quarter of the step's window
   minus the reference|;
 - RMS error (mm): root mean square of reference minus measured position (`rms`).
