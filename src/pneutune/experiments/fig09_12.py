@@ -17,7 +17,7 @@ from pneutune.experiments.base import Context, ExperimentResult
 from pneutune.experiments.runs import IDENT_EXCITATION, commission, poor_initial_str, simulate_run
 from pneutune.factory import build_controller
 from pneutune.ident import fit_integrating_model
-from pneutune.metrics import STOP_BAND_MM, compute_metrics
+from pneutune.metrics import compute_metrics
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
 from pneutune.report.tables import Line, Matrix, fmt, fmt_unit
@@ -50,11 +50,12 @@ GOAL = (
 
 
 def _user_view(trace, params, bal_true: float, ctrl) -> dict[str, float]:
-    """The metrics a user sees (pneutune.metrics) plus the stop contacts after 2 s and refusals after 5 s."""
-    m = compute_metrics(trace, settle_s=SETTLE_S, stroke_mm=params.stroke_mm, true_balance_kpa=bal_true)
-    t = trace["time_s"]
-    y = trace["true_position_mm"]
-    late = t >= 2.0
+    """The metrics a user sees (pneutune.metrics; the rise interpolated between samples, as every figure's) plus the
+    stop contacts after 2 s (`compute_metrics`' stop contact after a settle of 2 s) and refusals after 5 s."""
+    m = compute_metrics(
+        trace, settle_s=SETTLE_S, stroke_mm=params.stroke_mm, true_balance_kpa=bal_true, interpolate_rise=True
+    )
+    early = compute_metrics(trace, settle_s=2.0, stroke_mm=params.stroke_mm)
     rej_at = ctrl.last_rejected_sample
     return {
         "overshoot_up_pct": float(m["overshoot_up_pct"]),
@@ -63,7 +64,7 @@ def _user_view(trace, params, bal_true: float, ctrl) -> dict[str, float]:
         "rms_error_mm": float(m["rms_error_mm"]),
         "rise_time_s": float(m["rise_time_s"]),
         "ringing_kpa": float(m["ringing_kpa"]),
-        "stop_contact_after_2s": bool(((y[late] < STOP_BAND_MM) | (y[late] > params.stroke_mm - STOP_BAND_MM)).any()),
+        "stop_contact_after_2s": bool(early["stop_contact_after_settle"]),
         "refused_redesigns": int(ctrl.rejected_designs),
         "refused_after_5s": int(rej_at is not None and rej_at * params.sample_time > 5.0),
         "accepted_designs": int(ctrl.accepted_designs),
