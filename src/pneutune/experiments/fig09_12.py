@@ -17,7 +17,7 @@ from pneutune.experiments.base import Context, ExperimentResult
 from pneutune.experiments.runs import IDENT_EXCITATION, commission, poor_initial_str, simulate_run
 from pneutune.factory import build_controller
 from pneutune.ident import fit_integrating_model
-from pneutune.metrics import STOP_BAND_MM, compute_metrics
+from pneutune.metrics import compute_metrics
 from pneutune.reference import Reference
 from pneutune.report.plots import Panel, Series, save_figure
 from pneutune.report.tables import Line, Matrix, fmt, fmt_unit
@@ -50,11 +50,12 @@ GOAL = (
 
 
 def _user_view(trace, params, bal_true: float, ctrl) -> dict[str, float]:
-    """The metrics a user sees (pneutune.metrics) plus the stop contacts after 2 s and refusals after 5 s."""
-    m = compute_metrics(trace, settle_s=SETTLE_S, stroke_mm=params.stroke_mm, true_balance_kpa=bal_true)
-    t = trace["time_s"]
-    y = trace["true_position_mm"]
-    late = t >= 2.0
+    """The metrics a user sees (pneutune.metrics; the rise interpolated between samples, as every figure's) plus the
+    stop contacts after 2 s (`compute_metrics`' stop contact after a settle of 2 s) and refusals after 5 s."""
+    m = compute_metrics(
+        trace, settle_s=SETTLE_S, stroke_mm=params.stroke_mm, true_balance_kpa=bal_true, interpolate_rise=True
+    )
+    early = compute_metrics(trace, settle_s=2.0, stroke_mm=params.stroke_mm)
     rej_at = ctrl.last_rejected_sample
     return {
         "overshoot_up_pct": float(m["overshoot_up_pct"]),
@@ -63,7 +64,7 @@ def _user_view(trace, params, bal_true: float, ctrl) -> dict[str, float]:
         "rms_error_mm": float(m["rms_error_mm"]),
         "rise_time_s": float(m["rise_time_s"]),
         "ringing_kpa": float(m["ringing_kpa"]),
-        "stop_contact_after_2s": bool(((y[late] < STOP_BAND_MM) | (y[late] > params.stroke_mm - STOP_BAND_MM)).any()),
+        "stop_contact_after_2s": bool(early["stop_contact_after_settle"]),
         "refused_redesigns": int(ctrl.rejected_designs),
         "refused_after_5s": int(rej_at is not None and rej_at * params.sample_time > 5.0),
         "accepted_designs": int(ctrl.accepted_designs),
@@ -84,33 +85,10 @@ def run(ctx: Context) -> ExperimentResult:
     trace = simulate_run(params, ctrl, vm, ref, duration, seed=ctx.seed)
     default = build_controller("self-tuning", params, vm)
     trace_d = simulate_run(params, default, vm, ref, duration, seed=ctx.seed)
-    t = trace["time_s"]
-    conv = converged_after_s(t, trace["balance_kpa"], bal_true)
-    conv_d = converged_after_s(t, trace_d["balance_kpa"], bal_true)
     paper_view = _user_view(trace, params, bal_true, ctrl)
     default_view = _user_view(trace_d, params, bal_true, default)
-    final = {
-        "a1_final": float(trace["a1"][-1]),
-        "b2_final": float(trace["b2"][-1]),
-        "balance_final_kpa": float(trace["balance_kpa"][-1]),
-        "balance_true_kpa": bal_true,
-        "converged_after_s": conv,
-        "a1_initial": guess[0],
-        "b2_initial": guess[1],
-        "balance_initial_kpa": guess[2],
-        "rejected_designs": int(ctrl.rejected_designs),
-        "accepted_designs": int(ctrl.accepted_designs),
-        "default_a1_final": float(trace_d["a1"][-1]),
-        "default_b2_final": float(trace_d["b2"][-1]),
-        "default_balance_final_kpa": float(trace_d["balance_kpa"][-1]),
-        "default_converged_after_s": conv_d,
-    }
-    # The same batch least squares on the STR's own closed-loop data (after the first 5 s):
-    # tells estimator error apart from what the model structure makes of this excitation.
-    late = t >= 5.0
-    own = fit_integrating_model(trace["position_mm"][late], trace["u_prime_kpa"][late])
-    final["a1_batch_on_own_data"] = own.a1
-    final["b2_batch_on_own_data"] = own.b2
+    final, own = _estimates(trace, trace_d, ctrl, guess, bal_true)
+    conv, conv_d = final["converged_after_s"], final["default_converged_after_s"]
     err_pct = 100.0 * abs(final["balance_final_kpa"] - bal_true) / abs(bal_true)
     d = default_view
     worst_d = max(d["overshoot_up_pct"], d["overshoot_down_pct"])
@@ -158,6 +136,37 @@ def run(ctx: Context) -> ExperimentResult:
         plot=lambda r, out: _plot(r, out, model, bal_true),
         tables=tables,
     )
+
+
+def _estimates(trace, trace_d, ctrl, guess, bal_true: float) -> tuple[dict, object]:
+    """Figs. 10-12's numbers: the final and initial estimates of both self-tuners, when their balance converged,
+    and the batch least squares on the paper's STR's own closed-loop data (returned too, for the table)."""
+    t = trace["time_s"]
+    conv = converged_after_s(t, trace["balance_kpa"], bal_true)
+    conv_d = converged_after_s(t, trace_d["balance_kpa"], bal_true)
+    final = {
+        "a1_final": float(trace["a1"][-1]),
+        "b2_final": float(trace["b2"][-1]),
+        "balance_final_kpa": float(trace["balance_kpa"][-1]),
+        "balance_true_kpa": bal_true,
+        "converged_after_s": conv,
+        "a1_initial": guess[0],
+        "b2_initial": guess[1],
+        "balance_initial_kpa": guess[2],
+        "rejected_designs": int(ctrl.rejected_designs),
+        "accepted_designs": int(ctrl.accepted_designs),
+        "default_a1_final": float(trace_d["a1"][-1]),
+        "default_b2_final": float(trace_d["b2"][-1]),
+        "default_balance_final_kpa": float(trace_d["balance_kpa"][-1]),
+        "default_converged_after_s": conv_d,
+    }
+    # The same batch least squares on the STR's own closed-loop data (after the first 5 s):
+    # tells estimator error apart from what the model structure makes of this excitation.
+    late = t >= 5.0
+    own = fit_integrating_model(trace["position_mm"][late], trace["u_prime_kpa"][late])
+    final["a1_batch_on_own_data"] = own.a1
+    final["b2_batch_on_own_data"] = own.b2
+    return final, own
 
 
 def _table(p: dict, d: dict, final: dict, bal_true: float, model, own) -> Matrix:
