@@ -75,10 +75,10 @@ from pneutune.runtime.clock import Clock, FakeClock
 from pneutune.runtime.commission_fit import _fit as _fit
 from pneutune.runtime.commission_fit import _order_selection as _order_selection
 from pneutune.runtime.commission_fit import session_valve_map as session_valve_map
+from pneutune.runtime.commission_movement import _mean as _mean
+from pneutune.runtime.commission_movement import _moved as _moved
+from pneutune.runtime.commission_movement import _std as _std
 from pneutune.runtime.commission_phases import Commissioner
-from pneutune.runtime.commission_phases import _mean as _mean
-from pneutune.runtime.commission_phases import _moved as _moved
-from pneutune.runtime.commission_phases import _std as _std
 from pneutune.runtime.commission_settings import CommissionFault as CommissionFault
 from pneutune.runtime.commission_settings import CommissionResult as CommissionResult
 from pneutune.runtime.commission_settings import CommissionSettings
