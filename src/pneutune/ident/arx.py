@@ -77,6 +77,64 @@ def _regression(y: FloatArray, u: FloatArray, na: int, nb: int, nk: int, start: 
     return np.column_stack(cols), y[rows]
 
 
+def _series_and_orders(
+    y: npt.ArrayLike, u: npt.ArrayLike, na: int | Iterable[int], nb: int | Iterable[int], nk: int | Iterable[int]
+) -> tuple[FloatArray, FloatArray, list[int], list[int], list[int], int]:
+    """`fit_arx`'s arguments checked (its ValueErrors): the series, the candidate orders, the first regression
+    row."""
+    y = _as_series("y", y)
+    u = _as_series("u", u)
+    if len(y) != len(u):
+        raise ValueError(f"y and u differ in length ({len(y)} vs {len(u)})")
+    nas = _orders("na", na, 0)
+    nbs = _orders("nb", nb, 1)
+    nks = _orders("nk", nk, 0)
+    start = max(max(nas), max(nks) + max(nbs) - 1)
+    n_rows = len(y) - start
+    d_max = max(nas) + max(nbs)
+    if n_rows < ROWS_PER_PARAM * d_max:
+        raise ValueError(
+            f"too short to identify: {len(y)} samples leave {n_rows} rows for up to {d_max} parameters, "
+            f"need at least {ROWS_PER_PARAM * d_max}"
+        )
+    if np.ptp(u) == 0.0:
+        raise ValueError("the input u is constant: the data do not excite the model")
+    return y, u, nas, nbs, nks, start
+
+
+def _least_aic(
+    y: FloatArray, u: FloatArray, nas: list[int], nbs: list[int], nks: list[int], start: int
+) -> tuple[tuple[float, int, int, int, FloatArray, float], list[tuple[int, int, int, float]]]:
+    """Every candidate order fitted on the same rows: the one of least AIC, (aic, na, nb, nk, theta, sigma^2), and
+    the table (na, nb, nk, aic) of all (AIC inf for a rank-deficient regression, not a candidate).  ValueError when
+    no order is a candidate."""
+    best = None
+    table = []
+    for a, b, k in itertools.product(nas, nbs, nks):
+        X, t = _regression(y, u, a, b, k, start)
+        scale = np.maximum(np.abs(X).max(axis=0), 1e-300)
+        Xs = X / scale
+        theta_s, _, rank, sv = np.linalg.lstsq(Xs, t, rcond=None)
+        if rank < X.shape[1] or sv[-1] <= 1e-10 * sv[0]:
+            # an order above the data's (noise-free data, or too little excitation): not a candidate
+            deficient = (
+                f"the regression for na={a}, nb={b}, nk={k} is rank deficient (singular values "
+                f"{sv[0]:.3g} .. {sv[-1]:.3g}): not enough excitation, or an order too high for the data"
+            )
+            table.append((a, b, k, math.inf))
+            continue
+        theta = theta_s / scale
+        resid = t - X @ theta
+        sigma2 = float(resid @ resid) / len(t)
+        aic = len(t) * math.log(max(sigma2, 1e-300)) + 2.0 * (a + b)
+        table.append((a, b, k, aic))
+        if best is None or aic < best[0]:
+            best = (aic, a, b, k, theta, sigma2)
+    if best is None:
+        raise ValueError(deficient)
+    return best, table
+
+
 def fit_arx(
     y: npt.ArrayLike,
     u: npt.ArrayLike,
@@ -104,47 +162,8 @@ def fit_arx(
     Raises ValueError when the series differ in length, are not finite, are too short for
     the largest order, or do not excite the model (constant input, rank-deficient regression).
     """
-    y = _as_series("y", y)
-    u = _as_series("u", u)
-    if len(y) != len(u):
-        raise ValueError(f"y and u differ in length ({len(y)} vs {len(u)})")
-    nas = _orders("na", na, 0)
-    nbs = _orders("nb", nb, 1)
-    nks = _orders("nk", nk, 0)
-    start = max(max(nas), max(nks) + max(nbs) - 1)
-    n_rows = len(y) - start
-    d_max = max(nas) + max(nbs)
-    if n_rows < ROWS_PER_PARAM * d_max:
-        raise ValueError(
-            f"too short to identify: {len(y)} samples leave {n_rows} rows for up to {d_max} parameters, "
-            f"need at least {ROWS_PER_PARAM * d_max}"
-        )
-    if np.ptp(u) == 0.0:
-        raise ValueError("the input u is constant: the data do not excite the model")
-    best = None
-    table = []
-    for a, b, k in itertools.product(nas, nbs, nks):
-        X, t = _regression(y, u, a, b, k, start)
-        scale = np.maximum(np.abs(X).max(axis=0), 1e-300)
-        Xs = X / scale
-        theta_s, _, rank, sv = np.linalg.lstsq(Xs, t, rcond=None)
-        if rank < X.shape[1] or sv[-1] <= 1e-10 * sv[0]:
-            # an order above the data's (noise-free data, or too little excitation): not a candidate
-            deficient = (
-                f"the regression for na={a}, nb={b}, nk={k} is rank deficient (singular values "
-                f"{sv[0]:.3g} .. {sv[-1]:.3g}): not enough excitation, or an order too high for the data"
-            )
-            table.append((a, b, k, math.inf))
-            continue
-        theta = theta_s / scale
-        resid = t - X @ theta
-        sigma2 = float(resid @ resid) / len(t)
-        aic = len(t) * math.log(max(sigma2, 1e-300)) + 2.0 * (a + b)
-        table.append((a, b, k, aic))
-        if best is None or aic < best[0]:
-            best = (aic, a, b, k, theta, sigma2)
-    if best is None:
-        raise ValueError(deficient)
+    y, u, nas, nbs, nks, start = _series_and_orders(y, u, na, nb, nk)
+    best, table = _least_aic(y, u, nas, nbs, nks, start)
     aic, a, b, k, theta, sigma2 = best
     A = np.concatenate([[1.0], theta[:a]])
     B = np.concatenate([np.zeros(k), theta[a:]])

@@ -356,13 +356,21 @@ def fit_friction(
     problem = excitation_problem(obs)
     use = (obs.sliding != 0) & np.isfinite(obs.friction_n)
     sgn = obs.sliding[use].astype(float)
-    v = obs.velocity_mm_s[use]
-    y = obs.friction_n[use]
-    S = obs.pressure_sum_kpa[use]
+    base = _unfitted(obs, sgn, problem, sample_time, window)
+    if problem is not None and (base.samples_up < 2 or base.samples_down < 2):
+        return base
+    return _fit_sliding(base, sgn, obs.velocity_mm_s[use], obs.friction_n[use], obs.pressure_sum_kpa[use])
+
+
+def _unfitted(
+    obs: FrictionObservation, sgn: FloatArray, problem: str | None, sample_time: float, window: int
+) -> FrictionFit:
+    """The fit before the law is fitted: what the observation gives (the sliding samples each way, the break-free
+    events and the breakaway level read from the stuck samples, the stuck fraction), NaN where the law goes."""
     n_on, held = _onsets(obs)
     stuck = float(np.mean(obs.sliding == 0))
     nan = math.nan
-    base = FrictionFit(
+    return FrictionFit(
         coulomb_up_n=nan,
         coulomb_down_n=nan,
         coulomb_n_per_kpa=0.0,
@@ -386,8 +394,12 @@ def fit_friction(
         window=int(window),
         excitation_problem=problem,
     )
-    if problem is not None and (base.samples_up < 2 or base.samples_down < 2):
-        return base
+
+
+def _fit_sliding(base: FrictionFit, sgn: FloatArray, v: FloatArray, y: FloatArray, S: FloatArray) -> FrictionFit:
+    """`base` with the sliding law fitted (module docstring) to the sliding samples: direction `sgn`, velocity `v`
+    (mm/s), observed friction `y` (N), pressure sum `S` (kPa); c1 dropped when the data does not show it."""
+    held = base.breakaway_held_n
     S0 = float(np.mean(S))
     ds = S - S0
     pressure = float(np.max(S) - np.min(S)) >= MIN_PRESSURE_SPREAD_KPA
