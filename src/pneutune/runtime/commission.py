@@ -51,9 +51,10 @@ the log (CSV as `pneutune run` writes it, phases in the sidecar).  The result is
 `session.json` (`SESSION_FORMAT`, `pneutune.runtime.session_file`).
 
 The parts: `pneutune.runtime.commission_settings` (`CommissionSettings`, `CommissionFault`, `CommissionResult`),
-`pneutune.runtime.commission_phases` (`Commissioner`: the phases above), `pneutune.runtime.commission_fit` (the
-fits and the session's tables); this module assembles one as the CLI does (`prepare_commission`) and re-exports
-the parts' names.
+`pneutune.runtime.commission_movement` (`MovementTest`: the steps of a phase, phases 1-3),
+`pneutune.runtime.commission_phases` (`Commissioner(MovementTest)`: phases 4-7), `pneutune.runtime.commission_fit`
+(the fits and the session's tables); this module assembles one as the CLI does (`prepare_commission`) and
+re-exports the parts' names.
 """
 
 from __future__ import annotations
@@ -65,13 +66,13 @@ from typing import Any
 from pneutune.control import PAPER_KP as PAPER_KP
 from pneutune.devices import GRAVITY_M_S2 as GRAVITY_M_S2
 from pneutune.ident.friction import PASS_SPEEDS_MM_S as PASS_SPEEDS_MM_S
+from pneutune.loop.clock import Clock, FakeClock
 from pneutune.loop.phases import Output as Output
 from pneutune.loop.phases import PhaseRunner as PhaseRunner
 from pneutune.loop.phases import PhaseStopped as PhaseStopped
 from pneutune.loop.phases import hold as hold
 from pneutune.loop.runner import Trip as Trip
 from pneutune.runtime.backends import Backend
-from pneutune.runtime.clock import Clock, FakeClock
 from pneutune.runtime.commission_fit import _fit as _fit
 from pneutune.runtime.commission_fit import _order_selection as _order_selection
 from pneutune.runtime.commission_fit import session_valve_map as session_valve_map

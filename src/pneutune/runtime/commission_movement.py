@@ -56,7 +56,7 @@ class MovementTest:
     period_s: float  #: the sample time (s)
     settings: CommissionSettings
     regulator: Regulator  #: the regulators' volts <-> set-point map
-    rod_gain: float  #: p2 = rod gain x the rod side's share (eq. 3)
+    rod_gain: float  #: the rod gain of eq. (3): u' = p1 - p2 / rod gain
     p_top_kpa: float  #: the ramps' top set-point (kPa)
     result: CommissionResult
     runner: PhaseRunner | None  #: the loop driving the phases (made by `run`)

@@ -33,7 +33,7 @@ from pneutune.runtime.supervisor import Supervisor, implausible_model
 
 
 class Commissioner(MovementTest):
-    """Runs the phases of the module docstring on `backend` (unconfigured), sample by sample.
+    """Runs the phases of `pneutune.runtime.commission` on `backend` (unconfigured), sample by sample.
 
     Parameters
     ----------
@@ -146,7 +146,8 @@ class Commissioner(MovementTest):
         return self.result
 
     def _script(self, runner: PhaseRunner) -> None:
-        """The phases in order (the module docstring); a failed check or a trip ends them, recorded in the result."""
+        """The phases in order (`pneutune.runtime.commission`); a failed check or a trip ends them, recorded in the
+        result."""
         self.result.device = dict(getattr(self.backend, "device_info", {}) or {})
         try:
             rest = self._rest()
@@ -177,9 +178,9 @@ class Commissioner(MovementTest):
             pass  # the trip is the runner's (`RunResult.trip`)
 
     def _balance_search(self, lift: dict) -> dict:
-        """Phase 4 (module docstring): the session's valve map for the lift-off's differential, then P control with
-        an integral on the balance to mid-stroke and held there; the balance is the mean command over the hold's
-        last `balance_window_s`."""
+        """Phase 4 (`pneutune.runtime.commission`): the session's valve map for the lift-off's differential, then P
+        control with an integral on the balance to mid-stroke and held there; the balance is the mean command over
+        the hold's last `balance_window_s`."""
         s, sup = self.settings, self.sup
         vm, u_lift, bal = self._balance_valve_map(lift)
         margin = sup.config.reference_margin_mm
@@ -371,9 +372,10 @@ class Commissioner(MovementTest):
         return min(mid - (sup.stroke_min_mm + margin), (sup.stroke_max_mm - margin) - mid) - 1.0
 
     def _friction(self, found: dict, balance: dict) -> dict:
-        """The friction phase (module docstring, 6): the passes under P control with the identified balance, then
-        the fit over the last identification travel and the passes (contiguous in time, so one differentiator
-        runs over both).  Returns the session's ``friction`` table; a refused fit carries its one-line reason."""
+        """The friction phase (`pneutune.runtime.commission`, 6): the passes under P control with the identified
+        balance, then the fit over the last identification travel and the passes (contiguous in time, so one
+        differentiator runs over both).  Returns the session's ``friction`` table; a refused fit carries its one-line
+        reason."""
         params = self.params
         mid = balance["mid_mm"]
         bal = float(found["model"]["balance_kpa"])
@@ -426,8 +428,8 @@ class Commissioner(MovementTest):
         return rows
 
     def _identify(self, balance: dict, rest: dict) -> dict:
-        """Phase 5 (module docstring): the identification travels and the fit of eq. (11), refused when implausible;
-        returns the session's model, balance, valve map, noise and identification tables."""
+        """Phase 5 (`pneutune.runtime.commission`): the identification travels and the fit of eq. (11), refused when
+        implausible; returns the session's model, balance, valve map, noise and identification tables."""
         s = self.settings
         mid = balance["mid_mm"]
         # friction: the lift-off needed more than the hold; a P-control square wave moves the load once its

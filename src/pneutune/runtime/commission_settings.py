@@ -19,7 +19,7 @@ from pneutune.loop.runner import Trip
 
 @dataclass(frozen=True)
 class CommissionSettings:
-    """Bounds and thresholds of the phases (module docstring); every field has a unit."""
+    """Bounds and thresholds of the phases (`pneutune.runtime.commission`); every field has a unit."""
 
     test_kpa: float = 50.0  #: the movement test's set-point step (kPa gauge)
     settle_s: float = 1.0  #: time a pressure step is given to settle (s)

@@ -1,0 +1,84 @@
+"""`pneutune.runtime.commission` split along its seams (issue 24): settings/result, the phases (the movement test
+under the `Commissioner`), the fits; every name the module had stays importable from it, and each part stays
+within what one reader holds (a module <= 600 lines, a function <= 80)."""
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+
+import pneutune.runtime.commission as commission
+
+SRC = Path(__file__).resolve().parents[2] / "src" / "pneutune"
+
+#: name -> the module it lives in now: every pneutune name `pneutune.runtime.commission` held before the split
+#: (defined there or imported at its top)
+OLD_NAMES = {
+    "CommissionSettings": "pneutune.runtime.commission_settings",
+    "CommissionFault": "pneutune.runtime.commission_settings",
+    "CommissionResult": "pneutune.runtime.commission_settings",
+    "Commissioner": "pneutune.runtime.commission_phases",
+    "_moved": "pneutune.runtime.commission_movement",
+    "_mean": "pneutune.runtime.commission_movement",
+    "_std": "pneutune.runtime.commission_movement",
+    "session_valve_map": "pneutune.runtime.commission_fit",
+    "_fit": "pneutune.runtime.commission_fit",
+    "_order_selection": "pneutune.runtime.commission_fit",
+    "CommissionSetup": "pneutune.runtime.commission",
+    "prepare_commission": "pneutune.runtime.commission",
+    "PAPER_KP": "pneutune.control",
+    "GRAVITY_M_S2": "pneutune.devices",
+    "PASS_SPEEDS_MM_S": "pneutune.ident.friction",
+    "Output": "pneutune.loop.phases",
+    "PhaseRunner": "pneutune.loop.phases",
+    "PhaseStopped": "pneutune.loop.phases",
+    "hold": "pneutune.loop.phases",
+    "Trip": "pneutune.loop.runner",
+    "Backend": "pneutune.runtime.backends",
+    "Clock": "pneutune.loop.clock",
+    "FakeClock": "pneutune.loop.clock",
+    "RunLogger": "pneutune.runtime.log",
+    "Supervisor": "pneutune.runtime.supervisor",
+    "implausible_model": "pneutune.runtime.supervisor",
+}
+
+#: the modules of the split and the identification code whose long functions were split with it
+PARTS = [
+    "runtime/commission_settings.py",
+    "runtime/commission_movement.py",
+    "runtime/commission_phases.py",
+    "runtime/commission_fit.py",
+    "ident/friction.py",
+    "ident/arx.py",
+]
+
+
+@pytest.mark.parametrize("name", sorted(OLD_NAMES))
+def test_every_old_name_is_the_same_object_from_the_old_module(name):
+    home = importlib.import_module(OLD_NAMES[name])
+    assert getattr(commission, name) is getattr(home, name)
+
+
+def test_the_commissioner_runs_the_movement_test_it_inherits():
+    from pneutune.runtime.commission_movement import MovementTest
+
+    assert issubclass(commission.Commissioner, MovementTest)
+    for step in ("_rest", "_movement_test", "_liftoff", "_begin", "_fault", "_hold"):
+        assert step in vars(MovementTest) and step not in vars(commission.Commissioner)
+
+
+@pytest.mark.parametrize("part", [*PARTS, "runtime/commission.py"])
+def test_a_part_is_at_most_600_lines(part):
+    assert len((SRC / part).read_text().splitlines()) <= 600
+
+
+@pytest.mark.parametrize("part", PARTS)
+def test_no_function_of_a_part_is_over_80_lines(part):
+    tree = ast.parse((SRC / part).read_text())
+    long = [
+        (n.name, n.end_lineno - n.lineno + 1)
+        for n in ast.walk(tree)
+        if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.end_lineno - n.lineno + 1 > 80
+    ]
+    assert long == []
