@@ -42,6 +42,7 @@ class TwinT7(MiniT7):
         for addr, v in ((DAC0, SAFE[0]), (DAC1, SAFE[1])):  # as if a controller had held the load
             self.regs[addr], self.regs[addr + 1] = f32_regs(v)
         self.last_request = time.monotonic()
+        self.last_host_request = self.last_request  #: the host's last request (a fire restarts the timer, not this)
         self.fires: list[float] = []  #: monotonic times the watchdog set the DACs
         self.truth: list[tuple[float, float]] = []  #: (monotonic time, true position mm), every tick
         self.refused_at: float | None = None
@@ -97,12 +98,12 @@ class TwinT7(MiniT7):
 
     def read_h_regs(self, address, count, srv_info):
         with self.lock:
-            self.last_request = time.monotonic()  # any communication clears the watchdog's timer
+            self.last_request = self.last_host_request = time.monotonic()  # any communication clears the timer
         return super().read_h_regs(address, count, srv_info)
 
     def write_h_regs(self, address, words_l, srv_info):
         with self.lock:
-            self.last_request = time.monotonic()
+            self.last_request = self.last_host_request = time.monotonic()
             if address in (DAC0, DAC1):
                 self.dac_requests += 1
                 safe = len(words_l) == 4 and [regs_f32(words_l[:2]), regs_f32(words_l[2:])] == pytest.approx(
@@ -153,8 +154,8 @@ def test_refused_safe_write_leaves_the_watchdog_armed_and_it_drives_the_safe_vol
     assert "safe write failed: hardware watchdog left armed, it will drive DAC0" in r.stderr
     wd = read_sidecar(log)["outcome"]["hw_watchdog"]
     assert wd["armed"] and wd["disarmed"] is False and wd["status"].startswith("safe write failed: hardware")
-    with hdl.lock:
-        last_request = hdl.last_request
+    with hdl.lock:  # the host's last request: the watchdog may already have fired (and restarted its timer)
+        last_request = hdl.last_host_request
     time.sleep(max(0.0, last_request + 1.0 + 1.5 - time.monotonic()))  # the 1 s watchdog, then the load settles
     with hdl.lock:
         fires, dac = list(hdl.fires), [hdl._f32(DAC0), hdl._f32(DAC1)]
