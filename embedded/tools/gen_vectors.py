@@ -948,7 +948,7 @@ def str_vectors() -> list[Table]:
 
 
 # --------------------------------------------------------------------------------------------------
-# Supervisor sequences: pneutune.runtime.supervisor.Supervisor
+# Supervisor sequences: pneutune.loop.supervisor.Supervisor
 # --------------------------------------------------------------------------------------------------
 
 TRIP_CODES = {
@@ -969,8 +969,8 @@ SUP_STROKE_MM, SUP_LIMITS_KPA, SUP_BALANCE_KPA, SUP_PEQ_KPA = 38.0, (-404.0, 404
 def supervisor_config_vector() -> Table:
     """SupervisorConfig()'s thresholds as the supervisor derives them, so the C defaults are checked."""
     from pneutune.devices import LVDT, PRESSURE
+    from pneutune.loop.supervisor import Supervisor
     from pneutune.runtime.config import SupervisorConfig
-    from pneutune.runtime.supervisor import Supervisor
 
     c = SupervisorConfig()
     s = Supervisor(
@@ -1069,8 +1069,8 @@ class _SupervisorCases:
 
     def new(self):
         """A Supervisor as the file's comment describes, its watchdog started at t = 0."""
+        from pneutune.loop.supervisor import Supervisor
         from pneutune.runtime.config import SupervisorConfig
-        from pneutune.runtime.supervisor import Supervisor
 
         s = Supervisor(SupervisorConfig(), self.trans, SUP_STROKE_MM, SUP_LIMITS_KPA, SUP_BALANCE_KPA, SUP_PEQ_KPA)
         s.start(0.0)

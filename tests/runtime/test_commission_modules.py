@@ -39,8 +39,8 @@ OLD_NAMES = {
     "Clock": "pneutune.loop.clock",
     "FakeClock": "pneutune.loop.clock",
     "RunLogger": "pneutune.runtime.log",
-    "Supervisor": "pneutune.runtime.supervisor",
-    "implausible_model": "pneutune.runtime.supervisor",
+    "Supervisor": "pneutune.loop.supervisor",
+    "implausible_model": "pneutune.loop.supervisor",
 }
 
 #: the modules of the split and the identification code whose long functions were split with it

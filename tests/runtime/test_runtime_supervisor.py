@@ -6,11 +6,11 @@ import math
 import pytest
 
 from pneutune.control import ValveMap
+from pneutune.loop.supervisor import Supervisor
 from pneutune.measurement import Measurement
 from pneutune.rig import AIRPEL
 from pneutune.runtime.backends import measurement_from_volts
 from pneutune.runtime.config import load_rig_config
-from pneutune.runtime.supervisor import Supervisor
 
 CFG = load_rig_config()
 VM = ValveMap.for_rig(AIRPEL)
@@ -159,7 +159,7 @@ def test_huge_numbers_print_readably(volts, words):
 
 
 def test_a_huge_pressure_value_prints_readably():
-    from pneutune.runtime.supervisor import _num
+    from pneutune.loop.supervisor import _num
 
     assert _num(1e30, ".1f") == "1e+30" and _num(12.345, ".1f") == "12.3" and _num(-2.5e6, ".2f") == "-2.5e+06"
     assert _num(float("inf"), ".1f") == "inf"

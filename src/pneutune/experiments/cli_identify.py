@@ -280,12 +280,12 @@ def _selection(
 
 
 def _fit_warnings(log: Path, m, y: np.ndarray, u: np.ndarray, ts: float | None) -> list[str]:
-    """Why the fit may not be the plant's: implausible (`runtime.supervisor.implausible_model`), b2 far from what
+    """Why the fit may not be the plant's: implausible (`loop.supervisor.implausible_model`), b2 far from what
     gravity predicts, little of the velocity explained, an ill-conditioned regressor (the commissioning's bounds)."""
     from pneutune.devices import GRAVITY_M_S2
+    from pneutune.loop.supervisor import implausible_model
     from pneutune.runtime.commission import CommissionSettings
     from pneutune.runtime.log import read_sidecar, sidecar_path
-    from pneutune.runtime.supervisor import implausible_model
 
     settings = CommissionSettings()
     limits = (-math.inf, math.inf)

@@ -72,6 +72,8 @@ from pneutune.loop.phases import PhaseRunner as PhaseRunner
 from pneutune.loop.phases import PhaseStopped as PhaseStopped
 from pneutune.loop.phases import hold as hold
 from pneutune.loop.runner import Trip as Trip
+from pneutune.loop.supervisor import Supervisor as Supervisor
+from pneutune.loop.supervisor import implausible_model as implausible_model
 from pneutune.runtime.backends import Backend
 from pneutune.runtime.commission_fit import _fit as _fit
 from pneutune.runtime.commission_fit import _order_selection as _order_selection
@@ -84,8 +86,6 @@ from pneutune.runtime.commission_settings import CommissionFault as CommissionFa
 from pneutune.runtime.commission_settings import CommissionResult as CommissionResult
 from pneutune.runtime.commission_settings import CommissionSettings
 from pneutune.runtime.log import RunLogger
-from pneutune.runtime.supervisor import Supervisor as Supervisor
-from pneutune.runtime.supervisor import implausible_model as implausible_model
 
 # ---------------------------------------------------------------------- assembling one, as the CLI does
 

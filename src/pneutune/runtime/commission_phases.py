@@ -16,6 +16,7 @@ import numpy as np
 from pneutune.devices import GRAVITY_M_S2
 from pneutune.loop.clock import Clock, FakeClock
 from pneutune.loop.phases import Law, Output, PhaseRunner, PhaseStopped
+from pneutune.loop.supervisor import Supervisor, implausible_model
 from pneutune.runtime.backends import Backend
 from pneutune.runtime.commission_fit import (
     _fit,
@@ -29,7 +30,6 @@ from pneutune.runtime.commission_fit import (
 from pneutune.runtime.commission_movement import MovementTest, _mean, _std
 from pneutune.runtime.commission_settings import CommissionFault, CommissionResult, CommissionSettings
 from pneutune.runtime.log import RunLogger
-from pneutune.runtime.supervisor import Supervisor, implausible_model
 
 
 class Commissioner(MovementTest):

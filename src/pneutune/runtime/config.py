@@ -19,6 +19,7 @@ from typing import Any
 
 from pneutune.devices import VY1100, Regulator, Transducer
 from pneutune.errors import ConfigError, did_you_mean
+from pneutune.loop.supervisor import SupervisorConfig
 from pneutune.measurement import SENSOR_ROLES
 from pneutune.operating_point import ROD_GAIN
 
@@ -136,26 +137,6 @@ class RigOverrides:
     stroke_mm: float | None = None  #: usable stroke (mm)
     supply_kpa: float | None = None  #: supply pressure (kPa gauge)
     balance_kpa: float | None = None  #: static balance u' (kPa)
-
-
-@dataclass(frozen=True)
-class SupervisorConfig:
-    """Supervisor thresholds (docs/runtime.md, "Supervisor")."""
-
-    stroke_margin_mm: float = 1.0  #: soft stroke limits [margin, stroke - margin] (mm)
-    p_min_kpa: float = -20.0  #: lowest valid chamber pressure (kPa gauge); regulators cannot pull a vacuum
-    p_max_kpa: float = 580.0  #: highest valid chamber pressure (kPa gauge)
-    supply_check_fraction: float = 0.5  #: trip when (p1 + p2/rod_gain)/2 < this x Peq (supply lost)
-    stuck_samples: int = 25  #: identical voltage for this many samples = stuck sensor
-    watchdog_timeout_s: float = 0.25  #: no valid read, or (armed) no accepted write, for this long = trip (s)
-    max_write_failures: int = 3  #: this many failed writes in a row trip (armed runs)
-    liftoff_timeout_s: float = 3.0  #: a load starting on a stop must be inside the soft limits by then (s)
-    stop_band_mm: float = 0.5  #: a first reading this close to an end stop is a load resting on it (mm)
-    liftoff_rate_mm_s: float = 5.0  #: from a stop, the reference ramps at this rate until it meets the run's (mm/s)
-    reference_margin_mm: float = 2.0  #: the reference a controller sees is kept this far inside the soft limits (mm)
-    estimator_warmup_samples: int = 50  #: samples before an estimated balance is trusted as safe state
-    overrun_policy: str = "warn"  #: skip | warn | trip
-    max_overruns: int = 0  #: trip after this many overruns (0 = never)
 
 
 @dataclass(frozen=True)

@@ -19,9 +19,9 @@ from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP, PAPER_POLES, ValveMap
 from pneutune.factory import RIG_CONTROLLERS, canonical_controller, controller_entry
 from pneutune.factory import build_controller as factory_build
 from pneutune.ident import IntegratingModel
+from pneutune.loop.supervisor import implausible_model
 from pneutune.rig import RigParams, preset
 from pneutune.runtime.session_file import Session
-from pneutune.runtime.supervisor import implausible_model
 
 __all__ = [
     "CONTROLLERS",

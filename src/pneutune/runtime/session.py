@@ -22,6 +22,7 @@ from pneutune.control import PAPER_KP, ValveMap
 from pneutune.factory import CONTROLLER_ALIASES, canonical_controller
 from pneutune.loop.clock import Clock, FakeClock
 from pneutune.loop.runner import Runner
+from pneutune.loop.supervisor import Supervisor
 from pneutune.reference import AnyReference
 from pneutune.rig import RigParams
 from pneutune.runtime.bringup import BringUp, bring_up
@@ -38,7 +39,6 @@ from pneutune.runtime.run_controller import (
     load_model,
 )
 from pneutune.runtime.session_file import Session, guard_device
-from pneutune.runtime.supervisor import Supervisor
 
 __all__ = [
     "CONTROLLERS",
