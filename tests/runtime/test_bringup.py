@@ -237,3 +237,34 @@ def test_parse_backend_spec_is_deprecated_and_unchanged():
         assert parse_backend_spec("sim") == ("sim", None, None)
     with pytest.warns(DeprecationWarning):
         assert parse_backend_spec("modbus://h", 5020) == ("modbus", "h", 5020)
+
+
+def test_the_removed_submodules_import_as_deprecated_aliases():
+    """``import pneutune.runtime.supervisor`` / ``from pneutune.runtime.runner import Runner`` (dotted imports
+    never ask the package's ``__getattr__``): the new module itself, after a DeprecationWarning naming it."""
+    import subprocess
+    import sys
+
+    code = (
+        "import warnings; warnings.simplefilter('error')\n"
+        "import pneutune.loop.supervisor as L, pneutune.loop.runner as R\n"
+        "for stmt in ('import pneutune.runtime.supervisor', 'from pneutune.runtime.runner import Runner'):\n"
+        "    try:\n"
+        "        exec(stmt)\n"
+        "    except DeprecationWarning as e:\n"
+        "        print(e)\n"
+        "    else:\n"
+        "        raise SystemExit('no warning: ' + stmt)\n"
+        "warnings.simplefilter('ignore')\n"
+        "import pneutune.runtime.supervisor as S\n"
+        "from pneutune.runtime.runner import Runner\n"
+        "assert S is L and S.__spec__.name == 'pneutune.loop.supervisor' and Runner is R.Runner\n"
+        "from pneutune.runtime.config import SupervisorConfig\n"
+        "assert SupervisorConfig is L.SupervisorConfig\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines() == [
+        "pneutune.runtime.supervisor is deprecated: use pneutune.loop.supervisor",
+        "pneutune.runtime.runner is deprecated: use pneutune.loop.runner",
+    ]
