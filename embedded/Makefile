@@ -302,7 +302,8 @@ $(B)/twin_loop_asan: $(TWIN_SRC) $(EXAMPLE) $(RIG) | $(B)
 # The example on the host, plainly and under ASan+UBSan (tests/embedded/test_target_m4.py runs both).
 example-host: $(B)/twin_loop_host $(B)/twin_loop_asan
 
-target-m4: tools-m4 $(M4)/pneutune.o $(M4)/fw_tick.o $(M4)/fw_image.elf $(M4)/test_float.elf $(M4)/twin_loop.elf $(M4)/cycles.elf
+target-m4: tools-m4 $(M4)/pneutune.o $(M4)/fw_tick.o $(M4)/fw_image.elf $(M4)/test_float.elf $(M4)/test_vectors.elf \
+           $(M4)/twin_loop.elf $(M4)/cycles.elf
 	@echo "target-m4: core, example and test images built for Cortex-M4F ($(M4_ARCH), float, $(M4_OPT))"
 
 # A QEMU run is a file target: its output is kept only when the run passed (written to .tmp, moved on success),
@@ -312,6 +313,28 @@ $(M4)/test_float.out: $(M4)/test_float.elf $(VECTORS)
 	@$(QEMU_RUN) $< > $@.tmp 2>&1; rc=$$?; cat $@.tmp; \
 	  if [ $$rc -ne 0 ] || ! grep -q '^all checks passed' $@.tmp; then \
 	    echo "check-m4: the vector tests failed on the target (exit $$rc)"; exit 1; fi; mv $@.tmp $@
+
+# The vector reader past the heap: str_steps.csv VT_COPIES times over (the case numbers of copy k shifted by k x
+# the cases of a copy), whole more than the target's 16 MB of PSRAM; tests/test_vectors.c reads it one case at a
+# time under QEMU (its arguments through semihosting) and checks every copy reads back the same.
+VT_COPIES := 3
+VT_LONG   := $(B)/vectors_long
+$(VT_LONG)/str_steps.csv: tests/vectors/str_steps.csv
+	@mkdir -p $(@D)
+	@for k in $$(seq 1 $(VT_COPIES)); do cat $<; done | awk -F, -v OFS=, \
+	  '/^#/ { if (!k) print; next } /^case,/ { if (k++ == 0) print; shift = (k - 1) * n; next } \
+	   { if (k == 1 && $$1 + 1 > n) n = $$1 + 1; $$1 += shift; print }' > $@.tmp && mv $@.tmp $@
+
+$(M4)/test_vectors.elf: tests/test_vectors.c tests/vectors.h $(M4_START) target/m4/mps2_an386.ld | $(M4)
+	$(ARM_CC) $(CSTD_TEST) -Wno-format $(M4_FLAGS) $(M4_LD) -o $@ $(M4_START) tests/test_vectors.c -lm
+
+$(M4)/test_vectors.out: $(M4)/test_vectors.elf $(VT_LONG)/str_steps.csv
+	@echo "== the vector reader on $(VT_COPIES) x str_steps.csv under QEMU (one case at a time)"
+	@timeout 300 $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none -semihosting -semihosting-config \
+	  enable=on,target=native,arg=test_vectors,arg=$(VT_LONG),arg=str_steps.csv,arg=$(VT_COPIES) -kernel $< \
+	  > $@.tmp 2>&1; rc=$$?; cat $@.tmp; \
+	  if [ $$rc -ne 0 ] || ! grep -q '^test_vectors: ok' $@.tmp; then \
+	    echo "check-m4: the vector reader failed on the target (exit $$rc)"; exit 1; fi; mv $@.tmp $@
 
 $(M4)/twin_loop.out: $(M4)/twin_loop.elf
 	@$(QEMU_RUN) $< > $@.tmp 2>&1; rc=$$?; \
@@ -333,7 +356,9 @@ $(B)/twin_loop_host.out: $(B)/twin_loop_host
 # The vectors under QEMU beside the host float build's run (both must pass the same 1e-4 tolerance over the same
 # comparisons; the max |C - Py| per file of both is printed); the example against the twin, host and target traces
 # compared sample by sample; then the figures.
-check-m4: target-m4 $(M4)/test_float.out $(B)/test_float_host.out $(M4)/twin_loop.out $(B)/twin_loop_host.out
+check-m4: target-m4 $(M4)/test_float.out $(M4)/test_vectors.out $(B)/test_float_host.out $(M4)/twin_loop.out \
+          $(B)/twin_loop_host.out
+	@cat $(M4)/test_vectors.out
 	@echo "== vector tests: Cortex-M4F (QEMU) against the host float build"
 	@python3 tools/compare_m4.py vectors $(B)/test_float_host.out $(M4)/test_float.out
 	@echo "== the firmware example (examples/) against the C twin: target under QEMU vs host, float"

@@ -415,6 +415,20 @@ static double col_scale(const vt_table *t, int col, long r0, long r1)
 
 #define FLOOR_FRACTION 1e-2
 
+/* The rows of the next case of a step file (one case at a time: memory follows a case, not the file). The
+   step files hold the cases in the order of their case file, each case's rows together; 0 (a failure
+   counted) when the next group is not case_id's. */
+static int next_case(vt_table *t, double case_id)
+{
+    long n = vt_next_group(t, "case");
+    if (n > 0 && vt_get(t, t->row0, "case") == case_id) return 1;
+    if (n >= 0)
+        fprintf(stderr, "  %s: the rows after row %ld are not case %g's (%s)\n", t->path, t->row0 - 1, case_id,
+                n == 0 ? "end of file" : "another case");
+    g_failures++;
+    return 0;
+}
+
 static void rls_compare(vt_stats *s, const vt_table *t, long r, long r0, long r1, const pt_rls_params *p,
                         const pt_rls *st)
 {
@@ -460,7 +474,7 @@ static void test_rls(void)
     vt_stats s = {0, 0, 0, 0};
     long ci, r, r0, mism = 0, flips = 0;
     char name[32];
-    if (!vt_load(&cases, g_dir, "rls_cases.csv") || !vt_load(&t, g_dir, "rls_updates.csv")) {
+    if (!vt_load(&cases, g_dir, "rls_cases.csv") || !vt_open(&t, g_dir, "rls_updates.csv")) {
         g_failures++;
         return;
     }
@@ -494,10 +508,9 @@ static void test_rls(void)
             o.upper = hi;
         }
         EXPECT(pt_rls_init(&p, &st, n, (pt_real)vt_get(&cases, ci, "forgetting"), th0, cov, &o) == PT_OK);
-        for (r0 = 0; r0 < t.nrow && vt_get(&t, r0, "case") != case_id; ++r0) {
-        }
-        for (r1 = r0; r1 < t.nrow && vt_get(&t, r1, "case") == case_id; ++r1) {
-        }
+        if (!next_case(&t, case_id)) break;
+        r0 = t.row0;
+        r1 = t.row0 + t.nrow;
         for (r = r0; r < r1; ++r) {
             pt_real phi[PT_RLS_MAX_N];
 #ifdef PT_REAL_FLOAT
@@ -952,7 +965,7 @@ static void test_str(void)
     vt_table cases, t;
     vt_stats s = {0, 0, 0, 0};
     long ci, r, r0, mism = 0, flips = 0, gaps = 0;
-    if (!vt_load(&cases, g_dir, "str_cases.csv") || !vt_load(&t, g_dir, "str_steps.csv")) {
+    if (!vt_load(&cases, g_dir, "str_cases.csv") || !vt_open(&t, g_dir, "str_steps.csv")) {
         g_failures++;
         return;
     }
@@ -967,10 +980,9 @@ static void test_str(void)
         if (!isnan(vt_get(&cases, ci, "start_y_mm"))) /* issue 21: the bumpless start from the first reading */
             EXPECT(pt_str_start(&p, &st, (pt_real)vt_get(&cases, ci, "start_y_mm"),
                                 (pt_real)vt_get(&cases, ci, "start_balance_kpa")) == PT_OK);
-        for (r0 = 0; r0 < t.nrow && vt_get(&t, r0, "case") != case_id; ++r0) {
-        }
-        for (r1 = r0; r1 < t.nrow && vt_get(&t, r1, "case") == case_id; ++r1) {
-        }
+        if (!next_case(&t, case_id)) break;
+        r0 = t.row0;
+        r1 = t.row0 + t.nrow;
         for (r = r0; r < r1; ++r) {
             pt_real u = PT_R(0.0);
 #ifdef PT_REAL_FLOAT

@@ -160,6 +160,14 @@ def test_target_m4_under_qemu():
     assert res.returncode == 0, out[-3000:]
     assert "compare_m4: every vector file within the float tolerance on the target and on the host" in out
     assert "trips and safe states at the same samples" in out
+    # the vector reader on 3 x str_steps.csv on the target: every row, one case at a time, memory of one case
+    steps = (EMB / "tests" / "vectors" / "str_steps.csv").read_text(encoding="utf-8").splitlines()
+    rows_1x = sum(1 for line in steps if line and not line.startswith("#")) - 1  # less the header
+    reader = r"^test_vectors: str_steps.csv: (\d+) rows, \d+ cases \((\d+) copies\).* at most (\d+) rows"
+    m = re.search(reader, out, re.MULTILINE)
+    assert m is not None and "test_vectors: ok" in out, out[-3000:]
+    assert int(m[2]) >= 3 and int(m[1]) == int(m[2]) * rows_1x
+    assert int(m[3]) <= 512  # the longest case is 200 rows: not the file's 12 000
     # arm-none-eabi-size: text data bss dec hex filename
     size_rows = re.findall(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+\d+\s+[0-9a-f]+\s+(\S+)$", out, re.MULTILINE)
     flash = {Path(f).name: int(text) + int(data) for text, data, _, f in size_rows}  # .data's image is in flash
