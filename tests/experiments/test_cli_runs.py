@@ -220,6 +220,29 @@ def test_identify_json_holds_the_model_the_fit_and_the_transfer_function(square_
     assert "python-control TransferFunction from u' (kPa) to y (mm)" in out and "z^2 - 1." in out
 
 
+def test_identify_states_the_sample_time_to_the_microsecond(square_log, capsys):
+    """The sample time is the median step of time_s rounded to 1 µs, in the JSON (sample_time_s, the transfer
+    function's dt) and in the text: 0.0365, not the float median 0.0365000000000002 of the logged times."""
+    import json
+
+    import numpy as np
+
+    from pneutune import cli
+    from pneutune.experiments.cli_identify import SAMPLE_TIME_DECIMALS
+
+    t = np.genfromtxt(square_log, delimiter=",", names=True)["time_s"]
+    median = float(np.median(np.diff(t)))
+    assert median != 0.0365 and abs(median - 0.0365) < 1e-12  # what was printed before
+    capsys.readouterr()
+    assert cli.main(["identify", str(square_log), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert SAMPLE_TIME_DECIMALS == 6
+    assert data["sample_time_s"] == 0.0365 and data["transfer_function"]["dt"] == 0.0365
+    assert cli.main(["identify", str(square_log)]) == 0
+    out = capsys.readouterr().out
+    assert " at 36.5 ms" in out and "Ts = 36.5 ms" in out and "Ts 36.5 ms" in out, out
+
+
 def test_identify_without_python_control_says_how_to_get_it(square_log, capsys, monkeypatch):
     import builtins
 

@@ -11,6 +11,11 @@ import typer
 
 from pneutune.ident import HOLDOUT_FRACTION
 
+#: The sample time `identify` states is the median step of the log's time_s rounded to this many decimals of a
+#: second (1 µs): the float median of 36.5-ms steps is 0.0365000000000002 s, and a loop's period is set to far
+#: coarser than 1 µs (the paper's 36.5 ms; a LabJack T7's stream clock ticks in µs).
+SAMPLE_TIME_DECIMALS = 6
+
 _PHASE = typer.Option(
     None,
     "--phase",
@@ -114,11 +119,17 @@ def _transfer_function(m) -> tuple[Any, str]:
         return None, "install the control extra (pip install 'pneutune[control]') for a python-control TransferFunction"
 
 
+def _ms(ts: float) -> str:
+    """A sample time (s) in ms to its resolution (1 µs, `SAMPLE_TIME_DECIMALS`), trailing zeros dropped: 36.5, 30.0."""
+    text = f"{ts * 1e3:.{SAMPLE_TIME_DECIMALS - 3}f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
 def _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note) -> None:
     """`identify`'s printout: the selection, the parameters, the polynomials, the fit % and the transfer function."""
     if what:
         typer.echo(f"selection    {what}")
-    typer.echo(f"samples      {len(y)}" + (f" at {ts * 1e3:.2f} ms" if ts else "") + stretch)
+    typer.echo(f"samples      {len(y)}" + (f" at {_ms(ts)} ms" if ts else "") + stretch)
     typer.echo(f"a1           {m.a1:.4f}")
     typer.echo(f"b2           {m.b2:.5f} mm/kPa/sample²")
     typer.echo(f"balance      {m.balance_kpa:.2f} kPa")
@@ -127,7 +138,7 @@ def _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note) -> Non
     typer.echo(f"B(z^-1)      {_poly(m.B, 5)}")
     typer.echo(
         f"model        A(z^-1) y(k) = B(z^-1) u'(k) + d, d = {m.d:.4g} mm"
-        + (f", Ts = {ts * 1e3:.2f} ms" if ts else "")
+        + (f", Ts = {_ms(ts)} ms" if ts else "")
         + " (eq. 11)"
     )
     if held is not None:
@@ -140,7 +151,7 @@ def _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note) -> Non
         typer.echo(f"fit          no held-out fit: {held_note}")
     if tf is not None:
         body = str(tf).split("\n\n", 1)[-1]  # the fraction, without python-control's header of signal names
-        where = f", Ts {ts * 1e3:.2f} ms" if ts else ""
+        where = f", Ts {_ms(ts)} ms" if ts else ""
         typer.echo(f"transfer fn  python-control TransferFunction from u' (kPa) to y (mm), balance removed{where}:")
         typer.echo(body.rstrip("\n"))
     else:
@@ -342,6 +353,8 @@ def _poly(c, digits: int) -> str:
 def _timebase(log: Path, t: np.ndarray, lines: np.ndarray) -> tuple[float | None, np.ndarray]:
     """(sample time, breaks) of a log's time column; ValueError names the line of a bad step.
 
+    The sample time is the median step rounded to 1 µs (`SAMPLE_TIME_DECIMALS`).
+
     A step of a whole number of sample times (a deadline the runner skipped) breaks the data
     like an I/O miss; a time that does not increase, or a step that is not a whole number of
     sample times, is refused: eq. (11) needs a fixed sample time.
@@ -360,7 +373,8 @@ def _timebase(log: Path, t: np.ndarray, lines: np.ndarray) -> tuple[float | None
             f"{log}: line {lines[k]}, column 'time_s': {t[k]:g} s does not increase from "
             f"{t[k - 1]:g} s on line {lines[k - 1]} (time must run forwards)"
         )
-    ts = float(np.median(dt))
+    median = float(np.median(dt))
+    ts = round(median, SAMPLE_TIME_DECIMALS) or median  # to 1 µs (a sub-µs step kept as it is)
     ratio = dt / ts
     whole_steps = np.round(ratio)
     off = np.nonzero(np.abs(ratio - whole_steps) > 0.02)[0]
