@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 LOCK   := requirements/lock.txt
 EXTRAS := test,control,bench
 
-.PHONY: test lint reproduce report-pdf venv embedded clean bench lock check-fresh
+.PHONY: test lint reproduce report-pdf venv embedded clean bench lock check-fresh numba-cache
 
 # The environment comes from the lock (every package pinned, with hashes), so every machine tests the same
 # versions; pyproject.toml keeps the compatible ranges a user's `pip install pneutune` resolves. The editable
@@ -56,9 +56,30 @@ lint: venv
 	$(BIN)/mypy
 	@if [ -f embedded/Makefile ]; then $(MAKE) -C embedded analyze; fi
 
+# numba's on-disk cache (`cache=True`: __pycache__/<module>.<function>-<line>.pyXY.nbi, .nbc) is invalidated only
+# by the source of the file that defines the cached function (numba's docs, "Cache invalidation": a change of a
+# symbol defined in another file is not noticed). control/_kernels.py's kernels call control/friction_comp.py's
+# jitted functions, so an edit of friction_comp.py would leave _kernels' cached machine code stale. NUMBA_DEPS
+# lists, per module with cached kernels, the modules whose jitted functions they call (a test holds it to the
+# imports); `make numba-cache` deletes a module's cache files when one of them is newer than any of its files
+# (the cache clearing numba's docs describe), and `make test` runs it first. Without make, after editing a callee:
+# `rm src/pneutune/control/__pycache__/_kernels.*.nb?` (with NUMBA_CACHE_DIR set, the same files under it).
+NUMBA_DEPS := src/pneutune/control/_kernels.py:src/pneutune/control/friction_comp.py
+numba-cache:
+	@for entry in $(NUMBA_DEPS); do \
+	  mod=$${entry%%:*}; cache=$$(dirname $$mod)/__pycache__; stem=$$(basename $$mod .py); \
+	  for dep in $$(echo $${entry#*:} | tr ',' ' '); do \
+	    for f in $$cache/$$stem.*.nbi $$cache/$$stem.*.nbc; do \
+	      if [ -f "$$f" ] && [ "$$dep" -nt "$$f" ]; then \
+	        echo "numba-cache: $$dep is newer than $$stem's numba cache: cleared"; \
+	        rm -f $$cache/$$stem.*.nbi $$cache/$$stem.*.nbc; continue 3; fi; \
+	    done; \
+	  done; \
+	done
+
 # The Cortex-M4F build and its QEMU runs (issue 28) where the toolchain and QEMU are installed (.ci/run installs
 # them); without them a message says so, and tests/embedded/test_target_m4.py fails in CI (PNEUTUNE_REQUIRE_C=1).
-test: venv embedded lint
+test: venv embedded lint numba-cache
 	@if [ -f embedded/Makefile ]; then $(MAKE) -C embedded check; fi
 	@if [ -f embedded/Makefile ]; then \
 	  if $(MAKE) -s -C embedded tools-m4 >/dev/null 2>&1; then $(MAKE) -C embedded check-m4; \
