@@ -53,10 +53,14 @@ def _run(pkg: Path) -> float:
 
 
 def _edit_callee(pkg: Path, factor: float) -> None:
-    """Rewrite the callee, its mtime 2 s on: later than the cache files at any file system's resolution."""
+    """Rewrite the callee after the cache was written: the cache files aged to 10 s ago and the callee to 5 s ago,
+    so the callee is newer at any file system's resolution, and a cache written from now on is newer than it
+    (a callee dated in the future would make the rebuilt cache look stale too)."""
+    now = time.time()
+    for f in (pkg / "__pycache__").glob("caller.*.nb?"):
+        os.utime(f, (now - 10.0, now - 10.0))
     (pkg / "callee.py").write_text(CALLEE.format(factor=factor))
-    later = time.time() + 2.0
-    os.utime(pkg / "callee.py", (later, later))
+    os.utime(pkg / "callee.py", (now - 5.0, now - 5.0))
 
 
 def test_make_numba_cache_clears_a_kernel_whose_callee_changed(tmp_path):

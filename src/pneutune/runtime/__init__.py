@@ -26,8 +26,9 @@ import warnings
 from typing import Any
 
 from pneutune.loop.clock import DeadlineScheduler, FakeClock, MonotonicClock, OverrunPolicy, Tick
+from pneutune.loop.protocols import Trip
 from pneutune.loop.runner import Runner, RunResult
-from pneutune.loop.supervisor import Supervisor, Trip
+from pneutune.loop.supervisor import Supervisor
 from pneutune.runtime.backends import (
     Backend,
     BackendIOError,
