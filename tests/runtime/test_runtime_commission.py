@@ -16,7 +16,7 @@ from pneutune.control import ValveMap
 from pneutune.experiments.calibration import identify_under_p_control
 from pneutune.loop.clock import FakeClock
 from pneutune.rig import AIRPEL, preset
-from pneutune.runtime.commission import prepare_commission
+from pneutune.runtime.commission import CommissionSettings, prepare_commission
 from pneutune.runtime.log import read_log, read_sidecar
 from pneutune.runtime.session import prepare_run
 from pneutune.runtime.session_file import check_device, load_session, self_tuning_init, write_session
@@ -55,18 +55,75 @@ def test_commission_finds_the_balance_and_the_model(tmp_path, cylinder, mass_kg)
     m = s["model"]
     if (cylinder, mass_kg) == ("airpel", 4.5):  # the calibration check's bounds for the nominal plant
         assert -0.80 <= m["a1"] <= -0.70 and 0.047 <= m["b2"] <= 0.071
-    else:  # the paper's identification repeated on the same twin, told the true balance
+    elif cylinder == "airpel":  # the paper's identification repeated on the same twin, told the true balance
         vm = ValveMap.for_rig(twin, choked=False)
         amplitude = s["identification"]["travels"][-1]["amplitude_mm"]
         ref, _ = identify_under_p_control(twin, valve_map=vm, amplitude_mm=amplitude, duration_s=20.0)
         assert m["a1"] == pytest.approx(ref.a1, abs=0.05)
         assert m["b2"] == pytest.approx(ref.b2, rel=0.1)
+        assert "sliding_rows" not in s["identification"]["travels"][-1]  # no stick-slip: the plain eq. (11) fit
+    else:  # the seal held the load: the sliding rows' fit against the same twin without its seal's friction
+        _assert_sliding_model(s, twin)
     passes = s["friction"]["passes"]["duration_s"]  # the friction phase's passes (issue 22): at most 40 s
     assert passes <= 40.0 and s["duration_s"] - passes < 60.0  # bounded: seconds of rig time
     d = read_log(log)
     assert len(d["time_s"]) == result.samples and set(d["supervisor_state"]) == {"ok"}
     assert d["position_mm"][0] == pytest.approx(0.0, abs=0.5)  # it started on the bottom stop
     assert np.nanmin(d["p1_kpa"]) > -20 and np.nanmax(d["p1_kpa"]) < 580  # bounded in pressure
+
+
+def _assert_sliding_model(session: dict, twin, b2_rel: float = 0.1) -> None:
+    """The session's model is the sliding rows' fit, its gain within `b2_rel` of the paper's identification on the
+    same twin with no seal friction (what eq. (11) describes while the load slides)."""
+    from pneutune.sweep.spec import scale_friction
+
+    m, travel = session["model"], session["identification"]["travels"][-1]
+    assert travel["held_share"] > CommissionSettings().stick_fraction and travel["sliding_rows"] >= 20
+    assert "where the load slides" in m["structure"] and m["coulomb_kpa"] > 0
+    free = scale_friction(twin, 0.0)
+    ref, _ = identify_under_p_control(free, valve_map=ValveMap.for_rig(free, choked=False), duration_s=20.0)
+    assert m["b2"] == pytest.approx(ref.b2, rel=b2_rel)
+    assert m["a1"] == pytest.approx(ref.a1, abs=0.15)
+    assert m["balance_kpa"] == pytest.approx(twin.nominal_balance_kpa, rel=0.02)
+
+
+#: Seeded lip-seal envelope plants the plain eq. (11) fit refused at the lvdt-scale check (b2 0.17 x and 0.12 x
+#: gravity's: the seal held the load for most of the travel), as tests/ident/test_friction_fit.py draws them.
+SEALED = {
+    "x2-9kg": dict(friction=2.0, mass_kg=9.0, stribeck_velocity_mm_s=1.5),
+    "x1.4-5bar-25ms": dict(friction=1.4, mass_kg=6.0, stribeck_velocity_mm_s=8.0, supply_kpa=500.0, sample_time=0.025),
+}
+
+
+@pytest.mark.parametrize("name", list(SEALED))
+def test_a_sealed_cylinder_in_stick_slip_is_fitted_on_its_sliding_rows(tmp_path, name):
+    from pneutune.sweep.spec import scale_friction
+
+    kw = dict(SEALED[name])
+    twin = dataclasses.replace(scale_friction(preset("lip-seal"), kw.pop("friction")), **kw)
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(f"[rig]\nsupply_kpa = {twin.supply_kpa}\n[loop]\nsample_time_s = {twin.sample_time}\n")
+    st = prepare_commission(cylinder="lip-seal", realtime=False, twin_params=twin, config=cfg)
+    result = st.commissioner.run()
+    assert result.ok, (result.fault, result.trip)
+    _assert_sliding_model(result.session, twin, b2_rel=0.15)
+
+
+def test_the_scale_check_still_refuses_a_sliding_fit_of_a_wrong_lvdt_scale(monkeypatch):
+    """A position read 10 x too large scales b2 by 10 and leaves the balance: the sliding fit is judged as the plain
+    one was (the band is not widened)."""
+    from pneutune.runtime import commission_phases
+
+    real = commission_phases._fit_sliding
+
+    def scaled(y, u, period_s, rest_mm):
+        model, cond, cov = real(y, u, period_s, rest_mm)
+        return dataclasses.replace(model, b2=10.0 * model.b2, d=10.0 * model.d), cond, cov
+
+    monkeypatch.setattr(commission_phases, "_fit_sliding", scaled)
+    result = prepare_commission(cylinder="lip-seal", realtime=False).commissioner.run()
+    assert result.fault is not None and result.fault.check == "lvdt-scale", (result.fault, result.trip)
+    assert "what gravity predicts" in result.fault.message and result.safe_state_written
 
 
 @pytest.mark.parametrize("fault", list(FAULTS))

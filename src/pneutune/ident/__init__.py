@@ -17,9 +17,11 @@ from pneutune.ident.models import (
     IntegratingModel,
     fit_integrating_model,
     fit_percent,
+    fit_sliding_model,
     holdout_fit,
     longest_finite_run,
     predict_velocity,
+    sliding_rows,
 )
 
 __all__ = [
@@ -35,9 +37,11 @@ __all__ = [
     "fit_friction",
     "fit_integrating_model",
     "fit_percent",
+    "fit_sliding_model",
     "holdout_fit",
     "implausible_friction",
     "longest_finite_run",
     "observe_friction",
     "predict_velocity",
+    "sliding_rows",
 ]

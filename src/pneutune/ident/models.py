@@ -5,6 +5,12 @@ Model (7) with the balance folded in, eq. (11):
     y'(t) = -a1 y'(t-1) + b2 u'(t-2) + d,      y'(t) = y(t) - y(t-1)  (9),   d = -b2 Bp  (12)
 
 so A(z^-1) = (1 - z^-1)(1 + a1 z^-1) and B(z^-1) = b2 z^-2 as in eqs. (5)-(6).
+
+On a sealed cylinder the seal holds the load still for whole stretches of a square wave while the command moves
+(stick-slip): eq. (11) has no term for that, and a fit over those samples takes "command changes, no motion" for a
+small gain.  `fit_sliding_model` fits eq. (11) with the seal's Coulomb friction as a term (Karnopp's sliding
+branch, F = Fc sign(v): Armstrong-Helouvry, Dupont & Canudas de Wit 1994, Sec. 2) on the samples where the load
+slides only (`sliding_rows`).
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ class IntegratingModel:
     balance_kpa: float  #: balance pressure Bp (kPa), eq. (12)
     residual_std: float  #: standard deviation of the eq. (11) residual (mm per sample)
     sample_time: float | None = None  #: sample interval (s) of the data, when known
+    coulomb_kpa: float = 0.0  #: the seal's Coulomb friction in u' units (kPa), fitted by `fit_sliding_model` only
 
     @property
     def A(self) -> FloatArray:
@@ -123,6 +130,58 @@ def fit_integrating_model(
         residual_std=float(np.std(resid)),
         sample_time=sample_time,
     )
+
+
+def sliding_rows(y_mm: npt.ArrayLike, rest_mm: float) -> npt.NDArray[np.bool_]:
+    """Which regression rows of eq. (11) (t = 2 .. n-1, aligned with ``np.diff(y)[1:]``) see the load slide: both
+    y'(t) and y'(t-1) larger in magnitude than `rest_mm` (mm per sample; a still load's velocity stays below it)."""
+    moving = np.abs(np.diff(_as_series("y_mm", y_mm))) > float(rest_mm)
+    return np.asarray(moving[1:] & moving[:-1], dtype=bool)
+
+
+def fit_sliding_model(
+    y_mm: npt.ArrayLike, u_prime_kpa: npt.ArrayLike, rest_mm: float, sample_time: float | None = None
+) -> tuple[IntegratingModel, FloatArray, FloatArray]:
+    """Eq. (11) with a Coulomb term, on the rows where the load slides (`sliding_rows` with `rest_mm`):
+
+        y'(t) = -a1 y'(t-1) + b2 u'(t-2) + d + c sign(y'(t-1)),     Bp = -d / b2,   Fc = -c / b2 (kPa)
+
+    (while it slides the seal's force opposes the motion, Fc sign(v); a stuck row obeys no such law and is left
+    out).  Returns (the model, its Coulomb friction in `coulomb_kpa`; the regressor [y'(t-1), u'(t-2), 1, sign] of
+    the rows used; their targets).  ValueError as `fit_integrating_model`'s, or when fewer than `MIN_ROWS` slide.
+    """
+    y = _as_series("y_mm", y_mm)
+    u = _as_series("u_prime_kpa", u_prime_kpa)
+    if len(y) != len(u):
+        raise ValueError(f"y_mm and u_prime_kpa differ in length ({len(y)} vs {len(u)})")
+    if len(y) < MIN_ROWS + 3:
+        raise ValueError(f"too short to identify: {len(y)} samples, need at least {MIN_ROWS + 3}")
+    rows = sliding_rows(y, rest_mm)
+    if int(rows.sum()) < MIN_ROWS:
+        raise ValueError(f"the load slides in {int(rows.sum())} rows only, need at least {MIN_ROWS}")
+    dy = np.diff(y)
+    target = dy[1:][rows]
+    phi = np.column_stack([dy[:-1], u[: len(dy) - 1], np.ones(len(dy) - 1), np.sign(dy[:-1])])[rows]
+    if np.ptp(phi[:, 1]) == 0.0:
+        raise ValueError("the command u' is constant while the load slides: the data do not excite the model")
+    scale = np.maximum(np.abs(phi).max(axis=0), 1e-300)
+    cond = np.linalg.cond(phi / scale)
+    if not np.isfinite(cond) or cond > 1e8:
+        raise ValueError(f"the regression is ill-conditioned (condition number {cond:.3g}): not enough excitation")
+    theta = np.linalg.lstsq(phi / scale, target, rcond=None)[0] / scale
+    a1, b2, d, c = -theta[0], theta[1], theta[2], theta[3]
+    if b2 == 0.0:
+        raise ValueError("identified b2 = 0: the command has no visible effect on the position")
+    model = IntegratingModel(
+        a1=float(a1),
+        b2=float(b2),
+        d=float(d),
+        balance_kpa=float(-d / b2),
+        residual_std=float(np.std(target - phi @ theta)),
+        sample_time=sample_time,
+        coulomb_kpa=float(-c / b2),
+    )
+    return model, phi, target
 
 
 def predict_velocity(model: IntegratingModel, y_mm: npt.ArrayLike, u_prime_kpa: npt.ArrayLike) -> FloatArray:

@@ -46,6 +46,38 @@ def _fit(y, u, period_s: float, fit_integrating_model):
     return model, cond, cov
 
 
+def rest_step_mm(settings, period_s: float, position_noise_mm: float) -> float:
+    """The largest sample-to-sample change of a still load (mm per sample): `rest_speed_mm_s`, or 3 x the noise of
+    a difference of two readings (sqrt 2 x the rest's position noise) when that is larger."""
+    noise = position_noise_mm if math.isfinite(position_noise_mm) else 0.0
+    return max(settings.rest_speed_mm_s * period_s, 3.0 * math.sqrt(2.0) * noise)
+
+
+def held_share(y, u, hold_kpa: float, rest_mm: float, band_kpa: float) -> float:
+    """The share of eq. (11)'s rows where the seal holds the load: still at t and t-1 (`sliding_rows`' complement,
+    both velocities <= `rest_mm`) while the command u'(t-2) is more than `band_kpa` off the balance `hold_kpa` (a
+    frictionless load under that command would move)."""
+    dy = np.abs(np.diff(np.asarray(y, dtype=float)))
+    if dy.size < 2:
+        return 0.0
+    still = (dy[1:] <= rest_mm) & (dy[:-1] <= rest_mm)
+    pushed = np.abs(np.asarray(u, dtype=float)[: dy.size - 1] - hold_kpa) > band_kpa
+    return float(np.mean(still & pushed))
+
+
+def _fit_sliding(y, u, period_s: float, rest_mm: float):
+    """Eq. (11) with a Coulomb term on the rows where the load slides (`pneutune.ident.fit_sliding_model`); as
+    `_fit`: (model, condition number of the scaled regressor, covariance of [-a1, b2, d] (the Coulomb term's
+    row and column dropped: the self-tuner estimates the three))."""
+    from pneutune.ident import fit_sliding_model
+
+    model, phi, _ = fit_sliding_model(y, u, rest_mm, sample_time=period_s)
+    scale = np.maximum(np.abs(phi).max(axis=0), 1e-300)
+    cond = float(np.linalg.cond(phi / scale))
+    cov = model.residual_std**2 * np.linalg.inv(phi.T @ phi)
+    return model, cond, cov[:3, :3]
+
+
 def _order_selection(y, u, balance_kpa: float) -> dict:
     """ARX orders of the velocity y' against u' - Bp compared by AIC (`pneutune.ident.fit_arx`); eq. (11) is na=1,
     nb=1, nk=2."""
@@ -123,6 +155,17 @@ def session_tables(
             "theta_covariance": cov.tolist(),
             "order": order,
             "b2_over_gravity": ratio,
+            # a seal that held the load (stick-slip): the fit on the sliding rows, with the seal's Coulomb term
+            **(
+                {
+                    "structure": "eq. (11) + c sign(y'(t-1)) on the rows where the load slides "
+                    "(the seal held it in the others)",
+                    "coulomb_kpa": model.coulomb_kpa,
+                    "sliding_rows": attempts[-1]["sliding_rows"],
+                }
+                if "sliding_rows" in attempts[-1]
+                else {}
+            ),
         },
         "balance": {
             "balance_kpa": model.balance_kpa,

@@ -19,9 +19,12 @@ from pneutune.loop.phases import Law, Output, PhaseRunner, PhaseStopped
 from pneutune.runtime.backends import Backend
 from pneutune.runtime.commission_fit import (
     _fit,
+    _fit_sliding,
     _order_selection,
     friction_passes,
     friction_table,
+    held_share,
+    rest_step_mm,
     session_tables,
     session_valve_map,
     travel_summary,
@@ -435,7 +438,8 @@ class Commissioner(MovementTest):
         # friction: the lift-off needed more than the hold; a P-control square wave moves the load once its
         # error kp (r - y) exceeds it, so the first amplitude is 1.5 x friction / kp (the paper's 5 mm at least)
         friction_kpa = max(0.0, balance["liftoff_kpa"] - balance["hold_kpa"])
-        model, cond, cov, y, u, attempts = self._travels(balance["hold_kpa"], mid, friction_kpa)
+        rest_mm = rest_step_mm(s, self.period_s, float(rest["noise"]["position_mm"]))
+        model, cond, cov, y, u, attempts = self._travels(balance["hold_kpa"], mid, friction_kpa, rest_mm)
         ratio = self._check_model(model, cond)
         order = _order_selection(y, u, model.balance_kpa)
         return session_tables(
@@ -453,10 +457,15 @@ class Commissioner(MovementTest):
             mid_mm=mid,
         )
 
-    def _travels(self, hold_kpa: float, mid: float, friction_kpa: float) -> tuple[Any, float, Any, Any, Any, list]:
+    def _travels(
+        self, hold_kpa: float, mid: float, friction_kpa: float, rest_mm: float
+    ) -> tuple[Any, float, Any, Any, Any, list]:
         """The identification travels, each larger until the load reaches `min_reach_fraction` of the amplitude,
         then the fit of eq. (11) on the last: (model, condition number, covariance, the fitted y and u, the
-        travels' table)."""
+        travels' table).  When the seal held the load for more than `stick_fraction` of the rows (`held_share`:
+        still, `rest_mm` per sample at most, under a command `kp` x `motion_mm` off the balance), eq. (11) is fitted
+        on the sliding rows with a Coulomb term (`_fit_sliding`): on the held rows it would see a command with no
+        motion and take it for a small gain."""
         from pneutune.ident import fit_integrating_model
 
         s = self.settings
@@ -479,8 +488,13 @@ class Commissioner(MovementTest):
             attempts.append(info)
             reached = info["reached_mm"]
             if reached >= s.min_reach_fraction * amplitude:
+                held = held_share(y[run], u[run], hold_kpa, rest_mm, s.kp * s.motion_mm)
                 try:
-                    model, cond, cov = _fit(y[run], u[run], self.period_s, fit_integrating_model)
+                    if held > s.stick_fraction:
+                        model, cond, cov = _fit_sliding(y[run], u[run], self.period_s, rest_mm)
+                        info.update(held_share=held, rest_step_mm=rest_mm, sliding_rows=self._sliding(y[run], rest_mm))
+                    else:
+                        model, cond, cov = _fit(y[run], u[run], self.period_s, fit_integrating_model)
                 except ValueError as exc:
                     self._fault("identification", f"identification refused: {exc}")
                 info["condition_number"] = cond
@@ -500,6 +514,13 @@ class Commissioner(MovementTest):
                 f"{s.min_reach_fraction:g} of their amplitude (last +-{attempts[-1]['reached_mm']:.1f} mm)",
             )
         return model, cond, cov, y[run], u[run], attempts
+
+    @staticmethod
+    def _sliding(y, rest_mm: float) -> int:
+        """How many of eq. (11)'s rows of `y` see the load slide (`pneutune.ident.sliding_rows`)."""
+        from pneutune.ident import sliding_rows
+
+        return int(sliding_rows(y, rest_mm).sum())
 
     def _check_model(self, model, cond: float) -> float:
         """Refuse an implausible fit (b2 <= 0, |a1| >= 1, the balance outside the valve span), too little excitation

@@ -1,0 +1,43 @@
+"""`fit_sliding_model` (a sealed cylinder's stick-slip, issue 22): eq. (11) with a Coulomb term on the rows where
+the load slides, against synthetic data that obey it exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pneutune.ident import fit_integrating_model, fit_sliding_model, sliding_rows
+
+
+def _stick_slip(a1=-0.6, b2=0.05, balance=145.0, coulomb=20.0, n=600, seed=0):
+    """A load that obeys eq. (11) + c sign(v) while it slides and is held still while |u' - Bp| <= Fc (kPa)."""
+    rng = np.random.default_rng(seed)
+    u = balance + 60.0 * np.sign(np.sin(np.arange(n) * 2 * np.pi / 80)) + rng.normal(0.0, 8.0, n)
+    y = np.zeros(n)
+    v = 0.0
+    for t in range(2, n):
+        drive = u[t - 2] - balance
+        if v == 0.0 and abs(drive) <= coulomb:
+            v = 0.0  # stuck: the seal holds it
+        else:
+            s = np.sign(v) if v != 0.0 else np.sign(drive)
+            v_new = -a1 * v + b2 * (drive - coulomb * s)
+            v = 0.0 if v != 0.0 and np.sign(v_new) != np.sign(v) else v_new  # the seal catches it as it stops
+        y[t] = y[t - 1] + v
+    return y, u
+
+
+def test_the_sliding_fit_recovers_the_model_and_the_plain_fit_does_not():
+    y, u = _stick_slip()
+    model, phi, target = fit_sliding_model(y, u, rest_mm=1e-9, sample_time=0.02)
+    assert model.a1 == pytest.approx(-0.6, abs=1e-6) and model.b2 == pytest.approx(0.05, rel=1e-6)
+    assert model.balance_kpa == pytest.approx(145.0, rel=1e-6) and model.coulomb_kpa == pytest.approx(20.0, rel=1e-6)
+    assert phi.shape == (len(target), 4) and len(target) == int(sliding_rows(y, 1e-9).sum())
+    plain = fit_integrating_model(y, u)
+    assert plain.b2 < 0.9 * 0.05  # the held rows: "command changes, no motion" read as a smaller gain
+
+
+def test_too_few_sliding_rows_are_refused_in_one_line():
+    y, u = _stick_slip()
+    with pytest.raises(ValueError, match="slides in 0 rows only"):
+        fit_sliding_model(y, u, rest_mm=1e6)
