@@ -82,3 +82,55 @@ def test_no_function_of_a_part_is_over_80_lines(part):
         if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.end_lineno - n.lineno + 1 > 80
     ]
     assert long == []
+
+
+def test_the_dry_look_reads_through_the_loops_runner_and_writes_nothing(monkeypatch, capsys):
+    """Issue 24: `commission` without --arm reads 1 s through `PhaseRunner` (unarmed), not a sample loop of its own;
+    the backend is never activated and never written; its one line as before."""
+    from pneutune.loop import phases
+    from pneutune.runtime.backends import SimBackend
+    from pneutune.runtime.bringup import rig_config
+    from pneutune.runtime.commission_cli import _dry_look
+
+    writes: list = []
+    samples: list = []
+    real_sample = phases.PhaseRunner._sample
+
+    def counted(self, *a, **k):
+        samples.append(1)
+        return real_sample(self, *a, **k)
+
+    monkeypatch.setattr(phases.PhaseRunner, "_sample", counted)
+    monkeypatch.setattr(SimBackend, "_write", lambda self, v1, v2: writes.append((v1, v2)))
+    monkeypatch.setattr(SimBackend, "activate", lambda self: writes.append("activate"))
+    _dry_look("sim", rig_config(None), "airpel")
+    out = capsys.readouterr().out.strip()
+    from pneutune.runtime.bringup import bring_up
+
+    n = max(1, round(1.0 / bring_up("sim", "airpel", None).period_s))  # 1 s of the loop's samples
+    assert len(samples) == n and writes == []
+    assert out.startswith("commission: dry run on sim") and "(nothing written): position " in out
+    assert f"over {n} samples; pass --arm to commission (the rig will move)" in out
+    # the same twin read n times by hand, in order (the sim twin sinks as time passes: each read is one sample)
+    from pneutune.runtime.bringup import vent_volts
+
+    cfg = rig_config(None)
+    be = bring_up("sim", "airpel", cfg).backend(vent_volts(cfg))
+    be.configure()
+    ms = [be.read() for _ in range(n)]
+    y, p1 = (sum(getattr(m, k) for m in ms) / n for k in ("position_mm", "p1_kpa"))
+    assert f"position {y:.2f} mm, p1 {p1:.1f} kPa" in out
+
+
+def test_a_failed_read_ends_the_dry_look_with_its_error(monkeypatch):
+    """A read that fails in the dry look raises its own error (the CLI reports it as any exchange), no line."""
+    from pneutune.runtime.backends import BackendIOError, SimBackend
+    from pneutune.runtime.bringup import rig_config
+    from pneutune.runtime.commission_cli import _dry_look
+
+    def refuse(self):
+        raise BackendIOError("no response within 14.6 ms")
+
+    monkeypatch.setattr(SimBackend, "_read", refuse)
+    with pytest.raises(BackendIOError, match="no response within"):
+        _dry_look("sim", rig_config(None), "airpel")

@@ -460,3 +460,20 @@ def test_pole_placement_from_a_session_keeps_the_soft_limits_on_a_10_mm_step(tmp
     assert margin < np.nanmin(y) and np.nanmax(y) < AIRPEL.stroke_mm - margin
     target = result.session["end"]["mid_mm"] + float(reference.split(":")[1])
     assert abs(np.mean(y[-27:]) - target) < 0.5  # and it settles on the step about the session's centre
+
+
+def test_the_dry_look_over_modbus_reads_one_second_and_writes_no_session(tmp_path):
+    """`commission` on hardware without --arm (issue 24: through the loop's runner, unarmed): one line, exit 0, no
+    session file, the server's outputs never written (its twin left vented: the load stays on its stop)."""
+    srv = ServerProcess("--start-position", "0", "--vented")
+    try:
+        out = tmp_path / "s.json"
+        r = run_cli("commission", "--backend", srv.url, "--out", str(out), timeout_s=60)
+    finally:
+        srv.stop()
+    assert r.returncode == 0, r.stderr
+    line = r.stdout.strip()
+    assert line.startswith(f"commission: dry run on {srv.url} (nothing written): position ")
+    assert line.endswith(" samples; pass --arm to commission (the rig will move)") and len(r.stdout.splitlines()) == 1
+    y = float(line.split("position ")[1].split(" mm")[0])
+    assert abs(y) < 0.5 and not out.exists()

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
+from pneutune.loop.protocols import Trip, Unsupervised
 from pneutune.names import Cylinder
 from pneutune.runtime.cli_options import (
     BACKEND_OPTION,
@@ -316,29 +317,49 @@ def friction_summary(table: dict | None) -> tuple[str, str | None]:
 
 def _dry_look(backend: str, cfg: RigConfig, cylinder: str) -> None:
     """Unarmed on hardware: configure (device check), read 1 s, show the rest position and pressures; outputs
-    untouched."""
+    untouched.
+
+    The samples are the loop's own (`pneutune.loop.phases.PhaseRunner`, unarmed: the backend configured, never
+    activated, so nothing is written; the vent's voltages are only what a row logs), not a second sample loop; a
+    failed read ends it with its error, as an exchange outside the loop's tolerance does."""
     import numpy as np
 
-    from pneutune.loop.clock import DeadlineScheduler
+    from pneutune.control import ValveMap
+    from pneutune.loop.phases import PhaseRunner, hold
     from pneutune.runtime.bringup import bring_up, vent_volts
 
     up = bring_up(backend, cylinder, cfg)
     period = up.period_s
-    be = up.backend(vent_volts(cfg))
-    be.configure()
-    try:
-        sched = DeadlineScheduler(period, up.clock())  # hardware: real time
-        sched.start()
-        ms = []
-        for _ in range(max(1, int(round(1.0 / period)))):
-            sched.wait()
-            ms.append(be.read())
-    finally:
-        be.cleanup()
-    y = np.mean([m.position_mm for m in ms])
-    p1 = np.mean([m.p1_kpa for m in ms])
-    p2 = np.mean([m.p2_kpa for m in ms])
+    vent = vent_volts(cfg)
+    regulator, rod_gain = cfg.regulators.regulator(), cfg.regulators.rod_gain
+    be = up.backend(vent)
+    rows: list[dict] = []
+    runner = PhaseRunner(
+        be,
+        ValveMap.for_rig(up.params, rod_gain=rod_gain, choked=False),  # unused: unarmed, the safe state is the vent
+        _DryLookSupervisor(),
+        lambda r: rows.extend(r.drive(hold(*vent), max(1, int(round(1.0 / period))))),
+        period_s=period,
+        u_prime_of=lambda v1, v2: regulator.setpoint_kpa(v1) - regulator.setpoint_kpa(v2) / rod_gain,
+        clock=up.clock(),  # hardware: real time
+        freeze_gc=False,  # one second of reads: no deadline worth a frozen collector
+    )
+    runner.arm = False  # configure only: the outputs are never activated, nothing is written
+    runner.vent(*vent)
+    if runner.run().interrupted:
+        raise KeyboardInterrupt  # Ctrl-C during the look: as before, no line
+    y = np.mean([r["position_mm"] for r in rows])
+    p1 = np.mean([r["p1_kpa"] for r in rows])
+    p2 = np.mean([r["p2_kpa"] for r in rows])
     typer.echo(
         f"commission: dry run on {be.describe()} (nothing written): position {y:.2f} mm, p1 {p1:.1f} kPa, "
-        f"p2 {p2:.1f} kPa over {len(ms)} samples; pass --arm to commission (the rig will move)"
+        f"p2 {p2:.1f} kPa over {len(rows)} samples; pass --arm to commission (the rig will move)"
     )
+
+
+class _DryLookSupervisor(Unsupervised):
+    """The dry look's supervisor: no check (nothing moves), and a failed read raises its own error (no tolerance
+    for a missed sample in a 1 s look; the CLI reports it as for any exchange)."""
+
+    def io_failed(self, error: BaseException, now_s: float, time_s: float, kind: str = "read") -> Trip | None:
+        raise error
