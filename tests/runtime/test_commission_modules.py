@@ -134,3 +134,15 @@ def test_a_failed_read_ends_the_dry_look_with_its_error(monkeypatch):
     monkeypatch.setattr(SimBackend, "_read", refuse)
     with pytest.raises(BackendIOError, match="no response within"):
         _dry_look("sim", rig_config(None), "airpel")
+
+
+def test_no_commission_module_keeps_a_sample_loop_of_its_own():
+    """Issue 24: every sample of `commission` (the phases and the dry look) is the loop's runner's; no commission
+    module schedules samples itself."""
+    import pathlib
+
+    import pneutune.runtime as rt
+
+    for path in sorted(pathlib.Path(rt.__file__).parent.glob("commission*.py")):
+        text = path.read_text()
+        assert "DeadlineScheduler" not in text and "sched.wait()" not in text, path.name
