@@ -8,11 +8,13 @@ Schema ``pneutune-session/2`` (JSON, every number in the unit its key names):
   (what the T-series device check read: ``serial_number``, ``product``, firmware; {} on the twin);
 - ``model``: ``a1``, ``b2``, ``d``, ``balance_kpa`` (eq. 12), ``structure``, ``residual_std_mm``,
   ``condition_number``, ``rows``, ``theta_covariance`` (3 x 3, of [-a1, b2, d]), ``order`` (ARX orders by
-  AIC), ``b2_over_gravity``;
+  AIC), ``b2_over_gravity``; when the seal held the load in the travel (stick-slip), the fit on the rows where it
+  slid: ``coulomb_kpa`` (the seal's Coulomb term of that fit) and ``sliding_rows``;
 - ``balance``: ``balance_kpa`` (= the model's), ``hold_kpa`` (the balance search's), ``liftoff_kpa``;
 - ``valve_map``: ``p_eq_kpa``, ``rod_gain``, ``limits_kpa``;
 - ``noise``: standard deviations at rest: ``position_mm_std``, ``p1_kpa_std``, ``p2_kpa_std``, ``force_n_std``;
-- ``identification``: the travels (amplitude asked and reached), Kp, frequency;
+- ``identification``: the travels (amplitude asked and reached; ``held_share``, ``rest_step_mm``,
+  ``sliding_rows`` when the seal held the load), Kp, frequency;
 - ``friction`` (new in /2, issue 22): ``fit`` (every field of `pneutune.ident.FrictionFit`: Coulomb up and down
   at the reference pressure sum, its pressure slope, breakaway, viscous, Stribeck velocity, what it was fitted
   on; null when nothing could be fitted), ``usable`` (the fit passed `implausible_friction`), ``problem`` (the
