@@ -477,3 +477,15 @@ def test_the_dry_look_over_modbus_reads_one_second_and_writes_no_session(tmp_pat
     assert line.endswith(" samples; pass --arm to commission (the rig will move)") and len(r.stdout.splitlines()) == 1
     y = float(line.split("position ")[1].split(" mm")[0])
     assert abs(y) < 0.5 and not out.exists()
+
+
+def test_the_cli_says_when_the_fit_is_the_sliding_rows(tmp_path):
+    """The lip seal's summary line names the sliding rows' fit with the session's numbers."""
+    import json
+
+    out = tmp_path / "s.json"
+    r = run_cli("commission", "--backend", "sim", "--cylinder", "lip-seal", "--fast", "--quiet", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    travel = json.loads(out.read_text())["identification"]["travels"][-1]
+    words = f"(on the {travel['sliding_rows']} rows where the load slid: the seal held it in "
+    assert words in r.stdout and f"{100 * travel['held_share']:.0f} % of the travel)" in r.stdout

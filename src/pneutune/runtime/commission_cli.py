@@ -265,10 +265,18 @@ def _write_and_report(result: CommissionResult, setup: CommissionSetup, out_path
             err=True,
         )
     m = s["model"]
+    travel = s["identification"]["travels"][-1]
+    # a seal that held the load: the fit is the sliding rows' (docs/commissioning.md, "A seal in stick-slip")
+    sliding = (
+        f" (on the {travel['sliding_rows']} rows where the load slid: the seal held it in "
+        f"{100 * travel['held_share']:.0f} % of the travel)"
+        if "sliding_rows" in travel
+        else ""
+    )
     typer.echo(
         f"commission: {len(result.checks)} checks passed on {setup.backend.describe()}; "
         f"balance {m['balance_kpa']:.1f} kPa (hold {s['balance']['hold_kpa']:.1f}), "
-        f"a1 {m['a1']:.3f}, b2 {m['b2']:.4f}, residual {m['residual_std_mm']:.3f} mm, "
+        f"a1 {m['a1']:.3f}, b2 {m['b2']:.4f}{sliding}, residual {m['residual_std_mm']:.3f} mm, "
         f"{s['duration_s']:.1f} s of rig time; load left at {s['end']['position_mm']:.1f} mm (mid-stroke "
         f"{s['end']['mid_mm']:.1f} mm), the outputs holding the balance; session {out_path}, log {log_path}"
     )
