@@ -15,6 +15,7 @@ spec: worst overshoot <= 25 %, median steady error <= 0.2 mm, limit cycle <= 0.4
 
     python benchmarks/friction_comp.py --nominal --seeds 0,1,2
     python benchmarks/friction_comp.py --envelope 40 --seed 2022
+    python benchmarks/friction_comp.py --nominal --fine '{}'   # fine positioning (fine_positioning=True), no prior
 """
 
 from __future__ import annotations
@@ -40,8 +41,10 @@ def _hold_delta_rms(tr) -> float:
     return float(np.sqrt(np.mean(du * du)))
 
 
-def nominal_one(cyl: str, case: tuple, seed: int, comp: bool, extra: dict) -> dict:
-    """One nominal run's figures."""
+def nominal_one(cyl: str, case: tuple, seed: int, comp: bool, extra: dict, fine: dict | None = None) -> dict:
+    """One nominal run's figures; `fine` (settings, or None): with `comp`, the default from no knowledge with fine
+    positioning (``fine_positioning=True``, ``fine_settings=fine``; no prior) instead of the prior's feed-forward;
+    without `comp`, the self-tuner without fine positioning."""
     from pneutune.control import SelfTuningController, ValveMap
     from pneutune.experiments.runs import simulate_run
     from pneutune.metrics import compute_metrics
@@ -50,16 +53,31 @@ def nominal_one(cyl: str, case: tuple, seed: int, comp: bool, extra: dict) -> di
 
     p = preset(cyl)
     vm = ValveMap.for_rig(p, choked=False)
-    kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa)
-    if comp:
+    kw: dict = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=False)
+    if comp and fine is None:
         fc = PRIORS_N[cyl]
         kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
-    tr = simulate_run(p, SelfTuningController(**kw), vm, Reference(*case), 30.0, seed=seed)
+    if comp and fine is not None:
+        kw.update(fine_positioning=True, fine_settings=fine)
+    ctrl = SelfTuningController(**kw)
+    tr = simulate_run(p, ctrl, vm, Reference(*case), 30.0, seed=seed)
     m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
     out = {k: m[k] for k in ("steady_error_mm", "limit_cycle_mm", "ringing_kpa", "rms_error_mm", "max_abs_error_mm")}
     out["overshoot_pct"] = max(m["overshoot_up_pct"], m["overshoot_down_pct"])
     out["hold_du_rms_kpa"] = _hold_delta_rms(tr) if case[0] == "square" else math.nan
+    out["steady_max_mm"] = _steady_max(tr) if case[0] == "square" else math.nan
     return out
+
+
+def _steady_max(tr) -> float:
+    """The largest steady error of a hold starting after 10 s (mm): |mean of y - r| over its last quarter, y the
+    twin's true position (as `compute_metrics`' median)."""
+    from pneutune.metrics import _last_quarter, step_segments
+
+    y = np.asarray(tr.data["true_position_mm"])
+    r = np.asarray(tr.data["reference_mm"])
+    errs = [abs(float(np.mean(y[q] - r[q]))) for s in step_segments(tr) if s.t_s >= 10.0 for q in [_last_quarter(s)]]
+    return max(errs) if errs else math.nan
 
 
 def envelope_draws(n: int, seed: int) -> list[dict]:
@@ -85,8 +103,9 @@ def envelope_draws(n: int, seed: int) -> list[dict]:
     ]
 
 
-def envelope_one(d: dict, extra: dict) -> dict | None:
-    """Today's default and the compensation with the plant's prior on one draw; None when infeasible."""
+def envelope_one(d: dict, extra: dict, fine: dict | None = None) -> dict | None:
+    """Today's default and the compensation with the plant's prior (or, with `fine`, the default from no knowledge
+    with fine positioning, ``fine_settings=fine``) on one draw; None when infeasible."""
     from pneutune.control import SelfTuningController, ValveMap
     from pneutune.experiments.runs import simulate_run
     from pneutune.metrics import compute_metrics
@@ -111,11 +130,14 @@ def envelope_one(d: dict, extra: dict) -> dict | None:
     res: dict = {}
     psum = 0.0
     for name in ("today", "comp"):
-        kw: dict = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa)
-        if name == "comp":
+        kw: dict = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=False)
+        if name == "comp" and fine is None:
             fc = p.coulomb_n + p.coulomb_n_per_kpa * psum
             kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
-        tr = simulate_run(p, SelfTuningController(**kw), vm, Reference("square", d["amp"], 0.25), 30.0, seed=d["seed"])
+        if name == "comp" and fine is not None:
+            kw.update(fine_positioning=True, fine_settings=fine)
+        ctrl = SelfTuningController(**kw)
+        tr = simulate_run(p, ctrl, vm, Reference("square", d["amp"], 0.25), 30.0, seed=d["seed"])
         if name == "today":
             psum = float(np.mean(np.asarray(tr.data["p1_kpa"]) + np.asarray(tr.data["p2_kpa"])))
         m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
@@ -139,6 +161,12 @@ def main() -> None:
     ap.add_argument("--envelope", type=int, default=0, help="lip-seal plants drawn (0: none)")
     ap.add_argument("--seed", type=int, default=2022, help="envelope: the draw's seed")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--fine",
+        type=json.loads,
+        default=None,
+        help="compare with fine positioning (fine_settings as JSON, {} for its defaults) instead of the prior",
+    )
     ap.add_argument("--str", dest="extra", type=json.loads, default={}, help="extra friction settings as JSON")
     args = ap.parse_args()
     from joblib import Parallel, delayed
@@ -148,21 +176,34 @@ def main() -> None:
         cyls = args.cylinders.split(",")
         jobs = [(c, case, s, comp) for c in cyls for case in CASES for comp in (False, True) for s in seeds]
         rows = Parallel(n_jobs=args.workers)(
-            delayed(nominal_one)(c, case, s, comp, args.extra) for c, case, s, comp in jobs
+            delayed(nominal_one)(c, case, s, comp, args.extra, args.fine) for c, case, s, comp in jobs
         )
         res = dict(zip(jobs, rows, strict=True))
-        keys = {"square": ("overshoot_pct", "steady_error_mm", "limit_cycle_mm", "ringing_kpa", "hold_du_rms_kpa")}
+        keys = {
+            "square": (
+                "overshoot_pct",
+                "steady_error_mm",
+                "steady_max_mm",
+                "limit_cycle_mm",
+                "ringing_kpa",
+                "hold_du_rms_kpa",
+            )
+        }
         keys["sine"] = ("rms_error_mm", "max_abs_error_mm", "ringing_kpa")
         for c in cyls:
             for case in CASES:
                 for comp in (False, True):
                     vals = [res[c, case, s, comp] for s in seeds]
                     text = "  ".join(f"{k} " + "/".join(f"{v[k]:.3g}" for v in vals) for k in keys[case[0]])
-                    tag = "prior" if comp else "today"
+                    tag = ("fine" if args.fine is not None else "prior") if comp else "today"
                     print(f"{c:8s} {case[0]} {case[1]:g} mm @ {case[2]:g} Hz  {tag:5s}  {text}")
     if args.envelope:
         draws = envelope_draws(args.envelope, args.seed)
-        rows = [r for r in Parallel(n_jobs=args.workers)(delayed(envelope_one)(d, args.extra) for d in draws) if r]
+        rows = [
+            r
+            for r in Parallel(n_jobs=args.workers)(delayed(envelope_one)(d, args.extra, args.fine) for d in draws)
+            if r
+        ]
         print(f"lip-seal envelope: {len(rows)} feasible of {len(draws)} plants (seed {args.seed}); goal <= 10 % spec")
         for name in ("today", "comp"):
             rs = [r[name] for r in rows]

@@ -16,6 +16,7 @@ import numpy as np
 from pneutune._typing import FloatArray
 from pneutune.control import _kernels as K
 from pneutune.control import friction_comp as FR
+from pneutune.control.fine_positioning import FineLaw, FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _check_step
 from pneutune.control.rls import RecursiveLeastSquares
 from pneutune.control.self_tuning_config import PAPER_SETTINGS, SelfTuningConfig, friction_array
@@ -186,6 +187,13 @@ class SelfTuningController:
         Breakaway ramp (kPa/s; default 0: none): while the load is stuck (|y'| below the stuck gate's speed)
         outside the band, a command added towards the target rising at this rate, dropped the sample the load
         moves.  It cuts the time stuck but makes the seal hunt (docs/control.md, "Friction"): for study.
+    fine_positioning:
+        Fine positioning at rest (issue 22, `pneutune.control.fine_positioning`; docs/control.md, "Fine
+        positioning at rest"): with the reference at rest and a seal holding the load off target while the law
+        winds, the law is frozen and the load moved by breakaway pulses learnt on line (default False).  The C
+        core has it too (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only.
+    fine_settings:
+        Its settings: a `FinePositioningConfig` or a dict of its fields (default None: its defaults).
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -248,6 +256,9 @@ class SelfTuningController:
         na, nb = K.degrees(cfg.nyquist_zero, cfg.delay_samples, cfg.integral)
         self._nf = nb + (1 if cfg.integral else 0)  # coefficients of F (integrator included)
         self._ng = na + (1 if cfg.nyquist_zero else 0)  # coefficients of G (Nyquist factor included)
+        fine_cfg = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
+        #: the fine positioning law (``fine_positioning``), or None
+        self.fine_law: FineLaw | None = FineLaw(fine_cfg) if cfg.fine_positioning else None
         self.reset()
 
     @classmethod
@@ -271,6 +282,8 @@ class SelfTuningController:
         self._poly[K.P_G] = self._G0
         self._ahead = math.nan
         FR.friction_reset(self._fr)
+        if self.fine_law is not None:
+            self.fine_law.reset()
 
     def start(self, measurement: Any) -> None:
         """The loop's first measurement, before the first `step` (the `pneutune.loop.Controller` extension).
@@ -311,6 +324,22 @@ class SelfTuningController:
         if math.isinf(ra):
             raise ValueError(f"the reference previewed must be finite, got {ra!r}")
         self._ahead = math.nan
+        if self.fine_law is not None:
+            return self.fine_law.step(self, r, y, ra)
+        return self._law(r, y, ra)
+
+    def observe(self, measurement: Any) -> None:
+        """This sample's reading, before `step` (the loop's optional per-sample extension): with fine positioning
+        and its ``observe_friction``, the friction observer's input (`FineLaw.observe`; Python only); else
+        nothing."""
+        law = self.fine_law
+        if law is None or not law.config.observe_friction:
+            return
+        y = float(getattr(measurement, "position_mm", math.nan))
+        law.observe(held_balance_kpa(measurement), y, cast(float, self.config.sample_time_s), self._fr)
+
+    def _law(self, r: float, y: float, ra: float) -> float:
+        """One step of the self-tuner's law (the numba kernel `str_step`): r, y (mm), ra the reference ahead."""
         V, M, rcfg, stats = self.rls.kernel_state()
         return K.str_step(
             V,
@@ -337,6 +366,22 @@ class SelfTuningController:
         on the wrong command.
         """
         K.str_gap(self._hist)
+        if self.fine_law is not None:
+            self.fine_law.gap()
+
+    def _resume(self, y: float, hold_kpa: float, kick_kpa: float) -> None:
+        """Fine positioning hands back (`FineLaw`): the estimator told of the gap (the frozen samples are no
+        regression data), the law's memory at rest at `y` under the hold `hold_kpa` (u_a = v = hold - Bp +
+        `kick_kpa`, u' = hold): it resumes from the hold, not from the integral it had wound up when frozen."""
+        K.str_gap(self._hist)
+        if not math.isfinite(hold_kpa):
+            return
+        hist, hh = self._hist, self._hh
+        K.str_fill(hist, hh, y)
+        rest = hold_kpa - hist[K.H_BAL] + kick_kpa
+        hh[K.HH_UA, :] = rest
+        hh[K.HH_V, :] = rest
+        hh[K.HH_UP, :] = hold_kpa
 
     # --- readable state ---------------------------------------------------------------------------
     @property

@@ -17,6 +17,7 @@ import numpy.typing as npt
 from pneutune._typing import FloatArray
 from pneutune.control import _kernels as K
 from pneutune.control import friction_comp as FR
+from pneutune.control.fine_positioning import FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _closed_loop, _finite, _limits, _pair
 from pneutune.control.polynomials import MAX_CONDITION
 from pneutune.control.rls import (
@@ -142,6 +143,8 @@ class SelfTuningConfig:
     friction_slew_kpa_s: float = 1000.0
     friction_ramp_kpa_s: float = 0.0
     friction_prior_fraction: float = FRICTION_PRIOR_FRACTION
+    fine_positioning: bool = False
+    fine_settings: FinePositioningConfig | dict[str, Any] | None = None
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -186,6 +189,11 @@ class SelfTuningConfig:
             **self._check_start_and_preview(len(Ao), delay),
         )
         checked.update(self._check_friction(limits))
+        if not isinstance(self.fine_positioning, (bool, np.bool_)):
+            raise ValueError(f"fine_positioning must be True or False, got {self.fine_positioning!r}")
+        checked.update(
+            fine_positioning=bool(self.fine_positioning), fine_settings=FinePositioningConfig.of(self.fine_settings)
+        )
         checked.update(Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am))
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here

@@ -108,6 +108,9 @@ CONFIG_TO_C = {
     "friction_slew_kpa_s": ("friction_slew_kpa",),
     "friction_ramp_kpa_s": ("friction_ramp_kpa",),
     "friction_prior_fraction": ("friction_c_up0_kpa", "friction_c_down0_kpa"),
+    # issue 22: fine positioning, Python only until the C core has it (pack_config refuses it on)
+    "fine_positioning": (),
+    "fine_settings": (),
     "Ac": ("am",),
     "Ao": ("ao",),
     "Am": ("am",),
@@ -123,6 +126,8 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     ts, b2_0, bal0, max_trace = cfg.sample_time_s, cfg.b2_0, cfg.balance0_kpa, cfg.max_trace
     assert limits is not None and bal_bounds is not None and cov0 is not None
     assert ts is not None and b2_0 is not None and bal0 is not None and max_trace is not None
+    if cfg.fine_positioning:
+        raise ValueError("fine_positioning is Python only: the C core has no fine positioning yet")
     x = {
         "u_min_kpa": limits[0],
         "u_max_kpa": limits[1],

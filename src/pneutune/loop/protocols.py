@@ -45,7 +45,10 @@ class Controller(Protocol):
     - ``preview_samples`` (int) and ``preview(reference_ahead_mm)``: with ``preview_samples`` = N > 0, each
       sample before ``step`` the loop passes the reference of the next N samples (a tuple, element i at
       t + (i + 1) Ts), shaped as the reference itself is (the same origin, kept inside the soft limits);
-      none while the load lifts off an end stop.
+      none while the load lifts off an end stop;
+    - ``observe(measurement)`` (issue 22): each stepped sample, before ``preview`` and ``step``, that sample's
+      whole `Measurement` (the pressures too: `pneutune.control.fine_positioning` fits the seal's friction on
+      them); the Python loop only (the C loop does not call it).
     """
 
     def step(self, reference_mm: float, position_mm: float) -> float:  # pragma: no cover - protocol

@@ -476,6 +476,9 @@ class Runner:
             self._start_controller(m)
         if sup.lifting_off:  # the stop holds the load: its samples say nothing of the plant
             self._mark_gap()
+        observe = getattr(self.controller, "observe", None)
+        if observe is not None:  # the optional per-sample reading (issue 22: fine_positioning's friction fit)
+            observe(m)
         self._preview(shaper, t)
         u_raw = self.controller.step(r, m.position_mm)
         est = self._estimate()

@@ -1,0 +1,425 @@
+"""Fine positioning at rest on a sealed cylinder (issue 22): breakaway pulses learnt on line.
+
+A mode of the self-tuner (`SelfTuningController(fine_positioning=True)`, settings `fine_settings`, a
+`FinePositioningConfig` or a dict of its fields): this module holds its settings and its law, `FineLaw`, which the
+self-tuner owns and steps; the C core's `pt_fine_step` (embedded/src/pt_fine.c) is the same statement for
+statement.  Off by default.
+
+Why: a lip seal holds the load up to its breakaway force Fs and slides at its Coulomb level Fc < Fs, so a linear
+law with integral action can only correct a small error by winding its command up until the seal breaks free,
+and the excess Fs - Fc then throws the load about 2 (Fs - Fc) / k past (the stick-slip slip, 1.46 mm on the
+nominal lip seal, `pneutune.experiments.stick_slip`).  The steady error is then ~0.4-0.9 mm whatever the gains.
+What moves a stuck load by micrometres is a **breakaway pulse**: the command raised for a sample or two and taken
+back before the slip builds (`stick_slip.pulse_positioning` reaches 2 um open loop with the floor's table).
+
+The law (per sample; ``y`` the measured position, ``r`` the reference):
+
+1. **track**: the self-tuner's law steps as it would alone.
+2. **enter** when the reference has stood still for `rest_samples` samples (its preview too), the load rests
+   (peak-to-peak of the last `rest_samples` readings below `rest_ptp_mm`) off target (`band_mm` < averaged error
+   < `range_mm`), and the command wound towards the target by more than `stuck_du_kpa` over those samples (stuck:
+   a free load would have moved; after `stuck_evidence` such entries the seal is known and the winding is not
+   waited for).  The law is no longer stepped (its estimator and integral frozen: no hunting of
+   the integrator against the seal); the command moves, by at most `slew_kpa` per sample, to the hold: the
+   self-tuner's balance estimate Bp (eq. 12) at the first entry, kept (the seal's net force there is ~0,
+   and the heights learnt against it stay valid; the estimate's drift would move them).
+3. **settle**: at the hold until the load rests again; e = r - the mean of those `rest_samples` readings.  A load
+   that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1.
+4. **done** when |e| <= `band_mm`: the hold is kept (the command does not change: no ringing); drifting beyond
+   2 `band_mm` (no seal holds it) goes back to 1.
+5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
+   target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
+   (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
+   `step_kpa`.  The height of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a
+   line of h over the moves remembered (the floor's table: ln m rises 0.4-2 per kPa near the threshold), kept
+   within `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches
+   the target from one side.
+6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
+   told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
+   (histories at rest at y under the hold) so it does not resume from
+   the integral it had wound up when it was frozen (that resume threw +-5 mm steps 30-50 % past).
+
+Nothing here knows the plant: from no knowledge the heights start at `h0_kpa` and are learnt from the moves.
+On an air bearing the load never rests off target with the command winding, so the law never takes over and
+the commands are the self-tuner's without the mode, bit for bit (tests/control/test_fine_positioning.py).
+
+**The friction observed** (``observe_friction``, off by default; Python only: the C core does not have it):
+`FineLaw.observe` fits the seal's Coulomb level on line from the pressures of each reading the loop hands the
+self-tuner's `observe`, and feeds it forward through the self-tuner's `friction_comp` (its docstring).
+
+Measured (`python benchmarks/friction_comp.py --nominal --fine '{}'`; docs/control.md, "Fine positioning"):
+the nominal lip seal's median steady error 0.012-0.027 mm on +-2.5 and +-5 mm squares (today 0.17-0.99 mm),
+0.08-0.27 mm on +-15 mm (today 0.75-0.85 mm); the issue's overshoot goal is met on +-5 mm in 4 of 5 seeds only,
+and not on +-2.5 mm; the sines are unchanged (the reference never stands still).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from pneutune.control import friction_comp as FR
+
+TRACK, SETTLE, PULSE, DONE = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class FinePositioningConfig:
+    """Settings of the fine positioning mode (module docstring; lengths in mm, commands in kPa of u').
+
+    `check` refuses bad values with a one-line error naming the field (``fine_settings.<field>``)."""
+
+    band_mm: float = 0.03  #: done inside +-band (the issue's steady-error goal is 0.05 mm)
+    range_mm: float = 2.5  #: enter only with the averaged error below this (the slip is ~1.5 mm)
+    exit_mm: float = 3.0  #: leave when the error grows beyond this (a disturbance: the law takes over)
+    rest_samples: int = 4  #: samples the reference and the load must stand still; the average's length
+    rest_ptp_mm: float = 0.06  #: peak-to-peak of the readings that counts as at rest (6 x the LVDT's 0.01 mm noise)
+    detect_mm: float = 0.008  #: a move smaller than this is no move (two averages of 6 noisy readings)
+    slew_kpa: float = 6.0  #: the hold's approach to the balance (kPa per sample)
+    pulse_samples: int = 2  #: pulse width (samples; 2 gives moves of 3 um-0.4 mm on the nominal lip seal)
+    h0_kpa: float = 25.0  #: initial pulse height each way (kPa above/below the balance)
+    grow: float = 0.12  #: relative growth per unmoving pulse until the direction has moved once
+    step_kpa: float = 0.5  #: growth per unmoving pulse after that
+    max_up_kpa: float = 1.0  #: largest rise after a short move
+    max_down_kpa: float = 2.0  #: largest cut after a long move
+    slope_per_kpa: float = 1.5  #: d ln(move) / d height with one move seen (the floor's table: 0.4-2 per kPa)
+    max_kpa: float = 150.0  #: bound on a pulse height
+    aim: float = 0.6  #: fraction of the error a pulse aims to move (short of it: the target approached from one side)
+    stuck_du_kpa: float = 3.0  #: enter only when the command has wound this far towards the target at rest
+    stuck_evidence: int = 2  #: after this many entries on a winding command, enter without waiting for one
+    settle_max_samples: int = 20  #: leave when the load has not come to rest under the hold within this
+    kick: float = 0.0  #: pre-wind of the law's memory on leaving, x the pulse height (0.6-0.8 measured worse)
+    max_move_mm: float = 0.2  #: the largest move a pulse aims at (larger errors: several pulses)
+    observe_friction: bool = False  #: the Coulomb feed-forward's level from the measured pressures (see `observe`)
+    observe_speed_mm_s: float = 5.0  #: sliding: |y'| above this (mm/s); the samples the Coulomb fit uses
+    observe_max_accel_mm_s2: float = 1000.0  #: and |a| below this (mm/s^2): smooth sliding only
+    observe_freeze: bool = False  #: the level set once, when the fit is first applied, then kept
+    observe_forget: float = 0.999  #: forgetting factor of the Coulomb fit (per sliding sample)
+    observe_min_samples: int = 20  #: sliding samples needed each way before the fit is applied
+    observe_still_fraction: float = 0.5  #: the fraction unless the reference moved every one of the last samples
+    observe_min_kpa: float = 2.0  #: a fitted level below this is left unapplied (kPa)
+    observe_fraction: float = 1.0  #: fraction of the fitted Coulomb level fed forward
+    far_aim: float = 0.0  #: far from the target, a pulse aims at least this fraction of the error
+    memory: int = 6  #: recent moves per direction the height is fitted on
+
+    def check(self) -> None:
+        """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
+        for name in FINE_FIELDS:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"fine_settings.{name} must be a finite number, got {v!r}")
+        for name in FINE_WHOLE:
+            v = getattr(self, name)
+            if int(v) != v:
+                raise ValueError(f"fine_settings.{name} must be a whole number, got {v!r}")
+        if self.pulse_samples < 1:
+            raise ValueError(f"fine_settings.pulse_samples must be >= 1, got {self.pulse_samples!r}")
+        if self.rest_samples < 2:
+            raise ValueError(f"fine_settings.rest_samples must be >= 2, got {self.rest_samples!r}")
+        if not 1 <= self.memory <= FINE_MAX_MEMORY:
+            raise ValueError(f"fine_settings.memory must be 1..{FINE_MAX_MEMORY}, got {self.memory!r}")
+        if self.rest_samples > FINE_MAX_REST:
+            raise ValueError(f"fine_settings.rest_samples must be <= {FINE_MAX_REST}, got {self.rest_samples!r}")
+        for name in FINE_FIELDS:
+            if getattr(self, name) < 0:
+                raise ValueError(f"fine_settings.{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("detect_mm", "slope_per_kpa", "aim", "max_move_mm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"fine_settings.{name} must be > 0, got {getattr(self, name)!r}")
+        if not 0 < self.observe_forget <= 1:
+            raise ValueError(f"fine_settings.observe_forget must be in (0, 1], got {self.observe_forget!r}")
+
+    @classmethod
+    def of(cls, settings: Any) -> FinePositioningConfig:
+        """A checked config from None (the defaults), a `FinePositioningConfig` or a dict of its fields."""
+        if settings is None:
+            cfg = cls()
+        elif isinstance(settings, cls):
+            cfg = settings
+        elif isinstance(settings, dict):
+            unknown = sorted(set(settings) - {f.name for f in fields(cls)})
+            if unknown:
+                raise ValueError(f"fine_settings has no field {unknown[0]!r}")
+            cfg = cls(**settings)
+        else:
+            raise ValueError(f"fine_settings must be a FinePositioningConfig or a dict, got {settings!r}")
+        cfg.check()
+        return cfg
+
+
+#: The numeric settings the C core packs (pt_fine_params, in this order; observe_* are Python only).
+FINE_FIELDS = (
+    "band_mm",
+    "range_mm",
+    "exit_mm",
+    "rest_samples",
+    "rest_ptp_mm",
+    "detect_mm",
+    "slew_kpa",
+    "pulse_samples",
+    "h0_kpa",
+    "grow",
+    "step_kpa",
+    "max_up_kpa",
+    "max_down_kpa",
+    "slope_per_kpa",
+    "max_kpa",
+    "aim",
+    "stuck_du_kpa",
+    "stuck_evidence",
+    "settle_max_samples",
+    "kick",
+    "max_move_mm",
+    "far_aim",
+    "memory",
+)
+#: The whole-number settings among them (uint32_t in pt_fine_params).
+FINE_WHOLE = ("rest_samples", "pulse_samples", "stuck_evidence", "settle_max_samples", "memory")
+#: The C core's array bounds: moves remembered per direction, samples of the rest window.
+FINE_MAX_MEMORY = 8
+FINE_MAX_REST = 8
+
+
+class FineLaw:
+    """The fine positioning law's state and step (module docstring), owned and stepped by the self-tuner.
+
+    `owner`: the `SelfTuningController` whose law tracks; the law calls its ``_law(r, y, ahead)`` (one step of
+    the self-tuner's own law), ``_resume(y, hold_kpa, kick_kpa)`` (its law's memory brought to rest at y under
+    the hold, the estimator told of the gap) and reads ``estimate`` (its balance).
+    """
+
+    def __init__(self, config: FinePositioningConfig) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to tracking, heights at `h0_kpa`, nothing learnt."""
+        n = self.config.rest_samples
+        self._ys: deque[float] = deque(maxlen=n)
+        self._rs: deque[float] = deque(maxlen=n)
+        self._us: deque[float] = deque(maxlen=n)
+        self._mode = TRACK
+        self._hold = math.nan
+        self._bal = math.nan
+        self._h = {1: self.config.h0_kpa, -1: self.config.h0_kpa}
+        n_obs = self.config.memory
+        self._obs: dict[int, deque[tuple[float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
+        self._nomove = {1: False, -1: False}
+        self._count = 0
+        self._dir = 0
+        self._e0 = 0.0
+        self._y0 = 0.0
+        self._r = math.nan
+        self._stuck_seen = 0
+        self._obs_y: deque[float] = deque(maxlen=3)
+        self._obs_u = math.nan
+        self._R = np.zeros((4, 4))
+        self._q = np.zeros(4)
+        self._n_up = 0
+        self._n_dn = 0
+        self.coulomb_kpa = math.nan  #: the Coulomb level fitted from the pressures (kPa of u'; NaN: not yet)
+        self.pulses = 0  #: pulses applied since reset
+
+    @property
+    def fine(self) -> bool:
+        """True while fine positioning holds the command (the law frozen)."""
+        return self._mode != TRACK
+
+    @property
+    def heights_kpa(self) -> tuple[float, float]:
+        """The pulse heights learnt (up, down), kPa of u'."""
+        return self._h[1], self._h[-1]
+
+    def observe(self, u_held_kpa: float, y: float, ts: float, fr: Any) -> None:
+        """One reading for the friction observer (``observe_friction``; Python only): `u_held_kpa` the u' the
+        chambers exert (p1 - p2 / 1.1), `y` the position (mm), `ts` the sample time (s), `fr` the owner's friction
+        compensation array.  The seal's friction is observable from the pressures: p1 - p2 / 1.1 is the force
+        over A1 the chambers exert (kPa of u', eqs. 1-3), and on a sliding load it balances gravity (a constant),
+        inertia (x a), viscous friction (x y') and the Coulomb level (x sign y').  A least-squares fit of
+        [sign y', y', 1, a] over the sliding samples (|y'| > `observe_speed_mm_s`; y' and a by central differences
+        one sample back, the pressures of that sample) gives the Coulomb level without the load's mass; once
+        `observe_min_samples` each way have been seen, `observe_fraction` of it becomes the self-tuner's Coulomb
+        feed-forward level each way (`friction_comp`, switched on; its direction logic unchanged)."""
+        cfg = self.config
+        ys = self._obs_y
+        ys.append(y)
+        u_prev, self._obs_u = self._obs_u, u_held_kpa
+        if len(ys) < 3 or not (math.isfinite(u_prev) and all(map(math.isfinite, ys)) and ts > 0):
+            return
+        v = (ys[2] - ys[0]) / (2.0 * ts)
+        if abs(v) < cfg.observe_speed_mm_s:
+            return
+        a = (ys[2] - 2.0 * ys[1] + ys[0]) / (ts * ts)
+        if abs(a) > cfg.observe_max_accel_mm_s2:  # a slip or a jump: its acceleration not resolved by 3 samples
+            return
+        phi = np.array([1.0 if v > 0 else -1.0, v * 1e-3, 1.0, a * 1e-3])  # mm/s -> m/s: a well-scaled fit
+        lam = cfg.observe_forget
+        self._R = lam * self._R + np.outer(phi, phi)
+        self._q = lam * self._q + phi * u_prev
+        if v > 0:
+            self._n_up += 1
+        else:
+            self._n_dn += 1
+        if min(self._n_up, self._n_dn) < cfg.observe_min_samples:
+            return
+        if cfg.observe_freeze and math.isfinite(self.coulomb_kpa):
+            return
+        try:
+            theta = np.linalg.solve(self._R, self._q)
+        except np.linalg.LinAlgError:
+            return
+        c = float(theta[0])
+        if not math.isfinite(c):
+            return
+        self.coulomb_kpa = c
+        if c < cfg.observe_min_kpa:  # an air bearing's ~0 (its fit scatters by ~1 kPa): no feed-forward
+            return
+        rs = list(self._rs)
+        tracking = len(rs) == self._rs.maxlen and all(b != a for a, b in zip(rs, rs[1:], strict=False))
+        fraction = cfg.observe_fraction if tracking else cfg.observe_still_fraction
+        level = min(max(c * fraction, 0.0), float(fr[FR.FR_MAX]))
+        fr[FR.FR_ON] = 1.0
+        fr[FR.FR_RATE] = 0.0
+        fr[FR.FR_CU] = level
+        fr[FR.FR_CD] = level
+
+    def gap(self) -> None:
+        """A sample without a measurement: back to tracking."""
+        self._leave()
+
+    # --- the law ----------------------------------------------------------------------------------
+    def _resume(self, owner: Any, y: float, d: int) -> None:
+        """Before the law steps again: the owner's estimator told of the gap (the frozen samples are no
+        regression data) and its law's memory brought to now: at rest at `y` under the hold (so it resumes
+        bumplessly from the hold, not from the integral it had wound up when it was frozen), pre-wound towards the
+        move `d` (+1 up, -1 down) by `kick` x that direction's pulse height once it has moved."""
+        kick = d * self.config.kick * self._h[d] if d != 0 and self._obs[d] else 0.0
+        owner._resume(y, self._hold, kick)
+
+    def _leave(self) -> None:
+        self._mode = TRACK
+        self._count = 0
+        self._dir = 0  # a pulse cut short by leaving is not measured
+
+    def _at_rest(self) -> bool:
+        ys = self._ys
+        return len(ys) == ys.maxlen and max(ys) - min(ys) < self.config.rest_ptp_mm
+
+    def _mean_y(self) -> float:
+        return sum(self._ys) / len(self._ys)
+
+    def step(self, owner: Any, r: float, y: float, ahead: float) -> float:
+        """u' (kPa) for this sample (module docstring's steps); `ahead` the reference previewed (NaN: none)."""
+        cfg = self.config
+        self._ys.append(y)
+        self._rs.append(r)
+        still = (
+            len(self._rs) == self._rs.maxlen and max(self._rs) == min(self._rs) and (math.isnan(ahead) or ahead == r)
+        )
+        if self._mode != TRACK:
+            if r != self._r or not (math.isnan(ahead) or ahead == r) or abs(r - y) > cfg.exit_mm:
+                goal = r if math.isnan(ahead) else ahead
+                self._resume(owner, y, 0 if goal == y else (1 if goal > y else -1))
+                self._leave()
+            else:
+                u_fine = self._fine(r)
+                if not math.isnan(u_fine):
+                    return u_fine
+                self._resume(owner, y, 0)  # the load does not stay where the hold leaves it: no seal holds it
+                self._leave()
+        u = float(owner._law(r, y, ahead))
+        self._us.append(u)
+        e = r - self._mean_y()
+        # stuck: at rest off target while the law's command winds towards the target (a seal holds the load; a
+        # free load would have moved)
+        winding = len(self._us) == self._us.maxlen and math.copysign(1.0, e) * (u - self._us[0]) > cfg.stuck_du_kpa
+        sealed = self._stuck_seen >= cfg.stuck_evidence  # the seal has held the load before: no need to wait
+        if still and self._at_rest() and cfg.band_mm < abs(e) < cfg.range_mm and (winding or sealed):
+            self._stuck_seen += 1 if winding else 0
+            self._mode = SETTLE
+            self._count = 0
+            self._r = r
+            self._hold = u
+            if math.isnan(self._bal):  # the hold: the balance at the first entry, kept (the heights are learnt
+                self._bal = float(owner.estimate[2])  # against it; the estimate's drift would move them)
+            self._ys.clear()
+        return u
+
+    def _fine(self, r: float) -> float:
+        cfg = self.config
+        # the hold moves to the balance at the slew
+        gap = self._bal - self._hold
+        self._hold = self._bal if abs(gap) <= cfg.slew_kpa else self._hold + math.copysign(cfg.slew_kpa, gap)
+        if self._mode == PULSE:
+            self._count += 1
+            if self._count >= cfg.pulse_samples:
+                self._mode = SETTLE
+                self._count = 0
+                self._ys.clear()
+            return self._hold + self._dir * self._h[self._dir]
+        if self._mode == DONE and len(self._ys) == self._ys.maxlen and abs(r - self._mean_y()) > 2.0 * cfg.band_mm:
+            return math.nan  # drifted off: no seal holds it (an air bearing), the law takes over
+        if self._mode == SETTLE:
+            self._count += 1
+            if self._count > cfg.settle_max_samples:
+                return math.nan  # never came to rest under the hold: the law takes over
+        if self._mode == SETTLE and self._hold == self._bal and self._at_rest():
+            ym = self._mean_y()
+            if self._dir != 0:  # the last pulse's move adapts its direction's height
+                self._adapt(self._dir, self._dir * (ym - self._y0), abs(self._e0))
+                self._dir = 0
+            e = r - ym
+            if abs(e) <= cfg.band_mm:
+                self._mode = DONE
+            else:
+                self._dir = 1 if e > 0 else -1
+                self._h[self._dir] = self._height(self._dir, abs(e))
+                self._e0 = e
+                self._y0 = ym
+                self._mode = PULSE
+                self._count = 1
+                self.pulses += 1
+                if cfg.pulse_samples == 1:
+                    self._mode = SETTLE
+                    self._count = 0
+                    self._ys.clear()
+                return self._hold + self._dir * self._h[self._dir]
+        return self._hold
+
+    def _adapt(self, d: int, move: float, want: float) -> None:
+        """The move `move` (mm, >0 towards the target) that the height in use for direction `d` made."""
+        cfg = self.config
+        h = self._h[d]
+        if move < cfg.detect_mm:  # too low to break the seal free: higher next time
+            self._nomove[d] = True
+            self._h[d] = min(h * (1.0 + cfg.grow) if not self._obs[d] else h + cfg.step_kpa, cfg.max_kpa)
+            return
+        self._nomove[d] = False
+        self._obs[d].append((h, math.log(move)))
+
+    def _height(self, d: int, want: float) -> float:
+        """The height for a move of `aim` x `want` (mm) from this direction's recent moves: ln(move) fitted as a
+        line of the height (least squares; one point: the default slope), bounded near the heights seen."""
+        cfg = self.config
+        obs = self._obs[d]
+        h_last = self._h[d]
+        if not obs:
+            return h_last
+        hs = [o[0] for o in obs]
+        ls = [o[1] for o in obs]
+        hm = sum(hs) / len(hs)
+        lm = sum(ls) / len(ls)
+        sxx = sum((x - hm) ** 2 for x in hs)
+        slope = cfg.slope_per_kpa
+        if sxx > 0.05:
+            slope = sum((x - hm) * (y - lm) for x, y in zip(hs, ls, strict=True)) / sxx
+            slope = min(max(slope, cfg.slope_per_kpa / 5), 2 * cfg.slope_per_kpa)
+        h = hm + (math.log(min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))) - lm) / slope
+        h = min(max(h, min(hs) - cfg.max_down_kpa), max(hs) + cfg.max_up_kpa)
+        if self._nomove[d]:  # the last one did not move: at least a step above it
+            h = max(h, h_last + cfg.step_kpa)
+        return min(max(h, 0.0), cfg.max_kpa)

@@ -1,0 +1,228 @@
+"""Issue 22: fine positioning at rest, the self-tuner's mode (`SelfTuningController(fine_positioning=True)`,
+`pneutune.control.fine_positioning`).
+
+Its settings' checks, the traces the experimental wrapper gave before the mode moved into the self-tuner (recorded
+in tests/control/data/fine_wrapper_traces.npz, bit for bit), the pulse heights' adaptation on hand-made moves, and
+what it does on the
+twins against today's default on the same seeds: the lip seal's steady error (measured 0.012-0.027 mm median on
++-2.5 and +-5 mm squares, seeds 0-4, against 0.17-0.99 mm), the +-5 mm overshoot, and the Airpel and the sines
+unchanged bit for bit (the law never takes over there).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pneutune.control import SelfTuningController, ValveMap
+from pneutune.control.fine_positioning import FinePositioningConfig
+from pneutune.experiments.runs import simulate_run
+from pneutune.metrics import compute_metrics
+from pneutune.reference import Reference
+from pneutune.rig import AIRPEL, LIP_SEAL
+
+DATA = Path(__file__).parent / "data" / "fine_wrapper_traces.npz"
+
+
+def _str(p, fine: bool = False, **settings):
+    vm = ValveMap.for_rig(p, choked=False)
+    ctrl = SelfTuningController(
+        sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=fine, fine_settings=settings
+    )
+    return ctrl, vm
+
+
+def _run(p, fine: bool, ref: Reference, seed: int, **settings):
+    ctrl, vm = _str(p, fine, **settings)
+    tr = simulate_run(p, ctrl, vm, ref, 30.0, seed=seed)
+    return tr, compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm), ctrl
+
+
+@pytest.mark.parametrize(
+    ("kw", "word"),
+    [
+        ({"pulse_samples": 0}, "fine_settings.pulse_samples must be >= 1"),
+        ({"rest_samples": 1}, "fine_settings.rest_samples must be >= 2"),
+        ({"memory": 0}, "fine_settings.memory must be 1..8"),
+        ({"band_mm": -0.1}, "fine_settings.band_mm must be >= 0"),
+        ({"h0_kpa": math.nan}, "fine_settings.h0_kpa must be a finite number"),
+        ({"pulse_samples": 1.5}, "fine_settings.pulse_samples must be a whole number"),
+        ({"aim": 0.0}, "fine_settings.aim must be > 0"),
+        ({"observe_forget": 1.5}, "fine_settings.observe_forget must be in"),
+        ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
+    ],
+)
+def test_bad_settings_are_refused_in_one_line(kw, word):
+    with pytest.raises(ValueError, match=word) as err:
+        _str(LIP_SEAL, True, **kw)
+    assert "\n" not in str(err.value)
+
+
+def test_the_switch_and_the_settings_are_checked():
+    with pytest.raises(ValueError, match="fine_positioning must be True or False, got 'yes'"):
+        SelfTuningController(fine_positioning="yes")
+    with pytest.raises(ValueError, match="fine_settings must be a FinePositioningConfig or a dict"):
+        SelfTuningController(fine_positioning=True, fine_settings=3)
+    ctrl = SelfTuningController(fine_positioning=True, fine_settings=FinePositioningConfig(h0_kpa=20.0))
+    assert ctrl.config.fine_settings.h0_kpa == 20.0
+    assert SelfTuningController().config.fine_settings == FinePositioningConfig()
+
+
+def test_off_is_the_self_tuner_without_it():
+    """Off in the default and in the paper's algorithm (measured: on, issue 9's envelope gave heavy Airpel draws a
+    limit cycle, docs/control.md)."""
+    assert not SelfTuningController().config.fine_positioning and SelfTuningController().fine_law is None
+    assert SelfTuningController.paper().fine_law is None
+    ctrl, _ = _str(LIP_SEAL)
+    assert ctrl.fine_law is None
+    fine, _ = _str(LIP_SEAL, True)
+    assert fine.fine_law is not None and not fine.fine_law.fine
+    assert fine.fine_law.heights_kpa == (FinePositioningConfig.h0_kpa,) * 2
+
+
+@pytest.mark.parametrize(
+    ("name", "amp", "seed", "settings"),
+    [("lip5_s0", 5.0, 0, {}), ("lip25_s2", 2.5, 2, {}), ("lip15_s3_obs", 15.0, 3, {"observe_friction": True})],
+)
+def test_the_mode_gives_the_wrappers_traces(name, amp, seed, settings):
+    """The commands `FinePositioning(SelfTuningController(...))` gave before the law moved into the self-tuner
+    (recorded with that wrapper on the nominal lip seal, 30 s squares at 0.25 Hz), bit for bit."""
+    want = np.load(DATA)[name]
+    tr, _, ctrl = _run(LIP_SEAL, True, Reference("square", amp, 0.25), seed, **settings)
+    np.testing.assert_array_equal(np.asarray(tr.data["u_prime_kpa"], dtype=float), want)
+    assert ctrl.fine_law is not None and ctrl.fine_law.pulses > 0
+
+
+def test_reset_and_a_gap_go_back_to_tracking():
+    tr, _, ctrl = _run(LIP_SEAL, True, Reference("square", 5.0, 0.25), 0)
+    law = ctrl.fine_law
+    assert law is not None and law.pulses > 0
+    ctrl.mark_gap()
+    assert not law.fine
+    ctrl.reset()
+    assert law.pulses == 0 and law.heights_kpa == (FinePositioningConfig.h0_kpa,) * 2
+
+
+def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
+    ctrl, _ = _str(LIP_SEAL, True, h0_kpa=20.0, grow=0.1, step_kpa=0.5, aim=0.5, max_move_mm=1.0)
+    fp = ctrl.fine_law
+    assert fp is not None
+    fp._adapt(1, 0.0, 0.5)  # no move: x 1.1 before the direction has moved
+    assert fp.heights_kpa[0] == pytest.approx(22.0)
+    fp._adapt(1, 0.1, 0.5)  # a move at 22 kPa
+    fp._h[1] = 23.0
+    fp._adapt(1, 0.3, 0.5)  # a move at 23 kPa: ln(move) rises by ln 3 per kPa
+    slope = math.log(3.0)
+    h = fp._height(1, 0.4)  # aims at 0.2 mm: between the two moves seen
+    assert h == pytest.approx(23.0 + (math.log(0.2) - (math.log(0.1) + math.log(0.3)) / 2 - 0.5 * slope) / slope)
+    assert 22.0 < h < 23.0
+    fp._adapt(1, 0.0, 0.5)  # no move once the direction has moved: the next is a step above
+    assert fp._height(1, 0.01) >= fp._h[1]
+    assert fp.heights_kpa[1] == 20.0  # the other direction untouched
+
+
+@pytest.mark.parametrize("amp", [2.5, 5.0])
+def test_lip_seal_steady_error_within_the_issue_goal(amp):
+    """Measured (seeds 0-4): +-2.5 mm 0.013-0.027 mm, +-5 mm 0.012-0.024 mm median steady error, against today's
+    0.34-0.99 and 0.17-0.36 mm; the goal is 0.05 mm."""
+    for seed in (0, 2):
+        _, today, _ = _run(LIP_SEAL, False, Reference("square", amp, 0.25), seed)
+        _, fine, ctrl = _run(LIP_SEAL, True, Reference("square", amp, 0.25), seed)
+        fp = ctrl.fine_law
+        assert fine["steady_error_mm"] <= 0.05 < today["steady_error_mm"]
+        assert fine["limit_cycle_mm"] < 0.05
+        assert fine["overshoot_up_pct"] < today["overshoot_up_pct"] or fine["overshoot_down_pct"] < 10.0
+        assert fp.pulses > 0
+
+
+def test_lip_seal_5mm_overshoot_and_15mm_steady_error():
+    """Measured: +-5 mm worst overshoot 0.2-9.6 % on 4 of 5 seeds (49.7 % on seed 1) against today's 40-45 %;
+    +-15 mm median steady error 0.08-0.27 mm against today's 0.75-0.85 mm."""
+    _, m5, _ = _run(LIP_SEAL, True, Reference("square", 5.0, 0.25), 0)
+    assert max(m5["overshoot_up_pct"], m5["overshoot_down_pct"]) <= 10.0
+    _, today, _ = _run(LIP_SEAL, False, Reference("square", 15.0, 0.25), 3)
+    _, m15, _ = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 3)
+    assert m15["steady_error_mm"] < 0.5 * today["steady_error_mm"]
+
+
+@pytest.mark.parametrize(
+    ("params", "ref"),
+    [
+        (AIRPEL, Reference("square", 2.5, 0.25)),
+        (AIRPEL, Reference("square", 15.0, 0.25)),
+        (LIP_SEAL, Reference("sine", 8.0, 0.1)),
+    ],
+)
+def test_never_takes_over_on_an_air_bearing_or_a_moving_reference(params, ref):
+    """The Airpel never sticks off target with its command winding, and a sine never stands still: the commands
+    are today's, bit for bit."""
+    today, _, _ = _run(params, False, ref, 1)
+    fine, _, ctrl = _run(params, True, ref, 1)
+    np.testing.assert_array_equal(np.asarray(fine.data["u_prime_kpa"]), np.asarray(today.data["u_prime_kpa"]))
+    assert ctrl.fine_law.pulses == 0
+
+
+def test_friction_observed_from_the_pressures_feeds_the_sine_forward():
+    """``observe_friction`` (off by default): the Coulomb level fitted on line from the pressures the loop hands
+    `observe`, from no knowledge.  Measured on the nominal lip seal, sine 30 mm @ 0.5 Hz, seeds 0-2: fitted 21.7-22.5
+    kPa against the twin's 21.3 kPa, max error 4.45-4.50 -> 1.94-2.31 mm, RMS 1.78 -> 0.56-0.60 mm."""
+    ref = Reference("sine", 30.0, 0.5)
+    today, m_today, _ = _run(LIP_SEAL, False, ref, 0)
+    ctrl, vm = _str(LIP_SEAL, True, observe_friction=True)
+    fp = ctrl.fine_law
+    tr = simulate_run(LIP_SEAL, ctrl, vm, ref, 30.0, seed=0)
+    m = compute_metrics(tr, settle_s=10.0, stroke_mm=LIP_SEAL.stroke_mm)
+    psum = float(np.mean(np.asarray(tr.data["p1_kpa"]) + np.asarray(tr.data["p2_kpa"])))
+    twin_kpa = (LIP_SEAL.coulomb_n + LIP_SEAL.coulomb_n_per_kpa * psum) / LIP_SEAL.area_cap_mm2 * 1e3
+    assert fp.coulomb_kpa == pytest.approx(twin_kpa, rel=0.1)
+    assert m["max_abs_error_mm"] < 0.6 * m_today["max_abs_error_mm"]
+    assert m["rms_error_mm"] < 0.5 * m_today["rms_error_mm"]
+    assert ctrl.friction.up_kpa == pytest.approx(fp.coulomb_kpa)
+
+
+def test_friction_observer_leaves_an_air_bearing_alone():
+    """The Airpel's fitted level (-0.6-0.9 kPa on squares) stays below ``observe_min_kpa``: commands bit for bit."""
+    ref = Reference("square", 15.0, 0.25)
+    today, _, _ = _run(AIRPEL, False, ref, 1)
+    ctrl, vm = _str(AIRPEL, True, observe_friction=True)
+    fp = ctrl.fine_law
+    tr = simulate_run(AIRPEL, ctrl, vm, ref, 30.0, seed=1)
+    assert math.isfinite(fp.coulomb_kpa) and abs(fp.coulomb_kpa) < 2.0
+    np.testing.assert_array_equal(np.asarray(tr.data["u_prime_kpa"]), np.asarray(today.data["u_prime_kpa"]))
+
+
+def test_the_loop_hands_an_observing_controller_each_reading_before_its_step():
+    """The loop's optional ``observe(measurement)`` (issue 22): every stepped sample, after ``start``, before
+    ``preview`` and ``step``, with that sample's reading."""
+    from pneutune.rig import Rig
+    from pneutune.simulation import run_closed_loop
+
+    class Observer:
+        preview_samples = 2
+
+        def __init__(self) -> None:
+            self.calls: list[tuple] = []
+
+        def start(self, m) -> None:
+            self.calls.append(("start", m.position_mm))
+
+        def observe(self, m) -> None:
+            self.calls.append(("observe", m.position_mm))
+
+        def preview(self, ahead) -> None:
+            self.calls.append(("preview",))
+
+        def step(self, r: float, y: float) -> float:
+            self.calls.append(("step", y))
+            return AIRPEL.nominal_balance_kpa
+
+    rig = Rig(AIRPEL, seed=0)
+    rig.reset(position_mm=19.0)
+    c = Observer()
+    run_closed_loop(rig, c, ValveMap.for_rig(AIRPEL, choked=False), lambda t: 19.0, 4 * AIRPEL.sample_time)
+    assert [k[0] for k in c.calls] == ["start"] + ["observe", "preview", "step"] * 4
+    for j in range(4):
+        assert c.calls[1 + 3 * j][1] == c.calls[3 + 3 * j][1]  # the reading observed is the one stepped on
