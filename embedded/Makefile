@@ -35,10 +35,11 @@ SAN     := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-fram
 
 B       := build
 # One file per group: version and status names; valve map (eqs. 1-3); polynomials (LU, Diophantine eq. 15,
-# conditioning, Schur test); the estimator (RLS); the self-tuner; the friction compensation; the supervisor.
+# conditioning, Schur test); the estimator (RLS); the self-tuner; the friction compensation; the supervisor;
+# the self-tuner's fine positioning at rest (issue 22).
 # (Also listed in setup.py and pneutune/embedded/_ffi.py CORE_SOURCES; tests/embedded checks the three agree.)
 CORE_SRC := src/pt_util.c src/pt_valves.c src/pt_poly.c src/pt_rls.c src/pt_str.c src/pt_friction.c \
-            src/pt_supervisor.c
+            src/pt_supervisor.c src/pt_fine.c
 CORE    := include/pneutune.h src/pt_internal.h $(CORE_SRC)
 TESTSRC := tests/test_pneutune.c tests/vectors.h src/pt_config_fields.h
 VECTORS := $(wildcard tests/vectors/*.csv)
@@ -170,7 +171,8 @@ test-float: $(B)/test_float
 #  - no globals: no symbols in .data/.bss/common (const tables in .rodata are allowed);
 #  - nothing from libc beyond <math.h> and <string.h>: every undefined symbol is in the allow-list;
 #  - the core includes only <math.h>, <string.h>, <stddef.h>, <stdint.h>.
-ALLOWED_UNDEF := fabs fabsf sqrt sqrtf memset memcpy memmove
+# log, logf: fine positioning (pt_fine.c) fits ln(move) as Python does (math.log), issue 22
+ALLOWED_UNDEF := fabs fabsf sqrt sqrtf log logf memset memcpy memmove
 audit: $(B)/pneutune.o $(B)/pneutune_f32.o
 	@for o in $^; do \
 	  bad=$$(nm $$o | awk '$$2 ~ /^[BbDdCcGgSs]$$/ {print $$3}'); \

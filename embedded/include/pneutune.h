@@ -82,6 +82,13 @@ extern "C" {
 #define pt_str_t_poly pt_str_t_poly_f32
 #define pt_friction_reset pt_friction_reset_f32
 #define pt_friction_step pt_friction_step_f32
+#define pt_fine_default_params pt_fine_default_params_f32
+#define pt_fine_check pt_fine_check_f32
+#define pt_fine_reset pt_fine_reset_f32
+#define pt_fine_gap pt_fine_gap_f32
+#define pt_fine_step pt_fine_step_f32
+#define pt_str_law pt_str_law_f32
+#define pt_str_fill pt_str_fill_f32
 #define pt_transducer_volts_valid pt_transducer_volts_valid_f32
 #define pt_transducer_from_volts pt_transducer_from_volts_f32
 #define pt_trip_name pt_trip_name_f32
@@ -395,6 +402,87 @@ void pt_friction_reset(const pt_friction_params *p, pt_friction *s);
 pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real target_mm, pt_real y_mm, pt_real dy_mm,
                          pt_real v_kpa);
 
+/* ---- Fine positioning at rest (issue 22; src/pt_fine.c, pneutune.control.fine_positioning.FineLaw statement
+ * for statement) --------------------------------------------------------------------------------------------
+ * The self-tuner's mode (on = 1; pt_str_default_config: off): with the reference at rest (its preview too), the
+ * load at rest off target and the law's command winding towards it (a seal holds the load), the law is frozen,
+ * the command slews to a hold at the balance of the first entry and 2-sample breakaway pulses, their heights
+ * learnt on line from each move, bring the load within +-band_mm; the law resumes (its memory at rest under the
+ * hold, the estimator told of the gap) when the reference moves. Off: pt_str_step is the law without it. */
+
+#define PT_FINE_MAX_REST 8u    /**< largest rest_samples (the rest window's arrays) */
+#define PT_FINE_MAX_MEMORY 8u  /**< largest memory (moves remembered per direction) */
+
+/** The mode's settings: FinePositioningConfig's fields (mm, kPa of u', samples), in pt_ffi.c's X_FINE_* order. */
+typedef struct pt_fine_params {
+    int on;                      /**< 1: fine positioning on; 0 (default): off */
+    pt_real band_mm;             /**< done inside +-band (0.03) */
+    pt_real range_mm;            /**< enter only with the averaged error below this (2.5) */
+    pt_real exit_mm;             /**< leave when the error grows beyond this (3.0) */
+    uint32_t rest_samples;       /**< samples the reference and the load stand still; 2..PT_FINE_MAX_REST (4) */
+    pt_real rest_ptp_mm;         /**< peak-to-peak of the readings at rest (0.06) */
+    pt_real detect_mm;           /**< a smaller move is no move, > 0 (0.008) */
+    pt_real slew_kpa;            /**< the hold's approach to the balance per sample (6) */
+    uint32_t pulse_samples;      /**< pulse width, >= 1 (2) */
+    pt_real h0_kpa;              /**< initial pulse height each way (25) */
+    pt_real grow;                /**< relative growth per unmoving pulse before the first move (0.12) */
+    pt_real step_kpa;            /**< growth per unmoving pulse after it (0.5) */
+    pt_real max_up_kpa;          /**< largest rise above the heights seen (1) */
+    pt_real max_down_kpa;        /**< largest cut below them (2) */
+    pt_real slope_per_kpa;       /**< d ln(move) / d height with one move seen, > 0 (1.5) */
+    pt_real max_kpa;             /**< bound on a height (150) */
+    pt_real aim;                 /**< fraction of the error a pulse aims to move, > 0 (0.6) */
+    pt_real stuck_du_kpa;        /**< enter when the command wound this far towards the target at rest (3) */
+    uint32_t stuck_evidence;     /**< after this many such entries, enter without the winding (2) */
+    uint32_t settle_max_samples; /**< leave when the load has not come to rest under the hold within this (20) */
+    pt_real kick;                /**< pre-wind of the law's memory on leaving, x the pulse height (0) */
+    pt_real max_move_mm;         /**< the largest move a pulse aims at, > 0 (0.2) */
+    pt_real far_aim;             /**< far from the target, aim at least this fraction of the error (0) */
+    uint32_t memory;             /**< moves remembered per direction, 1..PT_FINE_MAX_MEMORY (6) */
+} pt_fine_params;
+
+/** The mode's state (FineLaw's); the rest window's arrays oldest first. */
+typedef struct pt_fine {
+    pt_real ys[PT_FINE_MAX_REST];  /**< the last readings (mm) */
+    pt_real rs[PT_FINE_MAX_REST];  /**< the last references (mm) */
+    pt_real us[PT_FINE_MAX_REST];  /**< the law's last commands (kPa) */
+    uint32_t n_ys, n_rs, n_us;     /**< entries of each in use */
+    int mode;                      /**< 0 track, 1 settle, 2 pulse, 3 done */
+    pt_real hold;                  /**< the held command (kPa; NaN before the first entry) */
+    pt_real bal;                   /**< the hold's target: the balance at the first entry (kPa; NaN before) */
+    pt_real h[2];                  /**< pulse heights up, down (kPa) */
+    pt_real obs_h[2][PT_FINE_MAX_MEMORY]; /**< heights of the moves remembered, per direction, oldest first */
+    pt_real obs_l[2][PT_FINE_MAX_MEMORY]; /**< ln(move / mm) of those moves */
+    uint32_t n_obs[2];             /**< moves remembered per direction */
+    int nomove[2];                 /**< 1: the direction's last pulse did not move */
+    uint32_t count;                /**< samples in the current settle or pulse */
+    int dir;                       /**< direction of the pulse being measured (0: none) */
+    pt_real e0, y0;                /**< its error and start position (mm) */
+    pt_real r;                     /**< the reference at entry (mm; NaN before) */
+    uint32_t stuck_seen;           /**< entries made on a winding command */
+    uint32_t pulses;               /**< pulses applied since reset */
+} pt_fine;
+
+/** FinePositioningConfig's defaults, off. Nothing happens for NULL. */
+void pt_fine_default_params(pt_fine_params *p);
+/** PT_ERR_ARG when a setting is outside FinePositioningConfig.check's ranges (or p is NULL); pt_str_init calls it. */
+pt_status pt_fine_check(const pt_fine_params *p);
+/** Tracking, heights at h0_kpa, nothing learnt. Nothing happens for NULL. */
+void pt_fine_reset(const pt_fine_params *p, pt_fine *f);
+/** Back to tracking (pt_str_gap calls it: a sample without a measurement). Nothing happens for NULL. */
+void pt_fine_gap(pt_fine *f);
+struct pt_str_params;
+struct pt_str;
+/** One sample with fine positioning (pt_str_step_preview calls it when p->fine.on): the law (pt_str_law) while
+    tracking, the hold and the pulses while frozen. Arguments and errors as pt_str_step_preview. */
+pt_status pt_fine_step(const struct pt_str_params *p, struct pt_str *s, pt_real reference_mm,
+                       pt_real reference_ahead_mm, pt_real position_mm, pt_real *u_prime_kpa);
+/** The self-tuner's law alone (pt_str_step_preview without fine positioning). */
+pt_status pt_str_law(const struct pt_str_params *p, struct pt_str *s, pt_real reference_mm,
+                     pt_real reference_ahead_mm, pt_real position_mm, pt_real *u_prime_kpa);
+/** The position and reference histories at y (the load at rest there), q = y (_kernels.str_fill). */
+void pt_str_fill(struct pt_str *s, pt_real y);
+
 /**
  * SelfTuningController's settings as plain, resolved numbers: what pneutune.control.SelfTuningConfig
  * holds after checking (the Python binding packs it field by field). Start from pt_str_default_config()
@@ -456,6 +544,7 @@ typedef struct pt_str_config {
     pt_real preview_max_accel_mm; /**< ... and beyond this (mm per sample^2, >= 0; 0: no such bound); Python:
                                        preview_max_accel_mm_s2 x sample_time_s^2; default 3000 mm/s^2 at 36.5 ms */
     pt_friction_params friction; /**< issue 22: the friction compensation (pt_friction_params); default off */
+    pt_fine_params fine;         /**< issue 22: fine positioning at rest (pt_fine_params); default off */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
@@ -490,6 +579,7 @@ typedef struct pt_str_params {
     pt_real max_accel;           /**< preview: jumps beyond this acceleration, mm per sample^2 (0: none) */
     int preview;                 /**< 1: T = Am / b2 on the reference ahead */
     pt_friction_params friction; /**< issue 22: the friction compensation's settings */
+    pt_fine_params fine;         /**< issue 22: fine positioning's settings */
 } pt_str_params;
 
 /** Scratch of the redesign (Gauss-Jordan, Schur-Cohn-Jury, robust check): contents are meaningless
@@ -540,6 +630,7 @@ typedef struct pt_str {
     int previewed;          /**< 1 when the last step had a reference ahead (the first one's offset is a jump) */
     pt_str_work work;       /**< scratch of the redesign (not state) */
     pt_friction friction;   /**< issue 22: the friction compensation's state */
+    pt_fine fine;           /**< issue 22: fine positioning's state */
 } pt_str;
 
 /** SelfTuningController()'s defaults (the robust design of issue 9) at the default sample time 36.5 ms and

@@ -49,7 +49,8 @@ enum {
     RO_A1 = 0, RO_B2, RO_BAL, RO_F0, RO_G0 = RO_F0 + PT_W, RO_T0 = RO_G0 + PT_W, RO_KAPPA = RO_T0 + PT_W,
     RO_DESIGN_OK, RO_ACCEPTED, RO_REJECTED, RO_REASON, RO_K, RO_TH0, RO_P00 = RO_TH0 + 3, /* 9 entries of P */
     RO_ERROR = RO_P00 + 9, RO_PRED, RO_GAIN0, RO_NUPD = RO_GAIN0 + 3, RO_NSKIP, RO_NRESET, RO_NCLAMP, RO_V0,
-    RO_LAST_REJECT_K, RO_WINDOW, RO_GATED, RO_FR_DIR, RO_FR_CU, RO_FR_CD, RO_FR_COMP, RO_FR_EXTRA, RO_N
+    RO_LAST_REJECT_K, RO_WINDOW, RO_GATED, RO_FR_DIR, RO_FR_CU, RO_FR_CD, RO_FR_COMP, RO_FR_EXTRA,
+    RO_FINE_MODE, RO_FINE_PULSES, RO_FINE_H_UP, RO_FINE_H_DN, RO_N
 };
 
 /* Layout of pt_ffi_str_params_read's output: the x and flags packing as the C parameters hold it, then
@@ -83,13 +84,19 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
     if (n_x != (unsigned)X_N || n_flags != (unsigned)FL_N) return PT_ERR_ARG; /* packing out of step */
     if (n_am > PT_STR_MAX_AM || n_ao > PT_STR_MAX_AO) return PT_ERR_DEGREE;
     if (flags[FL_DELAY_SAMPLES] < 0) return PT_ERR_ARG;
+    /* issue 22: fine positioning's whole-number settings, before the casts to uint32_t */
+    if (!(x[X_FINE_REST_SAMPLES] >= 0.0 && x[X_FINE_REST_SAMPLES] <= 1e6 && x[X_FINE_PULSE_SAMPLES] >= 0.0 &&
+          x[X_FINE_PULSE_SAMPLES] <= 1e6 && x[X_FINE_STUCK_EVIDENCE] >= 0.0 && x[X_FINE_STUCK_EVIDENCE] <= 1e6 &&
+          x[X_FINE_SETTLE_MAX_SAMPLES] >= 0.0 && x[X_FINE_SETTLE_MAX_SAMPLES] <= 1e6 && x[X_FINE_MEMORY] >= 0.0 &&
+          x[X_FINE_MEMORY] <= 1e6))
+        return PT_ERR_ARG;
     /* Every member is set here: Am, Ao, and the table's (tests/embedded checks it covers pt_str_config). */
     memset(&c, 0, sizeof c);
     for (i = 0; i < n_am; ++i) c.am[i] = (pt_real)am[i];
     c.n_am = n_am;
     for (i = 0; i < n_ao; ++i) c.ao[i] = (pt_real)ao[i];
     c.n_ao = n_ao;
-#define PT_UNPACK_X(id, member, name) c.member = (pt_real)x[X_##id];
+#define PT_UNPACK_X(id, member, type, name) c.member = (type)x[X_##id];
 #define PT_UNPACK_FLAG(id, member, type, name) c.member = (type)flags[FL_##id];
     PT_CONFIG_X_FIELDS(PT_UNPACK_X)
     PT_CONFIG_FLAG_FIELDS(PT_UNPACK_FLAG)
@@ -147,6 +154,30 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FRICTION_MAX_KPA] = (double)p->friction.c_max;
     out[PR_X + X_FRICTION_SLEW_KPA] = (double)p->friction.slew;
     out[PR_X + X_FRICTION_RAMP_KPA] = (double)p->friction.ramp;
+    out[PR_FLAGS + FL_FINE_POSITIONING] = (double)p->fine.on;
+    out[PR_X + X_FINE_BAND_MM] = (double)p->fine.band_mm;
+    out[PR_X + X_FINE_RANGE_MM] = (double)p->fine.range_mm;
+    out[PR_X + X_FINE_EXIT_MM] = (double)p->fine.exit_mm;
+    out[PR_X + X_FINE_REST_SAMPLES] = (double)p->fine.rest_samples;
+    out[PR_X + X_FINE_REST_PTP_MM] = (double)p->fine.rest_ptp_mm;
+    out[PR_X + X_FINE_DETECT_MM] = (double)p->fine.detect_mm;
+    out[PR_X + X_FINE_SLEW_KPA] = (double)p->fine.slew_kpa;
+    out[PR_X + X_FINE_PULSE_SAMPLES] = (double)p->fine.pulse_samples;
+    out[PR_X + X_FINE_H0_KPA] = (double)p->fine.h0_kpa;
+    out[PR_X + X_FINE_GROW] = (double)p->fine.grow;
+    out[PR_X + X_FINE_STEP_KPA] = (double)p->fine.step_kpa;
+    out[PR_X + X_FINE_MAX_UP_KPA] = (double)p->fine.max_up_kpa;
+    out[PR_X + X_FINE_MAX_DOWN_KPA] = (double)p->fine.max_down_kpa;
+    out[PR_X + X_FINE_SLOPE_PER_KPA] = (double)p->fine.slope_per_kpa;
+    out[PR_X + X_FINE_MAX_KPA] = (double)p->fine.max_kpa;
+    out[PR_X + X_FINE_AIM] = (double)p->fine.aim;
+    out[PR_X + X_FINE_STUCK_DU_KPA] = (double)p->fine.stuck_du_kpa;
+    out[PR_X + X_FINE_STUCK_EVIDENCE] = (double)p->fine.stuck_evidence;
+    out[PR_X + X_FINE_SETTLE_MAX_SAMPLES] = (double)p->fine.settle_max_samples;
+    out[PR_X + X_FINE_KICK] = (double)p->fine.kick;
+    out[PR_X + X_FINE_MAX_MOVE_MM] = (double)p->fine.max_move_mm;
+    out[PR_X + X_FINE_FAR_AIM] = (double)p->fine.far_aim;
+    out[PR_X + X_FINE_MEMORY] = (double)p->fine.memory;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];
@@ -239,6 +270,10 @@ void pt_ffi_str_read(const void *params, const void *state, double *out)
     out[RO_FR_CD] = (double)s->friction.c_down;
     out[RO_FR_COMP] = (double)s->friction.comp;
     out[RO_FR_EXTRA] = (double)s->friction.extra;
+    out[RO_FINE_MODE] = (double)s->fine.mode;
+    out[RO_FINE_PULSES] = (double)s->fine.pulses;
+    out[RO_FINE_H_UP] = (double)s->fine.h[0];
+    out[RO_FINE_H_DN] = (double)s->fine.h[1];
 }
 
 /*

@@ -47,6 +47,7 @@ pt_status pt_poly_pole_pair(pt_real re, pt_real im, pt_real out[3])
 static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa)
 {
     memset(cfg, 0, sizeof *cfg);
+    pt_fine_default_params(&cfg->fine); /* issue 22: fine positioning's settings, off */
     cfg->u_min_kpa = u_min_kpa;
     cfg->u_max_kpa = u_max_kpa;
     /* a1 = -0.5 and half the paper's b2: the first design is cautious (controllers.py). */
@@ -447,6 +448,9 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     tp.preview = cfg->preview ? 1 : 0;
     tp.friction = cfg->friction;
     tp.friction.on = cfg->friction.on ? 1 : 0;
+    tp.fine = cfg->fine; /* issue 22: fine positioning (pt_fine.c) */
+    tp.fine.on = cfg->fine.on ? 1 : 0;
+    if (tp.fine.on && pt_fine_check(&tp.fine) != PT_OK) return PT_ERR_ARG;
     tp.n_f = 2u + tp.delay + (uint32_t)tp.nyquist_zero + (uint32_t)tp.integral;
     tp.n_g = 2u + (uint32_t)tp.integral + (uint32_t)tp.nyquist_zero;
     if (str_design(&tp, cfg->a1_0, cfg->b2_0, tp.f0, tp.g0, &kappa, &wk) != PT_STR_OK) return PT_ERR_DESIGN;
@@ -483,11 +487,12 @@ pt_status pt_str_reset(const pt_str_params *p, pt_str *s)
     s->started = 0;
     s->previewed = 0;
     pt_friction_reset(&p->friction, &s->friction);
+    pt_fine_reset(&p->fine, &s->fine);
     return PT_OK;
 }
 
 /* _kernels.str_fill: the histories at y (the load at rest there before the run), q = y. */
-static void str_fill(pt_str *s, pt_real y)
+void pt_str_fill(pt_str *s, pt_real y)
 {
     uint32_t i;
     for (i = 0; i < PT_W; ++i) {
@@ -505,7 +510,7 @@ pt_status pt_str_start(const pt_str_params *p, pt_str *s, pt_real position_mm, p
 {
     if (p == NULL || s == NULL || !PT_FINITE(position_mm)) return PT_ERR_ARG;
     if (s->k != 0u) return PT_OK; /* only before the first step */
-    str_fill(s, position_mm);
+    pt_str_fill(s, position_mm);
     s->started = 1;
     if (PT_FINITE(balance_kpa)) {
         const pt_real *sn = p->rls.s;
@@ -560,6 +565,14 @@ static pt_real reference_gain(const pt_real *g, const pt_real *ao)
 pt_status pt_str_step_preview(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt_real reference_ahead_mm,
                               pt_real position_mm, pt_real *u_prime_kpa)
 {
+    if (p != NULL && p->fine.on) /* issue 22: fine positioning wraps the law (pt_fine.c) */
+        return pt_fine_step(p, s, reference_mm, reference_ahead_mm, position_mm, u_prime_kpa);
+    return pt_str_law(p, s, reference_mm, reference_ahead_mm, position_mm, u_prime_kpa);
+}
+
+pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt_real reference_ahead_mm,
+                     pt_real position_mm, pt_real *u_prime_kpa)
+{
     const pt_real r = reference_mm, y = position_mm;
     const pt_real *sn, *f, *g, *ao;
     pt_real dy = PT_R(0.0), bal, v, up, fc, phi[3] = {PT_R(0.0), PT_R(0.0), PT_R(0.0)};
@@ -573,7 +586,7 @@ pt_status pt_str_step_preview(const pt_str_params *p, pt_str *s, pt_real referen
     d = p->delay;
     /* 0. The first sample fills the position and the reference histories with y: at rest before the
           run, so the first step of the law is the one from y to r (pt_str_start did it already). */
-    if (s->k == 0u && !s->started) str_fill(s, y);
+    if (s->k == 0u && !s->started) pt_str_fill(s, y);
     /* 1. y'(t) = y(t) - y(t-1), eq. (9) */
     if (s->window >= 1u) dy = y - s->y_mm[0];
     if (s->window >= 2u + d) {
@@ -721,6 +734,7 @@ pt_status pt_str_gap(pt_str *s)
 {
     if (s == NULL) return PT_ERR_ARG;
     s->window = 0u; /* _kernels.str_gap: restart the estimator's data window */
+    pt_fine_gap(&s->fine); /* issue 22: fine positioning back to tracking */
     return PT_OK;
 }
 

@@ -597,7 +597,7 @@ static void test_rls(void)
 
 /* The packing of pt_str_config in the vectors: the one table (pneutune.embedded.config_fields, generated into
    src/pt_config_fields.h): the binding's _ffi.STR_X and STR_FLAGS, their columns and the members they set. */
-#define PT_X_COL(id, member, name) name,
+#define PT_X_COL(id, member, type, name) name,
 #define PT_FL_COL(id, member, type, name) name,
 static const char *const STR_X_COLS[] = {PT_CONFIG_X_FIELDS(PT_X_COL)};
 static const char *const STR_FLAG_COLS[] = {PT_CONFIG_FLAG_FIELDS(PT_FL_COL)};
@@ -607,12 +607,15 @@ static const char *const STR_FLAG_COLS[] = {PT_CONFIG_FLAG_FIELDS(PT_FL_COL)};
 #define N_STR_FLAGS ((size_t)FL_N)
 
 /* Pointers to the config's fields, in the order of STR_X_COLS / STR_FLAG_COLS; the one unsigned flag
-   (delay_samples) is NULL in fl and given as *delay. */
+   (delay_samples) is NULL in fl and given as *delay; fine positioning's whole numbers in x (uint32_t, issue 22)
+   are NULL in x and read by str_config_counts. */
 #define PT_FLAG_PTR_int(m) &(m)
 #define PT_FLAG_PTR_uint32_t(m) NULL
+#define PT_X_PTR_pt_real(m) &(m)
+#define PT_X_PTR_uint32_t(m) NULL
 static void str_config_fields(pt_str_config *c, pt_real *x[N_STR_X], int *fl[N_STR_FLAGS], uint32_t **delay)
 {
-#define PT_X_PTR(id, member, name) x[X_##id] = &c->member;
+#define PT_X_PTR(id, member, type, name) x[X_##id] = PT_X_PTR_##type(c->member);
 #define PT_FL_PTR(id, member, type, name) fl[FL_##id] = PT_FLAG_PTR_##type(c->member);
     PT_CONFIG_X_FIELDS(PT_X_PTR)
     PT_CONFIG_FLAG_FIELDS(PT_FL_PTR)
@@ -637,7 +640,14 @@ static void str_config_from_row(pt_str_config *c, const vt_table *t, long r)
         snprintf(name, sizeof name, "ao%u", i);
         c->ao[i] = (pt_real)vt_get(t, r, name);
     }
-    for (i = 0; i < N_STR_X; ++i) *x[i] = (pt_real)vt_get(t, r, STR_X_COLS[i]);
+    for (i = 0; i < N_STR_X; ++i)
+        if (x[i] != NULL) *x[i] = (pt_real)vt_get(t, r, STR_X_COLS[i]);
+    /* issue 22: fine positioning's counts (uint32_t) */
+#define PT_X_COUNT_pt_real(m, col)
+#define PT_X_COUNT_uint32_t(m, col) m = (uint32_t)vt_get(t, r, col);
+#define PT_X_COUNT(id, member, type, name) PT_X_COUNT_##type(c->member, name)
+    PT_CONFIG_X_FIELDS(PT_X_COUNT)
+#undef PT_X_COUNT
     for (i = 0; i < N_STR_FLAGS; ++i) {
         if (fl[i] != NULL)
             *fl[i] = (int)vt_get(t, r, STR_FLAG_COLS[i]);
@@ -684,7 +694,7 @@ static void test_str_defaults(void)
 #define SAME(a, b) ((a) == (b))
 #endif
         for (i = 0; i < N_STR_X; ++i)
-            if (!SAME(*x[i], *xw[i])) {
+            if (x[i] != NULL && !SAME(*x[i], *xw[i])) {
                 fprintf(stderr, "  MISMATCH str_defaults.csv row %ld: %s = %.17g, Python %.17g\n", r, STR_X_COLS[i],
                         (double)*x[i], (double)*xw[i]);
                 bad++;
@@ -694,6 +704,17 @@ static void test_str_defaults(void)
                 fprintf(stderr, "  MISMATCH str_defaults.csv row %ld: %s\n", r, STR_FLAG_COLS[i]);
                 bad++;
             }
+        /* issue 22: fine positioning's counts, exactly */
+#define PT_X_SAME_pt_real(m, col)
+#define PT_X_SAME_uint32_t(m, col)                                                                             \
+    if (c.m != want.m) {                                                                                        \
+        fprintf(stderr, "  MISMATCH str_defaults.csv row %ld: %s = %u, Python %u\n", r, col, (unsigned)c.m,      \
+                (unsigned)want.m);                                                                              \
+        bad++;                                                                                                  \
+    }
+#define PT_X_SAME(id, member, type, name) PT_X_SAME_##type(member, name)
+        PT_CONFIG_X_FIELDS(PT_X_SAME)
+#undef PT_X_SAME
         if (c.n_am != want.n_am || c.n_ao != want.n_ao) bad++;
         for (i = 0; i < PT_W; ++i)
             if ((i < c.n_am && !SAME(c.am[i], want.am[i])) || (i < c.n_ao && !SAME(c.ao[i], want.ao[i]))) {

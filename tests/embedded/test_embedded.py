@@ -152,6 +152,32 @@ NON_DEFAULT = dict(
     friction_slew_kpa_s=500.0,
     friction_ramp_kpa_s=30.0,
     friction_prior_fraction=0.8,
+    fine_positioning=True,  # issue 22: every setting of pt_fine_params off its default
+    fine_settings=dict(
+        band_mm=0.04,
+        range_mm=2.0,
+        exit_mm=2.5,
+        rest_samples=5,
+        rest_ptp_mm=0.05,
+        detect_mm=0.01,
+        slew_kpa=5.0,
+        pulse_samples=3,
+        h0_kpa=20.0,
+        grow=0.1,
+        step_kpa=0.4,
+        max_up_kpa=1.2,
+        max_down_kpa=1.5,
+        slope_per_kpa=1.2,
+        max_kpa=120.0,
+        aim=0.5,
+        stuck_du_kpa=2.5,
+        stuck_evidence=3,
+        settle_max_samples=15,
+        kick=0.1,
+        max_move_mm=0.25,
+        far_aim=0.1,
+        memory=4,
+    ),
 )
 
 
@@ -522,9 +548,9 @@ def test_the_table_covers_pt_str_config_member_for_member():
         base = name.split("[")[0]
         if base == "covariance0":
             members.update({f"covariance0[{i}][{j}]": ctype for i in range(3) for j in range(3)})
-        elif ctype == "pt_friction_params":
-            fr = _struct_members(header, "pt_friction_params")
-            members.update({f"{base}.{m}": t for m, t in fr.items()})
+        elif ctype in ("pt_friction_params", "pt_fine_params"):  # issue 22: nested settings
+            inner = _struct_members(header, ctype)
+            members.update({f"{base}.{m}": t for m, t in inner.items()})
         else:
             members[base] = ctype
     rows = {f.member: f.ctype for f in CF.X_FIELDS + CF.FLAG_FIELDS}

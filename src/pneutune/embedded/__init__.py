@@ -18,6 +18,7 @@ runs the core built with ``-DPT_REAL_FLOAT``.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 
@@ -31,6 +32,7 @@ from pneutune.control.controllers import (
     SelfTuningConfig,
     friction_array,
 )
+from pneutune.control.fine_positioning import FINE_FIELDS, FinePositioningConfig
 from pneutune.embedded._ffi import PR, RO, STATUS, STR_FLAGS, STR_X, LibraryNotBuilt, ffi, library_path, load
 
 __all__ = [
@@ -108,9 +110,9 @@ CONFIG_TO_C = {
     "friction_slew_kpa_s": ("friction_slew_kpa",),
     "friction_ramp_kpa_s": ("friction_ramp_kpa",),
     "friction_prior_fraction": ("friction_c_up0_kpa", "friction_c_down0_kpa"),
-    # issue 22: fine positioning, Python only until the C core has it (pack_config refuses it on)
-    "fine_positioning": (),
-    "fine_settings": (),
+    # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
+    "fine_positioning": ("fine_positioning",),
+    "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS),
     "Ac": ("am",),
     "Ao": ("ao",),
     "Am": ("am",),
@@ -126,8 +128,6 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     ts, b2_0, bal0, max_trace = cfg.sample_time_s, cfg.b2_0, cfg.balance0_kpa, cfg.max_trace
     assert limits is not None and bal_bounds is not None and cov0 is not None
     assert ts is not None and b2_0 is not None and bal0 is not None and max_trace is not None
-    if cfg.fine_positioning:
-        raise ValueError("fine_positioning is Python only: the C core has no fine positioning yet")
     x = {
         "u_min_kpa": limits[0],
         "u_max_kpa": limits[1],
@@ -167,6 +167,10 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
             "friction_ramp_kpa": fr[FR.FR_RAMP],
         }
     )
+    fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
+    if cfg.fine_positioning and fine.observe_friction:
+        raise ValueError("fine_settings.observe_friction is Python only: the C core has no friction observer")
+    x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FIELDS})
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,
@@ -177,6 +181,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         "setpoint_filter": cfg.setpoint_filter,
         "preview": cfg.preview,
         "friction": fr[FR.FR_ON] != 0.0,
+        "fine_positioning": cfg.fine_positioning,
     }
     return {
         "am": [float(v) for v in cfg.Am],
@@ -457,6 +462,18 @@ class CSelfTuningController:
     def stuck_skips(self) -> int:
         """Estimator updates skipped by the stuck gate since reset (``stuck_speed_mm_s``)."""
         return int(self._read()[RO["gated"]])
+
+    @property
+    def fine_state(self) -> tuple[int, int, float, float]:
+        """Fine positioning's (mode, pulses, height up, height down): mode 0 tracking, 1 settling, 2 pulsing,
+        3 done; pulses since reset; the learnt heights (kPa of u'), as `FineLaw`'s."""
+        r = self._read()
+        return (
+            int(r[RO["fine_mode"]]),
+            int(r[RO["fine_pulses"]]),
+            float(r[RO["fine_h_up_kpa"]]),
+            float(r[RO["fine_h_down_kpa"]]),
+        )
 
     @property
     def friction(self) -> FrictionState:

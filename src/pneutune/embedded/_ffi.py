@@ -93,6 +93,10 @@ READOUT = (
         "friction_c_down_kpa",
         "friction_comp_kpa",
         "friction_extra_kpa",
+        "fine_mode",
+        "fine_pulses",
+        "fine_h_up_kpa",
+        "fine_h_down_kpa",
     ]
 )
 RO = {name: i for i, name in enumerate(READOUT)}
@@ -111,7 +115,7 @@ LIB_STEMS = {"double": "libpneutune", "float": "libpneutune_f32"}
 LIB_NAMES = {k: native.lib_filename(v) for k, v in LIB_STEMS.items()}
 #: The C core's files under embedded/src, one per group (embedded/Makefile CORE_SRC, setup.py CORE_SRC; the
 #: controller FMU's sources): version and status names, valve map, polynomials, estimator, self-tuner,
-#: friction compensation, supervisor; src/pt_internal.h is what they share.
+#: friction compensation, supervisor, fine positioning (issue 22); src/pt_internal.h is what they share.
 CORE_SOURCES = (
     "pt_util.c",
     "pt_valves.c",
@@ -120,6 +124,7 @@ CORE_SOURCES = (
     "pt_str.c",
     "pt_friction.c",
     "pt_supervisor.c",
+    "pt_fine.c",
 )
 #: The C sources the libraries are built from (for the stale-build warning in a source checkout).
 SOURCES = [f"src/{name}" for name in CORE_SOURCES] + [

@@ -16,13 +16,15 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from pneutune.control.fine_positioning import FINE_FIELDS, FINE_WHOLE
+
 
 class CField(NamedTuple):
     """One packed setting: its name, the ``pt_str_config`` member it sets, its C type."""
 
     name: str
     member: str
-    ctype: str  # "pt_real" (in x), "int" or "uint32_t" (in flags)
+    ctype: str  # "pt_real" (in x; "uint32_t" for fine positioning's whole numbers), "int" or "uint32_t" (in flags)
 
     @property
     def ident(self) -> str:
@@ -34,7 +36,8 @@ def _x(name: str, member: str | None = None) -> CField:
     return CField(name, member or name, "pt_real")
 
 
-#: pt_ffi_str_init's x: the real settings, in order (covariance0 row-major, then issue 22's friction).
+#: pt_ffi_str_init's x: the real settings, in order (covariance0 row-major, then issue 22's friction and fine
+#: positioning).
 X_FIELDS: tuple[CField, ...] = (
     _x("u_min_kpa"),
     _x("u_max_kpa"),
@@ -69,6 +72,9 @@ X_FIELDS: tuple[CField, ...] = (
     _x("friction_max_kpa", "friction.c_max"),
     _x("friction_slew_kpa", "friction.slew"),
     _x("friction_ramp_kpa", "friction.ramp"),
+    # issue 22: fine positioning at rest (pt_fine_params inside pt_str_config; FinePositioningConfig's fields in
+    # FINE_FIELDS' order; the whole numbers are uint32_t members, range-checked by pt_ffi_str_init before the cast)
+    *(CField(f"fine_{n}", f"fine.{n}", "uint32_t" if n in FINE_WHOLE else "pt_real") for n in FINE_FIELDS),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
@@ -82,6 +88,7 @@ FLAG_FIELDS: tuple[CField, ...] = (
     CField("setpoint_filter", "setpoint_filter", "int"),
     CField("preview", "preview", "int"),
     CField("friction", "friction.on", "int"),
+    CField("fine_positioning", "fine.on", "int"),  # issue 22
 )
 
 #: The names of x and flags, in order (what `pack_config` fills and pt_ffi_str_init reads).
@@ -108,7 +115,7 @@ def _macro(name: str, rows: list[str]) -> list[str]:
 
 def c_header() -> str:
     """The text of embedded/src/pt_config_fields.h: the enums and X-macros of this table."""
-    x_rows = [f'F({f.ident}, {f.member}, "{f.name}")' for f in X_FIELDS]
+    x_rows = [f'F({f.ident}, {f.member}, {f.ctype}, "{f.name}")' for f in X_FIELDS]
     fl_rows = [f'F({f.ident}, {f.member}, {f.ctype}, "{f.name}")' for f in FLAG_FIELDS]
     x_enum = ", ".join(f"X_{f.ident}" for f in X_FIELDS)
     fl_enum = ", ".join(f"FL_{f.ident}" for f in FLAG_FIELDS)
@@ -116,8 +123,9 @@ def c_header() -> str:
         "/* pt_config_fields.h -- written by embedded/tools/gen_config_fields.py from pneutune.embedded.config_fields",
         "   (the one table of the self-tuner's settings across the C boundary). Do not edit: change the table and",
         "   run the tool; tests/embedded fails while this file is stale.",
-        "   x[] and flags[] of pt_ffi_str_init, in order: F(ID, member, [type,] name) per entry, member of",
-        "   pt_str_config, name the binding's and the vectors' column. */",
+        "   x[] and flags[] of pt_ffi_str_init, in order: F(ID, member, type, name) per entry, member of",
+        "   pt_str_config, type its C type (x: pt_real, or uint32_t for fine positioning's whole numbers), name the",
+        "   binding's and the vectors' column. */",
         "#ifndef PT_CONFIG_FIELDS_H",
         "#define PT_CONFIG_FIELDS_H",
         "",

@@ -1,0 +1,344 @@
+/*
+ * Fine positioning at rest (issue 22): the self-tuner's mode, statement for statement the Python law
+ * pneutune.control.fine_positioning.FineLaw (its module docstring states it; docs/control.md, "Fine positioning
+ * at rest"). With the reference at rest and a seal holding the load off target while the law winds, the law is
+ * frozen, the command holds the balance and breakaway pulses learnt on line move the load.
+ *
+ * pt_str_step_preview calls pt_fine_step in one place when p->fine.on; pt_fine_step calls the law
+ * (pt_str_law) while tracking. The friction observer (observe_friction) is Python only.
+ */
+#include "pneutune.h"
+
+#include <math.h>
+
+#ifdef PT_REAL_FLOAT
+#define FINE_LOG logf
+#define FINE_COPYSIGN copysignf
+#define FINE_FABS fabsf
+#else
+#define FINE_LOG log
+#define FINE_COPYSIGN copysign
+#define FINE_FABS fabs
+#endif
+#define FINE_FINITE(x) (isfinite(x))
+
+enum { FINE_TRACK = 0, FINE_SETTLE = 1, FINE_PULSE = 2, FINE_DONE = 3 };
+
+/* Python's max(a, b) and min(a, b): the first argument unless the second is larger (smaller). */
+static pt_real py_max(pt_real a, pt_real b) { return b > a ? b : a; }
+static pt_real py_min(pt_real a, pt_real b) { return b < a ? b : a; }
+
+/* A deque of maxlen cap, oldest first: append, dropping the oldest when full. */
+static void fine_push(pt_real *a, uint32_t *n, uint32_t cap, pt_real v)
+{
+    uint32_t i;
+    if (*n < cap) {
+        a[(*n)++] = v;
+        return;
+    }
+    for (i = 1u; i < cap; ++i) a[i - 1u] = a[i];
+    a[cap - 1u] = v;
+}
+
+static pt_real fine_max(const pt_real *a, uint32_t n)
+{
+    pt_real m = a[0];
+    uint32_t i;
+    for (i = 1u; i < n; ++i) m = py_max(m, a[i]);
+    return m;
+}
+
+static pt_real fine_min(const pt_real *a, uint32_t n)
+{
+    pt_real m = a[0];
+    uint32_t i;
+    for (i = 1u; i < n; ++i) m = py_min(m, a[i]);
+    return m;
+}
+
+/* sum(a) / len(a), summed oldest first as Python's sum over the deque */
+static pt_real fine_mean(const pt_real *a, uint32_t n)
+{
+    pt_real sum = PT_R(0.0);
+    uint32_t i;
+    for (i = 0; i < n; ++i) sum += a[i];
+    return sum / (pt_real)n;
+}
+
+/* the direction's slot: 0 up (+1), 1 down (-1) */
+static uint32_t fine_slot(int d) { return d > 0 ? 0u : 1u; }
+
+void pt_fine_default_params(pt_fine_params *p)
+{
+    if (p == NULL) return;
+    /* FinePositioningConfig's defaults (pneutune.control.fine_positioning) */
+    p->on = 0;
+    p->band_mm = PT_R(0.03);
+    p->range_mm = PT_R(2.5);
+    p->exit_mm = PT_R(3.0);
+    p->rest_samples = 4u;
+    p->rest_ptp_mm = PT_R(0.06);
+    p->detect_mm = PT_R(0.008);
+    p->slew_kpa = PT_R(6.0);
+    p->pulse_samples = 2u;
+    p->h0_kpa = PT_R(25.0);
+    p->grow = PT_R(0.12);
+    p->step_kpa = PT_R(0.5);
+    p->max_up_kpa = PT_R(1.0);
+    p->max_down_kpa = PT_R(2.0);
+    p->slope_per_kpa = PT_R(1.5);
+    p->max_kpa = PT_R(150.0);
+    p->aim = PT_R(0.6);
+    p->stuck_du_kpa = PT_R(3.0);
+    p->stuck_evidence = 2u;
+    p->settle_max_samples = 20u;
+    p->kick = PT_R(0.0);
+    p->max_move_mm = PT_R(0.2);
+    p->far_aim = PT_R(0.0);
+    p->memory = 6u;
+}
+
+pt_status pt_fine_check(const pt_fine_params *p)
+{
+    pt_real reals[18];
+    uint32_t i;
+    if (p == NULL) return PT_ERR_ARG;
+    reals[0] = p->band_mm;
+    reals[1] = p->range_mm;
+    reals[2] = p->exit_mm;
+    reals[3] = p->rest_ptp_mm;
+    reals[4] = p->detect_mm;
+    reals[5] = p->slew_kpa;
+    reals[6] = p->h0_kpa;
+    reals[7] = p->grow;
+    reals[8] = p->step_kpa;
+    reals[9] = p->max_up_kpa;
+    reals[10] = p->max_down_kpa;
+    reals[11] = p->slope_per_kpa;
+    reals[12] = p->max_kpa;
+    reals[13] = p->aim;
+    reals[14] = p->stuck_du_kpa;
+    reals[15] = p->kick;
+    reals[16] = p->max_move_mm;
+    reals[17] = p->far_aim;
+    for (i = 0; i < 18u; ++i)
+        if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
+    if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
+    if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
+    if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
+          p->max_move_mm > PT_R(0.0)))
+        return PT_ERR_ARG;
+    return PT_OK;
+}
+
+void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
+{
+    uint32_t i;
+    if (p == NULL || f == NULL) return;
+    f->n_ys = f->n_rs = f->n_us = 0u;
+    for (i = 0; i < PT_FINE_MAX_REST; ++i) f->ys[i] = f->rs[i] = f->us[i] = PT_R(0.0);
+    f->mode = FINE_TRACK;
+    f->hold = (pt_real)NAN;
+    f->bal = (pt_real)NAN;
+    for (i = 0; i < 2u; ++i) {
+        uint32_t j;
+        f->h[i] = p->h0_kpa;
+        f->nomove[i] = 0;
+        f->n_obs[i] = 0u;
+        for (j = 0; j < PT_FINE_MAX_MEMORY; ++j) f->obs_h[i][j] = f->obs_l[i][j] = PT_R(0.0);
+    }
+    f->count = 0u;
+    f->dir = 0;
+    f->e0 = f->y0 = PT_R(0.0);
+    f->r = (pt_real)NAN;
+    f->stuck_seen = 0u;
+    f->pulses = 0u;
+}
+
+void pt_fine_gap(pt_fine *f)
+{
+    /* FineLaw._leave: back to tracking; a pulse cut short is not measured */
+    if (f == NULL) return;
+    f->mode = FINE_TRACK;
+    f->count = 0u;
+    f->dir = 0;
+}
+
+static int fine_at_rest(const pt_fine_params *p, const pt_fine *f)
+{
+    return f->n_ys == p->rest_samples && fine_max(f->ys, f->n_ys) - fine_min(f->ys, f->n_ys) < p->rest_ptp_mm;
+}
+
+/* FineLaw._resume / SelfTuningController._resume: the estimator told of the gap; the law's memory at rest at y
+   under the hold, pre-wound by kick x the direction's height once it has moved. */
+static void fine_resume(const pt_str_params *p, pt_str *s, pt_real y, int d)
+{
+    pt_fine *f = &s->fine;
+    pt_real kick = PT_R(0.0), rest;
+    uint32_t i;
+    if (d != 0 && f->n_obs[fine_slot(d)] > 0u) kick = (pt_real)d * p->fine.kick * f->h[fine_slot(d)];
+    s->window = 0u; /* pt_str_gap's estimator part (the mode leaves below, in the caller) */
+    if (!FINE_FINITE(f->hold)) return;
+    pt_str_fill(s, y);
+    rest = f->hold - s->balance_kpa + kick;
+    for (i = 0; i < PT_W; ++i) {
+        s->ua_kpa[i] = rest;
+        s->v_kpa[i] = rest;
+        s->up_kpa[i] = f->hold;
+    }
+}
+
+/* FineLaw._adapt: the move (mm, > 0 towards the target) that the height in use for direction d made. */
+static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move)
+{
+    const uint32_t k = fine_slot(d);
+    const pt_real h = f->h[k];
+    if (move < p->detect_mm) { /* too low to break the seal free: higher next time */
+        pt_real nh = f->n_obs[k] == 0u ? h * (PT_R(1.0) + p->grow) : h + p->step_kpa;
+        f->nomove[k] = 1;
+        f->h[k] = py_min(nh, p->max_kpa);
+        return;
+    }
+    f->nomove[k] = 0;
+    if (f->n_obs[k] < p->memory) {
+        f->obs_h[k][f->n_obs[k]] = h;
+        f->obs_l[k][f->n_obs[k]] = FINE_LOG(move);
+        f->n_obs[k]++;
+    } else {
+        uint32_t j;
+        for (j = 1u; j < p->memory; ++j) {
+            f->obs_h[k][j - 1u] = f->obs_h[k][j];
+            f->obs_l[k][j - 1u] = f->obs_l[k][j];
+        }
+        f->obs_h[k][p->memory - 1u] = h;
+        f->obs_l[k][p->memory - 1u] = FINE_LOG(move);
+    }
+}
+
+/* FineLaw._height: the height for a move of aim x want (mm): ln(move) fitted as a line of the height over the
+   direction's recent moves (one point: the default slope), bounded near the heights seen. */
+static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_real want)
+{
+    const uint32_t k = fine_slot(d), n = f->n_obs[k];
+    const pt_real *hs = f->obs_h[k], *ls = f->obs_l[k];
+    const pt_real h_last = f->h[k];
+    pt_real hm, lm, sxx = PT_R(0.0), slope = p->slope_per_kpa, h;
+    uint32_t j;
+    if (n == 0u) return h_last;
+    hm = fine_mean(hs, n);
+    lm = fine_mean(ls, n);
+    for (j = 0; j < n; ++j) sxx += (hs[j] - hm) * (hs[j] - hm);
+    if (sxx > PT_R(0.05)) {
+        pt_real sxy = PT_R(0.0);
+        for (j = 0; j < n; ++j) sxy += (hs[j] - hm) * (ls[j] - lm);
+        slope = sxy / sxx;
+        slope = py_min(py_max(slope, p->slope_per_kpa / PT_R(5.0)), PT_R(2.0) * p->slope_per_kpa);
+    }
+    h = hm + (FINE_LOG(py_min(p->aim * want, py_max(p->max_move_mm, p->far_aim * want))) - lm) / slope;
+    h = py_min(py_max(h, fine_min(hs, n) - p->max_down_kpa), fine_max(hs, n) + p->max_up_kpa);
+    if (f->nomove[k]) h = py_max(h, h_last + p->step_kpa); /* the last one did not move: a step above it */
+    return py_min(py_max(h, PT_R(0.0)), p->max_kpa);
+}
+
+/* FineLaw._fine: the command while the law is frozen; NaN: hand back to the law. */
+static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
+{
+    const pt_real gap = f->bal - f->hold;
+    f->hold = FINE_FABS(gap) <= p->slew_kpa ? f->bal : f->hold + FINE_COPYSIGN(p->slew_kpa, gap);
+    if (f->mode == FINE_PULSE) {
+        f->count++;
+        if (f->count >= p->pulse_samples) {
+            f->mode = FINE_SETTLE;
+            f->count = 0u;
+            f->n_ys = 0u;
+        }
+        return f->hold + (pt_real)f->dir * f->h[fine_slot(f->dir)];
+    }
+    if (f->mode == FINE_DONE && f->n_ys == p->rest_samples &&
+        FINE_FABS(r - fine_mean(f->ys, f->n_ys)) > PT_R(2.0) * p->band_mm)
+        return (pt_real)NAN; /* drifted off: no seal holds it (an air bearing), the law takes over */
+    if (f->mode == FINE_SETTLE) {
+        f->count++;
+        if (f->count > p->settle_max_samples) return (pt_real)NAN; /* never came to rest under the hold */
+    }
+    if (f->mode == FINE_SETTLE && f->hold == f->bal && fine_at_rest(p, f)) {
+        const pt_real ym = fine_mean(f->ys, f->n_ys);
+        pt_real e;
+        if (f->dir != 0) { /* the last pulse's move adapts its direction's height */
+            fine_adapt(p, f, f->dir, (pt_real)f->dir * (ym - f->y0));
+            f->dir = 0;
+        }
+        e = r - ym;
+        if (FINE_FABS(e) <= p->band_mm) {
+            f->mode = FINE_DONE;
+        } else {
+            f->dir = e > PT_R(0.0) ? 1 : -1;
+            f->h[fine_slot(f->dir)] = fine_height(p, f, f->dir, FINE_FABS(e));
+            f->e0 = e;
+            f->y0 = ym;
+            f->mode = FINE_PULSE;
+            f->count = 1u;
+            if (f->pulses < UINT32_MAX) f->pulses++;
+            if (p->pulse_samples == 1u) {
+                f->mode = FINE_SETTLE;
+                f->count = 0u;
+                f->n_ys = 0u;
+            }
+            return f->hold + (pt_real)f->dir * f->h[fine_slot(f->dir)];
+        }
+    }
+    return f->hold;
+}
+
+pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt_real reference_ahead_mm,
+                       pt_real position_mm, pt_real *u_prime_kpa)
+{
+    const pt_fine_params *fp;
+    pt_fine *f;
+    const pt_real r = reference_mm, y = position_mm, ahead = reference_ahead_mm;
+    pt_real u, e;
+    pt_status st;
+    int still, winding, sealed;
+    if (p == NULL || s == NULL || u_prime_kpa == NULL) return PT_ERR_ARG;
+    if (!FINE_FINITE(r) || !FINE_FINITE(y) || isinf(ahead)) return PT_ERR_ARG;
+    fp = &p->fine;
+    f = &s->fine;
+    fine_push(f->ys, &f->n_ys, fp->rest_samples, y);
+    fine_push(f->rs, &f->n_rs, fp->rest_samples, r);
+    still = f->n_rs == fp->rest_samples && fine_max(f->rs, f->n_rs) == fine_min(f->rs, f->n_rs) &&
+            (isnan(ahead) || ahead == r);
+    if (f->mode != FINE_TRACK) {
+        if (r != f->r || !(isnan(ahead) || ahead == r) || FINE_FABS(r - y) > fp->exit_mm) {
+            const pt_real goal = isnan(ahead) ? r : ahead;
+            fine_resume(p, s, y, goal == y ? 0 : (goal > y ? 1 : -1));
+            pt_fine_gap(f);
+        } else {
+            const pt_real u_fine = fine_hold(fp, f, r);
+            if (!isnan(u_fine)) {
+                *u_prime_kpa = u_fine;
+                return PT_OK;
+            }
+            fine_resume(p, s, y, 0); /* the load does not stay where the hold leaves it: no seal holds it */
+            pt_fine_gap(f);
+        }
+    }
+    st = pt_str_law(p, s, r, ahead, y, &u);
+    if (st != PT_OK) return st;
+    fine_push(f->us, &f->n_us, fp->rest_samples, u);
+    e = r - fine_mean(f->ys, f->n_ys);
+    /* stuck: at rest off target while the law's command winds towards the target (a free load would move) */
+    winding = f->n_us == fp->rest_samples && FINE_COPYSIGN(PT_R(1.0), e) * (u - f->us[0]) > fp->stuck_du_kpa;
+    sealed = f->stuck_seen >= fp->stuck_evidence; /* the seal has held the load before: no need to wait */
+    if (still && fine_at_rest(fp, f) && fp->band_mm < FINE_FABS(e) && FINE_FABS(e) < fp->range_mm &&
+        (winding || sealed)) {
+        if (winding && f->stuck_seen < UINT32_MAX) f->stuck_seen++;
+        f->mode = FINE_SETTLE;
+        f->count = 0u;
+        f->r = r;
+        f->hold = u;
+        if (isnan(f->bal)) f->bal = s->balance_kpa; /* the balance at the first entry, kept */
+        f->n_ys = 0u;
+    }
+    *u_prime_kpa = u;
+    return PT_OK;
+}

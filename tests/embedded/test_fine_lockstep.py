@@ -1,0 +1,102 @@
+"""Issue 22: fine positioning in the C core (embedded/src/pt_fine.c) in lockstep with the Python mode
+(`SelfTuningController(fine_positioning=True)`): twin runs of the Python controller replayed through the C core
+to 1e-9 (commands, estimates, design and the mode's state); the C closed loop (`run_closed_loop(impl="c")`)
+runs the same mode; the friction observer (Python only) is refused by the C binding; bad settings refused."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_embedded import _assert_same_state, _Tape
+
+from _c_core import require_library
+from pneutune.control import SelfTuningController, ValveMap
+from pneutune.embedded import CSelfTuningController
+from pneutune.experiments.runs import simulate_run
+from pneutune.reference import Reference
+from pneutune.rig import preset
+
+require_library("double", module_level=True)
+
+
+def _replay(cylinder: str, amp: float, seed: int, **settings):
+    """A 30 s square (0.25 Hz) twin run of the Python mode, replayed through a fresh Python and a C controller."""
+    p = preset(cylinder)
+    vm = ValveMap.for_rig(p, choked=False)
+    kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=True, fine_settings=settings)
+    py = SelfTuningController(**kw)
+    tape = _Tape(py)
+    tr = simulate_run(p, tape, vm, Reference("square", amp, 0.25), 30.0, seed=seed)
+    c = CSelfTuningController(**kw)
+    py2 = SelfTuningController(**kw)
+    c.start(tape.first)
+    py2.start(tape.first)
+    u_c, u_py, fine_c, fine_py = [], [], [], []
+    for r, y, ahead in tape.tape:
+        window = [math.nan] * (c.preview_samples - 1) + [ahead]
+        c.preview(window)
+        py2.preview(window)
+        u_c.append(c.step(r, y))
+        u_py.append(py2.step(r, y))
+        fine_c.append(c.fine_state[0])
+        fine_py.append(py2.fine_law._mode)
+    return np.array(u_c), np.array(u_py), c, py2, np.asarray(tr.data["u_prime_kpa"]), fine_c, fine_py
+
+
+@pytest.mark.parametrize(
+    ("cylinder", "amp", "seed", "settings"),
+    [
+        ("lip-seal", 5.0, 0, {}),
+        ("lip-seal", 2.5, 2, {}),
+        ("lip-seal", 15.0, 3, {"pulse_samples": 1, "kick": 0.3, "far_aim": 0.3, "memory": 3}),
+        ("airpel", 5.0, 1, {}),
+    ],
+    ids=["lip-seal-5", "lip-seal-2.5", "lip-seal-15-settings", "airpel-5"],
+)
+def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
+    """The C core replays the Python mode's twin run to 1e-9 in double: commands, estimates, design, the mode's
+    state and pulses; on the lip seal it pulses (the mode acts), on the Airpel it never takes over."""
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay(cylinder, amp, seed, **settings)
+    np.testing.assert_array_equal(u_py, u_run)  # the replay is the run
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    mode, pulses, h_up, h_dn = c.fine_state
+    law = py2.fine_law
+    assert pulses == law.pulses
+    assert (h_up, h_dn) == pytest.approx(law.heights_kpa, rel=1e-9)
+    if cylinder == "lip-seal":
+        assert pulses > 0
+    else:
+        assert pulses == 0
+
+
+def test_the_c_loop_runs_the_mode():
+    """`run_closed_loop(impl="c")` runs the C self-tuner, fine positioning included: on the nominal lip seal its
+    steady error is the mode's (<= 0.05 mm median), not the self-tuner's without it, and it pulsed."""
+    from pneutune.metrics import compute_metrics
+
+    p = preset("lip-seal")
+    vm = ValveMap.for_rig(p, choked=False)
+    out = {}
+    for fine in (False, True):
+        ctrl = CSelfTuningController(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=fine)
+        tr = simulate_run(p, ctrl, vm, Reference("square", 5.0, 0.25), 30.0, seed=0, impl="c")
+        out[fine] = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)["steady_error_mm"]
+        assert (ctrl.fine_state[1] > 0) == fine
+    assert out[True] <= 0.05 < out[False]
+
+
+def test_the_c_binding_refuses_the_python_only_observer_and_bad_settings():
+    with pytest.raises(ValueError, match="fine_settings.observe_friction is Python only"):
+        CSelfTuningController(fine_positioning=True, fine_settings={"observe_friction": True})
+    with pytest.raises(ValueError, match="fine_settings.memory must be 1..8"):
+        CSelfTuningController(fine_positioning=True, fine_settings={"memory": 9})
+    off = CSelfTuningController()
+    assert off.fine_state[:2] == (0, 0) and off.params_readout()["fine_positioning"] == 0.0
+    on = CSelfTuningController(fine_positioning=True, fine_settings={"h0_kpa": 20.0})
+    pr = on.params_readout()
+    assert pr["fine_positioning"] == 1.0 and pr["fine_h0_kpa"] == 20.0 and pr["fine_rest_samples"] == 4.0
+    assert on.fine_state == (0, 0, 20.0, 20.0)
