@@ -31,6 +31,7 @@ FMI_VERSIONS = ("2", "3")
 #: pt_ffi_str_init's packing -> the pt_str_config member each entry sets: read from the one table
 #: (`pneutune.embedded.config_fields`), as pt_ffi.c's unpacking is generated from it.
 STR_X_TO_C = {f.name: f.member for f in X_FIELDS}
+_X_TYPE = {f.name: f.ctype for f in X_FIELDS}
 STR_FLAGS_TO_C = {f.name: f.member for f in FLAG_FIELDS}
 _FLAG_CAST = {f.name: "" if f.ctype == "int" else f"({f.ctype})" for f in FLAG_FIELDS}
 
@@ -98,7 +99,8 @@ def _str_configs_header(params, valve_map, str_settings: dict | None = None) -> 
             lines.append(f"    c->ao[{i}] = {_c(packed['ao'][i])};")
         lines.append(f"    c->n_ao = {len(packed['ao'])}u;")
         for key, value in zip(STR_X, packed["x"], strict=False):
-            lines.append(f"    c->{STR_X_TO_C[key]} = {_c(value)};")
+            whole = _X_TYPE[key] == "uint32_t"  # issue 22: fine positioning's counts (uint32_t members)
+            lines.append(f"    c->{STR_X_TO_C[key]} = {f'{int(value)}u' if whole else _c(value)};")
         for key, value in zip(STR_FLAGS, packed["flags"], strict=False):
             lines.append(f"    c->{STR_FLAGS_TO_C[key]} = {_FLAG_CAST[key]}{int(value)};")
         lines.append("}")

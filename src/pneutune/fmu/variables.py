@@ -288,7 +288,24 @@ def controller_variables(params) -> list[Var]:
     """The controller FMU's variables (the self-tuner resolved for `params`' sample time; the valve map's numbers
     are calculated parameters the FMU computes)."""
     inputs = _controller_inputs(float(params.mid_stroke_mm))
-    return _ordered(_controller_parameters() + inputs + list(_CONTROLLER_OUTPUTS))
+    return _ordered(_controller_parameters() + inputs + list(_CONTROLLER_OUTPUTS) + [_fine_positioning()])
+
+
+def _fine_positioning() -> Var:
+    """Issue 22: the Boolean parameter fine_positioning, last (the value references of the others unchanged); its
+    start the product default's."""
+    from pneutune.control.self_tuning_config import SelfTuningConfig
+
+    return Var(
+        "fine_positioning",
+        "Boolean",
+        "parameter",
+        "fixed",
+        "true: fine positioning at rest (breakaway pulses learnt on line, SelfTuningConfig.fine_positioning) "
+        "on the configuration chosen by paper; false: off",
+        None,
+        bool(SelfTuningConfig.fine_positioning),
+    )
 
 
 def _controller_parameters() -> list[Var]:
