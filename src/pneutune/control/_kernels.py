@@ -6,7 +6,7 @@ conditioning measure, and the Schur–Cohn–Jury step-down test — no LAPACK, 
 docs/control.md states every step and constant in the same order as the code below.
 
 State lives in caller-owned float64 arrays (MuJoCo / CMSIS-DSP style); the Python classes
-in `rls.py` and `controllers.py` own them and expose readable views.  Numba is used only
+in `rls.py` and `self_tuning.py` own them and expose readable views.  Numba is used only
 because NumPy on 3-element arrays is dominated by call overhead; with NUMBA_DISABLE_JIT=1
 the same functions run as plain Python.
 """
