@@ -132,12 +132,19 @@ def test_identify_on_a_commissioning_log_fits_its_identification_phase(commissio
 
 def test_identify_warns_on_the_whole_commissioning_log(commissioning):
     session, log = commissioning
-    r = _cli("identify", str(log), "--phase", "all")
+    r = _cli("identify", str(log), "--phase", "all", "--fit", "plain")
     assert r.returncode == 0, r.stderr
     _, b2 = _fitted(r.stdout)
     assert b2 < 0.1 * session["model"]["b2"]  # rest, lift-off and balance search mixed in: a wrong gain...
     assert "warning: b2 = " in r.stderr and "what gravity predicts" in r.stderr  # ...and said so
     assert "warning: poor fit: the model explains" in r.stderr
+    # the default fit leaves out the rows where the load was held still (on the stop, at rest): the plant's gain
+    r = _cli("identify", str(log), "--phase", "all")
+    assert r.returncode == 0, r.stderr
+    _, b2 = _fitted(r.stdout)
+    assert (
+        b2 == pytest.approx(session["model"]["b2"], rel=0.05) and "fitted on the rows where the load slid" in r.stdout
+    )
 
 
 def test_identify_phase_and_time_window(commissioning):
@@ -278,3 +285,31 @@ def test_identify_without_python_control_says_how_to_get_it(square_log, capsys, 
 def test_identify_option_errors(square_log, args, needle):
     r = _cli("identify", str(square_log), *args)
     assert r.returncode == 2 and needle in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_identify_fits_a_sealed_cylinder_on_its_sliding_rows(tmp_path, capsys):
+    """A lip-seal log (the seal holds the load most of the time): `identify` fits it as the commissioning does, on
+    the rows where the load slid with a Coulomb term (`fit_plant_model`), says so, and `--fit plain` gives eq. (11)
+    on every row, with the smaller b2 the held rows bias it to; `run --model LOG` loads the same model."""
+    import json
+
+    from pneutune import cli
+    from pneutune.runtime.run_controller import load_model
+
+    csv = tmp_path / "lip.csv"
+    argv = ["simulate", "--cylinder", "lip-seal", "--reference", "square:5@0.25", "--duration", "20", "--out", str(csv)]
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    assert cli.main(["identify", str(csv), "--json"]) == 0
+    auto = json.loads(capsys.readouterr().out)
+    assert auto["fit"] == "sliding" and auto["held_share"] > 0.1 and auto["model"]["coulomb_kpa"] > 5.0
+    assert cli.main(["identify", str(csv), "--json", "--fit", "plain"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert plain["fit"] == "plain" and plain["model"]["coulomb_kpa"] is None
+    assert plain["model"]["b2"] < 0.8 * auto["model"]["b2"]
+    assert cli.main(["identify", str(csv)]) == 0
+    assert "held         fitted on the rows where the load slid" in capsys.readouterr().out
+    model = load_model(csv, sample_time=auto["sample_time_s"], balance_kpa=0.0)
+    assert model.b2 == pytest.approx(auto["model"]["b2"]) and model.coulomb_kpa == pytest.approx(
+        auto["model"]["coulomb_kpa"]
+    )

@@ -41,3 +41,35 @@ def test_too_few_sliding_rows_are_refused_in_one_line():
     y, u = _stick_slip()
     with pytest.raises(ValueError, match="slides in 0 rows only"):
         fit_sliding_model(y, u, rest_mm=1e6)
+
+
+def test_fit_plant_model_fits_the_sliding_rows_when_a_seal_held_the_load():
+    """`fit_plant_model` ("auto", as the commissioning fits): stick-slip data get the sliding fit and its Coulomb
+    term; "plain" forces eq. (11) on every row; a load that is never held gets the plain fit."""
+    from pneutune.ident import fit_plant_model, held_share
+
+    y, u = _stick_slip(coulomb=62.0)  # the square's 60 kPa +- noise breaks it away now and then: held ~30 %
+    auto = fit_plant_model(y, u, rest_mm=1e-9)
+    assert auto.sliding and auto.held_share > 0.1 and auto.note == ""
+    assert auto.model == fit_sliding_model(y, u, rest_mm=1e-9)[0]
+    assert auto.held_share == held_share(y, u, fit_integrating_model(y, u).balance_kpa, 1e-9)
+    plain = fit_plant_model(y, u, rest_mm=1e-9, fit="plain")
+    assert not plain.sliding and plain.model == fit_integrating_model(y, u) and plain.held_share == auto.held_share
+    free_y, free_u = _stick_slip(coulomb=0.0)  # no seal: the load is never held
+    free = fit_plant_model(free_y, free_u, rest_mm=1e-9)
+    assert not free.sliding and free.held_share < 0.1 and free.model == fit_integrating_model(free_y, free_u)
+    assert not fit_plant_model(y, u).sliding  # no sample time, no rest given: no notion of rest, plain
+
+
+def test_fit_plant_model_falls_back_to_the_plain_fit_and_says_why():
+    """A load the seal held nearly throughout: "auto" keeps the plain fit and `note` says why; "sliding" refuses;
+    an unknown fit is refused naming the choices."""
+    from pneutune.ident import fit_plant_model
+
+    y, u = _stick_slip(coulomb=70.0)  # the square's 60 kPa +- noise barely breaks it away
+    out = fit_plant_model(y, u, rest_mm=1e-9)
+    assert not out.sliding and "the load was held still in" in out.note and "rows only" in out.note
+    with pytest.raises(ValueError, match="rows only"):
+        fit_plant_model(y, u, rest_mm=1e-9, fit="sliding")
+    with pytest.raises(ValueError, match="choose 'auto', 'plain' or 'sliding'"):
+        fit_plant_model(y, u, rest_mm=1e-9, fit="sealed")

@@ -64,12 +64,33 @@ def test_commission_finds_the_balance_and_the_model(tmp_path, cylinder, mass_kg)
         assert "sliding_rows" not in s["identification"]["travels"][-1]  # no stick-slip: the plain eq. (11) fit
     else:  # the seal held the load: the sliding rows' fit against the same twin without its seal's friction
         _assert_sliding_model(s, twin)
+        _assert_identify_returns_the_session_model(log, m)
     passes = s["friction"]["passes"]["duration_s"]  # the friction phase's passes (issue 22): at most 40 s
     assert passes <= 40.0 and s["duration_s"] - passes < 60.0  # bounded: seconds of rig time
     d = read_log(log)
     assert len(d["time_s"]) == result.samples and set(d["supervisor_state"]) == {"ok"}
     assert d["position_mm"][0] == pytest.approx(0.0, abs=0.5)  # it started on the bottom stop
     assert np.nanmin(d["p1_kpa"]) > -20 and np.nanmax(d["p1_kpa"]) < 580  # bounded in pressure
+
+
+def _assert_identify_returns_the_session_model(log, model: dict) -> None:
+    """`pneutune identify` on the commissioning log (its last identification phase, by default) fits it as the
+    commissioning did, on the sliding rows: the run's `--model LOG` and the session agree."""
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-m", "pneutune.cli", "identify", str(log), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    fit = json.loads(r.stdout)
+    assert fit["fit"] == "sliding"
+    for k in ("a1", "b2", "balance_kpa", "coulomb_kpa"):
+        assert fit["model"][k] == pytest.approx(model[k], rel=1e-9), k
 
 
 def _assert_sliding_model(session: dict, twin, b2_rel: float = 0.1) -> None:

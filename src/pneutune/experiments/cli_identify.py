@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import math
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,22 @@ _PLOT = typer.Option(
     metavar="PNG",
     help="Draw the measured and predicted velocity and the residuals (fitted and held-out samples) into this PNG.",
 )
+
+
+class ModelFit(str, enum.Enum):
+    """How `identify` fits eq. (11) (`pneutune.ident.fit_plant_model`)."""
+
+    auto = "auto"  #: plain, or on the sliding rows when a seal held the load (as `pneutune commission` does)
+    plain = "plain"  #: every row (`fit_integrating_model`)
+    sliding = "sliding"  #: the rows where the load slides, with a Coulomb term (`fit_sliding_model`)
+
+
+_FIT = typer.Option(
+    ModelFit.auto,
+    "--fit",
+    help="auto: eq. (11) on every row, or, when a seal held the load in more than 10 % of them, on the rows where "
+    "it slid with a Coulomb term (as `pneutune commission` fits it); plain: every row; sliding: the sliding rows.",
+)
 _JSON = typer.Option(
     False, "--json", help="Print the model, the fit % and the transfer function as one JSON object on stdout."
 )
@@ -49,6 +66,7 @@ def identify(
     holdout: float = _HOLDOUT,
     plot: str | None = _PLOT,
     as_json: bool = _JSON,
+    fit: ModelFit = _FIT,
 ) -> None:
     """Fit the paper's integrating model, eq. (11), to a logged run and print it; warn when the fit is poor.
 
@@ -56,7 +74,7 @@ def identify(
     predicting the velocity of the last --holdout, which it never saw) and, with the `control`
     extra installed, the model as a python-control TransferFunction from u' (kPa) to y (mm).
     """
-    from pneutune.ident import fit_integrating_model, holdout_fit
+    from pneutune.ident import fit_plant_model, holdout_fit
     from pneutune.runtime.log import read_log_lines
     from pneutune.validate import nonempty_path, number
 
@@ -81,17 +99,18 @@ def identify(
     run = _longest_stretch(ok, breaks)  # skip I/O misses and skipped deadlines
     y, u = y_all[run], u_all[run]
     try:
-        m = fit_integrating_model(y, u, sample_time=ts)
+        plant = fit_plant_model(y, u, sample_time=ts, fit=ModelFit(fit).value)
     except ValueError as exc:
         where = f"lines {lines[run.start]}-{lines[run.stop - 1]}" if run.stop > run.start else "no usable rows"
         raise ValueError(f"{log}: {where}{f' of {what}' if what else ''}: {exc}") from None
+    m = plant.model
     try:
         held = holdout_fit(y, u, holdout=holdout, sample_time=ts)
         held_note = ""
     except ValueError as exc:  # too short to hold a part out, or its first part does not excite the model
         held, held_note = None, str(exc)
     n_all = int(sel.sum())
-    warnings = _fit_warnings(log, m, y, u, ts)
+    warnings = _fit_warnings(log, plant, y, u, ts) + ([f"plain fit: {plant.note}"] if plant.note else [])
     tf, tf_note = _transfer_function(m)
     stretch = (
         f" (longest unbroken stretch of {n_all}, lines {lines[run.start]}-{lines[run.stop - 1]})"
@@ -99,9 +118,9 @@ def identify(
         else ""
     )
     if as_json:
-        typer.echo(_identify_json(log, m, y, ts, what, stretch, held, held_note, tf, tf_note, warnings))
+        typer.echo(_identify_json(log, plant, y, ts, what, stretch, held, held_note, tf, tf_note, warnings))
     else:
-        _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note)
+        _identify_text(plant, y, ts, what, stretch, held, held_note, tf, tf_note)
     for warning in warnings:
         typer.echo(f"warning: {warning}", err=True)
     if plot_path is not None:
@@ -125,8 +144,9 @@ def _ms(ts: float) -> str:
     return text + "0" if text.endswith(".") else text
 
 
-def _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note) -> None:
+def _identify_text(plant, y, ts, what, stretch, held, held_note, tf, tf_note) -> None:
     """`identify`'s printout: the selection, the parameters, the polynomials, the fit % and the transfer function."""
+    m = plant.model
     if what:
         typer.echo(f"selection    {what}")
     typer.echo(f"samples      {len(y)}" + (f" at {_ms(ts)} ms" if ts else "") + stretch)
@@ -134,6 +154,12 @@ def _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note) -> Non
     typer.echo(f"b2           {m.b2:.5f} mm/kPa/sample²")
     typer.echo(f"balance      {m.balance_kpa:.2f} kPa")
     typer.echo(f"residual std {m.residual_std:.4g} mm/sample")
+    if plant.sliding:
+        typer.echo(
+            f"held         fitted on the rows where the load slid, with a Coulomb term {m.coulomb_kpa:.2f} kPa: the "
+            f"load was held still (by a seal, or on a stop) in {100 * plant.held_share:.0f} % of the rows "
+            "(--fit plain: every row)"
+        )
     typer.echo(f"A(z^-1)      {_poly(m.A, 4)}")
     typer.echo(f"B(z^-1)      {_poly(m.B, 5)}")
     typer.echo(
@@ -146,6 +172,7 @@ def _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note) -> Non
             f"fit          {held.fit_pct:.1f} % on held-out data: the model fitted to the first {held.n_fit} samples "
             f"predicts the velocity of the last {held.n_holdout} one step ahead ({held.fit_pct_train:.1f} % on "
             "those it was fitted on; 100 % = exact, 0 % = no better than their mean)"
+            + (" — of eq. (11) fitted on every row" if plant.sliding else "")
         )
     else:
         typer.echo(f"fit          no held-out fit: {held_note}")
@@ -158,8 +185,9 @@ def _identify_text(m, y, ts, what, stretch, held, held_note, tf, tf_note) -> Non
         typer.echo(f"transfer fn  {tf_note}")
 
 
-def _identify_json(log, m, y, ts, what, stretch, held, held_note, tf, tf_note, warnings) -> str:
+def _identify_json(log, plant, y, ts, what, stretch, held, held_note, tf, tf_note, warnings) -> str:
     """`identify --json`: one object (strict JSON: NaN as null) with the model, the fit and the transfer function."""
+    m = plant.model
     import json
 
     from pneutune._json import json_safe
@@ -176,9 +204,12 @@ def _identify_json(log, m, y, ts, what, stretch, held, held_note, tf, tf_note, w
             "d": m.d,
             "balance_kpa": m.balance_kpa,
             "residual_std": m.residual_std,
+            "coulomb_kpa": m.coulomb_kpa if plant.sliding else None,
             "A": [float(c) for c in m.A],
             "B": [float(c) for c in m.B],
         },
+        "fit": "sliding" if plant.sliding else "plain",
+        "held_share": plant.held_share,
         "fit_pct_holdout": None if held is None else held.fit_pct,
         "fit_pct_train": None if held is None else held.fit_pct_train,
         "holdout_samples": None if held is None else held.n_holdout,
@@ -290,13 +321,18 @@ def _selection(
     return sel, ", ".join(what)
 
 
-def _fit_warnings(log: Path, m, y: np.ndarray, u: np.ndarray, ts: float | None) -> list[str]:
+def _fit_warnings(log: Path, plant, y: np.ndarray, u: np.ndarray, ts: float | None) -> list[str]:
     """Why the fit may not be the plant's: implausible (`loop.supervisor.implausible_model`), b2 far from what
-    gravity predicts, little of the velocity explained, an ill-conditioned regressor (the commissioning's bounds)."""
+    gravity predicts, little of the velocity explained (over the rows fitted), an ill-conditioned regressor (the
+    commissioning's bounds)."""
     from pneutune.devices import GRAVITY_M_S2
+    from pneutune.ident import sliding_rows
+    from pneutune.ident.models import REST_SPEED_MM_S
     from pneutune.loop.supervisor import implausible_model
     from pneutune.runtime.commission import CommissionSettings
     from pneutune.runtime.log import read_sidecar, sidecar_path
+
+    m = plant.model
 
     settings = CommissionSettings()
     limits = (-math.inf, math.inf)
@@ -319,7 +355,8 @@ def _fit_warnings(log: Path, m, y: np.ndarray, u: np.ndarray, ts: float | None) 
                 f"({gravity_b2:.4f} mm/kPa/sample^2; outside {lo:g}-{hi:g} x): not this plant's gain?"
             )
     dy = np.diff(y)
-    var = float(np.var(dy[1:])) if dy.size > 2 else 0.0
+    fitted = dy[1:][sliding_rows(y, REST_SPEED_MM_S * ts)] if plant.sliding and ts else dy[1:]
+    var = float(np.var(fitted)) if fitted.size > 1 else 0.0
     explained = 1.0 - m.residual_std**2 / var if var > 0 else math.nan
     if math.isfinite(explained) and explained < MIN_EXPLAINED:
         out.append(

@@ -16,7 +16,7 @@ slides only (`sliding_rows`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -182,6 +182,80 @@ def fit_sliding_model(
         coulomb_kpa=float(-c / b2),
     )
     return model, phi, target
+
+
+#: A load slower than this (mm/s) is still (the commissioning's `rest_speed_mm_s`; the LVDT's noise at rest, a few
+#: micrometres per sample, stays below it at every sample time of the envelope).
+REST_SPEED_MM_S = 1.0
+#: A command this far off the balance would move a free load (kPa): the commissioning's band, its P gain 2.5 kPa/mm
+#: (the paper's) times its 0.5 mm of motion; an air bearing's friction (0.28 N over 254 mm^2, ~1.1 kPa) is below it.
+HELD_BAND_KPA = 1.25
+#: A log whose load the seal held in more than this share of its rows is fitted on the sliding rows (the
+#: commissioning's `stick_fraction`).
+STICK_FRACTION = 0.1
+
+
+def held_share(
+    y: npt.ArrayLike, u: npt.ArrayLike, hold_kpa: float, rest_mm: float, band_kpa: float = HELD_BAND_KPA
+) -> float:
+    """The share of eq. (11)'s rows where the seal holds the load: still at t and t-1 (`sliding_rows`' complement,
+    both velocities <= `rest_mm`) while the command u'(t-2) is more than `band_kpa` off the balance `hold_kpa` (a
+    frictionless load under that command would move)."""
+    dy = np.abs(np.diff(np.asarray(y, dtype=float)))
+    if dy.size < 2:
+        return 0.0
+    still = (dy[1:] <= rest_mm) & (dy[:-1] <= rest_mm)
+    pushed = np.abs(np.asarray(u, dtype=float)[: dy.size - 1] - hold_kpa) > band_kpa
+    return float(np.mean(still & pushed))
+
+
+class PlantFit(NamedTuple):
+    """`fit_plant_model`'s answer."""
+
+    model: IntegratingModel  #: the fitted eq. (11) (with `coulomb_kpa` when `sliding`)
+    held_share: float  #: the share of the rows the seal held (`held_share`; 0 without a notion of rest)
+    sliding: bool  #: fitted on the sliding rows with a Coulomb term (`fit_sliding_model`)
+    note: str = ""  #: "auto" only: why the sliding fit was not used although the load was held still
+
+
+def fit_plant_model(
+    y_mm: npt.ArrayLike,
+    u_prime_kpa: npt.ArrayLike,
+    sample_time: float | None = None,
+    *,
+    fit: str = "auto",
+    rest_mm: float | None = None,
+    stick_fraction: float = STICK_FRACTION,
+) -> PlantFit:
+    """Eq. (11) fitted the way `pneutune commission` fits it (`PlantFit`: the model, the share of rows the seal
+    held, whether the sliding fit was used).
+
+    ``fit="plain"`` is `fit_integrating_model`; ``"sliding"`` is `fit_sliding_model`; ``"auto"`` (the default) fits
+    the plain model and, when the seal held the load in more than `stick_fraction` of the rows (`held_share` about
+    the plain fit's balance), refits on the sliding rows (the plain fit, with `note` saying why, when too few slide):
+    on a sealed cylinder the held rows read as "the command changed and nothing moved" and bias b2 low
+    (commissioning's nominal lip seal: plain 0.0261, sliding 0.0480, the seal-free twin 0.0495).  `rest_mm` (mm
+    per sample) defaults to `REST_SPEED_MM_S` x `sample_time`; without either, "auto" stays plain."""
+    if fit not in ("auto", "plain", "sliding"):
+        raise ValueError(f"fit {fit!r}: choose 'auto', 'plain' or 'sliding'")
+    y = _as_series("y_mm", y_mm)
+    u = _as_series("u_prime_kpa", u_prime_kpa)
+    rest = rest_mm if rest_mm is not None else REST_SPEED_MM_S * float(sample_time) if sample_time else None
+    if rest is None:
+        if fit == "sliding":
+            raise ValueError("fit 'sliding' needs rest_mm or sample_time (what counts as a still load)")
+        return PlantFit(fit_integrating_model(y, u, sample_time=sample_time), 0.0, False)
+    if fit == "sliding":
+        model = fit_sliding_model(y, u, rest, sample_time=sample_time)[0]
+        return PlantFit(model, held_share(y, u, model.balance_kpa, rest), True)
+    plain = fit_integrating_model(y, u, sample_time=sample_time)
+    held = held_share(y, u, plain.balance_kpa, rest)
+    if fit == "auto" and held > stick_fraction:
+        try:
+            return PlantFit(fit_sliding_model(y, u, rest, sample_time=sample_time)[0], held, True)
+        except ValueError as exc:  # e.g. a load the seal held nearly throughout: the plain fit, told why
+            return PlantFit(plain, held, False, f"the load was held still in {100 * held:.0f} % of the rows: {exc}")
+    return PlantFit(plain, held, False)
 
 
 def predict_velocity(model: IntegratingModel, y_mm: npt.ArrayLike, u_prime_kpa: npt.ArrayLike) -> FloatArray:

@@ -53,18 +53,6 @@ def rest_step_mm(settings, period_s: float, position_noise_mm: float) -> float:
     return max(settings.rest_speed_mm_s * period_s, 3.0 * math.sqrt(2.0) * noise)
 
 
-def held_share(y, u, hold_kpa: float, rest_mm: float, band_kpa: float) -> float:
-    """The share of eq. (11)'s rows where the seal holds the load: still at t and t-1 (`sliding_rows`' complement,
-    both velocities <= `rest_mm`) while the command u'(t-2) is more than `band_kpa` off the balance `hold_kpa` (a
-    frictionless load under that command would move)."""
-    dy = np.abs(np.diff(np.asarray(y, dtype=float)))
-    if dy.size < 2:
-        return 0.0
-    still = (dy[1:] <= rest_mm) & (dy[:-1] <= rest_mm)
-    pushed = np.abs(np.asarray(u, dtype=float)[: dy.size - 1] - hold_kpa) > band_kpa
-    return float(np.mean(still & pushed))
-
-
 def _fit_sliding(y, u, period_s: float, rest_mm: float):
     """Eq. (11) with a Coulomb term on the rows where the load slides (`pneutune.ident.fit_sliding_model`); as
     `_fit`: (model, condition number of the scaled regressor, covariance of [-a1, b2, d] (the Coulomb term's

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from pneutune.devices import GRAVITY_M_S2
+from pneutune.ident import held_share
 from pneutune.loop.clock import Clock, FakeClock
 from pneutune.loop.phases import Law, Output, PhaseRunner, PhaseStopped
 from pneutune.loop.supervisor import Supervisor, implausible_model
@@ -24,7 +25,6 @@ from pneutune.runtime.commission_fit import (
     _order_selection,
     friction_passes,
     friction_table,
-    held_share,
     rest_step_mm,
     session_tables,
     session_valve_map,

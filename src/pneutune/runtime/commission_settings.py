@@ -14,6 +14,7 @@ from typing import Any
 
 from pneutune.control import PAPER_KP
 from pneutune.ident.friction import PASS_SPEEDS_MM_S
+from pneutune.ident.models import REST_SPEED_MM_S, STICK_FRACTION
 from pneutune.loop.runner import Trip
 
 
@@ -43,9 +44,13 @@ class CommissionSettings:
     travel_s: float = 20.0  #: duration of one identification travel (s)
     min_reach_fraction: float = 0.6  #: a travel whose load moves less than this x the amplitude is repeated, larger
     max_travels: int = 3  #: identification travels at most
-    stick_fraction: float = 0.1  #: a travel whose load the seal holds for more than this share of its rows is fitted
+    stick_fraction: float = (
+        STICK_FRACTION  #: a travel whose load the seal holds for more than this share of its rows is fitted
+    )
     #: on the rows where it slides, with a Coulomb term (`pneutune.ident.fit_sliding_model`)
-    rest_speed_mm_s: float = 1.0  #: a load slower than this (or than 3 x its velocity's noise at rest) is still
+    rest_speed_mm_s: float = (
+        REST_SPEED_MM_S  #: a load slower than this (or than 3 x its velocity's noise at rest) is still
+    )
     max_condition: float = 1.0e4  #: refuse a fit whose scaled regressor has a larger condition number
     scale_band: tuple[float, float] = (0.2, 5.0)  #: b2 / (1000 g T^2 / balance) must lie inside (LVDT scale)
     rest_s: float = 1.0  #: the first phase: vented regulators, noise measured (s)

@@ -77,8 +77,10 @@ def check_model(model, limits_kpa: tuple[float, float], source) -> None:
 
 
 def load_model(path: Path, sample_time: float, balance_kpa: float):
-    """A pole-placement model from `path`: a JSON with a1, b2 (and balance_kpa), or a run log CSV fitted by eq. (11)."""
-    from pneutune.ident import IntegratingModel, fit_integrating_model, longest_finite_run
+    """A pole-placement model from `path`: a JSON with a1, b2 (and balance_kpa), or a run log CSV fitted by eq. (11)
+    as `pneutune identify` and the commissioning fit it (`pneutune.ident.fit_plant_model`: on a log whose load a
+    seal held, on the rows where it slid)."""
+    from pneutune.ident import IntegratingModel, fit_plant_model, longest_finite_run
     from pneutune.runtime.log import read_log
 
     path = Path(path)
@@ -105,7 +107,7 @@ def load_model(path: Path, sample_time: float, balance_kpa: float):
         raise ValueError(f"--model: {exc} (expected a run log or a simulated trace)") from None
     y, u = log["position_mm"], log["u_prime_kpa"]
     run = longest_finite_run(y, u)  # eq. (11) needs consecutive samples: skip I/O-miss rows
-    return fit_integrating_model(y[run], u[run], sample_time=sample_time)
+    return fit_plant_model(y[run], u[run], sample_time=sample_time).model
 
 
 def build_controller(
