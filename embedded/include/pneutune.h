@@ -369,6 +369,8 @@ const char *pt_str_reason_name(pt_str_reason r);
  * -c_down while it drives down (the direction the target moves in; with the target at rest, towards it once the
  * load rests outside a band), moved towards by at most slew per sample; both levels adapt on line from the law's
  * own output while the load moves; optionally (ramp > 0) a breakaway ramp while the load is stuck off target.
+ * Opt-in (lead, track_gain): the direction from the moving target's velocity extrapolated by lead samples, and
+ * the levels x track_gain while the target has moved PT_FRICTION_TRACKING_SAMPLES samples running.
  * Off (on = 0, pt_str_default_config's value): c = 0 and pt_str_step is the law without it. */
 
 /** The compensation's settings (kPa of u', mm, per sample): SelfTuningConfig's friction_* resolved. */
@@ -382,7 +384,12 @@ typedef struct pt_friction_params {
     pt_real c_max;     /**< bound on each level (kPa), >= 0 */
     pt_real slew;      /**< most the compensation changes per sample (kPa), > 0 */
     pt_real ramp;      /**< breakaway ramp (kPa per sample) while stuck off target, >= 0; 0 (default): none */
+    pt_real lead;      /**< samples the moving target's velocity is extrapolated by for the direction, [0, 4]; 0 */
+    pt_real track_gain; /**< the levels' gain while tracking (PT_FRICTION_TRACKING_SAMPLES moving), >= 0; 1 */
 } pt_friction_params;
+
+/** Samples the target must have moved in a row for track_gain to apply (friction_comp.TRACKING_SAMPLES). */
+#define PT_FRICTION_TRACKING_SAMPLES 4
 
 /** The compensation's state. */
 typedef struct pt_friction {
@@ -392,6 +399,8 @@ typedef struct pt_friction {
     pt_real comp;      /**< the compensation of the last sample, without the ramp (kPa) */
     pt_real extra;     /**< the breakaway ramp's level (kPa, signed) */
     pt_real target_prev_mm; /**< the target last sample (mm; NaN after reset) */
+    pt_real d_prev_mm; /**< the target's change last sample (mm; 0 when it did not move) */
+    pt_real moving;    /**< consecutive samples the target has moved */
 } pt_friction;
 
 /** The state after construction: no direction, the levels at c_up0 / c_down0. Nothing happens for NULL. */

@@ -154,6 +154,8 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FRICTION_MAX_KPA] = (double)p->friction.c_max;
     out[PR_X + X_FRICTION_SLEW_KPA] = (double)p->friction.slew;
     out[PR_X + X_FRICTION_RAMP_KPA] = (double)p->friction.ramp;
+    out[PR_X + X_FRICTION_LEAD] = (double)p->friction.lead;
+    out[PR_X + X_FRICTION_TRACK_GAIN] = (double)p->friction.track_gain;
     out[PR_FLAGS + FL_FINE_POSITIONING] = (double)p->fine.on;
     out[PR_X + X_FINE_BAND_MM] = (double)p->fine.band_mm;
     out[PR_X + X_FINE_RANGE_MM] = (double)p->fine.range_mm;

@@ -21,6 +21,8 @@ int pt_friction_params_ok(const pt_friction_params *f)
     if (!(f->gate >= PT_R(0.0)) || !PT_FINITE(f->gate)) return 0;
     if (!(f->slew > PT_R(0.0)) || !PT_FINITE(f->slew)) return 0;
     if (!(f->ramp >= PT_R(0.0)) || !PT_FINITE(f->ramp)) return 0;
+    if (!(f->lead >= PT_R(0.0) && f->lead <= PT_R(4.0))) return 0;
+    if (!(f->track_gain >= PT_R(0.0)) || !PT_FINITE(f->track_gain)) return 0;
     return 1;
 }
 
@@ -33,26 +35,43 @@ void pt_friction_reset(const pt_friction_params *p, pt_friction *s)
     s->comp = PT_R(0.0);
     s->extra = PT_R(0.0);
     s->target_prev_mm = (pt_real)NAN; /* no target yet: the first one is no move */
+    s->d_prev_mm = PT_R(0.0);
+    s->moving = PT_R(0.0);
 }
 
 pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real target_mm, pt_real y_mm, pt_real dy_mm,
                          pt_real v_kpa)
 {
-    pt_real e_mm, direction, target, c, extra;
+    pt_real e_mm, direction, target, c, extra, d_mm, pred, gain;
+    int moves;
     /* 1. off: nothing */
     if (!p->on) return PT_R(0.0);
     /* 2. the direction: the target's while it moves; with it at rest, towards it once the load rests outside
           the band (a load still slipping keeps the direction it slips in: no hunting about the target) */
     e_mm = target_mm - y_mm;
-    if (target_mm > s->target_prev_mm)
-        s->direction = PT_R(1.0);
-    else if (target_mm < s->target_prev_mm)
-        s->direction = PT_R(-1.0);
-    else if (s->direction == PT_R(0.0) || PT_FABS(dy_mm) < p->gate) {
-        if (e_mm > p->band)
-            s->direction = PT_R(1.0);
-        else if (e_mm < -p->band)
-            s->direction = PT_R(-1.0);
+    moves = target_mm > s->target_prev_mm || target_mm < s->target_prev_mm;
+    if (moves) {
+        d_mm = target_mm - s->target_prev_mm;
+        s->direction = d_mm > PT_R(0.0) ? PT_R(1.0) : PT_R(-1.0);
+        if (p->lead > PT_R(0.0) && s->moving > PT_R(0.0)) {
+            /* moving two samples running: the velocity lead samples on (a reversal switches on time) */
+            pred = d_mm + p->lead * (d_mm - s->d_prev_mm);
+            if (pred > PT_R(0.0))
+                s->direction = PT_R(1.0);
+            else if (pred < PT_R(0.0))
+                s->direction = PT_R(-1.0);
+        }
+        s->d_prev_mm = d_mm;
+        s->moving += PT_R(1.0);
+    } else {
+        s->d_prev_mm = PT_R(0.0);
+        s->moving = PT_R(0.0);
+        if (s->direction == PT_R(0.0) || PT_FABS(dy_mm) < p->gate) {
+            if (e_mm > p->band)
+                s->direction = PT_R(1.0);
+            else if (e_mm < -p->band)
+                s->direction = PT_R(-1.0);
+        }
     }
     s->target_prev_mm = target_mm;
     direction = s->direction;
@@ -61,12 +80,13 @@ pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real ta
         s->c_up = py_min(py_max(s->c_up + p->rate * v_kpa, PT_R(0.0)), p->c_max);
     else if (direction < PT_R(0.0) && dy_mm < -p->gate)
         s->c_down = py_min(py_max(s->c_down - p->rate * v_kpa, PT_R(0.0)), p->c_max);
-    /* 4. towards +c_up, -c_down or 0, at most slew per sample */
+    /* 4. towards +c_up, -c_down or 0 (x track_gain while tracking), at most slew per sample */
+    gain = s->moving >= (pt_real)PT_FRICTION_TRACKING_SAMPLES ? p->track_gain : PT_R(1.0);
     target = PT_R(0.0);
     if (direction > PT_R(0.0))
-        target = s->c_up;
+        target = gain * s->c_up;
     else if (direction < PT_R(0.0))
-        target = -s->c_down;
+        target = -(gain * s->c_down);
     c = s->comp;
     c += py_min(py_max(target - c, -p->slew), p->slew);
     s->comp = c;

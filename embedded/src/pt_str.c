@@ -95,6 +95,8 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     cfg->friction.c_max = PT_R(0.25) * (PT_R(0.5) * (u_max_kpa - u_min_kpa));
     cfg->friction.slew = PT_R(1000.0) * PT_R(0.0365);
     cfg->friction.ramp = PT_R(0.0);
+    cfg->friction.lead = PT_R(0.0);
+    cfg->friction.track_gain = PT_R(1.0);
 }
 
 pt_status pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa)

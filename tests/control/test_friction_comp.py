@@ -51,6 +51,47 @@ def test_direction_follows_the_target_then_turns_only_at_rest_outside_the_band()
     assert FR.friction_step(fr, 0.9, 0.0, 0.0, 0.0) == -50.0
 
 
+def _sine_target(n: int, amp: float = 5.0, period: int = 20) -> list[float]:
+    return [amp * math.sin(2 * math.pi * k / period) for k in range(n)]
+
+
+def test_lead_turns_the_direction_before_the_moving_target_reverses():
+    """friction_lead_samples: while the target moves, the direction is the sign of its velocity extrapolated by
+    the lead (d + lead (d - d_prev)); without the lead it turns the sample the target does."""
+    kw = dict(friction_coulomb_n=(10.0, 10.0), friction_area_mm2=100.0, friction_slew_kpa_s=1e9)
+    targets = _sine_target(12)  # peaks at sample 5 (of 20 per period): the change turns negative at sample 6
+
+    def turn(fr):
+        cs = [FR.friction_step(fr, t, 0.0, 1.0, 0.0) for t in targets]
+        return next(k for k, c in enumerate(cs) if c < 0)
+
+    assert turn(_fr(**kw)) == 6
+    assert turn(_fr(**kw, friction_lead_samples=1.0)) == 5  # one sample sooner: on time for the regulators
+    assert turn(_fr(**kw, friction_lead_samples=2.0)) == 4
+    # a square's jump (the target moved once) is no velocity to extrapolate: the jump's own direction
+    fr = _fr(**kw, friction_lead_samples=2.0)
+    FR.friction_step(fr, 0.0, 0.0, 0.0, 0.0)
+    assert FR.friction_step(fr, 5.0, 0.0, 0.0, 0.0) > 0.0
+
+
+def test_tracking_fraction_applies_once_the_target_has_moved_four_samples_running():
+    """friction_tracking_fraction: that fraction of the prior while the target has moved in each of the last
+    TRACKING_SAMPLES samples (a sine, a ramp), the prior fraction otherwise (a square's jump, at rest)."""
+    fr = _fr(
+        friction_coulomb_n=(10.0, 10.0),
+        friction_area_mm2=100.0,
+        friction_slew_kpa_s=1e9,
+        friction_prior_fraction=0.5,
+        friction_tracking_fraction=1.0,
+    )
+    assert fr[FR.FR_TGAIN] == 2.0
+    cs = [FR.friction_step(fr, 0.1 * k, 0.0, 1.0, 0.0) for k in range(8)]
+    assert cs[1 : FR.TRACKING_SAMPLES] == [50.0] * (FR.TRACKING_SAMPLES - 1)  # half the prior: not yet tracking
+    assert cs[FR.TRACKING_SAMPLES :] == [100.0] * (8 - FR.TRACKING_SAMPLES)  # the whole prior
+    assert FR.friction_step(fr, 0.1 * 7, 0.0, 1.0, 0.0) == 50.0  # the target stops: the prior fraction again
+    assert _fr()[FR.FR_TGAIN] == 1.0 and _fr()[FR.FR_LEAD] == 0.0  # the defaults: no change
+
+
 def test_the_feed_forward_is_slew_limited():
     fr = _fr(friction_coulomb_n=(20.0, 20.0), friction_area_mm2=100.0, friction_slew_kpa_s=100.0)
     step = fr[FR.FR_SLEW]  # 100 kPa/s x Ts per sample, towards 100 kPa
@@ -105,6 +146,10 @@ def test_default_is_off_without_a_prior_and_on_with_one():
         (dict(friction_slew_kpa_s=0.0), "friction_slew_kpa_s"),
         (dict(friction_ramp_kpa_s=-1.0), "friction_ramp_kpa_s"),
         (dict(friction_prior_fraction=1.5), "friction_prior_fraction"),
+        (dict(friction_lead_samples=-0.5), "friction_lead_samples"),
+        (dict(friction_lead_samples=math.inf), "friction_lead_samples"),
+        (dict(friction_tracking_fraction=1.2), "friction_tracking_fraction"),
+        (dict(friction_tracking_fraction=math.nan), "friction_tracking_fraction"),
     ],
 )
 def test_bad_settings_are_one_clear_error(kwargs, field):
@@ -158,6 +203,29 @@ def test_lip_seal_fast_sine_tracks_better_with_a_prior():
     _, base, _ = _run(LIP_SEAL, ref, 0)
     _, comp, _ = _run(LIP_SEAL, ref, 0, **LIP_PRIOR)
     assert comp["max_abs_error_mm"] <= 3.5 < base["max_abs_error_mm"]
+
+
+#: Issue 22's tracking settings (opt-in): the whole prior while tracking, the direction one sample ahead.
+TRACKING = dict(friction_tracking_fraction=1.0, friction_lead_samples=1.0)
+
+
+def test_lip_seal_fast_sine_meets_the_goal_with_the_tracking_settings():
+    """sine 30 mm @ 0.5 Hz with a session's prior and `TRACKING`: max error after 10 s <= 2.0 mm (issue 22's
+    goal; measured 1.81-1.87 mm over seeds 0-2 against 3.1 mm with the prior alone, benchmarks/friction_comp.py);
+    each setting alone does less (the whole level: 2.07-2.16 mm)."""
+    ref = Reference("sine", 30.0, 0.5)
+    _, prior, _ = _run(LIP_SEAL, ref, 1, **LIP_PRIOR)
+    _, whole, _ = _run(LIP_SEAL, ref, 1, **LIP_PRIOR, friction_tracking_fraction=1.0)
+    _, both, _ = _run(LIP_SEAL, ref, 1, **LIP_PRIOR, **TRACKING)
+    assert both["max_abs_error_mm"] <= 2.0 < whole["max_abs_error_mm"] < prior["max_abs_error_mm"]
+
+
+def test_tracking_settings_off_are_the_law_without_them_bit_for_bit():
+    """The defaults (lead 0, no tracking fraction) are today's compensation, bit for bit."""
+    ref = Reference("sine", 30.0, 0.5)
+    a, _, _ = _run(LIP_SEAL, ref, 2, **LIP_PRIOR)
+    b, _, _ = _run(LIP_SEAL, ref, 2, **LIP_PRIOR, friction_lead_samples=0.0, friction_tracking_fraction=0.5)
+    np.testing.assert_array_equal(a.data["u_prime_kpa"], b.data["u_prime_kpa"])
 
 
 def test_airpel_with_its_prior_is_as_today():

@@ -152,6 +152,8 @@ NON_DEFAULT = dict(
     friction_slew_kpa_s=500.0,
     friction_ramp_kpa_s=30.0,
     friction_prior_fraction=0.8,
+    friction_lead_samples=1.5,  # issue 22: the tracking settings (at the end of SelfTuningConfig)
+    friction_tracking_fraction=0.9,
     fine_positioning=True,  # issue 22: every setting of pt_fine_params off its default
     fine_settings=dict(
         band_mm=0.04,
@@ -655,6 +657,16 @@ class _Tape:
         ({"friction_coulomb_n": (6.7, 6.0), "friction_area_mm2": 314.16}, "square", "lip-seal"),
         ({"friction_compensation": True}, "square", "lip-seal"),
         ({"friction_compensation": True}, "sine", "airpel"),
+        (
+            {
+                "friction_coulomb_n": (6.7, 6.0),
+                "friction_area_mm2": 314.16,
+                "friction_lead_samples": 1.0,
+                "friction_tracking_fraction": 1.0,
+            },
+            "sine",
+            "lip-seal",
+        ),
     ],
     ids=[
         "start",
@@ -664,6 +676,7 @@ class _Tape:
         "friction-prior-lip-seal",
         "friction-adapting-lip-seal",
         "friction-adapting-airpel",
+        "friction-tracking-lip-seal",
     ],
 )
 def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):

@@ -33,6 +33,16 @@ carries the preview's inertial feed-forward, and adapting on it drifted an air b
 hunt about its targets (`controllers.FRICTION_PRIOR_FRACTION`).  On an air bearing the prior is ~0.02 N and the
 compensation does next to nothing.
 
+**Tracking** (opt-in, at the end of SelfTuningConfig; issue 22's sines): ``friction_tracking_fraction`` feeds
+that fraction of the prior (instead of the prior fraction) while the target has moved in each of the last
+`TRACKING_SAMPLES` samples (a sine, a ramp: sliding, where the whole Coulomb level is what the law misses; a
+square's jump and the holds keep the prior fraction that does not hunt), and ``friction_lead_samples`` takes the
+direction, while the target moves, from its velocity extrapolated that many samples on, d + lead (d - d_prev):
+the swing of 2 Fc at a reversal then reaches the seal on time through the regulators' lag (the target is already
+the reference 2 + d samples ahead; one more sample is what the twin's own friction fed forward showed best,
+`pneutune.experiments.tracking_floor`).  Both 1.0 with a session's prior: the nominal lip seal's sine 30 mm @
+0.5 Hz max error 3.1 -> 1.81-1.87 mm (docs/control.md, "Friction").
+
 **Breakaway ramp** (``ramp`` > 0; off by default): while the load is stuck (|y'| < gate) outside the band, a
 command towards the target rising by ``ramp`` per sample, dropped the sample the load moves.  It breaks the seal
 free sooner, but the chambers still hold the breakaway force when it drops, and the slip that follows
@@ -59,14 +69,22 @@ FR_GATE = 5  #: motion gate (mm per sample): adapt only while |y'| exceeds it
 FR_MAX = 6  #: bound on each level (kPa)
 FR_SLEW = 7  #: most the compensation changes per sample (kPa)
 FR_RAMP = 8  #: breakaway ramp (kPa per sample) while stuck off target; 0: none
+FR_LEAD = 9  #: samples the target's velocity is extrapolated by for the direction while it moves; 0: none
+FR_TGAIN = 10  #: the levels' gain while tracking (the target moved in each of the last `TRACKING_SAMPLES`)
 # --- state (reset by friction_reset) ----------------------------------------------------------------------
-FR_DIR = 9  #: latched direction: +1 up, -1 down, 0 none yet
-FR_CU = 10  #: Coulomb level driving up in use (kPa)
-FR_CD = 11  #: Coulomb level driving down in use (kPa)
-FR_COMP = 12  #: the compensation of the last sample (kPa)
-FR_EXTRA = 13  #: the breakaway ramp's level (kPa, signed)
-FR_TPREV = 14  #: the target last sample (mm)
-N_FR = 15
+FR_DIR = 11  #: latched direction: +1 up, -1 down, 0 none yet
+FR_CU = 12  #: Coulomb level driving up in use (kPa)
+FR_CD = 13  #: Coulomb level driving down in use (kPa)
+FR_COMP = 14  #: the compensation of the last sample (kPa)
+FR_EXTRA = 15  #: the breakaway ramp's level (kPa, signed)
+FR_TPREV = 16  #: the target last sample (mm)
+FR_DPREV = 17  #: the target's change last sample (mm; 0 when it did not move)
+FR_MOVING = 18  #: consecutive samples the target has moved
+N_FR = 19
+
+#: Samples the target must have moved in a row for the tracking gain (``FR_TGAIN``) to apply: a sine or a ramp,
+#: not a square's jump (the friction observer's rule, `fine_positioning`).
+TRACKING_SAMPLES = 4
 
 
 @njit()
@@ -78,6 +96,8 @@ def friction_reset(fr: FloatArray) -> None:
     fr[FR_COMP] = 0.0
     fr[FR_EXTRA] = 0.0
     fr[FR_TPREV] = math.nan  # no target yet: the first one is no move
+    fr[FR_DPREV] = 0.0
+    fr[FR_MOVING] = 0.0
 
 
 @njit()
@@ -98,18 +118,30 @@ def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v
     band = fr[FR_BAND]
     gate = fr[FR_GATE]
     e_mm = target_mm - y_mm
-    if target_mm > fr[FR_TPREV]:  # the target moves: the direction it moves in (the desired velocity's sign)
-        fr[FR_DIR] = 1.0
-    elif target_mm < fr[FR_TPREV]:
-        fr[FR_DIR] = -1.0
-    elif fr[FR_DIR] == 0.0 or abs(dy_mm) < gate:
-        # the target at rest: towards it once the load rests outside the band (a load still slipping keeps the
-        # direction it slips in: flipping then pushes it back while the chambers hold the breakaway force, and
-        # the seal hunts about the target)
-        if e_mm > band:
-            fr[FR_DIR] = 1.0
-        elif e_mm < -band:
-            fr[FR_DIR] = -1.0
+    moves = target_mm > fr[FR_TPREV] or target_mm < fr[FR_TPREV]
+    if moves:  # the target moves: the direction it moves in (the desired velocity's sign)
+        d_mm = target_mm - fr[FR_TPREV]
+        fr[FR_DIR] = 1.0 if d_mm > 0.0 else -1.0
+        if fr[FR_LEAD] > 0.0 and fr[FR_MOVING] > 0.0:
+            # moving two samples running: the velocity `lead` samples on (a reversal switches on time)
+            pred = d_mm + fr[FR_LEAD] * (d_mm - fr[FR_DPREV])
+            if pred > 0.0:
+                fr[FR_DIR] = 1.0
+            elif pred < 0.0:
+                fr[FR_DIR] = -1.0
+        fr[FR_DPREV] = d_mm
+        fr[FR_MOVING] += 1.0
+    else:
+        fr[FR_DPREV] = 0.0
+        fr[FR_MOVING] = 0.0
+        if fr[FR_DIR] == 0.0 or abs(dy_mm) < gate:
+            # the target at rest: towards it once the load rests outside the band (a load still slipping keeps
+            # the direction it slips in: flipping then pushes it back while the chambers hold the breakaway
+            # force, and the seal hunts about the target)
+            if e_mm > band:
+                fr[FR_DIR] = 1.0
+            elif e_mm < -band:
+                fr[FR_DIR] = -1.0
     fr[FR_TPREV] = target_mm
     direction = fr[FR_DIR]
     cmax = fr[FR_MAX]
@@ -117,11 +149,12 @@ def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v
         fr[FR_CU] = min(max(fr[FR_CU] + fr[FR_RATE] * v_kpa, 0.0), cmax)
     elif direction < 0.0 and dy_mm < -gate:
         fr[FR_CD] = min(max(fr[FR_CD] - fr[FR_RATE] * v_kpa, 0.0), cmax)
+    gain = fr[FR_TGAIN] if fr[FR_MOVING] >= TRACKING_SAMPLES else 1.0
     target = 0.0
     if direction > 0.0:
-        target = fr[FR_CU]
+        target = gain * fr[FR_CU]
     elif direction < 0.0:
-        target = -fr[FR_CD]
+        target = -(gain * fr[FR_CD])
     c: float = fr[FR_COMP]
     slew = fr[FR_SLEW]
     c += min(max(target - c, -slew), slew)

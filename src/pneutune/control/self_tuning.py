@@ -194,6 +194,15 @@ class SelfTuningController:
         core has it too (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only.
     fine_settings:
         Its settings: a `FinePositioningConfig` or a dict of its fields (default None: its defaults).
+    friction_lead_samples:
+        While the target moves, the friction feed-forward's direction is the sign of its velocity extrapolated
+        by this many samples (default 0: its velocity now), so the reversal's swing reaches the seal on time
+        (issue 22; docs/control.md, "Friction": 1.0 with ``friction_tracking_fraction`` 1.0 meets the lip seal's
+        sine 30 mm @ 0.5 Hz goal with a session's prior).  In [0, 4]; opt-in.
+    friction_tracking_fraction:
+        The fraction of a prior fed forward while tracking (the target moved in each of the last
+        `friction_comp.TRACKING_SAMPLES` samples), in [0, 1]; default None: ``friction_prior_fraction``
+        throughout.  Opt-in.
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:

@@ -145,6 +145,8 @@ class SelfTuningConfig:
     friction_prior_fraction: float = FRICTION_PRIOR_FRACTION
     fine_positioning: bool = False
     fine_settings: FinePositioningConfig | dict[str, Any] | None = None
+    friction_lead_samples: float = 0.0
+    friction_tracking_fraction: float | None = None
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -317,6 +319,16 @@ class SelfTuningConfig:
         fraction = _finite("friction_prior_fraction", self.friction_prior_fraction)
         if not 0 <= fraction <= 1:
             raise ValueError(f"friction_prior_fraction must be in [0, 1], got {self.friction_prior_fraction!r}")
+        lead = _finite("friction_lead_samples", self.friction_lead_samples)
+        if not 0 <= lead <= 4:
+            raise ValueError(f"friction_lead_samples must be in [0, 4] (samples), got {self.friction_lead_samples!r}")
+        tracking = self.friction_tracking_fraction
+        if tracking is not None:
+            tracking = _finite("friction_tracking_fraction", tracking)
+            if not 0 <= tracking <= 1:
+                raise ValueError(
+                    f"friction_tracking_fraction must be in [0, 1] or None, got {self.friction_tracking_fraction!r}"
+                )
         return dict(
             # None: on exactly when a prior is given (a session's fit); no prior, no compensation
             friction_compensation=(coulomb is not None)
@@ -330,6 +342,8 @@ class SelfTuningConfig:
             friction_slew_kpa_s=slew,
             friction_ramp_kpa_s=ramp,
             friction_prior_fraction=fraction,
+            friction_lead_samples=lead,
+            friction_tracking_fraction=tracking,
         )
 
     def _check_timing(self) -> tuple[float, float]:
@@ -431,6 +445,11 @@ def friction_array(cfg: SelfTuningConfig) -> FloatArray:
     fr[FR.FR_MAX] = cmax
     fr[FR.FR_SLEW] = cfg.friction_slew_kpa_s * ts
     fr[FR.FR_RAMP] = cfg.friction_ramp_kpa_s * ts
+    fr[FR.FR_LEAD] = cfg.friction_lead_samples
+    # while tracking, the tracking fraction of the prior instead of the prior fraction (1: no change)
+    tracking = cfg.friction_tracking_fraction
+    prior = cfg.friction_prior_fraction
+    fr[FR.FR_TGAIN] = tracking / prior if tracking is not None and prior > 0 else 1.0
     FR.friction_reset(fr)
     return fr
 

@@ -109,7 +109,9 @@ CONFIG_TO_C = {
     "friction_max_kpa": ("friction_max_kpa", "friction_c_up0_kpa", "friction_c_down0_kpa"),
     "friction_slew_kpa_s": ("friction_slew_kpa",),
     "friction_ramp_kpa_s": ("friction_ramp_kpa",),
-    "friction_prior_fraction": ("friction_c_up0_kpa", "friction_c_down0_kpa"),
+    "friction_prior_fraction": ("friction_c_up0_kpa", "friction_c_down0_kpa", "friction_track_gain"),
+    "friction_lead_samples": ("friction_lead",),
+    "friction_tracking_fraction": ("friction_track_gain",),
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning",),
     "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS),
@@ -165,6 +167,8 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
             "friction_max_kpa": fr[FR.FR_MAX],
             "friction_slew_kpa": fr[FR.FR_SLEW],
             "friction_ramp_kpa": fr[FR.FR_RAMP],
+            "friction_lead": fr[FR.FR_LEAD],
+            "friction_track_gain": fr[FR.FR_TGAIN],
         }
     )
     fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None

@@ -72,6 +72,8 @@ X_FIELDS: tuple[CField, ...] = (
     _x("friction_max_kpa", "friction.c_max"),
     _x("friction_slew_kpa", "friction.slew"),
     _x("friction_ramp_kpa", "friction.ramp"),
+    _x("friction_lead", "friction.lead"),
+    _x("friction_track_gain", "friction.track_gain"),
     # issue 22: fine positioning at rest (pt_fine_params inside pt_str_config; FinePositioningConfig's fields in
     # FINE_FIELDS' order; the whole numbers are uint32_t members, range-checked by pt_ffi_str_init before the cast)
     *(CField(f"fine_{n}", f"fine.{n}", "uint32_t" if n in FINE_WHOLE else "pt_real") for n in FINE_FIELDS),
