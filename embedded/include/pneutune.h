@@ -434,6 +434,8 @@ typedef struct pt_fine_params {
     pt_real aim;                 /**< fraction of the error a pulse aims to move, > 0 (0.6) */
     pt_real stuck_du_kpa;        /**< enter when the command wound this far towards the target at rest (3) */
     uint32_t stuck_evidence;     /**< after this many such entries, enter without the winding (2) */
+    uint32_t free_evidence;      /**< after this many hand-backs on free evidence, off for the run (1) */
+    pt_real free_pass_mm;        /**< free: a pulse threw the load this far past the target, speeding up (0.1) */
     uint32_t settle_max_samples; /**< leave when the load has not come to rest under the hold within this (20) */
     pt_real kick;                /**< pre-wind of the law's memory on leaving, x the pulse height (0) */
     pt_real max_move_mm;         /**< the largest move a pulse aims at, > 0 (0.2) */
@@ -459,7 +461,8 @@ typedef struct pt_fine {
     int dir;                       /**< direction of the pulse being measured (0: none) */
     pt_real e0, y0;                /**< its error and start position (mm) */
     pt_real r;                     /**< the reference at entry (mm; NaN before) */
-    uint32_t stuck_seen;           /**< entries made on a winding command */
+    uint32_t stuck_seen;           /**< entries made on a winding command (0 again on free evidence) */
+    uint32_t free_seen;            /**< hand-backs on free evidence (no seal held the load) */
     uint32_t pulses;               /**< pulses applied since reset */
 } pt_fine;
 

@@ -66,6 +66,8 @@
     F(FINE_AIM, fine.aim, pt_real, "fine_aim") \
     F(FINE_STUCK_DU_KPA, fine.stuck_du_kpa, pt_real, "fine_stuck_du_kpa") \
     F(FINE_STUCK_EVIDENCE, fine.stuck_evidence, uint32_t, "fine_stuck_evidence") \
+    F(FINE_FREE_EVIDENCE, fine.free_evidence, uint32_t, "fine_free_evidence") \
+    F(FINE_FREE_PASS_MM, fine.free_pass_mm, pt_real, "fine_free_pass_mm") \
     F(FINE_SETTLE_MAX_SAMPLES, fine.settle_max_samples, uint32_t, "fine_settle_max_samples") \
     F(FINE_KICK, fine.kick, pt_real, "fine_kick") \
     F(FINE_MAX_MOVE_MM, fine.max_move_mm, pt_real, "fine_max_move_mm") \
@@ -92,8 +94,8 @@ enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X
     X_FRICTION_MAX_KPA, X_FRICTION_SLEW_KPA, X_FRICTION_RAMP_KPA, X_FINE_BAND_MM, X_FINE_RANGE_MM, X_FINE_EXIT_MM,
     X_FINE_REST_SAMPLES, X_FINE_REST_PTP_MM, X_FINE_DETECT_MM, X_FINE_SLEW_KPA, X_FINE_PULSE_SAMPLES, X_FINE_H0_KPA,
     X_FINE_GROW, X_FINE_STEP_KPA, X_FINE_MAX_UP_KPA, X_FINE_MAX_DOWN_KPA, X_FINE_SLOPE_PER_KPA, X_FINE_MAX_KPA,
-    X_FINE_AIM, X_FINE_STUCK_DU_KPA, X_FINE_STUCK_EVIDENCE, X_FINE_SETTLE_MAX_SAMPLES, X_FINE_KICK, X_FINE_MAX_MOVE_MM,
-    X_FINE_FAR_AIM, X_FINE_MEMORY, X_N };
+    X_FINE_AIM, X_FINE_STUCK_DU_KPA, X_FINE_STUCK_EVIDENCE, X_FINE_FREE_EVIDENCE, X_FINE_FREE_PASS_MM,
+    X_FINE_SETTLE_MAX_SAMPLES, X_FINE_KICK, X_FINE_MAX_MOVE_MM, X_FINE_FAR_AIM, X_FINE_MEMORY, X_N };
 enum { FL_DIRECTIONAL, FL_PROJECT, FL_NYQUIST_ZERO, FL_ANTI_WINDUP, FL_DELAY_SAMPLES, FL_INTEGRAL, FL_SETPOINT_FILTER,
     FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_N };
 

@@ -87,6 +87,7 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
     /* issue 22: fine positioning's whole-number settings, before the casts to uint32_t */
     if (!(x[X_FINE_REST_SAMPLES] >= 0.0 && x[X_FINE_REST_SAMPLES] <= 1e6 && x[X_FINE_PULSE_SAMPLES] >= 0.0 &&
           x[X_FINE_PULSE_SAMPLES] <= 1e6 && x[X_FINE_STUCK_EVIDENCE] >= 0.0 && x[X_FINE_STUCK_EVIDENCE] <= 1e6 &&
+          x[X_FINE_FREE_EVIDENCE] >= 0.0 && x[X_FINE_FREE_EVIDENCE] <= 1e6 &&
           x[X_FINE_SETTLE_MAX_SAMPLES] >= 0.0 && x[X_FINE_SETTLE_MAX_SAMPLES] <= 1e6 && x[X_FINE_MEMORY] >= 0.0 &&
           x[X_FINE_MEMORY] <= 1e6))
         return PT_ERR_ARG;
@@ -173,6 +174,8 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_AIM] = (double)p->fine.aim;
     out[PR_X + X_FINE_STUCK_DU_KPA] = (double)p->fine.stuck_du_kpa;
     out[PR_X + X_FINE_STUCK_EVIDENCE] = (double)p->fine.stuck_evidence;
+    out[PR_X + X_FINE_FREE_EVIDENCE] = (double)p->fine.free_evidence;
+    out[PR_X + X_FINE_FREE_PASS_MM] = (double)p->fine.free_pass_mm;
     out[PR_X + X_FINE_SETTLE_MAX_SAMPLES] = (double)p->fine.settle_max_samples;
     out[PR_X + X_FINE_KICK] = (double)p->fine.kick;
     out[PR_X + X_FINE_MAX_MOVE_MM] = (double)p->fine.max_move_mm;

@@ -91,6 +91,8 @@ void pt_fine_default_params(pt_fine_params *p)
     p->aim = PT_R(0.6);
     p->stuck_du_kpa = PT_R(3.0);
     p->stuck_evidence = 2u;
+    p->free_evidence = 1u;
+    p->free_pass_mm = PT_R(0.1);
     p->settle_max_samples = 20u;
     p->kick = PT_R(0.0);
     p->max_move_mm = PT_R(0.2);
@@ -100,7 +102,7 @@ void pt_fine_default_params(pt_fine_params *p)
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[18];
+    pt_real reals[19];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -121,7 +123,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[15] = p->kick;
     reals[16] = p->max_move_mm;
     reals[17] = p->far_aim;
-    for (i = 0; i < 18u; ++i)
+    reals[18] = p->free_pass_mm;
+    for (i = 0; i < 19u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -152,6 +155,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
     f->e0 = f->y0 = PT_R(0.0);
     f->r = (pt_real)NAN;
     f->stuck_seen = 0u;
+    f->free_seen = 0u;
     f->pulses = 0u;
 }
 
@@ -162,6 +166,13 @@ void pt_fine_gap(pt_fine *f)
     f->mode = FINE_TRACK;
     f->count = 0u;
     f->dir = 0;
+}
+
+/* FineLaw._free: free evidence (the hold did not hold the load): the shortcut disarmed, counted. */
+static void fine_free(pt_fine *f)
+{
+    f->stuck_seen = 0u;
+    if (f->free_seen < UINT32_MAX) f->free_seen++;
 }
 
 static int fine_at_rest(const pt_fine_params *p, const pt_fine *f)
@@ -260,6 +271,12 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
     if (f->mode == FINE_SETTLE) {
         f->count++;
         if (f->count > p->settle_max_samples) return (pt_real)NAN; /* never came to rest under the hold */
+        /* the pulse threw the load past the target and it keeps going, faster (a seal stops it) */
+        if (f->dir != 0 && f->n_ys >= 3u && (pt_real)f->dir * (r - f->ys[f->n_ys - 1u]) < -p->free_pass_mm &&
+            (pt_real)f->dir * (f->ys[f->n_ys - 1u] - f->ys[f->n_ys - 2u]) >
+                (pt_real)f->dir * (f->ys[f->n_ys - 2u] - f->ys[f->n_ys - 3u]) &&
+            (pt_real)f->dir * (f->ys[f->n_ys - 2u] - f->ys[f->n_ys - 3u]) > p->free_pass_mm)
+            return (pt_real)NAN;
     }
     if (f->mode == FINE_SETTLE && f->hold == f->bal && fine_at_rest(p, f)) {
         const pt_real ym = fine_mean(f->ys, f->n_ys);
@@ -298,7 +315,7 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     const pt_real r = reference_mm, y = position_mm, ahead = reference_ahead_mm;
     pt_real u, e;
     pt_status st;
-    int still, winding, sealed;
+    int still, winding, sealed, off;
     if (p == NULL || s == NULL || u_prime_kpa == NULL) return PT_ERR_ARG;
     if (!FINE_FINITE(r) || !FINE_FINITE(y) || isinf(ahead)) return PT_ERR_ARG;
     fp = &p->fine;
@@ -308,10 +325,14 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     still = f->n_rs == fp->rest_samples && fine_max(f->rs, f->n_rs) == fine_min(f->rs, f->n_rs) &&
             (isnan(ahead) || ahead == r);
     if (f->mode != FINE_TRACK) {
-        if (r != f->r || !(isnan(ahead) || ahead == r) || FINE_FABS(r - y) > fp->exit_mm) {
+        if (r != f->r || !(isnan(ahead) || ahead == r)) {
             const pt_real goal = isnan(ahead) ? r : ahead;
             fine_resume(p, s, y, goal == y ? 0 : (goal > y ? 1 : -1));
             pt_fine_gap(f);
+        } else if (FINE_FABS(r - y) > fp->exit_mm) { /* thrown or drifted far at rest: no seal holds it */
+            fine_resume(p, s, y, r > y ? 1 : -1);
+            pt_fine_gap(f);
+            fine_free(f);
         } else {
             const pt_real u_fine = fine_hold(fp, f, r);
             if (!isnan(u_fine)) {
@@ -320,6 +341,7 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
             }
             fine_resume(p, s, y, 0); /* the load does not stay where the hold leaves it: no seal holds it */
             pt_fine_gap(f);
+            fine_free(f);
         }
     }
     st = pt_str_law(p, s, r, ahead, y, &u);
@@ -329,7 +351,8 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     /* stuck: at rest off target while the law's command winds towards the target (a free load would move) */
     winding = f->n_us == fp->rest_samples && FINE_COPYSIGN(PT_R(1.0), e) * (u - f->us[0]) > fp->stuck_du_kpa;
     sealed = f->stuck_seen >= fp->stuck_evidence; /* the seal has held the load before: no need to wait */
-    if (still && fine_at_rest(fp, f) && fp->band_mm < FINE_FABS(e) && FINE_FABS(e) < fp->range_mm &&
+    off = f->free_seen >= fp->free_evidence;      /* a free load seen often enough: the mode is off for the run */
+    if (!off && still && fine_at_rest(fp, f) && fp->band_mm < FINE_FABS(e) && FINE_FABS(e) < fp->range_mm &&
         (winding || sealed)) {
         if (winding && f->stuck_seen < UINT32_MAX) f->stuck_seen++;
         f->mode = FINE_SETTLE;

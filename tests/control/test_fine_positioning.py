@@ -50,6 +50,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"band_mm": -0.1}, "fine_settings.band_mm must be >= 0"),
         ({"h0_kpa": math.nan}, "fine_settings.h0_kpa must be a finite number"),
         ({"pulse_samples": 1.5}, "fine_settings.pulse_samples must be a whole number"),
+        ({"free_evidence": 0.5}, "fine_settings.free_evidence must be a whole number"),
+        ({"free_pass_mm": -1.0}, "fine_settings.free_pass_mm must be >= 0"),
         ({"aim": 0.0}, "fine_settings.aim must be > 0"),
         ({"observe_forget": 1.5}, "fine_settings.observe_forget must be in"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
@@ -163,6 +165,58 @@ def test_never_takes_over_on_an_air_bearing_or_a_moving_reference(params, ref):
     fine, _, ctrl = _run(params, True, ref, 1)
     np.testing.assert_array_equal(np.asarray(fine.data["u_prime_kpa"]), np.asarray(today.data["u_prime_kpa"]))
     assert ctrl.fine_law.pulses == 0
+
+
+#: Heavy air-bearing draws of issue 9's envelope (benchmarks/envelope.py, seed 2024: #56 and #36; mass kg, supply
+#: kPa, conductance x, noise x, sample time s, seed) on which the mode, with only the winding test and the
+#: `stuck_evidence` shortcut, held and pulsed a free load into a 1.3-2.4 mm limit cycle (#56) or threw it 5 mm past
+#: with its first pulse (#36: 49 % overshoot).
+HEAVY_AIRPEL = {
+    "drift-56": (
+        8.339403779246592,
+        677.0935267251482,
+        0.6350505196289583,
+        0.7113941697591981,
+        0.029307037085059294,
+        274683347,
+    ),
+    "throw-36": (
+        7.4340963933221325,
+        661.8262832490633,
+        1.6136130387198557,
+        0.5032893736372531,
+        0.026795888934252145,
+        1188222492,
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HEAVY_AIRPEL))
+def test_free_evidence_turns_the_mode_off_on_a_heavy_air_bearing(name):
+    """A load that drifts off under the hold, or that a pulse throws past the target ever faster, is free (no seal
+    holds it): the mode hands back once and stays off: no hard failure, no limit cycle, and on #56 the Airpel's
+    whole spec (`pneutune.metrics.SPECS`), as the self-tuner without the mode meets it."""
+    from dataclasses import replace
+
+    from pneutune.metrics import SPECS, classify
+
+    m, supply, cx, nx, ts, seed = HEAVY_AIRPEL[name]
+    p = replace(
+        AIRPEL,
+        mass_kg=m,
+        supply_kpa=supply,
+        sonic_conductance_dm3_s_bar=AIRPEL.sonic_conductance_dm3_s_bar * cx,
+        position_noise_mm=AIRPEL.position_noise_mm * nx,
+        sample_time=ts,
+        substeps=max(1, round(ts / 0.0005)),
+    )
+    _, met, ctrl = _run(p, True, Reference("square", 5.0, 0.25), seed)
+    hard, spec, reasons = classify(met, SPECS["airpel"])
+    assert not hard, reasons
+    assert met["limit_cycle_mm"] <= 0.4
+    if name.startswith("drift"):  # #36's one throw (handed back 2.4 mm past) still overshoots 42 % > 25 %
+        assert not spec, reasons
+    assert ctrl.fine_law.free_seen == 1
 
 
 def test_friction_observed_from_the_pressures_feeds_the_sine_forward():

@@ -21,9 +21,10 @@ from pneutune.rig import preset
 require_library("double", module_level=True)
 
 
-def _replay(cylinder: str, amp: float, seed: int, **settings):
-    """A 30 s square (0.25 Hz) twin run of the Python mode, replayed through a fresh Python and a C controller."""
-    p = preset(cylinder)
+def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
+    """A 30 s square (0.25 Hz) twin run of the Python mode, replayed through a fresh Python and a C controller
+    (`params`: the plant, else the cylinder's preset)."""
+    p = preset(cylinder) if params is None else params
     vm = ValveMap.for_rig(p, choked=False)
     kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=True, fine_settings=settings)
     py = SelfTuningController(**kw)
@@ -100,3 +101,61 @@ def test_the_c_binding_refuses_the_python_only_observer_and_bad_settings():
     pr = on.params_readout()
     assert pr["fine_positioning"] == 1.0 and pr["fine_h0_kpa"] == 20.0 and pr["fine_rest_samples"] == 4.0
     assert on.fine_state == (0, 0, 20.0, 20.0)
+
+
+#: Two heavy air-bearing plants of issue 9's envelope (benchmarks/envelope.py, seed 2024, draws 36 and 56) on which
+#: the mode enters once on a winding command: on 36 its first pulse throws the load past the target, faster and
+#: faster; on 56 the load drifts off under the hold (docs/control.md, "Fine positioning at rest").
+HEAVY_AIRPEL = {
+    "throw-36": dict(
+        mass_kg=7.4340963933221325,
+        supply_kpa=661.8262832490633,
+        conductance_x=1.6136130387198557,
+        noise_x=0.5032893736372531,
+        ts=0.026795888934252145,
+        seed=1188222492,
+    ),
+    "drift-56": dict(
+        mass_kg=8.339403779246592,
+        supply_kpa=677.0935267251482,
+        conductance_x=0.6350505196289583,
+        noise_x=0.7113941697591981,
+        ts=0.029307037085059294,
+        seed=274683347,
+    ),
+}
+
+
+def heavy_airpel(mass_kg, supply_kpa, conductance_x, noise_x, ts, seed):
+    """(RigParams, seed) of a heavy Airpel draw (as benchmarks/envelope.py builds them)."""
+    from dataclasses import replace
+
+    base = preset("airpel")
+    p = replace(
+        base,
+        mass_kg=mass_kg,
+        supply_kpa=supply_kpa,
+        sonic_conductance_dm3_s_bar=base.sonic_conductance_dm3_s_bar * conductance_x,
+        position_noise_mm=base.position_noise_mm * noise_x,
+        sample_time=ts,
+        substeps=max(1, round(ts / 0.0005)),
+    )
+    return p, seed
+
+
+@pytest.mark.parametrize("name", sorted(HEAVY_AIRPEL))
+def test_lockstep_on_free_evidence(name):
+    """On a heavy air bearing the mode hands back on free evidence and stays off: the C core replays it to 1e-9
+    (commands, the mode's state trace, estimates and design)."""
+    p, seed = heavy_airpel(**HEAVY_AIRPEL[name])
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("airpel", 5.0, seed, params=p)
+    np.testing.assert_array_equal(u_py, u_run)
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    law = py2.fine_law
+    assert law.free_seen == 1  # free evidence seen once (free_evidence 1): the mode is off for the rest of the run
+    # 36: handed back after its one pulse (thrown); 56: from the hold, before any pulse (drifted off)
+    assert law.pulses == (1 if name.startswith("throw") else 0) == c.fine_state[1]
+    last_fine = max(i for i, m in enumerate(fine_py) if m != 0)
+    assert all(m == 0 for m in fine_c[last_fine + 1 :])

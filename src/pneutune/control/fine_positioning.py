@@ -91,6 +91,8 @@ class FinePositioningConfig:
     aim: float = 0.6  #: fraction of the error a pulse aims to move (short of it: the target approached from one side)
     stuck_du_kpa: float = 3.0  #: enter only when the command has wound this far towards the target at rest
     stuck_evidence: int = 2  #: after this many entries on a winding command, enter without waiting for one
+    free_evidence: int = 1  #: after this many hand-backs on free evidence (no seal held the load), off for the run
+    free_pass_mm: float = 0.1  #: free evidence: a pulse threw the load this far past the target, still moving as fast
     settle_max_samples: int = 20  #: leave when the load has not come to rest under the hold within this
     kick: float = 0.0  #: pre-wind of the law's memory on leaving, x the pulse height (0.6-0.8 measured worse)
     max_move_mm: float = 0.2  #: the largest move a pulse aims at (larger errors: several pulses)
@@ -171,6 +173,8 @@ FINE_FIELDS = (
     "aim",
     "stuck_du_kpa",
     "stuck_evidence",
+    "free_evidence",
+    "free_pass_mm",
     "settle_max_samples",
     "kick",
     "max_move_mm",
@@ -178,7 +182,7 @@ FINE_FIELDS = (
     "memory",
 )
 #: The whole-number settings among them (uint32_t in pt_fine_params).
-FINE_WHOLE = ("rest_samples", "pulse_samples", "stuck_evidence", "settle_max_samples", "memory")
+FINE_WHOLE = ("rest_samples", "pulse_samples", "stuck_evidence", "free_evidence", "settle_max_samples", "memory")
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
 FINE_MAX_REST = 8
@@ -215,6 +219,7 @@ class FineLaw:
         self._y0 = 0.0
         self._r = math.nan
         self._stuck_seen = 0
+        self._free_seen = 0
         self._obs_y: deque[float] = deque(maxlen=3)
         self._obs_u = math.nan
         self._R = np.zeros((4, 4))
@@ -228,6 +233,11 @@ class FineLaw:
     def fine(self) -> bool:
         """True while fine positioning holds the command (the law frozen)."""
         return self._mode != TRACK
+
+    @property
+    def free_seen(self) -> int:
+        """Hand-backs on free evidence since reset (no seal held the load); at `free_evidence` the mode is off."""
+        return self._free_seen
 
     @property
     def heights_kpa(self) -> tuple[float, float]:
@@ -300,6 +310,12 @@ class FineLaw:
         kick = d * self.config.kick * self._h[d] if d != 0 and self._obs[d] else 0.0
         owner._resume(y, self._hold, kick)
 
+    def _free(self) -> None:
+        """Free evidence (the hold did not hold the load): the shortcut disarmed (entries wait for the winding
+        again) and counted towards `free_evidence`."""
+        self._stuck_seen = 0
+        self._free_seen += 1
+
     def _leave(self) -> None:
         self._mode = TRACK
         self._count = 0
@@ -321,16 +337,21 @@ class FineLaw:
             len(self._rs) == self._rs.maxlen and max(self._rs) == min(self._rs) and (math.isnan(ahead) or ahead == r)
         )
         if self._mode != TRACK:
-            if r != self._r or not (math.isnan(ahead) or ahead == r) or abs(r - y) > cfg.exit_mm:
+            if r != self._r or not (math.isnan(ahead) or ahead == r):
                 goal = r if math.isnan(ahead) else ahead
                 self._resume(owner, y, 0 if goal == y else (1 if goal > y else -1))
                 self._leave()
+            elif abs(r - y) > cfg.exit_mm:  # thrown or drifted far with the reference at rest: no seal holds it
+                self._resume(owner, y, 1 if r > y else -1)
+                self._leave()
+                self._free()
             else:
                 u_fine = self._fine(r)
                 if not math.isnan(u_fine):
                     return u_fine
                 self._resume(owner, y, 0)  # the load does not stay where the hold leaves it: no seal holds it
                 self._leave()
+                self._free()
         u = float(owner._law(r, y, ahead))
         self._us.append(u)
         e = r - self._mean_y()
@@ -338,7 +359,8 @@ class FineLaw:
         # free load would have moved)
         winding = len(self._us) == self._us.maxlen and math.copysign(1.0, e) * (u - self._us[0]) > cfg.stuck_du_kpa
         sealed = self._stuck_seen >= cfg.stuck_evidence  # the seal has held the load before: no need to wait
-        if still and self._at_rest() and cfg.band_mm < abs(e) < cfg.range_mm and (winding or sealed):
+        off = self._free_seen >= cfg.free_evidence  # a free load seen often enough: the mode is off for the run
+        if not off and still and self._at_rest() and cfg.band_mm < abs(e) < cfg.range_mm and (winding or sealed):
             self._stuck_seen += 1 if winding else 0
             self._mode = SETTLE
             self._count = 0
@@ -367,6 +389,14 @@ class FineLaw:
             self._count += 1
             if self._count > cfg.settle_max_samples:
                 return math.nan  # never came to rest under the hold: the law takes over
+            ys = self._ys
+            if (
+                self._dir != 0
+                and len(ys) >= 3
+                and self._dir * (r - ys[-1]) < -cfg.free_pass_mm
+                and self._dir * (ys[-1] - ys[-2]) > self._dir * (ys[-2] - ys[-3]) > cfg.free_pass_mm
+            ):
+                return math.nan  # the pulse threw the load past the target and it keeps going (a seal stops it)
         if self._mode == SETTLE and self._hold == self._bal and self._at_rest():
             ym = self._mean_y()
             if self._dir != 0:  # the last pulse's move adapts its direction's height
