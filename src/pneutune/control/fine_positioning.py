@@ -19,12 +19,15 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    (peak-to-peak of the last `rest_samples` readings below `rest_ptp_mm`) off target (`band_mm` < averaged error
    < `range_mm`), and the command wound towards the target by more than `stuck_du_kpa` over those samples (stuck:
    a free load would have moved; after `stuck_evidence` such entries the seal is known and the winding is not
-   waited for).  The law is no longer stepped (its estimator and integral frozen: no hunting of
-   the integrator against the seal); the command moves, by at most `slew_kpa` per sample, to the hold: the
-   self-tuner's balance estimate Bp (eq. 12) at the first entry, kept (the seal's net force there is ~0,
-   and the heights learnt against it stay valid; the estimate's drift would move them).
+   waited for, until free evidence, below, disarms that shortcut).  The law is no longer stepped (its estimator
+   and integral frozen: no hunting of the integrator against the seal); the command moves, by at most `slew_kpa`
+   per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first entry, kept (the seal's
+   net force there is ~0, and the heights learnt against it stay valid; the estimate's drift would move them).
 3. **settle**: at the hold until the load rests again; e = r - the mean of those `rest_samples` readings.  A load
-   that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1.
+   that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1; so does a load a
+   pulse threw more than `free_pass_mm` past the target and still speeding up away from it (its last two
+   readings' step larger than the one before, and than `free_pass_mm`: a seal stops a slip within a sample or
+   two, a free load keeps the pulse's momentum).
 4. **done** when |e| <= `band_mm`: the hold is kept (the command does not change: no ringing); drifting beyond
    2 `band_mm` (no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
@@ -39,9 +42,17 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    (histories at rest at y under the hold) so it does not resume from
    the integral it had wound up when it was frozen (that resume threw +-5 mm steps 30-50 % past).
 
+**Free evidence** (a seal holds the load still under the hold; a free load drifts under it, or a pulse throws it
+on): each hand-back of 3 and 4, and a load `exit_mm` off target with the reference at rest, sets the
+`stuck_evidence` count back to 0 (entries wait for the winding again) and counts; after `free_evidence` (1) of
+them the mode stays off until `reset`.  On issue 9's envelope this is what keeps heavy air-bearing loads out: they
+rest briefly while the law winds at the end of a step, so they do enter once, but without it the shortcut then
+held and pulsed them into 0.5-2.4 mm limit cycles (docs/control.md, "Fine positioning at rest").
+
 Nothing here knows the plant: from no knowledge the heights start at `h0_kpa` and are learnt from the moves.
-On an air bearing the load never rests off target with the command winding, so the law never takes over and
-the commands are the self-tuner's without the mode, bit for bit (tests/control/test_fine_positioning.py).
+On the nominal air bearing the load never rests off target with the command winding, so the law never takes over
+and the commands are the self-tuner's without the mode, bit for bit (tests/control/test_fine_positioning.py); a
+heavy one that does is handed back on free evidence and the mode is off from then on.
 
 **The friction observed** (``observe_friction``, off by default; Python only: the C core does not have it):
 `FineLaw.observe` fits the seal's Coulomb level on line from the pressures of each reading the loop hands the
