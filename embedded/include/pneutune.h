@@ -480,7 +480,9 @@ pt_status pt_fine_step(const struct pt_str_params *p, struct pt_str *s, pt_real 
 /** The self-tuner's law alone (pt_str_step_preview without fine positioning). */
 pt_status pt_str_law(const struct pt_str_params *p, struct pt_str *s, pt_real reference_mm,
                      pt_real reference_ahead_mm, pt_real position_mm, pt_real *u_prime_kpa);
-/** The position and reference histories at y (the load at rest there), q = y (_kernels.str_fill). */
+/** The position and reference histories at y (the load at rest there), q = y (_kernels.str_fill). After the
+    first step (fine positioning's hand-back) with a seal known (the stuck gate skipped 5 updates in a row), it
+    also ends the cautious start (issue 22, pneutune.control.seal_caution; with handback_ends_caution). */
 void pt_str_fill(struct pt_str *s, pt_real y);
 
 /**
@@ -545,6 +547,8 @@ typedef struct pt_str_config {
                                        preview_max_accel_mm_s2 x sample_time_s^2; default 3000 mm/s^2 at 36.5 ms */
     pt_friction_params friction; /**< issue 22: the friction compensation (pt_friction_params); default off */
     pt_fine_params fine;         /**< issue 22: fine positioning at rest (pt_fine_params); default off */
+    int handback_ends_caution;   /**< issue 22: 1: fine positioning's hand-back ends the cautious start once a
+                                      seal is known (pneutune.control.seal_caution); default 1 */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
@@ -580,6 +584,7 @@ typedef struct pt_str_params {
     int preview;                 /**< 1: T = Am / b2 on the reference ahead */
     pt_friction_params friction; /**< issue 22: the friction compensation's settings */
     pt_fine_params fine;         /**< issue 22: fine positioning's settings */
+    int handback;                /**< issue 22: 1: a fill after the first step ends the caution (seal known) */
 } pt_str_params;
 
 /** Scratch of the redesign (Gauss-Jordan, Schur-Cohn-Jury, robust check): contents are meaningless
@@ -631,6 +636,9 @@ typedef struct pt_str {
     pt_str_work work;       /**< scratch of the redesign (not state) */
     pt_friction friction;   /**< issue 22: the friction compensation's state */
     pt_fine fine;           /**< issue 22: fine positioning's state */
+    uint32_t seal_run;      /**< issue 22: the stuck gate's consecutive skips, latched at 5 (a seal known;
+                                 seal_caution.seal_evidence) */
+    int handback;           /**< issue 22: pt_str_params.handback, for pt_str_fill (set by the reset) */
 } pt_str;
 
 /** SelfTuningController()'s defaults (the robust design of issue 9) at the default sample time 36.5 ms and

@@ -155,6 +155,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FRICTION_SLEW_KPA] = (double)p->friction.slew;
     out[PR_X + X_FRICTION_RAMP_KPA] = (double)p->friction.ramp;
     out[PR_FLAGS + FL_FINE_POSITIONING] = (double)p->fine.on;
+    out[PR_FLAGS + FL_HANDBACK_ENDS_CAUTION] = (double)p->handback; /* issue 22: seal_caution */
     out[PR_X + X_FINE_BAND_MM] = (double)p->fine.band_mm;
     out[PR_X + X_FINE_RANGE_MM] = (double)p->fine.range_mm;
     out[PR_X + X_FINE_EXIT_MM] = (double)p->fine.exit_mm;

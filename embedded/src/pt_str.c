@@ -12,6 +12,9 @@
 #include "pneutune.h"
 #include "pt_internal.h"
 
+/* Consecutive stuck-gate skips that tell a seal (issue 22; seal_caution.SEAL_EVIDENCE_SAMPLES). */
+#define PT_SEAL_EVIDENCE_SAMPLES 5u
+
 /* The cautious start's slew once the stuck gate has skipped an update (issue 21; _kernels.STUCK_SLEW_FACTOR). */
 #define PT_STUCK_SLEW_FACTOR PT_R(0.25)
 
@@ -48,6 +51,7 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
 {
     memset(cfg, 0, sizeof *cfg);
     pt_fine_default_params(&cfg->fine); /* issue 22: fine positioning's settings, off */
+    cfg->handback_ends_caution = 1;     /* issue 22: seal_caution */
     cfg->u_min_kpa = u_min_kpa;
     cfg->u_max_kpa = u_max_kpa;
     /* a1 = -0.5 and half the paper's b2: the first design is cautious (controllers.py). */
@@ -450,6 +454,7 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     tp.friction.on = cfg->friction.on ? 1 : 0;
     tp.fine = cfg->fine; /* issue 22: fine positioning (pt_fine.c) */
     tp.fine.on = cfg->fine.on ? 1 : 0;
+    tp.handback = cfg->handback_ends_caution ? 1 : 0;
     if (tp.fine.on && pt_fine_check(&tp.fine) != PT_OK) return PT_ERR_ARG;
     tp.n_f = 2u + tp.delay + (uint32_t)tp.nyquist_zero + (uint32_t)tp.integral;
     tp.n_g = 2u + (uint32_t)tp.integral + (uint32_t)tp.nyquist_zero;
@@ -466,6 +471,8 @@ pt_status pt_str_reset(const pt_str_params *p, pt_str *s)
     s->k = 0u;
     s->window = 0u;
     s->gated = 0u;
+    s->seal_run = 0u;
+    s->handback = p->handback;
     s->dy_prev_mm = PT_R(0.0);
     s->v0_kpa = PT_R(0.0);
     for (i = 0; i < PT_W; ++i) {
@@ -504,6 +511,9 @@ void pt_str_fill(pt_str *s, pt_real y)
     s->target_prev_mm = y;
     for (i = 0; i < PT_W; ++i) s->j_mm[i] = PT_R(0.0);
     s->jump_mm = PT_R(0.0);
+    /* after the first step this is fine positioning's hand-back: with a seal known it ends the caution
+       (issue 22, seal_caution.caution_after_fill) */
+    if (s->handback && s->k > 0u && s->seal_run >= PT_SEAL_EVIDENCE_SAMPLES) s->cautious = 0;
 }
 
 pt_status pt_str_start(const pt_str_params *p, pt_str *s, pt_real position_mm, pt_real balance_kpa)
@@ -606,6 +616,8 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
         for (i = 0; i < 3u; ++i) yhat += sn[i] * s->rls.theta[i] * phi[i];
         stuck = PT_FABS(yhat) >= p->stuck_gate;
     }
+    /* the consecutive skips, latched once they tell a seal (seal_caution.seal_evidence) */
+    if (s->seal_run < PT_SEAL_EVIDENCE_SAMPLES) s->seal_run = stuck ? s->seal_run + 1u : 0u;
     if (stuck) {
         if (s->gated < UINT32_MAX) s->gated++;
     } else if (s->window >= 2u + d) {

@@ -89,9 +89,18 @@ def test_off_is_the_self_tuner_without_it():
 )
 def test_the_mode_gives_the_wrappers_traces(name, amp, seed, settings):
     """The commands `FinePositioning(SelfTuningController(...))` gave before the law moved into the self-tuner
-    (recorded with that wrapper on the nominal lip seal, 30 s squares at 0.25 Hz), bit for bit."""
+    (recorded with that wrapper on the nominal lip seal, 30 s squares at 0.25 Hz), bit for bit; with
+    ``handback_ends_caution=False`` (the wrapper's cautious start: the hand-back rule of `seal_caution` came later)."""
     want = np.load(DATA)[name]
-    tr, _, ctrl = _run(LIP_SEAL, True, Reference("square", amp, 0.25), seed, **settings)
+    vm = ValveMap.for_rig(LIP_SEAL, choked=False)
+    ctrl = SelfTuningController(
+        sample_time_s=LIP_SEAL.sample_time,
+        limits_kpa=vm.limits_kpa,
+        fine_positioning=True,
+        fine_settings=settings,
+        handback_ends_caution=False,
+    )
+    tr = simulate_run(LIP_SEAL, ctrl, vm, Reference("square", amp, 0.25), 30.0, seed=seed)
     np.testing.assert_array_equal(np.asarray(tr.data["u_prime_kpa"], dtype=float), want)
     assert ctrl.fine_law is not None and ctrl.fine_law.pulses > 0
 

@@ -178,6 +178,7 @@ NON_DEFAULT = dict(
         far_aim=0.1,
         memory=4,
     ),
+    handback_ends_caution=False,  # issue 22: seal_caution
 )
 
 

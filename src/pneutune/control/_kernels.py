@@ -17,6 +17,7 @@ import math
 
 from pneutune._typing import FloatArray, njit
 from pneutune.control.friction_comp import friction_step
+from pneutune.control.seal_caution import caution_after_fill, seal_evidence
 
 # --- RLS vector rows: V has shape (N_VROWS, n) -------------------------------------------------
 V_TH = 0  #: normalised parameter estimate theta~ = theta / s
@@ -263,7 +264,9 @@ H_V0 = 17  #: v(t) of this sample (before balance and clipping), kPa
 H_WINDOW = 18  #: consecutive measured samples since reset or the last gap (str_gap)
 H_LAST_REJECT_K = 19  #: sample index of the most recent rejected design (-1: none)
 H_PREVIEWED = 20  #: 1.0 when the last sample had a preview (the first one's offset is a jump)
-N_HIST = 21
+H_SEAL_RUN = 21  #: the stuck gate's consecutive skips, latched at SEAL_EVIDENCE_SAMPLES (a seal known)
+H_HANDBACK = 22  #: 1.0: a fill after the first step ends the caution once a seal is known (handback_ends_caution)
+N_HIST = 23
 
 REASON_OK = 0
 REASON_GAIN = 1  #: b2 <= 0 or a1, b2 not finite
@@ -595,6 +598,7 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
         for i in range(3):
             yhat += V[V_S, i] * V[V_TH, i] * V[V_PHI, i]
         stuck = abs(yhat) >= gate
+    hist[H_SEAL_RUN] = seal_evidence(hist[H_SEAL_RUN], stuck)
     if stuck:
         hist[H_GATED] += 1.0
     elif w >= 2.0 + d:
@@ -708,12 +712,18 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
 
 @njit()
 def str_fill(hist: FloatArray, hh: FloatArray, y: float) -> None:
-    """The position and reference histories at `y` (the load at rest there before the run), q = y."""
+    """The position and reference histories at `y` (the load at rest there before the run), q = y.
+
+    After the first step (fine positioning's hand-back, `SelfTuningController._resume`) with a seal known
+    (`seal_caution.seal_evidence`), it also ends the cautious start (`seal_caution`; H_HANDBACK set)."""
     for i in range(W):
         hh[HH_Y, i] = y
         hh[HH_R, i] = y
         hh[HH_J, i] = 0.0
     hist[H_JUMP] = 0.0
+    # after the first step this is fine positioning's hand-back: with a seal known it ends the caution (issue 22)
+    if hist[H_HANDBACK] != 0.0:
+        hist[H_CAUTIOUS] = caution_after_fill(hist[H_CAUTIOUS], hist[H_K], hist[H_SEAL_RUN])
     hist[H_Q] = y
     hist[H_QPREV] = y
     hist[H_TPREV] = y

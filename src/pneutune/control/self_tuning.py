@@ -194,6 +194,10 @@ class SelfTuningController:
         core has it too (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only.
     fine_settings:
         Its settings: a `FinePositioningConfig` or a dict of its fields (default None: its defaults).
+    handback_ends_caution:
+        With fine positioning: its hand-back ends the cautious start once a seal is known (issue 22,
+        `pneutune.control.seal_caution`; docs/control.md, "Short steps on the lip seal"; default True).  Without
+        fine positioning, or on a load no seal holds, it never acts.
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -278,6 +282,7 @@ class SelfTuningController:
         self._hist[K.H_LAST_REJECT_K] = -1.0
         self._hist[K.H_B2D] = self.config.b2_0
         self._hist[K.H_CAUTIOUS] = 1.0 if self.config.cautious_rate_mm_s > 0 else 0.0
+        self._hist[K.H_HANDBACK] = 1.0 if self.config.handback_ends_caution else 0.0
         self._poly[K.P_F] = self._F0
         self._poly[K.P_G] = self._G0
         self._ahead = math.nan

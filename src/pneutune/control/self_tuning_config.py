@@ -145,6 +145,7 @@ class SelfTuningConfig:
     friction_prior_fraction: float = FRICTION_PRIOR_FRACTION
     fine_positioning: bool = False
     fine_settings: FinePositioningConfig | dict[str, Any] | None = None
+    handback_ends_caution: bool = True
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -194,6 +195,9 @@ class SelfTuningConfig:
         checked.update(
             fine_positioning=bool(self.fine_positioning), fine_settings=FinePositioningConfig.of(self.fine_settings)
         )
+        if not isinstance(self.handback_ends_caution, (bool, np.bool_)):
+            raise ValueError(f"handback_ends_caution must be True or False, got {self.handback_ends_caution!r}")
+        checked.update(handback_ends_caution=bool(self.handback_ends_caution))
         checked.update(Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am))
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here

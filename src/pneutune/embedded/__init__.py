@@ -113,6 +113,7 @@ CONFIG_TO_C = {
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning",),
     "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS),
+    "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
     "Ac": ("am",),
     "Ao": ("ao",),
     "Am": ("am",),
@@ -182,6 +183,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         "preview": cfg.preview,
         "friction": fr[FR.FR_ON] != 0.0,
         "fine_positioning": cfg.fine_positioning,
+        "handback_ends_caution": cfg.handback_ends_caution,
     }
     return {
         "am": [float(v) for v in cfg.Am],

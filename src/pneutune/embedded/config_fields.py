@@ -89,6 +89,7 @@ FLAG_FIELDS: tuple[CField, ...] = (
     CField("preview", "preview", "int"),
     CField("friction", "friction.on", "int"),
     CField("fine_positioning", "fine.on", "int"),  # issue 22
+    CField("handback_ends_caution", "handback_ends_caution", "int"),  # issue 22: seal_caution
 )
 
 #: The names of x and flags, in order (what `pack_config` fills and pt_ffi_str_init reads).
