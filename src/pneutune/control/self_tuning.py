@@ -203,6 +203,10 @@ class SelfTuningController:
         The fraction of a prior fed forward while tracking (the target moved in each of the last
         `friction_comp.TRACKING_SAMPLES` samples), in [0, 1]; default None: ``friction_prior_fraction``
         throughout.  Opt-in.
+    handback_ends_caution:
+        With fine positioning: its hand-back ends the cautious start once a seal is known (issue 22,
+        `pneutune.control.seal_caution`; docs/control.md, "Short steps on the lip seal"; default True).  Without
+        fine positioning, or on a load no seal holds, it never acts.
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -287,6 +291,7 @@ class SelfTuningController:
         self._hist[K.H_LAST_REJECT_K] = -1.0
         self._hist[K.H_B2D] = self.config.b2_0
         self._hist[K.H_CAUTIOUS] = 1.0 if self.config.cautious_rate_mm_s > 0 else 0.0
+        self._hist[K.H_HANDBACK] = 1.0 if self.config.handback_ends_caution else 0.0
         self._poly[K.P_F] = self._F0
         self._poly[K.P_G] = self._G0
         self._ahead = math.nan
