@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 
 from pneutune.control import friction_comp as FR
+from pneutune.control.pulse_tracking import check_track
 
 TRACK, SETTLE, PULSE, DONE = 0, 1, 2, 3
 
@@ -105,6 +106,18 @@ class FinePositioningConfig:
     observe_fraction: float = 1.0  #: fraction of the fitted Coulomb level fed forward
     far_aim: float = 0.0  #: far from the target, a pulse aims at least this fraction of the error
     memory: int = 6  #: recent moves per direction the height is fitted on
+    # slow tracking by pulses (`pneutune.control.pulse_tracking`; Python only); measured on the nominal lip seal
+    track_slow: bool = False  #: track a slow reference by a staircase of learnt pulses (off: today's, bit for bit)
+    track_speed_mm_s: float = 10.0  #: slow: the reference's fastest speed over the window below this (mm/s)
+    track_window: int = 16  #: samples of the reference's history the speed is taken over (plus the preview)
+    track_lead_samples: int = 6  #: the pulses aim at the reference this many samples ahead (4: 0.29 mm RMS)
+    track_enter_mm: float = 0.1  #: enter only with the error beyond this (an air bearing tracks to ~0.01 mm)
+    track_tol_mm: float = 0.1  #: no pulse while the error to the reference ahead is within this
+    track_rest_ptp_mm: float = 0.035  #: stuck: 2 readings within this (3 x the LVDT's 0.01 mm + its 4.6 um step)
+    track_aim: float = 1.0  #: fraction of the error a pulse aims to move (0.8: 0.24-0.27 mm RMS, seeds 0-4)
+    track_max_move_mm: float = 1.5  #: the largest move a pulse aims at (the slow sine asks ~0.9 mm per step)
+    track_max_up_kpa: float = 3.0  #: largest rise above the heights seen after a short move (kPa; 1.0: 0.22-0.26 mm)
+    track_exit_mm: float = 10.0  #: hand back to the self-tuner when |r - y| exceeds this (a disturbance)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -132,6 +145,7 @@ class FinePositioningConfig:
                 raise ValueError(f"fine_settings.{name} must be > 0, got {getattr(self, name)!r}")
         if not 0 < self.observe_forget <= 1:
             raise ValueError(f"fine_settings.observe_forget must be in (0, 1], got {self.observe_forget!r}")
+        check_track(self)  # slow tracking by pulses (pneutune.control.pulse_tracking)
 
     @classmethod
     def of(cls, settings: Any) -> FinePositioningConfig:

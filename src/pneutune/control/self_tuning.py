@@ -18,6 +18,7 @@ from pneutune.control import _kernels as K
 from pneutune.control import friction_comp as FR
 from pneutune.control.fine_positioning import FineLaw, FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _check_step
+from pneutune.control.pulse_tracking import PulseTracker
 from pneutune.control.rls import RecursiveLeastSquares
 from pneutune.control.self_tuning_config import PAPER_SETTINGS, SelfTuningConfig, friction_array
 from pneutune.operating_point import ROD_GAIN
@@ -191,7 +192,10 @@ class SelfTuningController:
         Fine positioning at rest (issue 22, `pneutune.control.fine_positioning`; docs/control.md, "Fine
         positioning at rest"): with the reference at rest and a seal holding the load off target while the law
         winds, the law is frozen and the load moved by breakaway pulses learnt on line (default False).  The C
-        core has it too (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only.
+        core has it too (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only,
+        and so is its slow tracking by pulses (``fine_settings`` ``track_slow``, `pneutune.control.pulse_tracking`:
+        a slow reference tracked by a staircase of learnt breakaway pulses; the loop then previews
+        ``track_lead_samples`` samples, the law still uses the reference 2 + d ahead).
     fine_settings:
         Its settings: a `FinePositioningConfig` or a dict of its fields (default None: its defaults).
     friction_lead_samples:
@@ -248,7 +252,9 @@ class SelfTuningController:
         dcfg[K.D_AMAX] = cfg.preview_max_accel_mm_s2 * ts * ts  # mm per sample^2
         #: samples of reference ahead the law uses (the loop's `preview` call): 2 + d with the preview, else 0
         self.preview_samples = 2 + cfg.delay_samples if cfg.preview else 0
+        self._law_preview = self.preview_samples  # the element the law uses is this one's last
         self._ahead = math.nan
+        self._ahead_all: Any = None
         self._poly = np.zeros((K.N_PROWS, K.W))
         self._poly[K.P_AM, : len(self.Am)] = self.Am
         self._poly[K.P_AO, : len(self.Ao)] = self.Ao
@@ -268,6 +274,12 @@ class SelfTuningController:
         fine_cfg = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
         #: the fine positioning law (``fine_positioning``), or None
         self.fine_law: FineLaw | None = FineLaw(fine_cfg) if cfg.fine_positioning else None
+        #: slow tracking by pulses (``fine_settings`` ``track_slow``; `pneutune.control.pulse_tracking`), or None
+        self.pulse_tracker: PulseTracker | None = None
+        if cfg.fine_positioning and fine_cfg.track_slow:
+            self.pulse_tracker = PulseTracker(fine_cfg, ts)
+            if cfg.preview:  # it aims at the reference track_lead_samples ahead: the loop previews that far
+                self.preview_samples = max(self.preview_samples, int(fine_cfg.track_lead_samples))
         self.reset()
 
     @classmethod
@@ -293,6 +305,9 @@ class SelfTuningController:
         FR.friction_reset(self._fr)
         if self.fine_law is not None:
             self.fine_law.reset()
+        if self.pulse_tracker is not None:
+            self.pulse_tracker.reset()
+        self._ahead_all = None
 
     def start(self, measurement: Any) -> None:
         """The loop's first measurement, before the first `step` (the `pneutune.loop.Controller` extension).
@@ -318,10 +333,13 @@ class SelfTuningController:
 
     def preview(self, reference_ahead_mm: Any) -> None:
         """The reference of the next samples (mm; element i is i + 1 samples ahead), before this sample's
-        `step` (the `pneutune.loop.Controller` extension); the law uses element ``preview_samples - 1``."""
-        n = self.preview_samples
+        `step` (the `pneutune.loop.Controller` extension); the law uses element 2 + d - 1 (``preview_samples - 1``
+        unless slow tracking by pulses previews further), the pulse tracker all of them."""
+        n = self._law_preview
         if n:
             self._ahead = float(reference_ahead_mm[n - 1])
+        if self.pulse_tracker is not None and self.preview_samples:
+            self._ahead_all = [float(x) for x in reference_ahead_mm[: self.preview_samples]]
 
     def step(self, reference_mm: float, position_mm: float) -> float:
         """u' (kPa) for this sample: estimate, redesign, law, balance (eq. 3), clip."""
@@ -333,8 +351,17 @@ class SelfTuningController:
         if math.isinf(ra):
             raise ValueError(f"the reference previewed must be finite, got {ra!r}")
         self._ahead = math.nan
+        tracker = self.pulse_tracker
+        if tracker is not None:  # slow tracking by pulses first: NaN when it does not hold the command
+            ahead_all, self._ahead_all = self._ahead_all, None
+            u_pulse = tracker.step(self, r, y, ahead_all)
+            if not math.isnan(u_pulse):
+                return u_pulse
         if self.fine_law is not None:
-            return self.fine_law.step(self, r, y, ra)
+            u = self.fine_law.step(self, r, y, ra)
+            if tracker is not None:
+                tracker.record(self, u, self.fine_law.fine)
+            return u
         return self._law(r, y, ra)
 
     def observe(self, measurement: Any) -> None:
@@ -377,6 +404,8 @@ class SelfTuningController:
         K.str_gap(self._hist)
         if self.fine_law is not None:
             self.fine_law.gap()
+        if self.pulse_tracker is not None:
+            self.pulse_tracker.gap()
 
     def _resume(self, y: float, hold_kpa: float, kick_kpa: float) -> None:
         """Fine positioning hands back (`FineLaw`): the estimator told of the gap (the frozen samples are no

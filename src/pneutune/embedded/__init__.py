@@ -174,6 +174,8 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
     if cfg.fine_positioning and fine.observe_friction:
         raise ValueError("fine_settings.observe_friction is Python only: the C core has no friction observer")
+    if cfg.fine_positioning and fine.track_slow:
+        raise ValueError("fine_settings.track_slow is Python only: the C core has no slow tracking by pulses")
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FIELDS})
     flags = {
         "directional": cfg.directional,
