@@ -4,7 +4,9 @@
    default, a session's prior (half of it, the default with one), and the prior with the tracking settings
    (``friction_tracking_fraction`` 1.0, ``friction_lead_samples`` 1.0).
 2. The floor (`pneutune.experiments.tracking_floor`): the twin's own friction fed forward (seeds given), a
-   staircase of breakaway pulses from `stick_slip_floor`'s table (slow sine), and issue 22's goals as ratios.
+   staircase of breakaway pulses from `stick_slip_floor`'s table (slow sine; on the true stick state, and on the
+   LVDT's with 2-4 readings at rest and 0-1 samples waited after a pulse, seeds given), and issue 22's goals as
+   ratios.
 
     python benchmarks/tracking_floor.py
     python benchmarks/tracking_floor.py --seeds 0,1,2,3,4
@@ -67,6 +69,18 @@ def main() -> None:
                 print(
                     f"  sine {amp:g} mm @ {f:g} Hz, pulse staircase (lead {lead} samples), rms {st.rms_error_mm:.3f}"
                     f" max {st.max_error_mm:.3f} mm (goal {goal:g}: {ratio_to_floor(goal, st.rms_error_mm):.2f} x)"
+                )
+            for rest, wait in ((2, 0), (2, 1), (3, 1), (4, 1)):  # the stick state from the LVDT (issue 22)
+                sens = [
+                    pulse_staircase_tracking(
+                        p, floor, amp, f, stick_from="sensor", seed=s, rest_readings=rest, wait_samples=wait
+                    )
+                    for s in seeds
+                ]
+                print(
+                    f"  sine {amp:g} mm @ {f:g} Hz, pulse staircase on the LVDT's stick state ({rest} readings, "
+                    f"wait {wait}), rms " + "/".join(f"{t.rms_error_mm:.3f}" for t in sens) + " mm, pulses on a "
+                    "sliding load " + "/".join(str(t.sliding_pulses) for t in sens)
                 )
 
 

@@ -79,3 +79,28 @@ def test_bad_arguments_are_one_clear_error(floor):
     with pytest.raises(ValueError, match="bins"):
         error_by_phase(None, 0.1, bins=0)
     assert math.isnan(ratio_to_floor(0.3, 0.0))
+
+
+def test_the_staircase_on_the_sensors_stick_state_needs_the_after_slip_waited_out(floor):
+    """Issue 22, slow tracking: with the stick state read from the noisy LVDT, firing on the reading just after a
+    pulse stacks pulses on a load still sliding out of the last one (measured 15-17 a run, 1.22-1.53 mm RMS over
+    seeds 0-2); waiting one sample more fires none on a sliding load (0.44-0.51 mm)."""
+    eager = pulse_staircase_tracking(LIP_SEAL, floor, 8.0, 0.1, stick_from="sensor", seed=0, wait_samples=0)
+    waited = pulse_staircase_tracking(LIP_SEAL, floor, 8.0, 0.1, stick_from="sensor", seed=0, wait_samples=1)
+    assert eager.sliding_pulses >= 5 and waited.sliding_pulses == 0
+    assert waited.rms_error_mm < 0.6 < eager.rms_error_mm
+    truth = pulse_staircase_tracking(LIP_SEAL, floor, 8.0, 0.1, lead_samples=6)
+    assert truth.sliding_pulses == 0 and truth.rms_error_mm < waited.rms_error_mm  # the bound stays below
+
+
+@pytest.mark.parametrize(
+    ("kw", "word"),
+    [
+        ({"stick_from": "lvdt"}, "stick_from must be 'truth' or 'sensor'"),
+        ({"rest_readings": 0}, "rest_readings must be a whole number >= 1"),
+        ({"wait_samples": -1}, "wait_samples must be a whole number >= 0"),
+    ],
+)
+def test_the_staircase_refuses_bad_sensor_settings(floor, kw, word):
+    with pytest.raises(ValueError, match=word):
+        pulse_staircase_tracking(LIP_SEAL, floor, 8.0, 0.1, **kw)

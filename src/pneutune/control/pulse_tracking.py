@@ -27,16 +27,16 @@ reference i + 1 samples ahead):
 3. **stuck** (from the sensor): `pulse_samples` + 1 samples after the last pulse began (its after-slip has
    ended) and the last 2 readings within `track_rest_ptp_mm` (3 sigma of the LVDT's 0.01 mm noise + its 4.6 um
    ADC step).  Why the LVDT-read stick state failed before (1.5-3.7 mm RMS): fired on the reading just after a
-   pulse, the window still held readings from before the after-slip, so 16-18 pulses a run were stacked on a
-   sliding load (1.2-1.5 mm RMS with the floor's table; waiting one sample more: 0.43-0.51 mm, no false "stuck");
-   and a longer rest window (3-4 readings) slows the staircase to steps it cannot make (1.2-2.3 mm).  The move
+   pulse, the window still held readings from before the after-slip, so 15-17 pulses a run were stacked on a
+   sliding load (1.22-1.53 mm RMS with the floor's table; one sample more: 0.44-0.51 mm, no false "stuck");
+   and a longer rest window (3-4 readings) slows the staircase to steps it cannot make (1.17-2.25 mm).  The move
    the last pulse made (the mean of those 2 readings against the one before it) is remembered per direction as
    (h, ln m), as `FineLaw` does; a pulse that did not move raises that direction's next height.
 4. **pulse**: stuck and the error e to the reference `track_lead_samples` ahead beyond `track_tol_mm`: hold +
    sign(e) h for `pulse_samples` samples, h aimed (ln m fitted as a line of h over the moves remembered, at most
    `track_max_up_kpa` above the heights seen) at min(`track_aim` |e|, `track_max_move_mm`); else the hold.  The
    slow sine asks ~0.9 mm per step of 3-5 samples: the floor's table (moves up to ~1.3 mm) tracks at
-   0.33-0.45 mm on the sensor's stick state, learnt heights at 0.22-0.23 mm.
+   0.44-0.51 mm on the sensor's stick state (lead 6; 0.33-0.36 mm with lead 8), learnt heights at 0.22-0.23 mm.
 5. **leave** when the reference is no longer slow (fast, or at rest: fine positioning at rest takes it from
    there), or |r - y| > `track_exit_mm` (10 mm; while the heights are first learnt the load lags by up to ~5 mm,
    and handing back at fine positioning's 3 mm threw the slow sine about by up to 10 mm RMS): the self-tuner's

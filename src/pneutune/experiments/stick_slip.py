@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -130,8 +131,9 @@ class _Plant:
         self.rig.reset(position_mm=position_mm)
         self.hold = self.rig.balance_kpa
 
-    def step(self, u_kpa: float) -> None:
-        self.rig.step(*self.vm.volts(u_kpa))
+    def step(self, u_kpa: float) -> Any:
+        """One sample at `u_kpa`; the reading (the LVDT's noisy position among it)."""
+        return self.rig.step(*self.vm.volts(u_kpa))
 
     def settle(self) -> bool:
         """Hold the balance `SETTLE_SAMPLES` samples; True when the load ends stuck, unmoved over the last third."""

@@ -36,7 +36,7 @@ import numpy as np
 
 from pneutune.control import SelfTuningController, ValveMap
 from pneutune.experiments.runs import simulate_run
-from pneutune.experiments.stick_slip import StickSlipFloor, _Plant
+from pneutune.experiments.stick_slip import LVDT_STEP_MM, StickSlipFloor, _Plant
 from pneutune.metrics import compute_metrics
 from pneutune.reference import Reference
 from pneutune.rig import RigParams
@@ -51,6 +51,7 @@ class Tracking:
     frequency_hz: float
     rms_error_mm: float
     max_error_mm: float
+    sliding_pulses: int = 0  #: pulses fired while the load was in fact sliding (a wrong "stuck"; sensor only)
 
 
 class _OracleFeedForward:
@@ -134,10 +135,24 @@ def pulse_staircase_tracking(
     duration_s: float = 30.0,
     settle_s: float = 10.0,
     delay_s: float = 1.0,
+    stick_from: str = "truth",
+    seed: int = 0,
+    rest_readings: int = 2,
+    wait_samples: int = 1,
 ) -> Tracking:
     """A sine about `floor.position_mm` (starting after `delay_s`, as `Reference`) tracked by breakaway pulses
-    of `floor`'s table (module docstring); the twin noise-free, its true position used."""
+    of `floor`'s table (module docstring); with `stick_from` "truth" the twin's true position and stick state
+    are used (the bound).  With "sensor" (issue 22: what a controller can do), both come from the noisy LVDT
+    (noise `seed`): stuck when `wait_samples` samples have passed since the last pulse ended and the last
+    `rest_readings` readings lie within 3 sigma of the noise + one ADC step, the position their mean.
+    Measured (seeds 0-2, lead 6): `wait_samples` 0 fires 15-17 pulses a run on a load still sliding out of the
+    last one (1.22-1.53 mm RMS), 1 none (0.44-0.51 mm); `rest_readings` 3-4 slows the staircase (1.17-2.25 mm)."""
     _check_sine(amplitude_mm, frequency_hz, duration_s, settle_s)
+    if stick_from not in ("truth", "sensor"):
+        raise ValueError(f"stick_from must be 'truth' or 'sensor', got {stick_from!r}")
+    for name, v, lo in (("rest_readings", rest_readings, 1), ("wait_samples", wait_samples, 0)):
+        if isinstance(v, bool) or int(v) != v or v < lo:
+            raise ValueError(f"{name} must be a whole number >= {lo}, got {v!r}")
     if not floor.pulses[0] or not floor.pulses[1]:
         raise ValueError("pulse_staircase_tracking needs a floor with pulses each way (a plant with stiction)")
     if isinstance(lead_samples, bool) or int(lead_samples) != lead_samples or lead_samples < 0:
@@ -145,6 +160,12 @@ def pulse_staircase_tracking(
     if not (math.isfinite(tolerance_mm) and tolerance_mm >= 0):
         raise ValueError(f"tolerance_mm must be a finite number >= 0, got {tolerance_mm!r}")
     plant = _Plant(params, floor.position_mm)
+    sensor = stick_from == "sensor"
+    reading = plant.rig.reset(position_mm=floor.position_mm, seed=seed).position_mm if sensor else math.nan
+    still_mm = 3.0 * params.position_noise_mm + LVDT_STEP_MM
+    readings: list[float] = []
+    since = wait_samples  # samples since the last pulse ended
+    sliding = 0
     ts = params.sample_time
     tables = {1: floor.pulses[0], -1: floor.pulses[1]}
     w = 2.0 * math.pi * frequency_hz
@@ -157,13 +178,22 @@ def pulse_staircase_tracking(
     queue: list[float] = []
     for k in range(n):
         y = plant.rig.truth.position_mm
-        if not queue and plant.rig.mode == 0:  # stuck: the next step of the staircase
+        readings = (readings + [reading])[-rest_readings:]
+        if sensor:
+            stuck = since >= wait_samples and len(readings) == rest_readings
+            stuck = stuck and max(readings) - min(readings) < still_mm
+            y = sum(readings) / len(readings)
+        else:
+            stuck = plant.rig.mode == 0
+        if not queue and stuck:  # stuck: the next step of the staircase
             e = ref((k + lead_samples) * ts) - y
             if abs(e) > tolerance_mm:
                 sign = 1 if e > 0 else -1
                 samples, height, _ = min(tables[sign], key=lambda q: abs(abs(e) - q[2]))
                 queue = [plant.hold + sign * height] * samples
-        plant.step(queue.pop(0) if queue else plant.hold)
+                sliding += plant.rig.mode != 0
+        since = 0 if queue else since + 1
+        reading = plant.step(queue.pop(0) if queue else plant.hold).position_mm
         errors[k] = plant.rig.truth.position_mm - ref((k + 1) * ts)
     after = errors[np.arange(1, n + 1) * ts >= settle_s]
     return Tracking(
@@ -172,6 +202,7 @@ def pulse_staircase_tracking(
         frequency_hz,
         float(np.sqrt(np.mean(after * after))),
         float(np.max(np.abs(after))),
+        sliding,
     )
 
 
