@@ -2,7 +2,7 @@
 `pneutune.control.pulse_tracking`).
 
 Its settings' checks; the nominal lip seal's slow sine (8 mm @ 0.1 Hz, from no knowledge, RMS after 10 s:
-measured 0.220-0.229 mm on seeds 0-4 against 0.81-0.83 mm today); the cases it must leave alone bit for bit
+measured 0.220-0.229 mm on seeds 0-4; 0.805-0.829 mm today, seeds 0-2); the cases it must leave alone bit for bit
 (the fast sine, the squares, the Airpel: the staircase never takes over there); the hand-back when a slow move
 ends (the load does not move at the switch); the C binding refusing it (Python only).
 """
