@@ -16,6 +16,8 @@ spec: worst overshoot <= 25 %, median steady error <= 0.2 mm, limit cycle <= 0.4
     python benchmarks/friction_comp.py --nominal --seeds 0,1,2
     python benchmarks/friction_comp.py --envelope 40 --seed 2022
     python benchmarks/friction_comp.py --nominal --fine '{}'   # fine positioning (fine_positioning=True), no prior
+    python benchmarks/friction_comp.py --nominal --observer --str '{"friction_tracking_fraction": 1.0,
+        "friction_lead_samples": 1.0}'   # no prior: the level observed from the pressures (friction_observer)
 """
 
 from __future__ import annotations
@@ -41,10 +43,13 @@ def _hold_delta_rms(tr) -> float:
     return float(np.sqrt(np.mean(du * du)))
 
 
-def nominal_one(cyl: str, case: tuple, seed: int, comp: bool, extra: dict, fine: dict | None = None) -> dict:
+def nominal_one(
+    cyl: str, case: tuple, seed: int, comp: bool, extra: dict, fine: dict | None = None, observer: bool = False
+) -> dict:
     """One nominal run's figures; `fine` (settings, or None): with `comp`, the default from no knowledge with fine
     positioning (``fine_positioning=True``, ``fine_settings=fine``; no prior) instead of the prior's feed-forward;
-    without `comp`, the self-tuner without fine positioning."""
+    without `comp`, the self-tuner without fine positioning.  `observer`: with `comp`, no prior but
+    ``friction_observer=True`` and `extra` (from no knowledge; with `fine` as well when given)."""
     from pneutune.control import SelfTuningController, ValveMap
     from pneutune.experiments.runs import simulate_run
     from pneutune.metrics import compute_metrics
@@ -54,7 +59,9 @@ def nominal_one(cyl: str, case: tuple, seed: int, comp: bool, extra: dict, fine:
     p = preset(cyl)
     vm = ValveMap.for_rig(p, choked=False)
     kw: dict = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=False)
-    if comp and fine is None:
+    if comp and observer:
+        kw.update(friction_observer=True, **extra)
+    elif comp and fine is None:
         fc = PRIORS_N[cyl]
         kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
     if comp and fine is not None:
@@ -103,7 +110,7 @@ def envelope_draws(n: int, seed: int) -> list[dict]:
     ]
 
 
-def envelope_one(d: dict, extra: dict, fine: dict | None = None) -> dict | None:
+def envelope_one(d: dict, extra: dict, fine: dict | None = None, observer: bool = False) -> dict | None:
     """Today's default and the compensation with the plant's prior (or, with `fine`, the default from no knowledge
     with fine positioning, ``fine_settings=fine``) on one draw; None when infeasible."""
     from pneutune.control import SelfTuningController, ValveMap
@@ -131,7 +138,9 @@ def envelope_one(d: dict, extra: dict, fine: dict | None = None) -> dict | None:
     psum = 0.0
     for name in ("today", "comp"):
         kw: dict = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=False)
-        if name == "comp" and fine is None:
+        if name == "comp" and observer:
+            kw.update(friction_observer=True, **extra)
+        elif name == "comp" and fine is None:
             fc = p.coulomb_n + p.coulomb_n_per_kpa * psum
             kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
         if name == "comp" and fine is not None:
@@ -167,6 +176,11 @@ def main() -> None:
         default=None,
         help="compare with fine positioning (fine_settings as JSON, {} for its defaults) instead of the prior",
     )
+    ap.add_argument(
+        "--observer",
+        action="store_true",
+        help="no prior: the Coulomb level observed from the pressures (friction_observer=True) with the --str settings",
+    )
     ap.add_argument("--str", dest="extra", type=json.loads, default={}, help="extra friction settings as JSON")
     args = ap.parse_args()
     from joblib import Parallel, delayed
@@ -176,7 +190,7 @@ def main() -> None:
         cyls = args.cylinders.split(",")
         jobs = [(c, case, s, comp) for c in cyls for case in CASES for comp in (False, True) for s in seeds]
         rows = Parallel(n_jobs=args.workers)(
-            delayed(nominal_one)(c, case, s, comp, args.extra, args.fine) for c, case, s, comp in jobs
+            delayed(nominal_one)(c, case, s, comp, args.extra, args.fine, args.observer) for c, case, s, comp in jobs
         )
         res = dict(zip(jobs, rows, strict=True))
         keys = {
@@ -195,13 +209,17 @@ def main() -> None:
                 for comp in (False, True):
                     vals = [res[c, case, s, comp] for s in seeds]
                     text = "  ".join(f"{k} " + "/".join(f"{v[k]:.3g}" for v in vals) for k in keys[case[0]])
-                    tag = ("fine" if args.fine is not None else "prior") if comp else "today"
+                    tag = (
+                        ("obs" if args.observer else "fine" if args.fine is not None else "prior") if comp else "today"
+                    )
                     print(f"{c:8s} {case[0]} {case[1]:g} mm @ {case[2]:g} Hz  {tag:5s}  {text}")
     if args.envelope:
         draws = envelope_draws(args.envelope, args.seed)
         rows = [
             r
-            for r in Parallel(n_jobs=args.workers)(delayed(envelope_one)(d, args.extra, args.fine) for d in draws)
+            for r in Parallel(n_jobs=args.workers)(
+                delayed(envelope_one)(d, args.extra, args.fine, args.observer) for d in draws
+            )
             if r
         ]
         print(f"lip-seal envelope: {len(rows)} feasible of {len(draws)} plants (seed {args.seed}); goal <= 10 % spec")

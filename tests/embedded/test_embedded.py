@@ -183,12 +183,21 @@ NON_DEFAULT = dict(
 )
 
 
+#: SelfTuningConfig's settings the C core does not have (issue 22: the Coulomb level observed from the pressures,
+#: fed by the loop's per-sample `observe`), with a non-default value the C class must refuse.
+PYTHON_ONLY = {"friction_observer": True}
+
+
 def test_the_c_class_takes_every_config_setting():
     """CSelfTuningController(poles, **kwargs) is SelfTuningConfig(poles, **kwargs): every field, none more."""
     fields = {f.name for f in dataclasses.fields(SelfTuningConfig) if f.init}
     c = inspect.signature(CSelfTuningController.__init__).parameters
     assert {p for p in c if p not in ("self", "precision", "kwargs")} <= fields
-    assert set(NON_DEFAULT) == fields  # a new setting must be added here (and to the C packing)
+    assert set(NON_DEFAULT) | set(PYTHON_ONLY) == fields  # a new setting must be added here (and to the C packing)
+    for name, value in PYTHON_ONLY.items():  # the Python-only settings: the C class refuses them, by name
+        SelfTuningController(**{name: value})
+        with pytest.raises(ValueError, match=f"{name} is Python only"):
+            CSelfTuningController(**{name: value})
     for kwargs in [NON_DEFAULT] + [{name: value} for name, value in NON_DEFAULT.items()]:
         try:
             py = SelfTuningController(**kwargs).config

@@ -18,6 +18,7 @@ from pneutune.control import _kernels as K
 from pneutune.control import friction_comp as FR
 from pneutune.control.fine_positioning import FineLaw, FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _check_step
+from pneutune.control.friction_observer import FrictionObserver
 from pneutune.control.rls import RecursiveLeastSquares
 from pneutune.control.self_tuning_config import PAPER_SETTINGS, SelfTuningConfig, friction_array
 from pneutune.operating_point import ROD_GAIN
@@ -203,6 +204,12 @@ class SelfTuningController:
         The fraction of a prior fed forward while tracking (the target moved in each of the last
         `friction_comp.TRACKING_SAMPLES` samples), in [0, 1]; default None: ``friction_prior_fraction``
         throughout.  Opt-in.
+    friction_observer:
+        The Coulomb level from no knowledge: fitted on line from the measured pressures (the loop's `observe`
+        hook; `pneutune.control.friction_observer`) and fed forward, as a prior would be while tracking, while the
+        reference moves (the tracking settings act on it; none at the holds).  Not with a prior
+        ``friction_coulomb_n`` (refused: one level, one source).  Issue 22; docs/control.md, "Tracking the
+        sines".  Default False; Python only (the C binding refuses it).
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -268,6 +275,11 @@ class SelfTuningController:
         fine_cfg = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
         #: the fine positioning law (``fine_positioning``), or None
         self.fine_law: FineLaw | None = FineLaw(fine_cfg) if cfg.fine_positioning else None
+        #: the Coulomb level's observer (``friction_observer``), or None
+        self.friction_observer: FrictionObserver | None = None
+        if cfg.friction_observer:  # while tracking, the fraction a prior gets then
+            track = cfg.friction_tracking_fraction
+            self.friction_observer = FrictionObserver(cfg.friction_prior_fraction if track is None else track)
         self.reset()
 
     @classmethod
@@ -293,6 +305,10 @@ class SelfTuningController:
         FR.friction_reset(self._fr)
         if self.fine_law is not None:
             self.fine_law.reset()
+        if self.friction_observer is not None:  # it sets the array's levels itself: back to the config's, gain 1
+            self.friction_observer.reset()
+            self._fr[:] = friction_array(self.config)
+            self._fr[FR.FR_TGAIN] = 1.0
 
     def start(self, measurement: Any) -> None:
         """The loop's first measurement, before the first `step` (the `pneutune.loop.Controller` extension).
@@ -333,14 +349,21 @@ class SelfTuningController:
         if math.isinf(ra):
             raise ValueError(f"the reference previewed must be finite, got {ra!r}")
         self._ahead = math.nan
+        if self.friction_observer is not None:
+            self.friction_observer.apply(r, self._fr)
         if self.fine_law is not None:
             return self.fine_law.step(self, r, y, ra)
         return self._law(r, y, ra)
 
     def observe(self, measurement: Any) -> None:
-        """This sample's reading, before `step` (the loop's optional per-sample extension): with fine positioning
-        and its ``observe_friction``, the friction observer's input (`FineLaw.observe`; Python only); else
-        nothing."""
+        """This sample's reading, before `step` (the loop's optional per-sample extension): with
+        ``friction_observer``, the Coulomb level's observer's input (`FrictionObserver.observe`); with fine
+        positioning and its ``observe_friction``, that observer's input (`FineLaw.observe`); else nothing.
+        Python only."""
+        if self.friction_observer is not None:
+            y = float(getattr(measurement, "position_mm", math.nan))
+            ts = cast(float, self.config.sample_time_s)
+            self.friction_observer.observe(held_balance_kpa(measurement), y, ts)
         law = self.fine_law
         if law is None or not law.config.observe_friction:
             return

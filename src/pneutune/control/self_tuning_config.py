@@ -147,6 +147,7 @@ class SelfTuningConfig:
     fine_settings: FinePositioningConfig | dict[str, Any] | None = None
     friction_lead_samples: float = 0.0
     friction_tracking_fraction: float | None = None
+    friction_observer: bool = False
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -344,7 +345,22 @@ class SelfTuningConfig:
             friction_prior_fraction=fraction,
             friction_lead_samples=lead,
             friction_tracking_fraction=tracking,
+            friction_observer=self._check_observer(),
         )
+
+    def _check_observer(self) -> bool:
+        """``friction_observer``: a bool, and not with fine positioning's own observer (one level, one owner)."""
+        if not isinstance(self.friction_observer, (bool, np.bool_)):
+            raise ValueError(f"friction_observer must be True or False, got {self.friction_observer!r}")
+        fine = self.fine_settings
+        fine_obs = (
+            fine.get("observe_friction", False) if isinstance(fine, dict) else getattr(fine, "observe_friction", False)
+        )
+        if self.friction_observer and self.fine_positioning and fine_obs:
+            raise ValueError("friction_observer and fine_settings.observe_friction are exclusive: choose one")
+        if self.friction_observer and self.friction_coulomb_n is not None:
+            raise ValueError("friction_observer is for no knowledge: not with friction_coulomb_n (a prior)")
+        return bool(self.friction_observer)
 
     def _check_timing(self) -> tuple[float, float]:
         """The sample time (s) and the scale of b2's prior with it."""

@@ -112,6 +112,8 @@ CONFIG_TO_C = {
     "friction_prior_fraction": ("friction_c_up0_kpa", "friction_c_down0_kpa", "friction_track_gain"),
     "friction_lead_samples": ("friction_lead",),
     "friction_tracking_fraction": ("friction_track_gain",),
+    # issue 22: the Coulomb level observed from the pressures (friction_observer) is Python only: refused here
+    "friction_observer": (),
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning",),
     "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS),
@@ -172,6 +174,8 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         }
     )
     fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
+    if cfg.friction_observer:
+        raise ValueError("friction_observer is Python only: the C core has no pressure input to its self-tuner")
     if cfg.fine_positioning and fine.observe_friction:
         raise ValueError("fine_settings.observe_friction is Python only: the C core has no friction observer")
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FIELDS})
