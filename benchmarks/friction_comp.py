@@ -18,6 +18,7 @@ spec: worst overshoot <= 25 %, median steady error <= 0.2 mm, limit cycle <= 0.4
     python benchmarks/friction_comp.py --nominal --fine '{}'   # fine positioning (fine_positioning=True), no prior
     python benchmarks/friction_comp.py --nominal --observer --str '{"friction_tracking_fraction": 1.0,
         "friction_lead_samples": 1.0}'   # no prior: the level observed from the pressures (friction_observer)
+    python benchmarks/friction_comp.py --envelope 40 --envelope-sines lip-seal --observer --str '{...}'  # the sines
 """
 
 from __future__ import annotations
@@ -162,6 +163,51 @@ def envelope_one(d: dict, extra: dict, fine: dict | None = None, observer: bool 
     return res
 
 
+def envelope_sines_one(d: dict, extra: dict, observer: bool, base: str) -> list | None:
+    """The draw `d` on the two sines (instead of its square), today's default and the comparison (`observer`: no
+    prior, ``friction_observer=True``; else the plant's own prior at the draw's nominal pressures 420 kPa), both
+    with `extra`; `base` "lip-seal" (the draw's friction scale and Stribeck velocity) or "airpel" (its own
+    friction); [(case, today's (max, RMS), the comparison's (max, RMS))], None when infeasible."""
+    from pneutune.control import SelfTuningController, ValveMap
+    from pneutune.experiments.runs import simulate_run
+    from pneutune.metrics import compute_metrics
+    from pneutune.reference import Reference
+    from pneutune.rig import AIRPEL, LIP_SEAL
+    from pneutune.sweep.spec import scale_friction
+    from pneutune.sweep.worker import infeasible_reason
+
+    lip = base == "lip-seal"
+    b = scale_friction(LIP_SEAL, d["fs"]) if lip else AIRPEL
+    p = replace(
+        b,
+        mass_kg=d["mass"],
+        supply_kpa=d["supply"],
+        sonic_conductance_dm3_s_bar=b.sonic_conductance_dm3_s_bar * d["cx"],
+        stribeck_velocity_mm_s=d["vs"] if lip else b.stribeck_velocity_mm_s,
+        position_noise_mm=b.position_noise_mm * d["nx"],
+        sample_time=d["ts"],
+        substeps=max(1, round(d["ts"] / 0.0005)),
+    )
+    if infeasible_reason(p) is not None:
+        return None
+    vm = ValveMap.for_rig(p, choked=False)
+    out = []
+    for case in [c for c in CASES if c[0] == "sine"]:
+        res = []
+        for comp in (False, True):
+            kw: dict = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **extra)
+            if comp and observer:
+                kw["friction_observer"] = True
+            elif comp:
+                fc = p.coulomb_n + p.coulomb_n_per_kpa * 420.0
+                kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2)
+            tr = simulate_run(p, SelfTuningController(**kw), vm, Reference(*case), 30.0, seed=d["seed"])
+            m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
+            res.append((m["max_abs_error_mm"], m["rms_error_mm"]))
+        out.append((case, res[0], res[1]))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--nominal", action="store_true", help="the nominal twins' figures")
@@ -180,6 +226,12 @@ def main() -> None:
         "--observer",
         action="store_true",
         help="no prior: the Coulomb level observed from the pressures (friction_observer=True) with the --str settings",
+    )
+    ap.add_argument(
+        "--envelope-sines",
+        default="",
+        choices=("", "lip-seal", "airpel"),
+        help="with --envelope: the draws on the two sines (the lip seal's, or the Airpel's own friction)",
     )
     ap.add_argument("--str", dest="extra", type=json.loads, default={}, help="extra friction settings as JSON")
     args = ap.parse_args()
@@ -213,7 +265,25 @@ def main() -> None:
                         ("obs" if args.observer else "fine" if args.fine is not None else "prior") if comp else "today"
                     )
                     print(f"{c:8s} {case[0]} {case[1]:g} mm @ {case[2]:g} Hz  {tag:5s}  {text}")
-    if args.envelope:
+    if args.envelope and args.envelope_sines:
+        draws = envelope_draws(args.envelope, args.seed)
+        got = Parallel(n_jobs=args.workers)(
+            delayed(envelope_sines_one)(d, args.extra, args.observer, args.envelope_sines) for d in draws
+        )
+        rows = [r for r in got if r]
+        print(f"{args.envelope_sines} envelope, sines: {len(rows)} feasible of {len(draws)} plants (seed {args.seed})")
+        for i, case in enumerate([c for c in CASES if c[0] == "sine"]):
+            t = np.array([r[i][1] for r in rows])
+            c = np.array([r[i][2] for r in rows])
+            for j, name in ((0, "max"), (1, "RMS")):
+                worse, better = int(np.sum(c[:, j] > 1.05 * t[:, j])), int(np.sum(c[:, j] < 0.95 * t[:, j]))
+                print(
+                    f"  sine {case[1]:g} mm @ {case[2]:g} Hz {name}: today median {np.median(t[:, j]):.3f} p90 "
+                    f"{np.percentile(t[:, j], 90):.3f} mm; comp median {np.median(c[:, j]):.3f} p90 "
+                    f"{np.percentile(c[:, j], 90):.3f} mm; comp > 1.05 x today on {worse}, < 0.95 x on {better}; "
+                    f"worst ratio {np.max(c[:, j] / t[:, j]):.2f}"
+                )
+    elif args.envelope:
         draws = envelope_draws(args.envelope, args.seed)
         rows = [
             r
