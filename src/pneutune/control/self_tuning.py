@@ -19,6 +19,7 @@ from pneutune.control import friction_comp as FR
 from pneutune.control.fine_positioning import FineLaw, FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _check_step
 from pneutune.control.pulse_tracking import PulseTracker
+from pneutune.control.friction_observer import FrictionObserver
 from pneutune.control.rls import RecursiveLeastSquares
 from pneutune.control.self_tuning_config import PAPER_SETTINGS, SelfTuningConfig, friction_array
 from pneutune.operating_point import ROD_GAIN
@@ -211,6 +212,12 @@ class SelfTuningController:
         With fine positioning: its hand-back ends the cautious start once a seal is known (issue 22,
         `pneutune.control.seal_caution`; docs/control.md, "Short steps on the lip seal"; default True).  Without
         fine positioning, or on a load no seal holds, it never acts.
+    friction_observer:
+        The Coulomb level from no knowledge: fitted on line from the measured pressures (the loop's `observe`
+        hook; `pneutune.control.friction_observer`) and fed forward, as a prior would be while tracking, while the
+        reference moves (the tracking settings act on it; none at the holds).  Not with a prior
+        ``friction_coulomb_n`` (refused: one level, one source).  Issue 22; docs/control.md, "Tracking the
+        sines".  Default False; Python only (the C binding refuses it).
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -284,6 +291,11 @@ class SelfTuningController:
             self.pulse_tracker = PulseTracker(fine_cfg, ts)
             if cfg.preview:  # it aims at the reference track_lead_samples ahead: the loop previews that far
                 self.preview_samples = max(self.preview_samples, int(fine_cfg.track_lead_samples))
+        #: the Coulomb level's observer (``friction_observer``), or None
+        self.friction_observer: FrictionObserver | None = None
+        if cfg.friction_observer:  # while tracking, the fraction a prior gets then
+            track = cfg.friction_tracking_fraction
+            self.friction_observer = FrictionObserver(cfg.friction_prior_fraction if track is None else track)
         self.reset()
 
     @classmethod
@@ -313,6 +325,10 @@ class SelfTuningController:
         if self.pulse_tracker is not None:
             self.pulse_tracker.reset()
         self._ahead_all = None
+        if self.friction_observer is not None:  # it sets the array's levels itself: back to the config's, gain 1
+            self.friction_observer.reset()
+            self._fr[:] = friction_array(self.config)
+            self._fr[FR.FR_TGAIN] = 1.0
 
     def start(self, measurement: Any) -> None:
         """The loop's first measurement, before the first `step` (the `pneutune.loop.Controller` extension).
@@ -356,6 +372,8 @@ class SelfTuningController:
         if math.isinf(ra):
             raise ValueError(f"the reference previewed must be finite, got {ra!r}")
         self._ahead = math.nan
+        if self.friction_observer is not None:
+            self.friction_observer.apply(r, self._fr)
         tracker = self.pulse_tracker
         if tracker is not None:  # slow tracking by pulses first: NaN when it does not hold the command
             ahead_all, self._ahead_all = self._ahead_all, None
@@ -370,9 +388,14 @@ class SelfTuningController:
         return self._law(r, y, ra)
 
     def observe(self, measurement: Any) -> None:
-        """This sample's reading, before `step` (the loop's optional per-sample extension): with fine positioning
-        and its ``observe_friction``, the friction observer's input (`FineLaw.observe`; Python only); else
-        nothing."""
+        """This sample's reading, before `step` (the loop's optional per-sample extension): with
+        ``friction_observer``, the Coulomb level's observer's input (`FrictionObserver.observe`); with fine
+        positioning and its ``observe_friction``, that observer's input (`FineLaw.observe`); else nothing.
+        Python only."""
+        if self.friction_observer is not None:
+            y = float(getattr(measurement, "position_mm", math.nan))
+            ts = cast(float, self.config.sample_time_s)
+            self.friction_observer.observe(held_balance_kpa(measurement), y, ts)
         law = self.fine_law
         if law is None or not law.config.observe_friction:
             return
