@@ -45,6 +45,7 @@ from pneutune.control.self_tuning_config import (
     FRICTION_TIME_CONSTANT_S,
     PAPER_AREA_MM2,
     PAPER_SETTINGS,
+    SEAL_SETTINGS,
     SelfTuningConfig,
     friction_array,
 )
@@ -65,6 +66,7 @@ __all__ = [
     "PAPER_KP",
     "PAPER_POLES",
     "PAPER_SETTINGS",
+    "SEAL_SETTINGS",
     "VENTED_KPA",
     "Estimate",
     "FrictionState",

@@ -18,10 +18,10 @@ from pneutune.control import _kernels as K
 from pneutune.control import friction_comp as FR
 from pneutune.control.fine_positioning import FineLaw, FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _check_step
-from pneutune.control.pulse_tracking import PulseTracker
 from pneutune.control.friction_observer import FrictionObserver
+from pneutune.control.pulse_tracking import PulseTracker
 from pneutune.control.rls import RecursiveLeastSquares
-from pneutune.control.self_tuning_config import PAPER_SETTINGS, SelfTuningConfig, friction_array
+from pneutune.control.self_tuning_config import PAPER_SETTINGS, SEAL_SETTINGS, SelfTuningConfig, friction_array
 from pneutune.operating_point import ROD_GAIN
 
 #: What the self-tuning controller knows of the plant: a1, b2 (mm per kPa per sample^2), balance (kPa).
@@ -303,6 +303,17 @@ class SelfTuningController:
         """The paper's self-tuner as published (Section III-C): its poles 0.4 +- 0.1i, no observer,
         error feedback, no integrator (`PAPER_SETTINGS`); keyword arguments override."""
         return cls(**{**PAPER_SETTINGS, **kwargs, "poles": poles})
+
+    @classmethod
+    def for_seal(cls, **kwargs: Any) -> SelfTuningController:
+        """The default self-tuner with `SEAL_SETTINGS`, for a sealed (lip-seal) cylinder; keyword arguments override.
+
+        Given a session's friction prior (``friction_coulomb_n``), the prior is the level and the observer is
+        left out (one level, one source).  Python only: the C core refuses two of its settings."""
+        settings = {**SEAL_SETTINGS, **kwargs}
+        if kwargs.get("friction_coulomb_n") is not None and "friction_observer" not in kwargs:
+            settings["friction_observer"] = False
+        return cls(**settings)
 
     def reset(self) -> None:
         """Back to the initial estimates, covariance and design; histories and counters cleared."""

@@ -489,3 +489,16 @@ PAPER_SETTINGS = dict(
     cautious_rate_mm_s=0.0,
     preview=False,
 )
+
+#: A sealed (lip-seal) cylinder's self-tuner (issue 22; `SelfTuningController.for_seal`): the default with fine
+#: positioning at rest, slow tracking by pulses (``track_slow``), the Coulomb level observed from the measured
+#: pressures (``friction_observer``) fed forward whole while tracking, its direction one sample ahead.  Python
+#: only (the C core refuses ``track_slow`` and ``friction_observer``).  docs/control.md, "A sealed cylinder's
+#: settings", has what it gives and costs (the regulators see breakaway pulses on slow references).
+SEAL_SETTINGS = dict(
+    fine_positioning=True,
+    fine_settings={"track_slow": True},
+    friction_observer=True,
+    friction_tracking_fraction=1.0,
+    friction_lead_samples=1.0,
+)

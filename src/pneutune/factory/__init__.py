@@ -168,6 +168,12 @@ def _self_tuning(params: RigParams, vm: ValveMap, *, sample_time_s: float | None
     return SelfTuningController(sample_time_s=ts, limits_kpa=vm.limits_kpa, **kwargs)
 
 
+def _self_tuning_seal(params: RigParams, vm: ValveMap, *, sample_time_s: float | None = None, **kwargs: Any) -> Any:
+    """`SelfTuningController.for_seal` at the plant's sample time (or `sample_time_s`); kwargs go to its config."""
+    ts = params.sample_time if sample_time_s is None else sample_time_s
+    return SelfTuningController.for_seal(sample_time_s=ts, limits_kpa=vm.limits_kpa, **kwargs)
+
+
 def _self_tuning_paper(params: RigParams, vm: ValveMap, **kwargs: Any) -> Any:
     """The paper's self-tuner as published; kwargs (initial estimates, ...) override its settings."""
     return SelfTuningController.paper(limits_kpa=vm.limits_kpa, **kwargs)
@@ -219,6 +225,12 @@ CONTROLLERS: dict[str, ControllerEntry] = {
         c_port="self-tuning-c",
         run="self-tuner",
         fmu="default",
+    ),
+    "self-tuning-seal": ControllerEntry(
+        _self_tuning_seal,
+        "the default self-tuner for a sealed cylinder: fine positioning, slow tracking by pulses, the friction "
+        "observed from the pressures (Python only)",
+        run="self-tuner",
     ),
     "self-tuning-paper": ControllerEntry(
         _self_tuning_paper,
