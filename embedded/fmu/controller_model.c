@@ -89,7 +89,8 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
         m->bumpless = STR_BUMPLESS_DEFAULT;
         m->preview_samples = STR_PREVIEW_SAMPLES_DEFAULT;
     }
-    c.fine.on = v->b[B_FINE_POSITIONING] ? 1 : 0; /* issue 22: fine positioning at rest (pt_fine.c) */
+    /* issue 22: fine positioning at rest (pt_fine.c), the default's; the paper's algorithm has none */
+    c.fine.on = (v->b[B_FINE_POSITIONING] && !v->b[B_PAPER]) ? 1 : 0;
     st = pt_str_init(&m->p, &m->s, &c);
     if (st != PT_OK) {
         *why = (st == PT_ERR_DESIGN) ? "the initial estimates give a rejected design" : "pt_str_init refused the configuration";

@@ -413,8 +413,9 @@ pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real ta
 
 /* ---- Fine positioning at rest (issue 22; src/pt_fine.c, pneutune.control.fine_positioning.FineLaw statement
  * for statement) --------------------------------------------------------------------------------------------
- * The self-tuner's mode (on = 1; pt_str_default_config: off): with the reference at rest (its preview too), the
- * load at rest off target and the law's command winding towards it (a seal holds the load), the law is frozen,
+ * The self-tuner's mode (on = 1; pt_str_default_config: on, pt_str_paper_config: off): with the reference at rest
+ * (its preview too), the load at rest off target and the law's command winding towards it (a seal holds the load),
+ * the law is frozen,
  * the command slews to a hold at the balance of the first entry and 2-sample breakaway pulses, their heights
  * learnt on line from each move, bring the load within +-band_mm; the law resumes (its memory at rest under the
  * hold, the estimator told of the gap) when the reference moves. Off: pt_str_step is the law without it. */
@@ -424,7 +425,7 @@ pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real ta
 
 /** The mode's settings: FinePositioningConfig's fields (mm, kPa of u', samples), in pt_ffi.c's X_FINE_* order. */
 typedef struct pt_fine_params {
-    int on;                      /**< 1: fine positioning on; 0 (default): off */
+    int on;                      /**< 1 (default): fine positioning on; 0: off (the paper's config) */
     pt_real band_mm;             /**< done inside +-band (0.03) */
     pt_real range_mm;            /**< enter only with the averaged error below this (2.5) */
     pt_real exit_mm;             /**< leave when the error grows beyond this (3.0) */
@@ -475,7 +476,7 @@ typedef struct pt_fine {
     uint32_t pulses;               /**< pulses applied since reset */
 } pt_fine;
 
-/** FinePositioningConfig's defaults, off. Nothing happens for NULL. */
+/** FinePositioningConfig's defaults, on (SelfTuningConfig.fine_positioning's default). Nothing happens for NULL. */
 void pt_fine_default_params(pt_fine_params *p);
 /** PT_ERR_ARG when a setting is outside FinePositioningConfig.check's ranges (or p is NULL); pt_str_init calls it. */
 pt_status pt_fine_check(const pt_fine_params *p);

@@ -71,8 +71,9 @@ static uint32_t fine_slot(int d) { return d > 0 ? 0u : 1u; }
 void pt_fine_default_params(pt_fine_params *p)
 {
     if (p == NULL) return;
-    /* FinePositioningConfig's defaults (pneutune.control.fine_positioning) */
-    p->on = 0;
+    /* FinePositioningConfig's defaults (pneutune.control.fine_positioning); on as SelfTuningConfig's
+       fine_positioning (issue 22: the default since it told seals from free loads; the paper's config: off) */
+    p->on = 1;
     p->band_mm = PT_R(0.03);
     p->range_mm = PT_R(2.5);
     p->exit_mm = PT_R(3.0);

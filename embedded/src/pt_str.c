@@ -47,7 +47,7 @@ pt_status pt_poly_pole_pair(pt_real re, pt_real im, pt_real out[3])
 static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa)
 {
     memset(cfg, 0, sizeof *cfg);
-    pt_fine_default_params(&cfg->fine); /* issue 22: fine positioning's settings, off */
+    pt_fine_default_params(&cfg->fine); /* issue 22: fine positioning's settings, on (the paper's: off) */
     cfg->u_min_kpa = u_min_kpa;
     cfg->u_max_kpa = u_max_kpa;
     /* a1 = -0.5 and half the paper's b2: the first design is cautious (controllers.py). */
@@ -140,6 +140,7 @@ pt_status pt_str_paper_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     cfg->integral = 0;
     cfg->setpoint_filter = 0;
     cfg->stuck_gate_mm = PT_R(0.0);
+    cfg->fine.on = 0; /* issue 22: the paper's algorithm has no fine positioning (PAPER_SETTINGS) */
     return PT_OK;
 }
 

@@ -827,8 +827,15 @@ STR_CASES = [
     ),
     (
         "default",
-        dict(stuck_speed_mm_s=0.5, friction_coulomb_n=(4.0, 3.0), friction_area_mm2=200.0, friction_ramp_kpa_s=300.0),
-        # (the ramp is off by default; on here so the vectors cover it)
+        dict(
+            stuck_speed_mm_s=0.5,
+            friction_coulomb_n=(4.0, 3.0),
+            friction_area_mm2=200.0,
+            friction_ramp_kpa_s=300.0,
+            fine_positioning=False,
+        ),
+        # (the ramp is off by default; on here so the vectors cover it; fine positioning, the default since issue
+        # 22, off: with it the mode takes the stuck load over and the ramp would not be covered)
         dict(PAPER_PLANT, period=60, stiction_kpa=25.0),
         150,  # the two friction cases keep str_steps.csv under 4096 rows (the Cortex-M4 image's RAM, check-m4)
         (70,),

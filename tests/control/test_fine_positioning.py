@@ -4,9 +4,10 @@
 Its settings' checks, the traces the experimental wrapper gave before the mode moved into the self-tuner (recorded
 in tests/control/data/fine_wrapper_traces.npz, bit for bit), the pulse heights' adaptation on hand-made moves, and
 what it does on the
-twins against today's default on the same seeds: the lip seal's steady error (measured 0.012-0.027 mm median on
-+-2.5 and +-5 mm squares, seeds 0-4, against 0.17-0.99 mm), the +-5 mm overshoot, and the Airpel and the sines
-unchanged bit for bit (the law never takes over there).
+twins against the self-tuner without it (the default before it became the default; ``fine_positioning=False``
+gives that one's recorded traces bit for bit) on the same seeds: the lip seal's steady error (measured
+0.012-0.027 mm median on +-2.5 and +-5 mm squares, seeds 0-4, against 0.17-0.99 mm), the +-5 mm overshoot, and the
+Airpel and the sines unchanged bit for bit (the law never takes over there).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from pneutune.reference import Reference
 from pneutune.rig import AIRPEL, LIP_SEAL
 
 DATA = Path(__file__).parent / "data" / "fine_wrapper_traces.npz"
+DATA_BEFORE = Path(__file__).parent / "data" / "default_before_fine_traces.npz"
 
 
 def _str(p, fine: bool = False, **settings):
@@ -73,16 +75,31 @@ def test_the_switch_and_the_settings_are_checked():
     assert SelfTuningController().config.fine_settings == FinePositioningConfig()
 
 
-def test_off_is_the_self_tuner_without_it():
-    """Off in the default and in the paper's algorithm (measured: on, issue 9's envelope gave heavy Airpel draws a
-    limit cycle, docs/control.md)."""
-    assert not SelfTuningController().config.fine_positioning and SelfTuningController().fine_law is None
-    assert SelfTuningController.paper().fine_law is None
+def test_on_in_the_default_off_in_the_paper_s_algorithm():
+    """On in the default since free evidence kept issue 9's envelope free of hard failures (docs/control.md, "Fine
+    positioning at rest"); off in the paper's algorithm and with ``fine_positioning=False``."""
+    default = SelfTuningController()
+    assert default.config.fine_positioning and default.fine_law is not None and not default.fine_law.fine
+    assert default.fine_law.heights_kpa == (FinePositioningConfig.h0_kpa,) * 2
+    assert not SelfTuningController.paper().config.fine_positioning and SelfTuningController.paper().fine_law is None
+    assert SelfTuningController.paper(fine_positioning=True).fine_law is not None  # still a keyword away
     ctrl, _ = _str(LIP_SEAL)
     assert ctrl.fine_law is None
-    fine, _ = _str(LIP_SEAL, True)
-    assert fine.fine_law is not None and not fine.fine_law.fine
-    assert fine.fine_law.heights_kpa == (FinePositioningConfig.h0_kpa,) * 2
+
+
+@pytest.mark.parametrize(("name", "amp", "seed"), [("lip5_s0", 5.0, 0), ("lip15_s1", 15.0, 1)])
+def test_off_gives_the_default_before_the_mode_became_it(name, amp, seed):
+    """``fine_positioning=False`` is the way back: the commands the default gave before fine positioning became
+    the default (recorded with main at 64337e4 on the nominal lip seal, 30 s squares at 0.25 Hz, in
+    tests/control/data/default_before_fine_traces.npz), bit for bit; the default now differs on them."""
+    want = np.load(DATA_BEFORE)[name]
+    off, _, _ = _run(LIP_SEAL, False, Reference("square", amp, 0.25), seed)
+    np.testing.assert_array_equal(np.asarray(off.data["u_prime_kpa"], dtype=float), want)
+    vm = ValveMap.for_rig(LIP_SEAL, choked=False)
+    default = SelfTuningController(sample_time_s=LIP_SEAL.sample_time, limits_kpa=vm.limits_kpa)
+    now = simulate_run(LIP_SEAL, default, vm, Reference("square", amp, 0.25), 30.0, seed=seed)
+    assert not np.array_equal(np.asarray(now.data["u_prime_kpa"], dtype=float), want)
+    assert default.fine_law is not None and default.fine_law.pulses > 0
 
 
 @pytest.mark.parametrize(
@@ -128,7 +145,7 @@ def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
 
 @pytest.mark.parametrize("amp", [2.5, 5.0])
 def test_lip_seal_steady_error_within_the_issue_goal(amp):
-    """Measured (seeds 0-4): +-2.5 mm 0.013-0.027 mm, +-5 mm 0.012-0.024 mm median steady error, against today's
+    """Measured (seeds 0-4): +-2.5 mm 0.013-0.027 mm, +-5 mm 0.012-0.024 mm median steady error, against the mode off's
     0.34-0.99 and 0.17-0.36 mm; the goal is 0.05 mm."""
     for seed in (0, 2):
         _, today, _ = _run(LIP_SEAL, False, Reference("square", amp, 0.25), seed)
@@ -141,8 +158,8 @@ def test_lip_seal_steady_error_within_the_issue_goal(amp):
 
 
 def test_lip_seal_5mm_overshoot_and_15mm_steady_error():
-    """Measured: +-5 mm worst overshoot 0.2-9.6 % on 4 of 5 seeds (49.7 % on seed 1) against today's 40-45 %;
-    +-15 mm median steady error 0.08-0.27 mm against today's 0.75-0.85 mm."""
+    """Measured: +-5 mm worst overshoot 0.2-9.6 % on 4 of 5 seeds (49.7 % on seed 1) against the mode off's 40-45 %;
+    +-15 mm median steady error 0.08-0.27 mm against the mode off's 0.75-0.85 mm."""
     _, m5, _ = _run(LIP_SEAL, True, Reference("square", 5.0, 0.25), 0)
     assert max(m5["overshoot_up_pct"], m5["overshoot_down_pct"]) <= 10.0
     _, today, _ = _run(LIP_SEAL, False, Reference("square", 15.0, 0.25), 3)
@@ -160,7 +177,7 @@ def test_lip_seal_5mm_overshoot_and_15mm_steady_error():
 )
 def test_never_takes_over_on_an_air_bearing_or_a_moving_reference(params, ref):
     """The Airpel never sticks off target with its command winding, and a sine never stands still: the commands
-    are today's, bit for bit."""
+    are the mode off's, bit for bit."""
     today, _, _ = _run(params, False, ref, 1)
     fine, _, ctrl = _run(params, True, ref, 1)
     np.testing.assert_array_equal(np.asarray(fine.data["u_prime_kpa"]), np.asarray(today.data["u_prime_kpa"]))

@@ -2,7 +2,8 @@
 
 The kernel's rules on hand-made inputs, the settings' checks, the default (off without a prior, on with one),
 the bit-for-bit identity of the law with it off, and what it does on the twins: the lip seal's overshoot and
-tracking with a session's prior, against today's default on the same seeds; the Airpel unchanged.
+tracking with a session's prior, against the self-tuner without it on the same seeds (squares: both without fine
+positioning, the default's mode since issue 22); the Airpel unchanged.
 """
 
 from __future__ import annotations
@@ -176,21 +177,26 @@ def test_off_is_the_law_without_it_bit_for_bit():
 LIP_PRIOR = dict(friction_coulomb_n=(6.7, 6.7), friction_area_mm2=LIP_SEAL.area_cap_mm2)
 
 
+#: The feed-forward's own effect is measured on the self-tuner without fine positioning (the default before issue
+#: 22 made the mode the default; docs/control.md, "Friction"): the mode takes the holds over.
+NO_FINE = dict(fine_positioning=False)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_lip_seal_squares_with_a_prior(seed):
-    """+-5 mm: the worst overshoot after 10 s falls (measured 40-43 % -> 17-25 % over seeds 0-2,
-    benchmarks/friction_comp.py); +-15 mm: the median steady error falls (0.75-0.85 mm -> 0.36-0.47 mm);
-    neither hunts, and the regulators' ringing (`metrics` ringing_kpa) is not above today's."""
+    """Without fine positioning (`NO_FINE`): +-5 mm: the worst overshoot after 10 s falls (measured 40-43 % ->
+    17-25 % over seeds 0-2, benchmarks/friction_comp.py); +-15 mm: the median steady error falls (0.75-0.85 mm ->
+    0.36-0.47 mm); neither hunts, and the regulators' ringing (`metrics` ringing_kpa) is not above the law's alone."""
     ref = Reference("square", 5.0, 0.25)
-    _, base, _ = _run(LIP_SEAL, ref, seed)
-    _, comp, c = _run(LIP_SEAL, ref, seed, **LIP_PRIOR)
+    _, base, _ = _run(LIP_SEAL, ref, seed, **NO_FINE)
+    _, comp, c = _run(LIP_SEAL, ref, seed, **LIP_PRIOR, **NO_FINE)
     worst = max(comp["overshoot_up_pct"], comp["overshoot_down_pct"])
     assert worst <= 30.0  # stick-slip is chaotic: a 1e-5 change of the prior moved one run 13 -> 25 %
     assert worst < max(base["overshoot_up_pct"], base["overshoot_down_pct"]) - 10.0
     assert c.friction.up_kpa == pytest.approx(0.5 * 6.7 / LIP_SEAL.area_cap_mm2 * 1e3)  # half the prior, kept
     ref = Reference("square", 15.0, 0.25)
-    _, base15, _ = _run(LIP_SEAL, ref, seed)
-    _, comp15, _ = _run(LIP_SEAL, ref, seed, **LIP_PRIOR)
+    _, base15, _ = _run(LIP_SEAL, ref, seed, **NO_FINE)
+    _, comp15, _ = _run(LIP_SEAL, ref, seed, **LIP_PRIOR, **NO_FINE)
     assert comp15["steady_error_mm"] < base15["steady_error_mm"] - 0.1
     for b, m in ((base, comp), (base15, comp15)):
         assert m["limit_cycle_mm"] <= 0.05  # no hunting about the target

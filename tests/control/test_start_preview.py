@@ -136,8 +136,12 @@ def test_from_no_knowledge_the_lip_seal_stays_inside_the_soft_limits(step_mm):
 
 def test_the_lip_seal_s_first_step_slips_past_at_the_full_slew():
     # the stuck gate off (it skips no update, so the cautious start keeps its full 10 mm/s): the seal breaks
-    # away late and slips past (-5 mm, seeds 1-6: up to 77 %), so the test above can fail
-    overshoots = [_first_seconds(LIP_SEAL, -5.0, seed=s, stuck_speed_mm_s=0.0)[2] for s in (0, 1)]
+    # away late and slips past (-5 mm, seeds 1-6: up to 77 %), so the test above can fail; without fine
+    # positioning (issue 22's mode, the default since: measured on seeds 0, 1 it brings these two back to 4.4 and
+    # 0.2 %, so the mode alone would hide what the stuck gate does)
+    overshoots = [
+        _first_seconds(LIP_SEAL, -5.0, seed=s, stuck_speed_mm_s=0.0, fine_positioning=False)[2] for s in (0, 1)
+    ]
     assert max(overshoots) > 25.0
     c = SelfTuningController()
     assert c.config.stuck_speed_mm_s > 0.0 and K.STUCK_SLEW_FACTOR == 0.25

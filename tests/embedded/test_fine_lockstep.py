@@ -95,7 +95,10 @@ def test_the_c_binding_refuses_the_python_only_observer_and_bad_settings():
         CSelfTuningController(fine_positioning=True, fine_settings={"observe_friction": True})
     with pytest.raises(ValueError, match="fine_settings.memory must be 1..8"):
         CSelfTuningController(fine_positioning=True, fine_settings={"memory": 9})
-    off = CSelfTuningController()
+    default = CSelfTuningController()  # issue 22: on in the default (as SelfTuningController()), off in the paper's
+    assert default.fine_state[:2] == (0, 0) and default.params_readout()["fine_positioning"] == 1.0
+    assert CSelfTuningController.paper().params_readout()["fine_positioning"] == 0.0
+    off = CSelfTuningController(fine_positioning=False)
     assert off.fine_state[:2] == (0, 0) and off.params_readout()["fine_positioning"] == 0.0
     on = CSelfTuningController(fine_positioning=True, fine_settings={"h0_kpa": 20.0})
     pr = on.params_readout()

@@ -518,30 +518,42 @@ def test_cosimulation_with_friction_compensation_matches_pneutune_simulate(fmus)
 
 
 def test_cosimulation_with_fine_positioning_matches_pneutune_simulate(fmus):
-    """Issue 22: the lip-seal controller FMU with its parameter fine_positioning = true co-simulated against
-    simulate_run with SelfTuningController(fine_positioning=True): bit for bit, 20 s of a +-5 mm square wave
-    (the mode freezes the law and pulses), noise off; the parameter's start is the product default's (off)."""
+    """Issue 22: the lip-seal controller FMU co-simulated against simulate_run, bit for bit, 20 s of a +-5 mm
+    square wave, noise off: its parameter fine_positioning starts true (the product default's, the mode on: it
+    freezes the law and pulses) and equals SelfTuningController(); false equals fine_positioning=False (the default
+    before); with paper = true the parameter is ignored (SelfTuningController.paper() has no fine positioning,
+    and the mode would pulse it on this seal)."""
     params = preset("lip-seal")
     vm = ValveMap.for_rig(params)
-    controller = SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=True)
     quiet = dataclasses.replace(params, **QUIET)
     ref = parse_reference("square:5@0.25")
     n = int(round(20.0 / params.sample_time))
-    trace = simulate_run(quiet, controller, vm, ref, 20.0)
     y0 = params.mid_stroke_mm
     path = fmus["controller", "lip-seal", "2"]
     root, _ = _md(path)
     sv = {v.get("name"): v for v in root.iter("ScalarVariable")}["fine_positioning"]
-    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "false")
-    co = cosimulate(
-        fmus["plant", "lip-seal", "2"],
-        path,
-        lambda t: y0 + ref(t),
-        n,
-        params.sample_time,
-        QUIET,
-        controller_start={"fine_positioning": True},
-    )
-    for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
-        np.testing.assert_array_equal(co[col], trace[col], err_msg=col)
-    assert controller.fine_law is not None and controller.fine_law.pulses > 0  # it pulsed
+    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "true")
+    cases = [
+        ({}, SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa), True),
+        (
+            {"fine_positioning": False},
+            SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=False),
+            False,
+        ),
+        ({"paper": True}, SelfTuningController.paper(limits_kpa=vm.limits_kpa), False),
+    ]
+    for start, controller, pulses in cases:
+        trace = simulate_run(quiet, controller, vm, ref, 20.0)
+        co = cosimulate(
+            fmus["plant", "lip-seal", "2"],
+            path,
+            lambda t: y0 + ref(t),
+            n,
+            params.sample_time,
+            QUIET,
+            controller_start=start,
+        )
+        for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
+            np.testing.assert_array_equal(co[col], trace[col], err_msg=f"{start} {col}")
+        law = controller.fine_law
+        assert (law is not None and law.pulses > 0) == pulses, start  # the default pulsed

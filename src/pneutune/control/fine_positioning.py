@@ -3,7 +3,7 @@
 A mode of the self-tuner (`SelfTuningController(fine_positioning=True)`, settings `fine_settings`, a
 `FinePositioningConfig` or a dict of its fields): this module holds its settings and its law, `FineLaw`, which the
 self-tuner owns and steps; the C core's `pt_fine_step` (embedded/src/pt_fine.c) is the same statement for
-statement.  Off by default.
+statement.  On by default (`fine_positioning=False`: the previous default; `SelfTuningController.paper()`: off).
 
 Why: a lip seal holds the load up to its breakaway force Fs and slides at its Coulomb level Fc < Fs, so a linear
 law with integral action can only correct a small error by winding its command up until the seal breaks free,

@@ -76,7 +76,8 @@ class SelfTuningController:
     loop, where y'(t-1) and u'(t-2) are nearly collinear), and the stuck gate (no estimator
     update while a seal holds the load); since issue 21 also the bumpless, cautious start from the
     first measurement (`start`) and the reference preview (`preview`; docs/control.md, "Start and
-    preview").  `SelfTuningController.paper` is the paper's algorithm as published.
+    preview"); since issue 22 fine positioning at rest on sealed cylinders (`fine_positioning`; docs/control.md,
+    "Fine positioning at rest").  `SelfTuningController.paper` is the paper's algorithm as published.
 
     The arguments are checked by `SelfTuningConfig` (shared with the C core's binding);
     ``config`` holds the result, read-only, every default resolved.
@@ -190,8 +191,9 @@ class SelfTuningController:
     fine_positioning:
         Fine positioning at rest (issue 22, `pneutune.control.fine_positioning`; docs/control.md, "Fine
         positioning at rest"): with the reference at rest and a seal holding the load off target while the law
-        winds, the law is frozen and the load moved by breakaway pulses learnt on line (default False).  The C
-        core has it too (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only.
+        winds, the law is frozen and the load moved by breakaway pulses learnt on line (default True since issue
+        22's free evidence; False: the previous default, bit for bit; `paper`: off).  The C core has it too
+        (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only.
     fine_settings:
         Its settings: a `FinePositioningConfig` or a dict of its fields (default None: its defaults).
     friction_lead_samples:

@@ -143,7 +143,7 @@ class SelfTuningConfig:
     friction_slew_kpa_s: float = 1000.0
     friction_ramp_kpa_s: float = 0.0
     friction_prior_fraction: float = FRICTION_PRIOR_FRACTION
-    fine_positioning: bool = False
+    fine_positioning: bool = True
     fine_settings: FinePositioningConfig | dict[str, Any] | None = None
     friction_lead_samples: float = 0.0
     friction_tracking_fraction: float | None = None
@@ -468,4 +468,5 @@ PAPER_SETTINGS = dict(
     bumpless_start=False,
     cautious_rate_mm_s=0.0,
     preview=False,
+    fine_positioning=False,
 )

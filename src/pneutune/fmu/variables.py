@@ -293,7 +293,7 @@ def controller_variables(params) -> list[Var]:
 
 def _fine_positioning() -> Var:
     """Issue 22: the Boolean parameter fine_positioning, last (the value references of the others unchanged); its
-    start the product default's."""
+    start the product default's (true); the paper's configuration ignores it."""
     from pneutune.control.self_tuning_config import SelfTuningConfig
 
     return Var(
@@ -301,8 +301,9 @@ def _fine_positioning() -> Var:
         "Boolean",
         "parameter",
         "fixed",
-        "true: fine positioning at rest (breakaway pulses learnt on line, SelfTuningConfig.fine_positioning) "
-        "on the configuration chosen by paper; false: off",
+        "true (the default): fine positioning at rest (breakaway pulses learnt on line, "
+        "SelfTuningConfig.fine_positioning) in the default self-tuner; false: off (the previous default); "
+        "ignored with paper = true (the paper's algorithm has none)",
         None,
         bool(SelfTuningConfig.fine_positioning),
     )
