@@ -1,4 +1,10 @@
-"""Issue 22's friction compensation against today's default: the nominal twins and the lip-seal envelope, printed.
+"""Issue 22's friction compensation and fine positioning against the self-tuner without either: the nominal twins
+and the lip-seal envelope, printed.
+
+The columns: ``base`` is the self-tuner without fine positioning or a prior (``fine_positioning=False``: the
+default before issue 22 made fine positioning the default); ``prior`` the prior's feed-forward, also without fine
+positioning unless ``--str '{"fine_positioning": true}'`` (then what ``run --session`` gives a sealed cylinder
+now); ``fine`` (``--fine '{}'``) fine positioning from no knowledge: the default now.
 
 Nominal (`--nominal`): the lip seal (and the Airpel) after 10 s of 30 s runs, seeds given: squares +-2.5, +-5,
 +-15 mm at 0.25 Hz (worst overshoot both ways, median steady error, limit cycle, `ringing_kpa`, and the RMS of
@@ -10,7 +16,8 @@ gives it.  Goals (issue 22): overshoot <= 10 %, steady error <= 0.05 mm, sine 8 
 
 Envelope (`--envelope N`): N lip-seal plants drawn as examples/sweeps/envelope-lipseal.toml draws them (1-11 kg,
 4-8 bar, conductance x0.5-x2, friction x0.5-x2, Stribeck 1-20 mm/s, noise x0-x3, Ts 20-50 ms, +-5 or +-15 mm),
-each run with today's default and with its own prior (its Coulomb level at the first run's mean p1 + p2);
+each run with the self-tuner without fine positioning (``base``) and with its own prior (its Coulomb level at the
+first run's mean p1 + p2);
 spec: worst overshoot <= 25 %, median steady error <= 0.2 mm, limit cycle <= 0.4 mm (goal: <= 10 % failing).
 
     python benchmarks/friction_comp.py --nominal --seeds 0,1,2
@@ -195,7 +202,7 @@ def main() -> None:
                 for comp in (False, True):
                     vals = [res[c, case, s, comp] for s in seeds]
                     text = "  ".join(f"{k} " + "/".join(f"{v[k]:.3g}" for v in vals) for k in keys[case[0]])
-                    tag = ("fine" if args.fine is not None else "prior") if comp else "today"
+                    tag = ("fine" if args.fine is not None else "prior") if comp else "base"
                     print(f"{c:8s} {case[0]} {case[1]:g} mm @ {case[2]:g} Hz  {tag:5s}  {text}")
     if args.envelope:
         draws = envelope_draws(args.envelope, args.seed)
@@ -207,9 +214,10 @@ def main() -> None:
         print(f"lip-seal envelope: {len(rows)} feasible of {len(draws)} plants (seed {args.seed}); goal <= 10 % spec")
         for name in ("today", "comp"):
             rs = [r[name] for r in rows]
+            tag = "base" if name == "today" else ("fine" if args.fine is not None else "prior")
             oss = [r["os"] for r in rs]
             print(
-                f"  {name:5s} hard {sum(r['hard'] for r in rs)}  spec {sum(r['spec'] for r in rs)} / {len(rs)}  "
+                f"  {tag:5s} hard {sum(r['hard'] for r in rs)}  spec {sum(r['spec'] for r in rs)} / {len(rs)}  "
                 f"overshoot median {np.median(oss):.1f} % p90 {np.percentile(oss, 90):.1f} %  "
                 f"steady median {np.median([r['st'] for r in rs]):.3f} mm  limit cycles > 0.4 mm "
                 f"{sum(r['lc'] > 0.4 for r in rs)}  ringing median {np.median([r['rg'] for r in rs]):.1f} kPa"

@@ -245,3 +245,13 @@ def test_airpel_with_its_prior_is_as_today():
                 continue
             assert comp[key] == pytest.approx(base[key], rel=0.1, abs=0.003), key
         assert np.max(np.abs(np.asarray(a.data["u_prime_kpa"]) - b.data["u_prime_kpa"])) < 2.0
+
+
+def test_the_default_with_a_prior_meets_the_5mm_goals():
+    """What `run --session` gives a sealed cylinder since fine positioning became the default: the prior's
+    feed-forward plus the mode. Measured (seeds 0-2, benchmarks/friction_comp.py --str '{"fine_positioning": true}'):
+    +-5 mm worst overshoot 1.3-2.6 %, median steady error 0.012-0.026 mm (issue 22's goals: 10 %, 0.05 mm)."""
+    _, m, c = _run(LIP_SEAL, Reference("square", 5.0, 0.25), 0, **LIP_PRIOR)
+    assert c.config.fine_positioning and c.fine_law is not None and c.fine_law.pulses > 0
+    assert max(m["overshoot_up_pct"], m["overshoot_down_pct"]) <= 10.0
+    assert m["steady_error_mm"] <= 0.05
