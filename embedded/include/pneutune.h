@@ -426,7 +426,7 @@ pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real ta
 typedef struct pt_fine_params {
     int on;                      /**< 1: fine positioning on; 0 (default): off */
     pt_real band_mm;             /**< done inside +-band (0.03) */
-    pt_real range_mm;            /**< enter only with the averaged error below this (2.5) */
+    pt_real range_mm;            /**< enter only with the averaged error below this (2.5; < exit_mm) */
     pt_real exit_mm;             /**< leave when the error grows beyond this (3.0) */
     uint32_t rest_samples;       /**< samples the reference and the load stand still; 2..PT_FINE_MAX_REST (4) */
     pt_real rest_ptp_mm;         /**< peak-to-peak of the readings at rest (0.06) */
@@ -450,6 +450,7 @@ typedef struct pt_fine_params {
     pt_real max_move_mm;         /**< the largest move a pulse aims at, > 0 (0.2) */
     pt_real far_aim;             /**< far from the target, aim at least this fraction of the error (0) */
     uint32_t memory;             /**< moves remembered per direction, 1..PT_FINE_MAX_MEMORY (6) */
+    pt_real range_step;          /**< enter only below this x the reference's last step too (0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
@@ -470,6 +471,8 @@ typedef struct pt_fine {
     int dir;                       /**< direction of the pulse being measured (0: none) */
     pt_real e0, y0;                /**< its error and start position (mm) */
     pt_real r;                     /**< the reference at entry (mm; NaN before) */
+    pt_real r_at;                  /**< the reference level that last stood still (mm; NaN before) */
+    pt_real span;                  /**< the reference's step to it (mm; NaN before a second level) */
     uint32_t stuck_seen;           /**< entries made on a winding command (0 again on free evidence) */
     uint32_t free_seen;            /**< hand-backs on free evidence (no seal held the load) */
     uint32_t pulses;               /**< pulses applied since reset */

@@ -98,11 +98,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->max_move_mm = PT_R(0.2);
     p->far_aim = PT_R(0.0);
     p->memory = 6u;
+    p->range_step = PT_R(0.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[19];
+    pt_real reals[20];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -124,10 +125,12 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[16] = p->max_move_mm;
     reals[17] = p->far_aim;
     reals[18] = p->free_pass_mm;
-    for (i = 0; i < 19u; ++i)
+    reals[19] = p->range_step;
+    for (i = 0; i < 20u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
+    if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
           p->max_move_mm > PT_R(0.0)))
         return PT_ERR_ARG;
@@ -154,6 +157,8 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
     f->dir = 0;
     f->e0 = f->y0 = PT_R(0.0);
     f->r = (pt_real)NAN;
+    f->r_at = (pt_real)NAN;
+    f->span = (pt_real)NAN;
     f->stuck_seen = 0u;
     f->free_seen = 0u;
     f->pulses = 0u;
@@ -313,7 +318,7 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     const pt_fine_params *fp;
     pt_fine *f;
     const pt_real r = reference_mm, y = position_mm, ahead = reference_ahead_mm;
-    pt_real u, e;
+    pt_real u, e, reach;
     pt_status st;
     int still, winding, sealed, off;
     if (p == NULL || s == NULL || u_prime_kpa == NULL) return PT_ERR_ARG;
@@ -324,6 +329,10 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     fine_push(f->rs, &f->n_rs, fp->rest_samples, r);
     still = f->n_rs == fp->rest_samples && fine_max(f->rs, f->n_rs) == fine_min(f->rs, f->n_rs) &&
             (isnan(ahead) || ahead == r);
+    if (still && r != f->r_at) { /* a new level stands still: the reference's step to it */
+        f->span = FINE_FABS(r - f->r_at);
+        f->r_at = r;
+    }
     if (f->mode != FINE_TRACK) {
         if (r != f->r || !(isnan(ahead) || ahead == r)) {
             const pt_real goal = isnan(ahead) ? r : ahead;
@@ -352,7 +361,9 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     winding = f->n_us == fp->rest_samples && FINE_COPYSIGN(PT_R(1.0), e) * (u - f->us[0]) > fp->stuck_du_kpa;
     sealed = f->stuck_seen >= fp->stuck_evidence; /* the seal has held the load before: no need to wait */
     off = f->free_seen >= fp->free_evidence;      /* a free load seen often enough: the mode is off for the run */
-    if (!off && still && fine_at_rest(fp, f) && fp->band_mm < FINE_FABS(e) && FINE_FABS(e) < fp->range_mm &&
+    reach = fp->range_mm; /* a short step is the law's to make: the mode takes only its last part */
+    if (fp->range_step > PT_R(0.0) && !isnan(f->span)) reach = py_min(reach, fp->range_step * f->span);
+    if (!off && still && fine_at_rest(fp, f) && fp->band_mm < FINE_FABS(e) && FINE_FABS(e) < reach &&
         (winding || sealed)) {
         if (winding && f->stuck_seen < UINT32_MAX) f->stuck_seen++;
         f->mode = FINE_SETTLE;

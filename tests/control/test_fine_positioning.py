@@ -53,6 +53,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"free_evidence": 0.5}, "fine_settings.free_evidence must be a whole number"),
         ({"free_pass_mm": -1.0}, "fine_settings.free_pass_mm must be >= 0"),
         ({"aim": 0.0}, "fine_settings.aim must be > 0"),
+        ({"range_mm": 5.0}, r"fine_settings.range_mm must be below exit_mm \(3.0\), got 5.0"),
+        ({"range_mm": 3.0, "exit_mm": 3.0}, "fine_settings.range_mm must be below exit_mm"),
         ({"observe_forget": 1.5}, "fine_settings.observe_forget must be in"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
@@ -157,6 +159,31 @@ def test_lip_seal_5mm_overshoot_and_15mm_steady_error():
     _, today, _ = _run(LIP_SEAL, False, Reference("square", 15.0, 0.25), 3)
     _, m15, _ = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 3)
     assert m15["steady_error_mm"] < 0.5 * today["steady_error_mm"]
+
+
+def test_a_short_step_is_the_laws_to_make(monkeypatch):
+    """`range_step`: with `range_mm` 5 the mode took a +-2.5 mm square's 5 mm steps whole, entering before the law
+    had moved the load (the reference had stood 4 samples, the load not yet moving: 2.6 mm off; the worst overshoot
+    then 45 %, seed 1); with `range_step` 0.5 it enters only within half the reference's last step."""
+    from pneutune.control import fine_positioning as fpm
+
+    entries: list[float] = []
+    step = fpm.FineLaw.step
+
+    def spy(self, owner, r, y, ahead):
+        was = self._mode
+        u = step(self, owner, r, y, ahead)
+        if was == fpm.TRACK and self._mode != fpm.TRACK:
+            entries.append(abs(r - y))
+        return u
+
+    monkeypatch.setattr(fpm.FineLaw, "step", spy)
+    far = {"range_mm": 5.0, "exit_mm": 6.0, "far_aim": 0.6}
+    _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 1, **far)
+    assert max(entries) > 2.5
+    entries.clear()
+    _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 1, range_step=0.5, **far)
+    assert entries and max(entries) < 2.5 + 0.03  # the averaged error below 2.5 (one reading's noise on it)
 
 
 @pytest.mark.parametrize(

@@ -53,8 +53,10 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 2.5, 2, {}),
         ("lip-seal", 15.0, 3, {"pulse_samples": 1, "kick": 0.3, "far_aim": 0.3, "memory": 3}),
         ("airpel", 5.0, 1, {}),
+        ("lip-seal", 15.0, 1, {"range_mm": 5.0, "exit_mm": 6.0, "range_step": 0.5, "far_aim": 0.6}),
+        ("lip-seal", 2.5, 1, {"range_mm": 5.0, "exit_mm": 6.0, "range_step": 0.5, "far_aim": 0.6}),
     ],
-    ids=["lip-seal-5", "lip-seal-2.5", "lip-seal-15-settings", "airpel-5"],
+    ids=["lip-seal-5", "lip-seal-2.5", "lip-seal-15-settings", "airpel-5", "lip-seal-15-reach", "lip-seal-2.5-reach"],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
     """The C core replays the Python mode's twin run to 1e-9 in double: commands, estimates, design, the mode's

@@ -17,9 +17,11 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
 1. **track**: the self-tuner's law steps as it would alone.
 2. **enter** when the reference has stood still for `rest_samples` samples (its preview too), the load rests
    (peak-to-peak of the last `rest_samples` readings below `rest_ptp_mm`) off target (`band_mm` < averaged error
-   < `range_mm`), and the command wound towards the target by more than `stuck_du_kpa` over those samples (stuck:
-   a free load would have moved; after `stuck_evidence` such entries the seal is known and the winding is not
-   waited for, until free evidence, below, disarms that shortcut).  The law is no longer stepped (its estimator
+   < `range_mm`, below `exit_mm`; and, with `range_step` > 0, < `range_step` x the reference's step to its present
+   level: a short step is the law's to make, the mode taking only its last part), and the command wound towards
+   the target by more than `stuck_du_kpa` over those samples (stuck: a free load would have moved; after
+   `stuck_evidence` such entries the seal is known and the winding is not waited for, until free evidence,
+   below, disarms that shortcut).  The law is no longer stepped (its estimator
    and integral frozen: no hunting of the integrator against the seal); the command moves, by at most `slew_kpa`
    per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first entry, kept (the seal's
    net force there is ~0, and the heights learnt against it stay valid; the estimate's drift would move them).
@@ -86,7 +88,7 @@ class FinePositioningConfig:
     `check` refuses bad values with a one-line error naming the field (``fine_settings.<field>``)."""
 
     band_mm: float = 0.03  #: done inside +-band (the issue's steady-error goal is 0.05 mm)
-    range_mm: float = 2.5  #: enter only with the averaged error below this (the slip is ~1.5 mm)
+    range_mm: float = 2.5  #: enter only with the averaged error below this (the slip is ~1.5 mm; < exit_mm)
     exit_mm: float = 3.0  #: leave when the error grows beyond this (a disturbance: the law takes over)
     rest_samples: int = 4  #: samples the reference and the load must stand still; the average's length
     rest_ptp_mm: float = 0.06  #: peak-to-peak of the readings that counts as at rest (6 x the LVDT's 0.01 mm noise)
@@ -131,6 +133,7 @@ class FinePositioningConfig:
     track_max_move_mm: float = 1.5  #: the largest move a pulse aims at (the slow sine asks ~0.9 mm per step)
     track_max_up_kpa: float = 3.0  #: largest rise above the heights seen after a short move (kPa; 1.0: 0.22-0.26 mm)
     track_exit_mm: float = 10.0  #: hand back to the self-tuner when |r - y| exceeds this (a disturbance)
+    range_step: float = 0.0  #: enter only below this x the reference's last step too (0: off; a short step's own)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -156,6 +159,8 @@ class FinePositioningConfig:
         for name in ("detect_mm", "slope_per_kpa", "aim", "max_move_mm"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"fine_settings.{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.range_mm < self.exit_mm:  # an entry beyond exit_mm hands back at once as free evidence: mode off
+            raise ValueError(f"fine_settings.range_mm must be below exit_mm ({self.exit_mm!r}), got {self.range_mm!r}")
         if not 0 < self.observe_forget <= 1:
             raise ValueError(f"fine_settings.observe_forget must be in (0, 1], got {self.observe_forget!r}")
         check_track(self)  # slow tracking by pulses (pneutune.control.pulse_tracking)
@@ -205,6 +210,7 @@ FINE_FIELDS = (
     "max_move_mm",
     "far_aim",
     "memory",
+    "range_step",
 )
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = ("rest_samples", "pulse_samples", "stuck_evidence", "free_evidence", "settle_max_samples", "memory")
@@ -243,6 +249,8 @@ class FineLaw:
         self._e0 = 0.0
         self._y0 = 0.0
         self._r = math.nan
+        self._r_at = math.nan  # the reference level that last stood still, and the step to it (NaN: none yet)
+        self._span = math.nan
         self._stuck_seen = 0
         self._free_seen = 0
         self._obs_y: deque[float] = deque(maxlen=3)
@@ -361,6 +369,9 @@ class FineLaw:
         still = (
             len(self._rs) == self._rs.maxlen and max(self._rs) == min(self._rs) and (math.isnan(ahead) or ahead == r)
         )
+        if still and r != self._r_at:  # a new level stands still: the reference's step to it
+            self._span = abs(r - self._r_at)
+            self._r_at = r
         if self._mode != TRACK:
             if r != self._r or not (math.isnan(ahead) or ahead == r):
                 goal = r if math.isnan(ahead) else ahead
@@ -385,7 +396,10 @@ class FineLaw:
         winding = len(self._us) == self._us.maxlen and math.copysign(1.0, e) * (u - self._us[0]) > cfg.stuck_du_kpa
         sealed = self._stuck_seen >= cfg.stuck_evidence  # the seal has held the load before: no need to wait
         off = self._free_seen >= cfg.free_evidence  # a free load seen often enough: the mode is off for the run
-        if not off and still and self._at_rest() and cfg.band_mm < abs(e) < cfg.range_mm and (winding or sealed):
+        reach = cfg.range_mm  # a short step is the law's to make: the mode takes only its last part
+        if cfg.range_step > 0 and not math.isnan(self._span):
+            reach = min(reach, cfg.range_step * self._span)
+        if not off and still and self._at_rest() and cfg.band_mm < abs(e) < reach and (winding or sealed):
             self._stuck_seen += 1 if winding else 0
             self._mode = SETTLE
             self._count = 0
