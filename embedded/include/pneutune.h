@@ -426,8 +426,8 @@ pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real ta
 typedef struct pt_fine_params {
     int on;                      /**< 1: fine positioning on; 0 (default): off */
     pt_real band_mm;             /**< done inside +-band (0.03) */
-    pt_real range_mm;            /**< enter only with the averaged error below this (2.5; < exit_mm) */
-    pt_real exit_mm;             /**< leave when the error grows beyond this (3.0) */
+    pt_real range_mm;            /**< enter only with the averaged error below this (5; < exit_mm) */
+    pt_real exit_mm;             /**< leave when the error grows beyond this (6) */
     uint32_t rest_samples;       /**< samples the reference and the load stand still; 2..PT_FINE_MAX_REST (4) */
     pt_real rest_ptp_mm;         /**< peak-to-peak of the readings at rest (0.06) */
     pt_real detect_mm;           /**< a smaller move is no move, > 0 (0.008) */
@@ -436,7 +436,7 @@ typedef struct pt_fine_params {
     pt_real h0_kpa;              /**< initial pulse height each way (25) */
     pt_real grow;                /**< relative growth per unmoving pulse before the first move (0.12) */
     pt_real step_kpa;            /**< growth per unmoving pulse after it (0.5) */
-    pt_real max_up_kpa;          /**< largest rise above the heights seen (1) */
+    pt_real max_up_kpa;          /**< largest rise above the heights seen (3) */
     pt_real max_down_kpa;        /**< largest cut below them (2) */
     pt_real slope_per_kpa;       /**< d ln(move) / d height with one move seen, > 0 (1.5) */
     pt_real max_kpa;             /**< bound on a height (150) */
@@ -448,9 +448,9 @@ typedef struct pt_fine_params {
     uint32_t settle_max_samples; /**< leave when the load has not come to rest under the hold within this (20) */
     pt_real kick;                /**< pre-wind of the law's memory on leaving, x the pulse height (0) */
     pt_real max_move_mm;         /**< the largest move a pulse aims at, > 0 (0.2) */
-    pt_real far_aim;             /**< far from the target, aim at least this fraction of the error (0) */
+    pt_real far_aim;             /**< far from the target, aim at least this fraction of the error (0.6) */
     uint32_t memory;             /**< moves remembered per direction, 1..PT_FINE_MAX_MEMORY (6) */
-    pt_real range_step;          /**< enter only below this x the reference's last step too (0: off) */
+    pt_real range_step;          /**< enter only below this x the reference's last step too (0.5; 0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

@@ -74,8 +74,8 @@ void pt_fine_default_params(pt_fine_params *p)
     /* FinePositioningConfig's defaults (pneutune.control.fine_positioning) */
     p->on = 0;
     p->band_mm = PT_R(0.03);
-    p->range_mm = PT_R(2.5);
-    p->exit_mm = PT_R(3.0);
+    p->range_mm = PT_R(5.0);
+    p->exit_mm = PT_R(6.0);
     p->rest_samples = 4u;
     p->rest_ptp_mm = PT_R(0.06);
     p->detect_mm = PT_R(0.008);
@@ -84,7 +84,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->h0_kpa = PT_R(25.0);
     p->grow = PT_R(0.12);
     p->step_kpa = PT_R(0.5);
-    p->max_up_kpa = PT_R(1.0);
+    p->max_up_kpa = PT_R(3.0);
     p->max_down_kpa = PT_R(2.0);
     p->slope_per_kpa = PT_R(1.5);
     p->max_kpa = PT_R(150.0);
@@ -96,9 +96,9 @@ void pt_fine_default_params(pt_fine_params *p)
     p->settle_max_samples = 20u;
     p->kick = PT_R(0.0);
     p->max_move_mm = PT_R(0.2);
-    p->far_aim = PT_R(0.0);
+    p->far_aim = PT_R(0.6);
     p->memory = 6u;
-    p->range_step = PT_R(0.0);
+    p->range_step = PT_R(0.5);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)

@@ -53,7 +53,7 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"free_evidence": 0.5}, "fine_settings.free_evidence must be a whole number"),
         ({"free_pass_mm": -1.0}, "fine_settings.free_pass_mm must be >= 0"),
         ({"aim": 0.0}, "fine_settings.aim must be > 0"),
-        ({"range_mm": 5.0}, r"fine_settings.range_mm must be below exit_mm \(3.0\), got 5.0"),
+        ({"range_mm": 7.0}, r"fine_settings.range_mm must be below exit_mm \(6.0\), got 7.0"),
         ({"range_mm": 3.0, "exit_mm": 3.0}, "fine_settings.range_mm must be below exit_mm"),
         ({"observe_forget": 1.5}, "fine_settings.observe_forget must be in"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
@@ -87,6 +87,10 @@ def test_off_is_the_self_tuner_without_it():
     assert fine.fine_law.heights_kpa == (FinePositioningConfig.h0_kpa,) * 2
 
 
+#: The settings the wrapper's traces were recorded with, since changed (docs/control.md, "Entering from farther").
+WRAPPER = {"range_mm": 2.5, "exit_mm": 3.0, "max_up_kpa": 1.0, "far_aim": 0.0, "range_step": 0.0}
+
+
 @pytest.mark.parametrize(
     ("name", "amp", "seed", "settings"),
     [("lip5_s0", 5.0, 0, {}), ("lip25_s2", 2.5, 2, {}), ("lip15_s3_obs", 15.0, 3, {"observe_friction": True})],
@@ -94,14 +98,15 @@ def test_off_is_the_self_tuner_without_it():
 def test_the_mode_gives_the_wrappers_traces(name, amp, seed, settings):
     """The commands `FinePositioning(SelfTuningController(...))` gave before the law moved into the self-tuner
     (recorded with that wrapper on the nominal lip seal, 30 s squares at 0.25 Hz), bit for bit; with
-    ``handback_ends_caution=False`` (the wrapper's cautious start: the hand-back rule of `seal_caution` came later)."""
+    ``handback_ends_caution=False`` (the wrapper's cautious start: the hand-back rule of `seal_caution` came later)
+    and the entry settings of the time (`WRAPPER`)."""
     want = np.load(DATA)[name]
     vm = ValveMap.for_rig(LIP_SEAL, choked=False)
     ctrl = SelfTuningController(
         sample_time_s=LIP_SEAL.sample_time,
         limits_kpa=vm.limits_kpa,
         fine_positioning=True,
-        fine_settings=settings,
+        fine_settings={**WRAPPER, **settings},
         handback_ends_caution=False,
     )
     tr = simulate_run(LIP_SEAL, ctrl, vm, Reference("square", amp, 0.25), 30.0, seed=seed)
@@ -139,7 +144,7 @@ def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
 
 @pytest.mark.parametrize("amp", [2.5, 5.0])
 def test_lip_seal_steady_error_within_the_issue_goal(amp):
-    """Measured (seeds 0-4): +-2.5 mm 0.013-0.027 mm, +-5 mm 0.012-0.024 mm median steady error, against today's
+    """Measured (seeds 0-4): +-2.5 mm 0.011-0.024 mm, +-5 mm 0.004-0.020 mm median steady error, against today's
     0.34-0.99 and 0.17-0.36 mm; the goal is 0.05 mm."""
     for seed in (0, 2):
         _, today, _ = _run(LIP_SEAL, False, Reference("square", amp, 0.25), seed)
@@ -152,13 +157,14 @@ def test_lip_seal_steady_error_within_the_issue_goal(amp):
 
 
 def test_lip_seal_5mm_overshoot_and_15mm_steady_error():
-    """Measured: +-5 mm worst overshoot 0.2-9.6 % on 4 of 5 seeds (49.7 % on seed 1) against today's 40-45 %;
-    +-15 mm median steady error 0.08-0.27 mm against today's 0.75-0.85 mm."""
+    """Measured (seeds 0-4): +-5 mm worst overshoot 0.6-1.6 % against today's 40-45 %; +-15 mm median steady
+    error 0.046-0.071 mm against today's 0.75-0.85 mm (0.08-0.27 mm before `range_step` and the entry from 5 mm)."""
     _, m5, _ = _run(LIP_SEAL, True, Reference("square", 5.0, 0.25), 0)
     assert max(m5["overshoot_up_pct"], m5["overshoot_down_pct"]) <= 10.0
     _, today, _ = _run(LIP_SEAL, False, Reference("square", 15.0, 0.25), 3)
     _, m15, _ = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 3)
     assert m15["steady_error_mm"] < 0.5 * today["steady_error_mm"]
+    assert m15["steady_error_mm"] <= 0.1  # 0.046 on seed 3 (0.118 before)
 
 
 def test_a_short_step_is_the_laws_to_make(monkeypatch):
@@ -178,8 +184,8 @@ def test_a_short_step_is_the_laws_to_make(monkeypatch):
         return u
 
     monkeypatch.setattr(fpm.FineLaw, "step", spy)
-    far = {"range_mm": 5.0, "exit_mm": 6.0, "far_aim": 0.6}
-    _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 1, **far)
+    far = {"range_mm": 5.0, "exit_mm": 6.0, "far_aim": 0.6, "max_up_kpa": 3.0}
+    _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 1, range_step=0.0, **far)
     assert max(entries) > 2.5
     entries.clear()
     _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 1, range_step=0.5, **far)

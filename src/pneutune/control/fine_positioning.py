@@ -61,9 +61,10 @@ heavy one that does is handed back on free evidence and the mode is off from the
 self-tuner's `observe`, and feeds it forward through the self-tuner's `friction_comp` (its docstring).
 
 Measured (`python benchmarks/friction_comp.py --nominal --fine '{}'`; docs/control.md, "Fine positioning"):
-the nominal lip seal's median steady error 0.012-0.027 mm on +-2.5 and +-5 mm squares (today 0.17-0.99 mm),
-0.08-0.27 mm on +-15 mm (today 0.75-0.85 mm); the issue's overshoot goal is met on +-5 mm in 4 of 5 seeds only,
-and not on +-2.5 mm; the sines are unchanged (the reference never stands still).
+the nominal lip seal's median steady error 0.004-0.024 mm on +-2.5 and +-5 mm squares (today 0.17-0.99 mm),
+0.046-0.071 mm on +-15 mm (today 0.75-0.85 mm), worst overshoot 1.4-6.1 % and 0.6-1.6 %; the +-15 mm holds still
+pulse in their last quarters (the regulators chatter there); the sines are unchanged (the reference never stands
+still).
 """
 
 from __future__ import annotations
@@ -88,8 +89,8 @@ class FinePositioningConfig:
     `check` refuses bad values with a one-line error naming the field (``fine_settings.<field>``)."""
 
     band_mm: float = 0.03  #: done inside +-band (the issue's steady-error goal is 0.05 mm)
-    range_mm: float = 2.5  #: enter only with the averaged error below this (the slip is ~1.5 mm; < exit_mm)
-    exit_mm: float = 3.0  #: leave when the error grows beyond this (a disturbance: the law takes over)
+    range_mm: float = 5.0  #: enter only with the averaged error below this (< exit_mm; +-15 mm lands 4.4 mm short)
+    exit_mm: float = 6.0  #: leave when the error grows beyond this (a disturbance: the law takes over)
     rest_samples: int = 4  #: samples the reference and the load must stand still; the average's length
     rest_ptp_mm: float = 0.06  #: peak-to-peak of the readings that counts as at rest (6 x the LVDT's 0.01 mm noise)
     detect_mm: float = 0.008  #: a move smaller than this is no move (two averages of 6 noisy readings)
@@ -98,7 +99,7 @@ class FinePositioningConfig:
     h0_kpa: float = 25.0  #: initial pulse height each way (kPa above/below the balance)
     grow: float = 0.12  #: relative growth per unmoving pulse until the direction has moved once
     step_kpa: float = 0.5  #: growth per unmoving pulse after that
-    max_up_kpa: float = 1.0  #: largest rise after a short move
+    max_up_kpa: float = 3.0  #: largest rise after a short move (1.0: +-15 mm's far pulses moved too little)
     max_down_kpa: float = 2.0  #: largest cut after a long move
     slope_per_kpa: float = 1.5  #: d ln(move) / d height with one move seen (the floor's table: 0.4-2 per kPa)
     max_kpa: float = 150.0  #: bound on a pulse height
@@ -119,7 +120,7 @@ class FinePositioningConfig:
     observe_still_fraction: float = 0.5  #: the fraction unless the reference moved every one of the last samples
     observe_min_kpa: float = 2.0  #: a fitted level below this is left unapplied (kPa)
     observe_fraction: float = 1.0  #: fraction of the fitted Coulomb level fed forward
-    far_aim: float = 0.0  #: far from the target, a pulse aims at least this fraction of the error
+    far_aim: float = 0.6  #: far from the target, a pulse aims at least this fraction of the error
     memory: int = 6  #: recent moves per direction the height is fitted on
     # slow tracking by pulses (`pneutune.control.pulse_tracking`; Python only); measured on the nominal lip seal
     track_slow: bool = False  #: track a slow reference by a staircase of learnt pulses (off: today's, bit for bit)
@@ -133,7 +134,7 @@ class FinePositioningConfig:
     track_max_move_mm: float = 1.5  #: the largest move a pulse aims at (the slow sine asks ~0.9 mm per step)
     track_max_up_kpa: float = 3.0  #: largest rise above the heights seen after a short move (kPa; 1.0: 0.22-0.26 mm)
     track_exit_mm: float = 10.0  #: hand back to the self-tuner when |r - y| exceeds this (a disturbance)
-    range_step: float = 0.0  #: enter only below this x the reference's last step too (0: off; a short step's own)
+    range_step: float = 0.5  #: enter only below this x the reference's last step too (0: off; a short step's own)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
