@@ -268,9 +268,7 @@ def main() -> None:
                 for comp in (False, True):
                     vals = [res[c, case, s, comp] for s in seeds]
                     text = "  ".join(f"{k} " + "/".join(f"{v[k]:.3g}" for v in vals) for k in keys[case[0]])
-                    tag = (
-                        ("obs" if args.observer else "fine" if args.fine is not None else "prior") if comp else "base"
-                    )
+                    tag = ("obs" if args.observer else "fine" if args.fine is not None else "prior") if comp else "base"
                     print(f"{c:8s} {case[0]} {case[1]:g} mm @ {case[2]:g} Hz  {tag:5s}  {text}")
     if args.envelope and args.envelope_sines:
         draws = envelope_draws(args.envelope, args.seed)

@@ -962,9 +962,18 @@ static void str_compare(vt_stats *s, const vt_table *t, long r, long r0, long r1
             vt_close(s, REL_TOL, st->rls.gain[i], vt_at(t, r, c), gs > floor ? gs : floor, name, r);
         }
         for (j = 0; j < 3u; ++j) {
+            char dii[8], djj[8];
+            double floor, cs;
             snprintf(name, sizeof name, "pn%u%u", (unsigned)i, (unsigned)j);
+            snprintf(dii, sizeof dii, "pn%u%u", (unsigned)i, (unsigned)i);
+            snprintf(djj, sizeof djj, "pn%u%u", (unsigned)j, (unsigned)j);
             c = vt_col(t, name);
-            vt_close(s, REL_TOL, st->rls.p[i][j], vt_at(t, r, c), FLOOR_FRACTION * col_scale(t, c, r0, r1), name, r);
+            floor = FLOOR_FRACTION * col_scale(t, c, r0, r1);
+            /* An off-diagonal covariance entry is bounded by sqrt(Pii Pjj) (Cauchy-Schwarz) and the update's
+               rounding is of that size: an entry far below it (a near-cancellation) is judged against it. */
+            cs = sqrt(fabs(vt_get(t, r, dii)) * fabs(vt_get(t, r, djj)));
+            if (cs > floor) floor = cs;
+            vt_close(s, REL_TOL, st->rls.p[i][j], vt_at(t, r, c), floor, name, r);
         }
     }
 }
