@@ -58,13 +58,13 @@ lint: venv
 
 # numba's on-disk cache (`cache=True`: __pycache__/<module>.<function>-<line>.pyXY.nbi, .nbc) is invalidated only
 # by the source of the file that defines the cached function (numba's docs, "Cache invalidation": a change of a
-# symbol defined in another file is not noticed). control/_kernels.py's kernels call control/friction_comp.py's
+# symbol defined in another file is not noticed). control/_kernels.py's kernels call control/friction_comp.py's (and seal_caution.py's)
 # jitted functions, so an edit of friction_comp.py would leave _kernels' cached machine code stale. NUMBA_DEPS
 # lists, per module with cached kernels, the modules whose jitted functions they call (a test holds it to the
 # imports); `make numba-cache` deletes a module's cache files when one of them is newer than any of its files
 # (the cache clearing numba's docs describe), and `make test` runs it first. Without make, after editing a callee:
 # `rm src/pneutune/control/__pycache__/_kernels.*.nb?` (with NUMBA_CACHE_DIR set, the same files under it).
-NUMBA_DEPS := src/pneutune/control/_kernels.py:src/pneutune/control/friction_comp.py
+NUMBA_DEPS := src/pneutune/control/_kernels.py:src/pneutune/control/friction_comp.py,src/pneutune/control/seal_caution.py
 numba-cache:
 	@for entry in $(NUMBA_DEPS); do \
 	  mod=$${entry%%:*}; cache=$$(dirname $$mod)/__pycache__; stem=$$(basename $$mod .py); \
