@@ -180,3 +180,17 @@ def test_values_evaluate_step_and_square_bit_for_bit():
         want = np.array([ref(float(x)) for x in t])
         assert np.array_equal(got, want), ref
     assert Reference("sine", 8.0, 0.2).values(t) is None  # evaluated point by point
+
+
+@pytest.mark.parametrize(
+    "spec", ["moves:1@1,2.3619334212217133e-269/0", "move:10@1e-300,2000", "move:5@100,2000,1e-290"]
+)
+def test_a_move_that_would_last_past_the_bound_is_refused_in_one_line(spec):
+    """Limits so small that the move would last beyond `MAX_MOVE_S` (the fuzzer's acceleration 2.4e-269 mm/s^2
+    overflowed the segment table): one ValueError naming the duration, not an OverflowError."""
+    from pneutune.reference import MAX_MOVE_S
+
+    with pytest.raises(ValueError, match=r"the move would last .* s, more than|too far apart") as err:
+        parse_reference(spec)
+    assert "\n" not in str(err.value)
+    assert f"{MAX_MOVE_S:g} s" in str(err.value) or "overflow" in str(err.value)

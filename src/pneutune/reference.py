@@ -169,6 +169,9 @@ def check_reference(
 #: The largest move distance accepted (mm): far past any stroke, small enough that a profile's arithmetic stays
 #: finite (a distance of 1e103 mm overflowed the segment table's cube).
 MAX_DISTANCE_MM = 1e6
+#: The longest move accepted (s, about 11 days): its limits were mistyped past that, and the segment table's cube
+#: of a duration stays finite (the fuzzer's acceleration 2.4e-269 mm/s^2 asked for 4e268 s and overflowed it).
+MAX_MOVE_S = 1e6
 
 
 #: A reference whose largest offset is below this many sensor counts (or noise standard deviations) is
@@ -254,8 +257,20 @@ class TrapezoidalMove:
             _limit(spec, "jerk J", self.jerk_mm_s3, "mm/s^3")
         if not (math.isfinite(self.start_s) and self.start_s >= 0):
             raise ValueError(f"reference {spec!r}: the start time must be a finite number >= 0 s, got {self.start_s:g}")
+        try:
+            segments = self._segments()
+            total_s = sum(seg[0] for seg in segments)
+        except OverflowError:  # a power of limits far apart (A^2 / J, squared) leaves the float range
+            raise ValueError(
+                f"reference {spec!r}: the limits V, A and J lie too far apart to plan the move (an overflow)"
+            ) from None
+        if not (math.isfinite(total_s) and total_s <= MAX_MOVE_S):
+            raise ValueError(
+                f"reference {spec!r}: the move would last {total_s:g} s, more than {MAX_MOVE_S:g} s: "
+                "raise the velocity V or the acceleration A (or the jerk J)"
+            )
         table, p, vel = [], 0.0, 0.0
-        for dur, acc, jerk in self._segments():
+        for dur, acc, jerk in segments:
             table.append((dur, acc, jerk, p, vel))
             p += vel * dur + acc * dur * dur / 2.0 + jerk * dur**3 / 6.0
             vel += acc * dur + jerk * dur * dur / 2.0
