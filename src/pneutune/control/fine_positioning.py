@@ -77,7 +77,7 @@ from typing import Any
 import numpy as np
 
 from pneutune.control import friction_comp as FR
-from pneutune.control.pulse_tracking import check_track
+from pneutune.control.pulse_tracking import check_track, log_move_fit
 
 TRACK, SETTLE, PULSE, DONE = 0, 1, 2, 3
 
@@ -479,15 +479,7 @@ class FineLaw:
         h_last = self._h[d]
         if not obs:
             return h_last
-        hs = [o[0] for o in obs]
-        ls = [o[1] for o in obs]
-        hm = sum(hs) / len(hs)
-        lm = sum(ls) / len(ls)
-        sxx = sum((x - hm) ** 2 for x in hs)
-        slope = cfg.slope_per_kpa
-        if sxx > 0.05:
-            slope = sum((x - hm) * (y - lm) for x, y in zip(hs, ls, strict=True)) / sxx
-            slope = min(max(slope, cfg.slope_per_kpa / 5), 2 * cfg.slope_per_kpa)
+        hs, hm, lm, slope = log_move_fit(obs, cfg.slope_per_kpa)
         h = hm + (math.log(min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))) - lm) / slope
         h = min(max(h, min(hs) - cfg.max_down_kpa), max(hs) + cfg.max_up_kpa)
         if self._nomove[d]:  # the last one did not move: at least a step above it

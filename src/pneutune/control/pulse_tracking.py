@@ -54,6 +54,22 @@ from collections import deque
 from typing import Any, Protocol
 
 
+def log_move_fit(obs: Any, slope_per_kpa: float) -> tuple[list[float], float, float, float]:
+    """ln(move) against the pulse height over `obs` ((height kPa, ln move mm) pairs) by least squares: (the heights,
+    their mean, the mean ln move, the slope per kPa); the slope is `slope_per_kpa` while the heights barely differ,
+    and kept within 1/5 .. 2 x it (FineLaw's and the slow tracker's pulse heights; pt_fine.c the same)."""
+    hs = [o[0] for o in obs]
+    ls = [o[1] for o in obs]
+    hm = sum(hs) / len(hs)
+    lm = sum(ls) / len(ls)
+    sxx = sum((x - hm) ** 2 for x in hs)
+    slope = slope_per_kpa
+    if sxx > 0.05:
+        slope = sum((x - hm) * (y - lm) for x, y in zip(hs, ls, strict=True)) / sxx
+        slope = min(max(slope, slope_per_kpa / 5), 2 * slope_per_kpa)
+    return hs, hm, lm, slope
+
+
 class TrackSettings(Protocol):
     """The settings the law reads: `pneutune.control.fine_positioning.FinePositioningConfig`'s (that module
     imports this one for its check, so it is named here by what it has; read only, as a frozen dataclass)."""
@@ -290,15 +306,7 @@ class PulseTracker:
         h_last = self._h[d]
         if not obs:
             return h_last
-        hs = [o[0] for o in obs]
-        ls = [o[1] for o in obs]
-        hm = sum(hs) / len(hs)
-        lm = sum(ls) / len(ls)
-        sxx = sum((x - hm) ** 2 for x in hs)
-        slope = cfg.slope_per_kpa
-        if sxx > 0.05:
-            slope = sum((x - hm) * (v - lm) for x, v in zip(hs, ls, strict=True)) / sxx
-            slope = min(max(slope, cfg.slope_per_kpa / 5), 2 * cfg.slope_per_kpa)
+        hs, hm, lm, slope = log_move_fit(obs, cfg.slope_per_kpa)
         h = hm + (math.log(min(cfg.track_aim * err, cfg.track_max_move_mm)) - lm) / slope
         h = min(max(h, min(hs) - cfg.max_down_kpa), max(hs) + cfg.track_max_up_kpa)
         if self._nomove[d]:
