@@ -215,14 +215,17 @@ def test_a_refused_fit_is_kept_with_its_reason_and_no_prior(tmp_path):
 @pytest.mark.slow
 def test_the_cli_over_lockstep_prints_the_friction_line_on_the_airpel(tmp_path):
     """`pneutune commission` against rig-server --lockstep (Airpel; the CLI's real-time clock: ~50 s): exit 0,
-    the summary's second line is the friction fit, near zero, nothing on stderr; the file holds the usable fit."""
+    the summary's second line is the friction fit, near zero, nothing on stderr but (on a loaded machine) the
+    real-time clock's overrun warning; the file holds the usable fit."""
     srv = ServerProcess("--lockstep", "--start-position", "0", "--vented")
     try:
         out = tmp_path / "s.json"
         r = run_cli("commission", "--backend", srv.url, "--arm", "--out", str(out), "--quiet", timeout_s=180)
     finally:
         srv.stop()
-    assert r.returncode == 0 and not r.stderr.strip(), r.stderr
+    # the CLI paces on the wall clock even against a lockstep server: an overrun on a shared machine is said, rightly
+    err = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 0 and all("overran their deadline" in ln for ln in err), r.stderr
     lines = r.stdout.strip().splitlines()
     assert len(lines) == 2 and lines[1].startswith("commission: friction (pressures + force channel;"), r.stdout
     s = load_session(out)
