@@ -87,7 +87,8 @@ def test_self_tuning_over_modbus_converges_as_in_process(tmp_path, patient_confi
     finally:
         srv.stop()
     assert r.returncode == 0, r.stderr
-    assert "armed" in r.stdout and r.stderr == ""
+    # nothing on stderr but, on a loaded machine, the timing probe's warning (said rightly before arming)
+    assert "armed" in r.stdout and all("this host's timing" in ln for ln in r.stderr.splitlines() if ln.strip())
     d = read_log(log)
     n = int(round(12.0 / T))
     assert len(d["time_s"]) == n  # every sample is in the log...
