@@ -1,7 +1,7 @@
 /*
  * controller_model.c -- the pneutune self-tuner (pt_str_*, pneutune.h) as an FMU model: inputs the
  * reference and the measured position (mm) (issue 21: the reference ahead and the chamber pressures
- * too), outputs u' (kPa, balance included, eq. 3), the two
+ * too; issue 22: the pressures also feed the friction observer), outputs u' (kPa, balance included, eq. 3), the two
  * regulator voltages (eqs. 1-2, the valve map) and the estimates.
  *
  * A sampled controller on its own grid t_k = start + k sample_time_s (FMI 3: fixedInternalStepSize),
@@ -49,6 +49,8 @@ static void sample(controller *m, fmu_vars *v)
     memcpy(&m->trial, &m->s, sizeof m->s);
     if (m->bumpless && m->s.k == 0u) /* before the first step: start from what the chambers hold */
         (void)pt_str_start(&m->p, &m->trial, v->r[R_POSITION_MM], pt_held_balance_kpa(v->r[R_P1_KPA], v->r[R_P2_KPA]));
+    /* issue 22: the reading for the friction observer, before the step (nothing when off) */
+    (void)pt_str_observe(&m->p, &m->trial, v->r[R_POSITION_MM], v->r[R_P1_KPA], v->r[R_P2_KPA]);
     if (pt_str_step_preview(&m->p, &m->trial, r, ahead, v->r[R_POSITION_MM], &u) != PT_OK) {
         /* a non-finite input: the controller does not advance, the outputs go NaN */
         memcpy(&m->trial, &m->s, sizeof m->s);
@@ -91,6 +93,8 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     }
     /* issue 22: fine positioning at rest (pt_fine.c), the default's; the paper's algorithm has none */
     c.fine.on = (v->b[B_FINE_POSITIONING] && !v->b[B_PAPER]) ? 1 : 0;
+    /* issue 22: the Coulomb level observed from the pressures (pt_observer.c), in either configuration */
+    c.observer.on = v->b[B_FRICTION_OBSERVER] ? 1 : 0;
     st = pt_str_init(&m->p, &m->s, &c);
     if (st != PT_OK) {
         *why = (st == PT_ERR_DESIGN) ? "the initial estimates give a rejected design" : "pt_str_init refused the configuration";

@@ -89,6 +89,12 @@ extern "C" {
 #define pt_fine_step pt_fine_step_f32
 #define pt_str_law pt_str_law_f32
 #define pt_str_fill pt_str_fill_f32
+#define pt_observer_reset pt_observer_reset_f32
+#define pt_observer_observe pt_observer_observe_f32
+#define pt_observer_apply pt_observer_apply_f32
+#define pt_observer_ready pt_observer_ready_f32
+#define pt_str_observe pt_str_observe_f32
+#define pt_str_observer_apply pt_str_observer_apply_f32
 #define pt_transducer_volts_valid pt_transducer_volts_valid_f32
 #define pt_transducer_from_volts pt_transducer_from_volts_f32
 #define pt_trip_name pt_trip_name_f32
@@ -501,6 +507,67 @@ pt_status pt_str_law(const struct pt_str_params *p, struct pt_str *s, pt_real re
     also ends the cautious start (issue 22, pneutune.control.seal_caution; with handback_ends_caution). */
 void pt_str_fill(struct pt_str *s, pt_real y);
 
+/* ---- The Coulomb level observed from the pressures (issue 22; src/pt_observer.c,
+ * pneutune.control.friction_observer.FrictionObserver statement for statement) -------------------------------
+ * Opt-in (observer.on; off in both configs, SelfTuningConfig.friction_observer): each sample, before the step,
+ * pt_str_observe takes the reading (position, p1, p2). On a load sliding through both of the last two samples the
+ * force the chambers exert, u_held = p1 - p2 / 1.1 (eqs. 1-3 inverted), is fitted by least squares (forgetting
+ * PT_OBS_FORGET per sliding sample) on [sign y', y', 1, a]: the first coefficient is the seal's Coulomb level
+ * (kPa of u'). Once PT_OBS_MIN_SAMPLES sliding samples each way are in and the level is >= PT_OBS_MIN_KPA, each
+ * step (before the law, pt_str_observer_apply) makes it the friction compensation's level each way, not adapted:
+ * x fraction while the reference has moved in each of the last PT_FRICTION_TRACKING_SAMPLES samples, x
+ * PT_OBS_HOLD_FRACTION otherwise. The compensation then runs with the observer's settings (on once the level is
+ * applied, rate 0, track_gain 1: what the Python array holds). */
+
+#define PT_OBS_SPEED_MM_S PT_R(5.0)          /**< sliding: both one-sided speeds above this (mm/s) */
+#define PT_OBS_MAX_ACCEL_MM_S2 PT_R(1000.0)  /**< and |a| below this (mm/s^2) */
+#define PT_OBS_FORGET PT_R(0.999)            /**< forgetting factor of the fit per sliding sample */
+#define PT_OBS_MIN_SAMPLES 5u                /**< sliding samples each way before the level is applied */
+#define PT_OBS_MIN_KPA PT_R(3.0)             /**< a fitted level below this is not applied (kPa) */
+#define PT_OBS_HOLD_FRACTION PT_R(0.0)       /**< the fraction fed forward while the reference does not track */
+
+/** The observer's settings (SelfTuningConfig's friction_observer resolved). */
+typedef struct pt_observer_params {
+    int on;           /**< 1: observe and apply; 0 (default): off, pt_str_observe does nothing */
+    pt_real fraction; /**< the level's fraction fed forward while the reference tracks (friction_tracking_fraction,
+                           else friction_prior_fraction), >= 0 */
+    pt_real ts_s;     /**< the sample time (s), > 0: the central differences' step */
+} pt_observer_params;
+
+/** The observer's state (FrictionObserver's); the windows oldest first. */
+typedef struct pt_observer {
+    pt_real ys[3];       /**< the last three readings (mm) */
+    uint32_t n_ys;       /**< entries of ys in use */
+    pt_real rs[PT_FRICTION_TRACKING_SAMPLES + 1]; /**< the last references (mm) */
+    uint32_t n_rs;       /**< entries of rs in use */
+    pt_real u_kpa;       /**< the last reading's u_held (kPa; NaN: none, or vented) */
+    pt_real rr[4][4];    /**< the fit's information matrix (regressor [sign y', y' m/s, 1, a m/s^2]) */
+    pt_real q[4];        /**< the fit's right-hand side */
+    uint32_t n_up, n_down; /**< sliding samples seen each way */
+    pt_real coulomb_kpa; /**< the fitted Coulomb level (kPa of u'; NaN: not yet) */
+    pt_friction_params friction; /**< the compensation's settings as the observer leaves them (on, rate 0,
+                                      track_gain 1); pt_str_law runs the compensation with these when on */
+} pt_observer;
+
+/** Nothing seen, no level; the compensation's settings from fr with track_gain 1. Nothing happens for NULL. */
+void pt_observer_reset(const pt_friction_params *fr, pt_observer *o);
+/** One reading: u_held_kpa (pt_held_balance_kpa; NaN when vented), y_mm, the sample time ts_s (s). NULL: nothing. */
+void pt_observer_observe(pt_observer *o, pt_real u_held_kpa, pt_real y_mm, pt_real ts_s);
+/** 1 once the fitted level is fed forward (enough samples each way, and at least PT_OBS_MIN_KPA). */
+int pt_observer_ready(const pt_observer *o);
+/** Before a sample's law: the levels of fr (the compensation's state) from the level by whether reference_mm
+    tracks, fraction while it does; nothing until ready (unless the compensation is on: levels 0). NULL: nothing. */
+void pt_observer_apply(pt_observer *o, pt_real fraction, pt_real reference_mm, pt_friction *fr);
+/** The self-tuner's reading for the observer (SelfTuningController.observe): each sample, after pt_str_start and
+    before pt_str_step_preview, the measured position and chamber pressures (mm, kPa gauge; NaN allowed: that
+    sample is not fitted). Nothing without observer.on. PT_ERR_ARG for NULL p or s. */
+pt_status pt_str_observe(const struct pt_str_params *p, struct pt_str *s, pt_real position_mm, pt_real p1_kpa,
+                         pt_real p2_kpa);
+/** pt_str_step_preview's first act with observer.on: pt_observer_apply on its reference (nothing for arguments
+    the step refuses, or NULL). */
+void pt_str_observer_apply(const struct pt_str_params *p, struct pt_str *s, pt_real reference_mm,
+                           pt_real reference_ahead_mm, pt_real position_mm);
+
 /**
  * SelfTuningController's settings as plain, resolved numbers: what pneutune.control.SelfTuningConfig
  * holds after checking (the Python binding packs it field by field). Start from pt_str_default_config()
@@ -565,6 +632,8 @@ typedef struct pt_str_config {
     pt_fine_params fine;         /**< issue 22: fine positioning at rest (pt_fine_params); default off */
     int handback_ends_caution;   /**< issue 22: 1: fine positioning's hand-back ends the cautious start once a
                                       seal is known (pneutune.control.seal_caution); default 1 */
+    pt_observer_params observer; /**< issue 22: the Coulomb level observed from the pressures (pt_observer.c);
+                                      default off */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
@@ -601,6 +670,7 @@ typedef struct pt_str_params {
     pt_friction_params friction; /**< issue 22: the friction compensation's settings */
     pt_fine_params fine;         /**< issue 22: fine positioning's settings */
     int handback;                /**< issue 22: 1: a fill after the first step ends the caution (seal known) */
+    pt_observer_params observer; /**< issue 22: the friction observer's settings */
 } pt_str_params;
 
 /** Scratch of the redesign (Gauss-Jordan, Schur-Cohn-Jury, robust check): contents are meaningless
@@ -655,6 +725,7 @@ typedef struct pt_str {
     uint32_t seal_run;      /**< issue 22: the stuck gate's consecutive skips, latched at 5 (a seal known;
                                  seal_caution.seal_evidence) */
     int handback;           /**< issue 22: pt_str_params.handback, for pt_str_fill (set by the reset) */
+    pt_observer observer;   /**< issue 22: the friction observer's state */
 } pt_str;
 
 /** SelfTuningController()'s defaults (the robust design of issue 9) at the default sample time 36.5 ms and

@@ -75,7 +75,9 @@
     F(FINE_MAX_MOVE_MM, fine.max_move_mm, pt_real, "fine_max_move_mm") \
     F(FINE_FAR_AIM, fine.far_aim, pt_real, "fine_far_aim") \
     F(FINE_MEMORY, fine.memory, uint32_t, "fine_memory") \
-    F(FINE_RANGE_STEP, fine.range_step, pt_real, "fine_range_step")
+    F(FINE_RANGE_STEP, fine.range_step, pt_real, "fine_range_step") \
+    F(OBSERVER_FRACTION, observer.fraction, pt_real, "observer_fraction") \
+    F(OBSERVER_SAMPLE_TIME_S, observer.ts_s, pt_real, "observer_sample_time_s")
 
 #define PT_CONFIG_FLAG_FIELDS(F) \
     F(DIRECTIONAL, directional, int, "directional") \
@@ -88,7 +90,8 @@
     F(PREVIEW, preview, int, "preview") \
     F(FRICTION, friction.on, int, "friction") \
     F(FINE_POSITIONING, fine.on, int, "fine_positioning") \
-    F(HANDBACK_ENDS_CAUTION, handback_ends_caution, int, "handback_ends_caution")
+    F(HANDBACK_ENDS_CAUTION, handback_ends_caution, int, "handback_ends_caution") \
+    F(FRICTION_OBSERVER, observer.on, int, "friction_observer")
 
 enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X_MAX_TRACE, X_DEAD_ZONE_MM, X_A1_LO,
     X_A1_HI, X_B2_LO, X_B2_HI, X_BALANCE_LO_KPA, X_BALANCE_HI_KPA, X_MAX_CONDITION, X_CONTROLLER_RADIUS,
@@ -100,8 +103,8 @@ enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X
     X_FINE_SLEW_KPA, X_FINE_PULSE_SAMPLES, X_FINE_H0_KPA, X_FINE_GROW, X_FINE_STEP_KPA, X_FINE_MAX_UP_KPA,
     X_FINE_MAX_DOWN_KPA, X_FINE_SLOPE_PER_KPA, X_FINE_MAX_KPA, X_FINE_AIM, X_FINE_STUCK_DU_KPA, X_FINE_STUCK_EVIDENCE,
     X_FINE_FREE_EVIDENCE, X_FINE_FREE_PASS_MM, X_FINE_SETTLE_MAX_SAMPLES, X_FINE_KICK, X_FINE_MAX_MOVE_MM,
-    X_FINE_FAR_AIM, X_FINE_MEMORY, X_FINE_RANGE_STEP, X_N };
+    X_FINE_FAR_AIM, X_FINE_MEMORY, X_FINE_RANGE_STEP, X_OBSERVER_FRACTION, X_OBSERVER_SAMPLE_TIME_S, X_N };
 enum { FL_DIRECTIONAL, FL_PROJECT, FL_NYQUIST_ZERO, FL_ANTI_WINDUP, FL_DELAY_SAMPLES, FL_INTEGRAL, FL_SETPOINT_FILTER,
-    FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_N };
+    FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_FRICTION_OBSERVER, FL_N };
 
 #endif /* PT_CONFIG_FIELDS_H */

@@ -25,6 +25,7 @@ int pt_ffi_str_step_preview(const void *params, void *state, double reference_mm
                             double position_mm, double *u_prime_kpa);
 int pt_ffi_str_start(const void *params, void *state, double position_mm, double balance_kpa);
 double pt_ffi_held_balance_kpa(double p1_kpa, double p2_kpa);
+int pt_ffi_str_observe(const void *params, void *state, double position_mm, double p1_kpa, double p2_kpa);
 int pt_ffi_str_run(const void *params, void *state, const double *reference_mm, const double *position_mm, size_t n,
                    double *u_prime_kpa, double *readout, size_t readout_stride);
 void pt_ffi_str_read(const void *params, const void *state, double *out);
@@ -50,7 +51,7 @@ enum {
     RO_DESIGN_OK, RO_ACCEPTED, RO_REJECTED, RO_REASON, RO_K, RO_TH0, RO_P00 = RO_TH0 + 3, /* 9 entries of P */
     RO_ERROR = RO_P00 + 9, RO_PRED, RO_GAIN0, RO_NUPD = RO_GAIN0 + 3, RO_NSKIP, RO_NRESET, RO_NCLAMP, RO_V0,
     RO_LAST_REJECT_K, RO_WINDOW, RO_GATED, RO_FR_DIR, RO_FR_CU, RO_FR_CD, RO_FR_COMP, RO_FR_EXTRA,
-    RO_FINE_MODE, RO_FINE_PULSES, RO_FINE_H_UP, RO_FINE_H_DN, RO_N
+    RO_FINE_MODE, RO_FINE_PULSES, RO_FINE_H_UP, RO_FINE_H_DN, RO_OBS_COULOMB, RO_N
 };
 
 /* Layout of pt_ffi_str_params_read's output: the x and flags packing as the C parameters hold it, then
@@ -185,6 +186,9 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_FAR_AIM] = (double)p->fine.far_aim;
     out[PR_X + X_FINE_MEMORY] = (double)p->fine.memory;
     out[PR_X + X_FINE_RANGE_STEP] = (double)p->fine.range_step;
+    out[PR_FLAGS + FL_FRICTION_OBSERVER] = (double)p->observer.on; /* issue 22: pt_observer.c */
+    out[PR_X + X_OBSERVER_FRACTION] = (double)p->observer.fraction;
+    out[PR_X + X_OBSERVER_SAMPLE_TIME_S] = (double)p->observer.ts_s;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];
@@ -231,6 +235,12 @@ int pt_ffi_str_start(const void *params, void *state, double position_mm, double
 double pt_ffi_held_balance_kpa(double p1_kpa, double p2_kpa)
 {
     return (double)pt_held_balance_kpa((pt_real)p1_kpa, (pt_real)p2_kpa);
+}
+
+int pt_ffi_str_observe(const void *params, void *state, double position_mm, double p1_kpa, double p2_kpa)
+{
+    return (int)pt_str_observe((const pt_str_params *)params, (pt_str *)state, (pt_real)position_mm, (pt_real)p1_kpa,
+                               (pt_real)p2_kpa);
 }
 
 void pt_ffi_str_read(const void *params, const void *state, double *out)
@@ -281,6 +291,7 @@ void pt_ffi_str_read(const void *params, const void *state, double *out)
     out[RO_FINE_PULSES] = (double)s->fine.pulses;
     out[RO_FINE_H_UP] = (double)s->fine.h[0];
     out[RO_FINE_H_DN] = (double)s->fine.h[1];
+    out[RO_OBS_COULOMB] = (double)s->observer.coulomb_kpa;
 }
 
 /*

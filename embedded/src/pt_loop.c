@@ -5,7 +5,7 @@
  * that a run here is the Python loop's run bit for bit: Rig.step and Rig._read (pneutune/rig/rig.py),
  * TwinBackend.write (the delay FIFO, pneutune/loop/backend.py), Runner._update and _write
  * (pneutune/loop/runner.py), ProportionalController.step and PolePlacementController.step
- * (pneutune/control/controllers.py), CSelfTuningController.start / preview / step / estimate
+ * (pneutune/control/controllers.py), CSelfTuningController.start / observe / preview / step / estimate
  * (pneutune/embedded/__init__.py).
  */
 #include <math.h>
@@ -123,6 +123,8 @@ pt_status pt_loop_run(const pt_loop_config *cfg, pt_loop_state *s, const pt_loop
             double ra = (cfg->preview_samples > 0u) ? io->reference_ahead_mm[k] : (double)NAN;
             if (k == 0 && cfg->bumpless_start && isfinite(y))
                 (void)pt_str_start(s->str_params, s->str, y, pt_held_balance_kpa(rd[PT_LOOP_R_P1], rd[PT_LOOP_R_P2]));
+            /* issue 22: the reading for the friction observer (CSelfTuningController.observe; nothing when off) */
+            (void)pt_str_observe(s->str_params, s->str, y, rd[PT_LOOP_R_P1], rd[PT_LOOP_R_P2]);
             if (pt_str_step_preview(s->str_params, s->str, r, ra, y, &u) != PT_OK) {
                 if (done != NULL) *done = k;
                 return PT_ERR_ARG;

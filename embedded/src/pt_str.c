@@ -101,6 +101,10 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     cfg->friction.ramp = PT_R(0.0);
     cfg->friction.lead = PT_R(0.0);
     cfg->friction.track_gain = PT_R(1.0);
+    /* issue 22: the friction observer (pt_observer.c), off; the prior fraction while tracking, Ts 36.5 ms */
+    cfg->observer.on = 0;
+    cfg->observer.fraction = PT_R(0.5);
+    cfg->observer.ts_s = PT_R(0.0365);
 }
 
 pt_status pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa)
@@ -409,6 +413,13 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     /* the jumps' history: W samples hold Ao's terms 2 + d samples late */
     if (cfg->preview && cfg->n_ao + 2u + cfg->delay_samples > PT_W) return PT_ERR_ARG;
     if (!pt_friction_params_ok(&cfg->friction)) return PT_ERR_ARG;
+    if (cfg->observer.on) { /* issue 22: the observer switches the compensation on (pt_observer.c) */
+        pt_friction_params fo = cfg->friction;
+        fo.on = 1;
+        if (!pt_friction_params_ok(&fo) || !(cfg->observer.fraction >= PT_R(0.0)) ||
+            !PT_FINITE(cfg->observer.fraction) || !(cfg->observer.ts_s > PT_R(0.0)) || !PT_FINITE(cfg->observer.ts_s))
+            return PT_ERR_ARG;
+    }
     memset(&tp, 0, sizeof tp);
     /* theta0 = [-a1, b2, d] with d = -b2 Bp (eqs. 12, 14) */
     theta0[0] = -cfg->a1_0;
@@ -458,6 +469,8 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     tp.fine = cfg->fine; /* issue 22: fine positioning (pt_fine.c) */
     tp.fine.on = cfg->fine.on ? 1 : 0;
     tp.handback = cfg->handback_ends_caution ? 1 : 0;
+    tp.observer = cfg->observer; /* issue 22: the friction observer (pt_observer.c) */
+    tp.observer.on = cfg->observer.on ? 1 : 0;
     if (tp.fine.on && pt_fine_check(&tp.fine) != PT_OK) return PT_ERR_ARG;
     tp.n_f = 2u + tp.delay + (uint32_t)tp.nyquist_zero + (uint32_t)tp.integral;
     tp.n_g = 2u + (uint32_t)tp.integral + (uint32_t)tp.nyquist_zero;
@@ -498,6 +511,7 @@ pt_status pt_str_reset(const pt_str_params *p, pt_str *s)
     s->previewed = 0;
     pt_friction_reset(&p->friction, &s->friction);
     pt_fine_reset(&p->fine, &s->fine);
+    pt_observer_reset(&p->friction, &s->observer);
     return PT_OK;
 }
 
@@ -578,6 +592,8 @@ static pt_real reference_gain(const pt_real *g, const pt_real *ao)
 pt_status pt_str_step_preview(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt_real reference_ahead_mm,
                               pt_real position_mm, pt_real *u_prime_kpa)
 {
+    if (u_prime_kpa != NULL) /* issue 22: the observed Coulomb level applied first (pt_observer.c) */
+        pt_str_observer_apply(p, s, reference_mm, reference_ahead_mm, position_mm);
     if (p != NULL && p->fine.on) /* issue 22: fine positioning wraps the law (pt_fine.c) */
         return pt_fine_step(p, s, reference_mm, reference_ahead_mm, position_mm, u_prime_kpa);
     return pt_str_law(p, s, reference_mm, reference_ahead_mm, position_mm, u_prime_kpa);
@@ -729,7 +745,8 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
         for (i = 1u; i < PT_W; ++i) v -= f[i] * s->v_kpa[i - 1u];
     }
     /* 5. u' = sat(v + Bp) (eq. 3) to the valves' span; histories hold the applied command. */
-    fc = pt_friction_step(&p->friction, &s->friction, tgt, y, dy, v); /* issue 22: 0 when off */
+    /* issue 22: 0 when off; with the observer, its settings (pt_observer.c) */
+    fc = pt_friction_step(p->observer.on ? &s->observer.friction : &p->friction, &s->friction, tgt, y, dy, v);
     up = v + bal + fc;
     if (up < p->u_min_kpa)
         up = p->u_min_kpa;

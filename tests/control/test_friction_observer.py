@@ -92,9 +92,13 @@ def test_reset_forgets_the_level():
     assert not ctrl.friction_observer.ready and ctrl.friction.up_kpa == 0.0
 
 
-def test_the_c_binding_refuses_it():
+def test_the_c_binding_packs_it():
+    """The C core has it too (pt_observer.c; lockstep in tests/embedded/test_observer_lockstep.py): packed, not
+    refused, with the fraction the Python observer feeds forward while tracking."""
     from pneutune.control.self_tuning_config import SelfTuningConfig
     from pneutune.embedded import pack_config
+    from pneutune.embedded.config_fields import STR_FLAGS, STR_X
 
-    with pytest.raises(ValueError, match="friction_observer is Python only"):
-        pack_config(SelfTuningConfig(friction_observer=True))
+    packed = pack_config(SelfTuningConfig(friction_observer=True, friction_tracking_fraction=1.0))
+    assert packed["flags"][STR_FLAGS.index("friction_observer")] == 1
+    assert packed["x"][STR_X.index("observer_fraction")] == 1.0

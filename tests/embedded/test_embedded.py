@@ -186,9 +186,9 @@ NON_DEFAULT = dict(
 )
 
 
-#: SelfTuningConfig's settings the C core does not have (issue 22: the Coulomb level observed from the pressures,
-#: fed by the loop's per-sample `observe`), with a non-default value the C class must refuse.
-PYTHON_ONLY = {"friction_observer": True}
+#: SelfTuningConfig's settings NON_DEFAULT cannot hold with its other values, each with a non-default value checked
+#: alone (issue 22: the Coulomb level observed from the pressures excludes NON_DEFAULT's prior friction_coulomb_n).
+ALONE = {"friction_observer": True}
 
 
 def test_the_c_class_takes_every_config_setting():
@@ -196,12 +196,11 @@ def test_the_c_class_takes_every_config_setting():
     fields = {f.name for f in dataclasses.fields(SelfTuningConfig) if f.init}
     c = inspect.signature(CSelfTuningController.__init__).parameters
     assert {p for p in c if p not in ("self", "precision", "kwargs")} <= fields
-    assert set(NON_DEFAULT) | set(PYTHON_ONLY) == fields  # a new setting must be added here (and to the C packing)
-    for name, value in PYTHON_ONLY.items():  # the Python-only settings: the C class refuses them, by name
-        SelfTuningController(**{name: value})
-        with pytest.raises(ValueError, match=f"{name} is Python only"):
-            CSelfTuningController(**{name: value})
-    for kwargs in [NON_DEFAULT] + [{name: value} for name, value in NON_DEFAULT.items()]:
+    assert set(NON_DEFAULT) | set(ALONE) == fields  # a new setting must be added here (and to the C packing)
+    with pytest.raises(ValueError, match="friction_observer is for no knowledge"):
+        SelfTuningController(**NON_DEFAULT, **ALONE)  # why ALONE's settings are checked alone
+    singles = [{name: value} for name, value in {**NON_DEFAULT, **ALONE}.items()]
+    for kwargs in [NON_DEFAULT] + singles:
         try:
             py = SelfTuningController(**kwargs).config
         except ValueError:  # e.g. three observer poles alone are too many for the default model
@@ -562,7 +561,7 @@ def test_the_table_covers_pt_str_config_member_for_member():
         base = name.split("[")[0]
         if base == "covariance0":
             members.update({f"covariance0[{i}][{j}]": ctype for i in range(3) for j in range(3)})
-        elif ctype in ("pt_friction_params", "pt_fine_params"):  # issue 22: nested settings
+        elif ctype in ("pt_friction_params", "pt_fine_params", "pt_observer_params"):  # issue 22: nested settings
             inner = _struct_members(header, ctype)
             members.update({f"{base}.{m}": t for m, t in inner.items()})
         else:

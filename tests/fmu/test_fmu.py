@@ -557,3 +557,47 @@ def test_cosimulation_with_fine_positioning_matches_pneutune_simulate(fmus):
             np.testing.assert_array_equal(co[col], trace[col], err_msg=f"{start} {col}")
         law = controller.fine_law
         assert (law is not None and law.pulses > 0) == pulses, start  # the default pulsed
+
+
+def test_cosimulation_with_the_friction_observer_matches_the_c_core(fmus):
+    """Issue 22: the lip-seal controller FMU's parameter friction_observer (start false) switches on the Coulomb level
+    observed from its inputs p1_kpa, p2_kpa (pt_observer.c), fed by the master each step: co-simulated against
+    simulate_run, 16 s of the fast sine 30 mm @ 0.5 Hz, noise off, it is CSelfTuningController(friction_observer=True)
+    bit for bit and SelfTuningController(friction_observer=True) within 1e-9 (the fits' rounding); it fitted the
+    seal's level and fed it forward (the run differs from the one without it)."""
+    from _c_core import require_library
+    from pneutune.embedded import CSelfTuningController
+
+    require_library("double")
+    params = preset("lip-seal")
+    vm = ValveMap.for_rig(params)
+    quiet = dataclasses.replace(params, **QUIET)
+    ref = parse_reference("sine:30@0.5")
+    n = int(round(16.0 / params.sample_time))
+    y0 = params.mid_stroke_mm
+    path = fmus["controller", "lip-seal", "2"]
+    root, _ = _md(path)
+    sv = {v.get("name"): v for v in root.iter("ScalarVariable")}["friction_observer"]
+    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "false")
+    kw = dict(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, friction_observer=True)
+    c = CSelfTuningController(**kw)
+    py = SelfTuningController(**kw)
+    trace_c = simulate_run(quiet, c, vm, ref, 16.0)
+    trace_py = simulate_run(quiet, py, vm, ref, 16.0)
+    co = cosimulate(
+        fmus["plant", "lip-seal", "2"],
+        path,
+        lambda t: y0 + ref(t),
+        n,
+        params.sample_time,
+        QUIET,
+        controller_start={"friction_observer": True},
+    )
+    for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
+        np.testing.assert_array_equal(co[col], trace_c[col], err_msg=col)
+        np.testing.assert_allclose(co[col], trace_py[col], rtol=1e-9, atol=1e-9, err_msg=col)
+    assert py.friction_observer is not None and py.friction_observer.ready
+    assert c.observed_coulomb_kpa == pytest.approx(py.friction_observer.coulomb_kpa, rel=1e-9)
+    assert c.friction.up_kpa > 0  # fed forward while the sine tracks
+    off = simulate_run(quiet, CSelfTuningController(**{**kw, "friction_observer": False}), vm, ref, 16.0)
+    assert np.max(np.abs(np.asarray(off["u_prime_kpa"]) - np.asarray(co["u_prime_kpa"]))) > 1.0

@@ -66,6 +66,7 @@ CONFIG_TO_C = {
         "friction_gate_mm",
         "friction_slew_kpa",
         "friction_ramp_kpa",
+        "observer_sample_time_s",
     ),
     "bandwidth_rad_s": ("am",),
     "damping": ("am",),
@@ -109,11 +110,16 @@ CONFIG_TO_C = {
     "friction_max_kpa": ("friction_max_kpa", "friction_c_up0_kpa", "friction_c_down0_kpa"),
     "friction_slew_kpa_s": ("friction_slew_kpa",),
     "friction_ramp_kpa_s": ("friction_ramp_kpa",),
-    "friction_prior_fraction": ("friction_c_up0_kpa", "friction_c_down0_kpa", "friction_track_gain"),
+    "friction_prior_fraction": (
+        "friction_c_up0_kpa",
+        "friction_c_down0_kpa",
+        "friction_track_gain",
+        "observer_fraction",
+    ),
     "friction_lead_samples": ("friction_lead",),
-    "friction_tracking_fraction": ("friction_track_gain",),
-    # issue 22: the Coulomb level observed from the pressures (friction_observer) is Python only: refused here
-    "friction_observer": (),
+    "friction_tracking_fraction": ("friction_track_gain", "observer_fraction"),
+    # issue 22: the Coulomb level observed from the pressures (pt_observer.c), fed by `observe`
+    "friction_observer": ("friction_observer",),
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning",),
     "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS),
@@ -175,13 +181,15 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         }
     )
     fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
-    if cfg.friction_observer:
-        raise ValueError("friction_observer is Python only: the C core has no pressure input to its self-tuner")
     if cfg.fine_positioning and fine.observe_friction:
         raise ValueError("fine_settings.observe_friction is Python only: the C core has no friction observer")
     if cfg.fine_positioning and fine.track_slow:
         raise ValueError("fine_settings.track_slow is Python only: the C core has no slow tracking by pulses")
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FIELDS})
+    # issue 22: the observer's fraction while tracking, as SelfTuningController resolves it; its sample time
+    track = cfg.friction_tracking_fraction
+    x["observer_fraction"] = cfg.friction_prior_fraction if track is None else track
+    x["observer_sample_time_s"] = ts
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,
@@ -194,6 +202,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         "friction": fr[FR.FR_ON] != 0.0,
         "fine_positioning": cfg.fine_positioning,
         "handback_ends_caution": cfg.handback_ends_caution,
+        "friction_observer": cfg.friction_observer,
     }
     return {
         "am": [float(v) for v in cfg.Am],
@@ -364,6 +373,20 @@ class CSelfTuningController:
         )
         self._lib.pt_ffi_str_start(self._params, self._state, y, bal)
 
+    def observe(self, measurement) -> None:
+        """This sample's reading, before `preview` and `step` (the loop's per-sample extension): with
+        ``friction_observer``, the Coulomb level's observer's input, as `SelfTuningController.observe`
+        (pt_str_observe: the position and the chamber pressures); else nothing."""
+        if not self.config.friction_observer:
+            return
+        self._lib.pt_ffi_str_observe(
+            self._params,
+            self._state,
+            float(getattr(measurement, "position_mm", math.nan)),
+            float(getattr(measurement, "p1_kpa", math.nan)),
+            float(getattr(measurement, "p2_kpa", math.nan)),
+        )
+
     def preview(self, reference_ahead_mm) -> None:
         """The reference of the next samples, before this sample's step: as `SelfTuningController.preview`."""
         n = self.preview_samples
@@ -496,6 +519,12 @@ class CSelfTuningController:
             float(r[RO["friction_c_down_kpa"]]),
             float(r[RO["friction_comp_kpa"]] + r[RO["friction_extra_kpa"]]),
         )
+
+    @property
+    def observed_coulomb_kpa(self) -> float:
+        """The Coulomb level the friction observer fitted (kPa of u'; ``friction_observer``; NaN: off or not yet),
+        as `SelfTuningController`'s ``friction_observer.coulomb_kpa``."""
+        return float(self._read()[RO["observer_coulomb_kpa"]])
 
     @property
     def accepted_designs(self) -> int:

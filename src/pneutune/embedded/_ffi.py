@@ -35,6 +35,7 @@ int pt_ffi_str_step_preview(const void *params, void *state, double reference_mm
                             double position_mm, double *u_prime_kpa);
 int pt_ffi_str_start(const void *params, void *state, double position_mm, double balance_kpa);
 double pt_ffi_held_balance_kpa(double p1_kpa, double p2_kpa);
+int pt_ffi_str_observe(const void *params, void *state, double position_mm, double p1_kpa, double p2_kpa);
 int pt_ffi_str_run(const void *params, void *state, const double *reference_mm, const double *position_mm, size_t n,
                    double *u_prime_kpa, double *readout, size_t readout_stride);
 void pt_ffi_str_read(const void *params, const void *state, double *out);
@@ -97,6 +98,7 @@ READOUT = (
         "fine_pulses",
         "fine_h_up_kpa",
         "fine_h_down_kpa",
+        "observer_coulomb_kpa",
     ]
 )
 RO = {name: i for i, name in enumerate(READOUT)}
@@ -115,7 +117,8 @@ LIB_STEMS = {"double": "libpneutune", "float": "libpneutune_f32"}
 LIB_NAMES = {k: native.lib_filename(v) for k, v in LIB_STEMS.items()}
 #: The C core's files under embedded/src, one per group (embedded/Makefile CORE_SRC, setup.py CORE_SRC; the
 #: controller FMU's sources): version and status names, valve map, polynomials, estimator, self-tuner,
-#: friction compensation, supervisor, fine positioning (issue 22); src/pt_internal.h is what they share.
+#: friction compensation, supervisor, fine positioning and the friction observer (issue 22); src/pt_internal.h is
+#: what they share.
 CORE_SOURCES = (
     "pt_util.c",
     "pt_valves.c",
@@ -125,6 +128,7 @@ CORE_SOURCES = (
     "pt_friction.c",
     "pt_supervisor.c",
     "pt_fine.c",
+    "pt_observer.c",
 )
 #: The C sources the libraries are built from (for the stale-build warning in a source checkout).
 SOURCES = [f"src/{name}" for name in CORE_SOURCES] + [

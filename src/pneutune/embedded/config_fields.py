@@ -77,6 +77,9 @@ X_FIELDS: tuple[CField, ...] = (
     # issue 22: fine positioning at rest (pt_fine_params inside pt_str_config; FinePositioningConfig's fields in
     # FINE_FIELDS' order; the whole numbers are uint32_t members, range-checked by pt_ffi_str_init before the cast)
     *(CField(f"fine_{n}", f"fine.{n}", "uint32_t" if n in FINE_WHOLE else "pt_real") for n in FINE_FIELDS),
+    # issue 22: the Coulomb level observed from the pressures (pt_observer_params inside pt_str_config)
+    _x("observer_fraction", "observer.fraction"),
+    _x("observer_sample_time_s", "observer.ts_s"),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
@@ -92,6 +95,7 @@ FLAG_FIELDS: tuple[CField, ...] = (
     CField("friction", "friction.on", "int"),
     CField("fine_positioning", "fine.on", "int"),  # issue 22
     CField("handback_ends_caution", "handback_ends_caution", "int"),  # issue 22: seal_caution
+    CField("friction_observer", "observer.on", "int"),  # issue 22: pt_observer.c
 )
 
 #: The names of x and flags, in order (what `pack_config` fills and pt_ffi_str_init reads).

@@ -288,7 +288,9 @@ def controller_variables(params) -> list[Var]:
     """The controller FMU's variables (the self-tuner resolved for `params`' sample time; the valve map's numbers
     are calculated parameters the FMU computes)."""
     inputs = _controller_inputs(float(params.mid_stroke_mm))
-    return _ordered(_controller_parameters() + inputs + list(_CONTROLLER_OUTPUTS) + [_fine_positioning()])
+    return _ordered(
+        _controller_parameters() + inputs + list(_CONTROLLER_OUTPUTS) + [_fine_positioning(), _friction_observer()]
+    )
 
 
 def _fine_positioning() -> Var:
@@ -306,6 +308,24 @@ def _fine_positioning() -> Var:
         "ignored with paper = true (the paper's algorithm has none)",
         None,
         bool(SelfTuningConfig.fine_positioning),
+    )
+
+
+def _friction_observer() -> Var:
+    """Issue 22: the Boolean parameter friction_observer, after fine_positioning (the value references of the
+    others unchanged); start false (SelfTuningConfig.friction_observer's default)."""
+    from pneutune.control.self_tuning_config import SelfTuningConfig
+
+    return Var(
+        "friction_observer",
+        "Boolean",
+        "parameter",
+        "fixed",
+        "true: the seal's Coulomb level fitted on line from the inputs p1_kpa, p2_kpa and position_mm and fed "
+        "forward while the reference tracks (SelfTuningConfig.friction_observer, pt_observer.c); false (the "
+        "default): off",
+        None,
+        bool(SelfTuningConfig.friction_observer),
     )
 
 
