@@ -26,8 +26,9 @@ Why not a prior's half at the holds as well: on the lip-seal envelope (`benchmar
 prior is (half at the holds) 33 / 40 plants failed (today's default 28, each plant's own prior 25): the level
 comes on mid-run (4-22 s in, once the squares' slips have given `MIN_SAMPLES` sliding samples each way), after
 the estimator has learnt the plant without it, and the ±5 mm overshoots rose (e.g. 18 -> 30 %).  With the level
-only while the reference tracks: 27 / 40.  Python only (the loop's per-sample `observe` hook: the C core's step
-has no pressure input).
+only while the reference tracks: 27 / 40.  The loop feeds it through the self-tuner's per-sample `observe` hook; the
+C core's port is embedded/src/pt_observer.c (statement for statement; its solve is `np.linalg.solve`'s LU with
+partial pivoting written out), fed by pt_str_observe.
 """
 
 from __future__ import annotations

@@ -219,7 +219,8 @@ class SelfTuningController:
         hook; `pneutune.control.friction_observer`) and fed forward, as a prior would be while tracking, while the
         reference moves (the tracking settings act on it; none at the holds).  Not with a prior
         ``friction_coulomb_n`` (refused: one level, one source).  Issue 22; docs/control.md, "Tracking the
-        sines".  Default False; Python only (the C binding refuses it).
+        sines".  Default False.  The C core has it too (pt_observer.c, fed by `CSelfTuningController.observe`,
+        the C loop and the controller FMU).
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -311,7 +312,7 @@ class SelfTuningController:
         """The default self-tuner with `SEAL_SETTINGS`, for a sealed (lip-seal) cylinder; keyword arguments override.
 
         Given a session's friction prior (``friction_coulomb_n``), the prior is the level and the observer is
-        left out (one level, one source).  Python only: the C core refuses two of its settings."""
+        left out (one level, one source).  Python only: the C core refuses ``track_slow`` (it has the observer)."""
         settings = {**SEAL_SETTINGS, **kwargs}
         if kwargs.get("friction_coulomb_n") is not None and "friction_observer" not in kwargs:
             settings["friction_observer"] = False
@@ -403,8 +404,8 @@ class SelfTuningController:
     def observe(self, measurement: Any) -> None:
         """This sample's reading, before `step` (the loop's optional per-sample extension): with
         ``friction_observer``, the Coulomb level's observer's input (`FrictionObserver.observe`); with fine
-        positioning and its ``observe_friction``, that observer's input (`FineLaw.observe`); else nothing.
-        Python only."""
+        positioning and its ``observe_friction``, that observer's input (`FineLaw.observe`, Python only); else
+        nothing.  The C core's is pt_str_observe (`CSelfTuningController.observe`)."""
         if self.friction_observer is not None:
             y = float(getattr(measurement, "position_mm", math.nan))
             ts = cast(float, self.config.sample_time_s)

@@ -494,8 +494,8 @@ PAPER_SETTINGS = dict(
 #: A sealed (lip-seal) cylinder's self-tuner (issue 22; `SelfTuningController.for_seal`): the default with fine
 #: positioning at rest, slow tracking by pulses (``track_slow``), the Coulomb level observed from the measured
 #: pressures (``friction_observer``) fed forward whole while tracking, its direction one sample ahead.  Python
-#: only (the C core refuses ``track_slow`` and ``friction_observer``).  docs/control.md, "A sealed cylinder's
-#: settings", has what it gives and costs (the regulators see breakaway pulses on slow references).
+#: only (the C core refuses ``track_slow``; it has ``friction_observer``, pt_observer.c).  docs/control.md, "A
+#: sealed cylinder's settings", has what it gives and costs (the regulators see breakaway pulses on slow references).
 SEAL_SETTINGS = dict(
     fine_positioning=True,
     fine_settings={"track_slow": True},
