@@ -356,6 +356,52 @@ static void test_str(void)
         memcpy(&sb, &s, sizeof s);
         EXPECT(pt_str_start(&p, &s, PT_R(5.0), PT_R(100.0)) == PT_OK && SAME(s, sb)); /* after the first step */
     }
+    {   /* issue 22: the friction observer (pt_observer.c): its input refuses NULL, does nothing when off; with it
+           on a refused step leaves the state untouched (the level is applied only to a step that runs); a bad
+           setting is refused; on a synthetic sliding load (u_held = c sign v + b v + g + m a exactly) it fits c
+           and the step feeds fraction x c forward while the reference tracks */
+        pt_str_config oc = base;
+        pt_real u22 = PT_R(-7.0), ts = PT_R(0.0365), c_true = PT_R(21.0);
+        int j;
+        EXPECT(pt_str_observe(NULL, &s, PT_R(19.0), PT_R(300.0), PT_R(110.0)) == PT_ERR_ARG);
+        EXPECT(pt_str_observe(&p, NULL, PT_R(19.0), PT_R(300.0), PT_R(110.0)) == PT_ERR_ARG);
+        EXPECT(pt_str_init(&p, &s, &base) == PT_OK);
+        memcpy(&sb, &s, sizeof s);
+        EXPECT(pt_str_observe(&p, &s, PT_R(19.0), PT_R(300.0), PT_R(110.0)) == PT_OK && SAME(s, sb)); /* off */
+        oc.observer.on = 1;
+        oc.observer.fraction = PT_R(-0.5);
+        EXPECT(pt_str_init(&p, &s, &oc) == PT_ERR_ARG);
+        oc.observer.fraction = PT_R(0.5);
+        oc.observer.ts_s = PT_R(0.0);
+        EXPECT(pt_str_init(&p, &s, &oc) == PT_ERR_ARG);
+        oc.observer.ts_s = ts;
+        EXPECT(pt_str_init(&p, &s, &oc) == PT_OK && isnan(s.observer.coulomb_kpa));
+        for (j = 0; j < 4; ++j) EXPECT(pt_str_observe(&p, &s, NAN_R, NAN_R, NAN_R) == PT_OK);
+        EXPECT(isnan(s.observer.coulomb_kpa) && s.observer.n_up == 0u && s.observer.n_down == 0u);
+        for (j = 1; j < 200; ++j) { /* a 10 mm, 0.5 Hz sine: up to 31 mm/s, 99 mm/s^2 */
+            double w = 2.0 * 3.141592653589793 * 0.5, tsd = (double)ts;
+            double y0 = 10.0 * sin(w * (j - 1) * tsd), y1 = 10.0 * sin(w * j * tsd), y2 = 10.0 * sin(w * (j + 1) * tsd);
+            double d1 = (y1 - y0) / tsd, d2 = (y2 - y1) / tsd, v = 0.5 * (d1 + d2), acc = (d2 - d1) / tsd;
+            double uh = (double)c_true * (v > 0.0 ? 1.0 : -1.0) + 40.0 * v * 1e-3 + 5.0 + 60.0 * acc * 1e-3;
+            EXPECT(pt_str_observe(&p, &s, (pt_real)y1, (pt_real)(uh + 100.0), PT_R(110.0)) == PT_OK);
+        }
+        EXPECT(pt_observer_ready(&s.observer) && fabs((double)(s.observer.coulomb_kpa - c_true)) < 0.05);
+        memcpy(&sb, &s, sizeof s);
+        EXPECT(pt_str_step_preview(&p, &s, NAN_R, PT_R(19.0), PT_R(19.0), &u22) == PT_ERR_ARG && SAME(s, sb));
+        EXPECT(pt_str_step_preview(&p, &s, PT_R(19.0), INF_R, PT_R(19.0), &u22) == PT_ERR_ARG && SAME(s, sb));
+        EXPECT(pt_str_step_preview(&p, &s, PT_R(19.0), PT_R(19.0), PT_R(19.0), NULL) == PT_ERR_ARG && SAME(s, sb));
+        EXPECT(u22 == PT_R(-7.0));
+        for (j = 0; j < 6; ++j) /* the reference moves each sample: tracking after 5 */
+            EXPECT(pt_str_step_preview(&p, &s, PT_R(19.0) + PT_R(0.1) * (pt_real)j, NAN_R, PT_R(19.0), &u22) == PT_OK);
+        EXPECT(s.observer.friction.on == 1 && s.observer.friction.rate == PT_R(0.0) &&
+               s.observer.friction.track_gain == PT_R(1.0));
+        EXPECT(s.friction.c_up == PT_R(0.5) * s.observer.coulomb_kpa && s.friction.c_down == s.friction.c_up);
+        EXPECT(pt_str_step_preview(&p, &s, PT_R(19.0) + PT_R(0.1) * (pt_real)5, NAN_R, PT_R(19.0), &u22) == PT_OK);
+        /* the reference at rest again: a hold, HOLD_FRACTION 0 */
+        EXPECT(s.friction.c_up == PT_R(0.0));
+        EXPECT(pt_str_reset(&p, &s) == PT_OK && isnan(s.observer.coulomb_kpa) && s.observer.friction.on == 0);
+        EXPECT(pt_str_init(&p, &s, &base) == PT_OK);
+    }
     /* pt_str_step: state and *u_prime_kpa untouched on every refusal */
     EXPECT(pt_str_step(&p, &s, PT_R(10.0), PT_R(9.0), &u) == PT_OK);
     memcpy(&sb, &s, sizeof s);
