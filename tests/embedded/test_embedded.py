@@ -187,8 +187,15 @@ NON_DEFAULT = dict(
 
 
 #: SelfTuningConfig's settings the C core does not have (issue 22: the Coulomb level observed from the pressures,
-#: fed by the loop's per-sample `observe`), with a non-default value the C class must refuse.
-PYTHON_ONLY = {"friction_observer": True}
+#: fed by the loop's per-sample `observe`; issue 21: the trapezoid's aids, `pneutune.control.move_feedforward`),
+#: with a non-default value the C class must refuse.
+PYTHON_ONLY = {
+    "friction_observer": True,
+    "move_hold_accel_mm_s2": 1000.0,
+    "move_hold_s": 0.25,
+    "pneumatic_feedforward": True,
+    "pneumatic_position_gain": 1.0,
+}
 
 
 def test_the_c_class_takes_every_config_setting():

@@ -19,6 +19,13 @@ from pneutune.control import friction_comp as FR
 from pneutune.control.fine_positioning import FineLaw, FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _check_step
 from pneutune.control.friction_observer import FrictionObserver
+from pneutune.control.move_feedforward import (
+    AHEAD_SAMPLES,
+    FF_GATE_MM_S2,
+    FF_TAIL_SAMPLES,
+    MoveHold,
+    PneumaticFeedForward,
+)
 from pneutune.control.pulse_tracking import PulseTracker
 from pneutune.control.rls import RecursiveLeastSquares
 from pneutune.control.self_tuning_config import PAPER_SETTINGS, SEAL_SETTINGS, SelfTuningConfig, friction_array
@@ -220,6 +227,19 @@ class SelfTuningController:
         reference moves (the tracking settings act on it; none at the holds).  Not with a prior
         ``friction_coulomb_n`` (refused: one level, one source).  Issue 22; docs/control.md, "Tracking the
         sines".  Default False; Python only (the C binding refuses it).
+    move_hold_accel_mm_s2, move_hold_s:
+        The estimator held through a fast previewed move (issue 21's trapezoid, `pneutune.control.move_feedforward`):
+        while the reference ahead accelerates by more than ``move_hold_accel_mm_s2`` (mm/s^2; default 0: off) but
+        is no jump (``preview_max_accel_mm_s2``), and ``move_hold_s`` (default 0.5 s) after, no estimator update.
+        Opt-in; Python only (the C binding refuses it).
+    pneumatic_feedforward, pneumatic_position_gain:
+        The feed-forward from the pneumatics through such a move (`pneutune.control.move_feedforward`): in place of
+        the inverse of eq. (11), the command whose predicted chamber pressures (per-chamber models fitted on line
+        from the measured pressures) give the force the profile needs; with ``pneumatic_position_gain`` (in [0, 1],
+        default 0) that share of a dead-beat landing on the measured position.  Its window is the gate of
+        ``move_hold_accel_mm_s2`` (without the hold, `FF_GATE_MM_S2`); ``delay_samples`` 0 only.  Opt-in, default
+        False; Python only (docs/control.md, "The estimator held, and a feed-forward from the pneumatics": with the
+        hold and g = 1 the trapezoid's error during the move meets its goal, its overshoot and settling do not).
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -295,6 +315,21 @@ class SelfTuningController:
                 self.preview_samples = max(self.preview_samples, int(fine_cfg.track_lead_samples))
         #: the Coulomb level's observer (``friction_observer``), or None
         self.friction_observer: FrictionObserver | None = None
+        #: the estimator's hold through a fast previewed move (``move_hold_accel_mm_s2``), or None
+        self.move_hold: MoveHold | None = None
+        #: the feed-forward from the pneumatics (``pneumatic_feedforward``), or None; its window's gate
+        self.pneumatic: PneumaticFeedForward | None = None
+        self._ff_gate: MoveHold | None = None
+        self._move_ahead: list[float] | None = None
+        self._tracker_samples = self.preview_samples  # the pulse tracker's share of the reference ahead
+        if cfg.move_hold_accel_mm_s2 > 0:
+            self.move_hold = MoveHold(cfg.move_hold_accel_mm_s2, cfg.preview_max_accel_mm_s2, cfg.move_hold_s, ts)
+        if self.move_hold is not None or cfg.pneumatic_feedforward:
+            self.preview_samples = max(self.preview_samples, AHEAD_SAMPLES)  # the gate looks further than the law
+        if cfg.pneumatic_feedforward:
+            self.pneumatic = PneumaticFeedForward(ts, cfg.pneumatic_position_gain)
+            gate = cfg.move_hold_accel_mm_s2 if cfg.move_hold_accel_mm_s2 > 0 else FF_GATE_MM_S2
+            self._ff_gate = MoveHold(gate, cfg.preview_max_accel_mm_s2, FF_TAIL_SAMPLES * ts, ts)
         if cfg.friction_observer:  # while tracking, the fraction a prior gets then
             track = cfg.friction_tracking_fraction
             self.friction_observer = FrictionObserver(cfg.friction_prior_fraction if track is None else track)
@@ -338,6 +373,10 @@ class SelfTuningController:
         if self.pulse_tracker is not None:
             self.pulse_tracker.reset()
         self._ahead_all = None
+        self._move_ahead = None
+        for aid in (self.move_hold, self.pneumatic, self._ff_gate):
+            if aid is not None:
+                aid.reset()
         if self.friction_observer is not None:  # it sets the array's levels itself: back to the config's, gain 1
             self.friction_observer.reset()
             self._fr[:] = friction_array(self.config)
@@ -373,7 +412,9 @@ class SelfTuningController:
         if n:
             self._ahead = float(reference_ahead_mm[n - 1])
         if self.pulse_tracker is not None and self.preview_samples:
-            self._ahead_all = [float(x) for x in reference_ahead_mm[: self.preview_samples]]
+            self._ahead_all = [float(x) for x in reference_ahead_mm[: self._tracker_samples]]
+        if (self.move_hold is not None or self.pneumatic is not None) and self.preview_samples:
+            self._move_ahead = [float(x) for x in reference_ahead_mm[: self.preview_samples]]
 
     def step(self, reference_mm: float, position_mm: float) -> float:
         """u' (kPa) for this sample: estimate, redesign, law, balance (eq. 3), clip."""
@@ -409,6 +450,12 @@ class SelfTuningController:
             y = float(getattr(measurement, "position_mm", math.nan))
             ts = cast(float, self.config.sample_time_s)
             self.friction_observer.observe(held_balance_kpa(measurement), y, ts)
+        if self.pneumatic is not None:  # the chambers' models fitted on the sample just ended
+            self.pneumatic.observe(
+                float(getattr(measurement, "p1_kpa", math.nan)),
+                float(getattr(measurement, "p2_kpa", math.nan)),
+                float(getattr(measurement, "position_mm", math.nan)),
+            )
         law = self.fine_law
         if law is None or not law.config.observe_friction:
             return
@@ -418,21 +465,51 @@ class SelfTuningController:
     def _law(self, r: float, y: float, ra: float) -> float:
         """One step of the self-tuner's law (the numba kernel `str_step`): r, y (mm), ra the reference ahead."""
         V, M, rcfg, stats = self.rls.kernel_state()
-        return K.str_step(
-            V,
-            M,
-            rcfg,
-            stats,
-            self._dcfg,
-            self._poly,
-            self._gj,
-            self._hist,
-            self._hh,
-            r,
-            y,
-            ra,
-            self._fr,
-        )
+        ahead, self._move_ahead = self._move_ahead, None
+        hold = self.move_hold is not None and self.move_hold.update(r, ahead)
+        window = self._ff_gate is not None and self._ff_gate.update(r, ahead)
+        dead_zone = rcfg[K.R_DEAD_ZONE]
+        if hold:  # issue 21: no estimator update through a fast previewed move (an infinite dead zone skips it)
+            rcfg[K.R_DEAD_ZONE] = math.inf
+        try:
+            u = K.str_step(
+                V,
+                M,
+                rcfg,
+                stats,
+                self._dcfg,
+                self._poly,
+                self._gj,
+                self._hist,
+                self._hh,
+                r,
+                y,
+                ra,
+                self._fr,
+            )
+        finally:
+            rcfg[K.R_DEAD_ZONE] = dead_zone
+        if self.pneumatic is not None:
+            u = self._pneumatic_step(u, r, ahead, window)
+        return u
+
+    def _pneumatic_step(self, u: float, r: float, ahead: list[float] | None, window: bool) -> float:
+        """Within a fast previewed move's `window`: the law's inverse of eq. (11), A / b2 on the reference ahead,
+        replaced by the feed-forward from the pneumatics (`PneumaticFeedForward`); the regressor's command is the
+        one applied."""
+        ff = cast(PneumaticFeedForward, self.pneumatic)
+        u_out = u
+        if window:
+            w = ff.command(r, ahead, float(self._hist[K.H_BAL]))
+            if math.isfinite(w):
+                hr = self._hh[K.HH_R]
+                a1 = float(-self.rls.theta[0])
+                inverse = (hr[0] + (a1 - 1.0) * hr[1] - a1 * hr[2]) / self._hist[K.H_B2D]
+                lo, hi = cast(tuple[float, float], self.limits_kpa)
+                u_out = min(max(u + w - self._hist[K.H_BAL] - inverse, lo), hi)
+                self._hh[K.HH_UP, 0] += u_out - u
+        ff.applied(u_out, float(self._hist[K.H_BAL]))
+        return u_out
 
     def mark_gap(self) -> None:
         """Tell the controller a sample passed without a measurement (e.g. an I/O miss on a rig).
@@ -445,6 +522,8 @@ class SelfTuningController:
         K.str_gap(self._hist)
         if self.fine_law is not None:
             self.fine_law.gap()
+        if self.pneumatic is not None:
+            self.pneumatic.reset_history()
         if self.pulse_tracker is not None:
             self.pulse_tracker.gap()
 

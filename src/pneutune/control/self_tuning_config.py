@@ -149,6 +149,10 @@ class SelfTuningConfig:
     friction_tracking_fraction: float | None = None
     handback_ends_caution: bool = True
     friction_observer: bool = False
+    move_hold_accel_mm_s2: float = 0.0
+    move_hold_s: float = 0.5
+    pneumatic_feedforward: bool = False
+    pneumatic_position_gain: float = 0.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -201,6 +205,7 @@ class SelfTuningConfig:
         if not isinstance(self.handback_ends_caution, (bool, np.bool_)):
             raise ValueError(f"handback_ends_caution must be True or False, got {self.handback_ends_caution!r}")
         checked.update(handback_ends_caution=bool(self.handback_ends_caution))
+        checked.update(self._check_move_aids())
         checked.update(Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am))
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here
@@ -350,6 +355,34 @@ class SelfTuningConfig:
             friction_lead_samples=lead,
             friction_tracking_fraction=tracking,
             friction_observer=self._check_observer(),
+        )
+
+    def _check_move_aids(self) -> dict[str, Any]:
+        """Issue 21's trapezoid aids (`pneutune.control.move_feedforward`): the estimator's hold through a fast
+        previewed move and the feed-forward from the pneumatics, both with the preview only."""
+        accel = _finite("move_hold_accel_mm_s2", self.move_hold_accel_mm_s2)
+        if accel < 0:
+            raise ValueError(f"move_hold_accel_mm_s2 must be >= 0 (mm/s^2; 0 = off), got {accel!r}")
+        hold = _finite("move_hold_s", self.move_hold_s)
+        if hold < 0:
+            raise ValueError(f"move_hold_s must be >= 0 (s), got {hold!r}")
+        if not isinstance(self.pneumatic_feedforward, (bool, np.bool_)):
+            raise ValueError(f"pneumatic_feedforward must be True or False, got {self.pneumatic_feedforward!r}")
+        gain = _finite("pneumatic_position_gain", self.pneumatic_position_gain)
+        if not 0 <= gain <= 1:
+            raise ValueError(f"pneumatic_position_gain must be in [0, 1], got {gain!r}")
+        if self.pneumatic_feedforward and self.delay_samples:
+            raise ValueError(
+                f"pneumatic_feedforward with delay_samples={self.delay_samples!r}: its chambers' models have no "
+                "transport delay (0 only)"
+            )
+        if (accel > 0 or self.pneumatic_feedforward) and not self.preview:
+            raise ValueError("move_hold_accel_mm_s2, pneumatic_feedforward act on the preview: not with preview=False")
+        return dict(
+            move_hold_accel_mm_s2=accel,
+            move_hold_s=hold,
+            pneumatic_feedforward=bool(self.pneumatic_feedforward),
+            pneumatic_position_gain=gain,
         )
 
     def _check_observer(self) -> bool:

@@ -114,6 +114,11 @@ CONFIG_TO_C = {
     "friction_tracking_fraction": ("friction_track_gain",),
     # issue 22: the Coulomb level observed from the pressures (friction_observer) is Python only: refused here
     "friction_observer": (),
+    # issue 21: the trapezoid's aids (move_feedforward) are Python only: refused here when on
+    "move_hold_accel_mm_s2": (),
+    "move_hold_s": (),
+    "pneumatic_feedforward": (),
+    "pneumatic_position_gain": (),
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning",),
     "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS),
@@ -177,6 +182,15 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
     if cfg.friction_observer:
         raise ValueError("friction_observer is Python only: the C core has no pressure input to its self-tuner")
+    if cfg.move_hold_accel_mm_s2 > 0:
+        raise ValueError("move_hold_accel_mm_s2 is Python only: the C core has no estimator hold through a move")
+    if cfg.pneumatic_feedforward:
+        raise ValueError("pneumatic_feedforward is Python only: the C core has no pressure input to its self-tuner")
+    for name in ("move_hold_s", "pneumatic_position_gain"):  # issue 21's trapezoid aids' settings: the C core has none
+        if getattr(cfg, name) != SelfTuningConfig.__dataclass_fields__[name].default:
+            raise ValueError(
+                f"{name} is Python only: the C core has no trapezoid aids (pneutune.control.move_feedforward)"
+            )
     if cfg.fine_positioning and fine.observe_friction:
         raise ValueError("fine_settings.observe_friction is Python only: the C core has no friction observer")
     if cfg.fine_positioning and fine.track_slow:
