@@ -158,22 +158,24 @@ def main() -> None:
         default={},
         help="extra SelfTuningController arguments as JSON, e.g. '{\"damping\": 1.0}' (a variant to judge)",
     )
+    ap.add_argument("--delays", default="0,1", help="extra delays told, comma-separated (default both: 0,1)")
     args = ap.parse_args()
+    delays = tuple(int(x) for x in args.delays.split(","))
 
     from joblib import Parallel, delayed
 
     draws = sample_plants(args.runs, args.seed)
     t0 = time.perf_counter()
     rows = Parallel(n_jobs=args.workers)(
-        delayed(run_one)(d, delay, str_kwargs=args.str_kwargs) for delay in (0, 1) for d in draws
+        delayed(run_one)(d, delay, str_kwargs=args.str_kwargs) for delay in delays for d in draws
     )
     wall = time.perf_counter() - t0
     print(
-        f"envelope of issue 9: {args.runs} plants (seed {args.seed}) x {{no delay, 1 sample told}}, 30 s each, "
+        f"envelope of issue 9: {args.runs} plants (seed {args.seed}) x delays told {list(delays)}, 30 s each, "
         f"{wall:.1f} s wall"
     )
-    goals = {0: "goal: 0 % hard, <= 20 % spec", 1: "goal: <= 5 % hard"}
-    for delay in (0, 1):
+    goals = defaultdict(str, {0: "goal: 0 % hard, <= 20 % spec", 1: "goal: <= 5 % hard"})
+    for delay in delays:
         sub = [r for r in rows if r["delay"] == delay and not r["infeasible"]]
         n_inf = sum(1 for r in rows if r["delay"] == delay and r["infeasible"])
         print(

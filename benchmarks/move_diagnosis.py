@@ -10,13 +10,15 @@ of the effective pressure p1 - p2 / 1.1 (eqs. 1-3: what the command u' asks for 
 moves: the samples of delay at which their cross-correlation of first differences peaks, and the part of a
 command change that reaches the chambers within one sample.
 
-    python benchmarks/move_diagnosis.py [--str '{"preview_max_accel_mm_s2": 3000}']
+    python benchmarks/move_diagnosis.py [--str '{"preview_max_accel_mm_s2": 3000}'] [--seed 0]
+        [--mass-kg 9] [--sample-time-s 0.025]   (another plant: the Airpel changed, as move_inverse.py)
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 
 import numpy as np
 
@@ -28,6 +30,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--str", dest="str_kwargs", type=json.loads, default={}, help="settings over the default (JSON)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mass-kg", type=float, default=None, help="load mass (default the Airpel's 4.5 kg)")
+    ap.add_argument("--sample-time-s", type=float, default=None, help="sample interval (default the Airpel's)")
     args = ap.parse_args()
 
     from pneutune.control import SelfTuningController, ValveMap
@@ -37,13 +41,20 @@ def main() -> None:
     from pneutune.rig import AIRPEL
 
     p = AIRPEL
+    if args.mass_kg is not None:
+        p = replace(p, mass_kg=args.mass_kg)
+    if args.sample_time_s is not None:
+        p = replace(p, sample_time=args.sample_time_s)
     vm = ValveMap.for_rig(p, choked=False)
     c = SelfTuningController(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **args.str_kwargs)
     moves = tuple(TrapezoidalMove(dist, 100.0, 2000.0) for dist in [-5.0] + [10.0, -10.0] * 6)
     tr = simulate_run(p, c, vm, MotionProfile(moves, dwell_s=DWELL_S), 22.0, seed=args.seed)
     d = tr.data
     t, y, b2 = d["time_s"], d["true_position_mm"], d["b2"]
-    print(f"trapezoidal moves on the nominal Airpel after {SETTLE_S:g} s; settings {json.dumps(args.str_kwargs)}")
+    print(
+        f"trapezoidal moves on the Airpel ({p.mass_kg:g} kg, Ts {p.sample_time:g} s, seed {args.seed}) after "
+        f"{SETTLE_S:g} s; settings {json.dumps(args.str_kwargs)}"
+    )
     m = move_metrics(tr, settle_s=SETTLE_S, sample_time_s=p.sample_time)
     print(
         f"  worst: error during {m['move_error_during_mm']:.3f} mm (goal 0.2), overshoot "
