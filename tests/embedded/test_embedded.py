@@ -189,6 +189,14 @@ NON_DEFAULT = dict(
 #: SelfTuningConfig's settings NON_DEFAULT cannot hold with its other values, each with a non-default value checked
 #: alone (issue 22: the Coulomb level observed from the pressures excludes NON_DEFAULT's prior friction_coulomb_n).
 ALONE = {"friction_observer": True}
+#: SelfTuningConfig's settings the C core does not have (issue 21: the trapezoid's aids,
+#: `pneutune.control.move_feedforward`), with a non-default value the C class must refuse.
+PYTHON_ONLY = {
+    "move_hold_accel_mm_s2": 1000.0,
+    "move_hold_s": 0.25,
+    "pneumatic_feedforward": True,
+    "pneumatic_position_gain": 1.0,
+}
 
 
 def test_the_c_class_takes_every_config_setting():
@@ -196,7 +204,11 @@ def test_the_c_class_takes_every_config_setting():
     fields = {f.name for f in dataclasses.fields(SelfTuningConfig) if f.init}
     c = inspect.signature(CSelfTuningController.__init__).parameters
     assert {p for p in c if p not in ("self", "precision", "kwargs")} <= fields
-    assert set(NON_DEFAULT) | set(ALONE) == fields  # a new setting must be added here (and to the C packing)
+    assert set(NON_DEFAULT) | set(ALONE) | set(PYTHON_ONLY) == fields  # a new setting: here and in the C packing
+    for name, value in PYTHON_ONLY.items():  # the Python-only settings: the C class refuses them, by name
+        SelfTuningController(**{name: value})
+        with pytest.raises(ValueError, match=f"{name} is Python only"):
+            CSelfTuningController(**{name: value})
     with pytest.raises(ValueError, match="friction_observer is for no knowledge"):
         SelfTuningController(**NON_DEFAULT, **ALONE)  # why ALONE's settings are checked alone
     singles = [{name: value} for name, value in {**NON_DEFAULT, **ALONE}.items()]
