@@ -39,7 +39,17 @@ SUFFIX = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "dar
 #: the three agree).
 CORE_SRC = [
     f"embedded/src/{name}.c"
-    for name in ("pt_util", "pt_valves", "pt_poly", "pt_rls", "pt_str", "pt_friction", "pt_supervisor", "pt_fine")
+    for name in (
+        "pt_util",
+        "pt_valves",
+        "pt_poly",
+        "pt_rls",
+        "pt_str",
+        "pt_friction",
+        "pt_supervisor",
+        "pt_fine",
+        "pt_pulse",
+    )
 ]
 CORE = [*CORE_SRC, "embedded/src/pt_ffi.c"]
 TWIN = ["embedded/src/pt_rig.c", "embedded/src/pt_rig_ffi.c"]

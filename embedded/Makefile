@@ -39,7 +39,7 @@ B       := build
 # the self-tuner's fine positioning at rest (issue 22).
 # (Also listed in setup.py and pneutune/embedded/_ffi.py CORE_SOURCES; tests/embedded checks the three agree.)
 CORE_SRC := src/pt_util.c src/pt_valves.c src/pt_poly.c src/pt_rls.c src/pt_str.c src/pt_friction.c \
-            src/pt_supervisor.c src/pt_fine.c
+            src/pt_supervisor.c src/pt_fine.c src/pt_pulse.c
 CORE    := include/pneutune.h src/pt_internal.h $(CORE_SRC)
 TESTSRC := tests/test_pneutune.c tests/vectors.h src/pt_config_fields.h
 VECTORS := $(wildcard tests/vectors/*.csv)
@@ -146,7 +146,8 @@ $(B)/pt_loop.o: $(LOOP) | $(B)
 	$(CC) $(CFLAGS_CORE) -c -o $@ src/pt_loop.c
 
 # The loop calls the core and the twin, and only <math.h> beyond them.
-ALLOWED_UNDEF_LOOP = $(ALLOWED_UNDEF) pt_str_start pt_str_step_preview pt_str_estimate pt_held_balance_kpa \
+ALLOWED_UNDEF_LOOP = $(ALLOWED_UNDEF) pt_str_start pt_str_step_preview pt_str_step_preview_n pt_str_estimate \
+                      pt_held_balance_kpa \
                       pt_valve_clip pt_valve_map pt_rig_advance pt_rig_setpoint_pa_abs pt_rig_channel_read
 audit-loop: $(B)/pt_loop.o
 	@bad=$$(nm $< | awk '$$2 ~ /^[BbDdCcGgSs]$$/ {print $$3}'); \

@@ -99,6 +99,14 @@ extern "C" {
 #define pt_supervisor_io_failed pt_supervisor_io_failed_f32
 #define pt_supervisor_check_measurement pt_supervisor_check_measurement_f32
 #define pt_supervisor_check_estimate pt_supervisor_check_estimate_f32
+#define pt_pulse_default_params pt_pulse_default_params_f32
+#define pt_pulse_check pt_pulse_check_f32
+#define pt_pulse_reset pt_pulse_reset_f32
+#define pt_pulse_gap pt_pulse_gap_f32
+#define pt_pulse_hold pt_pulse_hold_f32
+#define pt_pulse_record pt_pulse_record_f32
+#define pt_str_preview pt_str_preview_f32
+#define pt_str_step_preview_n pt_str_step_preview_n_f32
 #else
 #define PT_PRECISION "double"
 #endif
@@ -501,6 +509,93 @@ pt_status pt_str_law(const struct pt_str_params *p, struct pt_str *s, pt_real re
     also ends the cautious start (issue 22, pneutune.control.seal_caution; with handback_ends_caution). */
 void pt_str_fill(struct pt_str *s, pt_real y);
 
+/* ---- Slow tracking by pulses (issue 22; src/pt_pulse.c, pneutune.control.pulse_tracking.PulseTracker statement
+ * for statement) ----------------------------------------------------------------------------------------------
+ * Part of fine positioning (pt_fine_params.on and pt_pulse_params.on; FinePositioningConfig.track_slow, off by
+ * default): a slow reference (its fastest change over the last window samples and the preview below speed_mm per
+ * sample) is tracked by a staircase of breakaway pulses learnt on line, the law frozen at a hold at the balance of
+ * the first entry; it enters on a load at rest off the reference lead_samples ahead with the law's command winding
+ * towards it, and leaves (the law's memory at rest under the hold, the estimator told of the gap) when the
+ * reference is no longer slow or |r - y| > exit_mm. It reads the reference ahead: pt_str_preview (or
+ * pt_str_step_preview_n) hands it the next samples of the reference before the step, as Python's preview does. */
+
+#define PT_PULSE_MAX_WINDOW 32u /**< largest window (track_window; the reference's history holds window + 1) */
+#define PT_PULSE_MAX_AHEAD 16u  /**< largest preview kept (samples of the reference ahead; lead_samples at most) */
+
+/** The tracker's settings: FinePositioningConfig's track_* fields (mm, kPa of u', samples); the rest (rest_samples,
+    pulse_samples, memory, h0_kpa, grow, step_kpa, max_down_kpa, slope_per_kpa, max_kpa, detect_mm, slew_kpa,
+    stuck_du_kpa) are fine positioning's (pt_fine_params). */
+typedef struct pt_pulse_params {
+    int on;                 /**< 1: slow tracking by pulses (with fine.on); 0 (default): off */
+    pt_real speed_mm;       /**< slow: the fastest |change| per sample below this (mm per sample; Python:
+                                 track_speed_mm_s x sample_time_s; 10 mm/s x 36.5 ms) */
+    uint32_t window;        /**< samples of the reference's history the speed is taken over, 1..PT_PULSE_MAX_WINDOW
+                                 (16) */
+    uint32_t lead_samples;  /**< the pulses aim at the reference this many samples ahead, 1..PT_PULSE_MAX_AHEAD (6) */
+    pt_real enter_mm;       /**< enter only with the error beyond this (0.1) */
+    pt_real tol_mm;         /**< no pulse while the error to the reference ahead is within this (0.1) */
+    pt_real rest_ptp_mm;    /**< stuck: the last 2 readings within this (0.035) */
+    pt_real aim;            /**< fraction of the error a pulse aims to move (1) */
+    pt_real max_move_mm;    /**< the largest move a pulse aims at (1.5) */
+    pt_real exit_mm;        /**< hand back when |r - y| exceeds this (10) */
+    pt_real max_up_kpa;     /**< largest rise above the heights seen (3) */
+} pt_pulse_params;
+
+/** The tracker's state (PulseTracker's); histories oldest first. */
+typedef struct pt_pulse {
+    pt_real rs[PT_PULSE_MAX_WINDOW + 1u]; /**< the reference's last window + 1 samples (mm) */
+    pt_real ys[PT_FINE_MAX_REST];         /**< the last rest_samples readings (mm) */
+    pt_real us[PT_FINE_MAX_REST];         /**< the owner's last rest_samples commands (kPa; cleared on leaving) */
+    uint32_t n_rs, n_ys, n_us;            /**< entries of each in use */
+    pt_real ahead[PT_PULSE_MAX_AHEAD];    /**< the preview of this sample (pt_str_preview), element i i + 1 ahead */
+    uint32_t n_ahead;                     /**< its length (0: none; consumed by the step) */
+    int active;                           /**< 1 while the staircase holds the command (the law frozen) */
+    pt_real bal;                          /**< the hold's target: the balance at the first entry (kPa; NaN before) */
+    pt_real hold;                         /**< the held command (kPa; NaN before the first entry) */
+    pt_real h[2];                         /**< pulse heights up, down (kPa) */
+    pt_real obs_h[2][PT_FINE_MAX_MEMORY]; /**< heights of the moves remembered, per direction, oldest first */
+    pt_real obs_l[2][PT_FINE_MAX_MEMORY]; /**< ln(move / mm) of those moves */
+    uint32_t n_obs[2];                    /**< moves remembered per direction */
+    int nomove[2];                        /**< 1: the direction's last pulse did not move */
+    uint32_t since;                       /**< samples since the last pulse began (saturates) */
+    int dir;                              /**< the last pulse's direction (0: none to learn from) */
+    pt_real y0;                           /**< the position it started from (mm) */
+    pt_real target;                       /**< the reference lead_samples ahead, this sample (mm) */
+    int slow_now;                         /**< 1: the reference is slow this sample */
+    uint32_t pulses;                      /**< pulses applied since reset (saturates) */
+} pt_pulse;
+
+/** FinePositioningConfig's track_* defaults at the default sample time 36.5 ms, off. Nothing happens for NULL. */
+void pt_pulse_default_params(pt_pulse_params *p);
+/** PT_ERR_ARG when a setting is outside pulse_tracking.check_track's ranges (every number finite and > 0, the
+    whole numbers within the arrays' bounds) or p is NULL; pt_str_init calls it when on (with fine.on). */
+pt_status pt_pulse_check(const pt_pulse_params *p);
+/** Not tracking, heights at fine's h0_kpa, nothing learnt, no preview. Nothing happens for a NULL argument. */
+void pt_pulse_reset(const pt_fine_params *fine, pt_pulse *t);
+/** A sample without a measurement: back to the law (pt_str_gap calls it). Nothing happens for NULL. */
+void pt_pulse_gap(pt_pulse *t);
+/** PulseTracker.step (pt_str_step_preview calls it first when fine.on and pulse.on): *u_prime_kpa the command
+    while the staircase holds it, NaN when not (then fine positioning steps, and pt_pulse_record). The preview is
+    the one pt_str_preview left (none: the tracker aims at r), consumed. Arguments and errors as
+    pt_str_step_preview (nothing changed on PT_ERR_ARG). */
+pt_status pt_pulse_hold(const struct pt_str_params *p, struct pt_str *s, pt_real reference_mm,
+                        pt_real reference_ahead_mm, pt_real position_mm, pt_real *u_prime_kpa);
+/** PulseTracker.record: the command fine positioning gave this sample (pt_pulse_hold gave NaN). Nothing happens
+    for NULL. */
+void pt_pulse_record(const struct pt_str_params *p, struct pt_str *s, pt_real u_prime_kpa);
+/** The reference of the next n samples (mm; element i is i + 1 samples ahead), before this sample's step
+    (SelfTuningController.preview): kept for the slow tracker, which uses the first min(n, its preview) of them
+    (its preview: max(2 + delay, lead_samples) with the preview on, else none); the next step consumes it.
+    PT_ERR_ARG (nothing kept) for NULL, n > PT_PULSE_MAX_AHEAD or an infinite element. */
+pt_status pt_str_preview(const struct pt_str_params *p, struct pt_str *s, const pt_real *reference_ahead_mm,
+                         uint32_t n);
+/** pt_str_preview then pt_str_step_preview with the law's reference ahead, element 2 + delay - 1 of the preview
+    (NaN with the preview off or n = 0): one call per sample with the whole preview. PT_ERR_ARG (nothing changed)
+    as both, also for 0 < n < 2 + delay with the preview on. */
+pt_status pt_str_step_preview_n(const struct pt_str_params *p, struct pt_str *s, pt_real reference_mm,
+                                const pt_real *reference_ahead_mm, uint32_t n, pt_real position_mm,
+                                pt_real *u_prime_kpa);
+
 /**
  * SelfTuningController's settings as plain, resolved numbers: what pneutune.control.SelfTuningConfig
  * holds after checking (the Python binding packs it field by field). Start from pt_str_default_config()
@@ -565,6 +660,7 @@ typedef struct pt_str_config {
     pt_fine_params fine;         /**< issue 22: fine positioning at rest (pt_fine_params); default off */
     int handback_ends_caution;   /**< issue 22: 1: fine positioning's hand-back ends the cautious start once a
                                       seal is known (pneutune.control.seal_caution); default 1 */
+    pt_pulse_params pulse;       /**< issue 22: slow tracking by pulses (pt_pulse_params, with fine.on); default off */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
@@ -601,6 +697,7 @@ typedef struct pt_str_params {
     pt_friction_params friction; /**< issue 22: the friction compensation's settings */
     pt_fine_params fine;         /**< issue 22: fine positioning's settings */
     int handback;                /**< issue 22: 1: a fill after the first step ends the caution (seal known) */
+    pt_pulse_params pulse;       /**< issue 22: slow tracking by pulses' settings (on only with fine.on) */
 } pt_str_params;
 
 /** Scratch of the redesign (Gauss-Jordan, Schur-Cohn-Jury, robust check): contents are meaningless
@@ -655,6 +752,7 @@ typedef struct pt_str {
     uint32_t seal_run;      /**< issue 22: the stuck gate's consecutive skips, latched at 5 (a seal known;
                                  seal_caution.seal_evidence) */
     int handback;           /**< issue 22: pt_str_params.handback, for pt_str_fill (set by the reset) */
+    pt_pulse pulse;         /**< issue 22: slow tracking by pulses' state */
 } pt_str;
 
 /** SelfTuningController()'s defaults (the robust design of issue 9) at the default sample time 36.5 ms and

@@ -75,7 +75,17 @@
     F(FINE_MAX_MOVE_MM, fine.max_move_mm, pt_real, "fine_max_move_mm") \
     F(FINE_FAR_AIM, fine.far_aim, pt_real, "fine_far_aim") \
     F(FINE_MEMORY, fine.memory, uint32_t, "fine_memory") \
-    F(FINE_RANGE_STEP, fine.range_step, pt_real, "fine_range_step")
+    F(FINE_RANGE_STEP, fine.range_step, pt_real, "fine_range_step") \
+    F(FINE_TRACK_SPEED_MM, pulse.speed_mm, pt_real, "fine_track_speed_mm") \
+    F(FINE_TRACK_WINDOW, pulse.window, uint32_t, "fine_track_window") \
+    F(FINE_TRACK_LEAD_SAMPLES, pulse.lead_samples, uint32_t, "fine_track_lead_samples") \
+    F(FINE_TRACK_ENTER_MM, pulse.enter_mm, pt_real, "fine_track_enter_mm") \
+    F(FINE_TRACK_TOL_MM, pulse.tol_mm, pt_real, "fine_track_tol_mm") \
+    F(FINE_TRACK_REST_PTP_MM, pulse.rest_ptp_mm, pt_real, "fine_track_rest_ptp_mm") \
+    F(FINE_TRACK_AIM, pulse.aim, pt_real, "fine_track_aim") \
+    F(FINE_TRACK_MAX_MOVE_MM, pulse.max_move_mm, pt_real, "fine_track_max_move_mm") \
+    F(FINE_TRACK_EXIT_MM, pulse.exit_mm, pt_real, "fine_track_exit_mm") \
+    F(FINE_TRACK_MAX_UP_KPA, pulse.max_up_kpa, pt_real, "fine_track_max_up_kpa")
 
 #define PT_CONFIG_FLAG_FIELDS(F) \
     F(DIRECTIONAL, directional, int, "directional") \
@@ -88,7 +98,8 @@
     F(PREVIEW, preview, int, "preview") \
     F(FRICTION, friction.on, int, "friction") \
     F(FINE_POSITIONING, fine.on, int, "fine_positioning") \
-    F(HANDBACK_ENDS_CAUTION, handback_ends_caution, int, "handback_ends_caution")
+    F(HANDBACK_ENDS_CAUTION, handback_ends_caution, int, "handback_ends_caution") \
+    F(TRACK_SLOW, pulse.on, int, "track_slow")
 
 enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X_MAX_TRACE, X_DEAD_ZONE_MM, X_A1_LO,
     X_A1_HI, X_B2_LO, X_B2_HI, X_BALANCE_LO_KPA, X_BALANCE_HI_KPA, X_MAX_CONDITION, X_CONTROLLER_RADIUS,
@@ -100,8 +111,10 @@ enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X
     X_FINE_SLEW_KPA, X_FINE_PULSE_SAMPLES, X_FINE_H0_KPA, X_FINE_GROW, X_FINE_STEP_KPA, X_FINE_MAX_UP_KPA,
     X_FINE_MAX_DOWN_KPA, X_FINE_SLOPE_PER_KPA, X_FINE_MAX_KPA, X_FINE_AIM, X_FINE_STUCK_DU_KPA, X_FINE_STUCK_EVIDENCE,
     X_FINE_FREE_EVIDENCE, X_FINE_FREE_PASS_MM, X_FINE_SETTLE_MAX_SAMPLES, X_FINE_KICK, X_FINE_MAX_MOVE_MM,
-    X_FINE_FAR_AIM, X_FINE_MEMORY, X_FINE_RANGE_STEP, X_N };
+    X_FINE_FAR_AIM, X_FINE_MEMORY, X_FINE_RANGE_STEP, X_FINE_TRACK_SPEED_MM, X_FINE_TRACK_WINDOW,
+    X_FINE_TRACK_LEAD_SAMPLES, X_FINE_TRACK_ENTER_MM, X_FINE_TRACK_TOL_MM, X_FINE_TRACK_REST_PTP_MM, X_FINE_TRACK_AIM,
+    X_FINE_TRACK_MAX_MOVE_MM, X_FINE_TRACK_EXIT_MM, X_FINE_TRACK_MAX_UP_KPA, X_N };
 enum { FL_DIRECTIONAL, FL_PROJECT, FL_NYQUIST_ZERO, FL_ANTI_WINDUP, FL_DELAY_SAMPLES, FL_INTEGRAL, FL_SETPOINT_FILTER,
-    FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_N };
+    FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_TRACK_SLOW, FL_N };
 
 #endif /* PT_CONFIG_FIELDS_H */

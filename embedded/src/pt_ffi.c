@@ -23,6 +23,8 @@ void pt_ffi_str_gap(void *state);
 int pt_ffi_str_step(const void *params, void *state, double reference_mm, double position_mm, double *u_prime_kpa);
 int pt_ffi_str_step_preview(const void *params, void *state, double reference_mm, double reference_ahead_mm,
                             double position_mm, double *u_prime_kpa);
+int pt_ffi_str_step_preview_n(const void *params, void *state, double reference_mm, const double *reference_ahead_mm,
+                              unsigned n_ahead, double position_mm, double *u_prime_kpa);
 int pt_ffi_str_start(const void *params, void *state, double position_mm, double balance_kpa);
 double pt_ffi_held_balance_kpa(double p1_kpa, double p2_kpa);
 int pt_ffi_str_run(const void *params, void *state, const double *reference_mm, const double *position_mm, size_t n,
@@ -50,7 +52,8 @@ enum {
     RO_DESIGN_OK, RO_ACCEPTED, RO_REJECTED, RO_REASON, RO_K, RO_TH0, RO_P00 = RO_TH0 + 3, /* 9 entries of P */
     RO_ERROR = RO_P00 + 9, RO_PRED, RO_GAIN0, RO_NUPD = RO_GAIN0 + 3, RO_NSKIP, RO_NRESET, RO_NCLAMP, RO_V0,
     RO_LAST_REJECT_K, RO_WINDOW, RO_GATED, RO_FR_DIR, RO_FR_CU, RO_FR_CD, RO_FR_COMP, RO_FR_EXTRA,
-    RO_FINE_MODE, RO_FINE_PULSES, RO_FINE_H_UP, RO_FINE_H_DN, RO_N
+    RO_FINE_MODE, RO_FINE_PULSES, RO_FINE_H_UP, RO_FINE_H_DN, RO_PULSE_ACTIVE, RO_PULSE_PULSES, RO_PULSE_H_UP,
+    RO_PULSE_H_DN, RO_N
 };
 
 /* Layout of pt_ffi_str_params_read's output: the x and flags packing as the C parameters hold it, then
@@ -90,6 +93,10 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
           x[X_FINE_FREE_EVIDENCE] >= 0.0 && x[X_FINE_FREE_EVIDENCE] <= 1e6 &&
           x[X_FINE_SETTLE_MAX_SAMPLES] >= 0.0 && x[X_FINE_SETTLE_MAX_SAMPLES] <= 1e6 && x[X_FINE_MEMORY] >= 0.0 &&
           x[X_FINE_MEMORY] <= 1e6))
+        return PT_ERR_ARG;
+    /* issue 22: slow tracking by pulses' whole-number settings, before the casts to uint32_t */
+    if (!(x[X_FINE_TRACK_WINDOW] >= 0.0 && x[X_FINE_TRACK_WINDOW] <= 1e6 && x[X_FINE_TRACK_LEAD_SAMPLES] >= 0.0 &&
+          x[X_FINE_TRACK_LEAD_SAMPLES] <= 1e6))
         return PT_ERR_ARG;
     /* Every member is set here: Am, Ao, and the table's (tests/embedded checks it covers pt_str_config). */
     memset(&c, 0, sizeof c);
@@ -185,6 +192,17 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_FAR_AIM] = (double)p->fine.far_aim;
     out[PR_X + X_FINE_MEMORY] = (double)p->fine.memory;
     out[PR_X + X_FINE_RANGE_STEP] = (double)p->fine.range_step;
+    out[PR_FLAGS + FL_TRACK_SLOW] = (double)p->pulse.on; /* issue 22: slow tracking by pulses */
+    out[PR_X + X_FINE_TRACK_SPEED_MM] = (double)p->pulse.speed_mm;
+    out[PR_X + X_FINE_TRACK_WINDOW] = (double)p->pulse.window;
+    out[PR_X + X_FINE_TRACK_LEAD_SAMPLES] = (double)p->pulse.lead_samples;
+    out[PR_X + X_FINE_TRACK_ENTER_MM] = (double)p->pulse.enter_mm;
+    out[PR_X + X_FINE_TRACK_TOL_MM] = (double)p->pulse.tol_mm;
+    out[PR_X + X_FINE_TRACK_REST_PTP_MM] = (double)p->pulse.rest_ptp_mm;
+    out[PR_X + X_FINE_TRACK_AIM] = (double)p->pulse.aim;
+    out[PR_X + X_FINE_TRACK_MAX_MOVE_MM] = (double)p->pulse.max_move_mm;
+    out[PR_X + X_FINE_TRACK_EXIT_MM] = (double)p->pulse.exit_mm;
+    out[PR_X + X_FINE_TRACK_MAX_UP_KPA] = (double)p->pulse.max_up_kpa;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];
@@ -218,6 +236,20 @@ int pt_ffi_str_step_preview(const void *params, void *state, double reference_mm
     pt_real u = 0;
     pt_status st = pt_str_step_preview((const pt_str_params *)params, (pt_str *)state, (pt_real)reference_mm,
                                        (pt_real)reference_ahead_mm, (pt_real)position_mm, &u);
+    if (st == PT_OK) *u_prime_kpa = (double)u;
+    return (int)st;
+}
+
+int pt_ffi_str_step_preview_n(const void *params, void *state, double reference_mm, const double *reference_ahead_mm,
+                              unsigned n_ahead, double position_mm, double *u_prime_kpa)
+{
+    pt_real u = 0, ahead[PT_PULSE_MAX_AHEAD];
+    pt_status st;
+    unsigned i;
+    if (n_ahead > PT_PULSE_MAX_AHEAD || (n_ahead > 0u && reference_ahead_mm == NULL)) return (int)PT_ERR_ARG;
+    for (i = 0; i < n_ahead; ++i) ahead[i] = (pt_real)reference_ahead_mm[i];
+    st = pt_str_step_preview_n((const pt_str_params *)params, (pt_str *)state, (pt_real)reference_mm, ahead,
+                               (uint32_t)n_ahead, (pt_real)position_mm, &u);
     if (st == PT_OK) *u_prime_kpa = (double)u;
     return (int)st;
 }
@@ -281,6 +313,10 @@ void pt_ffi_str_read(const void *params, const void *state, double *out)
     out[RO_FINE_PULSES] = (double)s->fine.pulses;
     out[RO_FINE_H_UP] = (double)s->fine.h[0];
     out[RO_FINE_H_DN] = (double)s->fine.h[1];
+    out[RO_PULSE_ACTIVE] = (double)s->pulse.active; /* issue 22: slow tracking by pulses */
+    out[RO_PULSE_PULSES] = (double)s->pulse.pulses;
+    out[RO_PULSE_H_UP] = (double)s->pulse.h[0];
+    out[RO_PULSE_H_DN] = (double)s->pulse.h[1];
 }
 
 /*

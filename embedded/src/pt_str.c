@@ -51,6 +51,7 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
 {
     memset(cfg, 0, sizeof *cfg);
     pt_fine_default_params(&cfg->fine); /* issue 22: fine positioning's settings, on (the paper's: off) */
+    pt_pulse_default_params(&cfg->pulse); /* issue 22: slow tracking by pulses' settings, off */
     cfg->handback_ends_caution = 1;     /* issue 22: seal_caution */
     cfg->u_min_kpa = u_min_kpa;
     cfg->u_max_kpa = u_max_kpa;
@@ -459,6 +460,9 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     tp.fine.on = cfg->fine.on ? 1 : 0;
     tp.handback = cfg->handback_ends_caution ? 1 : 0;
     if (tp.fine.on && pt_fine_check(&tp.fine) != PT_OK) return PT_ERR_ARG;
+    tp.pulse = cfg->pulse; /* issue 22: slow tracking by pulses (pt_pulse.c), a part of fine positioning */
+    tp.pulse.on = (cfg->pulse.on && tp.fine.on) ? 1 : 0;
+    if (tp.pulse.on && pt_pulse_check(&tp.pulse) != PT_OK) return PT_ERR_ARG;
     tp.n_f = 2u + tp.delay + (uint32_t)tp.nyquist_zero + (uint32_t)tp.integral;
     tp.n_g = 2u + (uint32_t)tp.integral + (uint32_t)tp.nyquist_zero;
     if (str_design(&tp, cfg->a1_0, cfg->b2_0, tp.f0, tp.g0, &kappa, &wk) != PT_STR_OK) return PT_ERR_DESIGN;
@@ -498,6 +502,7 @@ pt_status pt_str_reset(const pt_str_params *p, pt_str *s)
     s->previewed = 0;
     pt_friction_reset(&p->friction, &s->friction);
     pt_fine_reset(&p->fine, &s->fine);
+    pt_pulse_reset(&p->fine, &s->pulse);
     return PT_OK;
 }
 
@@ -578,6 +583,13 @@ static pt_real reference_gain(const pt_real *g, const pt_real *ao)
 pt_status pt_str_step_preview(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt_real reference_ahead_mm,
                               pt_real position_mm, pt_real *u_prime_kpa)
 {
+    if (p != NULL && p->fine.on && p->pulse.on) { /* issue 22: slow tracking by pulses first (pt_pulse.c) */
+        pt_status st = pt_pulse_hold(p, s, reference_mm, reference_ahead_mm, position_mm, u_prime_kpa);
+        if (st != PT_OK || !isnan(*u_prime_kpa)) return st;
+        st = pt_fine_step(p, s, reference_mm, reference_ahead_mm, position_mm, u_prime_kpa);
+        if (st == PT_OK) pt_pulse_record(p, s, *u_prime_kpa);
+        return st;
+    }
     if (p != NULL && p->fine.on) /* issue 22: fine positioning wraps the law (pt_fine.c) */
         return pt_fine_step(p, s, reference_mm, reference_ahead_mm, position_mm, u_prime_kpa);
     return pt_str_law(p, s, reference_mm, reference_ahead_mm, position_mm, u_prime_kpa);
@@ -750,6 +762,7 @@ pt_status pt_str_gap(pt_str *s)
     if (s == NULL) return PT_ERR_ARG;
     s->window = 0u; /* _kernels.str_gap: restart the estimator's data window */
     pt_fine_gap(&s->fine); /* issue 22: fine positioning back to tracking */
+    pt_pulse_gap(&s->pulse); /* issue 22: and slow tracking by pulses */
     return PT_OK;
 }
 

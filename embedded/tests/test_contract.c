@@ -439,6 +439,66 @@ static void test_supervisor(void)
     EXPECT(pt_supervisor_io_failed(&cfg, &s, NAN_R, PT_R(0.2)) == PT_TRIP_WATCHDOG);
 }
 
+/* issue 22: slow tracking by pulses (pt_pulse.c): its settings' checks, the preview's refusals (the state untouched),
+   pt_str_step_preview_n's. */
+static void test_pulse(void)
+{
+    pt_str_config base, c;
+    pt_str_params p;
+    pt_str s, sb;
+    pt_pulse_params q;
+    pt_real ahead[PT_PULSE_MAX_AHEAD + 1u], u = PT_R(0.0);
+    uint32_t i;
+    int k;
+    pt_pulse_default_params(NULL); /* nothing happens */
+    pt_pulse_reset(NULL, NULL);
+    pt_pulse_gap(NULL);
+    pt_pulse_default_params(&q);
+    EXPECT(q.on == 0 && q.window == 16u && q.lead_samples == 6u && pt_pulse_check(&q) == PT_OK);
+    EXPECT(pt_pulse_check(NULL) == PT_ERR_ARG);
+    for (k = 0; k < 8; ++k) {
+        pt_pulse_default_params(&q);
+        switch (k) {
+        case 0: q.speed_mm = PT_R(0.0); break;
+        case 1: q.enter_mm = NAN_R; break;
+        case 2: q.exit_mm = INF_R; break;
+        case 3: q.aim = PT_R(-1.0); break;
+        case 4: q.window = 0u; break;
+        case 5: q.window = PT_PULSE_MAX_WINDOW + 1u; break;
+        case 6: q.lead_samples = 0u; break;
+        default: q.lead_samples = PT_PULSE_MAX_AHEAD + 1u; break;
+        }
+        EXPECT(pt_pulse_check(&q) == PT_ERR_ARG);
+    }
+    EXPECT(pt_str_default_config(&base, PT_R(-404.0), PT_R(404.0)) == PT_OK);
+    base.pulse.on = 1;
+    c = base;
+    c.pulse.window = PT_PULSE_MAX_WINDOW + 1u;
+    STR_REFUSED(c, PT_ERR_ARG); /* checked when on (fine positioning on) */
+    c.fine.on = 0;
+    EXPECT(pt_str_init(&p, &s, &c) == PT_OK && p.pulse.on == 0); /* a part of fine positioning: off without it */
+    EXPECT(pt_str_init(&p, &s, &base) == PT_OK && p.pulse.on == 1 && s.pulse.n_ahead == 0u);
+    for (i = 0; i < PT_PULSE_MAX_AHEAD + 1u; ++i) ahead[i] = PT_R(1.0);
+    memcpy(&sb, &s, sizeof s);
+    EXPECT(pt_str_preview(NULL, &s, ahead, 2u) == PT_ERR_ARG && pt_str_preview(&p, NULL, ahead, 2u) == PT_ERR_ARG);
+    EXPECT(pt_str_preview(&p, &s, NULL, 2u) == PT_ERR_ARG);
+    EXPECT(pt_str_preview(&p, &s, ahead, PT_PULSE_MAX_AHEAD + 1u) == PT_ERR_ARG);
+    ahead[3] = INF_R;
+    EXPECT(pt_str_preview(&p, &s, ahead, 6u) == PT_ERR_ARG);
+    EXPECT(pt_str_step_preview_n(&p, &s, PT_R(1.0), ahead, 6u, PT_R(0.0), &u) == PT_ERR_ARG);
+    ahead[3] = PT_R(1.0);
+    EXPECT(pt_str_step_preview_n(&p, &s, PT_R(1.0), ahead, 1u, PT_R(0.0), &u) == PT_ERR_ARG); /* < 2 + d */
+    EXPECT(pt_str_step_preview_n(&p, &s, NAN_R, ahead, 6u, PT_R(0.0), &u) == PT_ERR_ARG);
+    EXPECT(pt_str_step_preview_n(&p, &s, PT_R(1.0), ahead, 6u, INF_R, &u) == PT_ERR_ARG);
+    EXPECT(pt_str_step_preview_n(&p, &s, PT_R(1.0), ahead, 6u, PT_R(0.0), NULL) == PT_ERR_ARG);
+    EXPECT(pt_str_step_preview(&p, &s, PT_R(1.0), INF_R, PT_R(0.0), &u) == PT_ERR_ARG);
+    EXPECT(SAME(s, sb)); /* every refusal above left the state as it was */
+    EXPECT(pt_str_preview(&p, &s, ahead, 6u) == PT_OK && s.pulse.n_ahead == 6u);
+    EXPECT(pt_str_step_preview_n(&p, &s, PT_R(1.0), ahead, 6u, PT_R(0.0), &u) == PT_OK && isfinite(u));
+    EXPECT(s.k == 1u && s.pulse.n_ahead == 0u && s.pulse.n_rs == 1u); /* stepped once, the preview consumed */
+    EXPECT(pt_str_gap(&s) == PT_OK && s.pulse.active == 0);
+}
+
 int main(void)
 {
     printf("contract (%s build, version %d.%d.%d):\n", PT_PRECISION, PT_VERSION_MAJOR, PT_VERSION_MINOR,
@@ -449,6 +509,7 @@ int main(void)
     test_diophantine();
     test_rls();
     test_str();
+    test_pulse();
     test_supervisor();
     printf("  %d checks, %d failed\n", g_checks, g_failures);
     return g_failures == 0 ? 0 : 1;

@@ -4,7 +4,8 @@
 Its settings' checks; the nominal lip seal's slow sine (8 mm @ 0.1 Hz, from no knowledge, RMS after 10 s:
 measured 0.220-0.229 mm on seeds 0-4; 0.805-0.829 mm today, seeds 0-2); the cases it must leave alone bit for bit
 (the fast sine, the squares, the Airpel: the staircase never takes over there); the hand-back when a slow move
-ends (the load does not move at the switch); the C binding refusing it (Python only).
+ends (the load does not move at the switch); the C binding packing it (the C core's port, pt_pulse.c, in lockstep:
+tests/embedded/test_pulse_lockstep.py).
 """
 
 from __future__ import annotations
@@ -95,9 +96,12 @@ def test_a_slow_move_is_tracked_and_handed_back_without_a_bump():
     assert abs(e[-1]) < 0.05
 
 
-def test_the_c_binding_refuses_it():
+def test_the_c_binding_packs_it():
     from pneutune.embedded import pack_config
+    from pneutune.embedded._ffi import STR_FLAGS, STR_X
 
     ctrl, _ = _ctrl(LIP_SEAL, **TRACK)
-    with pytest.raises(ValueError, match="fine_settings.track_slow is Python only"):
-        pack_config(ctrl.config)
+    packed = pack_config(ctrl.config)  # no longer refused (issue 22: pt_pulse.c)
+    assert packed["flags"][STR_FLAGS.index("track_slow")] == 1
+    ts = ctrl.config.sample_time_s
+    assert packed["x"][STR_X.index("fine_track_speed_mm")] == ctrl.config.fine_settings.track_speed_mm_s * ts

@@ -562,7 +562,7 @@ def test_the_table_covers_pt_str_config_member_for_member():
         base = name.split("[")[0]
         if base == "covariance0":
             members.update({f"covariance0[{i}][{j}]": ctype for i in range(3) for j in range(3)})
-        elif ctype in ("pt_friction_params", "pt_fine_params"):  # issue 22: nested settings
+        elif ctype in ("pt_friction_params", "pt_fine_params", "pt_pulse_params"):  # issue 22: nested settings
             inner = _struct_members(header, ctype)
             members.update({f"{base}.{m}": t for m, t in inner.items()})
         else:

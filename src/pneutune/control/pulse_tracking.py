@@ -1,8 +1,9 @@
 """Slow tracking by breakaway pulses on a sealed cylinder (issue 22): a staircase of learnt pulses.
 
 Part of the fine positioning mode (`pneutune.control.fine_positioning`): with ``fine_settings={"track_slow":
-true}`` the self-tuner's `FineLaw` hands each sample to `PulseTracker.step` first.  Off by default; Python only
-(the C core has no such law yet: the C binding refuses it).
+true}`` the self-tuner's `FineLaw` hands each sample to `PulseTracker.step` first.  Off by default.  The C core
+has the same law statement for statement (embedded/src/pt_pulse.c; its preview through ``pt_str_preview``), in
+lockstep (tests/embedded/test_pulse_lockstep.py).
 
 Why: below the seal's Stribeck velocity the lip seal's friction falls as the load speeds up, a negative damping
 that makes the nominal 4.5 kg load unstable in ~7 ms, far inside one 36.5 ms sample (docs/control.md, "Tracking

@@ -195,10 +195,10 @@ class SelfTuningController:
         positioning at rest"): with the reference at rest and a seal holding the load off target while the law
         winds, the law is frozen and the load moved by breakaway pulses learnt on line (default True since issue
         22's free evidence; False: the previous default, bit for bit; `paper`: off).  The C core has it too
-        (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only, and so is its
-        slow tracking by pulses (``fine_settings`` ``track_slow``, `pneutune.control.pulse_tracking`: a slow
+        (pt_fine.c); its friction observer (``fine_settings`` ``observe_friction``) is Python only.  Its slow
+        tracking by pulses (``fine_settings`` ``track_slow``, `pneutune.control.pulse_tracking`: a slow
         reference tracked by a staircase of learnt breakaway pulses; the loop then previews
-        ``track_lead_samples`` samples, the law still uses the reference 2 + d ahead).
+        ``track_lead_samples`` samples, the law still uses the reference 2 + d ahead) is in C too (pt_pulse.c).
     fine_settings:
         Its settings: a `FinePositioningConfig` or a dict of its fields (default None: its defaults).
     friction_lead_samples:
@@ -311,7 +311,8 @@ class SelfTuningController:
         """The default self-tuner with `SEAL_SETTINGS`, for a sealed (lip-seal) cylinder; keyword arguments override.
 
         Given a session's friction prior (``friction_coulomb_n``), the prior is the level and the observer is
-        left out (one level, one source).  Python only: the C core refuses two of its settings."""
+        left out (one level, one source).  Python only: the C core refuses its ``friction_observer`` (its
+        ``track_slow`` is ported, pt_pulse.c)."""
         settings = {**SEAL_SETTINGS, **kwargs}
         if kwargs.get("friction_coulomb_n") is not None and "friction_observer" not in kwargs:
             settings["friction_observer"] = False

@@ -33,6 +33,7 @@ from pneutune.control.controllers import (
     friction_array,
 )
 from pneutune.control.fine_positioning import FINE_FIELDS, FinePositioningConfig
+from pneutune.control.pulse_tracking import TRACK_FIELDS
 from pneutune.embedded._ffi import PR, RO, STATUS, STR_FLAGS, STR_X, LibraryNotBuilt, ffi, library_path, load
 
 __all__ = [
@@ -66,6 +67,7 @@ CONFIG_TO_C = {
         "friction_gate_mm",
         "friction_slew_kpa",
         "friction_ramp_kpa",
+        "fine_track_speed_mm",
     ),
     "bandwidth_rad_s": ("am",),
     "damping": ("am",),
@@ -115,13 +117,24 @@ CONFIG_TO_C = {
     # issue 22: the Coulomb level observed from the pressures (friction_observer) is Python only: refused here
     "friction_observer": (),
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
-    "fine_positioning": ("fine_positioning",),
-    "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS),
+    "fine_positioning": ("fine_positioning", "track_slow"),
+    # issue 22: fine positioning's settings, and slow tracking by pulses' (track_*: pt_pulse_params; the speed per
+    # sample), the switch track_slow with fine_positioning
+    "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS)
+    + ("fine_track_speed_mm",)
+    + tuple(f"fine_{name}" for name in TRACK_FIELDS if name != "track_speed_mm_s")
+    + ("track_slow",),
     "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
     "Ac": ("am",),
     "Ao": ("ao",),
     "Am": ("am",),
 }
+
+
+#: The C core's bounds on slow tracking by pulses (pneutune.h PT_PULSE_MAX_WINDOW, PT_PULSE_MAX_AHEAD): the largest
+#: fine_settings.track_window and the longest preview kept (so the largest track_lead_samples).
+PULSE_MAX_WINDOW = 32
+PULSE_MAX_AHEAD = 16
 
 
 def pack_config(cfg: SelfTuningConfig) -> dict:
@@ -179,9 +192,13 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         raise ValueError("friction_observer is Python only: the C core has no pressure input to its self-tuner")
     if cfg.fine_positioning and fine.observe_friction:
         raise ValueError("fine_settings.observe_friction is Python only: the C core has no friction observer")
-    if cfg.fine_positioning and fine.track_slow:
-        raise ValueError("fine_settings.track_slow is Python only: the C core has no slow tracking by pulses")
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FIELDS})
+    # issue 22: slow tracking by pulses (pt_pulse.c); the C core's arrays bound the window and the lead
+    for name, most in (("track_window", PULSE_MAX_WINDOW), ("track_lead_samples", PULSE_MAX_AHEAD)):
+        if getattr(fine, name) > most:
+            raise ValueError(f"fine_settings.{name} must be <= {most} in the C core, got {getattr(fine, name)!r}")
+    x.update({f"fine_{name}": getattr(fine, name) for name in TRACK_FIELDS if name != "track_speed_mm_s"})
+    x["fine_track_speed_mm"] = fine.track_speed_mm_s * ts  # mm per sample, as PulseTracker compares it
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,
@@ -194,6 +211,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         "friction": fr[FR.FR_ON] != 0.0,
         "fine_positioning": cfg.fine_positioning,
         "handback_ends_caution": cfg.handback_ends_caution,
+        "track_slow": cfg.fine_positioning and fine.track_slow,  # a part of fine positioning (as SelfTuningController)
     }
     return {
         "am": [float(v) for v in cfg.Am],
@@ -324,9 +342,16 @@ class CSelfTuningController:
             raise ValueError(f"the C core rejected the configuration ({STATUS.get(st, st)})")
         pr = self.params_readout()
         self._nf, self._ng = int(pr["n_f"]), int(pr["n_g"])
-        #: samples of reference ahead the law uses (`SelfTuningController.preview_samples`)
+        #: samples of reference ahead the law uses (`SelfTuningController.preview_samples`; slow tracking by pulses
+        #: previews up to its track_lead_samples)
         self.preview_samples = 2 + cfg.delay_samples if cfg.preview else 0
+        fine = cast(FinePositioningConfig, cfg.fine_settings)
+        self._track = bool(cfg.fine_positioning and fine.track_slow)
+        if self._track and cfg.preview:
+            self.preview_samples = max(self.preview_samples, int(fine.track_lead_samples))
         self._ahead = math.nan
+        self._ahead_all = np.zeros(self.preview_samples)  # the tracker's preview (pt_str_step_preview_n)
+        self._n_ahead = 0
         self.rls = CRLSView(self)
 
     @classmethod
@@ -346,6 +371,7 @@ class CSelfTuningController:
         """Back to the initial estimates, covariance and design; histories and counters cleared."""
         self._lib.pt_ffi_str_reset(self._params, self._state)
         self._ahead = math.nan
+        self._n_ahead = 0
 
     def mark_gap(self) -> None:
         """A sample passed without a measurement: as `SelfTuningController.mark_gap` (pt_str_gap)."""
@@ -368,15 +394,29 @@ class CSelfTuningController:
         """The reference of the next samples, before this sample's step: as `SelfTuningController.preview`."""
         n = self.preview_samples
         if n:
-            self._ahead = float(reference_ahead_mm[n - 1])
+            law = 2 + self.config.delay_samples  # the law's element (SelfTuningController._law_preview)
+            self._ahead = float(reference_ahead_mm[law - 1])
+            if self._track:  # slow tracking by pulses: the whole preview
+                self._ahead_all[:] = [float(x) for x in reference_ahead_mm[:n]]
+                self._n_ahead = n
 
     def step(self, reference_mm: float, position_mm: float) -> float:
         """u' (kPa) for this sample: estimate, redesign, law, balance (eq. 3), clip (pt_str_step_preview)."""
         r = float(reference_mm)
         y = float(position_mm)
         ra = self._ahead  # NaN: no preview this sample
-        self._ahead = math.nan
-        st = self._lib.pt_ffi_str_step_preview(self._params, self._state, r, ra, y, self._u)
+        if self._track:  # pt_str_step_preview_n: the tracker's preview and the law's element of it
+            n = self._n_ahead
+            ptr = ffi.from_buffer("double[]", self._ahead_all)
+            st = self._lib.pt_ffi_str_step_preview_n(self._params, self._state, r, ptr, n, y, self._u)
+            if st != 0 and math.isfinite(r) and math.isfinite(y):
+                bad = next((v for v in self._ahead_all[:n] if not math.isfinite(v)), ra)
+                raise ValueError(f"the reference previewed must be finite, got {float(bad)!r}")
+            if st == 0:  # consumed (a refused step keeps it, as SelfTuningController's)
+                self._ahead, self._n_ahead = math.nan, 0
+        else:
+            self._ahead = math.nan
+            st = self._lib.pt_ffi_str_step_preview(self._params, self._state, r, ra, y, self._u)
         if st != 0:
             if not math.isfinite(r):
                 raise ValueError(f"reference_mm must be finite, got {reference_mm!r}")
@@ -485,6 +525,18 @@ class CSelfTuningController:
             int(r[RO["fine_pulses"]]),
             float(r[RO["fine_h_up_kpa"]]),
             float(r[RO["fine_h_down_kpa"]]),
+        )
+
+    @property
+    def pulse_state(self) -> tuple[bool, int, float, float]:
+        """Slow tracking by pulses' (active, pulses, height up, height down): True while the staircase holds the
+        command; pulses since reset; the learnt heights (kPa of u'), as `PulseTracker`'s."""
+        r = self._read()
+        return (
+            bool(r[RO["pulse_active"]]),
+            int(r[RO["pulse_pulses"]]),
+            float(r[RO["pulse_h_up_kpa"]]),
+            float(r[RO["pulse_h_down_kpa"]]),
         )
 
     @property

@@ -33,6 +33,8 @@ void pt_ffi_str_gap(void *state);
 int pt_ffi_str_step(const void *params, void *state, double reference_mm, double position_mm, double *u_prime_kpa);
 int pt_ffi_str_step_preview(const void *params, void *state, double reference_mm, double reference_ahead_mm,
                             double position_mm, double *u_prime_kpa);
+int pt_ffi_str_step_preview_n(const void *params, void *state, double reference_mm, const double *reference_ahead_mm,
+                              unsigned n_ahead, double position_mm, double *u_prime_kpa);
 int pt_ffi_str_start(const void *params, void *state, double position_mm, double balance_kpa);
 double pt_ffi_held_balance_kpa(double p1_kpa, double p2_kpa);
 int pt_ffi_str_run(const void *params, void *state, const double *reference_mm, const double *position_mm, size_t n,
@@ -97,6 +99,10 @@ READOUT = (
         "fine_pulses",
         "fine_h_up_kpa",
         "fine_h_down_kpa",
+        "pulse_active",
+        "pulse_pulses",
+        "pulse_h_up_kpa",
+        "pulse_h_down_kpa",
     ]
 )
 RO = {name: i for i, name in enumerate(READOUT)}
@@ -125,6 +131,7 @@ CORE_SOURCES = (
     "pt_friction.c",
     "pt_supervisor.c",
     "pt_fine.c",
+    "pt_pulse.c",
 )
 #: The C sources the libraries are built from (for the stale-build warning in a source checkout).
 SOURCES = [f"src/{name}" for name in CORE_SOURCES] + [

@@ -32,6 +32,22 @@ class CField(NamedTuple):
         return self.name.upper()
 
 
+#: fine_settings' track_* settings as pt_pulse_params holds them: (packed name after ``fine_``, member, C type);
+#: ``track_speed_mm`` is track_speed_mm_s x sample_time_s (mm per sample, as `PulseTracker` compares it).
+TRACK_C: tuple[tuple[str, str, str], ...] = (
+    ("track_speed_mm", "speed_mm", "pt_real"),
+    ("track_window", "window", "uint32_t"),
+    ("track_lead_samples", "lead_samples", "uint32_t"),
+    ("track_enter_mm", "enter_mm", "pt_real"),
+    ("track_tol_mm", "tol_mm", "pt_real"),
+    ("track_rest_ptp_mm", "rest_ptp_mm", "pt_real"),
+    ("track_aim", "aim", "pt_real"),
+    ("track_max_move_mm", "max_move_mm", "pt_real"),
+    ("track_exit_mm", "exit_mm", "pt_real"),
+    ("track_max_up_kpa", "max_up_kpa", "pt_real"),
+)
+
+
 def _x(name: str, member: str | None = None) -> CField:
     return CField(name, member or name, "pt_real")
 
@@ -77,6 +93,9 @@ X_FIELDS: tuple[CField, ...] = (
     # issue 22: fine positioning at rest (pt_fine_params inside pt_str_config; FinePositioningConfig's fields in
     # FINE_FIELDS' order; the whole numbers are uint32_t members, range-checked by pt_ffi_str_init before the cast)
     *(CField(f"fine_{n}", f"fine.{n}", "uint32_t" if n in FINE_WHOLE else "pt_real") for n in FINE_FIELDS),
+    # issue 22: slow tracking by pulses (pt_pulse_params inside pt_str_config; fine_settings' track_* fields, the
+    # speed per sample; the whole numbers uint32_t, range-checked by pt_ffi_str_init before the cast)
+    *(CField(f"fine_{n}", f"pulse.{member}", ctype) for n, member, ctype in TRACK_C),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
@@ -92,6 +111,7 @@ FLAG_FIELDS: tuple[CField, ...] = (
     CField("friction", "friction.on", "int"),
     CField("fine_positioning", "fine.on", "int"),  # issue 22
     CField("handback_ends_caution", "handback_ends_caution", "int"),  # issue 22: seal_caution
+    CField("track_slow", "pulse.on", "int"),  # issue 22: slow tracking by pulses (with fine_positioning)
 )
 
 #: The names of x and flags, in order (what `pack_config` fills and pt_ffi_str_init reads).
