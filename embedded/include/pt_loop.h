@@ -112,6 +112,8 @@ typedef struct pt_loop_config {
     double balance_kpa;         /**< P, PP: the balance Bp added (eq. 3) */
     double u_min_kpa, u_max_kpa; /**< P, PP: the controller's own command limits (kPa) */
     pt_loop_pp pp;              /**< PP: the law */
+    int preview_full;           /**< STR, issue 22: 1: reference_ahead_mm holds the whole preview, n x
+                                     preview_samples (slow tracking by pulses reads it all; pt_str_step_preview_n) */
 } pt_loop_config;
 
 /** What changes during a run and is kept for the next one: the twin, its time, the last reading, the controller. */
@@ -129,7 +131,9 @@ typedef struct pt_loop_state {
 typedef struct pt_loop_io {
     const double *reference_mm;       /**< r at each sample (mm), as the loop gives it to the controller */
     const double *reference_ahead_mm; /**< STR with preview: the reference preview_samples samples ahead of each
-                                           sample (mm); may be NULL otherwise */
+                                           sample (mm); with preview_full, row-major n x preview_samples, row k
+                                           the reference 1 .. preview_samples samples ahead of sample k; may be
+                                           NULL otherwise */
     const double *noise;              /**< standard normal draws, row-major n x 4 (position, p1, p2, force): row k
                                            makes the reading at the end of sample k */
     double *trace;                    /**< column-major n x PT_LOOP_NCOL: column c at trace + c n */

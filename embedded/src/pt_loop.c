@@ -81,6 +81,7 @@ static int settings_ok(const pt_loop_config *c, const pt_loop_state *s, const pt
     case PT_LOOP_STR:
         if (s->str_params == NULL || s->str == NULL) return 0;
         if (c->preview_samples > 0u && io->reference_ahead_mm == NULL) return 0;
+        if (c->preview_full && c->preview_samples > PT_PULSE_MAX_AHEAD) return 0;
         return 1;
     case PT_LOOP_P: return 1;
     case PT_LOOP_PP:
@@ -120,10 +121,16 @@ pt_status pt_loop_run(const pt_loop_config *cfg, pt_loop_state *s, const pt_loop
         /* Runner._update: the controller's step (start once, preview before each step) */
         switch (cfg->kind) {
         case PT_LOOP_STR: {
-            double ra = (cfg->preview_samples > 0u) ? io->reference_ahead_mm[k] : (double)NAN;
+            double ra = (cfg->preview_samples > 0u && !cfg->preview_full) ? io->reference_ahead_mm[k] : (double)NAN;
             if (k == 0 && cfg->bumpless_start && isfinite(y))
                 (void)pt_str_start(s->str_params, s->str, y, pt_held_balance_kpa(rd[PT_LOOP_R_P1], rd[PT_LOOP_R_P2]));
-            if (pt_str_step_preview(s->str_params, s->str, r, ra, y, &u) != PT_OK) {
+            pt_status st;
+            if (cfg->preview_full) /* issue 22: the whole preview (slow tracking by pulses), as Python's preview */
+                st = pt_str_step_preview_n(s->str_params, s->str, r, io->reference_ahead_mm + k * cfg->preview_samples,
+                                           cfg->preview_samples, y, &u);
+            else
+                st = pt_str_step_preview(s->str_params, s->str, r, ra, y, &u);
+            if (st != PT_OK) {
                 if (done != NULL) *done = k;
                 return PT_ERR_ARG;
             }

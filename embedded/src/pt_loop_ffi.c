@@ -25,7 +25,8 @@ enum {
     S_TS = 0, S_SUBSTEPS, S_P_TOP, S_ADC_BITS, S_ADC_RANGE, S_NOISE0, S_MASS = S_NOISE0 + 4, S_VALVE_P_EQ,
     S_VALVE_ROD_GAIN, S_VALVE_P_TOP, S_VALVE_U_MIN, S_VALVE_U_MAX, S_REG_V_MIN, S_REG_V_MAX, S_REG_P_MAX, S_DELAY,
     S_KIND, S_PREVIEW, S_BUMPLESS, S_KP, S_BALANCE, S_U_MIN, S_U_MAX, S_N_F, S_N_G, S_N_AO, S_ANTI_WINDUP,
-    S_PP_F, S_PP_G = S_PP_F + PT_LOOP_PP_MAX, S_PP_AO = S_PP_G + PT_LOOP_PP_MAX, S_N = S_PP_AO + PT_LOOP_PP_MAX
+    S_PP_F, S_PP_G = S_PP_F + PT_LOOP_PP_MAX, S_PP_AO = S_PP_G + PT_LOOP_PP_MAX, S_PREVIEW_FULL = S_PP_AO + PT_LOOP_PP_MAX,
+    S_N
 };
 /* The twin's state vector: y[6], mode, diag[3], k, the last reading (8). */
 enum { T_Y = 0, T_MODE = PT_RIG_NSTATE, T_DIAG, T_K = T_DIAG + PT_RIG_NDIAG, T_READING, T_N = T_READING + PT_LOOP_NREADING };
@@ -101,6 +102,7 @@ int pt_ffi_loop_run(const double *rig_packed, size_t n_packed, const double *set
     c.kind = (pt_loop_kind)kind;
     c.preview_samples = (uint32_t)preview;
     c.bumpless_start = setting[S_BUMPLESS] != 0.0;
+    c.preview_full = setting[S_PREVIEW_FULL] != 0.0; /* issue 22: the whole preview per sample */
     c.kp = setting[S_KP];
     c.balance_kpa = setting[S_BALANCE];
     c.u_min_kpa = setting[S_U_MIN];

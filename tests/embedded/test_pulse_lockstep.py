@@ -2,7 +2,8 @@
 (`SelfTuningController(fine_positioning=True, fine_settings={"track_slow": True})`, `PulseTracker`): twin runs of
 the Python controller, the whole preview the loop handed it recorded, replayed through the C core (its preview by
 pt_str_step_preview_n) to 1e-9 in double (commands, estimates, design, the tracker's state); the slow sine engages
-it, the square and the fast sine must not; bad settings refused."""
+it, the square and the fast sine must not; the C closed loop (`run_closed_loop(impl="c")`) runs it; bad settings
+refused."""
 
 from __future__ import annotations
 
@@ -164,6 +165,20 @@ def test_the_float_build_tracks_by_pulses():
             c.preview(ahead)
         assert math.isfinite(c.step(r, y))
     assert c.pulse_state[1] > 50
+
+
+def test_the_c_loop_runs_the_tracker():
+    """`run_closed_loop(impl="c")` runs the C self-tuner with the tracker, the whole preview passed per sample:
+    the run is the Python loop's run on the C twin (the C controller in the Python loop) to 1e-9."""
+    p, vm, kw = _kw("lip-seal")
+    runs = {}
+    for impl in ("python", "c"):
+        ctrl = CSelfTuningController(**kw)
+        tr = simulate_run(p, ctrl, vm, SLOW_SINE, 20.0, seed=0, impl=impl)
+        runs[impl] = (np.asarray(tr.data["u_prime_kpa"]), ctrl.pulse_state)
+    u_py, u_c = runs["python"][0], runs["c"][0]
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert runs["c"][1][:2] == runs["python"][1][:2] and runs["c"][1][1] > 50
 
 
 def test_the_c_binding_takes_track_slow_and_refuses_what_its_arrays_cannot_hold():

@@ -84,6 +84,7 @@ SETTING = (
     + tuple(f"f{i}" for i in range(PP_MAX))
     + tuple(f"g{i}" for i in range(PP_MAX))
     + tuple(f"ao{i}" for i in range(PP_MAX))
+    + ("preview_full",)  # issue 22: reference_ahead_mm holds the whole preview (slow tracking by pulses)
 )
 _S = {name: i for i, name in enumerate(SETTING)}
 #: The twin's state vector: y (6), mode, diag (3), k, the last reading (8: Measurement's fields but the time).
@@ -210,6 +211,7 @@ def _setting(rig: Any, controller: Any, kind: int, valve_map: Any, delay_samples
     if kind == KIND_STR:
         vals["preview_samples"] = controller.preview_samples
         vals["bumpless_start"] = float(bool(controller.config.bumpless_start))
+        vals["preview_full"] = float(_full_preview(controller))
     else:
         vals["balance_kpa"] = controller.balance_kpa
         vals["u_min_kpa"], vals["u_max_kpa"] = controller.limits_kpa
@@ -243,10 +245,20 @@ def _pp_restore(controller: Any, state: np.ndarray) -> None:
         hist[:] = state[j * PP_MAX : j * PP_MAX + len(hist)].tolist()
 
 
-def references(reference_mm: Callable[[float], float], n: int, ts: float, ahead: int) -> tuple[np.ndarray, Any]:
+def _full_preview(controller: Any) -> bool:
+    """True when the self-tuner reads its whole preview (slow tracking by pulses, issue 22): the loop then hands it
+    the reference 1 .. preview_samples samples ahead at each sample (`references` with ``full``)."""
+    return bool(getattr(controller, "_track", False)) and int(controller.preview_samples) > 0
+
+
+def references(
+    reference_mm: Callable[[float], float], n: int, ts: float, ahead: int, full: bool = False
+) -> tuple[np.ndarray, Any]:
     """(r, r_ahead): the reference the Python loop gives the controller at each of `n` samples, ``0 + reference(k
     Ts)`` (an unsupervised run: origin 0 mm, no soft limits, no lift-off), and with `ahead` > 0 the one `ahead`
-    samples later that its preview passes (``reference(k Ts + ahead Ts)``, as `_ReferenceShaper.ahead`); else None."""
+    samples later that its preview passes (``reference(k Ts + ahead Ts)``, as `_ReferenceShaper.ahead`); else None.
+    With `full` the whole preview instead: row k the references ``reference(k Ts + i Ts)``, i = 1 .. `ahead`
+    (n x ahead, row-major)."""
     origin = 0.0
     vals = getattr(reference_mm, "values", None)  # a reference that evaluates arrays bit for bit (Reference.values)
     t = np.arange(n) * ts  # k * Ts, as float(k) * Ts
@@ -257,12 +269,23 @@ def references(reference_mm: Callable[[float], float], n: int, ts: float, ahead:
         r = origin + r
     if not ahead:
         return r, None
+    if full:
+        cols = [_ahead_column(reference_mm, vals, t, n, ts, i, origin) for i in range(1, ahead + 1)]
+        return r, np.ascontiguousarray(np.column_stack(cols))
     ra = vals(t + ahead * ts) if vals is not None else None
     if ra is None:
         ra = np.fromiter((origin + reference_mm(k * ts + ahead * ts) for k in range(n)), dtype=float, count=n)
     else:
         ra = origin + ra
     return r, ra
+
+
+def _ahead_column(reference_mm: Any, vals: Any, t: np.ndarray, n: int, ts: float, i: int, origin: float) -> np.ndarray:
+    """The reference `i` samples after each of the `n` samples, as `references` evaluates its one column."""
+    ra = vals(t + i * ts) if vals is not None else None
+    if ra is None:
+        return np.fromiter((origin + reference_mm(k * ts + i * ts) for k in range(n)), dtype=float, count=n)
+    return np.asarray(origin + ra, dtype=float)
 
 
 def run_loop(
@@ -291,7 +314,7 @@ def run_loop(
     ts = float(rig.params.sample_time)
     last = rig.last_measurement
     ahead = int(controller.preview_samples) if kind == KIND_STR else 0
-    r, ra = references(reference_mm, n, ts, ahead)
+    r, ra = references(reference_mm, n, ts, ahead, full=kind == KIND_STR and _full_preview(controller))
     setting = _setting(rig, controller, kind, valve_map, int(delay_samples))
     packed = np.ascontiguousarray(rig._P, dtype=float)
     twin = _twin_state(rig, last)
@@ -357,8 +380,10 @@ def _raise_refusal(status: int, k: int, n: int, r: np.ndarray, ra: np.ndarray | 
     """The error the Python step would have raised at sample k, or a RuntimeError for a refused setting."""
     if k < n and not math.isfinite(r[k]):
         raise ValueError(f"reference_mm must be finite, got {float(r[k])!r}")
-    if k < n and ra is not None and not math.isfinite(ra[k]):
-        raise ValueError(f"the reference previewed must be finite, got {float(ra[k])!r}")
+    if k < n and ra is not None:  # one value per sample, or the whole preview's row (issue 22)
+        bad = [float(v) for v in np.atleast_1d(ra[k]) if not math.isfinite(v)]
+        if bad:
+            raise ValueError(f"the reference previewed must be finite, got {bad[0]!r}")
     if k < n and not math.isfinite(twin[11]):
         raise ValueError(f"position_mm must be finite, got {float(twin[11])!r}")
     raise RuntimeError(f"pt_loop_run refused its setting (status {status})")  # a bug of this binding
