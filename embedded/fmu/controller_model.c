@@ -28,6 +28,11 @@ typedef struct controller {
     int have_trial;
     int bumpless;        /* issue 21: pt_str_start from the first sample's inputs */
     int preview_samples; /* issue 21: > 0: reference_ahead_mm is the reference that far ahead */
+    uint32_t lead_samples; /* issue 22: > 0: reference_lead_mm is the reference that far ahead (slow tracking) */
+    pt_real ring[PT_PULSE_MAX_AHEAD]; /* the reference_lead_mm of the last lead_samples - 1 samples committed, oldest
+                                         first: the references 1 .. lead_samples - 1 samples ahead of the next one */
+    uint32_t n_ring;       /* entries of ring in use */
+    pt_real lead_in;       /* the reference_lead_mm the trial sample used */
     double t0;           /* the start time: the grid is t0 + k ts */
     double ts;           /* the sample time (s) */
     uint32_t k;          /* samples committed */
@@ -47,6 +52,19 @@ static void sample(controller *m, fmu_vars *v)
     /* the reference ahead, or NaN: no preview (the law without it) */
     const pt_real ahead = m->preview_samples > 0 ? v->r[R_REFERENCE_AHEAD_MM] : (pt_real)NAN;
     memcpy(&m->trial, &m->s, sizeof m->s);
+    if (m->lead_samples > 0u) { /* issue 22: slow tracking by pulses' preview, once the ring holds it (none before) */
+        pt_real pv[PT_PULSE_MAX_AHEAD];
+        const uint32_t n = m->n_ring + 1u >= m->lead_samples ? m->lead_samples : 0u;
+        uint32_t i;
+        m->lead_in = v->r[R_REFERENCE_LEAD_MM];
+        for (i = 0; i + 1u < n; ++i) pv[i] = m->ring[i];
+        if (n > 0u) pv[n - 1u] = m->lead_in;
+        if (pt_str_preview(&m->p, &m->trial, pv, n) != PT_OK) { /* an infinite reference ahead: as a bad input */
+            v->r[R_U_PRIME_KPA] = v->r[R_U1_VOLTS] = v->r[R_U2_VOLTS] = NAN;
+            m->have_trial = 1;
+            return;
+        }
+    }
     if (m->bumpless && m->s.k == 0u) /* before the first step: start from what the chambers hold */
         (void)pt_str_start(&m->p, &m->trial, v->r[R_POSITION_MM], pt_held_balance_kpa(v->r[R_P1_KPA], v->r[R_P2_KPA]));
     if (pt_str_step_preview(&m->p, &m->trial, r, ahead, v->r[R_POSITION_MM], &u) != PT_OK) {
@@ -91,6 +109,8 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     }
     /* issue 22: fine positioning at rest (pt_fine.c), the default's; the paper's algorithm has none */
     c.fine.on = (v->b[B_FINE_POSITIONING] && !v->b[B_PAPER]) ? 1 : 0;
+    /* issue 22: slow tracking by pulses (pt_pulse.c), a part of fine positioning */
+    c.pulse.on = (c.fine.on && v->b[B_TRACK_SLOW]) ? 1 : 0;
     st = pt_str_init(&m->p, &m->s, &c);
     if (st != PT_OK) {
         *why = (st == PT_ERR_DESIGN) ? "the initial estimates give a rejected design" : "pt_str_init refused the configuration";
@@ -103,6 +123,10 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     v->r[R_U_MAX_KPA] = m->vm.u_max_kpa;
     if (!v->b[B_USE_PREVIEW]) m->preview_samples = 0; /* a master without the reference ahead */
     v->i[I_PREVIEW_SAMPLES] = m->preview_samples;
+    m->lead_samples = (c.pulse.on && m->preview_samples > 0) ? (uint32_t)STR_LEAD_SAMPLES_DEFAULT : 0u;
+    v->i[I_LEAD_SAMPLES] = (int32_t)m->lead_samples;
+    m->n_ring = 0u;
+    m->lead_in = (pt_real)NAN;
     m->t0 = v->r[0];
     m->ts = STR_SAMPLE_TIME_S;
     m->k = 0u;
@@ -124,6 +148,16 @@ static void commit(controller *m, fmu_vars *v)
 {
     if (!m->have_trial) sample(m, v);
     memcpy(&m->s, &m->trial, sizeof m->s);
+    if (m->lead_samples > 1u) { /* issue 22: the reference ahead this sample had joins the ring */
+        const uint32_t cap = m->lead_samples - 1u;
+        uint32_t i;
+        if (m->n_ring < cap) {
+            m->ring[m->n_ring++] = m->lead_in;
+        } else {
+            for (i = 1u; i < cap; ++i) m->ring[i - 1u] = m->ring[i];
+            m->ring[cap - 1u] = m->lead_in;
+        }
+    }
     m->have_trial = 0;
     m->k += 1u;
 }

@@ -93,6 +93,7 @@ def cosimulate(plant_path, controller_path, reference, n, ts, plant_start=None, 
         )
     }
     h = ctrl.get("preview_samples") if "preview_samples" in ctrl.vars else 0
+    lead = ctrl.get("lead_samples") if "lead_samples" in ctrl.vars else 0  # issue 22: slow tracking by pulses
     try:
         for k in range(n):
             t = k * ts
@@ -105,6 +106,8 @@ def cosimulate(plant_path, controller_path, reference, n, ts, plant_start=None, 
                 ctrl.set("p2_kpa", plant.get("p2_kpa"))
             if h:
                 ctrl.set("reference_ahead_mm", reference(t + h * ts))
+            if lead:
+                ctrl.set("reference_lead_mm", reference(t + lead * ts))
             u, v1, v2 = ctrl.get("u_prime_kpa"), ctrl.get("u1_volts"), ctrl.get("u2_volts")
             row = dict(
                 time_s=t,

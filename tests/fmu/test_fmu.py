@@ -118,7 +118,7 @@ def test_model_description_fmi2(fmus):
     croot, _ = _md(fmus["controller", "airpel", "2"])
     index = {sv.get("name"): str(i + 1) for i, sv in enumerate(croot.iter("ScalarVariable"))}
     deps = {u.get("dependencies") for u in croot.find("ModelStructure/Outputs")}
-    inputs = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa")
+    inputs = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa", "reference_lead_mm")
     assert deps == {" ".join(index[name] for name in inputs)}
     assert croot.find("DefaultExperiment").get("stepSize") == repr(AIRPEL.sample_time)
 
@@ -557,3 +557,49 @@ def test_cosimulation_with_fine_positioning_matches_pneutune_simulate(fmus):
             np.testing.assert_array_equal(co[col], trace[col], err_msg=f"{start} {col}")
         law = controller.fine_law
         assert (law is not None and law.pulses > 0) == pulses, start  # the default pulsed
+
+
+def test_cosimulation_with_slow_tracking_by_pulses_matches_pneutune_simulate(fmus):
+    """Issue 22: the lip-seal controller FMU with track_slow (slow tracking by pulses, pt_pulse.c) co-simulated
+    against simulate_run of SelfTuningController(fine_settings={"track_slow": True}), 20 s of the slow sine
+    (8 mm @ 0.1 Hz, where it engages), noise off: the master sets reference_lead_mm (lead_samples ahead), the FMU
+    keeps them as the tracker's preview; commands and estimates to 1e-9. Off by default (the parameter's start)."""
+    params = preset("lip-seal")
+    vm = ValveMap.for_rig(params)
+    quiet = dataclasses.replace(params, **QUIET)
+    ref = parse_reference("sine:8@0.1")
+    n = int(round(20.0 / params.sample_time))
+    y0 = params.mid_stroke_mm
+    path = fmus["controller", "lip-seal", "2"]
+    root, _ = _md(path)
+    sv = {v.get("name"): v for v in root.iter("ScalarVariable")}
+    assert (sv["track_slow"].get("causality"), sv["track_slow"].find("Boolean").get("start")) == ("parameter", "false")
+    assert sv["reference_lead_mm"].get("causality") == "input"
+    controller = SelfTuningController(
+        sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, fine_settings={"track_slow": True}
+    )
+    trace = simulate_run(quiet, controller, vm, ref, 20.0)
+    co = cosimulate(
+        fmus["plant", "lip-seal", "2"],
+        path,
+        lambda t: y0 + ref(t),
+        n,
+        params.sample_time,
+        QUIET,
+        controller_start={"track_slow": True},
+    )
+    assert controller.pulse_tracker is not None and controller.pulse_tracker.pulses > 50  # it engaged
+    for col in ("u_prime_kpa", "a1", "b2", "balance_kpa"):
+        u_fmu, u_py = np.asarray(co[col]), np.asarray(trace[col])
+        assert np.max(np.abs(u_fmu - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9, col
+    np.testing.assert_allclose(co["true_position_mm"], trace["true_position_mm"], rtol=0, atol=1e-9)
+    lead = Slave(path, {"track_slow": True}, "lead")
+    try:
+        assert lead.get("lead_samples") == controller.preview_samples == 6
+    finally:
+        lead.close()
+    off = Slave(path, {}, "off")
+    try:
+        assert off.get("lead_samples") == 0  # off by default, as in Python
+    finally:
+        off.close()

@@ -17,7 +17,7 @@ import tempfile
 import zipfile
 from importlib import resources
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 from pneutune import __version__
 from pneutune.embedded.config_fields import FLAG_FIELDS, X_FIELDS
@@ -64,6 +64,7 @@ def _str_configs_header(params, valve_map, str_settings: dict | None = None) -> 
     """str_configs.h: the default (with `str_settings` over it) and the paper's SelfTuningConfig, resolved for
     this cylinder, as C."""
     from pneutune.control.controllers import PAPER_POLES, PAPER_SETTINGS, SelfTuningConfig
+    from pneutune.control.fine_positioning import FinePositioningConfig
     from pneutune.embedded import pack_config
     from pneutune.embedded._ffi import STR_FLAGS, STR_X
 
@@ -89,6 +90,10 @@ def _str_configs_header(params, valve_map, str_settings: dict | None = None) -> 
         # issue 21: the bumpless start is pt_str_start at the first sample; the preview's horizon 2 + d
         lines.append(f"#define STR_BUMPLESS_{name.upper()} {1 if cfg.bumpless_start else 0}")
         lines.append(f"#define STR_PREVIEW_SAMPLES_{name.upper()} {2 + cfg.delay_samples if cfg.preview else 0}")
+        # issue 22: slow tracking by pulses' preview, max(2 + d, track_lead_samples) (SelfTuningController)
+        fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
+        lead = max(2 + cfg.delay_samples, int(fine.track_lead_samples)) if cfg.preview else 0
+        lines.append(f"#define STR_LEAD_SAMPLES_{name.upper()} {lead}")
         lines.append(f"static void str_config_{name}(pt_str_config *c)")
         lines.append("{")
         lines.append(f"    pt_str_default_config(c, {packed['x'][0]!r}, {packed['x'][1]!r});")
@@ -291,7 +296,7 @@ def _controller_model(params, cylinder: str, src: Path, str_settings: dict | Non
         "VM_SUPPLY_KPA": supply_kpa,
         "STR_SAMPLE_TIME_S": params.sample_time,
     }
-    feedthrough = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa")
+    feedthrough = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa", "reference_lead_mm")
     description = (
         f"pneutune self-tuning controller (C core pt_str_*) for the {params.name} cylinder: "
         "the default robust design or the paper's (parameter paper)"

@@ -61,7 +61,9 @@ gives exactly the samples of h = Ts.</li>
 <p>Per sample: read the plant's <code>position_mm</code> (and <code>p1_kpa</code>, <code>p2_kpa</code>), set them and
 <code>reference_mm</code> (and <code>reference_ahead_mm</code>, the reference <code>preview_samples</code>
 samples ahead) on the controller, read <code>u1_volts</code>, <code>u2_volts</code>, set them on the plant,
-then step both. A master that does not know the reference ahead sets <code>use_preview</code> = false.</p>
+then step both. A master that does not know the reference ahead sets <code>use_preview</code> = false. With
+<code>track_slow</code> (slow tracking by pulses) set <code>reference_lead_mm</code> too, the reference
+<code>lead_samples</code> samples ahead: the FMU keeps the last of them as the tracker's preview.</p>
 """,
 }
 

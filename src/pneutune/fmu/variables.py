@@ -288,7 +288,45 @@ def controller_variables(params) -> list[Var]:
     """The controller FMU's variables (the self-tuner resolved for `params`' sample time; the valve map's numbers
     are calculated parameters the FMU computes)."""
     inputs = _controller_inputs(float(params.mid_stroke_mm))
-    return _ordered(_controller_parameters() + inputs + list(_CONTROLLER_OUTPUTS) + [_fine_positioning()])
+    return _ordered(
+        _controller_parameters() + inputs + list(_CONTROLLER_OUTPUTS) + [_fine_positioning()] + list(_TRACK_SLOW)
+    )
+
+
+#: Issue 22: slow tracking by pulses (fine_settings.track_slow; embedded/src/pt_pulse.c), last: its switch, how far
+#: ahead its input is and the input, the reference that far ahead, which the FMU keeps for the samples to come (a
+#: ring: the tracker reads the whole preview, element i the reference i + 1 samples ahead).
+_TRACK_SLOW = (
+    Var(
+        "track_slow",
+        "Boolean",
+        "parameter",
+        "fixed",
+        "true: slow tracking by pulses (SelfTuningConfig.fine_settings.track_slow: a slow reference tracked by a "
+        "staircase of learnt breakaway pulses) with fine_positioning; the master sets reference_lead_mm each step; "
+        "false (the default): off; ignored with paper = true or fine_positioning = false",
+        None,
+        False,
+    ),
+    Var(
+        "lead_samples",
+        "Integer",
+        "calculatedParameter",
+        "fixed",
+        "how far ahead reference_lead_mm is (samples): max(2 + delay, fine_settings.track_lead_samples) with "
+        "track_slow, fine positioning and the preview (use_preview), else 0 (then reference_lead_mm is ignored)",
+    ),
+    Var(
+        "reference_lead_mm",
+        "Real",
+        "input",
+        "discrete",
+        "the reference lead_samples samples ahead (mm), used when lead_samples > 0 (slow tracking by pulses: the "
+        "FMU keeps the last lead_samples of them, its preview; none until it has them)",
+        "mm",
+        0.0,
+    ),
+)
 
 
 def _fine_positioning() -> Var:
