@@ -49,6 +49,7 @@ CORE_SRC = [
         "pt_supervisor",
         "pt_fine",
         "pt_observer",
+        "pt_pulse",
     )
 ]
 CORE = [*CORE_SRC, "embedded/src/pt_ffi.c"]
