@@ -100,11 +100,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->far_aim = PT_R(0.6);
     p->memory = 6u;
     p->range_step = PT_R(0.5);
+    p->entry_floor = PT_R(1.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[20];
+    pt_real reals[21];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -127,7 +128,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[17] = p->far_aim;
     reals[18] = p->free_pass_mm;
     reals[19] = p->range_step;
-    for (i = 0; i < 20u; ++i)
+    reals[20] = p->entry_floor;
+    for (i = 0; i < 21u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -372,6 +374,11 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
         f->r = r;
         f->hold = u;
         if (isnan(f->bal)) f->bal = s->balance_kpa; /* the balance at the first entry, kept */
+        {   /* the seal held the load against the law's wound command: a lower pulse will not break it free */
+            const int d = e > PT_R(0.0) ? 1 : -1;
+            const pt_real floor_kpa = fp->entry_floor * (pt_real)d * (u - f->bal);
+            if (floor_kpa > f->h[fine_slot(d)]) f->h[fine_slot(d)] = py_min(floor_kpa, fp->max_kpa);
+        }
         f->n_ys = 0u;
     }
     *u_prime_kpa = u;

@@ -58,6 +58,7 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"range_mm": 7.0}, r"fine_settings.range_mm must be below exit_mm \(6.0\), got 7.0"),
         ({"range_mm": 3.0, "exit_mm": 3.0}, "fine_settings.range_mm must be below exit_mm"),
         ({"observe_forget": 1.5}, "fine_settings.observe_forget must be in"),
+        ({"entry_floor": -1.0}, "fine_settings.entry_floor must be >= 0"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
 )
@@ -105,7 +106,7 @@ def test_off_gives_the_default_before_the_mode_became_it(name, amp, seed):
 
 
 #: The settings the wrapper's traces were recorded with, since changed (docs/control.md, "Entering from farther").
-WRAPPER = {"range_mm": 2.5, "exit_mm": 3.0, "max_up_kpa": 1.0, "far_aim": 0.0, "range_step": 0.0}
+WRAPPER = {"range_mm": 2.5, "exit_mm": 3.0, "max_up_kpa": 1.0, "far_aim": 0.0, "range_step": 0.0, "entry_floor": 0.0}
 
 
 @pytest.mark.parametrize(
@@ -183,6 +184,55 @@ def test_lip_seal_5mm_overshoot_and_15mm_steady_error():
     _, m15, _ = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 3)
     assert m15["steady_error_mm"] < 0.5 * today["steady_error_mm"]
     assert m15["steady_error_mm"] <= 0.1  # 0.046 on seed 3 (0.118 before)
+
+
+#: A high-friction lip seal of issue 22's lip-seal envelope (benchmarks/friction_comp.py --envelope 40 --seed 2022,
+#: draw 12: 6.5 kg, 565 kPa, conductance x1.43, friction x1.76, Stribeck 2.1 mm/s, noise x2.24, Ts 36.8 ms, +-15 mm).
+HIGH_FRICTION = dict(
+    mass_kg=6.494494033674496,
+    supply_kpa=565.3819975894219,
+    conductance_x=1.4262494784946445,
+    friction_x=1.7557233661157525,
+    stribeck_velocity_mm_s=2.1053054102599824,
+    noise_x=2.2366806631253775,
+    ts=0.036839919888405986,
+    seed=1398429710,
+)
+
+
+def high_friction_lip_seal(mass_kg, supply_kpa, conductance_x, friction_x, stribeck_velocity_mm_s, noise_x, ts, seed):
+    """(RigParams, seed) of a lip-seal envelope draw (as benchmarks/friction_comp.py builds them)."""
+    from dataclasses import replace
+
+    from pneutune.sweep.spec import scale_friction
+
+    p = replace(
+        scale_friction(LIP_SEAL, friction_x),
+        mass_kg=mass_kg,
+        supply_kpa=supply_kpa,
+        sonic_conductance_dm3_s_bar=LIP_SEAL.sonic_conductance_dm3_s_bar * conductance_x,
+        stribeck_velocity_mm_s=stribeck_velocity_mm_s,
+        position_noise_mm=LIP_SEAL.position_noise_mm * noise_x,
+        sample_time=ts,
+        substeps=max(1, round(ts / 0.0005)),
+    )
+    return p, seed
+
+
+def test_the_entry_floor_lets_a_high_friction_seal_finish_its_holds():
+    """`entry_floor`: the seal held the load still against the law's wound command, so the mode's first pulse each
+    way starts at least there, not at `h0_kpa` 25 kPa (this seal needs 50-80 kPa; from 25 kPa at +0.5-1 kPa per
+    unmoving pulse the holds ended where they landed, 2-3 mm short).  Measured: median steady error 0.101 mm
+    against 1.045 mm with ``entry_floor=0`` (the mode before) and 1.487 mm without the mode."""
+    p, seed = high_friction_lip_seal(**HIGH_FRICTION)
+    ref = Reference("square", 15.0, 0.25)
+    _, now, ctrl = _run(p, True, ref, seed)
+    _, before, ctrl0 = _run(p, True, ref, seed, entry_floor=0.0)
+    assert now["steady_error_mm"] <= 0.2 < before["steady_error_mm"]
+    assert max(now["overshoot_up_pct"], now["overshoot_down_pct"]) <= 25.0
+    law, law0 = ctrl.fine_law, ctrl0.fine_law
+    assert law is not None and law0 is not None
+    assert min(law.heights_kpa) > 50.0 and law.free_seen == 0
 
 
 def test_a_short_step_is_the_laws_to_make(monkeypatch):

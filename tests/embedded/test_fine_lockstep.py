@@ -164,3 +164,34 @@ def test_lockstep_on_free_evidence(name):
     assert law.pulses == (1 if name.startswith("throw") else 0) == c.fine_state[1]
     last_fine = max(i for i, m in enumerate(fine_py) if m != 0)
     assert all(m == 0 for m in fine_c[last_fine + 1 :])
+
+
+@pytest.mark.parametrize("entry_floor", [1.0, 0.0])
+def test_lockstep_on_a_high_friction_seal(entry_floor):
+    """A high-friction lip seal of the lip-seal envelope (friction x1.76, 6.5 kg, +-15 mm; draw 12 of
+    benchmarks/friction_comp.py --envelope 40 --seed 2022): `entry_floor` raises the heights at entry to the law's
+    wound command (1, the default) or not (0); the C core replays either to 1e-9."""
+    from dataclasses import replace
+
+    from pneutune.sweep.spec import scale_friction
+
+    base = preset("lip-seal")
+    ts = 0.036839919888405986
+    p = replace(
+        scale_friction(base, 1.7557233661157525),
+        mass_kg=6.494494033674496,
+        supply_kpa=565.3819975894219,
+        sonic_conductance_dm3_s_bar=base.sonic_conductance_dm3_s_bar * 1.4262494784946445,
+        stribeck_velocity_mm_s=2.1053054102599824,
+        position_noise_mm=base.position_noise_mm * 2.2366806631253775,
+        sample_time=ts,
+        substeps=max(1, round(ts / 0.0005)),
+    )
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 1398429710, params=p, entry_floor=entry_floor)
+    np.testing.assert_array_equal(u_py, u_run)
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    law = py2.fine_law
+    assert c.fine_state[1] == law.pulses > 0
+    assert c.fine_state[2:] == pytest.approx(law.heights_kpa, rel=1e-9)

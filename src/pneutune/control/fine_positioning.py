@@ -21,10 +21,14 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    level: a short step is the law's to make, the mode taking only its last part), and the command wound towards
    the target by more than `stuck_du_kpa` over those samples (stuck: a free load would have moved; after
    `stuck_evidence` such entries the seal is known and the winding is not waited for, until free evidence,
-   below, disarms that shortcut).  The law is no longer stepped (its estimator
-   and integral frozen: no hunting of the integrator against the seal); the command moves, by at most `slew_kpa`
-   per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first entry, kept (the seal's
-   net force there is ~0, and the heights learnt against it stay valid; the estimate's drift would move them).
+   below, disarms that shortcut).  The seal has just held the load still against the law's command u, so a
+   pulse lower than d (u - Bp) (d the direction to the target, Bp the hold below) will not break it free: the
+   direction's height is raised to at least `entry_floor` x that (the envelope's high-friction seals need 50-90
+   kPa, and from `h0_kpa` 25 at +0.5-1 kPa per unmoving pulse their holds ended unmoved).  The law is no longer
+   stepped (its estimator and integral frozen: no hunting of the integrator against the seal); the command moves,
+   by at most `slew_kpa` per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first
+   entry, kept (the seal's net force there is ~0, and the heights learnt against it stay valid; the estimate's
+   drift would move them).
 3. **settle**: at the hold until the load rests again; e = r - the mean of those `rest_samples` readings.  A load
    that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1; so does a load a
    pulse threw more than `free_pass_mm` past the target and still speeding up away from it (its last two
@@ -135,6 +139,7 @@ class FinePositioningConfig:
     track_max_up_kpa: float = 3.0  #: largest rise above the heights seen after a short move (kPa; 1.0: 0.22-0.26 mm)
     track_exit_mm: float = 10.0  #: hand back to the self-tuner when |r - y| exceeds this (a disturbance)
     range_step: float = 0.5  #: enter only below this x the reference's last step too (0: off; a short step's own)
+    entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -212,6 +217,7 @@ FINE_FIELDS = (
     "far_aim",
     "memory",
     "range_step",
+    "entry_floor",
 )
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = ("rest_samples", "pulse_samples", "stuck_evidence", "free_evidence", "settle_max_samples", "memory")
@@ -408,6 +414,10 @@ class FineLaw:
             self._hold = u
             if math.isnan(self._bal):  # the hold: the balance at the first entry, kept (the heights are learnt
                 self._bal = float(owner.estimate[2])  # against it; the estimate's drift would move them)
+            d = 1 if e > 0 else -1  # the seal held the load still against the law's wound command: a pulse
+            floor = cfg.entry_floor * d * (u - self._bal)  # below that will not break it free (entry_floor)
+            if floor > self._h[d]:
+                self._h[d] = min(floor, cfg.max_kpa)
             self._ys.clear()
         return u
 
