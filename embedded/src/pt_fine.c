@@ -279,8 +279,10 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
     if (f->mode == FINE_SETTLE) {
         f->count++;
         if (f->count > p->settle_max_samples) return (pt_real)NAN; /* never came to rest under the hold */
-        /* the pulse threw the load past the target and it keeps going, faster (a seal stops it) */
-        if (f->dir != 0 && f->n_ys >= 3u && (pt_real)f->dir * (r - f->ys[f->n_ys - 1u]) < -p->free_pass_mm &&
+        /* the pulse threw the load past the target and it keeps going, faster (a seal stops it); not once a
+           pulse's move came to rest under the hold (a seal: a later throw is its slip) */
+        if (f->dir != 0 && f->n_obs[0] == 0u && f->n_obs[1] == 0u && f->n_ys >= 3u &&
+            (pt_real)f->dir * (r - f->ys[f->n_ys - 1u]) < -p->free_pass_mm &&
             (pt_real)f->dir * (f->ys[f->n_ys - 1u] - f->ys[f->n_ys - 2u]) >
                 (pt_real)f->dir * (f->ys[f->n_ys - 2u] - f->ys[f->n_ys - 3u]) &&
             (pt_real)f->dir * (f->ys[f->n_ys - 2u] - f->ys[f->n_ys - 3u]) > p->free_pass_mm)

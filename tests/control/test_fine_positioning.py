@@ -235,6 +235,34 @@ def test_the_entry_floor_lets_a_high_friction_seal_finish_its_holds():
     assert min(law.heights_kpa) > 50.0 and law.free_seen == 0
 
 
+#: A heavy lip seal of the lip-seal envelope sampled at 24 ms (benchmarks/friction_comp.py --envelope 40 --seed 7,
+#: draw 30: 4.8 kg, 501 kPa, conductance x0.94, friction x1.24, Stribeck 1.35 mm/s, noise x1.14, +-5 mm).
+FAST_SEAL = dict(
+    mass_kg=4.793196242525677,
+    supply_kpa=501.1098201537227,
+    conductance_x=0.9414915815039927,
+    friction_x=1.243570093129147,
+    stribeck_velocity_mm_s=1.3537322950857555,
+    noise_x=1.1417542905016282,
+    ts=0.02401163566515568,
+    seed=1422592428,
+)
+
+
+def test_a_seal_s_slip_after_moves_at_rest_is_no_free_evidence():
+    """The throw test (thrown past the target, speeding up) counts as free evidence only until a pulse's move has
+    come to rest under the hold: on this seal a pulse at 16.4 s, after 73 pulses whose moves came to rest, slipped
+    the load 0.15 mm past with its steps growing over three readings; that turned the mode off for the run (median
+    steady error 0.287 mm, measured before the rule).  Now the mode stays on (0.020 mm); a first pulse's throw
+    (the heavy Airpel's) still hands back (tests/embedded/test_fine_lockstep.py::test_lockstep_on_free_evidence)."""
+    p, seed = high_friction_lip_seal(**FAST_SEAL)
+    ref = Reference("square", 5.0, 0.25)
+    _, now, ctrl = _run(p, True, ref, seed)
+    law = ctrl.fine_law
+    assert law is not None and law.free_seen == 0 and law.pulses > 100
+    assert now["steady_error_mm"] <= 0.05 and max(now["overshoot_up_pct"], now["overshoot_down_pct"]) <= 10.0
+
+
 def test_a_short_step_is_the_laws_to_make(monkeypatch):
     """`range_step`: with `range_mm` 5 the mode took a +-2.5 mm square's 5 mm steps whole, entering before the law
     had moved the load (the reference had stood 4 samples, the load not yet moving: 2.6 mm off; the worst overshoot

@@ -166,28 +166,69 @@ def test_lockstep_on_free_evidence(name):
     assert all(m == 0 for m in fine_c[last_fine + 1 :])
 
 
-@pytest.mark.parametrize("entry_floor", [1.0, 0.0])
-def test_lockstep_on_a_high_friction_seal(entry_floor):
-    """A high-friction lip seal of the lip-seal envelope (friction x1.76, 6.5 kg, +-15 mm; draw 12 of
-    benchmarks/friction_comp.py --envelope 40 --seed 2022): `entry_floor` raises the heights at entry to the law's
-    wound command (1, the default) or not (0); the C core replays either to 1e-9."""
+#: Lip-seal envelope draws (benchmarks/friction_comp.py --envelope 40): seed 2022's draw 12 (friction x1.76, 6.5 kg,
+#: +-15 mm: `entry_floor` raises its heights at entry) and seed 7's draw 30 (4.8 kg at 24 ms, +-5 mm: a seal's slip
+#: after moves at rest, which the throw test no longer counts as free evidence).
+SEALS = {
+    "high-friction-12": (
+        dict(
+            mass_kg=6.494494033674496,
+            supply_kpa=565.3819975894219,
+            conductance_x=1.4262494784946445,
+            friction_x=1.7557233661157525,
+            stribeck_velocity_mm_s=2.1053054102599824,
+            noise_x=2.2366806631253775,
+            ts=0.036839919888405986,
+        ),
+        15.0,
+        1398429710,
+    ),
+    "fast-seal-30": (
+        dict(
+            mass_kg=4.793196242525677,
+            supply_kpa=501.1098201537227,
+            conductance_x=0.9414915815039927,
+            friction_x=1.243570093129147,
+            stribeck_velocity_mm_s=1.3537322950857555,
+            noise_x=1.1417542905016282,
+            ts=0.02401163566515568,
+        ),
+        5.0,
+        1422592428,
+    ),
+}
+
+
+def envelope_seal(mass_kg, supply_kpa, conductance_x, friction_x, stribeck_velocity_mm_s, noise_x, ts):
+    """The RigParams of a lip-seal envelope draw (as benchmarks/friction_comp.py builds them)."""
     from dataclasses import replace
 
     from pneutune.sweep.spec import scale_friction
 
     base = preset("lip-seal")
-    ts = 0.036839919888405986
-    p = replace(
-        scale_friction(base, 1.7557233661157525),
-        mass_kg=6.494494033674496,
-        supply_kpa=565.3819975894219,
-        sonic_conductance_dm3_s_bar=base.sonic_conductance_dm3_s_bar * 1.4262494784946445,
-        stribeck_velocity_mm_s=2.1053054102599824,
-        position_noise_mm=base.position_noise_mm * 2.2366806631253775,
+    return replace(
+        scale_friction(base, friction_x),
+        mass_kg=mass_kg,
+        supply_kpa=supply_kpa,
+        sonic_conductance_dm3_s_bar=base.sonic_conductance_dm3_s_bar * conductance_x,
+        stribeck_velocity_mm_s=stribeck_velocity_mm_s,
+        position_noise_mm=base.position_noise_mm * noise_x,
         sample_time=ts,
         substeps=max(1, round(ts / 0.0005)),
     )
-    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 1398429710, params=p, entry_floor=entry_floor)
+
+
+@pytest.mark.parametrize(
+    ("name", "settings"),
+    [("high-friction-12", {}), ("high-friction-12", {"entry_floor": 0.0}), ("fast-seal-30", {})],
+    ids=["high-friction-floor", "high-friction-floor-off", "fast-seal"],
+)
+def test_lockstep_on_envelope_seals(name, settings):
+    """Lip-seal envelope draws: `entry_floor` raising the heights at entry (1, the default) or not (0), and a seal's
+    slip after moves at rest kept in the mode (no free evidence); the C core replays each to 1e-9."""
+    plant, amp, seed = SEALS[name]
+    p = envelope_seal(**plant)
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", amp, seed, params=p, **settings)
     np.testing.assert_array_equal(u_py, u_run)
     assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
     assert fine_c == fine_py
@@ -195,3 +236,5 @@ def test_lockstep_on_a_high_friction_seal(entry_floor):
     law = py2.fine_law
     assert c.fine_state[1] == law.pulses > 0
     assert c.fine_state[2:] == pytest.approx(law.heights_kpa, rel=1e-9)
+    if name.startswith("fast"):
+        assert law.free_seen == 0

@@ -33,7 +33,9 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1; so does a load a
    pulse threw more than `free_pass_mm` past the target and still speeding up away from it (its last two
    readings' step larger than the one before, and than `free_pass_mm`: a seal stops a slip within a sample or
-   two, a free load keeps the pulse's momentum).
+   two, a free load keeps the pulse's momentum) — until a pulse's move has once come to rest under the hold (a
+   move remembered, either way): that was a seal, and a later throw is its slip (at 24-30 ms a heavy seal's slip
+   sped up over three readings, 0.1-0.26 mm past, and turned the mode off for the run).
 4. **done** when |e| <= `band_mm`: the hold is kept (the command does not change: no ringing); drifting beyond
    2 `band_mm` (no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
@@ -442,6 +444,7 @@ class FineLaw:
             ys = self._ys
             if (
                 self._dir != 0
+                and not (self._obs[1] or self._obs[-1])  # a seal has stopped a pulse's slip before: a slip again
                 and len(ys) >= 3
                 and self._dir * (r - ys[-1]) < -cfg.free_pass_mm
                 and self._dir * (ys[-1] - ys[-2]) > self._dir * (ys[-2] - ys[-3]) > cfg.free_pass_mm
