@@ -100,11 +100,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->far_aim = PT_R(0.6);
     p->memory = 6u;
     p->range_step = PT_R(0.5);
+    p->entry_floor = PT_R(1.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[20];
+    pt_real reals[21];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -127,7 +128,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[17] = p->far_aim;
     reals[18] = p->free_pass_mm;
     reals[19] = p->range_step;
-    for (i = 0; i < 20u; ++i)
+    reals[20] = p->entry_floor;
+    for (i = 0; i < 21u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -277,8 +279,10 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
     if (f->mode == FINE_SETTLE) {
         f->count++;
         if (f->count > p->settle_max_samples) return (pt_real)NAN; /* never came to rest under the hold */
-        /* the pulse threw the load past the target and it keeps going, faster (a seal stops it) */
-        if (f->dir != 0 && f->n_ys >= 3u && (pt_real)f->dir * (r - f->ys[f->n_ys - 1u]) < -p->free_pass_mm &&
+        /* the pulse threw the load past the target and it keeps going, faster (a seal stops it); not once a
+           pulse's move came to rest under the hold (a seal: a later throw is its slip) */
+        if (f->dir != 0 && f->n_obs[0] == 0u && f->n_obs[1] == 0u && f->n_ys >= 3u &&
+            (pt_real)f->dir * (r - f->ys[f->n_ys - 1u]) < -p->free_pass_mm &&
             (pt_real)f->dir * (f->ys[f->n_ys - 1u] - f->ys[f->n_ys - 2u]) >
                 (pt_real)f->dir * (f->ys[f->n_ys - 2u] - f->ys[f->n_ys - 3u]) &&
             (pt_real)f->dir * (f->ys[f->n_ys - 2u] - f->ys[f->n_ys - 3u]) > p->free_pass_mm)
@@ -372,6 +376,11 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
         f->r = r;
         f->hold = u;
         if (isnan(f->bal)) f->bal = s->balance_kpa; /* the balance at the first entry, kept */
+        {   /* the seal held the load against the law's wound command: a lower pulse will not break it free */
+            const int d = e > PT_R(0.0) ? 1 : -1;
+            const pt_real floor_kpa = fp->entry_floor * (pt_real)d * (u - f->bal);
+            if (floor_kpa > f->h[fine_slot(d)]) f->h[fine_slot(d)] = py_min(floor_kpa, fp->max_kpa);
+        }
         f->n_ys = 0u;
     }
     *u_prime_kpa = u;

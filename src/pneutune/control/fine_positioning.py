@@ -21,15 +21,21 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    level: a short step is the law's to make, the mode taking only its last part), and the command wound towards
    the target by more than `stuck_du_kpa` over those samples (stuck: a free load would have moved; after
    `stuck_evidence` such entries the seal is known and the winding is not waited for, until free evidence,
-   below, disarms that shortcut).  The law is no longer stepped (its estimator
-   and integral frozen: no hunting of the integrator against the seal); the command moves, by at most `slew_kpa`
-   per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first entry, kept (the seal's
-   net force there is ~0, and the heights learnt against it stay valid; the estimate's drift would move them).
+   below, disarms that shortcut).  The seal has just held the load still against the law's command u, so a
+   pulse lower than d (u - Bp) (d the direction to the target, Bp the hold below) will not break it free: the
+   direction's height is raised to at least `entry_floor` x that (the envelope's high-friction seals need 50-90
+   kPa, and from `h0_kpa` 25 at +0.5-1 kPa per unmoving pulse their holds ended unmoved).  The law is no longer
+   stepped (its estimator and integral frozen: no hunting of the integrator against the seal); the command moves,
+   by at most `slew_kpa` per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first
+   entry, kept (the seal's net force there is ~0, and the heights learnt against it stay valid; the estimate's
+   drift would move them).
 3. **settle**: at the hold until the load rests again; e = r - the mean of those `rest_samples` readings.  A load
    that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1; so does a load a
    pulse threw more than `free_pass_mm` past the target and still speeding up away from it (its last two
    readings' step larger than the one before, and than `free_pass_mm`: a seal stops a slip within a sample or
-   two, a free load keeps the pulse's momentum).
+   two, a free load keeps the pulse's momentum) — until a pulse's move has once come to rest under the hold (a
+   move remembered, either way): that was a seal, and a later throw is its slip (at 24-30 ms a heavy seal's slip
+   sped up over three readings, 0.1-0.26 mm past, and turned the mode off for the run).
 4. **done** when |e| <= `band_mm`: the hold is kept (the command does not change: no ringing); drifting beyond
    2 `band_mm` (no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
@@ -135,6 +141,7 @@ class FinePositioningConfig:
     track_max_up_kpa: float = 3.0  #: largest rise above the heights seen after a short move (kPa; 1.0: 0.22-0.26 mm)
     track_exit_mm: float = 10.0  #: hand back to the self-tuner when |r - y| exceeds this (a disturbance)
     range_step: float = 0.5  #: enter only below this x the reference's last step too (0: off; a short step's own)
+    entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -212,6 +219,7 @@ FINE_FIELDS = (
     "far_aim",
     "memory",
     "range_step",
+    "entry_floor",
 )
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = ("rest_samples", "pulse_samples", "stuck_evidence", "free_evidence", "settle_max_samples", "memory")
@@ -408,6 +416,10 @@ class FineLaw:
             self._hold = u
             if math.isnan(self._bal):  # the hold: the balance at the first entry, kept (the heights are learnt
                 self._bal = float(owner.estimate[2])  # against it; the estimate's drift would move them)
+            d = 1 if e > 0 else -1  # the seal held the load still against the law's wound command: a pulse
+            floor = cfg.entry_floor * d * (u - self._bal)  # below that will not break it free (entry_floor)
+            if floor > self._h[d]:
+                self._h[d] = min(floor, cfg.max_kpa)
             self._ys.clear()
         return u
 
@@ -432,6 +444,7 @@ class FineLaw:
             ys = self._ys
             if (
                 self._dir != 0
+                and not (self._obs[1] or self._obs[-1])  # a seal has stopped a pulse's slip before: a slip again
                 and len(ys) >= 3
                 and self._dir * (r - ys[-1]) < -cfg.free_pass_mm
                 and self._dir * (ys[-1] - ys[-2]) > self._dir * (ys[-2] - ys[-3]) > cfg.free_pass_mm
