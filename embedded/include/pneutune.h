@@ -452,6 +452,7 @@ typedef struct pt_fine_params {
     pt_real far_aim;             /**< far from the target, aim at least this fraction of the error (0.6) */
     uint32_t memory;             /**< moves remembered per direction, 1..PT_FINE_MAX_MEMORY (6) */
     pt_real range_step;          /**< enter only below this x the reference's last step too (0.5; 0: off) */
+    pt_real stop_mm;             /**< done within this too when the least pulse would overshoot (0.15; 0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
@@ -477,6 +478,8 @@ typedef struct pt_fine {
     uint32_t stuck_seen;           /**< entries made on a winding command (0 again on free evidence) */
     uint32_t free_seen;            /**< hand-backs on free evidence (no seal held the load) */
     uint32_t pulses;               /**< pulses applied since reset */
+    pt_real done_tol;              /**< done: the drift from the target that hands back (mm; 2 band_mm, or
+                                        |e| + band_mm when stopped short) */
 } pt_fine;
 
 /** FinePositioningConfig's defaults, on (SelfTuningConfig.fine_positioning's default). Nothing happens for NULL. */

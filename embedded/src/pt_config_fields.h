@@ -75,7 +75,8 @@
     F(FINE_MAX_MOVE_MM, fine.max_move_mm, pt_real, "fine_max_move_mm") \
     F(FINE_FAR_AIM, fine.far_aim, pt_real, "fine_far_aim") \
     F(FINE_MEMORY, fine.memory, uint32_t, "fine_memory") \
-    F(FINE_RANGE_STEP, fine.range_step, pt_real, "fine_range_step")
+    F(FINE_RANGE_STEP, fine.range_step, pt_real, "fine_range_step") \
+    F(FINE_STOP_MM, fine.stop_mm, pt_real, "fine_stop_mm")
 
 #define PT_CONFIG_FLAG_FIELDS(F) \
     F(DIRECTIONAL, directional, int, "directional") \
@@ -100,7 +101,7 @@ enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X
     X_FINE_SLEW_KPA, X_FINE_PULSE_SAMPLES, X_FINE_H0_KPA, X_FINE_GROW, X_FINE_STEP_KPA, X_FINE_MAX_UP_KPA,
     X_FINE_MAX_DOWN_KPA, X_FINE_SLOPE_PER_KPA, X_FINE_MAX_KPA, X_FINE_AIM, X_FINE_STUCK_DU_KPA, X_FINE_STUCK_EVIDENCE,
     X_FINE_FREE_EVIDENCE, X_FINE_FREE_PASS_MM, X_FINE_SETTLE_MAX_SAMPLES, X_FINE_KICK, X_FINE_MAX_MOVE_MM,
-    X_FINE_FAR_AIM, X_FINE_MEMORY, X_FINE_RANGE_STEP, X_N };
+    X_FINE_FAR_AIM, X_FINE_MEMORY, X_FINE_RANGE_STEP, X_FINE_STOP_MM, X_N };
 enum { FL_DIRECTIONAL, FL_PROJECT, FL_NYQUIST_ZERO, FL_ANTI_WINDUP, FL_DELAY_SAMPLES, FL_INTEGRAL, FL_SETPOINT_FILTER,
     FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_N };
 

@@ -185,6 +185,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_FAR_AIM] = (double)p->fine.far_aim;
     out[PR_X + X_FINE_MEMORY] = (double)p->fine.memory;
     out[PR_X + X_FINE_RANGE_STEP] = (double)p->fine.range_step;
+    out[PR_X + X_FINE_STOP_MM] = (double)p->fine.stop_mm;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

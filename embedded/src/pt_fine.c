@@ -100,11 +100,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->far_aim = PT_R(0.6);
     p->memory = 6u;
     p->range_step = PT_R(0.5);
+    p->stop_mm = PT_R(0.15);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[20];
+    pt_real reals[21];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -127,7 +128,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[17] = p->far_aim;
     reals[18] = p->free_pass_mm;
     reals[19] = p->range_step;
-    for (i = 0; i < 20u; ++i)
+    reals[20] = p->stop_mm;
+    for (i = 0; i < 21u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -163,6 +165,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
     f->stuck_seen = 0u;
     f->free_seen = 0u;
     f->pulses = 0u;
+    f->done_tol = PT_R(2.0) * p->band_mm;
 }
 
 void pt_fine_gap(pt_fine *f)
@@ -232,6 +235,37 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move)
     }
 }
 
+/* pulse_tracking.log_move_fit: ln(move) against the height over n > 0 moves by least squares: their mean height,
+   mean ln move and the slope per kPa (slope_per_kpa while the heights barely differ, else within 1/5 .. 2 x it). */
+static pt_real fine_fit(const pt_fine_params *p, const pt_real *hs, const pt_real *ls, uint32_t n, pt_real *hm,
+                        pt_real *lm)
+{
+    pt_real sxx = PT_R(0.0), slope = p->slope_per_kpa;
+    uint32_t j;
+    *hm = fine_mean(hs, n);
+    *lm = fine_mean(ls, n);
+    for (j = 0; j < n; ++j) sxx += (hs[j] - *hm) * (hs[j] - *hm);
+    if (sxx > PT_R(0.05)) {
+        pt_real sxy = PT_R(0.0);
+        for (j = 0; j < n; ++j) sxy += (hs[j] - *hm) * (ls[j] - *lm);
+        slope = sxy / sxx;
+        slope = py_min(py_max(slope, p->slope_per_kpa / PT_R(5.0)), PT_R(2.0) * p->slope_per_kpa);
+    }
+    return slope;
+}
+
+/* FineLaw._stop: |e| within stop_mm and the fit's move at the lowest height the law may fire that way (the least
+   height seen less max_down_kpa) larger than 2 |e| (|e| > band_mm >= 0 here): a pulse would land farther off, or
+   not move and chatter. */
+static int fine_stop(const pt_fine_params *p, const pt_fine *f, pt_real e)
+{
+    const uint32_t k = fine_slot(e > PT_R(0.0) ? 1 : -1), n = f->n_obs[k];
+    pt_real hm, lm, slope;
+    if (!(FINE_FABS(e) <= p->stop_mm && n > 0u)) return 0;
+    slope = fine_fit(p, f->obs_h[k], f->obs_l[k], n, &hm, &lm);
+    return lm + slope * (fine_min(f->obs_h[k], n) - p->max_down_kpa - hm) > FINE_LOG(PT_R(2.0) * FINE_FABS(e));
+}
+
 /* FineLaw._height: the height for a move of aim x want (mm): ln(move) fitted as a line of the height over the
    direction's recent moves (one point: the default slope), bounded near the heights seen. */
 static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_real want)
@@ -239,18 +273,9 @@ static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_
     const uint32_t k = fine_slot(d), n = f->n_obs[k];
     const pt_real *hs = f->obs_h[k], *ls = f->obs_l[k];
     const pt_real h_last = f->h[k];
-    pt_real hm, lm, sxx = PT_R(0.0), slope = p->slope_per_kpa, h;
-    uint32_t j;
+    pt_real hm, lm, slope, h;
     if (n == 0u) return h_last;
-    hm = fine_mean(hs, n);
-    lm = fine_mean(ls, n);
-    for (j = 0; j < n; ++j) sxx += (hs[j] - hm) * (hs[j] - hm);
-    if (sxx > PT_R(0.05)) {
-        pt_real sxy = PT_R(0.0);
-        for (j = 0; j < n; ++j) sxy += (hs[j] - hm) * (ls[j] - lm);
-        slope = sxy / sxx;
-        slope = py_min(py_max(slope, p->slope_per_kpa / PT_R(5.0)), PT_R(2.0) * p->slope_per_kpa);
-    }
+    slope = fine_fit(p, hs, ls, n, &hm, &lm);
     h = hm + (FINE_LOG(py_min(p->aim * want, py_max(p->max_move_mm, p->far_aim * want))) - lm) / slope;
     h = py_min(py_max(h, fine_min(hs, n) - p->max_down_kpa), fine_max(hs, n) + p->max_up_kpa);
     if (f->nomove[k]) h = py_max(h, h_last + p->step_kpa); /* the last one did not move: a step above it */
@@ -272,7 +297,7 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
         return f->hold + (pt_real)f->dir * f->h[fine_slot(f->dir)];
     }
     if (f->mode == FINE_DONE && f->n_ys == p->rest_samples &&
-        FINE_FABS(r - fine_mean(f->ys, f->n_ys)) > PT_R(2.0) * p->band_mm)
+        FINE_FABS(r - fine_mean(f->ys, f->n_ys)) > f->done_tol)
         return (pt_real)NAN; /* drifted off: no seal holds it (an air bearing), the law takes over */
     if (f->mode == FINE_SETTLE) {
         f->count++;
@@ -292,8 +317,9 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
             f->dir = 0;
         }
         e = r - ym;
-        if (FINE_FABS(e) <= p->band_mm) {
+        if (FINE_FABS(e) <= p->band_mm || fine_stop(p, f, e)) {
             f->mode = FINE_DONE;
+            f->done_tol = py_max(PT_R(2.0) * p->band_mm, FINE_FABS(e) + p->band_mm); /* 2 band_mm in the band */
         } else {
             f->dir = e > PT_R(0.0) ? 1 : -1;
             f->h[fine_slot(f->dir)] = fine_height(p, f, f->dir, FINE_FABS(e));

@@ -20,6 +20,7 @@ import pytest
 
 from pneutune.control import SelfTuningController, ValveMap
 from pneutune.control.fine_positioning import FinePositioningConfig
+from pneutune.control.pulse_tracking import log_move_fit
 from pneutune.experiments.runs import simulate_run
 from pneutune.metrics import compute_metrics
 from pneutune.reference import Reference
@@ -105,7 +106,7 @@ def test_off_gives_the_default_before_the_mode_became_it(name, amp, seed):
 
 
 #: The settings the wrapper's traces were recorded with, since changed (docs/control.md, "Entering from farther").
-WRAPPER = {"range_mm": 2.5, "exit_mm": 3.0, "max_up_kpa": 1.0, "far_aim": 0.0, "range_step": 0.0}
+WRAPPER = {"range_mm": 2.5, "exit_mm": 3.0, "max_up_kpa": 1.0, "far_aim": 0.0, "range_step": 0.0, "stop_mm": 0.0}
 
 
 @pytest.mark.parametrize(
@@ -157,6 +158,44 @@ def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
     fp._adapt(1, 0.0, 0.5)  # no move once the direction has moved: the next is a step above
     assert fp._height(1, 0.01) >= fp._h[1]
     assert fp.heights_kpa[1] == 20.0  # the other direction untouched
+
+
+def test_a_hold_stops_short_when_the_least_pulse_would_overshoot():
+    """`stop_mm` (`FineLaw._stop`): within it, the hold is done when the move the fit gives at the lowest height the
+    law may fire that way (the least height seen less `max_down_kpa`) exceeds 2 |e|; not beyond it, not in a
+    direction without moves, not with `stop_mm` 0."""
+    ctrl, _ = _str(LIP_SEAL, True)
+    fp = ctrl.fine_law
+    assert fp is not None
+    for h, move in ((48.0, 1.5), (46.0, 1.1), (42.0, 0.5)):  # far pulses down: 0.5-1.5 mm
+        fp._h[-1] = h
+        fp._adapt(-1, move, 2.0)
+    hs, hm, lm, slope = log_move_fit(fp._obs[-1], FinePositioningConfig.slope_per_kpa)
+    least = math.exp(lm + slope * (min(hs) - FinePositioningConfig.max_down_kpa - hm))
+    assert least == pytest.approx(0.189, abs=0.001)  # slope clipped at 1.5 / 5: exp(ln-mean + 0.3 (40 - 45.3))
+    assert fp._stop(-0.99 * least / 2) and not fp._stop(-1.01 * least / 2)
+    assert not fp._stop(0.05)  # up: no moves seen
+    fp._h[-1] = 41.0
+    fp._adapt(-1, 0.01, 0.05)  # a small move seen down: the least pulse moves little, pulse on
+    assert not fp._stop(-0.05)
+    off, _ = _str(LIP_SEAL, True, stop_mm=0.0)
+    assert off.fine_law is not None and not off.fine_law._stop(-1e-6)
+
+
+def test_the_stop_cuts_the_15mm_holds_pulsing():
+    """Nominal lip seal, +-15 mm, seed 0: with `stop_mm` 0.15 (the default) four holds stop short and 3 of the 9
+    judged holds still pulse in their last quarter, against 7 of 9 with `stop_mm` 0; no hand-back on free evidence
+    (the done hold's drift tolerance is |e| + `band_mm` when stopped short)."""
+    from pneutune.metrics import _last_quarter, step_segments
+
+    noisy = {}
+    for stop in (0.0, 0.15):
+        tr, _, ctrl = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 0, stop_mm=stop)
+        u = np.asarray(tr.data["u_prime_kpa"])
+        holds = [s for s in step_segments(tr) if s.t_s >= 10.0]
+        noisy[stop] = sum(float(np.sqrt(np.mean(np.diff(u[_last_quarter(s)]) ** 2))) > 2.0 for s in holds)
+        assert len(holds) == 9 and ctrl.fine_law is not None and ctrl.fine_law.free_seen == 0
+    assert noisy == {0.0: 7, 0.15: 3}
 
 
 @pytest.mark.parametrize("amp", [2.5, 5.0])

@@ -55,8 +55,17 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("airpel", 5.0, 1, {}),
         ("lip-seal", 15.0, 1, {"range_mm": 5.0, "exit_mm": 6.0, "range_step": 0.5, "far_aim": 0.6}),
         ("lip-seal", 2.5, 1, {"range_mm": 5.0, "exit_mm": 6.0, "range_step": 0.5, "far_aim": 0.6}),
+        ("lip-seal", 15.0, 0, {}),  # four holds stopped short of the band (stop_mm; tests/control: the same run)
     ],
-    ids=["lip-seal-5", "lip-seal-2.5", "lip-seal-15-settings", "airpel-5", "lip-seal-15-reach", "lip-seal-2.5-reach"],
+    ids=[
+        "lip-seal-5",
+        "lip-seal-2.5",
+        "lip-seal-15-settings",
+        "airpel-5",
+        "lip-seal-15-reach",
+        "lip-seal-2.5-reach",
+        "lip-seal-15-stop",
+    ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
     """The C core replays the Python mode's twin run to 1e-9 in double: commands, estimates, design, the mode's

@@ -30,8 +30,10 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    pulse threw more than `free_pass_mm` past the target and still speeding up away from it (its last two
    readings' step larger than the one before, and than `free_pass_mm`: a seal stops a slip within a sample or
    two, a free load keeps the pulse's momentum).
-4. **done** when |e| <= `band_mm`: the hold is kept (the command does not change: no ringing); drifting beyond
-   2 `band_mm` (no seal holds it) goes back to 1.
+4. **done** when |e| <= `band_mm`, or when |e| <= `stop_mm` and the least pulse the law may fire that way is
+   expected to move more than 2 |e| (`_stop`: it would land farther off, or not move and chatter): the hold is
+   kept (the command does not change: no ringing); drifting beyond 2 `band_mm` (|e| + `band_mm` when stopped
+   short; no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
@@ -135,6 +137,7 @@ class FinePositioningConfig:
     track_max_up_kpa: float = 3.0  #: largest rise above the heights seen after a short move (kPa; 1.0: 0.22-0.26 mm)
     track_exit_mm: float = 10.0  #: hand back to the self-tuner when |r - y| exceeds this (a disturbance)
     range_step: float = 0.5  #: enter only below this x the reference's last step too (0: off; a short step's own)
+    stop_mm: float = 0.15  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -212,6 +215,7 @@ FINE_FIELDS = (
     "far_aim",
     "memory",
     "range_step",
+    "stop_mm",
 )
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = ("rest_samples", "pulse_samples", "stuck_evidence", "free_evidence", "settle_max_samples", "memory")
@@ -252,6 +256,7 @@ class FineLaw:
         self._r = math.nan
         self._r_at = math.nan  # the reference level that last stood still, and the step to it (NaN: none yet)
         self._span = math.nan
+        self._done_tol = 2.0 * self.config.band_mm  # done: the drift from the target that hands back
         self._stuck_seen = 0
         self._free_seen = 0
         self._obs_y: deque[float] = deque(maxlen=3)
@@ -423,7 +428,7 @@ class FineLaw:
                 self._count = 0
                 self._ys.clear()
             return self._hold + self._dir * self._h[self._dir]
-        if self._mode == DONE and len(self._ys) == self._ys.maxlen and abs(r - self._mean_y()) > 2.0 * cfg.band_mm:
+        if self._mode == DONE and len(self._ys) == self._ys.maxlen and abs(r - self._mean_y()) > self._done_tol:
             return math.nan  # drifted off: no seal holds it (an air bearing), the law takes over
         if self._mode == SETTLE:
             self._count += 1
@@ -443,8 +448,9 @@ class FineLaw:
                 self._adapt(self._dir, self._dir * (ym - self._y0), abs(self._e0))
                 self._dir = 0
             e = r - ym
-            if abs(e) <= cfg.band_mm:
+            if abs(e) <= cfg.band_mm or self._stop(e):
                 self._mode = DONE
+                self._done_tol = max(2.0 * cfg.band_mm, abs(e) + cfg.band_mm)  # 2 band_mm inside the band
             else:
                 self._dir = 1 if e > 0 else -1
                 self._h[self._dir] = self._height(self._dir, abs(e))
@@ -459,6 +465,20 @@ class FineLaw:
                     self._ys.clear()
                 return self._hold + self._dir * self._h[self._dir]
         return self._hold
+
+    def _stop(self, e: float) -> bool:
+        """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at
+        the lowest height the law may fire that way (the least heights seen less `max_down_kpa`) larger than 2 |e|.
+        A pulse that moves at all then lands farther off than the load is, and one that does not move is the
+        chatter: on the nominal lip seal the pulses near the target stand at the breakaway, where the move rises
+        from 2 um to 0.2 mm within 0.6 N (2 kPa) of peak force above Fs (docs/control.md, "Why the pulses back
+        do not move")."""
+        cfg = self.config
+        obs = self._obs[1 if e > 0 else -1]
+        if not (abs(e) <= cfg.stop_mm and obs):
+            return False
+        hs, hm, lm, slope = log_move_fit(obs, cfg.slope_per_kpa)
+        return lm + slope * (min(hs) - cfg.max_down_kpa - hm) > math.log(2.0 * abs(e))  # |e| > band_mm >= 0
 
     def _adapt(self, d: int, move: float, want: float) -> None:
         """The move `move` (mm, >0 towards the target) that the height in use for direction `d` made."""
