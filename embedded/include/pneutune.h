@@ -479,7 +479,7 @@ typedef struct pt_fine {
     uint32_t free_seen;            /**< hand-backs on free evidence (no seal held the load) */
     uint32_t pulses;               /**< pulses applied since reset */
     pt_real done_tol;              /**< done: the drift from the target that hands back (mm; 2 band_mm, or
-                                        |e| + band_mm when stopped short) */
+                                        |e| + 2 band_mm when stopped short) */
 } pt_fine;
 
 /** FinePositioningConfig's defaults, on (SelfTuningConfig.fine_positioning's default). Nothing happens for NULL. */

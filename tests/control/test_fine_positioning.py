@@ -185,7 +185,7 @@ def test_a_hold_stops_short_when_the_least_pulse_would_overshoot():
 def test_the_stop_cuts_the_15mm_holds_pulsing():
     """Nominal lip seal, +-15 mm, seed 0: with `stop_mm` 0.15 (the default) four holds stop short and 3 of the 9
     judged holds still pulse in their last quarter, against 7 of 9 with `stop_mm` 0; no hand-back on free evidence
-    (the done hold's drift tolerance is |e| + `band_mm` when stopped short)."""
+    (the done hold's drift tolerance is |e| + 2 `band_mm` when stopped short)."""
     from pneutune.metrics import _last_quarter, step_segments
 
     noisy = {}

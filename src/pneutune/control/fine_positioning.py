@@ -32,7 +32,7 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    two, a free load keeps the pulse's momentum).
 4. **done** when |e| <= `band_mm`, or when |e| <= `stop_mm` and the least pulse the law may fire that way is
    expected to move more than 2 |e| (`_stop`: it would land farther off, or not move and chatter): the hold is
-   kept (the command does not change: no ringing); drifting beyond 2 `band_mm` (|e| + `band_mm` when stopped
+   kept (the command does not change: no ringing); drifting beyond 2 `band_mm` (|e| + 2 `band_mm` when stopped
    short; no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
@@ -450,7 +450,8 @@ class FineLaw:
             e = r - ym
             if abs(e) <= cfg.band_mm or self._stop(e):
                 self._mode = DONE
-                self._done_tol = max(2.0 * cfg.band_mm, abs(e) + cfg.band_mm)  # 2 band_mm inside the band
+                # drifting 2 band_mm from the target (from where it stopped, when stopped short): no seal holds it
+                self._done_tol = 2.0 * cfg.band_mm if abs(e) <= cfg.band_mm else abs(e) + 2.0 * cfg.band_mm
             else:
                 self._dir = 1 if e > 0 else -1
                 self._h[self._dir] = self._height(self._dir, abs(e))
