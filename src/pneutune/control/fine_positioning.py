@@ -65,8 +65,8 @@ self-tuner's `observe`, and feeds it forward through the self-tuner's `friction_
 Measured (`python benchmarks/friction_comp.py --nominal --fine '{}'`; docs/control.md, "Fine positioning"):
 the nominal lip seal's median steady error 0.004-0.024 mm on +-2.5 and +-5 mm squares (today 0.17-0.99 mm),
 0.046-0.071 mm on +-15 mm (today 0.75-0.85 mm), worst overshoot 1.4-6.1 % and 0.6-1.6 %; the +-15 mm holds still
-pulse in their last quarters (the regulators chatter there); the sines are unchanged (the reference never stands
-still).
+pulse in their last quarters (the regulators chatter there; with the stop short of the band, `stop_mm`, 59 of 90
+judged holds over seeds 0-9 against 73); the sines are unchanged (the reference never stands still).
 """
 
 from __future__ import annotations
@@ -472,8 +472,8 @@ class FineLaw:
         the lowest height the law may fire that way (the least heights seen less `max_down_kpa`) larger than 2 |e|.
         A pulse that moves at all then lands farther off than the load is, and one that does not move is the
         chatter: on the nominal lip seal the pulses near the target stand at the breakaway, where the move rises
-        from 2 um to 0.2 mm within 0.6 N (2 kPa) of peak force above Fs (docs/control.md, "Why the pulses back
-        do not move")."""
+        from ~3 um to ~0.2 mm over ~0.75 N (~2.7 kPa) of peak force above Fs (docs/control.md, "Why the pulses
+        back do not move, and the stop short of the band")."""
         cfg = self.config
         obs = self._obs[1 if e > 0 else -1]
         if not (abs(e) <= cfg.stop_mm and obs):
