@@ -26,6 +26,11 @@ spec: worst overshoot <= 25 %, median steady error <= 0.2 mm, limit cycle <= 0.4
     python benchmarks/friction_comp.py --nominal --observer --str '{"friction_tracking_fraction": 1.0,
         "friction_lead_samples": 1.0}'   # no prior: the level observed from the pressures (friction_observer)
     python benchmarks/friction_comp.py --envelope 40 --envelope-sines lip-seal --observer --str '{...}'  # the sines
+    python benchmarks/friction_comp.py --nominal --cylinders lip-seal --session s.json  # run --session's controller
+
+`--session FILE` (nominal, one cylinder: the file's): ``sess`` is the controller `run --session FILE` builds
+(`pneutune.runtime.run_controller.build_controller`: the session's estimates and covariance, its friction prior at
+the commissioned pressures and what comes with it), ``none`` the default from no knowledge (fine positioning on).
 """
 
 from __future__ import annotations
@@ -52,12 +57,22 @@ def _hold_delta_rms(tr) -> float:
 
 
 def nominal_one(
-    cyl: str, case: tuple, seed: int, comp: bool, extra: dict, fine: dict | None = None, observer: bool = False
+    cyl: str,
+    case: tuple,
+    seed: int,
+    comp: bool,
+    extra: dict,
+    fine: dict | None = None,
+    observer: bool = False,
+    session: str = "",
 ) -> dict:
     """One nominal run's figures; `fine` (settings, or None): with `comp`, the default from no knowledge with fine
     positioning (``fine_positioning=True``, ``fine_settings=fine``; no prior) instead of the prior's feed-forward;
     without `comp`, the self-tuner without fine positioning.  `observer`: with `comp`, no prior but
-    ``friction_observer=True`` and `extra` (from no knowledge; with `fine` as well when given)."""
+    ``friction_observer=True`` and `extra` (from no knowledge; with `fine` as well when given).  `session` (a
+    session file's path): with `comp`, the controller `run --session` builds from it (`pneutune.runtime.
+    run_controller.build_controller`, the default self-tuner: its estimates, covariance and friction prior);
+    without, the default from no knowledge (fine positioning on)."""
     from pneutune.control import SelfTuningController, ValveMap
     from pneutune.experiments.runs import simulate_run
     from pneutune.metrics import compute_metrics
@@ -67,14 +82,24 @@ def nominal_one(
     p = preset(cyl)
     vm = ValveMap.for_rig(p, choked=False)
     kw: dict = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=False)
-    if comp and observer:
-        kw.update(friction_observer=True, **extra)
-    elif comp and fine is None:
-        fc = PRIORS_N[cyl]
-        kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
-    if comp and fine is not None:
-        kw.update(fine_positioning=True, fine_settings=fine)
-    ctrl = SelfTuningController(**kw)
+    if session:
+        kw.pop("fine_positioning")
+    if comp and session:
+        from pneutune.runtime.run_controller import build_controller
+        from pneutune.runtime.session_file import load_session
+
+        ctrl, _ = build_controller(
+            "self-tuning", vm, p.nominal_balance_kpa, p.sample_time, session=load_session(session), params=p
+        )
+    else:
+        if comp and observer:
+            kw.update(friction_observer=True, **extra)
+        elif comp and fine is None:
+            fc = PRIORS_N[cyl]
+            kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
+        if comp and fine is not None:
+            kw.update(fine_positioning=True, fine_settings=fine)
+        ctrl = SelfTuningController(**kw)
     tr = simulate_run(p, ctrl, vm, Reference(*case), 30.0, seed=seed)
     m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
     out = {k: m[k] for k in ("steady_error_mm", "limit_cycle_mm", "ringing_kpa", "rms_error_mm", "max_abs_error_mm")}
@@ -241,6 +266,12 @@ def main() -> None:
         help="with --envelope: the draws on the two sines (the lip seal's, or the Airpel's own friction)",
     )
     ap.add_argument("--str", dest="extra", type=json.loads, default={}, help="extra friction settings as JSON")
+    ap.add_argument(
+        "--session",
+        default="",
+        help="nominal: a session file (one cylinder); the controller run --session builds from it against the "
+        "default from no knowledge",
+    )
     args = ap.parse_args()
     from joblib import Parallel, delayed
 
@@ -249,7 +280,8 @@ def main() -> None:
         cyls = args.cylinders.split(",")
         jobs = [(c, case, s, comp) for c in cyls for case in CASES for comp in (False, True) for s in seeds]
         rows = Parallel(n_jobs=args.workers)(
-            delayed(nominal_one)(c, case, s, comp, args.extra, args.fine, args.observer) for c, case, s, comp in jobs
+            delayed(nominal_one)(c, case, s, comp, args.extra, args.fine, args.observer, args.session)
+            for c, case, s, comp in jobs
         )
         res = dict(zip(jobs, rows, strict=True))
         keys = {
@@ -269,6 +301,8 @@ def main() -> None:
                     vals = [res[c, case, s, comp] for s in seeds]
                     text = "  ".join(f"{k} " + "/".join(f"{v[k]:.3g}" for v in vals) for k in keys[case[0]])
                     tag = ("obs" if args.observer else "fine" if args.fine is not None else "prior") if comp else "base"
+                    if args.session:
+                        tag = "sess" if comp else "none"
                     print(f"{c:8s} {case[0]} {case[1]:g} mm @ {case[2]:g} Hz  {tag:5s}  {text}")
     if args.envelope and args.envelope_sines:
         draws = envelope_draws(args.envelope, args.seed)

@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 from _runtime_helpers import ServerProcess, run_cli
 
+from pneutune.control import SelfTuningController
+from pneutune.control.self_tuning_config import MIN_PRIOR_KPA, SESSION_PRIOR_SETTINGS, session_prior_settings
 from pneutune.ident import FrictionFit
 from pneutune.loop.clock import FakeClock
 from pneutune.rig import AIRPEL, LIP_SEAL, RigParams
@@ -244,16 +246,64 @@ def test_the_prior_falls_back_to_the_fits_pressure_sum_without_hold_pressures(tm
 
 def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     """`run --session` with a usable fit: the default self-tuner compensates the session's Coulomb levels at the
-    commissioned pressures, over this cylinder's piston area; the paper's self-tuner is left as published."""
+    commissioned pressures, over this cylinder's piston area, with `SESSION_PRIOR_SETTINGS` (0.6 of it at the
+    squares' jumps and holds, all of it while tracking, the direction one sample ahead), fine positioning on, its
+    estimator started from the session; the C port gets the same settings; the paper's self-tuner is left as
+    published."""
     p = _with_friction(tmp_path)
     prior = friction_prior_n(load_session(p))
     setup = prepare_run(cylinder="lip-seal", reference="step:5", duration_s=1.0, session_path=p, realtime=False)
     cfg = setup.controller.config
     assert cfg.friction_compensation is True and cfg.friction_coulomb_n == pytest.approx(prior)
     assert cfg.friction_area_mm2 == pytest.approx(LIP_SEAL.area_cap_mm2)
+    for name, value in SESSION_PRIOR_SETTINGS.items():
+        assert getattr(cfg, name) == value, name
+    assert cfg.fine_positioning and cfg.a1_0 == pytest.approx(load_session(p)["model"]["a1"])
+    assert "fed forward (whole while tracking)" in setup.meta["controller_description"]
+    # the levels in use: the fraction of the prior in kPa of u' (N over mm^2 x 1000), the whole of it while tracking
+    fr = setup.controller.friction
+    fraction = SESSION_PRIOR_SETTINGS["friction_prior_fraction"]
+    assert fr.up_kpa == pytest.approx(fraction * prior[0] / LIP_SEAL.area_cap_mm2 * 1e3)
     assert setup.runner.run().ok
+    c = prepare_run(controller="self-tuning-c", cylinder="lip-seal", session_path=p, realtime=False)
+    for name, value in SESSION_PRIOR_SETTINGS.items():
+        assert getattr(c.controller.config, name) == value, name
+    assert c.controller.config.friction_coulomb_n == pytest.approx(prior)
     paper = prepare_run(controller="self-tuning-paper", cylinder="lip-seal", session_path=p, realtime=False)
     assert not paper.controller.config.friction_compensation
+
+
+def test_a_seal_free_session_feeds_nothing(tmp_path):
+    """An air bearing's commissioned fit (0.02-0.03 N, ~0.1 kPa of u'): below `MIN_PRIOR_KPA`, so `run --session`'s
+    default self-tuner gets no compensation at all (the controller without it, as from a session without a fit), and
+    its description says why; `self-tuning-seal` then keeps its observer (no prior to replace it)."""
+    p = _with_friction(tmp_path, coulomb_up_n=0.03, coulomb_down_n=0.02, coulomb_n_per_kpa=0.0)
+    prior = friction_prior_n(load_session(p))
+    assert prior == pytest.approx((0.03, 0.02))
+    setup = prepare_run(cylinder="lip-seal", reference="step:5", duration_s=1.0, session_path=p, realtime=False)
+    cfg = setup.controller.config
+    assert cfg.friction_compensation is False and cfg.friction_coulomb_n is None
+    assert cfg.friction_tracking_fraction is None and cfg.friction_lead_samples == 0.0
+    assert "no seal: not compensated" in setup.meta["controller_description"]
+    seal = prepare_run(controller="self-tuning-seal", cylinder="lip-seal", session_path=p, realtime=False)
+    assert seal.controller.config.friction_observer and seal.controller.config.friction_coulomb_n is None
+
+
+def test_session_prior_settings_threshold_and_bad_area():
+    """`session_prior_settings`: nothing below `MIN_PRIOR_KPA` both ways, the prior with the settings at or above
+    it in either direction; a bad area refused in one line naming it."""
+    area = LIP_SEAL.area_cap_mm2
+    at = MIN_PRIOR_KPA * area / 1e3  # N
+    assert session_prior_settings(None, area) == {}
+    assert session_prior_settings((0.99 * at, 0.5 * at), area) == {}
+    got = session_prior_settings((0.1, at), area)
+    assert got["friction_coulomb_n"] == (0.1, at) and got["friction_area_mm2"] == area
+    assert {k: got[k] for k in SESSION_PRIOR_SETTINGS} == SESSION_PRIOR_SETTINGS
+    SelfTuningController(**got)  # a valid configuration
+    for bad in (0.0, -1.0, math.nan):
+        with pytest.raises(ValueError, match="area_mm2") as exc:
+            session_prior_settings((6.0, 6.0), bad)
+        assert "\n" not in str(exc.value)
 
 
 def test_a_seal_free_fit_scattered_below_zero_is_a_zero_prior(tmp_path):

@@ -503,3 +503,28 @@ SEAL_SETTINGS = dict(
     friction_tracking_fraction=1.0,
     friction_lead_samples=1.0,
 )
+
+#: What a session's friction prior comes with when `run --session` hands it to the default self-tuner (issue 22,
+#: `session_prior_settings`): the whole prior fed forward while the reference tracks, its direction one sample
+#: ahead (``friction_tracking_fraction``, ``friction_lead_samples``; the C core has both, in lockstep), half of it
+#: at the squares' jumps and holds as before (``friction_prior_fraction``).  Measured on the nominal lip seal from
+#: a commissioned session, seeds 0-9 (docs/control.md, "With a session's prior as well"): sine 30 mm @ 0.5 Hz max
+#: error 3.09-3.12 -> 1.73-1.79 mm (no knowledge: 4.37-4.56), +-15 mm max steady error 0.49-3.42 -> 0.14-1.9 mm.
+SESSION_PRIOR_SETTINGS = dict(friction_prior_fraction=0.6, friction_tracking_fraction=1.0, friction_lead_samples=1.0)
+#: A session's Coulomb prior below this (kPa of u': N over the piston area x 1000) is no seal: nothing is fed.  The
+#: friction observer's threshold (`friction_observer.MIN_KPA`): an air bearing's commissioned fit is 0.02-0.03 N
+#: (~0.1 kPa on the Airpel), the lip-seal envelope's Coulomb levels are >= ~10 kPa.
+MIN_PRIOR_KPA = 3.0
+
+
+def session_prior_settings(coulomb_n: tuple[float, float] | None, area_mm2: float) -> dict[str, Any]:
+    """The default self-tuner's friction settings from a session's Coulomb prior `coulomb_n` (up, down; N) on a
+    piston of `area_mm2` (mm^2): {} when there is none or it is below `MIN_PRIOR_KPA` both ways (no seal: the
+    controller without compensation, bit for bit), else the prior, the area and `SESSION_PRIOR_SETTINGS`.
+    ValueError (one line) for a non-positive or non-finite area."""
+    area = _finite("area_mm2", area_mm2)
+    if not area > 0:
+        raise ValueError(f"area_mm2 must be > 0 (mm^2), got {area_mm2!r}")
+    if coulomb_n is None or max(coulomb_n) / area * 1e3 < MIN_PRIOR_KPA:
+        return {}
+    return dict(friction_coulomb_n=tuple(coulomb_n), friction_area_mm2=area, **SESSION_PRIOR_SETTINGS)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP, PAPER_POLES, ValveMap
+from pneutune.control.self_tuning_config import session_prior_settings
 from pneutune.factory import RIG_CONTROLLERS, canonical_controller, controller_entry
 from pneutune.factory import build_controller as factory_build
 from pneutune.ident import IntegratingModel
@@ -259,7 +260,9 @@ def _self_tuner(
 ) -> tuple[Any, str]:
     """The self-tuner `kind` of a rig, with its description: started from the session's fit, or with its
     balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
-    stop before the estimator had seen anything)."""
+    stop before the estimator had seen anything).  The default self-tuner (not the paper's) also gets the
+    session's friction prior (`friction_prior_n`) with `session_prior_settings`: a seal's Coulomb levels fed
+    forward, the whole of them while the reference tracks; a seal-free fit (an air bearing's) nothing."""
     init: dict[str, Any] = {"balance0_kpa": balance_kpa}
     if session is not None:
         from pneutune.runtime.session_file import self_tuning_init
@@ -267,13 +270,16 @@ def _self_tuner(
         init = self_tuning_init(session)
     extra: dict[str, Any] = {} if paper else {"sample_time_s": sample_time}
     prior = None if session is None or paper else friction_prior_n(session)
-    if prior is not None:  # the default self-tuner compensates the seal's Coulomb friction from the fit
-        extra.update(friction_coulomb_n=prior, friction_area_mm2=plant.area_cap_mm2)
-    ctrl = factory_build(kind, plant, valve_map, **extra, **init)
+    # a seal's Coulomb friction from the fit, fed forward (whole while the reference tracks); a seal-free fit, nothing
+    fed = {} if prior is None else session_prior_settings(prior, plant.area_cap_mm2)
+    ctrl = factory_build(kind, plant, valve_map, **extra, **fed, **init)
     if session is not None:
         who = "the paper's self-tuner" if paper else "the default self-tuner"
         cov = ", covariance of the fit" if "covariance0" in init else ""
-        fr = "" if prior is None else f"; session friction {prior[0]:.2f} N up / {prior[1]:.2f} N down"
+        fr = ""
+        if prior is not None:
+            fr = f"; session friction {prior[0]:.2f} N up / {prior[1]:.2f} N down"
+            fr += ", fed forward (whole while tracking)" if fed else ", no seal: not compensated"
         return ctrl, (
             f"{who} started from the session (a1 {init['a1_0']:.3f}, b2 {init['b2_0']:.4f}, balance "
             f"{init['balance0_kpa']:.1f} kPa{cov}{fr})"
