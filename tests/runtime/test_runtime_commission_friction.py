@@ -14,7 +14,12 @@ import pytest
 from _runtime_helpers import ServerProcess, run_cli
 
 from pneutune.control import SelfTuningController
-from pneutune.control.self_tuning_config import MIN_PRIOR_KPA, SESSION_PRIOR_SETTINGS, session_prior_settings
+from pneutune.control.self_tuning_config import (
+    FRICTION_PRIOR_FRACTION,
+    MIN_PRIOR_KPA,
+    SESSION_PRIOR_SETTINGS,
+    session_prior_settings,
+)
 from pneutune.ident import FrictionFit
 from pneutune.loop.clock import FakeClock
 from pneutune.rig import AIRPEL, LIP_SEAL, RigParams
@@ -273,29 +278,29 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     assert not paper.controller.config.friction_compensation
 
 
-def test_a_seal_free_session_feeds_nothing(tmp_path):
+def test_a_seal_free_session_is_handed_over_as_before(tmp_path):
     """An air bearing's commissioned fit (0.02-0.03 N, ~0.1 kPa of u'): below `MIN_PRIOR_KPA`, so `run --session`'s
-    default self-tuner gets no compensation at all (the controller without it, as from a session without a fit), and
-    its description says why; `self-tuning-seal` then keeps its observer (no prior to replace it)."""
+    default self-tuner gets the prior without `SESSION_PRIOR_SETTINGS` (half of it, no tracking settings: the hand-off
+    before them, which the Airpel's slow sine needs), and its description says so."""
     p = _with_friction(tmp_path, coulomb_up_n=0.03, coulomb_down_n=0.02, coulomb_n_per_kpa=0.0)
     prior = friction_prior_n(load_session(p))
     assert prior == pytest.approx((0.03, 0.02))
     setup = prepare_run(cylinder="lip-seal", reference="step:5", duration_s=1.0, session_path=p, realtime=False)
     cfg = setup.controller.config
-    assert cfg.friction_compensation is False and cfg.friction_coulomb_n is None
+    assert cfg.friction_compensation is True and cfg.friction_coulomb_n == pytest.approx(prior)
+    assert cfg.friction_prior_fraction == FRICTION_PRIOR_FRACTION == 0.5
     assert cfg.friction_tracking_fraction is None and cfg.friction_lead_samples == 0.0
-    assert "no seal: not compensated" in setup.meta["controller_description"]
-    seal = prepare_run(controller="self-tuning-seal", cylinder="lip-seal", session_path=p, realtime=False)
-    assert seal.controller.config.friction_observer and seal.controller.config.friction_coulomb_n is None
+    assert "no seal: half of it" in setup.meta["controller_description"]
 
 
 def test_session_prior_settings_threshold_and_bad_area():
-    """`session_prior_settings`: nothing below `MIN_PRIOR_KPA` both ways, the prior with the settings at or above
-    it in either direction; a bad area refused in one line naming it."""
+    """`session_prior_settings`: nothing without a prior; the prior alone below `MIN_PRIOR_KPA` both ways, with the
+    settings at or above it in either direction; a bad area refused in one line naming it."""
     area = LIP_SEAL.area_cap_mm2
     at = MIN_PRIOR_KPA * area / 1e3  # N
     assert session_prior_settings(None, area) == {}
-    assert session_prior_settings((0.99 * at, 0.5 * at), area) == {}
+    low = session_prior_settings((0.99 * at, 0.5 * at), area)
+    assert low == {"friction_coulomb_n": (0.99 * at, 0.5 * at), "friction_area_mm2": area}
     got = session_prior_settings((0.1, at), area)
     assert got["friction_coulomb_n"] == (0.1, at) and got["friction_area_mm2"] == area
     assert {k: got[k] for k in SESSION_PRIOR_SETTINGS} == SESSION_PRIOR_SETTINGS

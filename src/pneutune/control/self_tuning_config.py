@@ -511,20 +511,25 @@ SEAL_SETTINGS = dict(
 #: a commissioned session, seeds 0-9 (docs/control.md, "With a session's prior as well"): sine 30 mm @ 0.5 Hz max
 #: error 3.09-3.12 -> 1.73-1.79 mm (no knowledge: 4.37-4.56), +-15 mm max steady error 0.49-3.42 -> 0.14-1.9 mm.
 SESSION_PRIOR_SETTINGS = dict(friction_prior_fraction=0.6, friction_tracking_fraction=1.0, friction_lead_samples=1.0)
-#: A session's Coulomb prior below this (kPa of u': N over the piston area x 1000) is no seal: nothing is fed.  The
-#: friction observer's threshold (`friction_observer.MIN_KPA`): an air bearing's commissioned fit is 0.02-0.03 N
-#: (~0.1 kPa on the Airpel), the lip-seal envelope's Coulomb levels are >= ~10 kPa.
+#: A session's Coulomb prior below this (kPa of u': N over the piston area x 1000) is no seal: it is handed over
+#: without `SESSION_PRIOR_SETTINGS`, as before them.  The friction observer's threshold (`friction_observer.MIN_KPA`):
+#: an air bearing's commissioned fit is 0.02-0.03 N (~0.1 kPa on the Airpel), the lip-seal envelope's Coulomb
+#: levels are >= ~10 kPa.  On the nominal Airpel the tracking settings cost its slow sine (RMS 0.0134 -> 0.0148
+#: mm), and feeding nothing did too (0.0098-0.0111 -> 0.0112-0.0122 mm, seeds 0-4, from a commissioned session).
 MIN_PRIOR_KPA = 3.0
 
 
 def session_prior_settings(coulomb_n: tuple[float, float] | None, area_mm2: float) -> dict[str, Any]:
     """The default self-tuner's friction settings from a session's Coulomb prior `coulomb_n` (up, down; N) on a
-    piston of `area_mm2` (mm^2): {} when there is none or it is below `MIN_PRIOR_KPA` both ways (no seal: the
-    controller without compensation, bit for bit), else the prior, the area and `SESSION_PRIOR_SETTINGS`.
-    ValueError (one line) for a non-positive or non-finite area."""
+    piston of `area_mm2` (mm^2): {} when there is none; the prior and the area, and with them
+    `SESSION_PRIOR_SETTINGS` when it reaches `MIN_PRIOR_KPA` in either direction (a seal).  ValueError (one line)
+    for a non-positive or non-finite area."""
     area = _finite("area_mm2", area_mm2)
     if not area > 0:
         raise ValueError(f"area_mm2 must be > 0 (mm^2), got {area_mm2!r}")
-    if coulomb_n is None or max(coulomb_n) / area * 1e3 < MIN_PRIOR_KPA:
+    if coulomb_n is None:
         return {}
-    return dict(friction_coulomb_n=tuple(coulomb_n), friction_area_mm2=area, **SESSION_PRIOR_SETTINGS)
+    out: dict[str, Any] = dict(friction_coulomb_n=tuple(coulomb_n), friction_area_mm2=area)
+    if max(coulomb_n) / area * 1e3 >= MIN_PRIOR_KPA:
+        out.update(SESSION_PRIOR_SETTINGS)
+    return out

@@ -261,8 +261,9 @@ def _self_tuner(
     """The self-tuner `kind` of a rig, with its description: started from the session's fit, or with its
     balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
     stop before the estimator had seen anything).  The default self-tuner (not the paper's) also gets the
-    session's friction prior (`friction_prior_n`) with `session_prior_settings`: a seal's Coulomb levels fed
-    forward, the whole of them while the reference tracks; a seal-free fit (an air bearing's) nothing."""
+    session's friction prior (`friction_prior_n`) with `session_prior_settings`: the Coulomb levels fed forward,
+    a seal's with `SESSION_PRIOR_SETTINGS` (the whole of them while the reference tracks), a seal-free fit's (an
+    air bearing's, below `MIN_PRIOR_KPA`) at half, as before them."""
     init: dict[str, Any] = {"balance0_kpa": balance_kpa}
     if session is not None:
         from pneutune.runtime.session_file import self_tuning_init
@@ -270,7 +271,7 @@ def _self_tuner(
         init = self_tuning_init(session)
     extra: dict[str, Any] = {} if paper else {"sample_time_s": sample_time}
     prior = None if session is None or paper else friction_prior_n(session)
-    # a seal's Coulomb friction from the fit, fed forward (whole while the reference tracks); a seal-free fit, nothing
+    # the Coulomb friction from the fit, fed forward (a seal's: the whole of it while the reference tracks)
     fed = {} if prior is None else session_prior_settings(prior, plant.area_cap_mm2)
     ctrl = factory_build(kind, plant, valve_map, **extra, **fed, **init)
     if session is not None:
@@ -279,7 +280,8 @@ def _self_tuner(
         fr = ""
         if prior is not None:
             fr = f"; session friction {prior[0]:.2f} N up / {prior[1]:.2f} N down"
-            fr += ", fed forward (whole while tracking)" if fed else ", no seal: not compensated"
+            seal = "friction_tracking_fraction" in fed
+            fr += ", fed forward (whole while tracking)" if seal else ", fed forward (no seal: half of it)"
         return ctrl, (
             f"{who} started from the session (a1 {init['a1_0']:.3f}, b2 {init['b2_0']:.4f}, balance "
             f"{init['balance0_kpa']:.1f} kPa{cov}{fr})"
