@@ -252,9 +252,9 @@ def test_the_prior_falls_back_to_the_fits_pressure_sum_without_hold_pressures(tm
 def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     """`run --session` with a usable fit: the default self-tuner compensates the session's Coulomb levels at the
     commissioned pressures, over this cylinder's piston area, with `SESSION_PRIOR_SETTINGS` (0.6 of it at the
-    squares' jumps and holds, all of it while tracking, the direction one sample ahead), fine positioning on, its
-    estimator started from the session; the C port gets the same settings; the paper's self-tuner is left as
-    published."""
+    squares' jumps and holds, all of it while tracking, the direction one sample ahead, no cautious start), fine
+    positioning on, its estimator started from the session; the C port gets the same settings; the paper's
+    self-tuner is left as published (its caution included)."""
     p = _with_friction(tmp_path)
     prior = friction_prior_n(load_session(p))
     setup = prepare_run(cylinder="lip-seal", reference="step:5", duration_s=1.0, session_path=p, realtime=False)
@@ -264,7 +264,7 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     for name, value in SESSION_PRIOR_SETTINGS.items():
         assert getattr(cfg, name) == value, name
     assert cfg.fine_positioning and cfg.a1_0 == pytest.approx(load_session(p)["model"]["a1"])
-    assert "fed forward (whole while tracking)" in setup.meta["controller_description"]
+    assert "fed forward (whole while tracking), no cautious start" in setup.meta["controller_description"]
     # the levels in use: the fraction of the prior in kPa of u' (N over mm^2 x 1000), the whole of it while tracking
     fr = setup.controller.friction
     fraction = SESSION_PRIOR_SETTINGS["friction_prior_fraction"]
@@ -274,6 +274,7 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     for name, value in SESSION_PRIOR_SETTINGS.items():
         assert getattr(c.controller.config, name) == value, name
     assert c.controller.config.friction_coulomb_n == pytest.approx(prior)
+    assert cfg.cautious_rate_mm_s == 0.0 and c.controller.config.cautious_rate_mm_s == 0.0
     paper = prepare_run(controller="self-tuning-paper", cylinder="lip-seal", session_path=p, realtime=False)
     assert not paper.controller.config.friction_compensation
 
@@ -290,7 +291,8 @@ def test_a_seal_free_session_is_handed_over_as_before(tmp_path):
     assert cfg.friction_compensation is True and cfg.friction_coulomb_n == pytest.approx(prior)
     assert cfg.friction_prior_fraction == FRICTION_PRIOR_FRACTION == 0.5
     assert cfg.friction_tracking_fraction is None and cfg.friction_lead_samples == 0.0
-    assert "no seal: half of it" in setup.meta["controller_description"]
+    assert cfg.cautious_rate_mm_s == SelfTuningController().config.cautious_rate_mm_s > 0  # the caution kept
+    assert "no seal: half" in setup.meta["controller_description"]
 
 
 def test_session_prior_settings_threshold_and_bad_area():

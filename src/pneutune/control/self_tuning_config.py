@@ -504,13 +504,21 @@ SEAL_SETTINGS = dict(
     friction_lead_samples=1.0,
 )
 
-#: What a session's friction prior comes with when `run --session` hands it to the default self-tuner (issue 22,
-#: `session_prior_settings`): the whole prior fed forward while the reference tracks, its direction one sample
-#: ahead (``friction_tracking_fraction``, ``friction_lead_samples``; the C core has both, in lockstep), half of it
-#: at the squares' jumps and holds as before (``friction_prior_fraction``).  Measured on the nominal lip seal from
-#: a commissioned session, seeds 0-9 (docs/control.md, "With a session's prior as well"): sine 30 mm @ 0.5 Hz max
-#: error 3.09-3.12 -> 1.73-1.79 mm (no knowledge: 4.37-4.56), +-15 mm max steady error 0.49-3.42 -> 0.14-1.9 mm.
-SESSION_PRIOR_SETTINGS = dict(friction_prior_fraction=0.6, friction_tracking_fraction=1.0, friction_lead_samples=1.0)
+#: What a seal's session prior comes with when `run --session` hands it to the default self-tuner (issue 22,
+#: `session_prior_settings`): 0.6 of the prior fed forward at the squares' jumps and holds
+#: (``friction_prior_fraction``), the whole of it while the reference tracks, its direction one sample ahead
+#: (``friction_tracking_fraction``, ``friction_lead_samples``; the C core has both, in lockstep), and no cautious start
+#: (``cautious_rate_mm_s`` 0: issue 21's caution is for estimates that have not seen motion, and the session's have:
+#: its identification travel; its slewed steps were where the tracking settings fed the whole prior on the squares,
+#: and cost the lip-seal envelope 5 -> 13 of 40 spec failures).  Measured on the nominal lip seal from three
+#: commissioned sessions, seeds 0-9 each (docs/control.md, "With a session's prior as well"): sine 30 mm @ 0.5 Hz max
+#: error 3.09-3.12 -> 1.76-1.88 mm (no knowledge: 4.37-4.56), +-15 mm max steady error 0.49-3.42 -> 0.10-0.37 mm.
+SESSION_PRIOR_SETTINGS = dict(
+    friction_prior_fraction=0.6,
+    friction_tracking_fraction=1.0,
+    friction_lead_samples=1.0,
+    cautious_rate_mm_s=0.0,
+)
 #: A session's Coulomb prior below this (kPa of u': N over the piston area x 1000) is no seal: it is handed over
 #: without `SESSION_PRIOR_SETTINGS`, as before them.  The friction observer's threshold (`friction_observer.MIN_KPA`):
 #: an air bearing's commissioned fit is 0.02-0.03 N (~0.1 kPa on the Airpel), the lip-seal envelope's Coulomb

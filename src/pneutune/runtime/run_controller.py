@@ -262,8 +262,8 @@ def _self_tuner(
     balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
     stop before the estimator had seen anything).  The default self-tuner (not the paper's) also gets the
     session's friction prior (`friction_prior_n`) with `session_prior_settings`: the Coulomb levels fed forward,
-    a seal's with `SESSION_PRIOR_SETTINGS` (the whole of them while the reference tracks), a seal-free fit's (an
-    air bearing's, below `MIN_PRIOR_KPA`) at half, as before them."""
+    a seal's with `SESSION_PRIOR_SETTINGS` (the whole of them while the reference tracks, no cautious start), a
+    seal-free fit's (an air bearing's, below `MIN_PRIOR_KPA`) at half, as before them."""
     init: dict[str, Any] = {"balance0_kpa": balance_kpa}
     if session is not None:
         from pneutune.runtime.session_file import self_tuning_init
@@ -281,7 +281,7 @@ def _self_tuner(
         if prior is not None:
             fr = f"; session friction {prior[0]:.2f} N up / {prior[1]:.2f} N down"
             seal = "friction_tracking_fraction" in fed
-            fr += ", fed forward (whole while tracking)" if seal else ", fed forward (no seal: half of it)"
+            fr += ", fed forward (whole while tracking), no cautious start" if seal else ", fed forward (no seal: half)"
         return ctrl, (
             f"{who} started from the session (a1 {init['a1_0']:.3f}, b2 {init['b2_0']:.4f}, balance "
             f"{init['balance0_kpa']:.1f} kPa{cov}{fr})"
