@@ -275,6 +275,13 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
         assert getattr(c.controller.config, name) == value, name
     assert c.controller.config.friction_coulomb_n == pytest.approx(prior)
     assert cfg.cautious_rate_mm_s == 0.0 and c.controller.config.cautious_rate_mm_s == 0.0
+    # self-tuning-seal: the prior as its level with the same settings but the caution (its slow tracking by pulses)
+    seal = prepare_run(controller="self-tuning-seal", cylinder="lip-seal", session_path=p, realtime=False)
+    scfg = seal.controller.config
+    assert scfg.friction_coulomb_n == pytest.approx(prior) and not scfg.friction_observer
+    assert scfg.friction_prior_fraction == SESSION_PRIOR_SETTINGS["friction_prior_fraction"]
+    assert scfg.cautious_rate_mm_s == SelfTuningController().config.cautious_rate_mm_s > 0
+    assert "the cautious start kept" in seal.meta["controller_description"]
     paper = prepare_run(controller="self-tuning-paper", cylinder="lip-seal", session_path=p, realtime=False)
     assert not paper.controller.config.friction_compensation
 

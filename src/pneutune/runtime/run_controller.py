@@ -262,8 +262,9 @@ def _self_tuner(
     balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
     stop before the estimator had seen anything).  The default self-tuner (not the paper's) also gets the
     session's friction prior (`friction_prior_n`) with `session_prior_settings`: the Coulomb levels fed forward,
-    a seal's with `SESSION_PRIOR_SETTINGS` (the whole of them while the reference tracks, no cautious start), a
-    seal-free fit's (an air bearing's, below `MIN_PRIOR_KPA`) at half, as before them."""
+    a seal's with `SESSION_PRIOR_SETTINGS` (the whole of them while the reference tracks, no cautious start; with
+    ``self-tuning-seal`` the caution kept), a seal-free fit's (an air bearing's, below `MIN_PRIOR_KPA`) at half, as
+    before them."""
     init: dict[str, Any] = {"balance0_kpa": balance_kpa}
     if session is not None:
         from pneutune.runtime.session_file import self_tuning_init
@@ -273,6 +274,8 @@ def _self_tuner(
     prior = None if session is None or paper else friction_prior_n(session)
     # the Coulomb friction from the fit, fed forward (a seal's: the whole of it while the reference tracks)
     fed = {} if prior is None else session_prior_settings(prior, plant.area_cap_mm2)
+    if kind == "self-tuning-seal":  # its slow tracking by pulses keeps the caution: without it one slow sine of five
+        fed.pop("cautious_rate_mm_s", None)  # threw the load about (RMS 1.59 mm, max 6.97 mm; with it 0.23-0.29 mm)
     ctrl = factory_build(kind, plant, valve_map, **extra, **fed, **init)
     if session is not None:
         who = "the paper's self-tuner" if paper else "the default self-tuner"
@@ -281,7 +284,8 @@ def _self_tuner(
         if prior is not None:
             fr = f"; session friction {prior[0]:.2f} N up / {prior[1]:.2f} N down"
             seal = "friction_tracking_fraction" in fed
-            fr += ", fed forward (whole while tracking), no cautious start" if seal else ", fed forward (no seal: half)"
+            caution = "no cautious start" if "cautious_rate_mm_s" in fed else "the cautious start kept"
+            fr += f", fed forward (whole while tracking), {caution}" if seal else ", fed forward (no seal: half)"
         return ctrl, (
             f"{who} started from the session (a1 {init['a1_0']:.3f}, b2 {init['b2_0']:.4f}, balance "
             f"{init['balance0_kpa']:.1f} kPa{cov}{fr})"
