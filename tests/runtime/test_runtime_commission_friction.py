@@ -287,9 +287,10 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
 
 
 def test_a_seal_free_session_is_handed_over_as_before(tmp_path):
-    """An air bearing's commissioned fit (0.02-0.03 N, ~0.1 kPa of u'): below `MIN_PRIOR_KPA`, so `run --session`'s
-    default self-tuner gets the prior without `SESSION_PRIOR_SETTINGS` (half of it, no tracking settings: the hand-off
-    before them, which the Airpel's slow sine needs), and its description says so."""
+    """An air bearing's commissioned fit (0.02-0.05 N at 2-9 kg, ~0.1-0.2 kPa of u'): below `MIN_PRIOR_KPA`, so
+    `run --session`'s default self-tuner gets the prior without `SESSION_PRIOR_SETTINGS` (half of it, no tracking
+    settings, the caution kept: the hand-off before them, which the Airpel's slow sine needs), and its description
+    says so."""
     p = _with_friction(tmp_path, coulomb_up_n=0.03, coulomb_down_n=0.02, coulomb_n_per_kpa=0.0)
     prior = friction_prior_n(load_session(p))
     assert prior == pytest.approx((0.03, 0.02))

@@ -19,6 +19,7 @@ from pneutune.control import _kernels as K
 from pneutune.control import friction_comp as FR
 from pneutune.control.fine_positioning import FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _closed_loop, _finite, _limits, _pair
+from pneutune.control.friction_observer import MIN_KPA as OBSERVER_MIN_KPA
 from pneutune.control.polynomials import MAX_CONDITION
 from pneutune.control.rls import (
     _check_dead_zone,
@@ -520,11 +521,12 @@ SESSION_PRIOR_SETTINGS = dict(
     cautious_rate_mm_s=0.0,
 )
 #: A session's Coulomb prior below this (kPa of u': N over the piston area x 1000) is no seal: it is handed over
-#: without `SESSION_PRIOR_SETTINGS`, as before them.  The friction observer's threshold (`friction_observer.MIN_KPA`):
-#: an air bearing's commissioned fit is 0.02-0.03 N (~0.1 kPa on the Airpel), the lip-seal envelope's Coulomb
-#: levels are >= ~10 kPa.  On the nominal Airpel the tracking settings cost its slow sine (RMS 0.0134 -> 0.0148
-#: mm), and feeding nothing did too (0.0098-0.0111 -> 0.0112-0.0122 mm, seeds 0-4, from a commissioned session).
-MIN_PRIOR_KPA = 3.0
+#: without `SESSION_PRIOR_SETTINGS`, as before them.  The friction observer's threshold (`friction_observer.MIN_KPA`,
+#: one source): an air bearing's commissioned fit is 0.02-0.05 N (~0.1-0.2 kPa on the Airpel), the lip-seal
+#: envelope's Coulomb levels are >= ~10 kPa.  On the nominal Airpel the tracking settings cost its slow sine (RMS
+#: 0.0134 -> 0.0148 mm, docs/control.md's tracking table), and feeding nothing did too (0.0098-0.0111 -> 0.0112-0.0122
+#: mm, seeds 0-4, from a commissioned session).
+MIN_PRIOR_KPA = OBSERVER_MIN_KPA
 
 
 def session_prior_settings(coulomb_n: tuple[float, float] | None, area_mm2: float) -> dict[str, Any]:
