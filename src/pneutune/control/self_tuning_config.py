@@ -19,6 +19,7 @@ from pneutune.control import _kernels as K
 from pneutune.control import friction_comp as FR
 from pneutune.control.fine_positioning import FinePositioningConfig
 from pneutune.control.fixed import PAPER_POLES, _closed_loop, _finite, _limits, _pair
+from pneutune.control.friction_observer import MIN_KPA as OBSERVER_MIN_KPA
 from pneutune.control.polynomials import MAX_CONDITION
 from pneutune.control.rls import (
     _check_dead_zone,
@@ -536,3 +537,42 @@ SEAL_SETTINGS = dict(
     friction_tracking_fraction=1.0,
     friction_lead_samples=1.0,
 )
+
+#: What a seal's session prior comes with when `run --session` hands it to the default self-tuner (issue 22,
+#: `session_prior_settings`): 0.6 of the prior fed forward at the squares' jumps and holds
+#: (``friction_prior_fraction``), the whole of it while the reference tracks, its direction one sample ahead
+#: (``friction_tracking_fraction``, ``friction_lead_samples``; the C core has both, in lockstep), and no cautious start
+#: (``cautious_rate_mm_s`` 0: issue 21's caution is for estimates that have not seen motion, and the session's have:
+#: its identification travel; its slewed steps were where the tracking settings fed the whole prior on the squares,
+#: and cost the lip-seal envelope 5 -> 13 of 40 spec failures).  Measured on the nominal lip seal from three
+#: commissioned sessions, seeds 0-9 each (docs/control.md, "With a session's prior as well"): sine 30 mm @ 0.5 Hz max
+#: error 3.09-3.12 -> 1.76-1.88 mm (no knowledge: 4.37-4.56), +-15 mm max steady error 0.49-3.42 -> 0.10-0.37 mm.
+SESSION_PRIOR_SETTINGS = dict(
+    friction_prior_fraction=0.6,
+    friction_tracking_fraction=1.0,
+    friction_lead_samples=1.0,
+    cautious_rate_mm_s=0.0,
+)
+#: A session's Coulomb prior below this (kPa of u': N over the piston area x 1000) is no seal: it is handed over
+#: without `SESSION_PRIOR_SETTINGS`, as before them.  The friction observer's threshold (`friction_observer.MIN_KPA`,
+#: one source): an air bearing's commissioned fit is 0.02-0.05 N (~0.1-0.2 kPa on the Airpel), the lip-seal
+#: envelope's Coulomb levels are >= ~10 kPa.  On the nominal Airpel the tracking settings cost its slow sine (RMS
+#: 0.0134 -> 0.0148 mm, docs/control.md's tracking table), and feeding nothing did too (0.0098-0.0111 -> 0.0112-0.0122
+#: mm, seeds 0-4, from a commissioned session).
+MIN_PRIOR_KPA = OBSERVER_MIN_KPA
+
+
+def session_prior_settings(coulomb_n: tuple[float, float] | None, area_mm2: float) -> dict[str, Any]:
+    """The default self-tuner's friction settings from a session's Coulomb prior `coulomb_n` (up, down; N) on a
+    piston of `area_mm2` (mm^2): {} when there is none; the prior and the area, and with them
+    `SESSION_PRIOR_SETTINGS` when it reaches `MIN_PRIOR_KPA` in either direction (a seal).  ValueError (one line)
+    for a non-positive or non-finite area."""
+    area = _finite("area_mm2", area_mm2)
+    if not area > 0:
+        raise ValueError(f"area_mm2 must be > 0 (mm^2), got {area_mm2!r}")
+    if coulomb_n is None:
+        return {}
+    out: dict[str, Any] = dict(friction_coulomb_n=tuple(coulomb_n), friction_area_mm2=area)
+    if max(coulomb_n) / area * 1e3 >= MIN_PRIOR_KPA:
+        out.update(SESSION_PRIOR_SETTINGS)
+    return out
