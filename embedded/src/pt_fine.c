@@ -101,7 +101,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->memory = 6u;
     p->range_step = PT_R(0.5);
     p->entry_floor = PT_R(1.0);
-    p->stop_mm = PT_R(0.15);
+    p->stop_mm = PT_R(0.08);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)

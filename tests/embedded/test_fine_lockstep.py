@@ -55,7 +55,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("airpel", 5.0, 1, {}),
         ("lip-seal", 15.0, 1, {"range_mm": 5.0, "exit_mm": 6.0, "range_step": 0.5, "far_aim": 0.6}),
         ("lip-seal", 2.5, 1, {"range_mm": 5.0, "exit_mm": 6.0, "range_step": 0.5, "far_aim": 0.6}),
-        ("lip-seal", 15.0, 0, {}),  # four holds stopped short of the band (stop_mm; tests/control: the same run)
+        ("lip-seal", 15.0, 0, {}),  # the stop short of the band (stop_mm) on, the default
     ],
     ids=[
         "lip-seal-5",

@@ -144,7 +144,7 @@ class FinePositioningConfig:
     track_exit_mm: float = 10.0  #: hand back to the self-tuner when |r - y| exceeds this (a disturbance)
     range_step: float = 0.5  #: enter only below this x the reference's last step too (0: off; a short step's own)
     entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
-    stop_mm: float = 0.15  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
+    stop_mm: float = 0.08  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
