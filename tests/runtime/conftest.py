@@ -36,7 +36,7 @@ def patient_config(tmp_path_factory):
 def shared_server():
     """One lockstep rig server for a module's tests (reset between them through its COMMAND register).
 
-    Lockstep: the twin advances one sample per DAC write, so the physics does not depend on
+    Lockstep: the twin advances one sample per sample read after a DAC write, so the physics does not depend on
     the machine's timing; the protocol and the client's real-time loop are unchanged.
     """
     srv = ServerProcess("--lockstep")

@@ -39,7 +39,9 @@ def test_lifecycle_outputs_only_while_active(config):
         be.write(2.5, math.nan)
     be.set_safe_volts(2.2, 1.7)
     be.deactivate()  # through the safe state
-    assert be._held == (2.2, 1.7) and be.state is LifecycleState.inactive
+    # held as FLOAT32, as a T7's DAC registers (and the lockstep server) store them: 2.2 V is 2.2000000477 V
+    assert be._held == tuple(float(np.float32(v)) for v in (2.2, 1.7)) and be._held != (2.2, 1.7)
+    assert be.state is LifecycleState.inactive
     be.cleanup()
     assert be.state is LifecycleState.unconfigured and be.rig is None
 

@@ -54,7 +54,10 @@ class SimBackend(Backend):
 
     Each `read` after the first advances the twin by one sample with the voltages
     last written held (zero-order hold), then returns its sensors — exactly the step
-    protocol of `pneutune.simulation.run_closed_loop`.  The loop's clock paces it: a
+    protocol of `pneutune.simulation.run_closed_loop`, and of `rig-server --lockstep` (a
+    sensor read after a DAC write steps its twin); the voltages are held as FLOAT32, as a
+    T7 and the rig server store them, so a run here and one over a lockstep server on
+    loopback are the same samples.  The loop's clock paces it: a
     `MonotonicClock` runs it in real time, a `FakeClock` as fast as possible.  Sensor
     voltages go through `faults` and the rig TOML's scaling, as on hardware.
 
@@ -155,7 +158,10 @@ class SimBackend(Backend):
         return measurement_from_volts(self.faults.apply_volts(volts), self.config, m.time)
 
     def _write(self, u1_volts: float, u2_volts: float) -> None:
-        self._held = (u1_volts, u2_volts)
+        # held as the DAQ stores them: a T7's DAC0/DAC1 (and the rig server's) are FLOAT32 registers, so the twin
+        # in process gets the same volts as the lockstep server's (docs/runtime.md, "The two paths")
+        v1, v2 = registers_to_floats(floats_to_registers((u1_volts, u2_volts)))
+        self._held = (v1, v2)
 
     def describe(self) -> str:
         """'sim'."""

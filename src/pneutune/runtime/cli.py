@@ -412,7 +412,7 @@ _SERVER_FAULT: list[str] = typer.Option(
 _LOCKSTEP: bool = typer.Option(
     False,
     "--lockstep",
-    help="Advance the twin one sample per DAC write instead of in real time: "
+    help="Advance the twin one sample at each sensor read after a DAC write instead of in real time: "
     "deterministic HIL over the real protocol (tests, CI on machines that stall).",
 )
 _VENTED: bool = typer.Option(

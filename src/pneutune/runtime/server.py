@@ -80,9 +80,10 @@ class RigServer(T7Emulation):
     `await server.start()` binds and starts stepping; `server.port` is the bound port
     (useful with port 0); `await server.stop()` shuts both down.
 
-    With ``lockstep=True`` the twin does not run on its own clock: each write that sets
-    the u2 DAC (the runner writes u2 last, or both DACs in one request) advances it by one
-    preset sample interval, as the in-process simulation does.  The protocol and the
+    With ``lockstep=True`` the twin does not run on its own clock: a read of the sensors'
+    analog inputs that follows a DAC write advances it by one preset sample interval, holding
+    the DAC values last written, as the in-process `SimBackend` steps its twin (each read after
+    the first); the first read after the start or a reset shows the start.  The protocol and the
     client's loop stay real; the physics no longer depends on the machine's timing — a
     deterministic hardware-in-the-loop for tests and CI on machines that stall.
 
@@ -152,6 +153,7 @@ class RigServer(T7Emulation):
         self._tasks: list[asyncio.Task] = []
         self.on_step = None  #: called with the server after each tick (`rig-server --dashboard`)
         self._reset_twin()
+        self._warm_twin()
 
     # ------------------------------------------------------------------ transport
 
@@ -247,9 +249,12 @@ def serve(server: RigServer, duration_s: float | None = None, out=sys.stdout) ->
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
         await server.start()
+        pace = (
+            "lockstep: one sample per read after a DAC write" if server.lockstep else f"tick {server.tick_s * 1e3:g} ms"
+        )
         print(
             f"rig-server: {server.params.name} twin on {server.host}:{server.port} "
-            f"({'lockstep: one sample per DAC write' if server.lockstep else f'tick {server.tick_s * 1e3:g} ms'}, "
+            f"({pace}, "
             f"balance {server.rig.balance_kpa:.1f} kPa"
             + (
                 ""

@@ -158,7 +158,9 @@ def _pneutune_registers() -> list[t7.Register]:
 class T7Emulation(TwinStepping):
     """The twin as a LabJack T7 shows it over Modbus (module docstring); `RigServer.__init__` sets the attributes."""
 
-    lockstep: bool  #: each write of the u2 DAC steps the twin one sample
+    lockstep: bool  #: a sensor read after a DAC write steps the twin one sample (`_lockstep_read`)
+    _written_since_read: bool  #: lockstep: a DAC write came since the last sensor read
+    _read_since_reset: bool  #: lockstep: a sensor read came since the twin's start or reset
     registers: list[t7.Register]
     values: dict[int, float]  #: stored (configuration) values by address
     dac_writes: int
@@ -366,6 +368,8 @@ class T7Emulation(TwinStepping):
             if set_values is None:  # a read: show the current state of every value it covers
                 if any(reg.access == "W" for reg in regs):  # WATCHDOG_STRICT_CLEAR: write-only on a T7
                     raise _Refused("address", 0)
+                if self.lockstep and self._reads_a_sensor(regs):
+                    self._lockstep_read()
                 for reg in regs:
                     i = reg.address - start_address
                     registers[i : i + reg.width] = t7.registers_of(reg, self._live(reg))
@@ -383,14 +387,27 @@ class T7Emulation(TwinStepping):
             return ExcCodes.ILLEGAL_ADDRESS if exc.kind == "address" else ExcCodes.ILLEGAL_VALUE
         if any(reg.address in DAC_REGISTERS for reg in decoded):
             self.dac_writes += 1
+            self._written_since_read = True  # lockstep: the next sensor read is a new sample
         for reg, v in decoded.items():
             self._apply(reg, v)
-        u2_register = DAC_REGISTERS[self.config.regulators.u2_dac]
-        if self.lockstep and any(reg.address == u2_register for reg in decoded):
-            self.step_twin()  # publishes the sensors at the end of the sample
-            return None
         self._publish()  # a fault change shows on the very next read
         return None
+
+    def _reads_a_sensor(self, regs: list[t7.Register]) -> bool:
+        """True when a read covers the analog input of a sensor (the loop's per-sample read)."""
+        sensor_regs = {2 * ain for ain in self._ain_of.values()}
+        return any(reg.address in sensor_regs for reg in regs)
+
+    def _lockstep_read(self) -> None:
+        """Lockstep: a sensor read after a DAC write is the next sample — the twin advances one sample interval
+        holding the DAC values last written, then the read shows it; the first read after a start or reset shows
+        the start.  As `SimBackend` steps its twin (each read after the first), so the two paths are one twin: the
+        extra writes of a sample (activation's safe state, the safe state after a missed exchange, a write whose
+        answer came late and its safe write) hold the DACs, and only the read that follows moves time on."""
+        if self._written_since_read and self._read_since_reset:
+            self.step_twin()  # publishes the sensors at the end of the sample
+        self._written_since_read = False
+        self._read_since_reset = True
 
     def _role_of_ain(self, ain: int) -> str | None:
         for role, a in self._ain_of.items():

@@ -73,7 +73,18 @@ class TwinStepping:
             for _ in range(int(round(VENT_S / self.tick_s))):
                 self.rig.step(0.0, 0.0)
         self.twin_time_s = 0.0
+        self._written_since_read = False  # lockstep (`T7Emulation._lockstep_read`): the first read shows the start
+        self._read_since_reset = False
         self._publish()
+
+    def _warm_twin(self) -> None:
+        """Step a scratch twin once, so the first step of the served one does not pay for loading the compiled
+        kernels (~0.5-1 s here: the first lockstep sample, or the activation's write, timed out without it)."""
+        from pneutune.rig import Rig
+
+        scratch = Rig(self.tick_params, seed=self.seed)
+        scratch.reset(position_mm=self.start_position_mm)
+        scratch.step(*self.balance_volts)
 
     def _publish(self) -> None:
         """The sensor voltages of the twin's state now, by role, faults applied (`sensor_volts`); the register
