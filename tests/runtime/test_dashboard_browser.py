@@ -220,10 +220,11 @@ def test_through_a_lockstep_rig_server_run_page_and_twin_page(browser, tmp_path,
         # the twin's page: its truth beside what the client wrote (FLOAT32 over Modbus)
         twin.wait_for_function(f"window.__dash.last('dac_writes') >= {len(rows['time_s'])}", timeout=30_000)
         twin.evaluate("window.__dash.redraw()")
-        # the client's last commands are the twin's last ticks but the final safe state (deactivate)
+        # the client's last commands are the twin's last ticks, but the last: in lockstep a command is held over the
+        # tick of the next sensor read, and none follows the run's last write (as in process: `SimBackend`)
         u1 = twin.evaluate("window.__dash.column('u1_volts')")
         u2 = twin.evaluate("window.__dash.column('u2_volts')")
-        for k in range(1, 21):
+        for k in range(2, 22):
             assert any(
                 abs(a - rows["u1_volts"][-k]) < 1e-5 and abs(b - rows["u2_volts"][-k]) < 1e-5
                 for a, b in zip(u1[-k - 3 :], u2[-k - 3 :], strict=False)
