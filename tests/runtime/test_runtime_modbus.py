@@ -106,8 +106,9 @@ def test_self_tuning_over_modbus_converges_as_in_process(tmp_path, patient_confi
     )
     assert ref.runner.run().ok
     e = read_log(tmp_path / "inproc.csv")
-    # the same estimates as in-process (FLOAT32 on the wire and the sensor-noise draws differ
-    # slightly; seen: a1 -0.819 vs -0.812, b2 0.0371 vs 0.0365, balance 177.30 vs 177.29 kPa)
+    # the same estimates as in-process: without an I/O miss the same samples bit for bit
+    # (test_lockstep_same_twin.py); the tolerances allow this run's real clock an exchange or two lost on a
+    # loaded machine (before the two paths were made one, seen: a1 -0.819 vs -0.812, b2 0.0371 vs 0.0365)
     assert d["balance_kpa"][-1] == pytest.approx(true_balance, rel=0.01)
     assert d["balance_kpa"][-1] == pytest.approx(e["balance_kpa"][-1], rel=0.005)
     assert d["a1"][-1] == pytest.approx(e["a1"][-1], abs=0.05)
