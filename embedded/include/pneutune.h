@@ -468,6 +468,7 @@ typedef struct pt_fine_params {
     pt_real range_step;          /**< enter only below this x the reference's last step too (0.5; 0: off) */
     pt_real entry_floor;         /**< at entry, the height at least this x the law's wound command (1; 0: off) */
     pt_real stop_mm;             /**< done within this too when the least pulse would overshoot (0.08; 0: off) */
+    uint32_t ramp_samples;       /**< ramped pulse edges: steps of h/(n+1) up and down, <= 1e6 (0: square) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

@@ -102,6 +102,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->range_step = PT_R(0.5);
     p->entry_floor = PT_R(1.0);
     p->stop_mm = PT_R(0.08);
+    p->ramp_samples = 0u;
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
@@ -135,6 +136,7 @@ pt_status pt_fine_check(const pt_fine_params *p)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
+    if (p->ramp_samples > 1000000u) return PT_ERR_ARG; /* the pulse's length in uint32_t */
     if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
           p->max_move_mm > PT_R(0.0)))
@@ -284,19 +286,34 @@ static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_
     return py_min(py_max(h, PT_R(0.0)), p->max_kpa);
 }
 
+/* FineLaw._shape: the fraction of the height at the pulse's i-th sample (1 first): ramp_samples n steps of 1/(n+1)
+   up, pulse_samples at 1, n steps down (n 0: the square pulse). A square edge of height h puts h and -h into u's
+   second difference (the regulators' ringing); a ramp of n steps h/(n+1) and -h/(n+1), at the same peak force. */
+static pt_real fine_shape(const pt_fine_params *p, uint32_t i)
+{
+    const uint32_t n = p->ramp_samples;
+    uint32_t k;
+    if (i <= n) return (pt_real)i / ((pt_real)n + PT_R(1.0));
+    k = p->pulse_samples + 2u * n + 1u - i; /* samples from the end, 1 the last */
+    if (k <= n) return (pt_real)k / ((pt_real)n + PT_R(1.0));
+    return PT_R(1.0);
+}
+
 /* FineLaw._fine: the command while the law is frozen; NaN: hand back to the law. */
 static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
 {
     const pt_real gap = f->bal - f->hold;
     f->hold = FINE_FABS(gap) <= p->slew_kpa ? f->bal : f->hold + FINE_COPYSIGN(p->slew_kpa, gap);
     if (f->mode == FINE_PULSE) {
+        pt_real fr;
         f->count++;
-        if (f->count >= p->pulse_samples) {
+        fr = fine_shape(p, f->count);
+        if (f->count >= p->pulse_samples + 2u * p->ramp_samples) {
             f->mode = FINE_SETTLE;
             f->count = 0u;
             f->n_ys = 0u;
         }
-        return f->hold + (pt_real)f->dir * f->h[fine_slot(f->dir)];
+        return f->hold + (pt_real)f->dir * f->h[fine_slot(f->dir)] * fr;
     }
     if (f->mode == FINE_DONE && f->n_ys == p->rest_samples &&
         FINE_FABS(r - fine_mean(f->ys, f->n_ys)) > f->done_tol)
@@ -316,6 +333,7 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
     if (f->mode == FINE_SETTLE && f->hold == f->bal && fine_at_rest(p, f)) {
         const pt_real ym = fine_mean(f->ys, f->n_ys);
         pt_real e;
+        pt_real fr;
         if (f->dir != 0) { /* the last pulse's move adapts its direction's height */
             fine_adapt(p, f, f->dir, (pt_real)f->dir * (ym - f->y0));
             f->dir = 0;
@@ -333,12 +351,13 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
             f->mode = FINE_PULSE;
             f->count = 1u;
             if (f->pulses < UINT32_MAX) f->pulses++;
-            if (p->pulse_samples == 1u) {
+            fr = fine_shape(p, 1u);
+            if (p->pulse_samples + 2u * p->ramp_samples == 1u) {
                 f->mode = FINE_SETTLE;
                 f->count = 0u;
                 f->n_ys = 0u;
             }
-            return f->hold + (pt_real)f->dir * f->h[fine_slot(f->dir)];
+            return f->hold + (pt_real)f->dir * f->h[fine_slot(f->dir)] * fr;
         }
     }
     return f->hold;

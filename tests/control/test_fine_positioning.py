@@ -60,6 +60,10 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"range_mm": 3.0, "exit_mm": 3.0}, "fine_settings.range_mm must be below exit_mm"),
         ({"observe_forget": 1.5}, "fine_settings.observe_forget must be in"),
         ({"entry_floor": -1.0}, "fine_settings.entry_floor must be >= 0"),
+        ({"ramp_samples": 0.5}, "fine_settings.ramp_samples must be a whole number"),
+        ({"ramp_samples": -1}, "fine_settings.ramp_samples must be >= 0"),
+        ({"ramp_samples": 2_000_000}, "fine_settings.ramp_samples must be <= 1000000"),
+        ({"rest_samples": 9}, "fine_settings.rest_samples must be <= 8"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
 )
@@ -167,6 +171,49 @@ def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
     fp._adapt(1, 0.0, 0.5)  # no move once the direction has moved: the next is a step above
     assert fp._height(1, 0.01) >= fp._h[1]
     assert fp.heights_kpa[1] == 20.0  # the other direction untouched
+
+
+def _pulse_commands(p, amp: float, seed: int, **settings):
+    """A 30 s square twin run's u' and, per sample, the mode's (mode, count, hold) after the step."""
+    ctrl, vm = _str(p, True, **settings)
+    state: list[tuple[int, int, float]] = []
+    step = ctrl.step
+
+    def stepped(*a, **k):
+        u = step(*a, **k)
+        law = ctrl.fine_law
+        state.append((law._mode, law._count, law._hold))
+        return u
+
+    ctrl.step = stepped  # type: ignore[method-assign]
+    tr = simulate_run(p, ctrl, vm, Reference("square", amp, 0.25), 30.0, seed=seed)
+    return tr, np.asarray(tr.data["u_prime_kpa"]), state, ctrl
+
+
+def test_ramped_pulse_edges_keep_the_peak_and_cut_the_ringing():
+    """`ramp_samples` n: the pulse's edges in n steps of h/(n+1) (`FineLaw._shape`); on the twin each pulse above
+    the hold is (h/2, h, h/2) with ``pulse_samples`` 1 and ``ramp_samples`` 1, and the +-2.5 mm square's ringing
+    after the tuning falls below the square pulse's on the same seed while the holds still end in the band."""
+    law = _str(LIP_SEAL, True, pulse_samples=2, ramp_samples=2)[0].fine_law
+    assert [law._shape(i) for i in range(1, 7)] == [1 / 3, 2 / 3, 1.0, 1.0, 2 / 3, 1 / 3]
+    square = _str(LIP_SEAL, True)[0].fine_law
+    assert [square._shape(i) for i in (1, 2)] == [1.0, 1.0]
+    out = {}
+    for ramp in (0, 1):
+        tr, u, state, ctrl = _pulse_commands(LIP_SEAL, 2.5, 0, pulse_samples=1, ramp_samples=ramp)
+        m = compute_metrics(tr, settle_s=10.0, stroke_mm=LIP_SEAL.stroke_mm)
+        out[ramp] = m["ringing_kpa"]
+        assert ctrl.fine_law.pulses > 10 and m["steady_error_mm"] <= 0.05
+        if ramp:  # each pulse fired (PULSE, count 1): h/2, h, h/2 above the hold (at the balance by then)
+            fired = [i for i, (mode, count, _) in enumerate(state) if mode == 2 and count == 1]
+            assert len(fired) == ctrl.fine_law.pulses
+            whole = [i for i in fired if state[i + 1][0] == 2 and state[i + 2][0] == 1]  # not cut short by a step
+            assert len(whole) > 10
+            for i in whole:
+                off = [u[i + j] - state[i + j][2] for j in range(3)]
+                assert off[1] == pytest.approx(2.0 * off[0], rel=1e-9) and off[2] == pytest.approx(off[0], rel=1e-9)
+                assert abs(off[1]) > 1.0
+    assert out[1] < out[0] - 0.5
 
 
 def test_a_hold_stops_short_when_the_least_pulse_would_overshoot():

@@ -56,6 +56,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 15.0, 1, {"range_mm": 5.0, "exit_mm": 6.0, "range_step": 0.5, "far_aim": 0.6}),
         ("lip-seal", 2.5, 1, {"range_mm": 5.0, "exit_mm": 6.0, "range_step": 0.5, "far_aim": 0.6}),
         ("lip-seal", 15.0, 0, {}),  # the stop short of the band (stop_mm) on, the default
+        ("lip-seal", 2.5, 0, {"pulse_samples": 1, "ramp_samples": 1}),  # ramped edges: (h/2, h, h/2)
+        ("lip-seal", 5.0, 1, {"pulse_samples": 2, "ramp_samples": 2}),  # (h/3, 2h/3, h, h, 2h/3, h/3)
     ],
     ids=[
         "lip-seal-5",
@@ -65,6 +67,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         "lip-seal-15-reach",
         "lip-seal-2.5-reach",
         "lip-seal-15-stop",
+        "lip-seal-2.5-ramp",
+        "lip-seal-5-ramp2",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):

@@ -145,6 +145,7 @@ class FinePositioningConfig:
     range_step: float = 0.5  #: enter only below this x the reference's last step too (0: off; a short step's own)
     entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
     stop_mm: float = 0.08  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
+    ramp_samples: int = 0  #: ramped pulse edges: this many steps of h/(n+1) up and down (0: square; `FineLaw._shape`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -162,9 +163,9 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.rest_samples must be >= 2, got {self.rest_samples!r}")
         if not 1 <= self.memory <= FINE_MAX_MEMORY:
             raise ValueError(f"fine_settings.memory must be 1..{FINE_MAX_MEMORY}, got {self.memory!r}")
-        if self.rest_samples > FINE_MAX_REST:
-            raise ValueError(f"fine_settings.rest_samples must be <= {FINE_MAX_REST}, got {self.rest_samples!r}")
         for name in FINE_FIELDS:
+            if getattr(self, name) > FINE_BOUNDS.get(name, math.inf):
+                raise ValueError(f"fine_settings.{name} must be <= {FINE_BOUNDS[name]}, got {getattr(self, name)!r}")
             if getattr(self, name) < 0:
                 raise ValueError(f"fine_settings.{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("detect_mm", "slope_per_kpa", "aim", "max_move_mm"):
@@ -224,12 +225,23 @@ FINE_FIELDS = (
     "range_step",
     "entry_floor",
     "stop_mm",
+    "ramp_samples",
 )
 #: The whole-number settings among them (uint32_t in pt_fine_params).
-FINE_WHOLE = ("rest_samples", "pulse_samples", "stuck_evidence", "free_evidence", "settle_max_samples", "memory")
+FINE_WHOLE = (
+    "rest_samples",
+    "pulse_samples",
+    "stuck_evidence",
+    "free_evidence",
+    "settle_max_samples",
+    "memory",
+    "ramp_samples",
+)
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
 FINE_MAX_REST = 8
+#: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
+FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000}
 
 
 class FineLaw:
@@ -435,11 +447,12 @@ class FineLaw:
         self._hold = self._bal if abs(gap) <= cfg.slew_kpa else self._hold + math.copysign(cfg.slew_kpa, gap)
         if self._mode == PULSE:
             self._count += 1
-            if self._count >= cfg.pulse_samples:
+            f = self._shape(self._count)
+            if self._count >= cfg.pulse_samples + 2 * cfg.ramp_samples:
                 self._mode = SETTLE
                 self._count = 0
                 self._ys.clear()
-            return self._hold + self._dir * self._h[self._dir]
+            return self._hold + self._dir * self._h[self._dir] * f
         if self._mode == DONE and len(self._ys) == self._ys.maxlen and abs(r - self._mean_y()) > self._done_tol:
             return math.nan  # drifted off: no seal holds it (an air bearing), the law takes over
         if self._mode == SETTLE:
@@ -473,12 +486,27 @@ class FineLaw:
                 self._mode = PULSE
                 self._count = 1
                 self.pulses += 1
-                if cfg.pulse_samples == 1:
+                f = self._shape(1)
+                if cfg.pulse_samples + 2 * cfg.ramp_samples == 1:
                     self._mode = SETTLE
                     self._count = 0
                     self._ys.clear()
-                return self._hold + self._dir * self._h[self._dir]
+                return self._hold + self._dir * self._h[self._dir] * f
         return self._hold
+
+    def _shape(self, i: int) -> float:
+        """The fraction of the height at the pulse's `i`-th sample (1 first): `ramp_samples` n steps of 1/(n+1) up,
+        `pulse_samples` at 1, n steps down (n 0: today's square pulse, bit for bit).  Each edge of a square pulse of
+        height h puts h and -h into u's second difference (the regulators' ringing, `ringing_kpa`: sum of squares
+        4 h^2 per pulse); a ramp of n steps puts h/(n+1) and -h/(n+1) there (4 h^2/(n+1)^2 per pulse); the
+        breakaway needs the peak force (docs/rig.md, "The stick-slip floor"), which the ramp keeps."""
+        n = self.config.ramp_samples
+        if i <= n:
+            return i / (n + 1.0)
+        k = self.config.pulse_samples + 2 * n + 1 - i  # samples from the end, 1 the last
+        if k <= n:
+            return k / (n + 1.0)
+        return 1.0
 
     def _stop(self, e: float) -> bool:
         """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at
