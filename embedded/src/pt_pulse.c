@@ -267,6 +267,18 @@ static pt_real pulse_height(const pt_str_params *p, const pt_pulse *t, int d, pt
     return py_min(py_max(h, PT_R(0.0)), fp->max_kpa);
 }
 
+/* PulseTracker._shape (FineLaw._shape, fine_shape): the fraction of the height at the pulse's i-th sample, 1
+   first: ramp_samples n steps of 1/(n+1) up, pulse_samples at 1, n steps down (n 0: the square pulse). */
+static pt_real pulse_shape(const pt_fine_params *fp, uint32_t i)
+{
+    const uint32_t n = fp->ramp_samples;
+    uint32_t k;
+    if (i <= n) return (pt_real)i / ((pt_real)n + PT_R(1.0));
+    k = fp->pulse_samples + 2u * n + 1u - i; /* samples from the end, 1 the last */
+    if (k <= n) return (pt_real)k / ((pt_real)n + PT_R(1.0));
+    return PT_R(1.0);
+}
+
 /* PulseTracker._pulse: the command while the staircase holds it. */
 static pt_real pulse_pulse(const pt_str_params *p, pt_pulse *t, pt_real target)
 {
@@ -276,8 +288,9 @@ static pt_real pulse_pulse(const pt_str_params *p, pt_pulse *t, pt_real target)
     int d;
     t->hold = PULSE_FABS(gap) <= fp->slew_kpa ? t->bal : t->hold + PULSE_COPYSIGN(fp->slew_kpa, gap);
     if (t->since < UINT32_MAX) t->since++;
-    if (t->since <= fp->pulse_samples) return t->hold + (pt_real)t->dir * t->h[pulse_slot(t->dir)];
-    if (t->hold != t->bal || t->since <= fp->pulse_samples + 1u) return t->hold;
+    if (t->since <= fp->pulse_samples + 2u * fp->ramp_samples)
+        return t->hold + (pt_real)t->dir * t->h[pulse_slot(t->dir)] * pulse_shape(fp, t->since);
+    if (t->hold != t->bal || t->since <= fp->pulse_samples + 2u * fp->ramp_samples + 1u) return t->hold;
     /* the last 2 readings (rest_samples >= 2, and the window is full since the entry) */
     a = t->ys[t->n_ys - 2u];
     b = t->ys[t->n_ys - 1u];
@@ -295,7 +308,7 @@ static pt_real pulse_pulse(const pt_str_params *p, pt_pulse *t, pt_real target)
     t->y0 = ym;
     t->since = 1u;
     if (t->pulses < UINT32_MAX) t->pulses++;
-    return t->hold + (pt_real)d * t->h[pulse_slot(d)];
+    return t->hold + (pt_real)d * t->h[pulse_slot(d)] * pulse_shape(fp, 1u);
 }
 
 /* PulseTracker.record: the command u the owner gave this sample; at_rest_mode 1 while fine positioning holds it.
@@ -324,7 +337,7 @@ static void pulse_record(const pt_str_params *p, pt_str *s, pt_real u, int at_re
         t->active = 1;
         t->hold = u;
         if (isnan(t->bal)) t->bal = s->balance_kpa; /* the hold: the balance at the first entry, kept */
-        t->since = fp->pulse_samples + 1u;         /* stuck now: the first pulse fires once at the hold */
+        t->since = fp->pulse_samples + 2u * fp->ramp_samples + 1u; /* stuck now: the first pulse fires at once */
         t->dir = 0;
     }
 }

@@ -65,6 +65,21 @@ def test_the_lip_seals_slow_sine_meets_the_goal_from_no_knowledge():
     assert up > 25.0 and down > 25.0  # learnt above the initial height (the seal's threshold)
 
 
+def test_ramped_pulse_edges_cut_the_slow_sines_ringing():
+    """`ramp_samples` (shared with fine positioning at rest): the staircase's pulses (h/2, h, h/2) with
+    ``pulse_samples`` 1; on the slow sine the ringing falls well below the square pulse's (measured 9.11 -> 5.98
+    kPa, seed 0) while the tracking stays near the goal (0.220 -> 0.313 mm RMS)."""
+    sine = Reference("sine", 8.0, 0.1)
+    square, _ = _run(LIP_SEAL, sine, seed=0, **TRACK)
+    ramped, ctrl = _run(LIP_SEAL, sine, seed=0, ramp_samples=1, pulse_samples=1, **TRACK)
+    m0 = compute_metrics(square, settle_s=10.0, stroke_mm=LIP_SEAL.stroke_mm)
+    m = compute_metrics(ramped, settle_s=10.0, stroke_mm=LIP_SEAL.stroke_mm)
+    assert ctrl.pulse_tracker is not None and ctrl.pulse_tracker.pulses > 100
+    assert ctrl.pulse_tracker._shape(1) == 0.5 and ctrl.pulse_tracker._shape(2) == 1.0
+    assert m["ringing_kpa"] < 0.75 * m0["ringing_kpa"]
+    assert m["rms_error_mm"] <= 0.35
+
+
 @pytest.mark.parametrize(
     ("p", "ref"),
     [

@@ -109,6 +109,7 @@ def _replay(cylinder: str, reference: Reference, duration_s: float, seed: int, g
         ("lip-seal", FAST_SINE, 20.0, 2, {}, False),
         ("airpel", SLOW_SINE, 20.0, 0, {}, False),
         ("airpel", SQUARE, 20.0, 1, {}, False),
+        ("lip-seal", SLOW_SINE, 20.0, 2, {"fine": {"ramp_samples": 1, "pulse_samples": 1}}, True),
     ],
     ids=[
         "lip-seal-slow",
@@ -118,6 +119,7 @@ def _replay(cylinder: str, reference: Reference, duration_s: float, seed: int, g
         "lip-seal-fast",
         "airpel-slow",
         "airpel-square",
+        "lip-seal-slow-ramp",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, reference, duration_s, seed, kwargs, engages):

@@ -25,8 +25,9 @@ reference i + 1 samples ahead):
    bearing out, whose tracking error is ~0.01 mm).  The self-tuner's law is no longer stepped (frozen, as fine
    positioning at rest); the command moves by at most `slew_kpa` per sample to the hold, the balance estimate Bp
    (eq. 12) at the first entry, kept (the heights are learnt against it).
-3. **stuck** (from the sensor): `pulse_samples` + 1 samples after the last pulse began (its after-slip has
-   ended) and the last 2 readings within `track_rest_ptp_mm` (3 sigma of the LVDT's 0.01 mm noise + its 4.6 um
+3. **stuck** (from the sensor): the pulse's length (`pulse_samples` + 2 `ramp_samples`) + 1 samples after it
+   began (its after-slip has ended) and the last 2 readings within `track_rest_ptp_mm` (3 sigma of the LVDT's
+   0.01 mm noise + its 4.6 um
    ADC step).  Why the LVDT-read stick state failed before (1.5-3.7 mm RMS): fired on the reading just after a
    pulse, the window still held readings from before the after-slip, so 15-17 pulses a run were stacked on a
    sliding load (1.22-1.53 mm RMS with the floor's table; one sample more: 0.44-0.51 mm, no false "stuck");
@@ -34,7 +35,8 @@ reference i + 1 samples ahead):
    the last pulse made (the mean of those 2 readings against the one before it) is remembered per direction as
    (h, ln m), as `FineLaw` does; a pulse that did not move raises that direction's next height.
 4. **pulse**: stuck and the error e to the reference `track_lead_samples` ahead beyond `track_tol_mm`: hold +
-   sign(e) h for `pulse_samples` samples, h aimed (ln m fitted as a line of h over the moves remembered, at most
+   sign(e) h for `pulse_samples` samples (edges ramped by `ramp_samples`, as `FineLaw`'s), h aimed (ln m fitted
+   as a line of h over the moves remembered, at most
    `track_max_up_kpa` above the heights seen) at min(`track_aim` |e|, `track_max_move_mm`); else the hold.  The
    slow sine asks ~0.9 mm per step of 3-5 samples: the floor's table (moves up to ~1.3 mm) tracks at
    0.44-0.51 mm on the sensor's stick state (lead 6; 0.33-0.36 mm with lead 8), learnt heights at 0.22-0.23 mm.
@@ -116,6 +118,9 @@ class TrackSettings(Protocol):
 
     @property
     def pulse_samples(self) -> int: ...
+
+    @property
+    def ramp_samples(self) -> int: ...
 
     @property
     def h0_kpa(self) -> float: ...
@@ -259,7 +264,7 @@ class PulseTracker:
             self._hold = u
             if math.isnan(self._bal):  # the hold: the balance at the first entry, kept (as FineLaw's)
                 self._bal = float(owner.estimate[2])
-            self._since = cfg.pulse_samples + 1  # stuck now: the first pulse fires once at the hold
+            self._since = cfg.pulse_samples + 2 * cfg.ramp_samples + 1  # stuck now: the first pulse fires at once
             self._dir = 0
 
     def _pulse(self, target: float) -> float:
@@ -267,9 +272,9 @@ class PulseTracker:
         gap = self._bal - self._hold
         self._hold = self._bal if abs(gap) <= cfg.slew_kpa else self._hold + math.copysign(cfg.slew_kpa, gap)
         self._since += 1
-        if self._since <= cfg.pulse_samples:
-            return self._hold + self._dir * self._h[self._dir]
-        if self._hold != self._bal or self._since <= cfg.pulse_samples + 1:
+        if self._since <= cfg.pulse_samples + 2 * cfg.ramp_samples:
+            return self._hold + self._dir * self._h[self._dir] * self._shape(self._since)
+        if self._hold != self._bal or self._since <= cfg.pulse_samples + 2 * cfg.ramp_samples + 1:
             return self._hold
         last2 = list(self._ys)[-2:]
         if max(last2) - min(last2) >= cfg.track_rest_ptp_mm:
@@ -287,7 +292,17 @@ class PulseTracker:
         self._y0 = ym
         self._since = 1
         self.pulses += 1
-        return self._hold + d * self._h[d]
+        return self._hold + d * self._h[d] * self._shape(1)
+
+    def _shape(self, i: int) -> float:
+        """`FineLaw._shape`: the fraction of the height at the pulse's `i`-th sample (ramped edges)."""
+        n = self.config.ramp_samples
+        if i <= n:
+            return i / (n + 1.0)
+        k = self.config.pulse_samples + 2 * n + 1 - i
+        if k <= n:
+            return k / (n + 1.0)
+        return 1.0
 
     def _adapt(self, d: int, move: float) -> None:
         cfg = self.config
