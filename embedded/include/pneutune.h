@@ -384,7 +384,8 @@ const char *pt_str_reason_name(pt_str_reason r);
  * load rests outside a band), moved towards by at most slew per sample; both levels adapt on line from the law's
  * own output while the load moves; optionally (ramp > 0) a breakaway ramp while the load is stuck off target.
  * Opt-in (lead, track_gain): the direction from the moving target's velocity extrapolated by lead samples, and
- * the levels x track_gain while the target has moved PT_FRICTION_TRACKING_SAMPLES samples running.
+ * the levels x track_gain while the target has moved PT_FRICTION_TRACKING_SAMPLES samples running; (reversal)
+ * while so tracking, the level x min(|previewed velocity| / reversal, 1): through 0 at the previewed reversal.
  * Off (on = 0, pt_str_default_config's value): c = 0 and pt_str_step is the law without it. */
 
 /** The compensation's settings (kPa of u', mm, per sample): SelfTuningConfig's friction_* resolved. */
@@ -400,6 +401,8 @@ typedef struct pt_friction_params {
     pt_real ramp;      /**< breakaway ramp (kPa per sample) while stuck off target, >= 0; 0 (default): none */
     pt_real lead;      /**< samples the moving target's velocity is extrapolated by for the direction, [0, 4]; 0 */
     pt_real track_gain; /**< the levels' gain while tracking (PT_FRICTION_TRACKING_SAMPLES moving), >= 0; 1 */
+    pt_real reversal;  /**< while tracking, the level x min(|previewed velocity| / reversal, 1) (mm per sample:
+                            friction_reversal_speed_mm_s x Ts), >= 0; 0 (default): a sign flip */
 } pt_friction_params;
 
 /** Samples the target must have moved in a row for track_gain to apply (friction_comp.TRACKING_SAMPLES). */

@@ -165,6 +165,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FRICTION_RAMP_KPA] = (double)p->friction.ramp;
     out[PR_X + X_FRICTION_LEAD] = (double)p->friction.lead;
     out[PR_X + X_FRICTION_TRACK_GAIN] = (double)p->friction.track_gain;
+    out[PR_X + X_FRICTION_REVERSAL_MM] = (double)p->friction.reversal;
     out[PR_FLAGS + FL_FINE_POSITIONING] = (double)p->fine.on;
     out[PR_FLAGS + FL_HANDBACK_ENDS_CAUTION] = (double)p->handback; /* issue 22: seal_caution */
     out[PR_X + X_FINE_BAND_MM] = (double)p->fine.band_mm;

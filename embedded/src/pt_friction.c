@@ -23,6 +23,7 @@ int pt_friction_params_ok(const pt_friction_params *f)
     if (!(f->ramp >= PT_R(0.0)) || !PT_FINITE(f->ramp)) return 0;
     if (!(f->lead >= PT_R(0.0) && f->lead <= PT_R(4.0))) return 0;
     if (!(f->track_gain >= PT_R(0.0)) || !PT_FINITE(f->track_gain)) return 0;
+    if (!(f->reversal >= PT_R(0.0)) || !PT_FINITE(f->reversal)) return 0;
     return 1;
 }
 
@@ -39,10 +40,22 @@ void pt_friction_reset(const pt_friction_params *p, pt_friction *s)
     s->moving = PT_R(0.0);
 }
 
+/* The smooth reversal's weight of the level (reversal > 0, the target moving and about to track:
+   PT_FRICTION_TRACKING_SAMPLES running with this sample): min(|v| / v0, 1) of the previewed velocity pred_mm (mm
+   per sample), through 0 at the previewed reversal (a sign flip is a 2 Fc step in u' twice a period: its second
+   difference is the sines' ringing; Olsson et al. 1998's smooth Coulomb model); else 1. */
+static pt_real reversal_weight(const pt_friction_params *p, const pt_friction *s, pt_real pred_mm)
+{
+    pt_real v0 = p->reversal;
+    if (v0 > PT_R(0.0) && s->moving >= (pt_real)PT_FRICTION_TRACKING_SAMPLES - PT_R(1.0) && PT_FABS(pred_mm) < v0)
+        return PT_FABS(pred_mm) / v0;
+    return PT_R(1.0);
+}
+
 pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real target_mm, pt_real y_mm, pt_real dy_mm,
                          pt_real v_kpa)
 {
-    pt_real e_mm, direction, target, c, extra, d_mm, pred, gain;
+    pt_real e_mm, direction, target, c, extra, d_mm, pred, gain, weight;
     int moves;
     /* 1. off: nothing */
     if (!p->on) return PT_R(0.0);
@@ -50,9 +63,11 @@ pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real ta
           the band (a load still slipping keeps the direction it slips in: no hunting about the target) */
     e_mm = target_mm - y_mm;
     moves = target_mm > s->target_prev_mm || target_mm < s->target_prev_mm;
+    weight = PT_R(1.0);
     if (moves) {
         d_mm = target_mm - s->target_prev_mm;
         s->direction = d_mm > PT_R(0.0) ? PT_R(1.0) : PT_R(-1.0);
+        pred = d_mm;
         if (p->lead > PT_R(0.0) && s->moving > PT_R(0.0)) {
             /* moving two samples running: the velocity lead samples on (a reversal switches on time) */
             pred = d_mm + p->lead * (d_mm - s->d_prev_mm);
@@ -61,6 +76,7 @@ pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real ta
             else if (pred < PT_R(0.0))
                 s->direction = PT_R(-1.0);
         }
+        weight = reversal_weight(p, s, pred);
         s->d_prev_mm = d_mm;
         s->moving += PT_R(1.0);
     } else {
@@ -80,13 +96,14 @@ pt_real pt_friction_step(const pt_friction_params *p, pt_friction *s, pt_real ta
         s->c_up = py_min(py_max(s->c_up + p->rate * v_kpa, PT_R(0.0)), p->c_max);
     else if (direction < PT_R(0.0) && dy_mm < -p->gate)
         s->c_down = py_min(py_max(s->c_down - p->rate * v_kpa, PT_R(0.0)), p->c_max);
-    /* 4. towards +c_up, -c_down or 0 (x track_gain while tracking), at most slew per sample */
+    /* 4. towards +c_up, -c_down or 0 (x track_gain and the reversal's weight while tracking), at most slew per
+          sample */
     gain = s->moving >= (pt_real)PT_FRICTION_TRACKING_SAMPLES ? p->track_gain : PT_R(1.0);
     target = PT_R(0.0);
     if (direction > PT_R(0.0))
-        target = gain * s->c_up;
+        target = weight * (gain * s->c_up);
     else if (direction < PT_R(0.0))
-        target = -(gain * s->c_down);
+        target = -(weight * (gain * s->c_down));
     c = s->comp;
     c += py_min(py_max(target - c, -p->slew), p->slew);
     s->comp = c;

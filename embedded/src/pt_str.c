@@ -102,6 +102,7 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     cfg->friction.ramp = PT_R(0.0);
     cfg->friction.lead = PT_R(0.0);
     cfg->friction.track_gain = PT_R(1.0);
+    cfg->friction.reversal = PT_R(0.0); /* a sign flip at the reversals */
     /* issue 22: the friction observer (pt_observer.c), off; the prior fraction while tracking, Ts 36.5 ms */
     cfg->observer.on = 0;
     cfg->observer.fraction = PT_R(0.5);

@@ -15,7 +15,7 @@ import pytest
 
 from pneutune.control import SelfTuningController, ValveMap
 from pneutune.control import friction_comp as FR
-from pneutune.control.controllers import PAPER_AREA_MM2, SelfTuningConfig, friction_array
+from pneutune.control.controllers import FRICTION_PRIOR_FRACTION, PAPER_AREA_MM2, SelfTuningConfig, friction_array
 from pneutune.experiments.runs import simulate_run
 from pneutune.metrics import compute_metrics
 from pneutune.reference import Reference
@@ -93,6 +93,35 @@ def test_tracking_fraction_applies_once_the_target_has_moved_four_samples_runnin
     assert _fr()[FR.FR_TGAIN] == 1.0 and _fr()[FR.FR_LEAD] == 0.0  # the defaults: no change
 
 
+def test_smooth_reversal_scales_the_level_by_the_previewed_speed_while_tracking():
+    """friction_reversal_speed_mm_s (v0): while tracking, the level x min(|v| / v0, 1) of the target's velocity
+    extrapolated by the lead, so it passes through 0 at the previewed reversal instead of flipping sign (a 2 Fc
+    step in u'); before tracking (a square's jump, the first samples of a move) and at 0 (the default): the sign."""
+    kw = dict(friction_coulomb_n=(10.0, 10.0), friction_area_mm2=100.0, friction_slew_kpa_s=1e9)
+    ts = SelfTuningConfig().sample_time_s
+    v0 = 0.5 / ts  # mm/s: 0.5 mm per sample
+    targets = _sine_target(40)  # 5 mm amplitude, 20 samples a period: up to 1.57 mm per sample
+    flip = _fr(**kw, friction_lead_samples=1.0)
+    smooth = _fr(**kw, friction_lead_samples=1.0, friction_reversal_speed_mm_s=v0)
+    assert smooth[FR.FR_REVERSAL] == pytest.approx(0.5)
+    cf = [FR.friction_step(flip, t, 0.0, 1.0, 0.0) for t in targets]
+    cs = [FR.friction_step(smooth, t, 0.0, 1.0, 0.0) for t in targets]
+    level = 10.0 / 100.0 * 1e3 * FRICTION_PRIOR_FRACTION
+    assert set(cf[1:]) == {level, -level}  # the sign flip: two values only
+    assert cs[: FR.TRACKING_SAMPLES] == cf[: FR.TRACKING_SAMPLES]  # not tracking yet: unchanged
+    for k in range(FR.TRACKING_SAMPLES, 40):
+        d = targets[k] - targets[k - 1]
+        pred = d + 1.0 * (d - (targets[k - 1] - targets[k - 2]))
+        assert cs[k] == pytest.approx(cf[k] * min(abs(pred) / 0.5, 1.0), abs=1e-12)
+    assert 0 < min(abs(c) for c in cs[FR.TRACKING_SAMPLES :]) < 0.5 * level  # small near the reversals
+    jumps = np.abs(np.diff(cs[FR.TRACKING_SAMPLES :]))
+    assert jumps.max() < 0.9 * np.abs(np.diff(cf[FR.TRACKING_SAMPLES :])).max()  # no 2 Fc step
+    # a ramp (constant speed above v0) keeps the whole level; the default is off
+    ramp = _fr(**kw, friction_reversal_speed_mm_s=v0)
+    assert [FR.friction_step(ramp, 0.6 * k, 0.0, 1.0, 0.0) for k in range(8)][1:] == [level] * 7
+    assert _fr()[FR.FR_REVERSAL] == 0.0
+
+
 def test_the_feed_forward_is_slew_limited():
     fr = _fr(friction_coulomb_n=(20.0, 20.0), friction_area_mm2=100.0, friction_slew_kpa_s=100.0)
     step = fr[FR.FR_SLEW]  # 100 kPa/s x Ts per sample, towards 100 kPa
@@ -151,6 +180,8 @@ def test_default_is_off_without_a_prior_and_on_with_one():
         (dict(friction_lead_samples=math.inf), "friction_lead_samples"),
         (dict(friction_tracking_fraction=1.2), "friction_tracking_fraction"),
         (dict(friction_tracking_fraction=math.nan), "friction_tracking_fraction"),
+        (dict(friction_reversal_speed_mm_s=-1.0), "friction_reversal_speed_mm_s"),
+        (dict(friction_reversal_speed_mm_s=math.inf), "friction_reversal_speed_mm_s"),
     ],
 )
 def test_bad_settings_are_one_clear_error(kwargs, field):

@@ -183,6 +183,7 @@ NON_DEFAULT = dict(
         memory=4,
     ),
     handback_ends_caution=False,  # issue 22: seal_caution
+    friction_reversal_speed_mm_s=12.0,  # issue 22: the smooth reversal while tracking
 )
 
 
@@ -695,6 +696,17 @@ class _Tape:
             "sine",
             "lip-seal",
         ),
+        (
+            {
+                "friction_coulomb_n": (6.7, 6.0),
+                "friction_area_mm2": 314.16,
+                "friction_lead_samples": 1.0,
+                "friction_tracking_fraction": 1.0,
+                "friction_reversal_speed_mm_s": 16.0,
+            },
+            "sine",
+            "lip-seal",
+        ),
     ],
     ids=[
         "start",
@@ -705,6 +717,7 @@ class _Tape:
         "friction-adapting-lip-seal",
         "friction-adapting-airpel",
         "friction-tracking-lip-seal",
+        "friction-reversal-lip-seal",
     ],
 )
 def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):

@@ -105,8 +105,9 @@ def _rel(a, b):
         ("lip-seal", "sine:30@0.5", 12.0, 1, {"friction_observer": True}),
         ("airpel", "sine:30@0.5", 20.0, 0, SEAL_NO_TRACK),
         ("airpel", "square:5@0.25", 30.0, 1, SEAL_NO_TRACK),
+        ("lip-seal", "sine:30@0.5", 20.0, 2, {**SEAL_NO_TRACK, "friction_reversal_speed_mm_s": 16.0}),
     ],
-    ids=["lip-seal-sine", "lip-seal-square", "lip-seal-sine-default", "airpel-sine", "airpel-square"],
+    ids=["lip-seal-sine", "lip-seal-square", "lip-seal-sine-default", "airpel-sine", "airpel-square", "reversal"],
 )
 def test_lockstep_on_the_twin(cylinder, spec, duration_s, seed, settings):
     """The C core replays the Python observer's twin run to 1e-9 in double: commands, the fitted level sample by

@@ -80,7 +80,9 @@ FR_EXTRA = 15  #: the breakaway ramp's level (kPa, signed)
 FR_TPREV = 16  #: the target last sample (mm)
 FR_DPREV = 17  #: the target's change last sample (mm; 0 when it did not move)
 FR_MOVING = 18  #: consecutive samples the target has moved
-N_FR = 19
+# --- settings added after the state (issue 22's ringing; the layout above is kept) --------------------------------
+FR_REVERSAL = 19  #: while tracking, the level x min(|previewed velocity| / this, 1) (mm per sample); 0: a sign flip
+N_FR = 20
 
 #: Samples the target must have moved in a row for the tracking gain (``FR_TGAIN``) to apply: a sine or a ramp,
 #: not a square's jump (the friction observer's rule, `fine_positioning`).
@@ -98,6 +100,18 @@ def friction_reset(fr: FloatArray) -> None:
     fr[FR_TPREV] = math.nan  # no target yet: the first one is no move
     fr[FR_DPREV] = 0.0
     fr[FR_MOVING] = 0.0
+
+
+@njit()
+def _reversal_weight(fr: FloatArray, pred_mm: float) -> float:
+    """The smooth reversal's weight of the level (``FR_REVERSAL`` > 0, the target moving and about to track:
+    `TRACKING_SAMPLES` running with this sample): min(|v| / v0, 1) of the previewed velocity `pred_mm` (mm per
+    sample), through 0 at the previewed reversal (a sign flip is a 2 Fc step in u' twice a period: its second
+    difference is the sines' ringing; Olsson et al. 1998's smooth Coulomb model); else 1."""
+    v0: float = fr[FR_REVERSAL]
+    if v0 > 0.0 and fr[FR_MOVING] >= TRACKING_SAMPLES - 1.0 and abs(pred_mm) < v0:
+        return abs(pred_mm) / v0
+    return 1.0
 
 
 @njit()
@@ -119,9 +133,11 @@ def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v
     gate = fr[FR_GATE]
     e_mm = target_mm - y_mm
     moves = target_mm > fr[FR_TPREV] or target_mm < fr[FR_TPREV]
+    weight = 1.0
     if moves:  # the target moves: the direction it moves in (the desired velocity's sign)
         d_mm = target_mm - fr[FR_TPREV]
         fr[FR_DIR] = 1.0 if d_mm > 0.0 else -1.0
+        pred = d_mm
         if fr[FR_LEAD] > 0.0 and fr[FR_MOVING] > 0.0:
             # moving two samples running: the velocity `lead` samples on (a reversal switches on time)
             pred = d_mm + fr[FR_LEAD] * (d_mm - fr[FR_DPREV])
@@ -129,6 +145,7 @@ def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v
                 fr[FR_DIR] = 1.0
             elif pred < 0.0:
                 fr[FR_DIR] = -1.0
+        weight = _reversal_weight(fr, pred)
         fr[FR_DPREV] = d_mm
         fr[FR_MOVING] += 1.0
     else:
@@ -152,9 +169,9 @@ def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v
     gain = fr[FR_TGAIN] if fr[FR_MOVING] >= TRACKING_SAMPLES else 1.0
     target = 0.0
     if direction > 0.0:
-        target = gain * fr[FR_CU]
+        target = weight * (gain * fr[FR_CU])
     elif direction < 0.0:
-        target = -(gain * fr[FR_CD])
+        target = -(weight * (gain * fr[FR_CD]))
     c: float = fr[FR_COMP]
     slew = fr[FR_SLEW]
     c += min(max(target - c, -slew), slew)

@@ -154,6 +154,7 @@ class SelfTuningConfig:
     move_hold_s: float = 0.5
     pneumatic_feedforward: bool = False
     pneumatic_position_gain: float = 0.0
+    friction_reversal_speed_mm_s: float = 0.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -330,16 +331,6 @@ class SelfTuningConfig:
         fraction = _finite("friction_prior_fraction", self.friction_prior_fraction)
         if not 0 <= fraction <= 1:
             raise ValueError(f"friction_prior_fraction must be in [0, 1], got {self.friction_prior_fraction!r}")
-        lead = _finite("friction_lead_samples", self.friction_lead_samples)
-        if not 0 <= lead <= 4:
-            raise ValueError(f"friction_lead_samples must be in [0, 4] (samples), got {self.friction_lead_samples!r}")
-        tracking = self.friction_tracking_fraction
-        if tracking is not None:
-            tracking = _finite("friction_tracking_fraction", tracking)
-            if not 0 <= tracking <= 1:
-                raise ValueError(
-                    f"friction_tracking_fraction must be in [0, 1] or None, got {self.friction_tracking_fraction!r}"
-                )
         return dict(
             # None: on exactly when a prior is given (a session's fit); no prior, no compensation
             friction_compensation=(coulomb is not None)
@@ -353,9 +344,30 @@ class SelfTuningConfig:
             friction_slew_kpa_s=slew,
             friction_ramp_kpa_s=ramp,
             friction_prior_fraction=fraction,
+            **self._check_friction_tracking(),
+            friction_observer=self._check_observer(),
+        )
+
+    def _check_friction_tracking(self) -> dict[str, Any]:
+        """The friction compensation's tracking settings (issue 22's sines): the lead, the tracking fraction and
+        the smooth reversal's speed."""
+        lead = _finite("friction_lead_samples", self.friction_lead_samples)
+        if not 0 <= lead <= 4:
+            raise ValueError(f"friction_lead_samples must be in [0, 4] (samples), got {self.friction_lead_samples!r}")
+        tracking = self.friction_tracking_fraction
+        if tracking is not None:
+            tracking = _finite("friction_tracking_fraction", tracking)
+            if not 0 <= tracking <= 1:
+                raise ValueError(
+                    f"friction_tracking_fraction must be in [0, 1] or None, got {self.friction_tracking_fraction!r}"
+                )
+        reversal = _finite("friction_reversal_speed_mm_s", self.friction_reversal_speed_mm_s)
+        if reversal < 0:
+            raise ValueError(f"friction_reversal_speed_mm_s must be >= 0 (mm/s; 0 = a sign flip), got {reversal!r}")
+        return dict(
             friction_lead_samples=lead,
             friction_tracking_fraction=tracking,
-            friction_observer=self._check_observer(),
+            friction_reversal_speed_mm_s=reversal,
         )
 
     def _check_move_aids(self) -> dict[str, Any]:
@@ -504,6 +516,7 @@ def friction_array(cfg: SelfTuningConfig) -> FloatArray:
     tracking = cfg.friction_tracking_fraction
     prior = cfg.friction_prior_fraction
     fr[FR.FR_TGAIN] = tracking / prior if tracking is not None and prior > 0 else 1.0
+    fr[FR.FR_REVERSAL] = cfg.friction_reversal_speed_mm_s * ts  # mm per sample, as the target's change
     FR.friction_reset(fr)
     return fr
 

@@ -127,6 +127,7 @@ CONFIG_TO_C = {
     "move_hold_s": (),
     "pneumatic_feedforward": (),
     "pneumatic_position_gain": (),
+    "friction_reversal_speed_mm_s": ("friction_reversal_mm",),  # issue 22: the smooth reversal (mm per sample)
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning", "track_slow"),
     # issue 22: fine positioning's settings, and slow tracking by pulses' (track_*: pt_pulse_params; the speed per
@@ -196,6 +197,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
             "friction_ramp_kpa": fr[FR.FR_RAMP],
             "friction_lead": fr[FR.FR_LEAD],
             "friction_track_gain": fr[FR.FR_TGAIN],
+            "friction_reversal_mm": fr[FR.FR_REVERSAL],
         }
     )
     fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None

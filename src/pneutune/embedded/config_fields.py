@@ -99,6 +99,8 @@ X_FIELDS: tuple[CField, ...] = (
     # issue 22: slow tracking by pulses (pt_pulse_params inside pt_str_config; fine_settings' track_* fields, the
     # speed per sample; the whole numbers uint32_t, range-checked by pt_ffi_str_init before the cast)
     *(CField(f"fine_{n}", f"pulse.{member}", ctype) for n, member, ctype in TRACK_C),
+    # issue 22: the friction compensation's smooth reversal while tracking (pt_friction_params.reversal, per sample)
+    _x("friction_reversal_mm", "friction.reversal"),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
