@@ -43,6 +43,15 @@ the reference 2 + d samples ahead; one more sample is what the twin's own fricti
 `pneutune.experiments.tracking_floor`).  Both 1.0 with a session's prior: the nominal lip seal's sine 30 mm @
 0.5 Hz max error 3.1 -> 1.81-1.87 mm (docs/control.md, "Friction").
 
+**Smooth reversal** (``friction_reversal_speed_mm_s`` v0 > 0, at the end of SelfTuningConfig; off by default):
+while tracking, the level is scaled by min(|v| / v0, 1), v the target's velocity extrapolated by the lead (the
+direction's), so the feed-forward passes through 0 at the previewed reversal instead of flipping by 2 Fc in one
+or two samples (the smooth Coulomb model's saturation, Olsson, Åström, Canudas de Wit, Gäfvert & Lischinsky 1998,
+Sec. 2; Armstrong-Helouvry et al. 1994, Sec. 4).  The flip is most of the sines' ringing of u' (nominal lip seal,
+observer + tracking settings, seeds 0-2: the feed-forward alone rings 2.22-2.24 of u''s 2.36-2.37 kPa on the sine
+30 mm @ 0.5 Hz); v0 = 12 mm/s: 1.14-1.22 kPa, max error 1.74-1.91 mm (docs/control.md, "The smooth reversal").
+A square's jump (not tracking) keeps the sign.
+
 **Breakaway ramp** (``ramp`` > 0; off by default): while the load is stuck (|y'| < gate) outside the band, a
 command towards the target rising by ``ramp`` per sample, dropped the sample the load moves.  It breaks the seal
 free sooner, but the chambers still hold the breakaway force when it drops, and the slip that follows
