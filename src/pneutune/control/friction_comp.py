@@ -43,6 +43,15 @@ the reference 2 + d samples ahead; one more sample is what the twin's own fricti
 `pneutune.experiments.tracking_floor`).  Both 1.0 with a session's prior: the nominal lip seal's sine 30 mm @
 0.5 Hz max error 3.1 -> 1.81-1.87 mm (docs/control.md, "Friction").
 
+**Smooth reversal** (``friction_reversal_speed_mm_s`` v0 > 0, at the end of SelfTuningConfig; off by default):
+while tracking, the level is scaled by min(|v| / v0, 1), v the target's velocity extrapolated by the lead (the
+direction's), so the feed-forward passes through 0 at the previewed reversal instead of flipping by 2 Fc in one
+or two samples (the smooth Coulomb model's saturation, Olsson, Åström, Canudas de Wit, Gäfvert & Lischinsky 1998,
+Sec. 2; Armstrong-Helouvry et al. 1994, Sec. 4).  The flip is most of the sines' ringing of u' (nominal lip seal,
+observer + tracking settings, seeds 0-2: the feed-forward alone rings 2.22-2.24 of u''s 2.36-2.37 kPa on the sine
+30 mm @ 0.5 Hz); v0 = 12 mm/s: 1.14-1.22 kPa, max error 1.74-1.91 mm (docs/control.md, "The smooth reversal").
+A square's jump (not tracking) keeps the sign.
+
 **Breakaway ramp** (``ramp`` > 0; off by default): while the load is stuck (|y'| < gate) outside the band, a
 command towards the target rising by ``ramp`` per sample, dropped the sample the load moves.  It breaks the seal
 free sooner, but the chambers still hold the breakaway force when it drops, and the slip that follows
@@ -80,7 +89,9 @@ FR_EXTRA = 15  #: the breakaway ramp's level (kPa, signed)
 FR_TPREV = 16  #: the target last sample (mm)
 FR_DPREV = 17  #: the target's change last sample (mm; 0 when it did not move)
 FR_MOVING = 18  #: consecutive samples the target has moved
-N_FR = 19
+# --- settings added after the state (issue 22's ringing; the layout above is kept) --------------------------------
+FR_REVERSAL = 19  #: while tracking, the level x min(|previewed velocity| / this, 1) (mm per sample); 0: a sign flip
+N_FR = 20
 
 #: Samples the target must have moved in a row for the tracking gain (``FR_TGAIN``) to apply: a sine or a ramp,
 #: not a square's jump (the friction observer's rule, `fine_positioning`).
@@ -98,6 +109,18 @@ def friction_reset(fr: FloatArray) -> None:
     fr[FR_TPREV] = math.nan  # no target yet: the first one is no move
     fr[FR_DPREV] = 0.0
     fr[FR_MOVING] = 0.0
+
+
+@njit()
+def _reversal_weight(fr: FloatArray, pred_mm: float) -> float:
+    """The smooth reversal's weight of the level (``FR_REVERSAL`` > 0, the target moving and about to track:
+    `TRACKING_SAMPLES` running with this sample): min(|v| / v0, 1) of the previewed velocity `pred_mm` (mm per
+    sample), through 0 at the previewed reversal (a sign flip is a 2 Fc step in u' twice a period: its second
+    difference is the sines' ringing; Olsson et al. 1998's smooth Coulomb model); else 1."""
+    v0: float = fr[FR_REVERSAL]
+    if v0 > 0.0 and fr[FR_MOVING] >= TRACKING_SAMPLES - 1.0 and abs(pred_mm) < v0:
+        return abs(pred_mm) / v0
+    return 1.0
 
 
 @njit()
@@ -119,9 +142,11 @@ def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v
     gate = fr[FR_GATE]
     e_mm = target_mm - y_mm
     moves = target_mm > fr[FR_TPREV] or target_mm < fr[FR_TPREV]
+    weight = 1.0
     if moves:  # the target moves: the direction it moves in (the desired velocity's sign)
         d_mm = target_mm - fr[FR_TPREV]
         fr[FR_DIR] = 1.0 if d_mm > 0.0 else -1.0
+        pred = d_mm
         if fr[FR_LEAD] > 0.0 and fr[FR_MOVING] > 0.0:
             # moving two samples running: the velocity `lead` samples on (a reversal switches on time)
             pred = d_mm + fr[FR_LEAD] * (d_mm - fr[FR_DPREV])
@@ -129,6 +154,7 @@ def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v
                 fr[FR_DIR] = 1.0
             elif pred < 0.0:
                 fr[FR_DIR] = -1.0
+        weight = _reversal_weight(fr, pred)
         fr[FR_DPREV] = d_mm
         fr[FR_MOVING] += 1.0
     else:
@@ -152,9 +178,9 @@ def friction_step(fr: FloatArray, target_mm: float, y_mm: float, dy_mm: float, v
     gain = fr[FR_TGAIN] if fr[FR_MOVING] >= TRACKING_SAMPLES else 1.0
     target = 0.0
     if direction > 0.0:
-        target = gain * fr[FR_CU]
+        target = weight * (gain * fr[FR_CU])
     elif direction < 0.0:
-        target = -(gain * fr[FR_CD])
+        target = -(weight * (gain * fr[FR_CD]))
     c: float = fr[FR_COMP]
     slew = fr[FR_SLEW]
     c += min(max(target - c, -slew), slew)
