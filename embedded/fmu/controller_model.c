@@ -111,8 +111,9 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     }
     /* issue 22: fine positioning at rest (pt_fine.c), the default's; the paper's algorithm has none */
     c.fine.on = (v->b[B_FINE_POSITIONING] && !v->b[B_PAPER]) ? 1 : 0;
-    /* issue 22: the Coulomb level observed from the pressures (pt_observer.c), in either configuration */
-    c.observer.on = v->b[B_FRICTION_OBSERVER] ? 1 : 0;
+    /* issue 22: the Coulomb level observed from the pressures (pt_observer.c): the exported configuration's (the
+       default's from no knowledge; off in one exported with a prior, as Python resolves it), switched off by false */
+    c.observer.on = (c.observer.on && v->b[B_FRICTION_OBSERVER]) ? 1 : 0;
     /* issue 22: slow tracking by pulses (pt_pulse.c), a part of fine positioning */
     c.pulse.on = (c.fine.on && v->b[B_TRACK_SLOW]) ? 1 : 0;
     st = pt_str_init(&m->p, &m->s, &c);

@@ -134,6 +134,13 @@ pt_status pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u
     cfg->preview = 1;
     /* issue 22: the friction compensation's gate is the stuck gate's speed */
     cfg->friction.gate = PT_R(3.0) * PT_R(0.0365);
+    /* issue 22: the Coulomb level observed from the pressures, with OBSERVER_TRACKING's settings: the whole level
+       while tracking, one sample of lead, the smooth reversal at 12 mm/s (times Ts, as Python packs it) */
+    cfg->observer.on = 1;
+    cfg->observer.fraction = PT_R(1.0);
+    cfg->friction.lead = PT_R(1.0);
+    cfg->friction.track_gain = PT_R(2.0); /* the tracking fraction 1 over the prior fraction 0.5, as Python packs it */
+    cfg->friction.reversal = PT_R(12.0) * PT_R(0.0365);
     return PT_OK;
 }
 

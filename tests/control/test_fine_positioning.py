@@ -457,7 +457,11 @@ def test_friction_observed_from_the_pressures_feeds_the_sine_forward():
     `observe`, from no knowledge.  Measured on the nominal lip seal, sine 30 mm @ 0.5 Hz, seeds 0-2: fitted 21.7-22.5
     kPa against the twin's 21.3 kPa, max error 4.45-4.50 -> 1.94-2.31 mm, RMS 1.78 -> 0.56-0.60 mm."""
     ref = Reference("sine", 30.0, 0.5)
-    today, m_today, _ = _run(LIP_SEAL, False, ref, 0)
+    vm0 = ValveMap.for_rig(LIP_SEAL, choked=False)  # the default without its own observer (friction_observer)
+    base = SelfTuningController(
+        sample_time_s=LIP_SEAL.sample_time, limits_kpa=vm0.limits_kpa, fine_positioning=False, friction_observer=False
+    )
+    m_today = compute_metrics(simulate_run(LIP_SEAL, base, vm0, ref, 30.0, seed=0), settle_s=10.0)
     ctrl, vm = _str(LIP_SEAL, True, observe_friction=True)
     fp = ctrl.fine_law
     tr = simulate_run(LIP_SEAL, ctrl, vm, ref, 30.0, seed=0)

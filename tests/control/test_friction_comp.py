@@ -90,7 +90,9 @@ def test_tracking_fraction_applies_once_the_target_has_moved_four_samples_runnin
     assert cs[1 : FR.TRACKING_SAMPLES] == [50.0] * (FR.TRACKING_SAMPLES - 1)  # half the prior: not yet tracking
     assert cs[FR.TRACKING_SAMPLES :] == [100.0] * (8 - FR.TRACKING_SAMPLES)  # the whole prior
     assert FR.friction_step(fr, 0.1 * 7, 0.0, 1.0, 0.0) == 50.0  # the target stops: the prior fraction again
-    assert _fr()[FR.FR_TGAIN] == 1.0 and _fr()[FR.FR_LEAD] == 0.0  # the defaults: no change
+    prior = dict(friction_coulomb_n=(10.0, 10.0), friction_area_mm2=100.0)
+    assert _fr(**prior)[FR.FR_TGAIN] == 1.0 and _fr(**prior)[FR.FR_LEAD] == 0.0  # a prior's defaults: no change
+    assert _fr()[FR.FR_TGAIN] == 2.0 and _fr()[FR.FR_LEAD] == 1.0  # no prior: the default observer's (whole, lead 1)
 
 
 def test_smooth_reversal_scales_the_level_by_the_previewed_speed_while_tracking():
@@ -119,7 +121,8 @@ def test_smooth_reversal_scales_the_level_by_the_previewed_speed_while_tracking(
     # a ramp (constant speed above v0) keeps the whole level; the default is off
     ramp = _fr(**kw, friction_reversal_speed_mm_s=v0)
     assert [FR.friction_step(ramp, 0.6 * k, 0.0, 1.0, 0.0) for k in range(8)][1:] == [level] * 7
-    assert _fr()[FR.FR_REVERSAL] == 0.0
+    assert _fr(**kw)[FR.FR_REVERSAL] == 0.0  # a prior's default: the sign flip
+    assert _fr()[FR.FR_REVERSAL] == pytest.approx(12.0 * ts)  # no prior: the default observer's 12 mm/s
 
 
 def test_the_feed_forward_is_slew_limited():
@@ -237,7 +240,7 @@ def test_lip_seal_squares_with_a_prior(seed):
 def test_lip_seal_fast_sine_tracks_better_with_a_prior():
     """sine 30 mm @ 0.5 Hz: the max error after 10 s falls (measured 4.5 mm -> 3.1 mm over seeds 0-2)."""
     ref = Reference("sine", 30.0, 0.5)
-    _, base, _ = _run(LIP_SEAL, ref, 0)
+    _, base, _ = _run(LIP_SEAL, ref, 0, friction_observer=False)  # without the default's observer
     _, comp, _ = _run(LIP_SEAL, ref, 0, **LIP_PRIOR)
     assert comp["max_abs_error_mm"] <= 3.5 < base["max_abs_error_mm"]
 

@@ -28,7 +28,10 @@ def _run(p, ref: Reference, seed: int, **kw):
 
 
 def test_off_by_default_and_bad_settings_refused():
-    assert SelfTuningController().friction_observer is None
+    assert SelfTuningController().friction_observer is not None  # the default's, from no knowledge
+    assert SelfTuningController(friction_coulomb_n=(6.7, 6.7), friction_area_mm2=314.0).friction_observer is None
+    assert SelfTuningController.paper().friction_observer is None
+    assert SelfTuningController(friction_observer=False).friction_observer is None
     with pytest.raises(ValueError, match="friction_observer must be True or False, got 'yes'"):
         SelfTuningController(friction_observer="yes")
     with pytest.raises(ValueError, match="not with friction_coulomb_n"):
@@ -69,7 +72,7 @@ def test_from_no_knowledge_the_fast_sine_meets_its_goal_with_the_twins_level():
     twin_kpa = (LIP_SEAL.coulomb_n + LIP_SEAL.coulomb_n_per_kpa * psum) / LIP_SEAL.area_cap_mm2 * 1e3
     assert obs.coulomb_kpa == pytest.approx(twin_kpa, rel=0.07)
     assert m["max_abs_error_mm"] <= 2.0
-    _, m_today, _ = _run(LIP_SEAL, Reference("sine", 30.0, 0.5), 0)
+    _, m_today, _ = _run(LIP_SEAL, Reference("sine", 30.0, 0.5), 0, friction_observer=False)
     assert m["rms_error_mm"] < 0.5 * m_today["rms_error_mm"]
 
 

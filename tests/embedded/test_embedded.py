@@ -730,7 +730,8 @@ def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):
 
     p = preset(cylinder)
     vm = ValveMap.for_rig(p, choked=False)
-    kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **kwargs)
+    # the replay hands no pressures: the default's observer is off here (tests/embedded/test_observer_lockstep.py)
+    kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **{"friction_observer": False, **kwargs})
     py = SelfTuningController(**kw)
     tape = _Tape(py)
     ref = Reference(reference, 5.0, 0.5 if reference != "step" else 0.0)

@@ -136,18 +136,21 @@ def test_lockstep_on_the_twin(cylinder, spec, duration_s, seed, settings):
 
 
 def test_the_observer_changes_nothing_when_off():
-    """Off (the default): `observe` is a no-op, the level NaN, and the packing's observer settings are those
-    the Python controller would use (the prior fraction while tracking, the sample time)."""
+    """Off (``friction_observer=False``; the default has it on): `observe` is a no-op, the level NaN, and the
+    packing's observer settings are those the Python controller would use (the prior fraction while tracking, the
+    sample time)."""
     p = preset("lip-seal")
     vm = ValveMap.for_rig(p, choked=False)
     kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa)
     on = CSelfTuningController(**kw, friction_observer=True, friction_tracking_fraction=0.8)
     pr = on.params_readout()
     assert (pr["friction_observer"], pr["observer_fraction"], pr["observer_sample_time_s"]) == (1.0, 0.8, 0.0365)
+    kw["friction_observer"] = False
     off = CSelfTuningController(**kw)
     assert off.params_readout()["friction_observer"] == 0.0 and math.isnan(off.observed_coulomb_kpa)
     packed = pack_config(off.config)
     assert packed == pack_config(SelfTuningController(**kw).config)
+    assert CSelfTuningController(**{**kw, "friction_observer": None}).params_readout()["friction_observer"] == 1.0
     ref = Reference("sine", 30.0, 0.5)
     plain = simulate_run(p, CSelfTuningController(**kw), vm, ref, 6.0, seed=0)
     observed = simulate_run(p, off, vm, ref, 6.0, seed=0)  # the loop calls observe each sample: nothing happens

@@ -29,6 +29,7 @@ def floor():
 
 def _default(reference, **kw):
     vm = ValveMap.for_rig(LIP_SEAL, choked=False)
+    kw = {"friction_observer": False, **kw}  # the default before its observed level (the floor's 'today')
     c = SelfTuningController(sample_time_s=LIP_SEAL.sample_time, limits_kpa=vm.limits_kpa, **kw)
     return simulate_run(LIP_SEAL, c, vm, reference, 30.0, seed=0)
 

@@ -36,7 +36,8 @@ from ._master import Slave, cosimulate  # noqa: E402
 
 QUIET = dict(position_noise_mm=0.0, pressure_noise_kpa=0.0, force_noise_n=0.0)
 #: Issue 21's start and preview settings (docs/control.md, "Start and preview").
-ISSUE21 = dict(bumpless_start=True, cautious_rate_mm_s=10.0, preview=True)
+#: (the default's friction observer off: its fit is C's LU against numpy's solve, equal to rounding, not bit for bit)
+ISSUE21 = dict(bumpless_start=True, cautious_rate_mm_s=10.0, preview=True, friction_observer=False)
 #: Issue 22: the friction compensation from a session's prior (the nominal lip seal's Coulomb level, N).
 FRICTION = dict(friction_coulomb_n=(6.7, 6.0), friction_area_mm2=314.16)
 
@@ -560,11 +561,11 @@ def test_cosimulation_with_fine_positioning_matches_pneutune_simulate(fmus):
 
 
 def test_cosimulation_with_the_friction_observer_matches_the_c_core(fmus):
-    """Issue 22: the lip-seal controller FMU's parameter friction_observer (start false) switches on the Coulomb level
-    observed from its inputs p1_kpa, p2_kpa (pt_observer.c), fed by the master each step: co-simulated against
-    simulate_run, 16 s of the fast sine 30 mm @ 0.5 Hz, noise off, it is CSelfTuningController(friction_observer=True)
-    bit for bit and SelfTuningController(friction_observer=True) within 1e-9 (the fits' rounding); it fitted the
-    seal's level and fed it forward (the run differs from the one without it)."""
+    """Issue 22: the lip-seal controller FMU's parameter friction_observer (start true: the default's) keeps on the
+    Coulomb level observed from its inputs p1_kpa, p2_kpa (pt_observer.c), fed by the master each step: co-simulated
+    against simulate_run, 16 s of the fast sine 30 mm @ 0.5 Hz, noise off, it is
+    CSelfTuningController(friction_observer=True) bit for bit and SelfTuningController(friction_observer=True) within
+    1e-9 (the fits' rounding); it fitted the seal's level and fed it forward (the run differs from the one without it)."""
     from _c_core import require_library
     from pneutune.embedded import CSelfTuningController
 
@@ -578,7 +579,7 @@ def test_cosimulation_with_the_friction_observer_matches_the_c_core(fmus):
     path = fmus["controller", "lip-seal", "2"]
     root, _ = _md(path)
     sv = {v.get("name"): v for v in root.iter("ScalarVariable")}["friction_observer"]
-    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "false")
+    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "true")
     kw = dict(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, friction_observer=True)
     c = CSelfTuningController(**kw)
     py = SelfTuningController(**kw)

@@ -210,13 +210,13 @@ class SelfTuningController:
         Its settings: a `FinePositioningConfig` or a dict of its fields (default None: its defaults).
     friction_lead_samples:
         While the target moves, the friction feed-forward's direction is the sign of its velocity extrapolated
-        by this many samples (default 0: its velocity now), so the reversal's swing reaches the seal on time
-        (issue 22; docs/control.md, "Friction": 1.0 with ``friction_tracking_fraction`` 1.0 meets the lip seal's
-        sine 30 mm @ 0.5 Hz goal with a session's prior).  In [0, 4]; opt-in.
+        by this many samples, so the reversal's swing reaches the seal on time (issue 22; docs/control.md,
+        "Friction").  In [0, 4]; default None: 1.0 with the observer (``friction_observer``, the default's:
+        `OBSERVER_TRACKING`), else 0 (its velocity now).
     friction_tracking_fraction:
         The fraction of a prior fed forward while tracking (the target moved in each of the last
-        `friction_comp.TRACKING_SAMPLES` samples), in [0, 1]; default None: ``friction_prior_fraction``
-        throughout.  Opt-in.
+        `friction_comp.TRACKING_SAMPLES` samples), in [0, 1]; default None: 1.0 with the observer (the
+        default's), else ``friction_prior_fraction`` throughout.
     handback_ends_caution:
         With fine positioning: its hand-back ends the cautious start once a seal is known (issue 22,
         `pneutune.control.seal_caution`; docs/control.md, "Short steps on the lip seal"; default True).  Without
@@ -226,8 +226,14 @@ class SelfTuningController:
         hook; `pneutune.control.friction_observer`) and fed forward, as a prior would be while tracking, while the
         reference moves (the tracking settings act on it; none at the holds).  Not with a prior
         ``friction_coulomb_n`` (refused: one level, one source).  Issue 22; docs/control.md, "Tracking the
-        sines".  Default False.  The C core has it too (pt_observer.c, fed by `CSelfTuningController.observe`,
-        the C loop and the controller FMU).
+        sines".  Default None: on from no knowledge, off with a prior, with fine positioning's own observer and in
+        `paper` (an air bearing's level stays below `friction_observer.MIN_KPA`: nothing applied).  The C core has
+        it too (pt_observer.c, fed by `CSelfTuningController.observe`, the C loop and the controller FMU).
+    friction_reversal_speed_mm_s:
+        The smooth reversal (issue 22; docs/control.md, "The smooth reversal"): while tracking, the feed-forward
+        level x min(|v| / v0, 1) of the previewed target speed v, so it passes through 0 at a reversal instead of
+        flipping sign (mm/s, >= 0; 0: the sign flip).  Default None: 12 mm/s with the observer (the default's),
+        else 0.
     move_hold_accel_mm_s2, move_hold_s:
         The estimator held through a fast previewed move (issue 21's trapezoid, `pneutune.control.move_feedforward`):
         while the reference ahead accelerates by more than ``move_hold_accel_mm_s2`` (mm/s^2; default 0: off) but

@@ -146,15 +146,15 @@ class SelfTuningConfig:
     friction_prior_fraction: float = FRICTION_PRIOR_FRACTION
     fine_positioning: bool = True
     fine_settings: FinePositioningConfig | dict[str, Any] | None = None
-    friction_lead_samples: float = 0.0
+    friction_lead_samples: float | None = None
     friction_tracking_fraction: float | None = None
     handback_ends_caution: bool = True
-    friction_observer: bool = False
+    friction_observer: bool | None = None
     move_hold_accel_mm_s2: float = 0.0
     move_hold_s: float = 0.5
     pneumatic_feedforward: bool = False
     pneumatic_position_gain: float = 0.0
-    friction_reversal_speed_mm_s: float = 0.0
+    friction_reversal_speed_mm_s: float | None = None
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -331,6 +331,7 @@ class SelfTuningConfig:
         fraction = _finite("friction_prior_fraction", self.friction_prior_fraction)
         if not 0 <= fraction <= 1:
             raise ValueError(f"friction_prior_fraction must be in [0, 1], got {self.friction_prior_fraction!r}")
+        observer = self._check_observer()
         return dict(
             # None: on exactly when a prior is given (a session's fit); no prior, no compensation
             friction_compensation=(coulomb is not None)
@@ -344,24 +345,34 @@ class SelfTuningConfig:
             friction_slew_kpa_s=slew,
             friction_ramp_kpa_s=ramp,
             friction_prior_fraction=fraction,
-            **self._check_friction_tracking(),
-            friction_observer=self._check_observer(),
+            **self._check_friction_tracking(observer),
+            friction_observer=observer,
         )
 
-    def _check_friction_tracking(self) -> dict[str, Any]:
+    def _check_friction_tracking(self, observer: bool) -> dict[str, Any]:
         """The friction compensation's tracking settings (issue 22's sines): the lead, the tracking fraction and
-        the smooth reversal's speed."""
-        lead = _finite("friction_lead_samples", self.friction_lead_samples)
+        the smooth reversal's speed; those left None are `OBSERVER_TRACKING`'s with the observer on (the
+        default's), else a prior's as before them (no lead, the prior fraction throughout, a sign flip)."""
+        given = dict(
+            friction_lead_samples=self.friction_lead_samples,
+            friction_tracking_fraction=self.friction_tracking_fraction,
+            friction_reversal_speed_mm_s=self.friction_reversal_speed_mm_s,
+        )
+        none = dict(friction_lead_samples=0.0, friction_tracking_fraction=None, friction_reversal_speed_mm_s=0.0)
+        for name, value in given.items():
+            if value is None:
+                given[name] = OBSERVER_TRACKING[name] if observer else none[name]
+        lead = _finite("friction_lead_samples", given["friction_lead_samples"])
         if not 0 <= lead <= 4:
             raise ValueError(f"friction_lead_samples must be in [0, 4] (samples), got {self.friction_lead_samples!r}")
-        tracking = self.friction_tracking_fraction
+        tracking = given["friction_tracking_fraction"]
         if tracking is not None:
             tracking = _finite("friction_tracking_fraction", tracking)
             if not 0 <= tracking <= 1:
                 raise ValueError(
                     f"friction_tracking_fraction must be in [0, 1] or None, got {self.friction_tracking_fraction!r}"
                 )
-        reversal = _finite("friction_reversal_speed_mm_s", self.friction_reversal_speed_mm_s)
+        reversal = _finite("friction_reversal_speed_mm_s", given["friction_reversal_speed_mm_s"])
         if reversal < 0:
             raise ValueError(f"friction_reversal_speed_mm_s must be >= 0 (mm/s; 0 = a sign flip), got {reversal!r}")
         return dict(
@@ -399,13 +410,16 @@ class SelfTuningConfig:
         )
 
     def _check_observer(self) -> bool:
-        """``friction_observer``: a bool, and not with fine positioning's own observer (one level, one owner)."""
-        if not isinstance(self.friction_observer, (bool, np.bool_)):
-            raise ValueError(f"friction_observer must be True or False, got {self.friction_observer!r}")
+        """``friction_observer``: a bool, and not with fine positioning's own observer (one level, one owner);
+        None (the default): on from no knowledge, off with a prior or with fine positioning's observer."""
         fine = self.fine_settings
         fine_obs = (
             fine.get("observe_friction", False) if isinstance(fine, dict) else getattr(fine, "observe_friction", False)
         )
+        if self.friction_observer is None:
+            return self.friction_coulomb_n is None and not (self.fine_positioning and fine_obs)
+        if not isinstance(self.friction_observer, (bool, np.bool_)):
+            raise ValueError(f"friction_observer must be True or False, got {self.friction_observer!r}")
         if self.friction_observer and self.fine_positioning and fine_obs:
             raise ValueError("friction_observer and fine_settings.observe_friction are exclusive: choose one")
         if self.friction_observer and self.friction_coulomb_n is not None:
@@ -521,6 +535,18 @@ def friction_array(cfg: SelfTuningConfig) -> FloatArray:
     return fr
 
 
+#: The tracking settings the default's observed Coulomb level comes with (issue 22; those of its fields left None):
+#: the whole level fed forward while the reference tracks, its direction one sample ahead, and the smooth reversal
+#: at 12 mm/s (the level x min(|v| / 12 mm/s, 1): no +-C flip at a reversal).  Measured on the nominal lip seal from
+#: no knowledge, seeds 0-4 (docs/control.md, "The smooth reversal"): sine 30 mm @ 0.5 Hz max error 4.37-4.56 ->
+#: 1.74-1.91 mm, its ringing 1.75-1.80 -> 1.14-1.22 kPa, the slow sine's 0.90-1.06 -> 0.76-0.82 kPa; the squares,
+#: the Airpel (its level stays below `friction_observer.MIN_KPA`: nothing applied) and both envelopes unchanged.
+OBSERVER_TRACKING: dict[str, float] = dict(
+    friction_lead_samples=1.0,
+    friction_tracking_fraction=1.0,
+    friction_reversal_speed_mm_s=12.0,
+)
+
 #: The paper's algorithm as published (Section III-C) with the safeguards of the first release:
 #: its poles, no observer, error feedback (no T), no integrator, directional forgetting, b2_0 = 0.03.
 PAPER_SETTINGS = dict(
@@ -536,6 +562,7 @@ PAPER_SETTINGS = dict(
     cautious_rate_mm_s=0.0,
     preview=False,
     fine_positioning=False,
+    friction_observer=False,
 )
 
 #: A sealed (lip-seal) cylinder's self-tuner (issue 22; `SelfTuningController.for_seal`): the default with fine

@@ -115,7 +115,8 @@ def oracle_feedforward_tracking(
     """The default self-tuner with the twin's own friction fed forward on a sine (module docstring)."""
     _check_sine(amplitude_mm, frequency_hz, duration_s, settle_s)
     vm = ValveMap.for_rig(params, choked=False)
-    inner = SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa)
+    # the twin's friction replaces the default's own observed level (one feed-forward, the oracle's)
+    inner = SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, friction_observer=False)
     ctrl = _OracleFeedForward(params, inner)
     tr = simulate_run(params, ctrl, vm, Reference("sine", amplitude_mm, frequency_hz), duration_s, seed=seed)
     m = compute_metrics(tr, settle_s=settle_s, stroke_mm=params.stroke_mm)

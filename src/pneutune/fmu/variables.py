@@ -353,7 +353,7 @@ def _fine_positioning() -> Var:
 
 def _friction_observer() -> Var:
     """Issue 22: the Boolean parameter friction_observer, after fine_positioning (the value references of the
-    others unchanged); start false (SelfTuningConfig.friction_observer's default)."""
+    others unchanged); start true, as `SelfTuningConfig()` resolves it from no knowledge."""
     from pneutune.control.self_tuning_config import SelfTuningConfig
 
     return Var(
@@ -362,10 +362,11 @@ def _friction_observer() -> Var:
         "parameter",
         "fixed",
         "true: the seal's Coulomb level fitted on line from the inputs p1_kpa, p2_kpa and position_mm and fed "
-        "forward while the reference tracks (SelfTuningConfig.friction_observer, pt_observer.c); false (the "
-        "default): off",
+        "forward while the reference tracks (SelfTuningConfig.friction_observer, pt_observer.c; the default's, "
+        "with its tracking settings, as the exported configuration resolves it: off when exported with a prior, "
+        "and with paper = true); false: off",
         None,
-        bool(SelfTuningConfig.friction_observer),
+        bool(SelfTuningConfig().friction_observer),
     )
 
 
