@@ -565,7 +565,7 @@ def test_cosimulation_with_the_friction_observer_matches_the_c_core(fmus):
     Coulomb level observed from its inputs p1_kpa, p2_kpa (pt_observer.c), fed by the master each step: co-simulated
     against simulate_run, 16 s of the fast sine 30 mm @ 0.5 Hz, noise off, it is
     CSelfTuningController(friction_observer=True) bit for bit and SelfTuningController(friction_observer=True) within
-    1e-9 (the fits' rounding); it fitted the seal's level and fed it forward (the run differs from the one without it)."""
+    1e-9 (the fits' rounding); it fitted the seal's level and fed it forward (the run differs from the one without)."""
     from _c_core import require_library
     from pneutune.embedded import CSelfTuningController
 
