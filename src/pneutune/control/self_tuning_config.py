@@ -530,7 +530,7 @@ def friction_array(cfg: SelfTuningConfig) -> FloatArray:
     tracking = cfg.friction_tracking_fraction
     prior = cfg.friction_prior_fraction
     fr[FR.FR_TGAIN] = tracking / prior if tracking is not None and prior > 0 else 1.0
-    fr[FR.FR_REVERSAL] = cfg.friction_reversal_speed_mm_s * ts  # mm per sample, as the target's change
+    fr[FR.FR_REVERSAL] = cast(float, cfg.friction_reversal_speed_mm_s) * ts  # mm per sample (resolved: never None)
     FR.friction_reset(fr)
     return fr
 
