@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from types import SimpleNamespace
 from typing import Any, cast
 
 import numpy as np
@@ -404,6 +405,29 @@ class SelfTuningController:
             V = self.rls.kernel_state().V
             b2 = V[K.V_S, 1] * V[K.V_TH, 1]
             V[K.V_TH, 2] = -b2 * self._hist[K.H_BAL] / V[K.V_S, 2]
+
+    def end_approach(self, p1_kpa: float, p2_kpa: float, direction: int, friction_kpa: float) -> None:
+        """An approach ends (the loop's optional extension, `pneutune.loop.Runner`): the load slid to the run's
+        start at constant speed, `direction` +1 up / -1 down, the chambers at `p1_kpa`, `p2_kpa` on average over
+        the slide; `friction_kpa` the seal's sliding friction at that
+        speed (kPa of u', a magnitude: a session's fit, `FrictionFit.friction_at` over the cap-side area).
+
+        At constant speed the chambers carry the load and the friction against the motion (eqs. 1-3 with the
+        friction force over A1): held_balance_kpa = Bp + direction * friction_kpa, so the balance in use (and
+        the estimator's d = -b2 Bp, eq. 12, as in `start`) becomes held - direction * friction_kpa — whatever
+        the chambers held at rest before (a seal holds a load anywhere within its breakaway).  Vented or
+        non-finite pressures, a non-finite friction or a zero `direction`: nothing changes.  Python only: the
+        C core's loop has no approach.
+        """
+        held = held_balance_kpa(SimpleNamespace(p1_kpa=p1_kpa, p2_kpa=p2_kpa))
+        if not (math.isfinite(held) and math.isfinite(friction_kpa) and direction in (-1, 1)):
+            return
+        b = held - direction * friction_kpa
+        if self._dcfg[K.D_PROJECT_BAL] != 0.0:
+            b = min(max(b, self._dcfg[K.D_BLO]), self._dcfg[K.D_BHI])
+        self._hist[K.H_BAL] = b
+        V = self.rls.kernel_state().V
+        V[K.V_TH, 2] = -V[K.V_S, 1] * V[K.V_TH, 1] * b / V[K.V_S, 2]
 
     def preview(self, reference_ahead_mm: Any) -> None:
         """The reference of the next samples (mm; element i is i + 1 samples ahead), before this sample's

@@ -224,6 +224,15 @@ class Runner:
         True: from wherever the load is first read, the reference moves to its start along the
         lift-off ramp (the supervisor's ``liftoff_rate_mm_s``), then follows it — a bounded
         approach to an absolute reference (`reference_origin_mm`) the load does not start on.
+        Without `approach_friction_kpa` the controller's estimator is held through it (``mark_gap``): on
+        a sealed cylinder the slide's friction would go into its balance, and the seal's stiction hide
+        that afterwards (docs/runtime.md, "The two paths").
+    approach_friction_kpa:
+        The sliding friction (up, down; kPa of u', magnitudes) at the approach's speed, when known (a session's
+        fit): the estimator is not held, and at the approach's end the controller's optional ``end_approach``
+        is told the chambers' mean pressures over the slide, its direction and that friction, to restart its
+        balance from them (whatever the chambers held at rest before: a seal holds a load anywhere within its
+        breakaway).
     """
 
     def __init__(
@@ -246,6 +255,7 @@ class Runner:
         reference_origin_mm: float | None = None,
         freeze_gc: bool = True,
         approach: bool = False,
+        approach_friction_kpa: tuple[float, float] | None = None,
     ) -> None:
         if not (math.isfinite(duration_s) and duration_s > 0):
             raise ValueError(f"--duration must be > 0 s, got {duration_s!r}")
@@ -271,8 +281,12 @@ class Runner:
         self.reference_origin_mm = reference_origin_mm
         self.freeze_gc = bool(freeze_gc)
         self.approach = bool(approach)
+        #: the seal's sliding friction (up, down; kPa of u', magnitudes) at the approach's speed, or None
+        self.approach_friction_kpa = approach_friction_kpa
         self._safe_balance_set = math.nan  #: the balance the backend's safe voltages were set for
         self._started = False  #: the controller's ``start`` has had the first reading
+        self._slide: list[tuple[float, float]] = []  #: (p1, p2) kPa read through an approach (`_approach`)
+        self._slide_from: float | None = None  #: where the approach began (mm)
 
     # ------------------------------------------------------------------ helpers
 
@@ -372,6 +386,44 @@ class Runner:
         start = getattr(self.controller, "start", None)
         if start is not None and not self.supervisor.lifting_off:
             start(m)
+
+    def _approach(self, shaper: ReferenceShaper, m: Measurement, r: float, t: float) -> None:
+        """Through an approach (``approach``: the reference slides to the run's start at the lift-off rate).
+
+        Without `approach_friction_kpa` the controller is told of a gap each sample: the seal's sliding friction
+        is no part of the balance its estimator should learn.  With it (a session: its friction is fed forward
+        while the reference tracks, so the estimator keeps learning), at the end the controller's optional
+        ``end_approach(p1_kpa, p2_kpa, direction, friction_kpa)`` gets the mean chamber pressures over the
+        slide's second half (the first is the load getting up to speed) and the friction of that direction —
+        when the approach ends on a reference at rest (a square's first level, a step's start; a sine is
+        tracked on at once and its estimator has learnt through the slide, the compensation fed forward)."""
+        if shaper.approaching:
+            if self.approach_friction_kpa is None:  # unknown, the slide's friction would go into the balance
+                self._mark_gap()
+            self._slide.append((m.p1_kpa, m.p2_kpa))
+            if self._slide_from is None:
+                self._slide_from = m.position_mm
+            return
+        if not self._slide:
+            return
+        held, self._slide = self._slide[len(self._slide) // 2 :], []
+        end = getattr(self.controller, "end_approach", None)
+        first = self._slide_from if self._slide_from is not None else math.nan
+        friction = self.approach_friction_kpa
+        # only onto a reference at rest: one that moves on (a sine) is tracked at once, the slide's end no rest
+        holds = shaper.ahead(t, 1, self.scheduler.period_s)[0] == r
+        if (
+            end is not None
+            and friction is not None
+            and holds
+            and math.isfinite(first)
+            and math.isfinite(r)
+            and r != first
+        ):
+            vals = [p for p in held if math.isfinite(p[0]) and math.isfinite(p[1])]
+            n = max(len(vals), 1)
+            p1, p2 = (sum(p[0] for p in vals) / n, sum(p[1] for p in vals) / n) if vals else (math.nan, math.nan)
+            end(p1, p2, 1 if r > first else -1, friction[0] if r > first else friction[1])
 
     def _preview(self, shaper: ReferenceShaper, t: float) -> None:
         """The controller's optional preview: the shaped reference of its next ``preview_samples`` samples (none
@@ -476,6 +528,8 @@ class Runner:
             self._start_controller(m)
         if sup.lifting_off:  # the stop holds the load: its samples say nothing of the plant
             self._mark_gap()
+        else:
+            self._approach(shaper, m, r, t)
         observe = getattr(self.controller, "observe", None)
         if observe is not None:  # the optional per-sample reading (issue 22: fine_positioning's friction fit)
             observe(m)

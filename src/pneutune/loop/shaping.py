@@ -66,6 +66,15 @@ class ReferenceShaper:
             r, self.ramp_mm = ramp, (math.inf if ramp == r else ramp)
         return r
 
+    @property
+    def approaching(self) -> bool:
+        """True while an approach (``approach``) still moves the reference along the ramp to the run's start.
+
+        After a `shape` call: the reference just given was on the ramp and the next one will be too.  A slow,
+        constant-speed slide: on a sealed cylinder the seal's sliding friction acts against it all along.
+        """
+        return self.approach and self.ramp_mm is not None and math.isfinite(self.ramp_mm)
+
     def __call__(self, t: float, lifting_off: bool, period_s: float) -> float:
         """The reference (mm) for run time `t` (s): `raw`, then `shape`."""
         return self.shape(self.raw(t), lifting_off, period_s)

@@ -69,6 +69,24 @@ def friction_prior_n(
     return max(0.0, fit.coulomb_at(total, 1)), max(0.0, fit.coulomb_at(total, -1))
 
 
+def approach_friction_kpa(session: dict[str, Any], speed_mm_s: float, area_mm2: float) -> tuple[float, float] | None:
+    """The commissioned sliding friction (up, down; kPa of u', magnitudes) at `speed_mm_s` over the cap-side
+    `area_mm2`: the fit's whole law (`FrictionFit.friction_at`: Coulomb at the run's pressures as
+    `friction_prior_n`, the Stribeck rise, viscous), N / mm^2 x 1000 for kPa (force = A1 u', eqs. 1-3).  What an
+    approach at that speed slides against (`pneutune.loop.Runner`'s ``approach_friction_kpa``).  None when the
+    session has no usable friction fit."""
+    fit = Session(session).friction
+    if fit is None or not (speed_mm_s > 0 and area_mm2 > 0):
+        return None
+    end = session.get("end") or {}
+    p1, p2 = end.get("hold_p1_kpa"), end.get("hold_p2_kpa")
+    finite = all(isinstance(v, (int, float)) and math.isfinite(v) for v in (p1, p2))
+    total = float(p1) + float(p2) if finite else fit.pressure_sum_kpa  # type: ignore[arg-type]
+    up = max(0.0, fit.friction_at(speed_mm_s, total))
+    down = max(0.0, -fit.friction_at(-speed_mm_s, total))
+    return up / area_mm2 * 1e3, down / area_mm2 * 1e3
+
+
 def check_model(model, limits_kpa: tuple[float, float], source) -> None:
     """Refuse a fixed-design model the plant cannot have, as the supervisor refuses such estimates and the
     rig TOML such a balance: b2 > 0, |a1| < 1 (eq. 7's pole), balance inside the valve span."""

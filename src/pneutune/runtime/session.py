@@ -33,6 +33,7 @@ from pneutune.runtime.rig_backend import Backend
 from pneutune.runtime.run_controller import (
     CONTROLLERS,
     SESSION_OBSERVER_POLE,
+    approach_friction_kpa,
     build_controller,
     check_model,
     friction_prior_n,
@@ -144,7 +145,10 @@ def prepare_run(
     centre = _centre(centre_mm, session, params, cfg, ref, period)
     meta["reference_centre_mm"] = centre
     logger = RunLogger(log_file, meta) if log_file is not None else None
-    runner = _runner(be, ctrl, vm, sup, ref, duration_s, period, clk, policy, cfg, logger, armed, centre)
+    slide = None  # what an approach slides against: the session's friction at the lift-off rate
+    if session is not None and centre is not None:
+        slide = approach_friction_kpa(session, cfg.supervisor.liftoff_rate_mm_s, params.area_cap_mm2)
+    runner = _runner(be, ctrl, vm, sup, ref, duration_s, period, clk, policy, cfg, logger, armed, centre, slide)
     warnings = _reference_warnings(ref, params, cfg, sim=not up.hardware)
     if warnings:
         meta["warnings"] = list(warnings)
@@ -165,9 +169,11 @@ def _runner(
     logger: RunLogger | None,
     armed: bool,
     centre: float | None,
+    slide: tuple[float, float] | None = None,
 ) -> Runner:
     """The loop of the run: real-time priority only on a real clock; about a centre the load first moves to
-    the reference's start along the lift-off ramp."""
+    the reference's start along the lift-off ramp, the estimator held through it and, with `slide` (the
+    session's sliding friction at that speed, `approach_friction_kpa`), its balance restarted at its end."""
     return Runner(
         be,
         ctrl,
@@ -184,6 +190,7 @@ def _runner(
         rt_priority=0 if isinstance(clk, FakeClock) else cfg.loop.rt_priority,
         reference_origin_mm=centre,
         approach=centre is not None,
+        approach_friction_kpa=slide,
     )
 
 
