@@ -390,15 +390,19 @@ class Runner:
     def _approach(self, shaper: ReferenceShaper, m: Measurement, r: float, t: float) -> None:
         """Through an approach (``approach``: the reference slides to the run's start at the lift-off rate).
 
-        Without `approach_friction_kpa` the controller is told of a gap each sample: the seal's sliding friction
-        is no part of the balance its estimator should learn.  With it (a session: its friction is fed forward
+        Without `approach_friction_kpa` the controller is told of a gap each sample while the run's reference
+        holds (the slide to a square's first level, a step's start): the seal's sliding friction is no part of
+        the balance its estimator should learn.  With it (a session: its friction is fed forward
         while the reference tracks, so the estimator keeps learning), at the end the controller's optional
         ``end_approach(p1_kpa, p2_kpa, direction, friction_kpa)`` gets the mean chamber pressures over the
         slide's second half (the first is the load getting up to speed) and the friction of that direction —
         when the approach ends on a reference at rest (a square's first level, a step's start; a sine is
         tracked on at once and its estimator has learnt through the slide, the compensation fed forward)."""
         if shaper.approaching:
-            if self.approach_friction_kpa is None:  # unknown, the slide's friction would go into the balance
+            # unknown, the slide's friction would go into the balance — on the way to a reference at rest (a
+            # square's first level); one that moves (a sine) the law meets tracking, its data no slide's
+            period = self.scheduler.period_s
+            if self.approach_friction_kpa is None and shaper.raw(t + period) == shaper.raw(t):
                 self._mark_gap()
             self._slide.append((m.p1_kpa, m.p2_kpa))
             if self._slide_from is None:
