@@ -53,6 +53,11 @@ from pneutune.loop.protocols import (
 from pneutune.loop.shaping import ReferenceShaper
 from pneutune.measurement import Measurement
 
+#: An approach shorter than this (mm) is no slide to hold the estimator through: 0.5 mm at 5 mm/s is ~3 samples,
+#: and held through them the nominal lip seal's square +-2.5 mm overshot 12-20 % against 7-13 % unheld
+#: (docs/runtime.md, "The two paths").
+MIN_APPROACH_MM = 1.0
+
 __all__ = [
     "Controller",
     "Estimate",
@@ -402,7 +407,9 @@ class Runner:
             # unknown, the slide's friction would go into the balance — on the way to a reference at rest (a
             # square's first level); one that moves (a sine) the law meets tracking, its data no slide's
             period = self.scheduler.period_s
-            if self.approach_friction_kpa is None and shaper.raw(t + period) == shaper.raw(t):
+            target = shaper.raw(t)
+            long = abs(target - shaper.first_mm) >= MIN_APPROACH_MM
+            if self.approach_friction_kpa is None and long and shaper.raw(t + period) == target:
                 self._mark_gap()
             self._slide.append((m.p1_kpa, m.p2_kpa))
             if self._slide_from is None:
