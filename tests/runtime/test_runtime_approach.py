@@ -104,3 +104,65 @@ def test_end_approach_restarts_the_balance_from_the_slide_less_its_friction():
         c.end_approach(*args)  # no direction, no friction, a NaN reading, vented chambers: nothing changes
         assert c.estimate.balance_kpa == before
     assert np.isfinite(c.step(40.0, 40.0))
+
+
+class _Recorder:
+    """The run's controller, its gaps and `end_approach` calls counted (every other attribute passed through)."""
+
+    def __init__(self, inner):
+        self._inner = inner
+        self.gaps: list[int] = []
+        self.ends: list[tuple] = []
+        self.steps = 0
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+    def step(self, r, y):
+        self.steps += 1
+        return self._inner.step(r, y)
+
+    def mark_gap(self):
+        self.gaps.append(self.steps)
+        self._inner.mark_gap()
+
+    def end_approach(self, *args):
+        self.ends.append((self.steps, *args))
+        self._inner.end_approach(*args)
+
+
+def _recorded(tmp_path, start_mm, friction, reference="square:2.5@0.25"):
+    setup = prepare_run(
+        cylinder="lip-seal",
+        reference=reference,
+        duration_s=3.0,
+        clock=FakeClock(),
+        start_position_mm=start_mm,
+        centre_mm=CENTRE_MM,
+        log_path=tmp_path / "r.csv",
+    )
+    rec = _Recorder(setup.runner.controller)
+    setup.runner.controller = rec
+    setup.runner.approach_friction_kpa = friction
+    assert setup.runner.run().ok
+    return rec, setup.runner.scheduler.period_s
+
+
+def test_the_runner_holds_the_estimator_through_a_slide_or_restarts_its_balance_after(tmp_path):
+    # no friction known: a gap on each sample of the 4.3 mm slide at 5 mm/s (~0.86 s), none after, no restart
+    rec, ts = _recorded(tmp_path, CENTRE_MM + 4.3, None)
+    assert rec.ends == []
+    assert len(rec.gaps) == pytest.approx(4.3 / 5.0 / ts, abs=2) and max(rec.gaps) < 1.0 / ts
+    # known: no gap, one restart at the slide's end, sliding down with the down friction
+    rec, ts = _recorded(tmp_path, CENTRE_MM + 4.3, (24.0, 23.0))
+    assert rec.gaps == [] and len(rec.ends) == 1
+    k, p1, p2, direction, friction = rec.ends[0]
+    assert k == pytest.approx(4.3 / 5.0 / ts, abs=2) and (direction, friction) == (-1, 23.0)
+    assert 100.0 < p1 - p2 / 1.1 < 145.0  # the chambers hold less than the load: the seal carries the rest
+    rec, _ = _recorded(tmp_path, CENTRE_MM - 4.3, (24.0, 23.0))
+    assert [e[3:] for e in rec.ends] == [(1, 24.0)]
+    # a slide under MIN_APPROACH_MM is not held; a sine is met tracking: neither held nor restarted
+    assert _recorded(tmp_path, CENTRE_MM + 0.5, None)[0].gaps == []
+    rec, _ = _recorded(tmp_path, CENTRE_MM + 4.3, (24.0, 23.0), "sine:30@0.5")
+    assert rec.gaps == [] and rec.ends == []
+    assert _recorded(tmp_path, CENTRE_MM + 4.3, None, "sine:30@0.5")[0].gaps == []
