@@ -163,6 +163,7 @@ def test_the_runner_holds_the_estimator_through_a_slide_or_restarts_its_balance_
     assert [e[3:] for e in rec.ends] == [(1, 24.0)]
     # a slide under MIN_APPROACH_MM is not held; a sine is met tracking: neither held nor restarted
     assert _recorded(tmp_path, CENTRE_MM + 0.5, None)[0].gaps == []
+    assert _recorded(tmp_path, CENTRE_MM + 0.5, (24.0, 23.0))[0].ends == []
     rec, _ = _recorded(tmp_path, CENTRE_MM + 4.3, (24.0, 23.0), "sine:30@0.5")
     assert rec.gaps == [] and rec.ends == []
     assert _recorded(tmp_path, CENTRE_MM + 4.3, None, "sine:30@0.5")[0].gaps == []

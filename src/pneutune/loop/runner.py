@@ -53,7 +53,8 @@ from pneutune.loop.protocols import (
 from pneutune.loop.shaping import ReferenceShaper
 from pneutune.measurement import Measurement
 
-#: An approach shorter than this (mm) is no slide to hold the estimator through: 0.5 mm at 5 mm/s is ~3 samples,
+#: An approach shorter than this (mm) is no slide to hold the estimator through, nor to restart the balance from
+#: (its pressures may be the rest's, not a slide's): 0.5 mm at 5 mm/s is ~3 samples,
 #: and held through them the nominal lip seal's square +-2.5 mm overshot 12-20 % against 7-13 % unheld
 #: (docs/runtime.md, "The two paths").
 MIN_APPROACH_MM = 1.0
@@ -427,9 +428,7 @@ class Runner:
             end is not None
             and friction is not None
             and holds
-            and math.isfinite(first)
-            and math.isfinite(r)
-            and r != first
+            and abs(r - first) >= MIN_APPROACH_MM  # a slide: NaN compares False
         ):
             vals = [p for p in held if math.isfinite(p[0]) and math.isfinite(p[1])]
             n = max(len(vals), 1)
