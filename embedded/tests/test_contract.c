@@ -365,7 +365,8 @@ static void test_str(void)
         int j;
         EXPECT(pt_str_observe(NULL, &s, PT_R(19.0), PT_R(300.0), PT_R(110.0)) == PT_ERR_ARG);
         EXPECT(pt_str_observe(&p, NULL, PT_R(19.0), PT_R(300.0), PT_R(110.0)) == PT_ERR_ARG);
-        EXPECT(pt_str_init(&p, &s, &base) == PT_OK);
+        oc.observer.on = 0; /* the default has it on (issue 22): off here */
+        EXPECT(pt_str_init(&p, &s, &oc) == PT_OK);
         memcpy(&sb, &s, sizeof s);
         EXPECT(pt_str_observe(&p, &s, PT_R(19.0), PT_R(300.0), PT_R(110.0)) == PT_OK && SAME(s, sb)); /* off */
         oc.observer.on = 1;
