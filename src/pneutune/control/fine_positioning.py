@@ -85,7 +85,7 @@ from typing import Any
 import numpy as np
 
 from pneutune.control import friction_comp as FR
-from pneutune.control.pulse_tracking import check_track, log_move_fit
+from pneutune.control.pulse_tracking import check_track, log_move_fit, pulse_shape
 
 TRACK, SETTLE, PULSE, DONE = 0, 1, 2, 3
 
@@ -495,18 +495,8 @@ class FineLaw:
         return self._hold
 
     def _shape(self, i: int) -> float:
-        """The fraction of the height at the pulse's `i`-th sample (1 first): `ramp_samples` n steps of 1/(n+1) up,
-        `pulse_samples` at 1, n steps down (n 0: today's square pulse, bit for bit).  Each edge of a square pulse of
-        height h puts h and -h into u's second difference (the regulators' ringing, `ringing_kpa`: sum of squares
-        4 h^2 per pulse); a ramp of n steps puts h/(n+1) and -h/(n+1) there (4 h^2/(n+1)^2 per pulse); the
-        breakaway needs the peak force (docs/rig.md, "The stick-slip floor"), which the ramp keeps."""
-        n = self.config.ramp_samples
-        if i <= n:
-            return i / (n + 1.0)
-        k = self.config.pulse_samples + 2 * n + 1 - i  # samples from the end, 1 the last
-        if k <= n:
-            return k / (n + 1.0)
-        return 1.0
+        """The fraction of the height at the pulse's `i`-th sample (1 first; `pulse_shape`)."""
+        return pulse_shape(i, self.config.pulse_samples, self.config.ramp_samples)
 
     def _stop(self, e: float) -> bool:
         """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at

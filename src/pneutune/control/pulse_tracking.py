@@ -57,6 +57,22 @@ from collections import deque
 from typing import Any, Protocol
 
 
+def pulse_shape(i: int, pulse_samples: int, ramp_samples: int) -> float:
+    """The fraction of a pulse's height at its `i`-th sample (1 first): `ramp_samples` n steps of 1/(n+1) up,
+    `pulse_samples` at 1, n steps down (n 0: a square pulse).  Each edge of a square pulse of height h puts h and
+    -h into u's second difference (the regulators' ringing, `ringing_kpa`: sum of squares 4 h^2 per pulse); a ramp
+    of n steps puts h/(n+1) and -h/(n+1) there (4 h^2/(n+1)^2 per pulse); the breakaway needs the peak force
+    (docs/rig.md, "The stick-slip floor"), which the ramp keeps.  C: `fine_shape` (pt_fine.c), `pulse_shape`
+    (pt_pulse.c)."""
+    n = ramp_samples
+    if i <= n:
+        return i / (n + 1.0)
+    k = pulse_samples + 2 * n + 1 - i  # samples from the end, 1 the last
+    if k <= n:
+        return k / (n + 1.0)
+    return 1.0
+
+
 def log_move_fit(obs: Any, slope_per_kpa: float) -> tuple[list[float], float, float, float]:
     """ln(move) against the pulse height over `obs` ((height kPa, ln move mm) pairs) by least squares: (the heights,
     their mean, the mean ln move, the slope per kPa); the slope is `slope_per_kpa` while the heights barely differ,
@@ -295,14 +311,8 @@ class PulseTracker:
         return self._hold + d * self._h[d] * self._shape(1)
 
     def _shape(self, i: int) -> float:
-        """`FineLaw._shape`: the fraction of the height at the pulse's `i`-th sample (ramped edges)."""
-        n = self.config.ramp_samples
-        if i <= n:
-            return i / (n + 1.0)
-        k = self.config.pulse_samples + 2 * n + 1 - i
-        if k <= n:
-            return k / (n + 1.0)
-        return 1.0
+        """`pulse_shape` with fine positioning's `pulse_samples` and `ramp_samples` (the pulses are FineLaw's)."""
+        return pulse_shape(i, self.config.pulse_samples, self.config.ramp_samples)
 
     def _adapt(self, d: int, move: float) -> None:
         cfg = self.config
