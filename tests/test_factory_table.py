@@ -181,8 +181,10 @@ def test_the_table_says_what_every_command_needs():
         "p",
         "pole-placement",
         "self-tuning",
+        "self-tuning-seal",
         "self-tuning-paper",
         "self-tuning-c",
+        "self-tuning-seal-c",
         "self-tuning-paper-c",
     )
     assert set(factory.RIG_CONTROLLERS) == set(factory.CONTROLLERS)
@@ -194,20 +196,39 @@ def test_the_old_lists_are_table_reads():
     from pneutune.experiments.runs import C_PORTS
     from pneutune.sweep import engine
 
-    assert C_PORTS == {"self-tuning": "self-tuning-c", "self-tuning-paper": "self-tuning-paper-c"}
-    assert set(engine.C_LOOP_ONLY) == {"self-tuning", "self-tuning-paper", "self-tuning-c", "self-tuning-paper-c", "p"}
+    assert C_PORTS == {
+        "self-tuning": "self-tuning-c",
+        "self-tuning-seal": "self-tuning-seal-c",
+        "self-tuning-paper": "self-tuning-paper-c",
+    }
+    assert set(engine.C_LOOP_ONLY) == {
+        "self-tuning",
+        "self-tuning-seal",
+        "self-tuning-paper",
+        "self-tuning-c",
+        "self-tuning-seal-c",
+        "self-tuning-paper-c",
+        "p",
+    }
 
 
 def test_the_fmu_holds_the_configurations_the_table_names():
     """`pneutune fmu export controller` (floor 5, below the table) packs the configurations the table's `fmu`
-    names: the default self-tuner and the paper's, for the Python and the C entries alike."""
+    names: the default self-tuner, the paper's and the sealed cylinder's, for the Python and the C entries alike."""
     require_library()
     from pneutune.fmu.export import _str_configs_header
 
     vm = ValveMap.for_rig(AIRPEL)
     _, packed = _str_configs_header(AIRPEL, vm)
     assert {e.fmu for e in factory.CONTROLLERS.values() if e.fmu} == set(packed)
-    fmu = ("self-tuning", "self-tuning-paper", "self-tuning-c", "self-tuning-paper-c")
+    fmu = (
+        "self-tuning",
+        "self-tuning-seal",
+        "self-tuning-paper",
+        "self-tuning-c",
+        "self-tuning-seal-c",
+        "self-tuning-paper-c",
+    )
     assert tuple(factory.FMU_CONTROLLERS) == fmu
 
 

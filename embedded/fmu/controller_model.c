@@ -96,6 +96,8 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     controller *m = (controller *)priv;
     pt_str_config c;
     pt_status st;
+    const int seal = v->b[B_SEAL] && !v->b[B_PAPER]; /* issue 22: SelfTuningController.for_seal() */
+    uint32_t lead = (uint32_t)STR_LEAD_SAMPLES_DEFAULT;
     if (pt_valve_map_init(&m->vm, VM_P_EQ_KPA, VM_ROD_GAIN, VM_SUPPLY_KPA, NULL) != PT_OK) {
         *why = "valve map refused";
         return 1;
@@ -104,6 +106,11 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
         str_config_paper(&c);
         m->bumpless = STR_BUMPLESS_PAPER;
         m->preview_samples = STR_PREVIEW_SAMPLES_PAPER;
+    } else if (seal) {
+        str_config_seal(&c);
+        m->bumpless = STR_BUMPLESS_SEAL;
+        m->preview_samples = STR_PREVIEW_SAMPLES_SEAL;
+        lead = (uint32_t)STR_LEAD_SAMPLES_SEAL;
     } else {
         str_config_default(&c);
         m->bumpless = STR_BUMPLESS_DEFAULT;
@@ -114,8 +121,8 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     /* issue 22: the Coulomb level observed from the pressures (pt_observer.c): the exported configuration's (the
        default's from no knowledge; off in one exported with a prior, as Python resolves it), switched off by false */
     c.observer.on = (c.observer.on && v->b[B_FRICTION_OBSERVER]) ? 1 : 0;
-    /* issue 22: slow tracking by pulses (pt_pulse.c), a part of fine positioning */
-    c.pulse.on = (c.fine.on && v->b[B_TRACK_SLOW]) ? 1 : 0;
+    /* issue 22: slow tracking by pulses (pt_pulse.c), a part of fine positioning: the seal's, or track_slow's */
+    c.pulse.on = (c.fine.on && (v->b[B_TRACK_SLOW] || seal)) ? 1 : 0;
     st = pt_str_init(&m->p, &m->s, &c);
     if (st != PT_OK) {
         *why = (st == PT_ERR_DESIGN) ? "the initial estimates give a rejected design" : "pt_str_init refused the configuration";
@@ -128,7 +135,7 @@ int model_setup(void *priv, fmu_vars *v, const char **why)
     v->r[R_U_MAX_KPA] = m->vm.u_max_kpa;
     if (!v->b[B_USE_PREVIEW]) m->preview_samples = 0; /* a master without the reference ahead */
     v->i[I_PREVIEW_SAMPLES] = m->preview_samples;
-    m->lead_samples = (c.pulse.on && m->preview_samples > 0) ? (uint32_t)STR_LEAD_SAMPLES_DEFAULT : 0u;
+    m->lead_samples = (c.pulse.on && m->preview_samples > 0) ? lead : 0u;
     v->i[I_LEAD_SAMPLES] = (int32_t)m->lead_samples;
     m->n_ring = 0u;
     m->lead_in = (pt_real)NAN;

@@ -69,12 +69,14 @@ extern "C" {
 #define pt_str_reason_name pt_str_reason_name_f32
 #define pt_str_default_config pt_str_default_config_f32
 #define pt_str_paper_config pt_str_paper_config_f32
+#define pt_str_seal_config pt_str_seal_config_f32
 #define pt_poly_pole_pair pt_poly_pole_pair_f32
 #define pt_str_init pt_str_init_f32
 #define pt_str_reset pt_str_reset_f32
 #define pt_str_step pt_str_step_f32
 #define pt_str_gap pt_str_gap_f32
 #define pt_str_start pt_str_start_f32
+#define pt_str_end_approach pt_str_end_approach_f32
 #define pt_str_step_preview pt_str_step_preview_f32
 #define pt_held_balance_kpa pt_held_balance_kpa_f32
 #define pt_str_estimate pt_str_estimate_f32
@@ -847,6 +849,13 @@ pt_status pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u
     pt_str_default_config. Both: PT_ERR_ARG for a NULL cfg (the limits are checked by pt_str_init). */
 pt_status pt_str_paper_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa);
 
+/** SelfTuningController.for_seal()'s settings (SEAL_SETTINGS, issue 22: a sealed, lip-seal cylinder), the
+    self-tuning-seal controller: pt_str_default_config with slow tracking by pulses on (pulse.on, a part of fine
+    positioning: call pt_str_preview / pt_str_step_preview_n with the whole preview each sample) and the friction
+    observer's tracking settings (on, the whole level while tracking, one sample of lead: the default's already).
+    Feed pt_str_observe each sample. PT_ERR_ARG for a NULL cfg (the limits are checked by pt_str_init). */
+pt_status pt_str_seal_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa);
+
 /** Closed-loop polynomial of one complex-conjugate pole pair re +- j im: out[3] = 1 - 2 re z^-1 +
     (re^2 + im^2) z^-2 (|pole| must be < 1; not checked here). PT_ERR_ARG for a NULL out. */
 pt_status pt_poly_pole_pair(pt_real re, pt_real im, pt_real out[3]);
@@ -903,6 +912,17 @@ pt_status pt_str_step_preview(const pt_str_params *p, pt_str *s, pt_real referen
  * non-finite position_mm.
  */
 pt_status pt_str_start(const pt_str_params *p, pt_str *s, pt_real position_mm, pt_real balance_kpa);
+/**
+ * An approach ends (SelfTuningController.end_approach; the runtime's slide to a run's start with a session, issue
+ * 22): the load slid at constant speed, direction +1 up / -1 down, the chambers at p1_kpa, p2_kpa on average over
+ * the slide, friction_kpa the seal's sliding friction at that speed (kPa of u', a magnitude). At constant speed the
+ * chambers carry the load and the friction (eqs. 1-3): the balance in use becomes pt_held_balance_kpa(p1, p2) -
+ * direction x friction_kpa (clipped to its bounds when projected) and the estimator's d = -b2 Bp (eq. 12), as
+ * pt_str_start sets them, at any sample. Vented or non-finite pressures, a non-finite friction or a direction
+ * other than +-1: nothing changes (PT_OK). PT_ERR_ARG for NULL.
+ */
+pt_status pt_str_end_approach(const pt_str_params *p, pt_str *s, pt_real p1_kpa, pt_real p2_kpa, int direction,
+                              pt_real friction_kpa);
 /** The u' (kPa) the chambers hold: p1 - p2 / 1.1 (eqs. 1-3 inverted); NaN when both are below 10 kPa
     (vented: no information) or either is not finite. */
 pt_real pt_held_balance_kpa(pt_real p1_kpa, pt_real p2_kpa);

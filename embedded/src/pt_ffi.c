@@ -26,6 +26,8 @@ int pt_ffi_str_step_preview(const void *params, void *state, double reference_mm
 int pt_ffi_str_step_preview_n(const void *params, void *state, double reference_mm, const double *reference_ahead_mm,
                               unsigned n_ahead, double position_mm, double *u_prime_kpa);
 int pt_ffi_str_start(const void *params, void *state, double position_mm, double balance_kpa);
+int pt_ffi_str_end_approach(const void *params, void *state, double p1_kpa, double p2_kpa, int direction,
+                            double friction_kpa);
 double pt_ffi_held_balance_kpa(double p1_kpa, double p2_kpa);
 int pt_ffi_str_observe(const void *params, void *state, double position_mm, double p1_kpa, double p2_kpa);
 int pt_ffi_str_run(const void *params, void *state, const double *reference_mm, const double *position_mm, size_t n,
@@ -266,6 +268,13 @@ int pt_ffi_str_start(const void *params, void *state, double position_mm, double
 {
     return (int)pt_str_start((const pt_str_params *)params, (pt_str *)state, (pt_real)position_mm,
                              (pt_real)balance_kpa);
+}
+
+int pt_ffi_str_end_approach(const void *params, void *state, double p1_kpa, double p2_kpa, int direction,
+                            double friction_kpa)
+{
+    return (int)pt_str_end_approach((const pt_str_params *)params, (pt_str *)state, (pt_real)p1_kpa, (pt_real)p2_kpa,
+                                    direction, (pt_real)friction_kpa);
 }
 
 double pt_ffi_held_balance_kpa(double p1_kpa, double p2_kpa)

@@ -161,6 +161,23 @@ pt_status pt_str_paper_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     return PT_OK;
 }
 
+pt_status pt_str_seal_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_max_kpa)
+{
+    pt_status st = pt_str_default_config(cfg, u_min_kpa, u_max_kpa);
+    if (st != PT_OK) return st;
+    /* SEAL_SETTINGS over the default (issue 22, self_tuning_config.py): fine positioning (the default's) with slow
+       tracking by pulses (fine_settings.track_slow); the observer fed forward whole while tracking, one sample of
+       lead (friction_observer, friction_tracking_fraction 1, friction_lead_samples 1: OBSERVER_TRACKING's, set by
+       pt_str_default_config already, restated so that the seal's settings are whole here) */
+    cfg->fine.on = 1;
+    cfg->pulse.on = 1;
+    cfg->observer.on = 1;
+    cfg->observer.fraction = PT_R(1.0);
+    cfg->friction.lead = PT_R(1.0);
+    cfg->friction.track_gain = PT_R(2.0); /* the tracking fraction 1 over the prior fraction 0.5, as Python packs it */
+    return PT_OK;
+}
+
 /*
  * _kernels.schur_stable: Schur-Cohn-Jury step-down, all roots of c0 z^m + c1 z^(m-1) + ... + cm
  * strictly inside |z| < radius. w: work of length >= m + 1. The step-down runs in place on the
@@ -564,6 +581,27 @@ pt_status pt_str_start(const pt_str_params *p, pt_str *s, pt_real position_mm, p
         b2 = sn[1] * s->rls.theta[1];
         s->rls.theta[2] = -b2 * s->balance_kpa / sn[2];
     }
+    return PT_OK;
+}
+
+pt_status pt_str_end_approach(const pt_str_params *p, pt_str *s, pt_real p1_kpa, pt_real p2_kpa, int direction,
+                              pt_real friction_kpa)
+{
+    pt_real held, b;
+    const pt_real *sn;
+    if (p == NULL || s == NULL) return PT_ERR_ARG;
+    held = pt_held_balance_kpa(p1_kpa, p2_kpa);
+    if (!(PT_FINITE(held) && PT_FINITE(friction_kpa) && (direction == 1 || direction == -1))) return PT_OK;
+    /* SelfTuningController.end_approach: held = Bp + direction x friction at constant speed (eqs. 1-3) */
+    b = held - (pt_real)direction * friction_kpa;
+    if (p->project_balance) {
+        if (b < p->balance_lo_kpa) b = p->balance_lo_kpa;
+        if (b > p->balance_hi_kpa) b = p->balance_hi_kpa;
+    }
+    s->balance_kpa = b;
+    /* d = -b2 Bp (eq. 12) in the normalised estimator, as Python forms it: -s1 th1 b / s2 */
+    sn = p->rls.s;
+    s->rls.theta[2] = -sn[1] * s->rls.theta[1] * b / sn[2];
     return PT_OK;
 }
 

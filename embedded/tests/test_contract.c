@@ -269,6 +269,9 @@ static void test_str(void)
     int k;
     EXPECT(pt_str_default_config(NULL, PT_R(-400.0), PT_R(400.0)) == PT_ERR_ARG);
     EXPECT(pt_str_paper_config(NULL, PT_R(-400.0), PT_R(400.0)) == PT_ERR_ARG);
+    EXPECT(pt_str_seal_config(NULL, PT_R(-400.0), PT_R(400.0)) == PT_ERR_ARG); /* issue 22 */
+    EXPECT(pt_str_seal_config(&c, PT_R(-404.0), PT_R(404.0)) == PT_OK && c.pulse.on == 1 && c.fine.on == 1);
+    EXPECT(pt_str_init(&p, &s, &c) == PT_OK); /* the seal's configuration is accepted as it comes */
     POISON(pole, poleb);
     EXPECT(pt_poly_pole_pair(PT_R(0.4), PT_R(0.1), NULL) == PT_ERR_ARG);
     EXPECT(pt_poly_pole_pair(PT_R(0.4), PT_R(0.1), pole) == PT_OK && pole[0] == PT_R(1.0));
@@ -340,6 +343,19 @@ static void test_str(void)
     EXPECT(pt_str_init(&p, &s, &base) == PT_OK);
     EXPECT(pt_str_reset(NULL, &s) == PT_ERR_ARG && pt_str_reset(&p, NULL) == PT_ERR_ARG);
     EXPECT(pt_str_gap(NULL) == PT_ERR_ARG);
+    {   /* issue 22: the end of an approach refuses NULL; a reading without information changes nothing */
+        pt_real bal0 = s.balance_kpa;
+        sb = s;
+        EXPECT(pt_str_end_approach(NULL, &s, PT_R(260.0), PT_R(95.0), 1, PT_R(21.0)) == PT_ERR_ARG && SAME(s, sb));
+        EXPECT(pt_str_end_approach(&p, NULL, PT_R(260.0), PT_R(95.0), 1, PT_R(21.0)) == PT_ERR_ARG);
+        EXPECT(pt_str_end_approach(&p, &s, PT_R(5.0), PT_R(3.0), 1, PT_R(21.0)) == PT_OK && SAME(s, sb));
+        EXPECT(pt_str_end_approach(&p, &s, NAN_R, PT_R(95.0), 1, PT_R(21.0)) == PT_OK && SAME(s, sb));
+        EXPECT(pt_str_end_approach(&p, &s, PT_R(260.0), PT_R(95.0), 1, INF_R) == PT_OK && SAME(s, sb));
+        EXPECT(pt_str_end_approach(&p, &s, PT_R(260.0), PT_R(95.0), 0, PT_R(21.0)) == PT_OK && SAME(s, sb));
+        EXPECT(pt_str_end_approach(&p, &s, PT_R(260.0), PT_R(95.0), -1, PT_R(21.0)) == PT_OK);
+        EXPECT(s.balance_kpa != bal0);
+        EXPECT(pt_str_reset(&p, &s) == PT_OK);
+    }
     {   /* issue 21: the start and the preview refuse what pt_str_step refuses, state untouched */
         pt_real u21 = PT_R(-7.0);
         EXPECT(pt_str_start(NULL, &s, PT_R(19.0), PT_R(177.0)) == PT_ERR_ARG);

@@ -661,7 +661,8 @@ static void str_config_from_row(pt_str_config *c, const vt_table *t, long r)
         }
 }
 
-/* pt_str_default_config / pt_str_paper_config against SelfTuningConfig() / SelfTuningConfig(**PAPER_SETTINGS):
+/* pt_str_default_config / pt_str_paper_config / pt_str_seal_config against SelfTuningConfig() /
+   SelfTuningConfig(**PAPER_SETTINGS) / SelfTuningConfig(**SEAL_SETTINGS):
    every packed field, exactly in double (to float rounding in float). */
 static void test_str_defaults(void)
 {
@@ -681,8 +682,10 @@ static void test_str_defaults(void)
         pt_real lo = (pt_real)vt_get(&t, r, "u_min_kpa"), hi = (pt_real)vt_get(&t, r, "u_max_kpa");
         if (which == 0)
             pt_str_default_config(&c, lo, hi);
-        else
+        else if (which == 1)
             pt_str_paper_config(&c, lo, hi);
+        else
+            pt_str_seal_config(&c, lo, hi); /* issue 22: SelfTuningConfig(**SEAL_SETTINGS) */
         /* max_trace: SelfTuningConfig resolves None to 3, the C default is PT_RLS_TRACE_N (= n = 3) */
         if (c.max_trace == PT_RLS_TRACE_N) c.max_trace = PT_R(3.0);
         str_config_from_row(&want, &t, r);

@@ -939,17 +939,19 @@ def str_vectors() -> list[Table]:
                 u_kpa=u,
                 **_str_state(c, c.accepted_designs + c.rejected_designs > before),
             )
-    # the C defaults: pt_str_default_config / pt_str_paper_config at the default limits
+    # the C defaults: pt_str_default_config / pt_str_paper_config / pt_str_seal_config at the default limits
     from pneutune.control import SelfTuningConfig
-    from pneutune.control.controllers import PAPER_SETTINGS
+    from pneutune.control.controllers import PAPER_SETTINGS, SEAL_SETTINGS
 
     defaults = Table(
         "str_defaults.csv",
         ["which"] + case_cols[1:],
         "which 0: SelfTuningConfig() (pt_str_default_config), 1: SelfTuningConfig(**PAPER_SETTINGS) "
-        "(pt_str_paper_config), packed as pt_str_config at their default limits",
+        "(pt_str_paper_config), 2: SelfTuningConfig(**SEAL_SETTINGS) (pt_str_seal_config), packed as "
+        "pt_str_config at their default limits",
     )
-    for which, cfg in enumerate((SelfTuningConfig(), SelfTuningConfig(**PAPER_SETTINGS))):
+    configs = (SelfTuningConfig(), SelfTuningConfig(**PAPER_SETTINGS), SelfTuningConfig(**SEAL_SETTINGS))
+    for which, cfg in enumerate(configs):
         defaults.add(which=which, **str_config_row(cfg))
     return [cases, steps, defaults]
 

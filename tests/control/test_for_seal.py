@@ -25,9 +25,14 @@ def test_its_settings_and_a_prior_in_place_of_the_observer():
         SelfTuningController.for_seal(friction_observer=True, friction_coulomb_n=(6.7, 6.7), friction_area_mm2=314.0)
 
 
-def test_the_table_holds_it_for_simulation_and_a_rig_not_for_c_or_the_fmu():
+def test_the_table_holds_it_for_simulation_a_rig_c_and_the_fmu():
+    """Its C port ``self-tuning-seal-c`` runs inside the C loop, the controller FMU's ``seal`` holds both
+    (tests/embedded/test_seal_lockstep.py: the lockstep)."""
     assert "self-tuning-seal" in CONTROLLERS and "self-tuning-seal" in RIG_CONTROLLERS
-    assert "self-tuning-seal" not in C_LOOP_CONTROLLERS and "self-tuning-seal" not in FMU_CONTROLLERS
+    assert "self-tuning-seal" in C_LOOP_CONTROLLERS and "self-tuning-seal" in FMU_CONTROLLERS
+    assert (
+        CONTROLLERS["self-tuning-seal"].c_port == "self-tuning-seal-c" and CONTROLLERS["self-tuning-seal"].fmu == "seal"
+    )
     vm = ValveMap.for_rig(LIP_SEAL, choked=False)
     c = build_controller("self-tuning-seal", LIP_SEAL, vm)
     assert c.config.sample_time_s == LIP_SEAL.sample_time and c.config.limits_kpa == vm.limits_kpa

@@ -648,3 +648,40 @@ def test_cosimulation_with_slow_tracking_by_pulses_matches_pneutune_simulate(fmu
         assert off.get("lead_samples") == 0  # off by default, as in Python
     finally:
         off.close()
+
+
+def test_cosimulation_of_the_seal_controller_matches_self_tuning_seal_c(fmus):
+    """Issue 22: the lip-seal controller FMU's parameter seal (start false) holds the factory's self-tuning-seal:
+    co-simulated against simulate_run, 20 s of the slow sine (8 mm @ 0.1 Hz, where slow tracking by pulses
+    engages), noise off, the master feeding the pressures and the lead each step, it is ``self-tuning-seal-c``
+    bit for bit and ``self-tuning-seal`` (Python) within 1e-9; track_slow is not needed with it."""
+    from _c_core import require_library
+    from pneutune.factory import build_controller
+
+    require_library("double")
+    params = preset("lip-seal")
+    vm = ValveMap.for_rig(params)
+    quiet = dataclasses.replace(params, **QUIET)
+    ref = parse_reference("sine:8@0.1")
+    n = int(round(20.0 / params.sample_time))
+    y0 = params.mid_stroke_mm
+    path = fmus["controller", "lip-seal", "2"]
+    root, _ = _md(path)
+    sv = {v.get("name"): v for v in root.iter("ScalarVariable")}["seal"]
+    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "false")
+    c = build_controller("self-tuning-seal-c", params, vm)
+    py = build_controller("self-tuning-seal", params, vm)
+    trace_c = simulate_run(quiet, c, vm, ref, 20.0)
+    trace_py = simulate_run(quiet, py, vm, ref, 20.0)
+    co = cosimulate(
+        fmus["plant", "lip-seal", "2"], path, lambda t: y0 + ref(t), n, params.sample_time, QUIET, {"seal": True}
+    )
+    for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
+        np.testing.assert_array_equal(co[col], trace_c[col], err_msg=col)
+        np.testing.assert_allclose(co[col], trace_py[col], rtol=1e-9, atol=1e-9, err_msg=col)
+    assert c.pulse_state[1] > 50  # slow tracking by pulses engaged
+    s = Slave(path, {"seal": True}, "seal")
+    try:
+        assert s.get("lead_samples") == c.preview_samples == 6
+    finally:
+        s.close()

@@ -29,7 +29,12 @@ from pneutune.control.move_feedforward import (
 )
 from pneutune.control.pulse_tracking import PulseTracker
 from pneutune.control.rls import RecursiveLeastSquares
-from pneutune.control.self_tuning_config import PAPER_SETTINGS, SEAL_SETTINGS, SelfTuningConfig, friction_array
+from pneutune.control.self_tuning_config import (
+    PAPER_SETTINGS,
+    SelfTuningConfig,
+    friction_array,
+    seal_settings,
+)
 from pneutune.operating_point import ROD_GAIN
 
 #: What the self-tuning controller knows of the plant: a1, b2 (mm per kPa per sample^2), balance (kPa).
@@ -355,10 +360,7 @@ class SelfTuningController:
 
         Given a session's friction prior (``friction_coulomb_n``), the prior is the level and the observer is
         left out (one level, one source).  The C core has both parts (pt_observer.c, pt_pulse.c)."""
-        settings = {**SEAL_SETTINGS, **kwargs}
-        if kwargs.get("friction_coulomb_n") is not None and "friction_observer" not in kwargs:
-            settings["friction_observer"] = False
-        return cls(**settings)
+        return cls(**seal_settings(**kwargs))
 
     def reset(self) -> None:
         """Back to the initial estimates, covariance and design; histories and counters cleared."""
@@ -422,8 +424,8 @@ class SelfTuningController:
         friction force over A1): held_balance_kpa = Bp + direction * friction_kpa, so the balance in use (and
         the estimator's d = -b2 Bp, eq. 12, as in `start`) becomes held - direction * friction_kpa — whatever
         the chambers held at rest before (a seal holds a load anywhere within its breakaway).  Vented or
-        non-finite pressures, a non-finite friction or a zero `direction`: nothing changes.  Python only: the
-        C core's loop has no approach.
+        non-finite pressures, a non-finite friction or a zero `direction`: nothing changes.  The C core's twin is
+        pt_str_end_approach (`CSelfTuningController.end_approach`); its closed loop (`impl="c"`) has no approach.
         """
         held = held_balance_kpa(SimpleNamespace(p1_kpa=p1_kpa, p2_kpa=p2_kpa))
         if not (math.isfinite(held) and math.isfinite(friction_kpa) and direction in (-1, 1)):

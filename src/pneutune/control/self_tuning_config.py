@@ -567,9 +567,10 @@ PAPER_SETTINGS = dict(
 
 #: A sealed (lip-seal) cylinder's self-tuner (issue 22; `SelfTuningController.for_seal`): the default with fine
 #: positioning at rest, slow tracking by pulses (``track_slow``), the Coulomb level observed from the measured
-#: pressures (``friction_observer``) fed forward whole while tracking, its direction one sample ahead.  Python
-#: only (the C core refuses ``track_slow``; it has ``friction_observer``, pt_observer.c).  docs/control.md, "A
-#: sealed cylinder's settings", has what it gives and costs (the regulators see breakaway pulses on slow references).
+#: pressures (``friction_observer``) fed forward whole while tracking, its direction one sample ahead.  In the C
+#: core too: pt_str_seal_config, `CSelfTuningController.for_seal`, the factory's ``self-tuning-seal-c``, the
+#: controller FMU's ``seal``.  docs/control.md, "A sealed cylinder's settings", has what it gives and costs (the
+#: regulators see breakaway pulses on slow references).
 SEAL_SETTINGS = dict(
     fine_positioning=True,
     fine_settings={"track_slow": True},
@@ -577,6 +578,17 @@ SEAL_SETTINGS = dict(
     friction_tracking_fraction=1.0,
     friction_lead_samples=1.0,
 )
+
+
+def seal_settings(**kwargs: Any) -> dict[str, Any]:
+    """`SEAL_SETTINGS` with `kwargs` over them: what `SelfTuningController.for_seal` and the C core's
+    `CSelfTuningController.for_seal` build from (one rule for both).  Given a session's friction prior
+    (``friction_coulomb_n``) and no word on the observer, the observer is left out (one level, one source)."""
+    settings = {**SEAL_SETTINGS, **kwargs}
+    if kwargs.get("friction_coulomb_n") is not None and "friction_observer" not in kwargs:
+        settings["friction_observer"] = False
+    return settings
+
 
 #: What a seal's session prior comes with when `run --session` hands it to the default self-tuner (issue 22,
 #: `session_prior_settings`): 0.6 of the prior fed forward at the squares' jumps and holds

@@ -34,6 +34,7 @@ from pneutune.control.controllers import (
 )
 from pneutune.control.fine_positioning import FINE_FIELDS, FinePositioningConfig
 from pneutune.control.pulse_tracking import TRACK_FIELDS
+from pneutune.control.self_tuning_config import seal_settings
 from pneutune.embedded._ffi import PR, RO, STATUS, STR_FLAGS, STR_X, LibraryNotBuilt, ffi, library_path, load
 
 __all__ = [
@@ -385,6 +386,13 @@ class CSelfTuningController:
         keyword arguments (``precision`` too) override."""
         return cls(**{**PAPER_SETTINGS, **kwargs, "poles": poles})
 
+    @classmethod
+    def for_seal(cls, **kwargs) -> CSelfTuningController:
+        """The sealed cylinder's self-tuner (`SelfTuningController.for_seal`, `SEAL_SETTINGS`: fine positioning,
+        slow tracking by pulses, the friction observer; pt_str_seal_config in C) in the C core; keyword arguments
+        (``precision`` too) override, a session's prior in place of the observer as in Python."""
+        return cls(**seal_settings(**kwargs))
+
     def params_readout(self) -> dict:
         """The settings as the C parameters hold them (pt_ffi_str_params_read; names `_ffi.PARAMS_READOUT`)."""
         out = np.zeros(len(PR))
@@ -414,6 +422,16 @@ class CSelfTuningController:
             float(getattr(measurement, "p1_kpa", math.nan)), float(getattr(measurement, "p2_kpa", math.nan))
         )
         self._lib.pt_ffi_str_start(self._params, self._state, y, bal)
+
+    def end_approach(self, p1_kpa: float, p2_kpa: float, direction: int, friction_kpa: float) -> None:
+        """An approach ends (the loop's optional extension, `pneutune.loop.Runner`): as
+        `SelfTuningController.end_approach` (pt_str_end_approach): the balance in use restarts at the slide's held
+        balance less `direction` (+1 up / -1 down) x `friction_kpa`; vented or non-finite pressures, a non-finite
+        friction or a `direction` other than +-1 change nothing."""
+        d = int(direction) if direction in (-1, 1) else 0  # 0: nothing changes, as in Python
+        self._lib.pt_ffi_str_end_approach(
+            self._params, self._state, float(p1_kpa), float(p2_kpa), d, float(friction_kpa)
+        )
 
     def observe(self, measurement) -> None:
         """This sample's reading, before `preview` and `step` (the loop's per-sample extension): with

@@ -96,8 +96,8 @@ class ControllerEntry:
     c_loop: bool = False
     #: How `pneutune run` builds it on a rig: one of `RIG_RECIPES`; None: not on a rig.
     run: str | None = "plant"
-    #: The controller FMU configuration that holds it (`pneutune fmu export controller`: ``"default"`` or
-    #: ``"paper"``, its parameter ``paper``), or None: no FMU holds it.
+    #: The controller FMU configuration that holds it (`pneutune fmu export controller`: ``"default"``, ``"paper"``
+    #: or ``"seal"``, its parameters ``paper`` and ``seal``), or None: no FMU holds it.
     fmu: str | None = None
 
     def __post_init__(self) -> None:
@@ -187,6 +187,14 @@ def _self_tuning_c(params: RigParams, vm: ValveMap, *, sample_time_s: float | No
     return CSelfTuningController(sample_time_s=ts, limits_kpa=vm.limits_kpa, **kwargs)
 
 
+def _self_tuning_seal_c(params: RigParams, vm: ValveMap, *, sample_time_s: float | None = None, **kwargs: Any) -> Any:
+    """`_self_tuning_seal` on the C99 core (`CSelfTuningController.for_seal`, pt_str_seal_config's settings)."""
+    from pneutune.embedded import CSelfTuningController
+
+    ts = params.sample_time if sample_time_s is None else sample_time_s
+    return CSelfTuningController.for_seal(sample_time_s=ts, limits_kpa=vm.limits_kpa, **kwargs)
+
+
 def _self_tuning_paper_c(params: RigParams, vm: ValveMap, **kwargs: Any) -> Any:
     """`_self_tuning_paper` on the C99 core."""
     from pneutune.embedded import CSelfTuningController
@@ -229,8 +237,10 @@ CONTROLLERS: dict[str, ControllerEntry] = {
     "self-tuning-seal": ControllerEntry(
         _self_tuning_seal,
         "the default self-tuner for a sealed cylinder: fine positioning, slow tracking by pulses, the friction "
-        "observed from the pressures (Python only)",
+        "observed from the pressures",
+        c_port="self-tuning-seal-c",
         run="self-tuner",
+        fmu="seal",
     ),
     "self-tuning-paper": ControllerEntry(
         _self_tuning_paper,
@@ -241,6 +251,13 @@ CONTROLLERS: dict[str, ControllerEntry] = {
     ),
     "self-tuning-c": ControllerEntry(
         _self_tuning_c, "the default self-tuner on the C99 core (cffi)", c_loop=True, run="self-tuner", fmu="default"
+    ),
+    "self-tuning-seal-c": ControllerEntry(
+        _self_tuning_seal_c,
+        "the sealed cylinder's self-tuner on the C99 core (cffi)",
+        c_loop=True,
+        run="self-tuner",
+        fmu="seal",
     ),
     "self-tuning-paper-c": ControllerEntry(
         _self_tuning_paper_c,

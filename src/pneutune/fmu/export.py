@@ -61,10 +61,12 @@ def binary_dir(fmi_version: str) -> str:
 
 
 def _str_configs_header(params, valve_map, str_settings: dict | None = None) -> tuple[str, dict]:
-    """str_configs.h: the default (with `str_settings` over it) and the paper's SelfTuningConfig, resolved for
-    this cylinder, as C."""
+    """str_configs.h: the default (with `str_settings` over it), the paper's and the sealed cylinder's (issue 22:
+    `SEAL_SETTINGS`, `str_settings` over them as `SelfTuningController.for_seal` takes them) SelfTuningConfig,
+    resolved for this cylinder, as C."""
     from pneutune.control.controllers import PAPER_POLES, PAPER_SETTINGS, SelfTuningConfig
     from pneutune.control.fine_positioning import FinePositioningConfig
+    from pneutune.control.self_tuning_config import seal_settings
     from pneutune.embedded import pack_config
     from pneutune.embedded._ffi import STR_FLAGS, STR_X
 
@@ -74,6 +76,9 @@ def _str_configs_header(params, valve_map, str_settings: dict | None = None) -> 
             sample_time_s=params.sample_time, limits_kpa=valve_map.limits_kpa, **(str_settings or {})
         ),
         "paper": SelfTuningConfig(**{**PAPER_SETTINGS, "limits_kpa": valve_map.limits_kpa, "poles": PAPER_POLES}),
+        "seal": SelfTuningConfig(
+            sample_time_s=params.sample_time, limits_kpa=valve_map.limits_kpa, **seal_settings(**(str_settings or {}))
+        ),
     }
     lines = [
         "/* str_configs.h -- written by pneutune.fmu: the self-tuner's configurations (SelfTuningConfig",
@@ -299,7 +304,7 @@ def _controller_model(params, cylinder: str, src: Path, str_settings: dict | Non
     feedthrough = ("reference_mm", "position_mm", "reference_ahead_mm", "p1_kpa", "p2_kpa", "reference_lead_mm")
     description = (
         f"pneutune self-tuning controller (C core pt_str_*) for the {params.name} cylinder: "
-        "the default robust design or the paper's (parameter paper)"
+        "the default robust design, the paper's (parameter paper) or the sealed cylinder's (parameter seal)"
     )
     # it samples on its own grid whatever the communication step
     return _Model(files, controller_variables(params), extra, defines, feedthrough, params.sample_time, description)

@@ -294,6 +294,7 @@ def controller_variables(params) -> list[Var]:
         + list(_CONTROLLER_OUTPUTS)
         + [_fine_positioning(), _friction_observer()]
         + list(_TRACK_SLOW)
+        + [_SEAL]
     )
 
 
@@ -330,6 +331,21 @@ _TRACK_SLOW = (
         "mm",
         0.0,
     ),
+)
+
+
+#: Issue 22: the sealed cylinder's configuration (``self-tuning-seal``, `SelfTuningController.for_seal`), last (the
+#: value references of the others unchanged).
+_SEAL = Var(
+    "seal",
+    "Boolean",
+    "parameter",
+    "fixed",
+    "true: the sealed cylinder's self-tuner SelfTuningController.for_seal() (SEAL_SETTINGS: fine positioning, slow "
+    "tracking by pulses whatever track_slow, the friction observer; the master sets p1_kpa, p2_kpa and "
+    "reference_lead_mm each step); false (the default): the product default; ignored with paper = true",
+    None,
+    False,
 )
 
 
