@@ -7,8 +7,8 @@ self-tuner.  Prints per load and controller: runs, trips, the lowest / highest p
 
 With ``--reply-delay MS:FRACTION`` it commissions instead in real time (`MonotonicClock`) through a server
 answering that fraction of the replies late, and prints each outcome (finished / trip / fault) with the
-I/O misses.  The client's setup then gets a patient 0.5 s timeout (the device check and the watchdog's
-programming), the loop the rig TOML's per-sample one.
+I/O misses and the read timeout the loop ran at (the backend's setup has its own patient timeout, the rig TOML's
+``setup_timeout_s``; the loop the per-sample one).
 
     python benchmarks/handoff.py --runs 10
     python benchmarks/handoff.py --reply-delay 30:0.05 --runs 3
@@ -34,27 +34,17 @@ from pneutune.runtime.session import prepare_run
 from pneutune.runtime.session_file import write_session
 
 
-def _patient_setup(backend, timeout_s: float = 0.5) -> None:
-    """Configure and activate with a patient timeout, then the per-sample one (what a setup timeout does)."""
-    per_sample = backend.timeout_s
-    configure, activate = backend._on_configure, backend._on_activate
+def _record_loop_timeout(backend, out: dict) -> None:
+    """Note the client's timeout at the first sample read in the loop (the backend's per-sample one: its setup and
+    wind-down have their own patient timeout, `ModbusBackend.setup_timeout_s`), so the figure says what it ran at."""
+    read = backend.read
 
-    def set_timeout(t: float) -> None:
-        backend.timeout_s = t
-        if backend.client is not None:
-            backend.client.timeout_s = t
-            if backend.client.sock is not None:
-                backend.client.sock.settimeout(t)
+    def first_read():
+        if "s" not in out and backend.client is not None:
+            out["s"] = backend.client.timeout_s
+        return read()
 
-    def on_configure() -> None:
-        set_timeout(timeout_s)
-        configure()
-
-    def on_activate() -> None:
-        activate()
-        set_timeout(per_sample)
-
-    backend._on_configure, backend._on_activate = on_configure, on_activate
+    backend.read = first_read
 
 
 def handoff(loads: list[float], runs: int, tmp: Path) -> None:
@@ -114,7 +104,8 @@ def delayed(spec: str, runs: int, tmp: Path) -> None:
         )
         try:
             st = prepare_commission(backend=srv.url, clock=MonotonicClock(), log_path=tmp / "d.csv")
-            _patient_setup(st.backend)
+            loop_timeout = {}
+            _record_loop_timeout(st.backend, loop_timeout)
             res = st.commissioner.run()
             st.logger.close(res.summary())
             d = read_log(tmp / "d.csv")
@@ -123,7 +114,11 @@ def delayed(spec: str, runs: int, tmp: Path) -> None:
             if res.ok:
                 m = res.session["model"]
                 what += f" (balance {m['balance_kpa']:.1f} kPa, a1 {m['a1']:.3f}, b2 {m['b2']:.4f})"
-            print(f"reply delay {spec} seed {seed}: {what}; {res.samples} rows, {misses} io-miss, {res.wall_s:.1f} s")
+            timeout_ms = loop_timeout.get("s", math.nan) * 1e3
+            print(
+                f"reply delay {spec} seed {seed}: {what}; {res.samples} rows, {misses} io-miss, {res.wall_s:.1f} s "
+                f"(the loop's read timeout {timeout_ms:.1f} ms)"
+            )
         finally:
             srv.stop()
 
