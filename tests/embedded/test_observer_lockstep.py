@@ -25,8 +25,9 @@ from pneutune.simulation import TRACE_COLUMNS, run_closed_loop
 
 require_library("double", module_level=True)
 
-#: `SEAL_SETTINGS` without ``track_slow`` (the C core refuses slow tracking by pulses): fine positioning, the
-#: observer fed forward whole while tracking, its direction one sample ahead.
+#: `SEAL_SETTINGS` without ``track_slow`` (the observer's cases on their own; the pulses' lockstep is
+#: test_pulse_lockstep.py's and test_seal_lockstep.py's): fine positioning, the observer fed forward whole while
+#: tracking, its direction one sample ahead.
 SEAL_NO_TRACK = dict(
     fine_positioning=True, friction_observer=True, friction_tracking_fraction=1.0, friction_lead_samples=1.0
 )
