@@ -197,7 +197,10 @@ PYTHON_ONLY = {
     "move_hold_s": 0.25,
     "pneumatic_feedforward": True,
     "pneumatic_position_gain": 1.0,
+    "move_landing_samples": 8,  # issue 21: the predictive landing (pneutune.control.move_landing)
 }
+#: What a PYTHON_ONLY setting needs beside it (the landing runs on the feed-forward's models).
+PYTHON_ONLY_NEEDS = {"move_landing_samples": {"pneumatic_feedforward": True}}
 
 
 def test_the_c_class_takes_every_config_setting():
@@ -207,9 +210,10 @@ def test_the_c_class_takes_every_config_setting():
     assert {p for p in c if p not in ("self", "precision", "kwargs")} <= fields
     assert set(NON_DEFAULT) | set(ALONE) | set(PYTHON_ONLY) == fields  # a new setting: here and in the C packing
     for name, value in PYTHON_ONLY.items():  # the Python-only settings: the C class refuses them, by name
-        SelfTuningController(**{name: value})
+        kw = {name: value, **PYTHON_ONLY_NEEDS.get(name, {})}
+        SelfTuningController(**kw)
         with pytest.raises(ValueError, match=f"{name} is Python only"):
-            CSelfTuningController(**{name: value})
+            CSelfTuningController(**kw)
     with pytest.raises(ValueError, match="friction_observer is for no knowledge"):
         SelfTuningController(**NON_DEFAULT, **ALONE)  # why ALONE's settings are checked alone
     singles = [{name: value} for name, value in {**NON_DEFAULT, **ALONE}.items()]

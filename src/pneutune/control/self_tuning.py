@@ -27,6 +27,7 @@ from pneutune.control.move_feedforward import (
     MoveHold,
     PneumaticFeedForward,
 )
+from pneutune.control.move_landing import PredictiveLanding
 from pneutune.control.pulse_tracking import PulseTracker
 from pneutune.control.rls import RecursiveLeastSquares
 from pneutune.control.self_tuning_config import PAPER_SETTINGS, SEAL_SETTINGS, SelfTuningConfig, friction_array
@@ -248,6 +249,13 @@ class SelfTuningController:
         ``move_hold_accel_mm_s2`` (without the hold, `FF_GATE_MM_S2`); ``delay_samples`` 0 only.  Opt-in, default
         False; Python only (docs/control.md, "The estimator held, and a feed-forward from the pneumatics": with the
         hold and g = 1 the trapezoid's error during the move meets its goal, its overshoot and settling do not).
+    move_landing_samples:
+        The predictive landing on the feed-forward's models (`pneutune.control.move_landing`; needs
+        ``pneumatic_feedforward``): from the window of a fast previewed move on, the next N commands (N this
+        setting, 0..16; default 0: off) chosen each sample by Gauss-Newton so that the predicted position follows
+        the profile and ends at rest on the target, the first applied; it holds the reference at rest after the move
+        and hands back to the law (its memory at rest under the mean command that held the load) when the
+        reference moves outside such a window.  Opt-in; Python only (docs/control.md, "A predictive landing").
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -338,6 +346,13 @@ class SelfTuningController:
             self.pneumatic = PneumaticFeedForward(ts, cfg.pneumatic_position_gain)
             gate = cfg.move_hold_accel_mm_s2 if cfg.move_hold_accel_mm_s2 > 0 else FF_GATE_MM_S2
             self._ff_gate = MoveHold(gate, cfg.preview_max_accel_mm_s2, FF_TAIL_SAMPLES * ts, ts)
+        #: the predictive landing on the feed-forward's models (``move_landing_samples``), or None
+        self.landing: PredictiveLanding | None = None
+        if cfg.move_landing_samples:
+            pff = cast(PneumaticFeedForward, self.pneumatic)  # the config requires pneumatic_feedforward
+            lim = cast(tuple[float, float], cfg.limits_kpa)
+            self.landing = PredictiveLanding(pff, cfg.move_landing_samples, lim, ts, cfg.preview_max_accel_mm_s2)
+            self.preview_samples = max(self.preview_samples, self.landing.horizon)  # it predicts that far
         if cfg.friction_observer:  # while tracking, the fraction a prior gets then
             track = cfg.friction_tracking_fraction
             self.friction_observer = FrictionObserver(cfg.friction_prior_fraction if track is None else track)
@@ -382,7 +397,8 @@ class SelfTuningController:
             self.pulse_tracker.reset()
         self._ahead_all = None
         self._move_ahead = None
-        for aid in (self.move_hold, self.pneumatic, self._ff_gate):
+        self._landing_last = (-1.0, math.nan)  # (the kernel's step count, the law's command) at the last step
+        for aid in (self.move_hold, self.pneumatic, self._ff_gate, self.landing):
             if aid is not None:
                 aid.reset()
         if self.friction_observer is not None:  # it sets the array's levels itself: back to the config's, gain 1
@@ -459,6 +475,9 @@ class SelfTuningController:
         self._ahead = math.nan
         if self.friction_observer is not None:
             self.friction_observer.apply(r, self._fr)
+        if self.landing is not None and self.landing.active:  # issue 21: the predictive landing holds the command
+            self._ahead_all = None  # until it hands back: neither fine positioning nor the pulses enter meanwhile
+            return self._law(r, y, ra)
         tracker = self.pulse_tracker
         if tracker is not None:  # slow tracking by pulses first: NaN when it does not hold the command
             ahead_all, self._ahead_all = self._ahead_all, None
@@ -496,7 +515,8 @@ class SelfTuningController:
     def _law(self, r: float, y: float, ra: float) -> float:
         """One step of the self-tuner's law (the numba kernel `str_step`): r, y (mm), ra the reference ahead."""
         V, M, rcfg, stats = self.rls.kernel_state()
-        ahead, self._move_ahead = self._move_ahead, None
+        ahead_all, self._move_ahead = self._move_ahead, None
+        ahead = None if ahead_all is None else ahead_all[:AHEAD_SAMPLES]  # the gates look as far as before
         hold = self.move_hold is not None and self.move_hold.update(r, ahead)
         window = self._ff_gate is not None and self._ff_gate.update(r, ahead)
         dead_zone = rcfg[K.R_DEAD_ZONE]
@@ -520,9 +540,39 @@ class SelfTuningController:
             )
         finally:
             rcfg[K.R_DEAD_ZONE] = dead_zone
+        if self.landing is not None:
+            u_land = self._landing_step(u, r, y, ahead_all, window)
+            if not math.isnan(u_land):
+                self._landing_last = (float(self._hist[K.H_K]), u_land)
+                return u_land
         if self.pneumatic is not None:
             u = self._pneumatic_step(u, r, ahead, window)
+        if self.landing is not None:
+            self._landing_last = (float(self._hist[K.H_K]), u)
         return u
+
+    def _landing_step(self, u: float, r: float, y: float, ahead: list[float] | None, window: bool) -> float:
+        """The predictive landing's command (`PredictiveLanding`) in place of the law's and the feed-forward's, or NaN
+        when it does not act.  While it acts the law's regressor records the command applied; when it hands back,
+        the law's memory is that of a load at rest at `y` under the last command applied (`_resume`, fine
+        positioning's hand-back) and the estimator is told of a gap."""
+        land = cast(PredictiveLanding, self.landing)
+        ff = cast(PneumaticFeedForward, self.pneumatic)
+        bal = float(self._hist[K.H_BAL])
+        k, u_prev = self._landing_last
+        # the command applied last sample: the law's output then (the kernel counts its steps in H_K)
+        u_last = u_prev if k == self._hist[K.H_K] - 1.0 else float(self._hh[K.HH_UP, 1])
+        u_mpc = land.command(r, ahead, bal, u_last, y, window)
+        if land.handed_back:  # at rest under the model's resting command (the last one applied without it)
+            u_hold = land.rest_command if math.isfinite(land.rest_command) else u_last
+            self._resume(y, u_hold, 0.0)
+            ff.applied(u_hold, bal)
+            return u_hold
+        if math.isnan(u_mpc):
+            return math.nan
+        self._hh[K.HH_UP, 0] += u_mpc - u
+        ff.applied(u_mpc, bal)
+        return u_mpc
 
     def _pneumatic_step(self, u: float, r: float, ahead: list[float] | None, window: bool) -> float:
         """Within a fast previewed move's `window`: the law's inverse of eq. (11), A / b2 on the reference ahead,

@@ -155,6 +155,7 @@ class SelfTuningConfig:
     pneumatic_feedforward: bool = False
     pneumatic_position_gain: float = 0.0
     friction_reversal_speed_mm_s: float | None = None
+    move_landing_samples: int = 0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -400,6 +401,13 @@ class SelfTuningConfig:
                 f"pneumatic_feedforward with delay_samples={self.delay_samples!r}: its chambers' models have no "
                 "transport delay (0 only)"
             )
+        landing = self.move_landing_samples
+        if isinstance(landing, bool) or not isinstance(landing, (int, np.integer)) or not 0 <= landing <= 16:
+            raise ValueError(f"move_landing_samples must be an integer in [0, 16] (0 = off), got {landing!r}")
+        if landing and not self.pneumatic_feedforward:
+            raise ValueError(
+                f"move_landing_samples={landing!r} needs pneumatic_feedforward=True (the landing's models are its)"
+            )
         if (accel > 0 or self.pneumatic_feedforward) and not self.preview:
             raise ValueError("move_hold_accel_mm_s2, pneumatic_feedforward act on the preview: not with preview=False")
         return dict(
@@ -407,6 +415,7 @@ class SelfTuningConfig:
             move_hold_s=hold,
             pneumatic_feedforward=bool(self.pneumatic_feedforward),
             pneumatic_position_gain=gain,
+            move_landing_samples=int(landing),
         )
 
     def _check_observer(self) -> bool:

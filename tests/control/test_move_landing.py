@@ -1,0 +1,146 @@
+"""Issue 21's predictive landing (`pneutune.control.move_landing`): the model over the horizon, the Gauss-Newton
+solution, the settings, and on the nominal Airpel twin the landing of trapezoidal moves; opt-in, Python only."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pneutune.control import SelfTuningController
+from pneutune.control.move_feedforward import PneumaticFeedForward, _AccelFit
+from pneutune.control.move_landing import TAIL_SAMPLES, PredictiveLanding
+from pneutune.embedded import pack_config
+
+TS = 0.0365
+BAL = 177.0
+PEQ = 200.0
+AIDS = dict(move_hold_accel_mm_s2=1000.0, pneumatic_feedforward=True, pneumatic_position_gain=1.0)
+
+
+def _fitted(theta1: tuple[float, ...], theta2: tuple[float, ...], w: tuple[float, ...]) -> PneumaticFeedForward:
+    """A feed-forward whose models are set (as if fitted) and whose state is the load at rest at 19 mm under the
+    balance, the regulators at their set-points."""
+    ff = PneumaticFeedForward(TS, 1.0)
+    p1, p2 = PEQ + BAL / 2, 1.1 * (PEQ - BAL / 2)
+    ff.observe(p1, p2, 19.0)
+    ff.fits[0].theta = np.array(theta1)
+    ff.fits[1].theta = np.array(theta2)
+    ff.accel = _AccelFit(TS * TS * 9.80665e3 / BAL, 0.995)
+    ff.accel.theta = np.array(w)
+    for f in (*ff.fits, ff.accel):
+        f.n = 100
+    for _ in range(2):  # two samples at rest: the histories filled
+        ff.applied(BAL, BAL)
+        ff.observe(p1, p2, 19.0)
+    return ff
+
+
+def _model_step(ff: PneumaticFeedForward, state: dict, u: float) -> None:
+    """One sample of the two models (module docstring of move_feedforward) by fixed-point iteration on dy, the
+    landing's closed form being what is checked against it."""
+    s1, s2 = ff.setpoints(u)
+    q1, q2 = state["s"]
+    w0, w1, w2, w3 = ff.accel.theta  # type: ignore[union-attr]
+    dy0 = state["y"][1] - state["y"][0]
+    dy = dy0
+    for _ in range(200):
+        p1 = ff.fits[0].predict(state["p"][0], s1, q1, dy, dy0)
+        p2 = ff.fits[1].predict(state["p"][1], s2, q2, -dy, -dy0)
+        pe = p1 - p2 / 1.1
+        pe_m, pe_0 = state["pe"]
+        dy = dy0 + w0 * (pe_m - BAL) + w1 * (pe_0 - BAL) + w2 * (pe - BAL) + w3
+    state["p"] = (p1, p2)
+    state["pe"] = (state["pe"][1], pe)
+    state["y"] = (state["y"][1], state["y"][1] + dy)
+    state["s"] = (s1, s2)
+
+
+THETA1 = (0.75, 0.6, 0.1, 0.004, 0.003)
+THETA2 = (0.7, 0.55, 0.05, 0.004, 0.003)
+C = TS * TS * 9.80665e3 / BAL
+W = (0.13 * C, 0.71 * C, 0.19 * C, 0.0)
+
+
+def test_the_prediction_is_the_two_models_solved_together() -> None:
+    ff = _fitted(THETA1, THETA2, W)
+    land = PredictiveLanding(ff, 4, (-400.0, 400.0), TS, 3000.0)
+    assert land.horizon == 4 + TAIL_SAMPLES
+    us = np.array([BAL + 30.0, BAL - 20.0, BAL + 5.0, BAL])
+    ys = land.predict(us, BAL)
+    state = dict(p=(ff.p1, ff.p2), pe=ff.pe_hist[1:], y=ff.y_hist[1:], s=ff._s_prev)
+    for k in range(land.horizon):
+        _model_step(ff, state, float(us[min(k, 3)]))
+        assert ys[k] == pytest.approx(state["y"][1], abs=1e-9)
+    assert ys[0] > 19.0  # the push acts within the sample (the load's w2)
+    at_rest = land.predict(np.full(4, BAL), BAL)  # the balance at the set-points holds the load
+    np.testing.assert_allclose(at_rest, 19.0, atol=1e-9)
+
+
+def test_the_solution_follows_the_profile_and_ends_at_rest() -> None:
+    ff = _fitted(THETA1, THETA2, W)
+    land = PredictiveLanding(ff, 6, (-400.0, 400.0), TS, 3000.0)
+    ref = 19.0 + np.array([0.0, 0.05, 0.2, 0.4, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5])
+    us = land.solve(ref, np.full(6, BAL), BAL, BAL)
+    ys = land.predict(us, BAL)
+    assert np.max(np.abs(ys - ref)) < 0.03  # about the move-complete band over the whole horizon (optimum 0.022)
+    cost = float(np.sum(land._residuals(us, ref, BAL, BAL) ** 2))
+    monkey = pytest.MonkeyPatch()
+    monkey.setattr("pneutune.control.move_landing.GN_STEPS", 30)
+    try:  # the few steps taken on line are as good as many (the model is piecewise linear: nearly quadratic)
+        best = land.solve(ref, np.full(6, BAL), BAL, BAL)
+    finally:
+        monkey.undo()
+    assert cost <= 1.01 * float(np.sum(land._residuals(best, ref, BAL, BAL) ** 2))
+    assert abs(ys[-1] - ys[-2]) < 0.01  # nearly at rest at its end (mm per sample; the move's peak 0.1)
+    assert np.max(np.abs(land.predict(np.full(6, BAL), BAL) - ref)) > 0.4  # the balance alone would not move
+
+
+def test_the_settings_are_checked_and_python_only() -> None:
+    with pytest.raises(ValueError, match="needs pneumatic_feedforward=True"):
+        SelfTuningController(move_landing_samples=6)
+    for bad in (-1, 17, 2.5, True):
+        with pytest.raises(ValueError, match="move_landing_samples must be an integer in"):
+            SelfTuningController(move_landing_samples=bad, **AIDS)  # type: ignore[arg-type]
+    c = SelfTuningController(move_landing_samples=8, **AIDS)  # type: ignore[arg-type]
+    assert c.landing is not None and c.preview_samples == 8 + TAIL_SAMPLES
+    with pytest.raises(ValueError, match="Python only"):
+        pack_config(c.config)
+    assert SelfTuningController().landing is None
+
+
+def _run(duration_s: float, reference: object, **kw: object) -> tuple[SelfTuningController, object]:
+    from pneutune.control import ValveMap
+    from pneutune.experiments.runs import simulate_run
+    from pneutune.rig import AIRPEL
+
+    vm = ValveMap.for_rig(AIRPEL, choked=False)
+    c = SelfTuningController(sample_time_s=AIRPEL.sample_time, limits_kpa=vm.limits_kpa, **kw)  # type: ignore[arg-type]
+    return c, simulate_run(AIRPEL, c, vm, reference, duration_s, seed=0)
+
+
+def test_on_the_twin_it_lands_the_trapezoids_and_leaves_steps_alone() -> None:
+    from pneutune.metrics import move_results
+    from pneutune.reference import MotionProfile, TrapezoidalMove
+
+    moves = tuple(TrapezoidalMove(d, 100.0, 2000.0) for d in [-5.0] + [10.0, -10.0] * 3)
+    profile = MotionProfile(moves, dwell_s=1.5)
+    c, tr = _run(12.0, profile, move_landing_samples=8, **AIDS)
+    base_c, base = _run(12.0, profile, **AIDS)
+    assert c.landing is not None and c.landing.samples_held > 100
+    late = [r for r in move_results(tr) if r.move.t_start_s > 5.0]
+    late0 = [r for r in move_results(base) if r.move.t_start_s > 5.0]
+    assert len(late) == len(late0) == 4
+    # the landing against the feed-forward's dead-beat alone, same seed (measured 0.06-0.10 against 0.20-0.23 mm)
+    assert max(r.overshoot_mm for r in late) < 0.15 < max(r.overshoot_mm for r in late0)
+    assert max(r.error_max_mm for r in late) < 0.25
+    # a square of steps: no window, so the landing never acts, and the run is the feed-forward's bit for bit
+    from pneutune.reference import Reference
+
+    sq = Reference("square", 5.0, 0.25)
+    c2, tr2 = _run(6.0, sq, move_landing_samples=8, **AIDS)
+    _, tr3 = _run(6.0, sq, **AIDS)
+    assert c2.landing is not None and c2.landing.samples_held == 0
+    assert np.array_equal(tr2.data["u_prime_kpa"], tr3.data["u_prime_kpa"])
+    assert not math.isnan(float(np.sum(tr2.data["u_prime_kpa"])))
