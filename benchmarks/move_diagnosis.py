@@ -12,6 +12,10 @@ command change that reaches the chambers within one sample.
 
     python benchmarks/move_diagnosis.py [--str '{"preview_max_accel_mm_s2": 3000}'] [--seed 0]
         [--mass-kg 9] [--sample-time-s 0.025]   (another plant: the Airpel changed, as move_inverse.py)
+        [--position-noise-mm 0]   (the LVDT's noise std; the Airpel's 0.01 mm by default)
+
+Also printed: how many of the moves meet each goal, and the settling judged on the measured position (the
+LVDT's reading, as a rig would judge it) beside the true one `pneutune.metrics` uses on the twin.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mass-kg", type=float, default=None, help="load mass (default the Airpel's 4.5 kg)")
     ap.add_argument("--sample-time-s", type=float, default=None, help="sample interval (default the Airpel's)")
+    ap.add_argument("--position-noise-mm", type=float, default=None, help="LVDT noise std (default the Airpel's)")
     args = ap.parse_args()
 
     from pneutune.control import SelfTuningController, ValveMap
@@ -45,6 +50,8 @@ def main() -> None:
         p = replace(p, mass_kg=args.mass_kg)
     if args.sample_time_s is not None:
         p = replace(p, sample_time=args.sample_time_s)
+    if args.position_noise_mm is not None:
+        p = replace(p, position_noise_mm=args.position_noise_mm)
     vm = ValveMap.for_rig(p, choked=False)
     c = SelfTuningController(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **args.str_kwargs)
     moves = tuple(TrapezoidalMove(dist, 100.0, 2000.0) for dist in [-5.0] + [10.0, -10.0] * 6)
@@ -60,6 +67,21 @@ def main() -> None:
         f"  worst: error during {m['move_error_during_mm']:.3f} mm (goal 0.2), overshoot "
         f"{m['move_overshoot_mm']:.3f} mm (goal 0.05), settling {m['move_settling_time_s']:.3f} s "
         f"after the profile's end ({m['moves_completed']:.0f} of {m['moves']:.0f} completed)"
+    )
+    late = [r for r in move_results(tr, sample_time_s=p.sample_time) if r.move.t_start_s >= SETTLE_S]
+    ok = [
+        (r.error_max_mm <= 0.2, r.overshoot_mm <= 0.05, r.settling_time_s <= 0.25)  # NaN (never settled): False
+        for r in late
+    ]
+    print(
+        f"  moves meeting the goals: during {sum(o[0] for o in ok)}, overshoot {sum(o[1] for o in ok)}, settling "
+        f"{sum(o[2] for o in ok)}, all three {sum(all(o) for o in ok)} of {len(ok)}"
+    )
+    measured = {k: v for k, v in d.items() if k != "true_position_mm"}  # the metrics then judge the LVDT's reading
+    mm = move_metrics(measured, settle_s=SETTLE_S, sample_time_s=p.sample_time)
+    print(
+        f"  on the measured position (LVDT noise {p.position_noise_mm:g} mm): settling "
+        f"{mm['move_settling_time_s']:.3f} s ({mm['moves_completed']:.0f} of {mm['moves']:.0f} completed)"
     )
     for r in move_results(tr, sample_time_s=p.sample_time):
         mv = r.move

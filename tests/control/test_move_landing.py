@@ -144,3 +144,65 @@ def test_on_the_twin_it_lands_the_trapezoids_and_leaves_steps_alone() -> None:
     assert c2.landing is not None and c2.landing.samples_held == 0
     assert np.array_equal(tr2.data["u_prime_kpa"], tr3.data["u_prime_kpa"])
     assert not math.isnan(float(np.sum(tr2.data["u_prime_kpa"])))
+
+
+def _plant_run(learn_gain: float, bias_mm: float) -> tuple[PredictiveLanding, list[float]]:
+    """The landing on a plant that is its own model (fits frozen) but for a position error `bias_mm` on the two
+    samples after an upward move's arrival (the braking the model gets wrong): 0.5 mm up and down, five times;
+    the worst |y - r| of each upward landing (12 samples from the arrival)."""
+    ff = _fitted(THETA1, THETA2, W)
+    for f in (*ff.fits, ff.accel):
+        f.update = lambda phi, target: None  # type: ignore[method-assign,union-attr]
+    land = PredictiveLanding(ff, 6, (-400.0, 400.0), TS, 3000.0, learn_gain)
+    shape = [0.05, 0.2, 0.4]
+    refs: list[float] = []
+    for _ in range(5):
+        refs += [19.0] * 20 + [19.0 + x for x in shape] + [19.5] * 20 + [19.5 - x for x in shape]
+    refs += [19.0] * 30
+    state = dict(p=(ff.p1, ff.p2), pe=ff.pe_hist[1:], y=ff.y_hist[1:], s=ff._s_prev)
+    u_last, worst, arrival = BAL, [], -100
+    for k in range(len(refs) - land.horizon - 1):
+        window = any(x != refs[k] for x in refs[k : k + 5])
+        u = land.command(refs[k], refs[k + 1 : k + 1 + land.horizon], BAL, u_last, state["y"][1], window)
+        u = BAL if math.isnan(u) else u
+        _model_step(ff, state, u)  # y(k + 1)
+        if refs[k + 1] == 19.5 and refs[k] < 19.5:
+            arrival = k + 1
+            worst.append(0.0)
+        if k + 1 - arrival in (0, 1):
+            state["y"] = (state["y"][0], state["y"][1] + bias_mm)
+        if 0 <= k + 1 - arrival < 12:
+            worst[-1] = max(worst[-1], abs(state["y"][1] - 19.5))
+        ff.applied(u, BAL)
+        ff.observe(state["p"][0], state["p"][1], state["y"][1])
+        u_last = u
+    return land, worst
+
+
+def test_learning_across_moves_corrects_a_repeated_landing_error() -> None:
+    land, worst = _plant_run(0.0, 0.0)
+    assert len(worst) == 5 and max(worst) < 0.02  # the plant its own model: it lands in the band
+    assert land.samples_held > 200 and land.landings == 0  # it held the rests, never handed back
+    off, w_off = _plant_run(0.0, 0.03)
+    on, w_on = _plant_run(0.5, 0.03)
+    assert min(w_off) > 0.03  # unlearnt, every landing misses by the plant's error
+    assert w_on[0] == pytest.approx(w_off[0], abs=1e-12)  # the first move: nothing learnt yet
+    assert w_on[-1] < 0.5 * w_off[-1]  # the fifth: the correction learnt from the four before
+    assert not off.learnt and set(on.learnt) == {0.5, -0.5}  # one correction per move (its signed size)
+
+
+def test_a_step_hands_back_to_the_law_at_rest() -> None:
+    ff = _fitted(THETA1, THETA2, W)
+    land = PredictiveLanding(ff, 6, (-400.0, 400.0), TS, 3000.0)
+    h = land.horizon
+    assert math.isnan(land.command(19.0, [19.0] * h, BAL, BAL, 19.0, False))  # no window: not its to act
+    assert not land.active
+    u = land.command(19.0, [19.0] * (h - 2) + [19.05, 19.1], BAL, BAL, 19.0, True)  # a move's window opens
+    assert land.active and math.isfinite(u)
+    for _ in range(3):  # back at rest: it holds (the plant does not move here: the state as measured)
+        u = land.command(19.0, [19.0] * h, BAL, u, 19.0, False)
+        assert math.isfinite(u)
+    held = list(land._rest_us)
+    assert math.isnan(land.command(19.0, [19.0] + [24.0] * (h - 1), BAL, u, 19.0, False))  # a step ahead
+    assert land.handed_back and not land.active
+    assert land.rest_command == pytest.approx(float(np.mean(held)))

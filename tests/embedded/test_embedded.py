@@ -198,9 +198,13 @@ PYTHON_ONLY = {
     "pneumatic_feedforward": True,
     "pneumatic_position_gain": 1.0,
     "move_landing_samples": 8,  # issue 21: the predictive landing (pneutune.control.move_landing)
+    "move_landing_learn_gain": 0.5,
 }
 #: What a PYTHON_ONLY setting needs beside it (the landing runs on the feed-forward's models).
-PYTHON_ONLY_NEEDS = {"move_landing_samples": {"pneumatic_feedforward": True}}
+PYTHON_ONLY_NEEDS = {
+    "move_landing_samples": {"pneumatic_feedforward": True},
+    "move_landing_learn_gain": {"pneumatic_feedforward": True, "move_landing_samples": 8},
+}
 
 
 def test_the_c_class_takes_every_config_setting():

@@ -24,11 +24,26 @@ the horizon's end.  A few Gauss-Newton steps (Levenberg damped, the Jacobian by 
 piecewise-linear model: filling and exhausting differ) from the last solution shifted by one sample; the first
 command is applied, the problem solved again on the next sample's measurements.
 
-The landing hands back to the self-tuner's law when the reference ahead is at rest, the measured position has
-been within `HANDBACK_BAND_MM` of the target and moved less than `HANDBACK_SPEED_MM` per sample for
-`HANDBACK_SAMPLES` samples and the predicted path stays in the band (or, at the latest, `MAX_LANDING_S` after
-the reference stopped); the law's memory is then made that of a load at rest where it is under the command
-applied (`SelfTuningController._resume`, fine positioning's hand-back), and the estimator told of a gap.
+The position in the state is filtered: the last solution's one-sample prediction corrected by `STATE_GAIN` of
+the reading's innovation (the LVDT's noise, differentiated, would be taken for motion and cancelled sample by
+sample: the true position then rings at +-0.05 mm about the target).
+
+It starts when the window of the feed-forward's gate opens (a move the gate has not seen yet, further in the
+horizon, is held at rest until then: planned from further out its pre-motion threw the load 0.14-0.37 mm before
+the move), lands the move and holds the reference at rest after it.  It hands back to the self-tuner's law when
+the reference moves outside such a window or a jump (a step) comes into the horizon, or the state is lost (a
+gap): the law's memory is then that of a load at rest where it is under the mean of the last
+`REST_AVERAGE_SAMPLES` commands that held it (`SelfTuningController._resume`, fine positioning's hand-back), the
+estimator told of a gap.  A hand-back at rest, once in the band, was measured and dropped: the law's disturbance
+response lets the free load drift 0.05-0.18 mm off after it (noise-free twin; docs/control.md, "A predictive
+landing").  While it acts, fine positioning and the pulses do not enter.
+
+**Learning across moves** (``move_landing_learn_gain`` g, 0: off; Arimoto-type iterative learning control,
+Bristow, Tharayil & Alleyne 2006, IEEE Control Systems 26(3), the P-type update): the one-sample prediction
+errors of a move, by sample relative to the reference's arrival at its target (`LEARN_FROM` .. `LEARN_TO`), are
+added times g to a correction of the model's second difference at those samples, used on the next move of the
+same size (a repeat: the same signed distance; the profile's limits are the user's and the same in a motion
+record).  It corrects the model where the move makes it wrong, the braking's chambers.
 """
 
 from __future__ import annotations
@@ -56,6 +71,8 @@ FD_KPA = 0.5
 DAMPING = 1e-4
 #: Share of the measured position's innovation taken into the landing's state each sample (1: the measurement).
 STATE_GAIN = 0.5
+#: The samples, relative to the reference's arrival at the target, the learnt correction covers.
+LEARN_FROM, LEARN_TO = -8, 12
 #: The hand-back's hold: the mean of the last this many commands the landing applied with the reference at rest
 #: (the balance that kept the load there, its noise averaged; the model's resting command is 0.5-1.5 kPa off).
 REST_AVERAGE_SAMPLES = 8
@@ -76,8 +93,12 @@ class PredictiveLanding:
         limits_kpa: tuple[float, float],
         sample_time_s: float,
         jump_accel_mm_s2: float,
+        learn_gain: float = 0.0,
     ) -> None:
         self.ff = ff
+        #: learning across moves (``move_landing_learn_gain``; `_learn`): the share of a move's one-sample
+        #: prediction errors added to the next same move's correction (0: off)
+        self.learn_gain = float(learn_gain)
         #: a second difference of the reference beyond this (mm per sample^2) is a jump
         self.jump_mm = jump_accel_mm_s2 * sample_time_s**2 if jump_accel_mm_s2 > 0 else math.inf
         self.n = int(samples)
@@ -103,6 +124,12 @@ class PredictiveLanding:
         self._yf: tuple[float, float] | None = None  # y(t-1), y(t) filtered while landing
         self._rest_target = math.nan  # the reference the landing last held at rest
         self._rest_us: deque[float] = deque(maxlen=REST_AVERAGE_SAMPLES)  # commands applied at rest, landing
+        #: the learnt corrections of the second difference per move (its size, mm), by phase (`LEARN_FROM` ..)
+        self.learnt: dict[float, np.ndarray] = {}
+        self._phase: int | None = None  # this sample's phase relative to the arrival, None: no move in sight
+        self._key: float | None = None  # the move's size (mm): the repeat's key
+        self._from = math.nan  # the reference's level before the move
+        self._errs = np.full(LEARN_TO - LEARN_FROM, np.nan)  # this move's one-sample errors by phase
 
     # --- the model over the horizon ---------------------------------------------------------------
     def predict(self, us: np.ndarray, balance_kpa: float) -> np.ndarray:
@@ -116,6 +143,7 @@ class PredictiveLanding:
         if self._yf is not None:  # the positions filtered (`command`): the LVDT's noise differentiated is no motion
             y_m, y_0 = self._yf
         s_prev = ff._s_prev
+        corr = self.learnt.get(self._key) if self._key is not None else None
         out = np.empty(self.horizon)
         for k in range(self.horizon):
             u = float(us[min(k, self.n - 1)])
@@ -131,6 +159,10 @@ class PredictiveLanding:
             base = dy0 + w0 * (pe_m - balance_kpa) + w1 * (pe_0 - balance_kpa) + w2 * (pe_a - balance_kpa) + w3
             den = 1.0 - w2 * pe_g
             dy = base / den if abs(den) > 1e-6 else base
+            if corr is not None and self._phase is not None:  # the correction learnt for the sample predicted
+                j = self._phase + k + 1 - LEARN_FROM
+                if 0 <= j < len(corr):
+                    dy += float(corr[j])
             p1, p2 = a1 + g1 * dy, a2 + g2 * dy
             pe_m, pe_0 = pe_0, p1 - p2 / 1.1
             y_m, y_0 = y_0, y_0 + dy
@@ -209,6 +241,7 @@ class PredictiveLanding:
         if self._yf is not None and self.predicted is not None:
             y_pred = float(self.predicted[0])
             self._yf = (self._yf[1], y_pred + STATE_GAIN * (y - y_pred))
+            self._record(y - y_pred)
         else:
             self._yf = (float(self.ff.y_hist[1]), float(self.ff.y_hist[2]))
         if bool(np.all(ref == target)) and r == target:  # the reference at rest over the horizon: holding it
@@ -220,10 +253,11 @@ class PredictiveLanding:
                 self._hand_back()
                 return math.nan
             # a move in the horizon that the window's gate has not seen yet: held at rest until the window opens
-            # (planned from further out, its pre-motion throws the load 0.15-0.37 mm before the move)
+            # (planned from further out, its pre-motion throws the load 0.14-0.37 mm before the move)
             ref = np.full(self.horizon, r)
         else:
             self._rest_us.clear()
+        self._track_phase(r, ref, window)
         u0 = cast(np.ndarray, self._u)
         us = self.solve(ref, u0, u_last, balance_kpa)
         self.predicted = self.predict(us, balance_kpa)
@@ -232,12 +266,46 @@ class PredictiveLanding:
         self.samples_held += 1
         return float(us[0])
 
+    def _track_phase(self, r: float, ref: np.ndarray, window: bool) -> None:
+        """This sample's phase relative to the reference's arrival at its target (negative before), and the move's
+        key; a move's errors are learnt when its phases are over (`_learn`)."""
+        seq = np.concatenate(([r], ref))
+        target = float(seq[-1])
+        moving = np.nonzero(seq != target)[0]
+        if window and len(moving):  # the arrival in sight: its phase from the reference ahead
+            if self._phase is None or self._phase >= 0:  # a new move
+                self._learn()
+                self._from = r
+            self._phase = -int(moving[-1]) - 1
+            self._key = round(target - self._from, 6)
+        elif self._phase is not None:
+            self._phase += 1
+            if self._phase >= LEARN_TO:
+                self._learn()
+
+    def _record(self, err_mm: float) -> None:
+        """The one-sample prediction error of the sample now (phase one past the last solution's)."""
+        if self._phase is None:
+            return
+        j = self._phase + 1 - LEARN_FROM
+        if 0 <= j < len(self._errs):
+            self._errs[j] = err_mm
+
+    def _learn(self) -> None:
+        """The move's errors into its correction (Arimoto: c <- c + gain e), then no move in sight."""
+        if self.learn_gain > 0 and self._key is not None and np.isfinite(self._errs).any():
+            c = self.learnt.setdefault(self._key, np.zeros(len(self._errs)))
+            c += self.learn_gain * np.nan_to_num(self._errs)
+        self._errs[:] = np.nan
+        self._phase = None
+
     def _jumps(self, r: float, ref: np.ndarray) -> bool:
         """A jump (a step: a second difference beyond ``preview_max_accel_mm_s2``) in the reference ahead."""
         seq = np.concatenate(([r], ref))
         return bool(np.any(np.abs(np.diff(seq, 2)) > self.jump_mm))
 
     def _hand_back(self) -> None:
+        self._learn()
         if self._rest_us:  # the commands that held the load at rest, averaged: the law's hold from here
             self.rest_command = float(np.mean(self._rest_us))
         self._rest_us.clear()

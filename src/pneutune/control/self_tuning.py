@@ -256,6 +256,10 @@ class SelfTuningController:
         the profile and ends at rest on the target, the first applied; it holds the reference at rest after the move
         and hands back to the law (its memory at rest under the mean command that held the load) when the
         reference moves outside such a window.  Opt-in; Python only (docs/control.md, "A predictive landing").
+    move_landing_learn_gain:
+        Learning across moves for the landing (in [0, 1]; default 0: off): that share of each move's one-sample
+        prediction errors, by sample relative to the reference's arrival, added to the model's second difference
+        on the next move of the same size (an Arimoto-type update; `pneutune.control.move_landing`).
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -351,7 +355,9 @@ class SelfTuningController:
         if cfg.move_landing_samples:
             pff = cast(PneumaticFeedForward, self.pneumatic)  # the config requires pneumatic_feedforward
             lim = cast(tuple[float, float], cfg.limits_kpa)
-            self.landing = PredictiveLanding(pff, cfg.move_landing_samples, lim, ts, cfg.preview_max_accel_mm_s2)
+            self.landing = PredictiveLanding(
+                pff, cfg.move_landing_samples, lim, ts, cfg.preview_max_accel_mm_s2, cfg.move_landing_learn_gain
+            )
             self.preview_samples = max(self.preview_samples, self.landing.horizon)  # it predicts that far
         if cfg.friction_observer:  # while tracking, the fraction a prior gets then
             track = cfg.friction_tracking_fraction

@@ -156,6 +156,7 @@ class SelfTuningConfig:
     pneumatic_position_gain: float = 0.0
     friction_reversal_speed_mm_s: float | None = None
     move_landing_samples: int = 0
+    move_landing_learn_gain: float = 0.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -408,6 +409,13 @@ class SelfTuningConfig:
             raise ValueError(
                 f"move_landing_samples={landing!r} needs pneumatic_feedforward=True (the landing's models are its)"
             )
+        learn = _finite("move_landing_learn_gain", self.move_landing_learn_gain)
+        if not 0 <= learn <= 1:
+            raise ValueError(f"move_landing_learn_gain must be in [0, 1], got {learn!r}")
+        if learn and not landing:
+            raise ValueError(
+                f"move_landing_learn_gain={learn!r} needs move_landing_samples > 0 (it corrects the landing)"
+            )
         if (accel > 0 or self.pneumatic_feedforward) and not self.preview:
             raise ValueError("move_hold_accel_mm_s2, pneumatic_feedforward act on the preview: not with preview=False")
         return dict(
@@ -416,6 +424,7 @@ class SelfTuningConfig:
             pneumatic_feedforward=bool(self.pneumatic_feedforward),
             pneumatic_position_gain=gain,
             move_landing_samples=int(landing),
+            move_landing_learn_gain=learn,
         )
 
     def _check_observer(self) -> bool:

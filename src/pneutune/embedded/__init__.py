@@ -129,6 +129,7 @@ CONFIG_TO_C = {
     "pneumatic_position_gain": (),
     "friction_reversal_speed_mm_s": ("friction_reversal_mm",),  # issue 22: the smooth reversal (mm per sample)
     "move_landing_samples": (),  # issue 21: the predictive landing (move_landing) is Python only: refused here
+    "move_landing_learn_gain": (),
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning", "track_slow"),
     # issue 22: fine positioning's settings, and slow tracking by pulses' (track_*: pt_pulse_params; the speed per
@@ -202,6 +203,8 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         }
     )
     fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
+    if cfg.move_landing_learn_gain:  # first: it comes with the landing and pneumatic_feedforward, refused below
+        raise ValueError("move_landing_learn_gain is Python only: the C core has no predictive landing")
     if cfg.move_landing_samples:  # first: it comes with pneumatic_feedforward, which is refused below
         raise ValueError("move_landing_samples is Python only: the C core has no predictive landing")
     if cfg.move_hold_accel_mm_s2 > 0:
