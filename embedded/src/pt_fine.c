@@ -103,11 +103,13 @@ void pt_fine_default_params(pt_fine_params *p)
     p->entry_floor = PT_R(1.0);
     p->stop_mm = PT_R(0.08);
     p->ramp_samples = 0u;
+    p->far_up_kpa = PT_R(0.0);
+    p->far_up_mm = PT_R(1.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[22];
+    pt_real reals[24];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -132,7 +134,9 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[19] = p->range_step;
     reals[20] = p->entry_floor;
     reals[21] = p->stop_mm;
-    for (i = 0; i < 22u; ++i)
+    reals[22] = p->far_up_kpa;
+    reals[23] = p->far_up_mm;
+    for (i = 0; i < 24u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -277,11 +281,19 @@ static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_
     const uint32_t k = fine_slot(d), n = f->n_obs[k];
     const pt_real *hs = f->obs_h[k], *ls = f->obs_l[k];
     const pt_real h_last = f->h[k];
-    pt_real hm, lm, slope, h;
+    pt_real hm, lm, slope, h, lgoal, up = p->max_up_kpa;
+    uint32_t i;
+    int far;
     if (n == 0u) return h_last;
     slope = fine_fit(p, hs, ls, n, &hm, &lm);
-    h = hm + (FINE_LOG(py_min(p->aim * want, py_max(p->max_move_mm, p->far_aim * want))) - lm) / slope;
-    h = py_min(py_max(h, fine_min(hs, n) - p->max_down_kpa), fine_max(hs, n) + p->max_up_kpa);
+    lgoal = FINE_LOG(py_min(p->aim * want, py_max(p->max_move_mm, p->far_aim * want)));
+    h = hm + (lgoal - lm) / slope;
+    /* a far pulse (far_up_kpa): ln(move) is concave in the height, the line fitted on nearer moves under-reaches */
+    far = p->far_up_kpa > PT_R(0.0) && want > p->far_up_mm;
+    for (i = 0; i < n && far; ++i)
+        if (!(ls[i] < lgoal)) far = 0;
+    if (far) up = py_max(p->max_up_kpa, p->far_up_kpa);
+    h = py_min(py_max(h, fine_min(hs, n) - p->max_down_kpa), fine_max(hs, n) + up);
     if (f->nomove[k]) h = py_max(h, h_last + p->step_kpa); /* the last one did not move: a step above it */
     return py_min(py_max(h, PT_R(0.0)), p->max_kpa);
 }

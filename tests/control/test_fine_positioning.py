@@ -22,7 +22,7 @@ from pneutune.control import SelfTuningController, ValveMap
 from pneutune.control.fine_positioning import FinePositioningConfig
 from pneutune.control.pulse_tracking import log_move_fit
 from pneutune.experiments.runs import simulate_run
-from pneutune.metrics import compute_metrics
+from pneutune.metrics import _last_quarter, compute_metrics, step_segments
 from pneutune.reference import Reference
 from pneutune.rig import AIRPEL, LIP_SEAL
 
@@ -51,6 +51,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"rest_samples": 1}, "fine_settings.rest_samples must be >= 2"),
         ({"memory": 0}, "fine_settings.memory must be 1..8"),
         ({"band_mm": -0.1}, "fine_settings.band_mm must be >= 0"),
+        ({"far_up_kpa": -1.0}, "fine_settings.far_up_kpa must be >= 0"),
+        ({"far_up_mm": math.nan}, "fine_settings.far_up_mm must be a finite number"),
         ({"h0_kpa": math.nan}, "fine_settings.h0_kpa must be a finite number"),
         ({"pulse_samples": 1.5}, "fine_settings.pulse_samples must be a whole number"),
         ({"free_evidence": 0.5}, "fine_settings.free_evidence must be a whole number"),
@@ -312,6 +314,26 @@ def high_friction_lip_seal(mass_kg, supply_kpa, conductance_x, friction_x, strib
         substeps=max(1, round(ts / 0.0005)),
     )
     return p, seed
+
+
+def test_the_far_rise_lets_the_15_mm_landings_finish():
+    """`far_up_kpa` (opt-in): a far pulse (error beyond `far_up_mm`, aim beyond every move remembered that way) may
+    rise that far above the heights seen instead of `max_up_kpa` 3 kPa.  On the nominal lip seal's +-15 mm square
+    (seed 4) the 4.4 mm landings' far pulses stayed at 0.5-1.2 mm a pulse and the first judged hold ended 0.97 mm
+    off; with 6 kPa every judged hold ends within 0.2 mm (docs/control.md, "The far pulses' rise")."""
+    ref = Reference("square", 15.0, 0.25)
+
+    def worst(tr):
+        y, r = np.asarray(tr.data["true_position_mm"]), np.asarray(tr.data["reference_mm"])
+        return max(
+            abs(float(np.mean(y[q] - r[q]))) for s in step_segments(tr) if s.t_s >= 10.0 for q in [_last_quarter(s)]
+        )
+
+    before, _, _ = _run(LIP_SEAL, True, ref, 4)
+    now, m, ctrl = _run(LIP_SEAL, True, ref, 4, far_up_kpa=6.0)
+    assert worst(now) <= 0.2 < worst(before)
+    assert max(m["overshoot_up_pct"], m["overshoot_down_pct"]) <= 10.0
+    assert ctrl.fine_law is not None and ctrl.fine_law.free_seen == 0
 
 
 def test_the_entry_floor_lets_a_high_friction_seal_finish_its_holds():

@@ -146,10 +146,12 @@ class FinePositioningConfig:
     entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
     stop_mm: float = 0.08  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
     ramp_samples: int = 0  #: ramped pulse edges: this many steps of h/(n+1) up and down (0: square; `FineLaw._shape`)
+    far_up_kpa: float = 0.0  #: largest rise for a far pulse (aim beyond the moves seen, |e| > far_up_mm; 0: off)
+    far_up_mm: float = 1.0  #: a pulse is far with the error beyond this and its aim beyond every move remembered
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
-        for name in FINE_FIELDS:
+        for name in FINE_FIELDS + FINE_FAR_FIELDS:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"fine_settings.{name} must be a finite number, got {v!r}")
@@ -163,7 +165,7 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.rest_samples must be >= 2, got {self.rest_samples!r}")
         if not 1 <= self.memory <= FINE_MAX_MEMORY:
             raise ValueError(f"fine_settings.memory must be 1..{FINE_MAX_MEMORY}, got {self.memory!r}")
-        for name in FINE_FIELDS:
+        for name in FINE_FIELDS + FINE_FAR_FIELDS:
             if getattr(self, name) > FINE_BOUNDS.get(name, math.inf):
                 raise ValueError(f"fine_settings.{name} must be <= {FINE_BOUNDS[name]}, got {getattr(self, name)!r}")
             if getattr(self, name) < 0:
@@ -227,6 +229,9 @@ FINE_FIELDS = (
     "stop_mm",
     "ramp_samples",
 )
+#: Packed at the end of the C settings table (pneutune.embedded.config_fields' last rows; pt_fine_params' last
+#: members): the far pulses' rise (`FineLaw._height`).
+FINE_FAR_FIELDS = ("far_up_kpa", "far_up_mm")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -532,8 +537,16 @@ class FineLaw:
         if not obs:
             return h_last
         hs, hm, lm, slope = log_move_fit(obs, cfg.slope_per_kpa)
-        h = hm + (math.log(min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))) - lm) / slope
-        h = min(max(h, min(hs) - cfg.max_down_kpa), max(hs) + cfg.max_up_kpa)
+        goal = min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))
+        h = hm + (math.log(goal) - lm) / slope
+        # a far pulse (`far_up_kpa`): ln(move) is concave in the height, so the line fitted on nearer moves
+        # under-reaches a far aim, and 3 kPa a pulse (+~0.5 mm at the far moves' ~0.17 mm/kPa) left +-15 mm's 4.4 mm
+        # landings 0.5-3.8 mm off at the hold's end
+        far = cfg.far_up_kpa > 0 and want > cfg.far_up_mm and all(lm_i < math.log(goal) for _, lm_i in obs)
+        h = min(
+            max(h, min(hs) - cfg.max_down_kpa),
+            max(hs) + (max(cfg.max_up_kpa, cfg.far_up_kpa) if far else cfg.max_up_kpa),
+        )
         if self._nomove[d]:  # the last one did not move: at least a step above it
             h = max(h, h_last + cfg.step_kpa)
         return min(max(h, 0.0), cfg.max_kpa)

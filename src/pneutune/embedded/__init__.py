@@ -32,7 +32,7 @@ from pneutune.control.controllers import (
     SelfTuningConfig,
     friction_array,
 )
-from pneutune.control.fine_positioning import FINE_FIELDS, FinePositioningConfig
+from pneutune.control.fine_positioning import FINE_FAR_FIELDS, FINE_FIELDS, FinePositioningConfig
 from pneutune.control.pulse_tracking import TRACK_FIELDS
 from pneutune.embedded._ffi import PR, RO, STATUS, STR_FLAGS, STR_X, LibraryNotBuilt, ffi, library_path, load
 
@@ -135,6 +135,7 @@ CONFIG_TO_C = {
     "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS)
     + ("fine_track_speed_mm",)
     + tuple(f"fine_{name}" for name in TRACK_FIELDS if name != "track_speed_mm_s")
+    + tuple(f"fine_{name}" for name in FINE_FAR_FIELDS)
     + ("track_slow",),
     "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
     "Ac": ("am",),
@@ -223,6 +224,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
             raise ValueError(f"fine_settings.{name} must be <= {most} in the C core, got {getattr(fine, name)!r}")
     x.update({f"fine_{name}": getattr(fine, name) for name in TRACK_FIELDS if name != "track_speed_mm_s"})
     x["fine_track_speed_mm"] = fine.track_speed_mm_s * ts  # mm per sample, as PulseTracker compares it
+    x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FAR_FIELDS})
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from pneutune.control.fine_positioning import FINE_FIELDS, FINE_WHOLE
+from pneutune.control.fine_positioning import FINE_FAR_FIELDS, FINE_FIELDS, FINE_WHOLE
 
 
 class CField(NamedTuple):
@@ -101,6 +101,8 @@ X_FIELDS: tuple[CField, ...] = (
     *(CField(f"fine_{n}", f"pulse.{member}", ctype) for n, member, ctype in TRACK_C),
     # issue 22: the friction compensation's smooth reversal while tracking (pt_friction_params.reversal, per sample)
     _x("friction_reversal_mm", "friction.reversal"),
+    # issue 22: fine positioning's far pulses' rise (FINE_FAR_FIELDS: pt_fine_params' last members)
+    *(_x(f"fine_{n}", f"fine.{n}") for n in FINE_FAR_FIELDS),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
