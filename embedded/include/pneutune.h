@@ -474,6 +474,7 @@ typedef struct pt_fine_params {
     uint32_t ramp_samples;       /**< ramped pulse edges: steps of h/(n+1) up and down, <= 1e6 (0: square) */
     pt_real far_up_kpa;          /**< largest rise for a far pulse (aim beyond the moves seen) (0: off; opt-in) */
     pt_real far_up_mm;           /**< a pulse is far with the error beyond this too (1) */
+    pt_real first_move_mm;       /**< a direction's search ends at a move this large (0.024; 0: at any move) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
@@ -501,6 +502,7 @@ typedef struct pt_fine {
     uint32_t pulses;               /**< pulses applied since reset */
     pt_real done_tol;              /**< done: the drift from the target that hands back (mm; 2 band_mm, or
                                         |e| + 2 band_mm when stopped short) */
+    int searched[2];               /**< 1: the direction has once moved >= first_move_mm */
 } pt_fine;
 
 /** FinePositioningConfig's defaults, on (SelfTuningConfig.fine_positioning's default). Nothing happens for NULL. */

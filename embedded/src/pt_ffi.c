@@ -213,6 +213,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_RAMP_SAMPLES] = (double)p->fine.ramp_samples;
     out[PR_X + X_FINE_FAR_UP_KPA] = (double)p->fine.far_up_kpa;
     out[PR_X + X_FINE_FAR_UP_MM] = (double)p->fine.far_up_mm;
+    out[PR_X + X_FINE_FIRST_MOVE_MM] = (double)p->fine.first_move_mm;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

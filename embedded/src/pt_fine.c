@@ -105,11 +105,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->ramp_samples = 0u;
     p->far_up_kpa = PT_R(0.0);
     p->far_up_mm = PT_R(1.0);
+    p->first_move_mm = PT_R(0.024);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[24];
+    pt_real reals[25];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -136,7 +137,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[21] = p->stop_mm;
     reals[22] = p->far_up_kpa;
     reals[23] = p->far_up_mm;
-    for (i = 0; i < 24u; ++i)
+    reals[24] = p->first_move_mm;
+    for (i = 0; i < 25u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -161,6 +163,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
         uint32_t j;
         f->h[i] = p->h0_kpa;
         f->nomove[i] = 0;
+        f->searched[i] = 0;
         f->n_obs[i] = 0u;
         for (j = 0; j < PT_FINE_MAX_MEMORY; ++j) f->obs_h[i][j] = f->obs_l[i][j] = PT_R(0.0);
     }
@@ -222,12 +225,26 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move)
     const uint32_t k = fine_slot(d);
     const pt_real h = f->h[k];
     if (move < p->detect_mm) { /* too low to break the seal free: higher next time */
-        pt_real nh = f->n_obs[k] == 0u ? h * (PT_R(1.0) + p->grow) : h + p->step_kpa;
+        pt_real nh;
+        if (p->first_move_mm > PT_R(0.0) && !f->searched[k]) {
+            /* still searching: a move remembered at this height or lower was the noise (no pre-sliding): forgotten */
+            uint32_t i, m = 0u;
+            for (i = 0u; i < f->n_obs[k]; ++i) {
+                if (f->obs_h[k][i] > h) {
+                    f->obs_h[k][m] = f->obs_h[k][i];
+                    f->obs_l[k][m] = f->obs_l[k][i];
+                    ++m;
+                }
+            }
+            f->n_obs[k] = m;
+        }
+        nh = f->n_obs[k] == 0u ? h * (PT_R(1.0) + p->grow) : h + p->step_kpa;
         f->nomove[k] = 1;
         f->h[k] = py_min(nh, p->max_kpa);
         return;
     }
     f->nomove[k] = 0;
+    if (move >= p->first_move_mm) f->searched[k] = 1;
     if (f->n_obs[k] < p->memory) {
         f->obs_h[k][f->n_obs[k]] = h;
         f->obs_l[k][f->n_obs[k]] = FINE_LOG(move);

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from pneutune.control import SelfTuningController, ValveMap
-from pneutune.control.fine_positioning import FinePositioningConfig
+from pneutune.control.fine_positioning import FineLaw, FinePositioningConfig
 from pneutune.control.pulse_tracking import log_move_fit
 from pneutune.experiments.runs import simulate_run
 from pneutune.metrics import _last_quarter, compute_metrics, step_segments
@@ -121,6 +121,7 @@ WRAPPER = {
     "range_step": 0.0,
     "entry_floor": 0.0,
     "stop_mm": 0.0,
+    "first_move_mm": 0.0,
 }
 
 
@@ -316,22 +317,54 @@ def high_friction_lip_seal(mass_kg, supply_kpa, conductance_x, friction_x, strib
     return p, seed
 
 
+def test_a_noise_move_does_not_end_a_direction_s_search():
+    """`first_move_mm`: until a direction has once moved that far, a pulse that does not move forgets the moves
+    remembered at its height or lower (the twin's seal has no pre-sliding: they were the LVDT's noise between two
+    averages) and the search goes on x (1 + `grow`); with 0 the law before (+`step_kpa` once anything moved)."""
+    for first, want in ((0.024, 33.0 * 1.12), (0.0, 33.0 + 0.5)):
+        law = FineLaw(FinePositioningConfig(first_move_mm=first))
+        law._h[-1] = 30.0
+        law._adapt(-1, 0.011, 4.2)  # a "move" of 0.011 mm at 30 kPa: LVDT noise (0.01 mm a reading)
+        assert len(law._obs[-1]) == 1
+        law._h[-1] = 33.0
+        law._adapt(-1, 0.002, 4.2)  # 33 kPa did not move
+        assert law._h[-1] == pytest.approx(want)
+        assert len(law._obs[-1]) == (0 if first else 1)
+    law = FineLaw(FinePositioningConfig())
+    law._h[1] = 30.0
+    law._adapt(1, 0.05, 1.0)  # a clear move ends the search: later unmoving pulses keep it, + step_kpa
+    law._h[1] = 31.0
+    law._adapt(1, 0.0, 1.0)
+    assert len(law._obs[1]) == 1 and law._h[1] == pytest.approx(31.5)
+
+
+def test_the_first_search_lets_seed_9_s_first_hold_finish():
+    """Nominal lip seal, +-15 mm, seed 9: the first judged hold's down direction had never moved; its first pulse
+    "moved" 0.011 mm (noise), so the heights rose +1 kPa a pulse and the hold ended 3.8 mm off (max steady error
+    3.75 mm); with `first_move_mm` the search goes on x1.12 and the worst hold ends 1.94 mm off."""
+    ref = Reference("square", 15.0, 0.25)
+    before, _, _ = _run(LIP_SEAL, True, ref, 9, first_move_mm=0.0)
+    now, m, ctrl = _run(LIP_SEAL, True, ref, 9)
+    assert _worst_hold(now) < 2.0 < 3.0 < _worst_hold(before)
+    assert max(m["overshoot_up_pct"], m["overshoot_down_pct"]) <= 10.0
+    assert ctrl.fine_law is not None and ctrl.fine_law.free_seen == 0
+
+
+def _worst_hold(tr) -> float:
+    """The largest |mean error| over a judged hold's last quarter (after 10 s; the twin's true position)."""
+    y, r = np.asarray(tr.data["true_position_mm"]), np.asarray(tr.data["reference_mm"])
+    return max(abs(float(np.mean(y[q] - r[q]))) for s in step_segments(tr) if s.t_s >= 10.0 for q in [_last_quarter(s)])
+
+
 def test_the_far_rise_lets_the_15_mm_landings_finish():
     """`far_up_kpa` (opt-in): a far pulse (error beyond `far_up_mm`, aim beyond every move remembered that way) may
     rise that far above the heights seen instead of `max_up_kpa` 3 kPa.  On the nominal lip seal's +-15 mm square
     (seed 4) the 4.4 mm landings' far pulses stayed at 0.5-1.2 mm a pulse and the first judged hold ended 0.97 mm
     off; with 6 kPa every judged hold ends within 0.2 mm (docs/control.md, "The far pulses' rise")."""
     ref = Reference("square", 15.0, 0.25)
-
-    def worst(tr):
-        y, r = np.asarray(tr.data["true_position_mm"]), np.asarray(tr.data["reference_mm"])
-        return max(
-            abs(float(np.mean(y[q] - r[q]))) for s in step_segments(tr) if s.t_s >= 10.0 for q in [_last_quarter(s)]
-        )
-
-    before, _, _ = _run(LIP_SEAL, True, ref, 4)
-    now, m, ctrl = _run(LIP_SEAL, True, ref, 4, far_up_kpa=6.0)
-    assert worst(now) <= 0.2 < worst(before)
+    before, _, _ = _run(LIP_SEAL, True, ref, 4, first_move_mm=0.0)  # as measured (first_move_mm came later)
+    now, m, ctrl = _run(LIP_SEAL, True, ref, 4, far_up_kpa=6.0, first_move_mm=0.0)
+    assert _worst_hold(now) <= 0.2 < _worst_hold(before)
     assert max(m["overshoot_up_pct"], m["overshoot_down_pct"]) <= 10.0
     assert ctrl.fine_law is not None and ctrl.fine_law.free_seen == 0
 
@@ -344,7 +377,7 @@ def test_the_entry_floor_lets_a_high_friction_seal_finish_its_holds():
     p, seed = high_friction_lip_seal(**HIGH_FRICTION)
     ref = Reference("square", 15.0, 0.25)
     _, now, ctrl = _run(p, True, ref, seed)
-    _, before, ctrl0 = _run(p, True, ref, seed, entry_floor=0.0)
+    _, before, ctrl0 = _run(p, True, ref, seed, entry_floor=0.0, first_move_mm=0.0)
     assert now["steady_error_mm"] <= 0.2 < before["steady_error_mm"]
     assert max(now["overshoot_up_pct"], now["overshoot_down_pct"]) <= 25.0
     law, law0 = ctrl.fine_law, ctrl0.fine_law
@@ -374,7 +407,7 @@ def test_a_seal_s_slip_after_moves_at_rest_is_no_free_evidence():
     (the heavy Airpel's) still hands back (tests/embedded/test_fine_lockstep.py::test_lockstep_on_free_evidence)."""
     p, seed = high_friction_lip_seal(**FAST_SEAL)
     ref = Reference("square", 5.0, 0.25)
-    _, now, ctrl = _run(p, True, ref, seed)
+    _, now, ctrl = _run(p, True, ref, seed, first_move_mm=0.0)  # the run traced (first_move_mm came later)
     law = ctrl.fine_law
     assert law is not None and law.free_seen == 0 and law.pulses > 100
     assert now["steady_error_mm"] <= 0.05 and max(now["overshoot_up_pct"], now["overshoot_down_pct"]) <= 10.0

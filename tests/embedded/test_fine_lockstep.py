@@ -59,6 +59,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 2.5, 0, {"pulse_samples": 1, "ramp_samples": 1}),  # ramped edges: (h/2, h, h/2)
         ("lip-seal", 5.0, 1, {"pulse_samples": 2, "ramp_samples": 2}),  # (h/3, 2h/3, h, h, 2h/3, h/3)
         ("lip-seal", 15.0, 4, {"far_up_kpa": 6.0}),  # the far pulses' rise (opt-in)
+        ("lip-seal", 15.0, 9, {}),  # a noise "move" forgotten in the first search (first_move_mm, the default)
     ],
     ids=[
         "lip-seal-5",
@@ -71,6 +72,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         "lip-seal-2.5-ramp",
         "lip-seal-5-ramp2",
         "lip-seal-15-far-up",
+        "lip-seal-15-first-search",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):

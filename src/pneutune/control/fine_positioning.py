@@ -43,10 +43,12 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
-   `step_kpa`.  The height of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a
-   line of h over the moves remembered (the floor's table: ln m rises 0.4-2 per kPa near the threshold), kept
-   within `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches
-   the target from one side.
+   `step_kpa`; until it has once moved `first_move_mm`, an unmoving pulse also forgets the moves remembered at its
+   height or lower (the seal has no pre-sliding: they were the LVDT's noise), so the search goes on.  The height
+   of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a line of h over the
+   moves remembered (the floor's table: ln m rises 0.4-2 per kPa near the threshold), kept within
+   `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches the
+   target from one side.
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
    told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
    (histories at rest at y under the hold) so it does not resume from
@@ -148,6 +150,7 @@ class FinePositioningConfig:
     ramp_samples: int = 0  #: ramped pulse edges: this many steps of h/(n+1) up and down (0: square; `FineLaw._shape`)
     far_up_kpa: float = 0.0  #: largest rise for a far pulse (aim beyond the moves seen, |e| > far_up_mm; 0: off)
     far_up_mm: float = 1.0  #: a pulse is far with the error beyond this and its aim beyond every move remembered
+    first_move_mm: float = 0.024  #: a direction's search ends at a move this large (0: at any move; `FineLaw._adapt`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -230,8 +233,8 @@ FINE_FIELDS = (
     "ramp_samples",
 )
 #: Packed at the end of the C settings table (pneutune.embedded.config_fields' last rows; pt_fine_params' last
-#: members): the far pulses' rise (`FineLaw._height`).
-FINE_FAR_FIELDS = ("far_up_kpa", "far_up_mm")
+#: members): the far pulses' rise (`FineLaw._height`) and the end of a direction's first search (`FineLaw._adapt`).
+FINE_FAR_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -274,6 +277,7 @@ class FineLaw:
         n_obs = self.config.memory
         self._obs: dict[int, deque[tuple[float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
         self._nomove = {1: False, -1: False}
+        self._searched = {1: False, -1: False}  # the direction has once moved >= first_move_mm
         self._count = 0
         self._dir = 0
         self._e0 = 0.0
@@ -523,9 +527,19 @@ class FineLaw:
         h = self._h[d]
         if move < cfg.detect_mm:  # too low to break the seal free: higher next time
             self._nomove[d] = True
-            self._h[d] = min(h * (1.0 + cfg.grow) if not self._obs[d] else h + cfg.step_kpa, cfg.max_kpa)
+            obs = self._obs[d]
+            if cfg.first_move_mm > 0 and not self._searched[d] and any(o[0] <= h for o in obs):
+                # still searching: the seal has no pre-sliding (it moves at the breakaway or not at all), so a
+                # "move" remembered at this height or lower was the LVDT's noise between two averages; forgotten,
+                # the search goes on x (1 + grow) (docs/control.md, "The +-15 mm holds that fail")
+                kept = [o for o in obs if o[0] > h]
+                obs.clear()
+                obs.extend(kept)
+            self._h[d] = min(h * (1.0 + cfg.grow) if not obs else h + cfg.step_kpa, cfg.max_kpa)
             return
         self._nomove[d] = False
+        if move >= cfg.first_move_mm:
+            self._searched[d] = True
         self._obs[d].append((h, math.log(move)))
 
     def _height(self, d: int, want: float) -> float:
