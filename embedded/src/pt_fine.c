@@ -103,11 +103,14 @@ void pt_fine_default_params(pt_fine_params *p)
     p->entry_floor = PT_R(1.0);
     p->stop_mm = PT_R(0.08);
     p->ramp_samples = 0u;
+    p->far_up_kpa = PT_R(0.0);
+    p->far_up_mm = PT_R(1.0);
+    p->first_move_mm = PT_R(0.024);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[22];
+    pt_real reals[25];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -132,7 +135,10 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[19] = p->range_step;
     reals[20] = p->entry_floor;
     reals[21] = p->stop_mm;
-    for (i = 0; i < 22u; ++i)
+    reals[22] = p->far_up_kpa;
+    reals[23] = p->far_up_mm;
+    reals[24] = p->first_move_mm;
+    for (i = 0; i < 25u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -157,6 +163,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
         uint32_t j;
         f->h[i] = p->h0_kpa;
         f->nomove[i] = 0;
+        f->searched[i] = 0;
         f->n_obs[i] = 0u;
         for (j = 0; j < PT_FINE_MAX_MEMORY; ++j) f->obs_h[i][j] = f->obs_l[i][j] = PT_R(0.0);
     }
@@ -218,12 +225,26 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move)
     const uint32_t k = fine_slot(d);
     const pt_real h = f->h[k];
     if (move < p->detect_mm) { /* too low to break the seal free: higher next time */
-        pt_real nh = f->n_obs[k] == 0u ? h * (PT_R(1.0) + p->grow) : h + p->step_kpa;
+        pt_real nh;
+        if (p->first_move_mm > PT_R(0.0) && !f->searched[k]) {
+            /* still searching: a move remembered at this height or lower was the noise (no pre-sliding): forgotten */
+            uint32_t i, m = 0u;
+            for (i = 0u; i < f->n_obs[k]; ++i) {
+                if (f->obs_h[k][i] > h) {
+                    f->obs_h[k][m] = f->obs_h[k][i];
+                    f->obs_l[k][m] = f->obs_l[k][i];
+                    ++m;
+                }
+            }
+            f->n_obs[k] = m;
+        }
+        nh = f->n_obs[k] == 0u ? h * (PT_R(1.0) + p->grow) : h + p->step_kpa;
         f->nomove[k] = 1;
         f->h[k] = py_min(nh, p->max_kpa);
         return;
     }
     f->nomove[k] = 0;
+    if (move >= p->first_move_mm) f->searched[k] = 1;
     if (f->n_obs[k] < p->memory) {
         f->obs_h[k][f->n_obs[k]] = h;
         f->obs_l[k][f->n_obs[k]] = FINE_LOG(move);
@@ -277,11 +298,19 @@ static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_
     const uint32_t k = fine_slot(d), n = f->n_obs[k];
     const pt_real *hs = f->obs_h[k], *ls = f->obs_l[k];
     const pt_real h_last = f->h[k];
-    pt_real hm, lm, slope, h;
+    pt_real hm, lm, slope, h, lgoal, up = p->max_up_kpa;
+    uint32_t i;
+    int far;
     if (n == 0u) return h_last;
     slope = fine_fit(p, hs, ls, n, &hm, &lm);
-    h = hm + (FINE_LOG(py_min(p->aim * want, py_max(p->max_move_mm, p->far_aim * want))) - lm) / slope;
-    h = py_min(py_max(h, fine_min(hs, n) - p->max_down_kpa), fine_max(hs, n) + p->max_up_kpa);
+    lgoal = FINE_LOG(py_min(p->aim * want, py_max(p->max_move_mm, p->far_aim * want)));
+    h = hm + (lgoal - lm) / slope;
+    /* a far pulse (far_up_kpa): ln(move) is concave in the height, the line fitted on nearer moves under-reaches */
+    far = p->far_up_kpa > PT_R(0.0) && want > p->far_up_mm;
+    for (i = 0; i < n && far; ++i)
+        if (!(ls[i] < lgoal)) far = 0;
+    if (far) up = py_max(p->max_up_kpa, p->far_up_kpa);
+    h = py_min(py_max(h, fine_min(hs, n) - p->max_down_kpa), fine_max(hs, n) + up);
     if (f->nomove[k]) h = py_max(h, h_last + p->step_kpa); /* the last one did not move: a step above it */
     return py_min(py_max(h, PT_R(0.0)), p->max_kpa);
 }

@@ -43,10 +43,12 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
-   `step_kpa`.  The height of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a
-   line of h over the moves remembered (the floor's table: ln m rises 0.4-2 per kPa near the threshold), kept
-   within `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches
-   the target from one side.
+   `step_kpa`; until it has once moved `first_move_mm`, an unmoving pulse also forgets the moves remembered at its
+   height or lower (the seal has no pre-sliding: they were the LVDT's noise), so the search goes on.  The height
+   of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a line of h over the
+   moves remembered (the floor's table: ln m rises 0.4-2 per kPa near the threshold), kept within
+   `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches the
+   target from one side.
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
    told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
    (histories at rest at y under the hold) so it does not resume from
@@ -146,10 +148,13 @@ class FinePositioningConfig:
     entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
     stop_mm: float = 0.08  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
     ramp_samples: int = 0  #: ramped pulse edges: this many steps of h/(n+1) up and down (0: square; `FineLaw._shape`)
+    far_up_kpa: float = 0.0  #: largest rise for a far pulse (aim beyond the moves seen, |e| > far_up_mm; 0: off)
+    far_up_mm: float = 1.0  #: a pulse is far with the error beyond this and its aim beyond every move remembered
+    first_move_mm: float = 0.024  #: a direction's search ends at a move this large (0: at any move; `FineLaw._adapt`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
-        for name in FINE_FIELDS:
+        for name in FINE_FIELDS + FINE_FAR_FIELDS:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"fine_settings.{name} must be a finite number, got {v!r}")
@@ -163,7 +168,7 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.rest_samples must be >= 2, got {self.rest_samples!r}")
         if not 1 <= self.memory <= FINE_MAX_MEMORY:
             raise ValueError(f"fine_settings.memory must be 1..{FINE_MAX_MEMORY}, got {self.memory!r}")
-        for name in FINE_FIELDS:
+        for name in FINE_FIELDS + FINE_FAR_FIELDS:
             if getattr(self, name) > FINE_BOUNDS.get(name, math.inf):
                 raise ValueError(f"fine_settings.{name} must be <= {FINE_BOUNDS[name]}, got {getattr(self, name)!r}")
             if getattr(self, name) < 0:
@@ -227,6 +232,9 @@ FINE_FIELDS = (
     "stop_mm",
     "ramp_samples",
 )
+#: Packed at the end of the C settings table (pneutune.embedded.config_fields' last rows; pt_fine_params' last
+#: members): the far pulses' rise (`FineLaw._height`) and the end of a direction's first search (`FineLaw._adapt`).
+FINE_FAR_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -269,6 +277,7 @@ class FineLaw:
         n_obs = self.config.memory
         self._obs: dict[int, deque[tuple[float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
         self._nomove = {1: False, -1: False}
+        self._searched = {1: False, -1: False}  # the direction has once moved >= first_move_mm
         self._count = 0
         self._dir = 0
         self._e0 = 0.0
@@ -518,9 +527,19 @@ class FineLaw:
         h = self._h[d]
         if move < cfg.detect_mm:  # too low to break the seal free: higher next time
             self._nomove[d] = True
-            self._h[d] = min(h * (1.0 + cfg.grow) if not self._obs[d] else h + cfg.step_kpa, cfg.max_kpa)
+            obs = self._obs[d]
+            if cfg.first_move_mm > 0 and not self._searched[d] and any(o[0] <= h for o in obs):
+                # still searching: the seal has no pre-sliding (it moves at the breakaway or not at all), so a
+                # "move" remembered at this height or lower was the LVDT's noise between two averages; forgotten,
+                # the search goes on x (1 + grow) (docs/control.md, "The +-15 mm holds that fail")
+                kept = [o for o in obs if o[0] > h]
+                obs.clear()
+                obs.extend(kept)
+            self._h[d] = min(h * (1.0 + cfg.grow) if not obs else h + cfg.step_kpa, cfg.max_kpa)
             return
         self._nomove[d] = False
+        if move >= cfg.first_move_mm:
+            self._searched[d] = True
         self._obs[d].append((h, math.log(move)))
 
     def _height(self, d: int, want: float) -> float:
@@ -532,8 +551,16 @@ class FineLaw:
         if not obs:
             return h_last
         hs, hm, lm, slope = log_move_fit(obs, cfg.slope_per_kpa)
-        h = hm + (math.log(min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))) - lm) / slope
-        h = min(max(h, min(hs) - cfg.max_down_kpa), max(hs) + cfg.max_up_kpa)
+        goal = min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))
+        h = hm + (math.log(goal) - lm) / slope
+        # a far pulse (`far_up_kpa`): ln(move) is concave in the height, so the line fitted on nearer moves
+        # under-reaches a far aim, and 3 kPa a pulse (+~0.5 mm at the far moves' ~0.17 mm/kPa) left +-15 mm's 4.4 mm
+        # landings 0.5-3.8 mm off at the hold's end
+        far = cfg.far_up_kpa > 0 and want > cfg.far_up_mm and all(lm_i < math.log(goal) for _, lm_i in obs)
+        h = min(
+            max(h, min(hs) - cfg.max_down_kpa),
+            max(hs) + (max(cfg.max_up_kpa, cfg.far_up_kpa) if far else cfg.max_up_kpa),
+        )
         if self._nomove[d]:  # the last one did not move: at least a step above it
             h = max(h, h_last + cfg.step_kpa)
         return min(max(h, 0.0), cfg.max_kpa)
