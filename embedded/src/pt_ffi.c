@@ -211,6 +211,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_ENTRY_FLOOR] = (double)p->fine.entry_floor;
     out[PR_X + X_FINE_STOP_MM] = (double)p->fine.stop_mm;
     out[PR_X + X_FINE_RAMP_SAMPLES] = (double)p->fine.ramp_samples;
+    out[PR_X + X_FINE_CLIMB] = (double)p->fine.climb;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

@@ -103,6 +103,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->entry_floor = PT_R(1.0);
     p->stop_mm = PT_R(0.08);
     p->ramp_samples = 0u;
+    p->climb = PT_R(1.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
@@ -137,6 +138,7 @@ pt_status pt_fine_check(const pt_fine_params *p)
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
     if (p->ramp_samples > 1000000u) return PT_ERR_ARG; /* the pulse's length in uint32_t */
+    if (!(p->climb >= PT_R(1.0) && p->climb <= PT_R(4.0))) return PT_ERR_ARG; /* FINE_MAX_CLIMB; NaN refused */
     if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
           p->max_move_mm > PT_R(0.0)))
@@ -157,6 +159,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
         uint32_t j;
         f->h[i] = p->h0_kpa;
         f->nomove[i] = 0;
+        f->raise[i] = PT_R(0.0);
         f->n_obs[i] = 0u;
         for (j = 0; j < PT_FINE_MAX_MEMORY; ++j) f->obs_h[i][j] = f->obs_l[i][j] = PT_R(0.0);
     }
@@ -213,17 +216,24 @@ static void fine_resume(const pt_str_params *p, pt_str *s, pt_real y, int d)
 }
 
 /* FineLaw._adapt: the move (mm, > 0 towards the target) that the height in use for direction d made. */
-static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move)
+static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move, pt_real want)
 {
     const uint32_t k = fine_slot(d);
     const pt_real h = f->h[k];
     if (move < p->detect_mm) { /* too low to break the seal free: higher next time */
-        pt_real nh = f->n_obs[k] == 0u ? h * (PT_R(1.0) + p->grow) : h + p->step_kpa;
         f->nomove[k] = 1;
-        f->h[k] = py_min(nh, p->max_kpa);
+        if (f->n_obs[k] == 0u) {
+            f->h[k] = py_min(h * (PT_R(1.0) + p->grow), p->max_kpa);
+            return;
+        }
+        /* far off (beyond two of the largest moves aimed at) the raise grows x climb per unmoving pulse in a row */
+        f->raise[k] = (f->raise[k] > PT_R(0.0) && want > PT_R(2.0) * p->max_move_mm) ? f->raise[k] * p->climb
+                                                                                      : p->step_kpa;
+        f->h[k] = py_min(h + f->raise[k], p->max_kpa);
         return;
     }
     f->nomove[k] = 0;
+    f->raise[k] = PT_R(0.0);
     if (f->n_obs[k] < p->memory) {
         f->obs_h[k][f->n_obs[k]] = h;
         f->obs_l[k][f->n_obs[k]] = FINE_LOG(move);
@@ -335,7 +345,7 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
         pt_real e;
         pt_real fr;
         if (f->dir != 0) { /* the last pulse's move adapts its direction's height */
-            fine_adapt(p, f, f->dir, (pt_real)f->dir * (ym - f->y0));
+            fine_adapt(p, f, f->dir, (pt_real)f->dir * (ym - f->y0), FINE_FABS(f->e0));
             f->dir = 0;
         }
         e = r - ym;

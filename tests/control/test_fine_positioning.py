@@ -64,6 +64,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"ramp_samples": -1}, "fine_settings.ramp_samples must be >= 0"),
         ({"ramp_samples": 2_000_000}, "fine_settings.ramp_samples must be <= 1000000"),
         ({"rest_samples": 9}, "fine_settings.rest_samples must be <= 8"),
+        ({"climb": 0.5}, r"fine_settings.climb must be in \[1, 4.0\], got 0.5"),
+        ({"climb": math.inf}, "fine_settings.climb must be in"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
 )
@@ -171,6 +173,56 @@ def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
     fp._adapt(1, 0.0, 0.5)  # no move once the direction has moved: the next is a step above
     assert fp._height(1, 0.01) >= fp._h[1]
     assert fp.heights_kpa[1] == 20.0  # the other direction untouched
+
+
+def test_far_off_the_raise_climbs_near_it_stays_a_step():
+    """`climb`: after the direction has moved, unmoving pulses far off (aimed beyond 2 `max_move_mm`) raise the
+    height by step_kpa, then x climb that each time; near the target, and after a move, by step_kpa again."""
+    ctrl, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5, climb=2.0)
+    fp = ctrl.fine_law
+    assert fp is not None
+    fp._adapt(1, 0.1, 1.0)  # a move at 40 kPa: the direction has moved
+    rises = []
+    for want in (1.0, 1.0, 1.0, 1.0, 0.3, 1.0):  # far, far, far, far, near (< 0.4 mm), far
+        h = fp._h[1]
+        fp._adapt(1, 0.0, want)
+        rises.append(fp._h[1] - h)
+    assert rises == pytest.approx([0.5, 1.0, 2.0, 4.0, 0.5, 1.0])
+    fp._adapt(1, 0.2, 1.0)  # a move: the climb starts again
+    h = fp._h[1]
+    fp._adapt(1, 0.0, 1.0)
+    assert fp._h[1] - h == pytest.approx(0.5)
+    off, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5)  # climb 1 (the default): step_kpa each time
+    law = off.fine_law
+    assert law is not None
+    law._adapt(1, 0.1, 1.0)
+    for _ in range(4):
+        law._adapt(1, 0.0, 1.0)
+    assert law._h[1] == pytest.approx(42.0)
+
+
+def test_the_climb_ends_the_lip_seal_sweep_s_limit_cycle():
+    """Run 42 of examples/sweeps/envelope-lipseal.toml (5.1 kg, 431 kPa, friction x1.72, Stribeck 1.4 mm/s, Ts 30
+    ms, +-15 mm): its holds land 2.7-4.8 mm short and, at +1 kPa per unmoving pulse from 65-70 kPa, were still
+    pulsing 0.4 mm moves in their last quarters (a 0.414 mm limit cycle on every level: a hard failure); with
+    ``climb`` 2 the far pulses find the breakaway within the hold (0.311 mm, median steady error 0.140 mm)."""
+    from pathlib import Path
+
+    from pneutune.experiments.runs import simulate_run as run
+    from pneutune.reference import parse_reference
+    from pneutune.sweep.spec import load_spec, sample_plant
+
+    spec = load_spec(Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "envelope-lipseal.toml")
+    plant = sample_plant(spec.data, 42)
+    p = plant.params()
+    out = {}
+    for climb in (1.0, 2.0):
+        ctrl, vm = _str(p, True, climb=climb)
+        tr = run(p, ctrl, vm, parse_reference(plant.reference), 30.0, seed=plant.seed)
+        out[climb] = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
+    assert out[1.0]["limit_cycle_min_level_mm"] > 0.4 > out[2.0]["limit_cycle_min_level_mm"]
+    assert out[2.0]["steady_error_mm"] <= 0.2
+    assert max(out[2.0]["overshoot_up_pct"], out[2.0]["overshoot_down_pct"]) <= 25.0
 
 
 def _pulse_commands(p, amp: float, seed: int, **settings):

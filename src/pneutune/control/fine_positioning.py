@@ -146,6 +146,7 @@ class FinePositioningConfig:
     entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
     stop_mm: float = 0.08  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
     ramp_samples: int = 0  #: ramped pulse edges: this many steps of h/(n+1) up and down (0: square; `FineLaw._shape`)
+    climb: float = 1.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -175,6 +176,7 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.range_mm must be below exit_mm ({self.exit_mm!r}), got {self.range_mm!r}")
         if not 0 < self.observe_forget <= 1:
             raise ValueError(f"fine_settings.observe_forget must be in (0, 1], got {self.observe_forget!r}")
+        _check_climb(self.climb)
         check_track(self)  # slow tracking by pulses (pneutune.control.pulse_tracking)
 
     @classmethod
@@ -193,6 +195,12 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings must be a FinePositioningConfig or a dict, got {settings!r}")
         cfg.check()
         return cfg
+
+
+def _check_climb(climb: Any) -> None:
+    """`FinePositioningConfig.climb` within [1, `FINE_MAX_CLIMB`] (a number; NaN refused)."""
+    if isinstance(climb, bool) or not isinstance(climb, (int, float)) or not 1.0 <= climb <= FINE_MAX_CLIMB:
+        raise ValueError(f"fine_settings.climb must be in [1, {FINE_MAX_CLIMB}], got {climb!r}")
 
 
 #: The numeric settings the C core packs (pt_fine_params, in this order; observe_* are Python only).
@@ -240,6 +248,8 @@ FINE_WHOLE = (
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
 FINE_MAX_REST = 8
+#: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
+FINE_MAX_CLIMB = 4.0
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
 FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000}
 
@@ -269,6 +279,7 @@ class FineLaw:
         n_obs = self.config.memory
         self._obs: dict[int, deque[tuple[float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
         self._nomove = {1: False, -1: False}
+        self._raise = {1: 0.0, -1: 0.0}  # the last raise after an unmoving pulse (climb), 0: the last one moved
         self._count = 0
         self._dir = 0
         self._e0 = 0.0
@@ -513,14 +524,29 @@ class FineLaw:
         return lm + slope * (min(hs) - cfg.max_down_kpa - hm) > math.log(2.0 * abs(e))  # |e| > band_mm >= 0
 
     def _adapt(self, d: int, move: float, want: float) -> None:
-        """The move `move` (mm, >0 towards the target) that the height in use for direction `d` made."""
+        """The move `move` (mm, >0 towards the target) that the height in use for direction `d` made, aimed at a
+        fraction of `want` (mm, the error it was fired at).  An unmoving pulse raises the height: x (1 + `grow`)
+        until the direction has moved once, then by `step_kpa`, and far off (`want` > 2 `max_move_mm`) by `climb`
+        x the last raise when the last pulse that way did not move either (issue 22's lip-seal envelope: seals at
+        20-25 ms, x1.5-1.9 friction or 15-20 kPa off the kept hold need 60-100 kPa, and +1 kPa a pulse left 1-5 mm
+        holds unfinished; the chambers low-pass a 2-sample pulse there to ~60 % of its height)."""
         cfg = self.config
         h = self._h[d]
         if move < cfg.detect_mm:  # too low to break the seal free: higher next time
             self._nomove[d] = True
-            self._h[d] = min(h * (1.0 + cfg.grow) if not self._obs[d] else h + cfg.step_kpa, cfg.max_kpa)
+            if not self._obs[d]:
+                self._h[d] = min(h * (1.0 + cfg.grow), cfg.max_kpa)
+                return
+            # far from the target (beyond two of the largest moves aimed at) a pulse that breaks free still lands
+            # short, so the raise grows x climb per unmoving pulse in a row (a search for the breakaway); near it
+            # 1 kPa is the difference between no move and 0.1 mm, so it stays step_kpa
+            far = want > 2.0 * cfg.max_move_mm
+            rise = self._raise[d] * cfg.climb if self._raise[d] > 0.0 and far else cfg.step_kpa
+            self._raise[d] = rise
+            self._h[d] = min(h + rise, cfg.max_kpa)
             return
         self._nomove[d] = False
+        self._raise[d] = 0.0
         self._obs[d].append((h, math.log(move)))
 
     def _height(self, d: int, want: float) -> float:

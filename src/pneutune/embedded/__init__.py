@@ -135,7 +135,7 @@ CONFIG_TO_C = {
     "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS)
     + ("fine_track_speed_mm",)
     + tuple(f"fine_{name}" for name in TRACK_FIELDS if name != "track_speed_mm_s")
-    + ("track_slow",),
+    + ("track_slow", "fine_climb"),
     "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
     "Ac": ("am",),
     "Ao": ("ao",),
@@ -223,6 +223,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
             raise ValueError(f"fine_settings.{name} must be <= {most} in the C core, got {getattr(fine, name)!r}")
     x.update({f"fine_{name}": getattr(fine, name) for name in TRACK_FIELDS if name != "track_speed_mm_s"})
     x["fine_track_speed_mm"] = fine.track_speed_mm_s * ts  # mm per sample, as PulseTracker compares it
+    x["fine_climb"] = fine.climb  # issue 22: packed last (FinePositioningConfig's last field)
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

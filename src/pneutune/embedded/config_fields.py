@@ -101,6 +101,8 @@ X_FIELDS: tuple[CField, ...] = (
     *(CField(f"fine_{n}", f"pulse.{member}", ctype) for n, member, ctype in TRACK_C),
     # issue 22: the friction compensation's smooth reversal while tracking (pt_friction_params.reversal, per sample)
     _x("friction_reversal_mm", "friction.reversal"),
+    # issue 22: fine positioning's climbing raise far off (FinePositioningConfig.climb, pt_fine_params.climb)
+    _x("fine_climb", "fine.climb"),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
