@@ -498,8 +498,8 @@ typedef struct pt_fine {
     uint32_t stuck_seen;           /**< entries made on a winding command (0 again on free evidence) */
     uint32_t free_seen;            /**< hand-backs on free evidence (no seal held the load) */
     uint32_t pulses;               /**< pulses applied since reset */
-    pt_real done_tol;              /**< done: the drift from the target that hands back (mm; 2 band_mm, or
-                                        |e| + 2 band_mm when stopped short) */
+    pt_real done_tol;              /**< done: the drift from the target that hands back (mm; |e| + 2 band_mm,
+                                        |e| the error it was done at) */
     pt_real raise[2];              /**< the last raise after an unmoving pulse, per direction (kPa; 0: it moved) */
 } pt_fine;
 

@@ -352,7 +352,7 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
         if (FINE_FABS(e) <= p->band_mm || fine_stop(p, f, e)) {
             f->mode = FINE_DONE;
             /* drifting 2 band_mm from the target (from where it stopped, when stopped short): no seal holds it */
-            f->done_tol = FINE_FABS(e) <= p->band_mm ? PT_R(2.0) * p->band_mm : FINE_FABS(e) + PT_R(2.0) * p->band_mm;
+            f->done_tol = FINE_FABS(e) + PT_R(2.0) * p->band_mm; /* from where it was done: the 4-reading mean's noise */
         } else {
             f->dir = e > PT_R(0.0) ? 1 : -1;
             f->h[fine_slot(f->dir)] = fine_height(p, f, f->dir, FINE_FABS(e));

@@ -206,23 +206,41 @@ def test_the_climb_ends_the_lip_seal_sweep_s_limit_cycle():
     ms, +-15 mm): its holds land 2.7-4.8 mm short and, at +1 kPa per unmoving pulse from 65-70 kPa, were still
     pulsing 0.4 mm moves in their last quarters (a 0.414 mm limit cycle on every level: a hard failure); with
     ``climb`` 2 the far pulses find the breakaway within the hold (0.311 mm, median steady error 0.140 mm)."""
-    from pathlib import Path
-
-    from pneutune.experiments.runs import simulate_run as run
-    from pneutune.reference import parse_reference
-    from pneutune.sweep.spec import load_spec, sample_plant
-
-    spec = load_spec(Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "envelope-lipseal.toml")
-    plant = sample_plant(spec.data, 42)
-    p = plant.params()
+    p, ref, seed = _sweep_plant(42)
     out = {}
     for climb in (1.0, 2.0):
         ctrl, vm = _str(p, True, climb=climb)
-        tr = run(p, ctrl, vm, parse_reference(plant.reference), 30.0, seed=plant.seed)
+        tr = simulate_run(p, ctrl, vm, ref, 30.0, seed=seed)
         out[climb] = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
     assert out[1.0]["limit_cycle_min_level_mm"] > 0.4 > out[2.0]["limit_cycle_min_level_mm"]
     assert out[2.0]["steady_error_mm"] <= 0.2
     assert max(out[2.0]["overshoot_up_pct"], out[2.0]["overshoot_down_pct"]) <= 25.0
+
+
+def _sweep_plant(pid: int):
+    """Plant `pid` of examples/sweeps/envelope-lipseal.toml (issue 22's 200-plant lip-seal sweep) and its reference."""
+    from pathlib import Path
+
+    from pneutune.reference import parse_reference
+    from pneutune.sweep.spec import load_spec, sample_plant
+
+    spec = load_spec(Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "envelope-lipseal.toml")
+    plant = sample_plant(spec.data, pid)
+    return plant.params(), parse_reference(plant.reference), plant.seed
+
+
+def test_a_noisy_seal_s_done_hold_is_no_free_evidence():
+    """Run 49 of the lip-seal sweep (6.4 kg, friction x0.80, LVDT noise x2.0, Ts 29 ms, +-15 mm): a hold done 0.02 mm
+    off by its 4-reading mean (0.039 mm in the twin's truth) read 0.061 mm off 15 samples later with the seal holding
+    the load still; the drift test counted from the target (2 `band_mm`) handed back as free evidence and the mode was
+    off for the run (median steady error 0.213 mm).  Counted from where the hold was done it stays on."""
+    p, ref, seed = _sweep_plant(49)
+    ctrl, vm = _str(p, True)
+    tr = simulate_run(p, ctrl, vm, ref, 30.0, seed=seed)
+    m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
+    law = ctrl.fine_law
+    assert law is not None and law.free_seen == 0
+    assert m["steady_error_mm"] <= 0.2
 
 
 def _pulse_commands(p, amp: float, seed: int, **settings):

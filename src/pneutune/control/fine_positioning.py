@@ -38,8 +38,8 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    sped up over three readings, 0.1-0.26 mm past, and turned the mode off for the run).
 4. **done** when |e| <= `band_mm`, or when |e| <= `stop_mm` and the least pulse the law may fire that way is
    expected to move more than 2 |e| (`_stop`: it would land farther off, or not move and chatter): the hold is
-   kept (the command does not change: no ringing); drifting beyond 2 `band_mm` (|e| + 2 `band_mm` when stopped
-   short; no seal holds it) goes back to 1.
+   kept (the command does not change: no ringing); drifting beyond 2 `band_mm` from where it was done (|e| + 2
+   `band_mm` from the target; no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
@@ -487,8 +487,11 @@ class FineLaw:
             e = r - ym
             if abs(e) <= cfg.band_mm or self._stop(e):
                 self._mode = DONE
-                # drifting 2 band_mm from the target (from where it stopped, when stopped short): no seal holds it
-                self._done_tol = 2.0 * cfg.band_mm if abs(e) <= cfg.band_mm else abs(e) + 2.0 * cfg.band_mm
+                # drifting 2 band_mm from where it was done (|e| + 2 band_mm from the target): no seal holds it.  Not
+                # 2 band_mm from the target: at 2-3 x the LVDT's noise a 4-reading mean scatters by ~0.015 mm, so a
+                # load done 0.02-0.03 mm off read 0.06 mm off with the seal holding it still (the lip-seal sweep's
+                # runs 49, 81, 174: the mode off for the run on that false free evidence)
+                self._done_tol = abs(e) + 2.0 * cfg.band_mm
             else:
                 self._dir = 1 if e > 0 else -1
                 self._h[self._dir] = self._height(self._dir, abs(e))
