@@ -21,6 +21,7 @@
 #define FINE_FABS fabs
 #endif
 #define FINE_FINITE(x) (isfinite(x))
+#define FINE_CLIMB_MOVES 3u /* fine_positioning.CLIMB_MOVES: moves a direction makes before its raise climbs */
 
 enum { FINE_TRACK = 0, FINE_SETTLE = 1, FINE_PULSE = 2, FINE_DONE = 3 };
 
@@ -103,7 +104,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->entry_floor = PT_R(1.0);
     p->stop_mm = PT_R(0.08);
     p->ramp_samples = 0u;
-    p->climb = PT_R(1.0);
+    p->climb = PT_R(2.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
@@ -226,9 +227,11 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move,
             f->h[k] = py_min(h * (PT_R(1.0) + p->grow), p->max_kpa);
             return;
         }
-        /* far off (beyond two of the largest moves aimed at) the raise grows x climb per unmoving pulse in a row */
-        f->raise[k] = (f->raise[k] > PT_R(0.0) && want > PT_R(2.0) * p->max_move_mm) ? f->raise[k] * p->climb
-                                                                                      : p->step_kpa;
+        /* far off (beyond two of the largest moves aimed at), the direction having moved FINE_CLIMB_MOVES times,
+           the raise grows x climb per unmoving pulse in a row (FineLaw._adapt) */
+        f->raise[k] = (f->raise[k] > PT_R(0.0) && want > PT_R(2.0) * p->max_move_mm && f->n_obs[k] >= FINE_CLIMB_MOVES)
+                          ? f->raise[k] * p->climb
+                          : p->step_kpa;
         f->h[k] = py_min(h + f->raise[k], p->max_kpa);
         return;
     }

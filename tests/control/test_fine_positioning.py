@@ -121,6 +121,7 @@ WRAPPER = {
     "range_step": 0.0,
     "entry_floor": 0.0,
     "stop_mm": 0.0,
+    "climb": 1.0,  # the raise of the time (issue 22's lip-seal sweep made it climb)
 }
 
 
@@ -176,12 +177,21 @@ def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
 
 
 def test_far_off_the_raise_climbs_near_it_stays_a_step():
-    """`climb`: after the direction has moved, unmoving pulses far off (aimed beyond 2 `max_move_mm`) raise the
-    height by step_kpa, then x climb that each time; near the target, and after a move, by step_kpa again."""
-    ctrl, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5, climb=2.0)
+    """`climb` (2, the default): once the direction has moved `CLIMB_MOVES` (3) times, unmoving pulses far off (aimed
+    beyond 2 `max_move_mm`) raise the height by step_kpa, then x climb that each time; near the target, after a
+    move, and while the direction has moved fewer times (its heights still being learnt), by step_kpa."""
+    from pneutune.control.fine_positioning import CLIMB_MOVES
+
+    ctrl, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5)
     fp = ctrl.fine_law
-    assert fp is not None
-    fp._adapt(1, 0.1, 1.0)  # a move at 40 kPa: the direction has moved
+    assert fp is not None and fp.config.climb == 2.0 and CLIMB_MOVES == 3
+    fp._adapt(1, 0.1, 1.0)  # a move at 40 kPa: the direction has moved once
+    for _ in range(3):
+        h = fp._h[1]
+        fp._adapt(1, 0.0, 1.0)
+        assert fp._h[1] - h == pytest.approx(0.5)  # one or two moves: not yet
+    fp._adapt(1, 0.1, 1.0)
+    fp._adapt(1, 0.1, 1.0)  # three moves
     rises = []
     for want in (1.0, 1.0, 1.0, 1.0, 0.3, 1.0):  # far, far, far, far, near (< 0.4 mm), far
         h = fp._h[1]
@@ -192,10 +202,11 @@ def test_far_off_the_raise_climbs_near_it_stays_a_step():
     h = fp._h[1]
     fp._adapt(1, 0.0, 1.0)
     assert fp._h[1] - h == pytest.approx(0.5)
-    off, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5)  # climb 1 (the default): step_kpa each time
+    off, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5, climb=1.0)  # climb 1: step_kpa each time
     law = off.fine_law
     assert law is not None
-    law._adapt(1, 0.1, 1.0)
+    for _ in range(3):
+        law._adapt(1, 0.1, 1.0)
     for _ in range(4):
         law._adapt(1, 0.0, 1.0)
     assert law._h[1] == pytest.approx(42.0)
@@ -205,7 +216,7 @@ def test_the_climb_ends_the_lip_seal_sweep_s_limit_cycle():
     """Run 42 of examples/sweeps/envelope-lipseal.toml (5.1 kg, 431 kPa, friction x1.72, Stribeck 1.4 mm/s, Ts 30
     ms, +-15 mm): its holds land 2.7-4.8 mm short and, at +1 kPa per unmoving pulse from 65-70 kPa, were still
     pulsing 0.4 mm moves in their last quarters (a 0.414 mm limit cycle on every level: a hard failure); with
-    ``climb`` 2 the far pulses find the breakaway within the hold (0.311 mm, median steady error 0.140 mm)."""
+    ``climb`` 2 (the default) the far pulses find the breakaway within the hold."""
     p, ref, seed = _sweep_plant(42)
     out = {}
     for climb in (1.0, 2.0):
@@ -392,7 +403,7 @@ def test_the_entry_floor_lets_a_high_friction_seal_finish_its_holds():
     p, seed = high_friction_lip_seal(**HIGH_FRICTION)
     ref = Reference("square", 15.0, 0.25)
     _, now, ctrl = _run(p, True, ref, seed)
-    _, before, ctrl0 = _run(p, True, ref, seed, entry_floor=0.0)
+    _, before, ctrl0 = _run(p, True, ref, seed, entry_floor=0.0, climb=1.0)  # the mode before both
     assert now["steady_error_mm"] <= 0.2 < before["steady_error_mm"]
     assert max(now["overshoot_up_pct"], now["overshoot_down_pct"]) <= 25.0
     law, law0 = ctrl.fine_law, ctrl0.fine_law

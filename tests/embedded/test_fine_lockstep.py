@@ -58,7 +58,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 15.0, 0, {}),  # the stop short of the band (stop_mm) on, the default
         ("lip-seal", 2.5, 0, {"pulse_samples": 1, "ramp_samples": 1}),  # ramped edges: (h/2, h, h/2)
         ("lip-seal", 5.0, 1, {"pulse_samples": 2, "ramp_samples": 2}),  # (h/3, 2h/3, h, h, 2h/3, h/3)
-        ("lip-seal", 15.0, 2, {"climb": 2.0, "max_move_mm": 0.05, "detect_mm": 0.05}),  # the raise climbs (x2 once)
+        ("lip-seal", 15.0, 2, {"max_move_mm": 0.05, "detect_mm": 0.05}),  # the raise climbs (climb 2: x2 once)
     ],
     ids=[
         "lip-seal-5",

@@ -43,10 +43,11 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
-   `step_kpa`.  The height of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a
-   line of h over the moves remembered (the floor's table: ln m rises 0.4-2 per kPa near the threshold), kept
-   within `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches
-   the target from one side.
+   `step_kpa` (far off, once it has moved `CLIMB_MOVES` times, by `climb` x the last raise: `_adapt`).  The
+   height of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a line of h over
+   the moves remembered (the floor's table: ln m rises 0.4-2 per kPa near the threshold), kept within
+   `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches the
+   target from one side.
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
    told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
    (histories at rest at y under the hold) so it does not resume from
@@ -146,7 +147,7 @@ class FinePositioningConfig:
     entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
     stop_mm: float = 0.08  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
     ramp_samples: int = 0  #: ramped pulse edges: this many steps of h/(n+1) up and down (0: square; `FineLaw._shape`)
-    climb: float = 1.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
+    climb: float = 2.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -248,6 +249,8 @@ FINE_WHOLE = (
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
 FINE_MAX_REST = 8
+#: Moves a direction must have made before its raise climbs (`FineLaw._adapt`; 2 fired on the nominal lip seal).
+CLIMB_MOVES = 3
 #: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
 FINE_MAX_CLIMB = 4.0
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
@@ -529,10 +532,11 @@ class FineLaw:
     def _adapt(self, d: int, move: float, want: float) -> None:
         """The move `move` (mm, >0 towards the target) that the height in use for direction `d` made, aimed at a
         fraction of `want` (mm, the error it was fired at).  An unmoving pulse raises the height: x (1 + `grow`)
-        until the direction has moved once, then by `step_kpa`, and far off (`want` > 2 `max_move_mm`) by `climb`
-        x the last raise when the last pulse that way did not move either (issue 22's lip-seal envelope: seals at
-        20-25 ms, x1.5-1.9 friction or 15-20 kPa off the kept hold need 60-100 kPa, and +1 kPa a pulse left 1-5 mm
-        holds unfinished; the chambers low-pass a 2-sample pulse there to ~60 % of its height)."""
+        until the direction has moved once, then by `step_kpa`; far off (`want` > 2 `max_move_mm`) and once the
+        direction has moved `CLIMB_MOVES` times, by `climb` x the last raise when the last pulse that way did not
+        move either (issue 22's lip-seal sweep: seals at 20-30 ms, x1.5-1.9 friction or 10-17 kPa off the kept hold
+        need 60-100 kPa, and +1 kPa a pulse left 1-5 mm holds unfinished; the chambers low-pass a 2-sample pulse
+        there to ~60 % of its height)."""
         cfg = self.config
         h = self._h[d]
         if move < cfg.detect_mm:  # too low to break the seal free: higher next time
@@ -542,8 +546,10 @@ class FineLaw:
                 return
             # far from the target (beyond two of the largest moves aimed at) a pulse that breaks free still lands
             # short, so the raise grows x climb per unmoving pulse in a row (a search for the breakaway); near it
-            # 1 kPa is the difference between no move and 0.1 mm, so it stays step_kpa
-            far = want > 2.0 * cfg.max_move_mm
+            # 1 kPa is the difference between no move and 0.1 mm, so it stays step_kpa.  Only once the direction
+            # has moved CLIMB_MOVES times: before, its heights are still being learnt (the nominal lip seal's
+            # unmoving streaks all come then), after, a streak means the breakaway rose above what was learnt
+            far = want > 2.0 * cfg.max_move_mm and len(self._obs[d]) >= CLIMB_MOVES
             rise = self._raise[d] * cfg.climb if self._raise[d] > 0.0 and far else cfg.step_kpa
             self._raise[d] = rise
             self._h[d] = min(h + rise, cfg.max_kpa)
