@@ -477,6 +477,7 @@ typedef struct pt_fine_params {
     pt_real far_up_kpa;          /**< largest rise for a far pulse (aim beyond the moves seen) (0: off; opt-in) */
     pt_real far_up_mm;           /**< a pulse is far with the error beyond this too (1) */
     pt_real first_move_mm;       /**< a direction's search ends at a move this large (0.024; 0: at any move) */
+    pt_real climb;               /**< far off, each further unmoving pulse raises x this the last raise, 1..4 (2; 1: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
@@ -502,9 +503,10 @@ typedef struct pt_fine {
     uint32_t stuck_seen;           /**< entries made on a winding command (0 again on free evidence) */
     uint32_t free_seen;            /**< hand-backs on free evidence (no seal held the load) */
     uint32_t pulses;               /**< pulses applied since reset */
-    pt_real done_tol;              /**< done: the drift from the target that hands back (mm; 2 band_mm, or
-                                        |e| + 2 band_mm when stopped short) */
+    pt_real done_tol;              /**< done: the drift from the target that hands back (mm; |e| + 2 band_mm,
+                                        |e| the error it was done at) */
     int searched[2];               /**< 1: the direction has once moved >= first_move_mm */
+    pt_real raise[2];              /**< the last raise after an unmoving pulse, per direction (kPa; 0: it moved) */
 } pt_fine;
 
 /** FinePositioningConfig's defaults, on (SelfTuningConfig.fine_positioning's default). Nothing happens for NULL. */

@@ -66,6 +66,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"ramp_samples": -1}, "fine_settings.ramp_samples must be >= 0"),
         ({"ramp_samples": 2_000_000}, "fine_settings.ramp_samples must be <= 1000000"),
         ({"rest_samples": 9}, "fine_settings.rest_samples must be <= 8"),
+        ({"climb": 0.5}, r"fine_settings.climb must be in \[1, 4.0\], got 0.5"),
+        ({"climb": math.inf}, "fine_settings.climb must be in"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
 )
@@ -122,6 +124,7 @@ WRAPPER = {
     "entry_floor": 0.0,
     "stop_mm": 0.0,
     "first_move_mm": 0.0,
+    "climb": 1.0,  # the raise of the time (issue 22's lip-seal sweep made it climb)
 }
 
 
@@ -174,6 +177,85 @@ def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
     fp._adapt(1, 0.0, 0.5)  # no move once the direction has moved: the next is a step above
     assert fp._height(1, 0.01) >= fp._h[1]
     assert fp.heights_kpa[1] == 20.0  # the other direction untouched
+
+
+def test_far_off_the_raise_climbs_near_it_stays_a_step():
+    """`climb` (2, the default): once the direction has moved `CLIMB_MOVES` (3) times, unmoving pulses far off (aimed
+    beyond 2 `max_move_mm`) raise the height by step_kpa, then x climb that each time; near the target, after a
+    move, and while the direction has moved fewer times (its heights still being learnt), by step_kpa."""
+    from pneutune.control.fine_positioning import CLIMB_MOVES
+
+    ctrl, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5)
+    fp = ctrl.fine_law
+    assert fp is not None and fp.config.climb == 2.0 and CLIMB_MOVES == 3
+    fp._adapt(1, 0.1, 1.0)  # a move at 40 kPa: the direction has moved once
+    for _ in range(3):
+        h = fp._h[1]
+        fp._adapt(1, 0.0, 1.0)
+        assert fp._h[1] - h == pytest.approx(0.5)  # one or two moves: not yet
+    fp._adapt(1, 0.1, 1.0)
+    fp._adapt(1, 0.1, 1.0)  # three moves
+    rises = []
+    for want in (1.0, 1.0, 1.0, 1.0, 0.3, 1.0):  # far, far, far, far, near (< 0.4 mm), far
+        h = fp._h[1]
+        fp._adapt(1, 0.0, want)
+        rises.append(fp._h[1] - h)
+    assert rises == pytest.approx([0.5, 1.0, 2.0, 4.0, 0.5, 1.0])
+    fp._adapt(1, 0.2, 1.0)  # a move: the climb starts again
+    h = fp._h[1]
+    fp._adapt(1, 0.0, 1.0)
+    assert fp._h[1] - h == pytest.approx(0.5)
+    off, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5, climb=1.0)  # climb 1: step_kpa each time
+    law = off.fine_law
+    assert law is not None
+    for _ in range(3):
+        law._adapt(1, 0.1, 1.0)
+    for _ in range(4):
+        law._adapt(1, 0.0, 1.0)
+    assert law._h[1] == pytest.approx(42.0)
+
+
+def test_the_climb_ends_the_lip_seal_sweep_s_limit_cycle():
+    """Run 42 of examples/sweeps/envelope-lipseal.toml (5.1 kg, 431 kPa, friction x1.72, Stribeck 1.4 mm/s, Ts 30
+    ms, +-15 mm): its holds land 2.7-4.8 mm short and, at +1 kPa per unmoving pulse from 65-70 kPa, were still
+    pulsing 0.4 mm moves in their last quarters (a 0.414 mm limit cycle on every level: a hard failure); with
+    ``climb`` 2 (the default) the far pulses find the breakaway within the hold.  The "before" is the law without
+    the climb and without ``first_move_mm`` (which alone takes the cycle to ~0.19 mm here)."""
+    p, ref, seed = _sweep_plant(42)
+    out = {}
+    for name, kw in (("before", {"climb": 1.0, "first_move_mm": 0.0}), ("now", {})):
+        ctrl, vm = _str(p, True, **kw)
+        tr = simulate_run(p, ctrl, vm, ref, 30.0, seed=seed)
+        out[name] = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
+    assert out["before"]["limit_cycle_min_level_mm"] > 0.4 > out["now"]["limit_cycle_min_level_mm"]
+    assert out["now"]["steady_error_mm"] <= 0.2
+    assert max(out["now"]["overshoot_up_pct"], out["now"]["overshoot_down_pct"]) <= 25.0
+
+
+def _sweep_plant(pid: int):
+    """Plant `pid` of examples/sweeps/envelope-lipseal.toml (issue 22's 200-plant lip-seal sweep) and its reference."""
+    from pathlib import Path
+
+    from pneutune.reference import parse_reference
+    from pneutune.sweep.spec import load_spec, sample_plant
+
+    spec = load_spec(Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "envelope-lipseal.toml")
+    plant = sample_plant(spec.data, pid)
+    return plant.params(), parse_reference(plant.reference), plant.seed
+
+
+def test_a_noisy_seal_s_done_hold_is_no_free_evidence():
+    """Run 49 of the lip-seal sweep (6.4 kg, friction x0.80, LVDT noise x2.0, Ts 29 ms, +-15 mm): a hold done 0.02 mm
+    off by its 4-reading mean (0.039 mm in the twin's truth) read 0.061 mm off 15 samples later with the seal holding
+    the load still; the drift test counted from the target (2 `band_mm`) handed back as free evidence and the mode was
+    off for the run (median steady error 0.213 mm).  Counted from where the hold was done it stays on."""
+    p, ref, seed = _sweep_plant(49)
+    ctrl, vm = _str(p, True)
+    tr = simulate_run(p, ctrl, vm, ref, 30.0, seed=seed)
+    m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
+    law = ctrl.fine_law
+    assert law is not None and law.free_seen == 0
+    assert m["steady_error_mm"] <= 0.2
 
 
 def _pulse_commands(p, amp: float, seed: int, **settings):
@@ -377,7 +459,7 @@ def test_the_entry_floor_lets_a_high_friction_seal_finish_its_holds():
     p, seed = high_friction_lip_seal(**HIGH_FRICTION)
     ref = Reference("square", 15.0, 0.25)
     _, now, ctrl = _run(p, True, ref, seed)
-    _, before, ctrl0 = _run(p, True, ref, seed, entry_floor=0.0, first_move_mm=0.0)
+    _, before, ctrl0 = _run(p, True, ref, seed, entry_floor=0.0, first_move_mm=0.0, climb=1.0)  # the mode before all
     assert now["steady_error_mm"] <= 0.2 < before["steady_error_mm"]
     assert max(now["overshoot_up_pct"], now["overshoot_down_pct"]) <= 25.0
     law, law0 = ctrl.fine_law, ctrl0.fine_law

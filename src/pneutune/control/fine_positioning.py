@@ -38,15 +38,16 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    sped up over three readings, 0.1-0.26 mm past, and turned the mode off for the run).
 4. **done** when |e| <= `band_mm`, or when |e| <= `stop_mm` and the least pulse the law may fire that way is
    expected to move more than 2 |e| (`_stop`: it would land farther off, or not move and chatter): the hold is
-   kept (the command does not change: no ringing); drifting beyond 2 `band_mm` (|e| + 2 `band_mm` when stopped
-   short; no seal holds it) goes back to 1.
+   kept (the command does not change: no ringing); drifting beyond 2 `band_mm` from where it was done (|e| + 2
+   `band_mm` from the target; no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
-   `step_kpa`; until it has once moved `first_move_mm`, an unmoving pulse also forgets the moves remembered at its
-   height or lower (the seal has no pre-sliding: they were the LVDT's noise), so the search goes on.  The height
-   of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a line of h over the
-   moves remembered (the floor's table: ln m rises 0.4-2 per kPa near the threshold), kept within
+   `step_kpa` (far off, once it has moved `CLIMB_MOVES` times, by `climb` x the last raise: `_adapt`); until it
+   has once moved `first_move_mm`, an unmoving pulse also forgets the moves remembered at its height or lower (the
+   seal has no pre-sliding: they were the LVDT's noise), so the search goes on.  The height of the next pulse aims
+   at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a line of h over the moves remembered (the floor's
+   table: ln m rises 0.4-2 per kPa near the threshold), kept within
    `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches the
    target from one side.
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
@@ -151,6 +152,7 @@ class FinePositioningConfig:
     far_up_kpa: float = 0.0  #: largest rise for a far pulse (aim beyond the moves seen, |e| > far_up_mm; 0: off)
     far_up_mm: float = 1.0  #: a pulse is far with the error beyond this and its aim beyond every move remembered
     first_move_mm: float = 0.024  #: a direction's search ends at a move this large (0: at any move; `FineLaw._adapt`)
+    climb: float = 2.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -180,6 +182,7 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.range_mm must be below exit_mm ({self.exit_mm!r}), got {self.range_mm!r}")
         if not 0 < self.observe_forget <= 1:
             raise ValueError(f"fine_settings.observe_forget must be in (0, 1], got {self.observe_forget!r}")
+        _check_climb(self.climb)
         check_track(self)  # slow tracking by pulses (pneutune.control.pulse_tracking)
 
     @classmethod
@@ -198,6 +201,12 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings must be a FinePositioningConfig or a dict, got {settings!r}")
         cfg.check()
         return cfg
+
+
+def _check_climb(climb: Any) -> None:
+    """`FinePositioningConfig.climb` within [1, `FINE_MAX_CLIMB`] (a number; NaN refused)."""
+    if isinstance(climb, bool) or not isinstance(climb, (int, float)) or not 1.0 <= climb <= FINE_MAX_CLIMB:
+        raise ValueError(f"fine_settings.climb must be in [1, {FINE_MAX_CLIMB}], got {climb!r}")
 
 
 #: The numeric settings the C core packs (pt_fine_params, in this order; observe_* are Python only).
@@ -248,6 +257,10 @@ FINE_WHOLE = (
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
 FINE_MAX_REST = 8
+#: Moves a direction must have made before its raise climbs (`FineLaw._adapt`; 2 fired on the nominal lip seal).
+CLIMB_MOVES = 3
+#: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
+FINE_MAX_CLIMB = 4.0
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
 FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000}
 
@@ -278,6 +291,7 @@ class FineLaw:
         self._obs: dict[int, deque[tuple[float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
         self._nomove = {1: False, -1: False}
         self._searched = {1: False, -1: False}  # the direction has once moved >= first_move_mm
+        self._raise = {1: 0.0, -1: 0.0}  # the last raise after an unmoving pulse (climb), 0: the last one moved
         self._count = 0
         self._dir = 0
         self._e0 = 0.0
@@ -485,8 +499,11 @@ class FineLaw:
             e = r - ym
             if abs(e) <= cfg.band_mm or self._stop(e):
                 self._mode = DONE
-                # drifting 2 band_mm from the target (from where it stopped, when stopped short): no seal holds it
-                self._done_tol = 2.0 * cfg.band_mm if abs(e) <= cfg.band_mm else abs(e) + 2.0 * cfg.band_mm
+                # drifting 2 band_mm from where it was done (|e| + 2 band_mm from the target): no seal holds it.  Not
+                # 2 band_mm from the target: at 2-3 x the LVDT's noise a 4-reading mean scatters by ~0.015 mm, so a
+                # load done 0.02-0.03 mm off read 0.06 mm off with the seal holding it still (the lip-seal sweep's
+                # runs 49, 81, 174: the mode off for the run on that false free evidence)
+                self._done_tol = abs(e) + 2.0 * cfg.band_mm
             else:
                 self._dir = 1 if e > 0 else -1
                 self._h[self._dir] = self._height(self._dir, abs(e))
@@ -522,7 +539,13 @@ class FineLaw:
         return lm + slope * (min(hs) - cfg.max_down_kpa - hm) > math.log(2.0 * abs(e))  # |e| > band_mm >= 0
 
     def _adapt(self, d: int, move: float, want: float) -> None:
-        """The move `move` (mm, >0 towards the target) that the height in use for direction `d` made."""
+        """The move `move` (mm, >0 towards the target) that the height in use for direction `d` made, aimed at a
+        fraction of `want` (mm, the error it was fired at).  An unmoving pulse raises the height: x (1 + `grow`)
+        until the direction has moved once, then by `step_kpa`; far off (`want` > 2 `max_move_mm`) and once the
+        direction has moved `CLIMB_MOVES` times, by `climb` x the last raise when the last pulse that way did not
+        move either (issue 22's lip-seal sweep: seals at 20-30 ms, x1.5-1.9 friction or 10-17 kPa off the kept hold
+        need 60-100 kPa, and +1 kPa a pulse left 1-5 mm holds unfinished; the chambers low-pass a 2-sample pulse
+        there to ~60 % of its height)."""
         cfg = self.config
         h = self._h[d]
         if move < cfg.detect_mm:  # too low to break the seal free: higher next time
@@ -535,9 +558,21 @@ class FineLaw:
                 kept = [o for o in obs if o[0] > h]
                 obs.clear()
                 obs.extend(kept)
-            self._h[d] = min(h * (1.0 + cfg.grow) if not obs else h + cfg.step_kpa, cfg.max_kpa)
+            if not obs:
+                self._h[d] = min(h * (1.0 + cfg.grow), cfg.max_kpa)
+                return
+            # far from the target (beyond two of the largest moves aimed at) a pulse that breaks free still lands
+            # short, so the raise grows x climb per unmoving pulse in a row (a search for the breakaway); near it
+            # 1 kPa is the difference between no move and 0.1 mm, so it stays step_kpa.  Only once the direction
+            # has moved CLIMB_MOVES times: before, its heights are still being learnt (the nominal lip seal's
+            # unmoving streaks all come then), after, a streak means the breakaway rose above what was learnt
+            far = want > 2.0 * cfg.max_move_mm and len(obs) >= CLIMB_MOVES
+            rise = self._raise[d] * cfg.climb if self._raise[d] > 0.0 and far else cfg.step_kpa
+            self._raise[d] = rise
+            self._h[d] = min(h + rise, cfg.max_kpa)
             return
         self._nomove[d] = False
+        self._raise[d] = 0.0
         if move >= cfg.first_move_mm:
             self._searched[d] = True
         self._obs[d].append((h, math.log(move)))

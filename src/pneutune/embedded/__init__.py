@@ -139,7 +139,7 @@ CONFIG_TO_C = {
     + ("fine_track_speed_mm",)
     + tuple(f"fine_{name}" for name in TRACK_FIELDS if name != "track_speed_mm_s")
     + tuple(f"fine_{name}" for name in FINE_FAR_FIELDS)
-    + ("track_slow",),
+    + ("track_slow", "fine_climb"),
     "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
     "Ac": ("am",),
     "Ao": ("ao",),
@@ -232,6 +232,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     x.update({f"fine_{name}": getattr(fine, name) for name in TRACK_FIELDS if name != "track_speed_mm_s"})
     x["fine_track_speed_mm"] = fine.track_speed_mm_s * ts  # mm per sample, as PulseTracker compares it
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FAR_FIELDS})
+    x["fine_climb"] = fine.climb  # issue 22: packed last (FinePositioningConfig's last field)
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

@@ -103,6 +103,8 @@ X_FIELDS: tuple[CField, ...] = (
     _x("friction_reversal_mm", "friction.reversal"),
     # issue 22: fine positioning's far pulses' rise (FINE_FAR_FIELDS: pt_fine_params' last members)
     *(_x(f"fine_{n}", f"fine.{n}") for n in FINE_FAR_FIELDS),
+    # issue 22: fine positioning's climbing raise far off (FinePositioningConfig.climb, pt_fine_params.climb)
+    _x("fine_climb", "fine.climb"),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
