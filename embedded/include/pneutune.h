@@ -472,6 +472,7 @@ typedef struct pt_fine_params {
     pt_real entry_floor;         /**< at entry, the height at least this x the law's wound command (1; 0: off) */
     pt_real stop_mm;             /**< done within this too when the least pulse would overshoot (0.08; 0: off) */
     uint32_t ramp_samples;       /**< ramped pulse edges: steps of h/(n+1) up and down, <= 1e6 (0: square) */
+    uint32_t rise_samples;       /**< more steps on the rising edge only, the drop sharp, <= 1e6 (0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

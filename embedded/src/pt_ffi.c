@@ -93,7 +93,8 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
           x[X_FINE_PULSE_SAMPLES] <= 1e6 && x[X_FINE_STUCK_EVIDENCE] >= 0.0 && x[X_FINE_STUCK_EVIDENCE] <= 1e6 &&
           x[X_FINE_FREE_EVIDENCE] >= 0.0 && x[X_FINE_FREE_EVIDENCE] <= 1e6 &&
           x[X_FINE_SETTLE_MAX_SAMPLES] >= 0.0 && x[X_FINE_SETTLE_MAX_SAMPLES] <= 1e6 && x[X_FINE_MEMORY] >= 0.0 &&
-          x[X_FINE_MEMORY] <= 1e6 && x[X_FINE_RAMP_SAMPLES] >= 0.0 && x[X_FINE_RAMP_SAMPLES] <= 1e6))
+          x[X_FINE_MEMORY] <= 1e6 && x[X_FINE_RAMP_SAMPLES] >= 0.0 && x[X_FINE_RAMP_SAMPLES] <= 1e6 &&
+          x[X_FINE_RISE_SAMPLES] >= 0.0 && x[X_FINE_RISE_SAMPLES] <= 1e6))
         return PT_ERR_ARG;
     /* issue 22: slow tracking by pulses' whole-number settings, before the casts to uint32_t */
     if (!(x[X_FINE_TRACK_WINDOW] >= 0.0 && x[X_FINE_TRACK_WINDOW] <= 1e6 && x[X_FINE_TRACK_LEAD_SAMPLES] >= 0.0 &&
@@ -211,6 +212,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_ENTRY_FLOOR] = (double)p->fine.entry_floor;
     out[PR_X + X_FINE_STOP_MM] = (double)p->fine.stop_mm;
     out[PR_X + X_FINE_RAMP_SAMPLES] = (double)p->fine.ramp_samples;
+    out[PR_X + X_FINE_RISE_SAMPLES] = (double)p->fine.rise_samples;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

@@ -103,6 +103,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->entry_floor = PT_R(1.0);
     p->stop_mm = PT_R(0.08);
     p->ramp_samples = 0u;
+    p->rise_samples = 0u;
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
@@ -136,7 +137,7 @@ pt_status pt_fine_check(const pt_fine_params *p)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
-    if (p->ramp_samples > 1000000u) return PT_ERR_ARG; /* the pulse's length in uint32_t */
+    if (p->ramp_samples > 1000000u || p->rise_samples > 1000000u) return PT_ERR_ARG; /* the pulse's length */
     if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
           p->max_move_mm > PT_R(0.0)))
@@ -286,15 +287,17 @@ static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_
     return py_min(py_max(h, PT_R(0.0)), p->max_kpa);
 }
 
-/* FineLaw._shape: the fraction of the height at the pulse's i-th sample (1 first): ramp_samples n steps of 1/(n+1)
-   up, pulse_samples at 1, n steps down (n 0: the square pulse). A square edge of height h puts h and -h into u's
-   second difference (the regulators' ringing); a ramp of n steps h/(n+1) and -h/(n+1), at the same peak force. */
+/* FineLaw._shape (pulse_tracking.pulse_shape): the fraction of the height at the pulse's i-th sample (1 first):
+   n + rise_samples steps of 1/(n + rise + 1) up (n = ramp_samples), pulse_samples at 1, n steps down (n 0: a sharp
+   drop; n and rise 0: the square pulse). A square edge of height h puts h and -h into u's second difference (the
+   regulators' ringing); a ramp of n steps h/(n+1) and -h/(n+1), at the same peak force. The move after the
+   breakaway is set by how fast the force is taken back: a rise ramp with a sharp drop keeps more of it. */
 static pt_real fine_shape(const pt_fine_params *p, uint32_t i)
 {
-    const uint32_t n = p->ramp_samples;
+    const uint32_t n = p->ramp_samples, n_up = p->ramp_samples + p->rise_samples;
     uint32_t k;
-    if (i <= n) return (pt_real)i / ((pt_real)n + PT_R(1.0));
-    k = p->pulse_samples + 2u * n + 1u - i; /* samples from the end, 1 the last */
+    if (i <= n_up) return (pt_real)i / ((pt_real)n_up + PT_R(1.0));
+    k = p->pulse_samples + 2u * n + p->rise_samples + 1u - i; /* samples from the end, 1 the last */
     if (k <= n) return (pt_real)k / ((pt_real)n + PT_R(1.0));
     return PT_R(1.0);
 }
@@ -308,7 +311,7 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
         pt_real fr;
         f->count++;
         fr = fine_shape(p, f->count);
-        if (f->count >= p->pulse_samples + 2u * p->ramp_samples) {
+        if (f->count >= p->pulse_samples + 2u * p->ramp_samples + p->rise_samples) {
             f->mode = FINE_SETTLE;
             f->count = 0u;
             f->n_ys = 0u;
@@ -352,7 +355,7 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
             f->count = 1u;
             if (f->pulses < UINT32_MAX) f->pulses++;
             fr = fine_shape(p, 1u);
-            if (p->pulse_samples + 2u * p->ramp_samples == 1u) {
+            if (p->pulse_samples + 2u * p->ramp_samples + p->rise_samples == 1u) {
                 f->mode = FINE_SETTLE;
                 f->count = 0u;
                 f->n_ys = 0u;

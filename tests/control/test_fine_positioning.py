@@ -63,6 +63,9 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"ramp_samples": 0.5}, "fine_settings.ramp_samples must be a whole number"),
         ({"ramp_samples": -1}, "fine_settings.ramp_samples must be >= 0"),
         ({"ramp_samples": 2_000_000}, "fine_settings.ramp_samples must be <= 1000000"),
+        ({"rise_samples": 1.5}, "fine_settings.rise_samples must be a whole number"),
+        ({"rise_samples": -1}, "fine_settings.rise_samples must be >= 0"),
+        ({"rise_samples": 2_000_000}, "fine_settings.rise_samples must be <= 1000000"),
         ({"rest_samples": 9}, "fine_settings.rest_samples must be <= 8"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
@@ -214,6 +217,32 @@ def test_ramped_pulse_edges_keep_the_peak_and_cut_the_ringing():
                 assert off[1] == pytest.approx(2.0 * off[0], rel=1e-9) and off[2] == pytest.approx(off[0], rel=1e-9)
                 assert abs(off[1]) > 1.0
     assert out[1] < out[0] - 0.5
+
+
+def test_a_ramped_rise_with_a_sharp_drop_cuts_the_ringing_and_keeps_the_holds():
+    """`rise_samples` n: n more steps on the pulse's rising edge only, the drop to the hold sharp (`FineLaw._shape`;
+    the move after the breakaway is set by how fast the force is taken back).  On the twin each whole pulse above
+    the hold is (h/2, h, h) and the next sample is the hold again; the +-2.5 mm square's ringing after the tuning
+    falls below the square pulse's on the same seed, the holds still within issue 22's 0.05 mm median."""
+    law = _str(LIP_SEAL, True, pulse_samples=1, ramp_samples=1, rise_samples=1)[0].fine_law
+    assert [law._shape(i) for i in range(1, 5)] == [1 / 3, 2 / 3, 1.0, 0.5]
+    out = {}
+    for rise in (0, 1):
+        tr, u, state, ctrl = _pulse_commands(LIP_SEAL, 2.5, 0, rise_samples=rise)
+        m = compute_metrics(tr, settle_s=10.0, stroke_mm=LIP_SEAL.stroke_mm)
+        out[rise] = m["ringing_kpa"]
+        assert ctrl.fine_law.pulses > 10 and m["steady_error_mm"] <= 0.05
+        if rise:
+            fired = [i for i, (mode, count, _) in enumerate(state) if mode == 2 and count == 1]
+            assert len(fired) == ctrl.fine_law.pulses
+            # whole: not cut short by a step
+            whole = [i for i in fired if i + 3 < len(state) and state[i + 2][0] == state[i + 3][0] == 1]
+            assert len(whole) > 10
+            for i in whole:
+                off = [u[i + j] - state[i + j][2] for j in range(4)]
+                assert off[1] == pytest.approx(2.0 * off[0], rel=1e-9) and off[2] == pytest.approx(off[1], rel=1e-9)
+                assert abs(off[1]) > 1.0 and off[3] == 0.0  # the drop: back at the hold in one sample
+    assert out[1] < out[0] - 0.3
 
 
 def test_a_hold_stops_short_when_the_least_pulse_would_overshoot():

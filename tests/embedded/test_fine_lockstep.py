@@ -58,6 +58,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 15.0, 0, {}),  # the stop short of the band (stop_mm) on, the default
         ("lip-seal", 2.5, 0, {"pulse_samples": 1, "ramp_samples": 1}),  # ramped edges: (h/2, h, h/2)
         ("lip-seal", 5.0, 1, {"pulse_samples": 2, "ramp_samples": 2}),  # (h/3, 2h/3, h, h, 2h/3, h/3)
+        ("lip-seal", 2.5, 1, {"rise_samples": 1}),  # the rise ramped, the drop sharp: (h/2, h, h)
+        ("lip-seal", 15.0, 2, {"rise_samples": 2, "ramp_samples": 1, "pulse_samples": 1}),  # (h/4, h/2, 3h/4, h, h/2)
     ],
     ids=[
         "lip-seal-5",
@@ -69,6 +71,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         "lip-seal-15-stop",
         "lip-seal-2.5-ramp",
         "lip-seal-5-ramp2",
+        "lip-seal-2.5-rise",
+        "lip-seal-15-rise2-ramp",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):

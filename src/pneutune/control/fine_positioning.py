@@ -40,7 +40,8 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    expected to move more than 2 |e| (`_stop`: it would land farther off, or not move and chatter): the hold is
    kept (the command does not change: no ringing); drifting beyond 2 `band_mm` (|e| + 2 `band_mm` when stopped
    short; no seal holds it) goes back to 1.
-5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
+5. **pulse**: else hold + sign(e) h for `pulse_samples` samples (its edges shaped by `ramp_samples` and
+   `rise_samples`: `pulse_shape`), then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
    `step_kpa`.  The height of the next pulse aims at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a
@@ -146,6 +147,7 @@ class FinePositioningConfig:
     entry_floor: float = 1.0  #: at entry, the direction's height at least this x the law's wound command (0: off)
     stop_mm: float = 0.08  #: done within this too when the least pulse would overshoot (0: off; `FineLaw._stop`)
     ramp_samples: int = 0  #: ramped pulse edges: this many steps of h/(n+1) up and down (0: square; `FineLaw._shape`)
+    rise_samples: int = 0  #: more steps of the rising edge only, the drop sharp (0: off; opt-in: docs/control.md)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -226,6 +228,7 @@ FINE_FIELDS = (
     "entry_floor",
     "stop_mm",
     "ramp_samples",
+    "rise_samples",
 )
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
@@ -236,12 +239,13 @@ FINE_WHOLE = (
     "settle_max_samples",
     "memory",
     "ramp_samples",
+    "rise_samples",
 )
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
 FINE_MAX_REST = 8
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
-FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000}
+FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000, "rise_samples": 1_000_000}
 
 
 class FineLaw:
@@ -448,7 +452,7 @@ class FineLaw:
         if self._mode == PULSE:
             self._count += 1
             f = self._shape(self._count)
-            if self._count >= cfg.pulse_samples + 2 * cfg.ramp_samples:
+            if self._count >= cfg.pulse_samples + 2 * cfg.ramp_samples + cfg.rise_samples:
                 self._mode = SETTLE
                 self._count = 0
                 self._ys.clear()
@@ -487,7 +491,7 @@ class FineLaw:
                 self._count = 1
                 self.pulses += 1
                 f = self._shape(1)
-                if cfg.pulse_samples + 2 * cfg.ramp_samples == 1:
+                if cfg.pulse_samples + 2 * cfg.ramp_samples + cfg.rise_samples == 1:
                     self._mode = SETTLE
                     self._count = 0
                     self._ys.clear()
@@ -496,7 +500,7 @@ class FineLaw:
 
     def _shape(self, i: int) -> float:
         """The fraction of the height at the pulse's `i`-th sample (1 first; `pulse_shape`)."""
-        return pulse_shape(i, self.config.pulse_samples, self.config.ramp_samples)
+        return pulse_shape(i, self.config.pulse_samples, self.config.ramp_samples, self.config.rise_samples)
 
     def _stop(self, e: float) -> bool:
         """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at

@@ -57,17 +57,19 @@ from collections import deque
 from typing import Any, Protocol
 
 
-def pulse_shape(i: int, pulse_samples: int, ramp_samples: int) -> float:
-    """The fraction of a pulse's height at its `i`-th sample (1 first): `ramp_samples` n steps of 1/(n+1) up,
-    `pulse_samples` at 1, n steps down (n 0: a square pulse).  Each edge of a square pulse of height h puts h and
-    -h into u's second difference (the regulators' ringing, `ringing_kpa`: sum of squares 4 h^2 per pulse); a ramp
-    of n steps puts h/(n+1) and -h/(n+1) there (4 h^2/(n+1)^2 per pulse); the breakaway needs the peak force
-    (docs/rig.md, "The stick-slip floor"), which the ramp keeps.  C: `fine_shape` (pt_fine.c), `pulse_shape`
-    (pt_pulse.c)."""
+def pulse_shape(i: int, pulse_samples: int, ramp_samples: int, rise_samples: int = 0) -> float:
+    """The fraction of a pulse's height at its `i`-th sample (1 first): n + `rise_samples` steps of 1/(n + rise + 1)
+    up (n = `ramp_samples`), `pulse_samples` at 1, n steps down (n 0: a sharp drop; n and rise 0: a square pulse).
+    Each edge of a square pulse of height h puts h and -h into u's second difference (the regulators' ringing,
+    `ringing_kpa`: sum of squares 4 h^2 per pulse); a ramp of n steps puts h/(n+1) and -h/(n+1) there (4 h^2/(n+1)^2
+    per pulse); the breakaway needs the peak force (docs/rig.md, "The stick-slip floor"), which the ramp keeps, and
+    the move after it how fast the force is taken back (the drop), which a rise ramp keeps too.  C: `fine_shape`
+    (pt_fine.c), `pulse_shape` (pt_pulse.c; no rise)."""
     n = ramp_samples
-    if i <= n:
-        return i / (n + 1.0)
-    k = pulse_samples + 2 * n + 1 - i  # samples from the end, 1 the last
+    n_up = n + rise_samples
+    if i <= n_up:
+        return i / (n_up + 1.0)
+    k = pulse_samples + 2 * n + rise_samples + 1 - i  # samples from the end, 1 the last
     if k <= n:
         return k / (n + 1.0)
     return 1.0

@@ -18,6 +18,10 @@ from typing import NamedTuple
 
 from pneutune.control.fine_positioning import FINE_FIELDS, FINE_WHOLE
 
+#: FINE_FIELDS from this index on are packed at the end of x (added after the rows that follow fine positioning's:
+#: the columns before them keep their places).
+FINE_X_LATE = FINE_FIELDS.index("rise_samples")
+
 
 class CField(NamedTuple):
     """One packed setting: its name, the ``pt_str_config`` member it sets, its C type."""
@@ -50,6 +54,11 @@ TRACK_C: tuple[tuple[str, str, str], ...] = (
 
 def _x(name: str, member: str | None = None) -> CField:
     return CField(name, member or name, "pt_real")
+
+
+def _fine(name: str) -> CField:
+    """A FinePositioningConfig field as pt_fine_params holds it (its whole numbers uint32_t)."""
+    return CField(f"fine_{name}", f"fine.{name}", "uint32_t" if name in FINE_WHOLE else "pt_real")
 
 
 #: pt_ffi_str_init's x: the real settings, in order (covariance0 row-major, then issue 22's friction and fine
@@ -92,7 +101,7 @@ X_FIELDS: tuple[CField, ...] = (
     _x("friction_track_gain", "friction.track_gain"),
     # issue 22: fine positioning at rest (pt_fine_params inside pt_str_config; FinePositioningConfig's fields in
     # FINE_FIELDS' order; the whole numbers are uint32_t members, range-checked by pt_ffi_str_init before the cast)
-    *(CField(f"fine_{n}", f"fine.{n}", "uint32_t" if n in FINE_WHOLE else "pt_real") for n in FINE_FIELDS),
+    *(_fine(n) for n in FINE_FIELDS[:FINE_X_LATE]),
     # issue 22: the Coulomb level observed from the pressures (pt_observer_params inside pt_str_config)
     _x("observer_fraction", "observer.fraction"),
     _x("observer_sample_time_s", "observer.ts_s"),
@@ -101,6 +110,8 @@ X_FIELDS: tuple[CField, ...] = (
     *(CField(f"fine_{n}", f"pulse.{member}", ctype) for n, member, ctype in TRACK_C),
     # issue 22: the friction compensation's smooth reversal while tracking (pt_friction_params.reversal, per sample)
     _x("friction_reversal_mm", "friction.reversal"),
+    # issue 22: fine positioning's settings added since (FINE_FIELDS from FINE_X_LATE on), packed last
+    *(_fine(n) for n in FINE_FIELDS[FINE_X_LATE:]),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
