@@ -478,6 +478,7 @@ typedef struct pt_fine_params {
     pt_real far_up_mm;           /**< a pulse is far with the error beyond this too (1) */
     pt_real first_move_mm;       /**< a direction's search ends at a move this large (0.024; 0: at any move) */
     pt_real climb;               /**< far off, each further unmoving pulse raises x this the last raise, 1..4 (2; 1: off) */
+    uint32_t rise_samples;       /**< more steps on the rising edge only, the drop sharp, <= 1e6 (0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

@@ -61,6 +61,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 15.0, 4, {"far_up_kpa": 6.0}),  # the far pulses' rise (opt-in)
         ("lip-seal", 15.0, 9, {}),  # a noise "move" forgotten in the first search (first_move_mm, the default)
         ("lip-seal", 15.0, 2, {"max_move_mm": 0.05, "detect_mm": 0.05}),  # the raise climbs (climb 2: x2 once)
+        ("lip-seal", 2.5, 1, {"rise_samples": 1}),  # the rise ramped, the drop sharp: (h/2, h, h)
+        ("lip-seal", 15.0, 2, {"rise_samples": 2, "ramp_samples": 1, "pulse_samples": 1}),  # (h/4, h/2, 3h/4, h, h/2)
     ],
     ids=[
         "lip-seal-5",
@@ -75,6 +77,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         "lip-seal-15-far-up",
         "lip-seal-15-first-search",
         "lip-seal-15-climb",
+        "lip-seal-2.5-rise",
+        "lip-seal-15-rise2-ramp",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):

@@ -40,7 +40,8 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    expected to move more than 2 |e| (`_stop`: it would land farther off, or not move and chatter): the hold is
    kept (the command does not change: no ringing); drifting beyond 2 `band_mm` from where it was done (|e| + 2
    `band_mm` from the target; no seal holds it) goes back to 1.
-5. **pulse**: else hold + sign(e) h for `pulse_samples` samples, then 3.  The move m it made (towards the
+5. **pulse**: else hold + sign(e) h for `pulse_samples` samples (its edges shaped by `ramp_samples` and
+   `rise_samples`: `pulse_shape`), then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
    `step_kpa` (far off, once it has moved `CLIMB_MOVES` times, by `climb` x the last raise: `_adapt`); until it
@@ -153,6 +154,7 @@ class FinePositioningConfig:
     far_up_mm: float = 1.0  #: a pulse is far with the error beyond this and its aim beyond every move remembered
     first_move_mm: float = 0.024  #: a direction's search ends at a move this large (0: at any move; `FineLaw._adapt`)
     climb: float = 2.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
+    rise_samples: int = 0  #: more steps of the rising edge only, the drop sharp (0: off; opt-in: docs/control.md)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -240,6 +242,7 @@ FINE_FIELDS = (
     "entry_floor",
     "stop_mm",
     "ramp_samples",
+    "rise_samples",
 )
 #: Packed at the end of the C settings table (pneutune.embedded.config_fields' last rows; pt_fine_params' last
 #: members): the far pulses' rise (`FineLaw._height`) and the end of a direction's first search (`FineLaw._adapt`).
@@ -253,6 +256,7 @@ FINE_WHOLE = (
     "settle_max_samples",
     "memory",
     "ramp_samples",
+    "rise_samples",
 )
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
@@ -262,7 +266,7 @@ CLIMB_MOVES = 3
 #: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
 FINE_MAX_CLIMB = 4.0
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
-FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000}
+FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000, "rise_samples": 1_000_000}
 
 
 class FineLaw:
@@ -471,7 +475,7 @@ class FineLaw:
         if self._mode == PULSE:
             self._count += 1
             f = self._shape(self._count)
-            if self._count >= cfg.pulse_samples + 2 * cfg.ramp_samples:
+            if self._count >= cfg.pulse_samples + 2 * cfg.ramp_samples + cfg.rise_samples:
                 self._mode = SETTLE
                 self._count = 0
                 self._ys.clear()
@@ -513,7 +517,7 @@ class FineLaw:
                 self._count = 1
                 self.pulses += 1
                 f = self._shape(1)
-                if cfg.pulse_samples + 2 * cfg.ramp_samples == 1:
+                if cfg.pulse_samples + 2 * cfg.ramp_samples + cfg.rise_samples == 1:
                     self._mode = SETTLE
                     self._count = 0
                     self._ys.clear()
@@ -522,7 +526,7 @@ class FineLaw:
 
     def _shape(self, i: int) -> float:
         """The fraction of the height at the pulse's `i`-th sample (1 first; `pulse_shape`)."""
-        return pulse_shape(i, self.config.pulse_samples, self.config.ramp_samples)
+        return pulse_shape(i, self.config.pulse_samples, self.config.ramp_samples, self.config.rise_samples)
 
     def _stop(self, e: float) -> bool:
         """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at
