@@ -92,14 +92,11 @@
     F(FINE_TRACK_EXIT_MM, pulse.exit_mm, pt_real, "fine_track_exit_mm") \
     F(FINE_TRACK_MAX_UP_KPA, pulse.max_up_kpa, pt_real, "fine_track_max_up_kpa") \
     F(FRICTION_REVERSAL_MM, friction.reversal, pt_real, "friction_reversal_mm") \
-<<<<<<< HEAD
     F(FINE_FAR_UP_KPA, fine.far_up_kpa, pt_real, "fine_far_up_kpa") \
     F(FINE_FAR_UP_MM, fine.far_up_mm, pt_real, "fine_far_up_mm") \
     F(FINE_FIRST_MOVE_MM, fine.first_move_mm, pt_real, "fine_first_move_mm") \
-    F(FINE_CLIMB, fine.climb, pt_real, "fine_climb")
-=======
+    F(FINE_CLIMB, fine.climb, pt_real, "fine_climb") \
     F(FINE_RISE_SAMPLES, fine.rise_samples, uint32_t, "fine_rise_samples")
->>>>>>> i34r
 
 #define PT_CONFIG_FLAG_FIELDS(F) \
     F(DIRECTIONAL, directional, int, "directional") \
@@ -129,13 +126,8 @@ enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X
     X_FINE_FAR_AIM, X_FINE_MEMORY, X_FINE_RANGE_STEP, X_FINE_ENTRY_FLOOR, X_FINE_STOP_MM, X_FINE_RAMP_SAMPLES,
     X_OBSERVER_FRACTION, X_OBSERVER_SAMPLE_TIME_S, X_FINE_TRACK_SPEED_MM, X_FINE_TRACK_WINDOW,
     X_FINE_TRACK_LEAD_SAMPLES, X_FINE_TRACK_ENTER_MM, X_FINE_TRACK_TOL_MM, X_FINE_TRACK_REST_PTP_MM, X_FINE_TRACK_AIM,
-<<<<<<< HEAD
     X_FINE_TRACK_MAX_MOVE_MM, X_FINE_TRACK_EXIT_MM, X_FINE_TRACK_MAX_UP_KPA, X_FRICTION_REVERSAL_MM, X_FINE_FAR_UP_KPA,
-    X_FINE_FAR_UP_MM, X_FINE_FIRST_MOVE_MM, X_FINE_CLIMB, X_N };
-=======
-    X_FINE_TRACK_MAX_MOVE_MM, X_FINE_TRACK_EXIT_MM, X_FINE_TRACK_MAX_UP_KPA, X_FRICTION_REVERSAL_MM,
-    X_FINE_RISE_SAMPLES, X_N };
->>>>>>> i34r
+    X_FINE_FAR_UP_MM, X_FINE_FIRST_MOVE_MM, X_FINE_CLIMB, X_FINE_RISE_SAMPLES, X_N };
 enum { FL_DIRECTIONAL, FL_PROJECT, FL_NYQUIST_ZERO, FL_ANTI_WINDUP, FL_DELAY_SAMPLES, FL_INTEGRAL, FL_SETPOINT_FILTER,
     FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_FRICTION_OBSERVER, FL_TRACK_SLOW,
     FL_N };
