@@ -746,6 +746,8 @@ typedef struct pt_str_config {
     pt_observer_params observer; /**< issue 22: the Coulomb level observed from the pressures (pt_observer.c);
                                       default off */
     pt_pulse_params pulse;       /**< issue 22: slow tracking by pulses (pt_pulse_params, with fine.on); default off */
+    pt_real start_hold_kpa;      /**< issue 22: at pt_str_start a balance within this of balance0_kpa keeps
+                                      balance0_kpa (a seal holds the difference; kPa, >= 0); default 0: off */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
@@ -784,6 +786,7 @@ typedef struct pt_str_params {
     int handback;                /**< issue 22: 1: a fill after the first step ends the caution (seal known) */
     pt_observer_params observer; /**< issue 22: the friction observer's settings */
     pt_pulse_params pulse;       /**< issue 22: slow tracking by pulses' settings (on only with fine.on) */
+    pt_real start_hold_kpa;      /**< issue 22: pt_str_start keeps balance0_kpa within this (kPa; 0: off) */
 } pt_str_params;
 
 /** Scratch of the redesign (Gauss-Jordan, Schur-Cohn-Jury, robust check): contents are meaningless

@@ -501,6 +501,8 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     tp.pulse = cfg->pulse; /* issue 22: slow tracking by pulses (pt_pulse.c), a part of fine positioning */
     tp.pulse.on = (cfg->pulse.on && tp.fine.on) ? 1 : 0;
     if (tp.pulse.on && pt_pulse_check(&tp.pulse) != PT_OK) return PT_ERR_ARG;
+    if (!PT_FINITE(cfg->start_hold_kpa) || cfg->start_hold_kpa < PT_R(0.0)) return PT_ERR_ARG;
+    tp.start_hold_kpa = cfg->start_hold_kpa; /* issue 22: a session's start on a seal */
     tp.n_f = 2u + tp.delay + (uint32_t)tp.nyquist_zero + (uint32_t)tp.integral;
     tp.n_g = 2u + (uint32_t)tp.integral + (uint32_t)tp.nyquist_zero;
     if (str_design(&tp, cfg->a1_0, cfg->b2_0, tp.f0, tp.g0, &kappa, &wk) != PT_STR_OK) return PT_ERR_DESIGN;
@@ -572,6 +574,9 @@ pt_status pt_str_start(const pt_str_params *p, pt_str *s, pt_real position_mm, p
     if (PT_FINITE(balance_kpa)) {
         const pt_real *sn = p->rls.s;
         pt_real b = balance_kpa, b2;
+        /* a seal holds a load anywhere within its breakaway: within start_hold_kpa the commissioned balance
+           (SelfTuningController.start) */
+        if (p->start_hold_kpa > PT_R(0.0) && PT_FABS(b - p->balance0_kpa) <= p->start_hold_kpa) b = p->balance0_kpa;
         if (p->project_balance) {
             if (b < p->balance_lo_kpa) b = p->balance_lo_kpa;
             if (b > p->balance_hi_kpa) b = p->balance_hi_kpa;

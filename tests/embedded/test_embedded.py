@@ -184,6 +184,7 @@ NON_DEFAULT = dict(
     ),
     handback_ends_caution=False,  # issue 22: seal_caution
     friction_reversal_speed_mm_s=12.0,  # issue 22: the smooth reversal while tracking
+    start_hold_kpa=21.3,  # issue 22: a session's start on a seal
 )
 
 

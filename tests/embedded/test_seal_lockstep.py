@@ -264,3 +264,38 @@ def test_seal_settings_are_the_python_ones():
     assert pack_config(CSelfTuningController.for_seal().config) == pack_config(
         SelfTuningController(**SEAL_SETTINGS).config
     )
+
+
+# --- start_hold_kpa: a session's start on a seal (pt_str_start) ------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("p1", "p2", "kept"),
+    [
+        (279.5, 139.3, True),  # held 152.9 kPa, 8 kPa above the commissioned 144.9: within the seal's 21.3
+        (250.0, 139.3, False),  # held 123.4, 21.5 below: beyond it (the load has changed): the held balance
+        (290.0, 110.0, False),  # held 190.0, 45 above
+        (5.0, 3.0, True),  # vented: balance0_kpa, as without the setting
+    ],
+    ids=["within", "below-beyond", "above-beyond", "vented"],
+)
+def test_start_hold_in_lockstep(p1, p2, kept):
+    """``start_hold_kpa``: a held balance within it of ``balance0_kpa`` keeps ``balance0_kpa`` at the bumpless start
+    (a seal holds the difference), farther off the held one; the same in C (pt_str_start) as in Python, and the
+    runs that follow within 1e-9."""
+    from types import SimpleNamespace
+
+    held = p1 - p2 / 1.1
+    kw = dict(sample_time_s=LIP_SEAL.sample_time, limits_kpa=(-404.0, 404.0), balance0_kpa=144.9, start_hold_kpa=21.3)
+    c, py = CSelfTuningController(**kw), SelfTuningController(**kw)
+    m = SimpleNamespace(position_mm=40.0, p1_kpa=p1, p2_kpa=p2, force_n=0.0)
+    c.start(m)
+    py.start(m)
+    want = 144.9 if kept else held
+    assert py.estimate.balance_kpa == pytest.approx(want, abs=1e-12)
+    assert c.estimate.balance_kpa == pytest.approx(want, abs=1e-12)
+    u_c = [c.step(40.0 + (k > 20), 40.0 + 0.004 * k) for k in range(60)]
+    u_py = [py.step(40.0 + (k > 20), 40.0 + 0.004 * k) for k in range(60)]
+    assert _rel(u_c, u_py) <= 1e-9
+    with pytest.raises(ValueError, match="start_hold_kpa"):
+        SelfTuningController(**{**kw, "start_hold_kpa": -1.0})

@@ -314,6 +314,7 @@ def test_session_prior_settings_threshold_and_bad_area():
     got = session_prior_settings((0.1, at), area)
     assert got["friction_coulomb_n"] == (0.1, at) and got["friction_area_mm2"] == area
     assert {k: got[k] for k in SESSION_PRIOR_SETTINGS} == SESSION_PRIOR_SETTINGS
+    assert got["start_hold_kpa"] == pytest.approx(MIN_PRIOR_KPA)  # the larger level, kPa of u'
     SelfTuningController(**got)  # a valid configuration
     for bad in (0.0, -1.0, math.nan):
         with pytest.raises(ValueError, match="area_mm2") as exc:

@@ -265,6 +265,13 @@ class SelfTuningController:
         Learning across moves for the landing (in [0, 1]; default 0: off): that share of each move's one-sample
         prediction errors, by sample relative to the reference's arrival, added to the model's second difference
         on the next move of the same size (an Arimoto-type update; `pneutune.control.move_landing`).
+    start_hold_kpa:
+        At the bumpless start, a held balance (p1 - p2 / 1.1) within this of ``balance0_kpa`` keeps
+        ``balance0_kpa`` (kPa, >= 0; default 0: off): a seal holds a load at rest anywhere within its breakaway, so
+        the chambers' pressures say the balance only to within the seal's friction, and a commissioned balance is
+        the better start (issue 22: `run --session` sets the session's Coulomb level here; a run that followed
+        another on the lip seal started 8 kPa off and its fast sine missed by 2.2-2.5 mm until the estimate had
+        moved, 14 s).  Farther off, the load has changed since: the held balance, as without it.
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -421,8 +428,9 @@ class SelfTuningController:
         balance in use is the u' the chambers hold now, p1 - p2 / rod gain (eqs. 1-3: the set-points of
         u' give p1 - p2 / 1.1 = u'), so the first command holds the load where it is; the estimator's
         d = -b2 Bp (eq. 12) starts there too.  Vented chambers (p1 and p2 below `VENTED_KPA`: no
-        pressure information) or a non-finite reading keep the initial balance.  Without
-        ``bumpless_start``, or after the first step, nothing happens.
+        pressure information) or a non-finite reading keep the initial balance, and so does a held balance within
+        ``start_hold_kpa`` of it (a seal holds the difference).  Without ``bumpless_start``, or after the first
+        step, nothing happens.
         """
         if not self.config.bumpless_start or self._hist[K.H_K] != 0.0:
             return
@@ -430,6 +438,9 @@ class SelfTuningController:
         if not math.isfinite(y):
             return
         bal = held_balance_kpa(measurement)
+        hold, bal0 = self.config.start_hold_kpa, cast(float, self.config.balance0_kpa)
+        if hold > 0 and abs(bal - bal0) <= hold:  # a seal holds the difference: the commissioned balance (NaN: no)
+            bal = bal0
         K.str_start(self._hist, self._hh, self._dcfg, y, bal)
         if math.isfinite(bal):
             V = self.rls.kernel_state().V

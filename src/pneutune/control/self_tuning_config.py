@@ -157,6 +157,7 @@ class SelfTuningConfig:
     friction_reversal_speed_mm_s: float | None = None
     move_landing_samples: int = 0
     move_landing_learn_gain: float = 0.0
+    start_hold_kpa: float = 0.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -210,6 +211,10 @@ class SelfTuningConfig:
             raise ValueError(f"handback_ends_caution must be True or False, got {self.handback_ends_caution!r}")
         checked.update(handback_ends_caution=bool(self.handback_ends_caution))
         checked.update(self._check_move_aids())
+        hold = _finite("start_hold_kpa", self.start_hold_kpa)
+        if hold < 0:
+            raise ValueError(f"start_hold_kpa must be >= 0 (kPa; 0: off), got {self.start_hold_kpa!r}")
+        checked.update(start_hold_kpa=hold)
         checked.update(Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am))
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here
@@ -635,7 +640,8 @@ MIN_PRIOR_KPA = OBSERVER_MIN_KPA
 def session_prior_settings(coulomb_n: tuple[float, float] | None, area_mm2: float) -> dict[str, Any]:
     """The default self-tuner's friction settings from a session's Coulomb prior `coulomb_n` (up, down; N) on a
     piston of `area_mm2` (mm^2): {} when there is none; the prior and the area, and with them
-    `SESSION_PRIOR_SETTINGS` when it reaches `MIN_PRIOR_KPA` in either direction (a seal).  ValueError (one line)
+    `SESSION_PRIOR_SETTINGS` and ``start_hold_kpa`` (the larger level, kPa) when it reaches `MIN_PRIOR_KPA` in
+    either direction (a seal).  ValueError (one line)
     for a non-positive or non-finite area."""
     area = _finite("area_mm2", area_mm2)
     if not area > 0:
@@ -643,6 +649,9 @@ def session_prior_settings(coulomb_n: tuple[float, float] | None, area_mm2: floa
     if coulomb_n is None:
         return {}
     out: dict[str, Any] = dict(friction_coulomb_n=tuple(coulomb_n), friction_area_mm2=area)
-    if max(coulomb_n) / area * 1e3 >= MIN_PRIOR_KPA:
-        out.update(SESSION_PRIOR_SETTINGS)
+    level_kpa = max(coulomb_n) / area * 1e3
+    if level_kpa >= MIN_PRIOR_KPA:
+        # a seal: its settings, and at the start the session's balance kept where the chambers hold the load within
+        # the seal's sliding level of it (`start_hold_kpa`: the seal holds the difference)
+        out.update(SESSION_PRIOR_SETTINGS, start_hold_kpa=level_kpa)
     return out

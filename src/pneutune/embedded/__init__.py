@@ -131,6 +131,7 @@ CONFIG_TO_C = {
     "friction_reversal_speed_mm_s": ("friction_reversal_mm",),  # issue 22: the smooth reversal (mm per sample)
     "move_landing_samples": (),  # issue 21: the predictive landing (move_landing) is Python only: refused here
     "move_landing_learn_gain": (),
+    "start_hold_kpa": ("start_hold_kpa",),  # issue 22: a session's start on a seal
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning", "track_slow"),
     # issue 22: fine positioning's settings, and slow tracking by pulses' (track_*: pt_pulse_params; the speed per
@@ -233,6 +234,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     x["fine_track_speed_mm"] = fine.track_speed_mm_s * ts  # mm per sample, as PulseTracker compares it
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FAR_FIELDS})
     x["fine_climb"] = fine.climb  # issue 22: packed last (FinePositioningConfig's last field)
+    x["start_hold_kpa"] = cfg.start_hold_kpa
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

@@ -116,6 +116,8 @@ X_FIELDS: tuple[CField, ...] = (
     _x("fine_climb", "fine.climb"),
     # issue 22: fine positioning's settings added since (FINE_FIELDS from FINE_X_LATE on), packed last
     *(_fine(n) for n in FINE_FIELDS[FINE_X_LATE:]),
+    # issue 22: a session's start on a seal (SelfTuningConfig.start_hold_kpa, pt_str_config.start_hold_kpa)
+    _x("start_hold_kpa"),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
