@@ -70,7 +70,7 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"rise_samples": 2_000_000}, "fine_settings.rise_samples must be <= 1000000"),
         ({"rest_samples": 9}, "fine_settings.rest_samples must be <= 8"),
         ({"climb": 0.5}, r"fine_settings.climb must be in \[1, 4.0\], got 0.5"),
-        ({"climb": math.inf}, "fine_settings.climb must be in"),
+        ({"climb": math.inf}, "fine_settings.climb must be a finite number, got inf"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
 )

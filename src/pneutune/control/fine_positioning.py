@@ -158,7 +158,7 @@ class FinePositioningConfig:
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
-        for name in FINE_FIELDS + FINE_FAR_FIELDS:
+        for name in FINE_FIELDS + FINE_LATE_FIELDS:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"fine_settings.{name} must be a finite number, got {v!r}")
@@ -172,7 +172,7 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.rest_samples must be >= 2, got {self.rest_samples!r}")
         if not 1 <= self.memory <= FINE_MAX_MEMORY:
             raise ValueError(f"fine_settings.memory must be 1..{FINE_MAX_MEMORY}, got {self.memory!r}")
-        for name in FINE_FIELDS + FINE_FAR_FIELDS:
+        for name in FINE_FIELDS + FINE_LATE_FIELDS:
             if getattr(self, name) > FINE_BOUNDS.get(name, math.inf):
                 raise ValueError(f"fine_settings.{name} must be <= {FINE_BOUNDS[name]}, got {getattr(self, name)!r}")
             if getattr(self, name) < 0:
@@ -242,11 +242,11 @@ FINE_FIELDS = (
     "entry_floor",
     "stop_mm",
     "ramp_samples",
-    "rise_samples",
 )
-#: Packed at the end of the C settings table (pneutune.embedded.config_fields' last rows; pt_fine_params' last
-#: members): the far pulses' rise (`FineLaw._height`) and the end of a direction's first search (`FineLaw._adapt`).
-FINE_FAR_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm")
+#: The numeric settings added since, packed at the end of the C settings table in this order (pneutune.embedded.
+#: config_fields' last fine rows; pt_fine_params' last members): the far pulses' rise (`FineLaw._height`), the end
+#: of a direction's first search and the climbing raise (`FineLaw._adapt`), the ramped rise (`pulse_shape`).
+FINE_LATE_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm", "climb", "rise_samples")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",

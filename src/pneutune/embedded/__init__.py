@@ -32,7 +32,7 @@ from pneutune.control.controllers import (
     SelfTuningConfig,
     friction_array,
 )
-from pneutune.control.fine_positioning import FINE_FAR_FIELDS, FINE_FIELDS, FinePositioningConfig
+from pneutune.control.fine_positioning import FINE_FIELDS, FINE_LATE_FIELDS, FinePositioningConfig
 from pneutune.control.pulse_tracking import TRACK_FIELDS
 from pneutune.control.self_tuning_config import seal_settings
 from pneutune.embedded._ffi import PR, RO, STATUS, STR_FLAGS, STR_X, LibraryNotBuilt, ffi, library_path, load
@@ -139,8 +139,8 @@ CONFIG_TO_C = {
     "fine_settings": tuple(f"fine_{name}" for name in FINE_FIELDS)
     + ("fine_track_speed_mm",)
     + tuple(f"fine_{name}" for name in TRACK_FIELDS if name != "track_speed_mm_s")
-    + tuple(f"fine_{name}" for name in FINE_FAR_FIELDS)
-    + ("track_slow", "fine_climb"),
+    + tuple(f"fine_{name}" for name in FINE_LATE_FIELDS)
+    + ("track_slow",),
     "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
     "Ac": ("am",),
     "Ao": ("ao",),
@@ -232,8 +232,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
             raise ValueError(f"fine_settings.{name} must be <= {most} in the C core, got {getattr(fine, name)!r}")
     x.update({f"fine_{name}": getattr(fine, name) for name in TRACK_FIELDS if name != "track_speed_mm_s"})
     x["fine_track_speed_mm"] = fine.track_speed_mm_s * ts  # mm per sample, as PulseTracker compares it
-    x.update({f"fine_{name}": getattr(fine, name) for name in FINE_FAR_FIELDS})
-    x["fine_climb"] = fine.climb  # issue 22: packed last (FinePositioningConfig's last field)
+    x.update({f"fine_{name}": getattr(fine, name) for name in FINE_LATE_FIELDS})  # packed last
     x["start_hold_kpa"] = cfg.start_hold_kpa
     flags = {
         "directional": cfg.directional,

@@ -16,11 +16,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from pneutune.control.fine_positioning import FINE_FAR_FIELDS, FINE_FIELDS, FINE_WHOLE
-
-#: FINE_FIELDS from this index on are packed at the end of x (added after the rows that follow fine positioning's:
-#: the columns before them keep their places).
-FINE_X_LATE = FINE_FIELDS.index("rise_samples")
+from pneutune.control.fine_positioning import FINE_FIELDS, FINE_LATE_FIELDS, FINE_WHOLE
 
 
 class CField(NamedTuple):
@@ -101,7 +97,7 @@ X_FIELDS: tuple[CField, ...] = (
     _x("friction_track_gain", "friction.track_gain"),
     # issue 22: fine positioning at rest (pt_fine_params inside pt_str_config; FinePositioningConfig's fields in
     # FINE_FIELDS' order; the whole numbers are uint32_t members, range-checked by pt_ffi_str_init before the cast)
-    *(_fine(n) for n in FINE_FIELDS[:FINE_X_LATE]),
+    *(_fine(n) for n in FINE_FIELDS),
     # issue 22: the Coulomb level observed from the pressures (pt_observer_params inside pt_str_config)
     _x("observer_fraction", "observer.fraction"),
     _x("observer_sample_time_s", "observer.ts_s"),
@@ -110,12 +106,8 @@ X_FIELDS: tuple[CField, ...] = (
     *(CField(f"fine_{n}", f"pulse.{member}", ctype) for n, member, ctype in TRACK_C),
     # issue 22: the friction compensation's smooth reversal while tracking (pt_friction_params.reversal, per sample)
     _x("friction_reversal_mm", "friction.reversal"),
-    # issue 22: fine positioning's far pulses' rise (FINE_FAR_FIELDS: pt_fine_params' last members)
-    *(_x(f"fine_{n}", f"fine.{n}") for n in FINE_FAR_FIELDS),
-    # issue 22: fine positioning's climbing raise far off (FinePositioningConfig.climb, pt_fine_params.climb)
-    _x("fine_climb", "fine.climb"),
-    # issue 22: fine positioning's settings added since (FINE_FIELDS from FINE_X_LATE on), packed last
-    *(_fine(n) for n in FINE_FIELDS[FINE_X_LATE:]),
+    # issue 22: fine positioning's settings added since (FINE_LATE_FIELDS; the columns before them keep their places)
+    *(_fine(n) for n in FINE_LATE_FIELDS),
     # issue 22: a session's start on a seal (SelfTuningConfig.start_hold_kpa, pt_str_config.start_hold_kpa)
     _x("start_hold_kpa"),
 )
