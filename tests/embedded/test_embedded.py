@@ -653,15 +653,17 @@ def test_the_staleness_check_compares_by_meaning():
 # --- issue 21: the start and the preview -------------------------------------------------------------
 
 
-class _Tape:
-    """A controller in the loop that records what the loop hands it (start, previews, r, y) for a replay."""
+class Tape:
+    """A controller in the loop recording what the loop hands it, for a replay: the first reading (`first`), then
+    per sample (r, y, the whole preview or None, the last reading `observe` had or None) in `tape`."""
 
     def __init__(self, inner) -> None:
         self.inner = inner
         self.preview_samples = inner.preview_samples
         self.first = None
-        self.tape: list[tuple[float, float, float]] = []
-        self._ahead = math.nan
+        self.tape: list[tuple[float, float, list[float] | None, object]] = []
+        self._ahead: list[float] | None = None
+        self._m = None
 
     @property
     def estimate(self):
@@ -671,12 +673,18 @@ class _Tape:
         self.first = m
         self.inner.start(m)
 
+    def observe(self, m) -> None:
+        self._m = m
+        if hasattr(self.inner, "observe"):
+            self.inner.observe(m)
+
     def preview(self, ahead) -> None:
-        self._ahead = float(ahead[self.preview_samples - 1])
+        self._ahead = [float(x) for x in ahead]
         self.inner.preview(ahead)
 
     def step(self, r: float, y: float) -> float:
-        self.tape.append((r, y, self._ahead))
+        self.tape.append((r, y, self._ahead, self._m))
+        self._ahead = None
         return self.inner.step(r, y)
 
 
@@ -742,7 +750,7 @@ def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):
     # the replay hands no pressures: the default's observer is off here (tests/embedded/test_observer_lockstep.py)
     kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **{"friction_observer": False, **kwargs})
     py = SelfTuningController(**kw)
-    tape = _Tape(py)
+    tape = Tape(py)
     ref = Reference(reference, 5.0, 0.5 if reference != "step" else 0.0)
     simulate_run(p, tape, vm, ref, 12.0, seed=3)
     c = CSelfTuningController(**kw)
@@ -751,11 +759,12 @@ def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):
     u_c, u_py = [], []
     py2 = SelfTuningController(**kw)
     py2.start(tape.first)
-    for r, y, ahead in tape.tape:
-        if c.preview_samples:
-            window = [math.nan] * (c.preview_samples - 1) + [ahead]
-            c.preview(window)
-            py2.preview(window)
+    for r, y, ahead, m in tape.tape:
+        c.observe(m)  # the readings as the run had them
+        py2.observe(m)
+        if ahead is not None:
+            c.preview(ahead)
+            py2.preview(ahead)
         u_c.append(c.step(r, y))
         u_py.append(py2.step(r, y))
     u_c, u_py = np.array(u_c), np.array(u_py)

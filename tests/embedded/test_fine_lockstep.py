@@ -5,11 +5,9 @@ runs the same mode; the friction observer (Python only) is refused by the C bind
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
-from test_embedded import _assert_same_state, _Tape
+from test_embedded import Tape, _assert_same_state
 
 from _c_core import require_library
 from pneutune.control import SelfTuningController, ValveMap
@@ -28,17 +26,18 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
     vm = ValveMap.for_rig(p, choked=False)
     kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=True, fine_settings=settings)
     py = SelfTuningController(**kw)
-    tape = _Tape(py)
+    tape = Tape(py)
     tr = simulate_run(p, tape, vm, Reference("square", amp, 0.25), 30.0, seed=seed)
     c = CSelfTuningController(**kw)
     py2 = SelfTuningController(**kw)
     c.start(tape.first)
     py2.start(tape.first)
     u_c, u_py, fine_c, fine_py = [], [], [], []
-    for r, y, ahead in tape.tape:
-        window = [math.nan] * (c.preview_samples - 1) + [ahead]
-        c.preview(window)
-        py2.preview(window)
+    for r, y, ahead, m in tape.tape:
+        c.observe(m)  # the readings as the run had them (the default's friction observer)
+        py2.observe(m)
+        c.preview(ahead)
+        py2.preview(ahead)
         u_c.append(c.step(r, y))
         u_py.append(py2.step(r, y))
         fine_c.append(c.fine_state[0])

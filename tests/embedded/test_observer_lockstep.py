@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from test_embedded import _assert_same_state
+from test_embedded import Tape, _assert_same_state
 
 from _c_core import require_library
 from pneutune.control import SelfTuningController, ValveMap
@@ -33,45 +33,13 @@ SEAL_NO_TRACK = dict(
 )
 
 
-class _ReadingTape:
-    """A controller in the loop recording what the loop hands it (start, the readings, previews, r, y)."""
-
-    def __init__(self, inner) -> None:
-        self.inner = inner
-        self.preview_samples = inner.preview_samples
-        self.first = None
-        self.tape: list[tuple[float, float, float, object]] = []
-        self._ahead = math.nan
-        self._m = None
-
-    @property
-    def estimate(self):
-        return self.inner.estimate
-
-    def start(self, m) -> None:
-        self.first = m
-        self.inner.start(m)
-
-    def observe(self, m) -> None:
-        self._m = m
-        self.inner.observe(m)
-
-    def preview(self, ahead) -> None:
-        self._ahead = float(ahead[self.preview_samples - 1])
-        self.inner.preview(ahead)
-
-    def step(self, r: float, y: float) -> float:
-        self.tape.append((r, y, self._ahead, self._m))
-        return self.inner.step(r, y)
-
-
 def _replay(cylinder: str, ref: Reference, duration_s: float, seed: int, settings: dict):
     """A twin run of the Python observer, replayed through a fresh Python and a C controller sample by sample:
     the commands, the fitted levels and the levels fed forward of both, and the run's own commands."""
     p = preset(cylinder)
     vm = ValveMap.for_rig(p, choked=False)
     kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **settings)
-    tape = _ReadingTape(SelfTuningController(**kw))
+    tape = Tape(SelfTuningController(**kw))
     tr = simulate_run(p, tape, vm, ref, duration_s, seed=seed)
     c, py = CSelfTuningController(**kw), SelfTuningController(**kw)
     c.start(tape.first)
@@ -79,11 +47,11 @@ def _replay(cylinder: str, ref: Reference, duration_s: float, seed: int, setting
     out: dict[str, list] = {k: [] for k in ("u_c", "u_py", "k_c", "k_py", "f_c", "f_py")}
     assert py.friction_observer is not None
     for r, y, ahead, m in tape.tape:
-        window = [math.nan] * (max(c.preview_samples, 1) - 1) + [ahead]
         c.observe(m)
         py.observe(m)
-        c.preview(window)
-        py.preview(window)
+        if ahead is not None:
+            c.preview(ahead)
+            py.preview(ahead)
         out["u_c"].append(c.step(r, y))
         out["u_py"].append(py.step(r, y))
         out["k_c"].append(c.observed_coulomb_kpa)
@@ -245,7 +213,7 @@ def test_the_float_build_fits_the_same_level():
     p = preset("lip-seal")
     vm = ValveMap.for_rig(p, choked=False)
     kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **SEAL_NO_TRACK)
-    tape = _ReadingTape(SelfTuningController(**kw))
+    tape = Tape(SelfTuningController(**kw))
     simulate_run(p, tape, vm, parse_reference("sine:30@0.5"), 20.0, seed=0)
     out = {}
     for precision in ("double", "float"):
@@ -253,7 +221,8 @@ def test_the_float_build_fits_the_same_level():
         c.start(tape.first)
         for r, y, ahead, m in tape.tape:
             c.observe(m)
-            c.preview([math.nan] * (max(c.preview_samples, 1) - 1) + [ahead])
+            if ahead is not None:
+                c.preview(ahead)
             c.step(r, y)
         out[precision] = (c.observed_coulomb_kpa, c.friction.up_kpa)
     assert out["double"][0] >= FO.MIN_KPA and out["double"][1] > 0.0

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from test_embedded import _assert_same_state
+from test_embedded import Tape, _assert_same_state
 
 from _c_core import require_library
 from pneutune.control import SelfTuningController, ValveMap
@@ -25,34 +25,6 @@ require_library("double", module_level=True)
 SLOW_SINE = Reference("sine", 8.0, 0.1)  # issue 22's slow sine: the tracker engages
 SQUARE = Reference("square", 5.0, 0.25)  # fine positioning at rest takes the holds: the tracker must not
 FAST_SINE = Reference("sine", 30.0, 0.5)  # 94 mm/s: never slow
-
-
-class _PreviewTape:
-    """A controller in the loop that records what the loop hands it (start, the whole preview, r, y)."""
-
-    def __init__(self, inner) -> None:
-        self.inner = inner
-        self.preview_samples = inner.preview_samples
-        self.first = None
-        self.tape: list[tuple[float, float, list[float] | None]] = []
-        self._ahead: list[float] | None = None
-
-    @property
-    def estimate(self):
-        return self.inner.estimate
-
-    def start(self, m) -> None:
-        self.first = m
-        self.inner.start(m)
-
-    def preview(self, ahead) -> None:
-        self._ahead = [float(x) for x in ahead]
-        self.inner.preview(ahead)
-
-    def step(self, r: float, y: float) -> float:
-        self.tape.append((r, y, self._ahead))
-        self._ahead = None
-        return self.inner.step(r, y)
 
 
 def _kw(cylinder: str, **kwargs):
@@ -76,7 +48,7 @@ def _replay(cylinder: str, reference: Reference, duration_s: float, seed: int, g
     """A twin run of the Python law, replayed through a fresh Python and a C controller (a gap every `gaps`
     samples in both when > 0): (u C, u Python, the run's u, C, Python, tracker states C, Python)."""
     p, vm, kw = _kw(cylinder, **kwargs)
-    tape = _PreviewTape(SelfTuningController(**kw))
+    tape = Tape(SelfTuningController(**kw))
     tr = simulate_run(p, tape, vm, reference, duration_s, seed=seed)
     c = CSelfTuningController(**kw)
     py2 = SelfTuningController(**kw)
@@ -84,7 +56,9 @@ def _replay(cylinder: str, reference: Reference, duration_s: float, seed: int, g
     c.start(tape.first)
     py2.start(tape.first)
     u_c, u_py, st_c, st_py = [], [], [], []
-    for k, (r, y, ahead) in enumerate(tape.tape):
+    for k, (r, y, ahead, m) in enumerate(tape.tape):
+        c.observe(m)  # the readings as the run had them (the default's friction observer)
+        py2.observe(m)
         if gaps and k and k % gaps == 0:
             c.mark_gap()
             py2.mark_gap()
@@ -158,11 +132,12 @@ def test_the_float_build_tracks_by_pulses():
     """The float build (-DPT_REAL_FLOAT) runs the same law: on the replayed slow sine it engages and pulses too."""
     require_library("float")
     p, vm, kw = _kw("lip-seal")
-    tape = _PreviewTape(SelfTuningController(**kw))
+    tape = Tape(SelfTuningController(**kw))
     simulate_run(p, tape, vm, SLOW_SINE, 20.0, seed=0)
     c = CSelfTuningController(precision="float", **kw)
     c.start(tape.first)
-    for r, y, ahead in tape.tape:
+    for r, y, ahead, m in tape.tape:
+        c.observe(m)
         if ahead is not None:
             c.preview(ahead)
         assert math.isfinite(c.step(r, y))

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from test_embedded import _assert_same_state
+from test_embedded import Tape, _assert_same_state
 
 from _c_core import require_library
 from pneutune.control import SEAL_SETTINGS, SelfTuningController, ValveMap
@@ -27,40 +27,6 @@ require_library("double", module_level=True)
 
 SQUARE = Reference("square", 2.5, 0.25)  # issue 22's hardest square (+-2.5 mm): fine positioning's pulses at rest
 SLOW_SINE = Reference("sine", 8.0, 0.1)  # issue 22's slow sine: slow tracking by pulses engages
-
-
-class _Tape:
-    """A controller in the loop recording what the loop hands it: the first reading, then per sample the
-    reading (`observe`), the whole preview, r and y."""
-
-    def __init__(self, inner) -> None:
-        self.inner = inner
-        self.preview_samples = inner.preview_samples
-        self.first = None
-        self.tape: list[tuple[float, float, list[float] | None, object]] = []
-        self._ahead: list[float] | None = None
-        self._m = None
-
-    @property
-    def estimate(self):
-        return self.inner.estimate
-
-    def start(self, m) -> None:
-        self.first = m
-        self.inner.start(m)
-
-    def observe(self, m) -> None:
-        self._m = m
-        self.inner.observe(m)
-
-    def preview(self, ahead) -> None:
-        self._ahead = [float(x) for x in ahead]
-        self.inner.preview(ahead)
-
-    def step(self, r: float, y: float) -> float:
-        self.tape.append((r, y, self._ahead, self._m))
-        self._ahead = None
-        return self.inner.step(r, y)
 
 
 def _rel(a, b) -> float:
@@ -93,7 +59,7 @@ def _replay(ref: Reference, duration_s: float, seed: int):
     controllers sample by sample: the commands of both, the tracker's and fine positioning's states, the observed
     levels, the run's own commands, and the two controllers."""
     vm = ValveMap.for_rig(LIP_SEAL, choked=False)
-    tape = _Tape(build_controller("self-tuning-seal", LIP_SEAL, vm))
+    tape = Tape(build_controller("self-tuning-seal", LIP_SEAL, vm))
     tr = simulate_run(LIP_SEAL, tape, vm, ref, duration_s, seed=seed)
     c = build_controller("self-tuning-seal-c", LIP_SEAL, vm)
     py = build_controller("self-tuning-seal", LIP_SEAL, vm)
