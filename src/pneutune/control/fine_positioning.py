@@ -89,7 +89,7 @@ from typing import Any
 import numpy as np
 
 from pneutune.control import friction_comp as FR
-from pneutune.control.pulse_tracking import check_track, log_move_fit, pulse_shape
+from pneutune.control.pulse_tracking import check_track, log_move_fit, pulse_length, pulse_shape
 
 TRACK, SETTLE, PULSE, DONE = 0, 1, 2, 3
 
@@ -475,7 +475,7 @@ class FineLaw:
         if self._mode == PULSE:
             self._count += 1
             f = self._shape(self._count)
-            if self._count >= cfg.pulse_samples + 2 * cfg.ramp_samples + cfg.rise_samples:
+            if self._count >= pulse_length(cfg.pulse_samples, cfg.ramp_samples, cfg.rise_samples):
                 self._mode = SETTLE
                 self._count = 0
                 self._ys.clear()
@@ -517,7 +517,7 @@ class FineLaw:
                 self._count = 1
                 self.pulses += 1
                 f = self._shape(1)
-                if cfg.pulse_samples + 2 * cfg.ramp_samples + cfg.rise_samples == 1:
+                if pulse_length(cfg.pulse_samples, cfg.ramp_samples, cfg.rise_samples) == 1:
                     self._mode = SETTLE
                     self._count = 0
                     self._ys.clear()

@@ -57,6 +57,11 @@ from collections import deque
 from typing import Any, Protocol
 
 
+def pulse_length(pulse_samples: int, ramp_samples: int, rise_samples: int = 0) -> int:
+    """The samples a pulse lasts (`pulse_shape`'s): its rise, its top and its drop."""
+    return pulse_samples + 2 * ramp_samples + rise_samples
+
+
 def pulse_shape(i: int, pulse_samples: int, ramp_samples: int, rise_samples: int = 0) -> float:
     """The fraction of a pulse's height at its `i`-th sample (1 first): n + `rise_samples` steps of 1/(n + rise + 1)
     up (n = `ramp_samples`), `pulse_samples` at 1, n steps down (n 0: a sharp drop; n and rise 0: a square pulse).
@@ -282,7 +287,8 @@ class PulseTracker:
             self._hold = u
             if math.isnan(self._bal):  # the hold: the balance at the first entry, kept (as FineLaw's)
                 self._bal = float(owner.estimate[2])
-            self._since = cfg.pulse_samples + 2 * cfg.ramp_samples + 1  # stuck now: the first pulse fires at once
+            # stuck now: the first pulse fires at once
+            self._since = pulse_length(cfg.pulse_samples, cfg.ramp_samples) + 1
             self._dir = 0
 
     def _pulse(self, target: float) -> float:
@@ -290,9 +296,10 @@ class PulseTracker:
         gap = self._bal - self._hold
         self._hold = self._bal if abs(gap) <= cfg.slew_kpa else self._hold + math.copysign(cfg.slew_kpa, gap)
         self._since += 1
-        if self._since <= cfg.pulse_samples + 2 * cfg.ramp_samples:
+        n = pulse_length(cfg.pulse_samples, cfg.ramp_samples)
+        if self._since <= n:
             return self._hold + self._dir * self._h[self._dir] * self._shape(self._since)
-        if self._hold != self._bal or self._since <= cfg.pulse_samples + 2 * cfg.ramp_samples + 1:
+        if self._hold != self._bal or self._since <= n + 1:
             return self._hold
         last2 = list(self._ys)[-2:]
         if max(last2) - min(last2) >= cfg.track_rest_ptp_mm:

@@ -292,11 +292,10 @@ def _self_tuner(
     prior = None if session is None or paper else friction_prior_n(session)
     # the Coulomb friction from the fit, fed forward (a seal's: the whole of it while the reference tracks)
     fed = {} if prior is None else session_prior_settings(prior, plant.area_cap_mm2)
-    if kind in (
-        "self-tuning-seal",
-        "self-tuning-seal-c",
-    ):  # its slow tracking by pulses keeps the caution: without it one slow sine of five
-        fed.pop("cautious_rate_mm_s", None)  # threw the load about (RMS 1.59 mm, max 6.97 mm; with it 0.23-0.29 mm)
+    # the seal self-tuner's slow tracking by pulses keeps the caution: without it one slow sine of five threw the load
+    # about (RMS 1.59 mm, max 6.97 mm; with it 0.23-0.29 mm)
+    if kind in ("self-tuning-seal", "self-tuning-seal-c"):
+        fed.pop("cautious_rate_mm_s", None)
     ctrl = factory_build(kind, plant, valve_map, **extra, **fed, **init)
     if session is not None:
         who = "the paper's self-tuner" if paper else "the default self-tuner"
