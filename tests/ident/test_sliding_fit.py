@@ -73,3 +73,41 @@ def test_fit_plant_model_falls_back_to_the_plain_fit_and_says_why():
         fit_plant_model(y, u, rest_mm=1e-9, fit="sliding")
     with pytest.raises(ValueError, match="choose 'auto', 'plain' or 'sliding'"):
         fit_plant_model(y, u, rest_mm=1e-9, fit="sealed")
+
+
+def _stick_slip_stribeck(a1=-0.6, b2=0.05, balance=145.0, coulomb=20.0, excess=25.0, vs_mm=1.0, n=600, seed=0):
+    """`_stick_slip` with a seal whose sliding force is on a Stribeck curve, Fc + (Fs - Fc) exp(-(v / vs)^2) (kPa;
+    Armstrong-Helouvry et al. 1994, Sec. 2), `vs_mm` in mm per sample: slow rows see more than the Coulomb level."""
+    rng = np.random.default_rng(seed)
+    u = balance + 60.0 * np.sign(np.sin(np.arange(n) * 2 * np.pi / 80)) + rng.normal(0.0, 8.0, n)
+    y = np.zeros(n)
+    v = 0.0
+    for t in range(2, n):
+        drive = u[t - 2] - balance
+        if v == 0.0 and abs(drive) <= coulomb + excess:
+            continue  # stuck: the seal holds it up to its breakaway level
+        s = np.sign(v) if v != 0.0 else np.sign(drive)
+        friction = coulomb + excess * np.exp(-((v / vs_mm) ** 2))
+        v_new = -a1 * v + b2 * (drive - friction * s)
+        v = 0.0 if v != 0.0 and np.sign(v_new) != np.sign(v) else v_new
+        y[t] = y[t - 1] + v
+    return y, u
+
+
+def test_the_fit_above_the_stribeck_regime_recovers_what_the_slow_rows_bias():
+    """The rows slower than a few Stribeck velocities see a seal force above its Coulomb level, which one Coulomb
+    term cannot carry: fitted on every sliding row a1, b2 and the Coulomb term are off; with ``slide_mm`` at 4 vs
+    (exp(-16) of the excess left) the model comes back; too few fast rows fall back to the rows at rest_mm."""
+    from pneutune.ident import fit_rows
+
+    y, u = _stick_slip_stribeck()
+    slow = fit_sliding_model(y, u, rest_mm=1e-9)[0]
+    fast, _, target = fit_sliding_model(y, u, rest_mm=1e-9, slide_mm=4.0)
+    # the slow rows bias the fit as on the commissioned lip seal: a1 more negative, the Coulomb term above Fc
+    assert slow.a1 < -0.65 and slow.coulomb_kpa > 25.0
+    assert fast.a1 == pytest.approx(-0.6, abs=1e-3) and fast.b2 == pytest.approx(0.05, rel=1e-3)
+    assert fast.coulomb_kpa == pytest.approx(20.0, rel=1e-2) and fast.balance_kpa == pytest.approx(145.0, rel=1e-3)
+    assert len(target) == int(sliding_rows(y, 4.0).sum()) < int(sliding_rows(y, 1e-9).sum())
+    # nothing slides that fast: the rows at rest_mm, as without slide_mm
+    assert np.array_equal(fit_rows(y, 1e-9, 1e6), sliding_rows(y, 1e-9))
+    assert fit_sliding_model(y, u, rest_mm=1e-9, slide_mm=1e6)[0] == slow

@@ -13,12 +13,14 @@ from pneutune.ident.friction import (
 )
 from pneutune.ident.models import (
     HOLDOUT_FRACTION,
+    SLIDING_SPEED_MM_S,
     HoldoutFit,
     IntegratingModel,
     PlantFit,
     fit_integrating_model,
     fit_percent,
     fit_plant_model,
+    fit_rows,
     fit_sliding_model,
     held_share,
     holdout_fit,
@@ -29,6 +31,7 @@ from pneutune.ident.models import (
 
 __all__ = [
     "HOLDOUT_FRACTION",
+    "SLIDING_SPEED_MM_S",
     "ArxModel",
     "FrictionExcitation",
     "FrictionFit",
@@ -42,6 +45,7 @@ __all__ = [
     "fit_integrating_model",
     "fit_percent",
     "fit_plant_model",
+    "fit_rows",
     "fit_sliding_model",
     "held_share",
     "holdout_fit",

@@ -139,10 +139,42 @@ def sliding_rows(y_mm: npt.ArrayLike, rest_mm: float) -> npt.NDArray[np.bool_]:
     return np.asarray(moving[1:] & moving[:-1], dtype=bool)
 
 
+#: A speed (mm/s) above which `fit_sliding_model` can take the sliding rows (``slide_mm``; opt-in: the
+#: commissioning and `fit_plant_model` do not pass it, measured and not adopted, docs/control.md "The session's
+#: model above the Stribeck regime"), when enough rows slide that fast (`fit_rows`).  Below it a seal's force is
+#: not yet its Coulomb level but on the Stribeck curve between the breakaway and Coulomb levels,
+#: Fc + (Fs - Fc) exp(-(v / vs)^2) (Armstrong-Helouvry, Dupont & Canudas de Wit 1994, Sec. 2; vs typically 1-10
+#: mm/s, the twin's 4 mm/s, docs/rig.md: at 10 mm/s 0.2 % of Fs - Fc is left), which the fit's one Coulomb term
+#: cannot carry.  On the nominal lip seal's commissioning (lockstep server, seed 1) the 18 of 88 sliding rows
+#: slower than this raised the fitted Coulomb term 26.4 -> 33.8 kPa (the twin's level 21.3 kPa; the term carries
+#: some of the viscous force at speed too) and moved a1 -0.55 -> -0.68, b2 0.057 -> 0.047 (residual 0.12 -> 0.46
+#: mm per sample); the fast sine's own fit is a1 -0.50, b2 0.055.
+SLIDING_SPEED_MM_S = 10.0
+
+
+def fit_rows(y_mm: npt.ArrayLike, rest_mm: float, slide_mm: float | None = None) -> npt.NDArray[np.bool_]:
+    """The rows `fit_sliding_model` fits: `sliding_rows` with `slide_mm` (mm per sample) when it is larger than
+    `rest_mm` and at least `MIN_ROWS` rows slide that fast (above the seal's Stribeck regime), else with
+    `rest_mm`."""
+    rows = sliding_rows(y_mm, rest_mm)
+    if slide_mm is not None and slide_mm > rest_mm:
+        fast = sliding_rows(y_mm, slide_mm)
+        if int(fast.sum()) >= MIN_ROWS:
+            return fast
+    return rows
+
+
 def fit_sliding_model(
-    y_mm: npt.ArrayLike, u_prime_kpa: npt.ArrayLike, rest_mm: float, sample_time: float | None = None
+    y_mm: npt.ArrayLike,
+    u_prime_kpa: npt.ArrayLike,
+    rest_mm: float,
+    sample_time: float | None = None,
+    *,
+    slide_mm: float | None = None,
 ) -> tuple[IntegratingModel, FloatArray, FloatArray]:
-    """Eq. (11) with a Coulomb term, on the rows where the load slides (`sliding_rows` with `rest_mm`):
+    """Eq. (11) with a Coulomb term, on the rows where the load slides (`fit_rows`: `sliding_rows` with `rest_mm`,
+    or with `slide_mm` (mm per sample, e.g. `SLIDING_SPEED_MM_S` x the sample time) when enough rows slide faster
+    than that: the seal's Stribeck regime left out):
 
         y'(t) = -a1 y'(t-1) + b2 u'(t-2) + d + c sign(y'(t-1)),     Bp = -d / b2,   Fc = -c / b2 (kPa)
 
@@ -156,7 +188,7 @@ def fit_sliding_model(
         raise ValueError(f"y_mm and u_prime_kpa differ in length ({len(y)} vs {len(u)})")
     if len(y) < MIN_ROWS + 3:
         raise ValueError(f"too short to identify: {len(y)} samples, need at least {MIN_ROWS + 3}")
-    rows = sliding_rows(y, rest_mm)
+    rows = fit_rows(y, rest_mm, slide_mm)
     if int(rows.sum()) < MIN_ROWS:
         raise ValueError(f"the load slides in {int(rows.sum())} rows only, need at least {MIN_ROWS}")
     dy = np.diff(y)
