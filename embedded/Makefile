@@ -147,7 +147,7 @@ $(B)/pt_loop.o: $(LOOP) | $(B)
 
 # The loop calls the core and the twin, and only <math.h> beyond them.
 ALLOWED_UNDEF_LOOP = $(ALLOWED_UNDEF) pt_str_start pt_str_observe pt_str_step_preview pt_str_step_preview_n \
-                      pt_str_estimate pt_held_balance_kpa \
+                      pt_str_estimate pt_held_balance_kpa pt_str_gap pt_str_end_approach \
                       pt_valve_clip pt_valve_map pt_rig_advance pt_rig_setpoint_pa_abs pt_rig_channel_read
 audit-loop: $(B)/pt_loop.o
 	@bad=$$(nm $< | awk '$$2 ~ /^[BbDdCcGgSs]$$/ {print $$3}'); \

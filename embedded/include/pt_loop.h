@@ -7,12 +7,21 @@
  * and no supervisor; this file mirrors what that loop does each sample, in its order:
  *
  *   read (the reading the last step left) -> truth logged -> [first sample: the STR's bumpless start]
- *   -> reference (given, already evaluated) -> [STR: the reference ahead] -> controller step -> clip to the
+ *   -> [STR, an approach: the estimator held, or the balance restarted at the slide's end] -> reference (given,
+ *   already evaluated) -> [STR: the reference ahead] -> controller step -> clip to the
  *   valve span -> valve map -> the pair computed delay_samples samples ago (the first pair until then) held for
  *   one sample_time_s -> the reading at its end (noise given).
  *
  * An unsupervised run has no soft limits and no lift-off ramp (Unsupervised: the reference is used as given, the
  * start is never skipped); a NaN command is clipped to the bottom of the span, as ValveMap.clip does.
+ *
+ * An approach (run_closed_loop's approach_mm_s: the runtime's slide from where the load stands to the run's start,
+ * pneutune.loop.Runner's approach) is planned by the caller with the Python loop's own rule
+ * (pneutune.loop.approach): the slide is in the reference given, and io->approach flags each sample
+ * (PT_LOOP_APPROACH_*). On the self-tuner a GAP sample calls pt_str_gap before its step, and an END sample calls
+ * pt_str_end_approach with the mean chamber pressures over the slide's second half, read back from this run's trace
+ * (its finite rows, summed in order), the direction and that direction's approach_friction_kpa. P and PP have
+ * neither: for them only the reference slides, as in Python.
  *
  * The reference, the reference ahead and the sensor noise are inputs: the caller evaluates the reference (any of
  * pneutune.reference's specs) and draws the noise from the Python twin's own generator, so a run here and a run of
@@ -76,6 +85,14 @@ enum {
     PT_LOOP_NREADING = 8
 };
 
+/** An approach's flags, one byte per sample (pt_loop_io.approach; pneutune.loop.approach.ApproachStep). */
+enum {
+    PT_LOOP_APPROACH_SLIDE = 1,    /**< the sample is on the slide: its reading counts towards the held balance */
+    PT_LOOP_APPROACH_GAP = 2,      /**< STR: the estimator held this sample (pt_str_gap before the step) */
+    PT_LOOP_APPROACH_END_UP = 4,   /**< STR: the slide (upwards) ends here: pt_str_end_approach, direction +1 */
+    PT_LOOP_APPROACH_END_DOWN = 8  /**< STR: the slide (downwards) ends here: pt_str_end_approach, direction -1 */
+};
+
 /** Pole placement's law with F monic (PolePlacementController's _f, _g, _ao): fixed for a run. */
 typedef struct pt_loop_pp {
     double f[PT_LOOP_PP_MAX];  /**< F / F[0], ascending powers of z^-1; length n_f */
@@ -114,6 +131,8 @@ typedef struct pt_loop_config {
     pt_loop_pp pp;              /**< PP: the law */
     int preview_full;           /**< STR, issue 22: 1: reference_ahead_mm holds the whole preview, n x
                                      preview_samples (slow tracking by pulses reads it all; pt_str_step_preview_n) */
+    double approach_friction_kpa[2]; /**< STR with io->approach: the sliding friction up, down (kPa of u',
+                                          magnitudes) pt_str_end_approach is told at an END sample */
 } pt_loop_config;
 
 /** What changes during a run and is kept for the next one: the twin, its time, the last reading, the controller. */
@@ -137,6 +156,8 @@ typedef struct pt_loop_io {
     const double *noise;              /**< standard normal draws, row-major n x 4 (position, p1, p2, force): row k
                                            makes the reading at the end of sample k */
     double *trace;                    /**< column-major n x PT_LOOP_NCOL: column c at trace + c n */
+    const uint8_t *approach;          /**< an approach's PT_LOOP_APPROACH_* flags, one per sample, the slide's
+                                           samples within this run; NULL: no approach */
 } pt_loop_io;
 
 /**

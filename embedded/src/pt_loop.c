@@ -91,11 +91,39 @@ static int settings_ok(const pt_loop_config *c, const pt_loop_state *s, const pt
     }
 }
 
+/* Runner._approach on the self-tuner (pneutune.loop.approach): a GAP sample holds the estimator; an END sample
+   restarts the balance from the slide's second half (held_half_mean: the finite rows, summed one by one in order),
+   the rows [first, first + count) of this run's trace. */
+static void approach_step(const pt_loop_config *c, pt_loop_state *s, const double *tr, size_t n, uint8_t flags,
+                          size_t first, size_t count)
+{
+    size_t j;
+    double s1 = 0.0, s2 = 0.0, p1 = (double)NAN, p2 = (double)NAN;
+    size_t used = 0;
+    int dir;
+    if (flags & PT_LOOP_APPROACH_GAP) (void)pt_str_gap(s->str);
+    if (!(flags & (PT_LOOP_APPROACH_END_UP | PT_LOOP_APPROACH_END_DOWN))) return;
+    for (j = first + count / 2u; j < first + count; ++j) {
+        double a = tr[PT_LOOP_P1 * n + j], b = tr[PT_LOOP_P2 * n + j];
+        if (isfinite(a) && isfinite(b)) {
+            s1 += a;
+            s2 += b;
+            used += 1u;
+        }
+    }
+    if (used > 0u) {
+        p1 = s1 / (double)used;
+        p2 = s2 / (double)used;
+    }
+    dir = (flags & PT_LOOP_APPROACH_END_UP) ? 1 : -1;
+    (void)pt_str_end_approach(s->str_params, s->str, p1, p2, dir, c->approach_friction_kpa[dir > 0 ? 0 : 1]);
+}
+
 pt_status pt_loop_run(const pt_loop_config *cfg, pt_loop_state *s, const pt_loop_io *io, size_t n, size_t *done)
 {
     double *tr;
     double ts, t0;
-    size_t k;
+    size_t k, slide_first = 0, slide_n = 0; /* the slide's rows in this run's trace (Runner._slide) */
     if (done != NULL) *done = 0;
     if (cfg == NULL || s == NULL || io == NULL) return PT_ERR_ARG;
     if (!settings_ok(cfg, s, io)) return PT_ERR_ARG;
@@ -124,6 +152,14 @@ pt_status pt_loop_run(const pt_loop_config *cfg, pt_loop_state *s, const pt_loop
             double ra = (cfg->preview_samples > 0u && !cfg->preview_full) ? io->reference_ahead_mm[k] : (double)NAN;
             if (k == 0 && cfg->bumpless_start && isfinite(y))
                 (void)pt_str_start(s->str_params, s->str, y, pt_held_balance_kpa(rd[PT_LOOP_R_P1], rd[PT_LOOP_R_P2]));
+            if (io->approach != NULL) { /* Runner._approach, after the start and before the observer */
+                uint8_t fl = io->approach[k];
+                if (fl & PT_LOOP_APPROACH_SLIDE) {
+                    if (slide_n == 0u) slide_first = k;
+                    slide_n += 1u;
+                }
+                approach_step(cfg, s, tr, n, fl, slide_first, slide_n);
+            }
             /* issue 22: the reading for the friction observer (CSelfTuningController.observe; nothing when off) */
             (void)pt_str_observe(s->str_params, s->str, y, rd[PT_LOOP_R_P1], rd[PT_LOOP_R_P2]);
             pt_status st;

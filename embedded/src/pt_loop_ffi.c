@@ -14,7 +14,7 @@ size_t pt_ffi_loop_sizeof(int what);
 int pt_ffi_loop_run(const double *rig_packed, size_t n_packed, const double *setting, size_t n_setting,
                     const void *str_params, void *str, double *twin, size_t n_twin, double *pp_state, size_t n_pp,
                     const double *reference_mm, const double *reference_ahead_mm, const double *noise, size_t n,
-                    double *trace, size_t *done);
+                    double *trace, size_t *done, const uint8_t *approach);
 
 /* pt_ffi_loop_sizeof codes (pneutune/embedded/loop.py SIZEOF_*) */
 enum { LFFI_STR_PARAMS = 0, LFFI_STR = 1, LFFI_NSETTING = 2, LFFI_NTWIN = 3, LFFI_NPP = 4, LFFI_NCOL = 5,
@@ -26,7 +26,7 @@ enum {
     S_VALVE_ROD_GAIN, S_VALVE_P_TOP, S_VALVE_U_MIN, S_VALVE_U_MAX, S_REG_V_MIN, S_REG_V_MAX, S_REG_P_MAX, S_DELAY,
     S_KIND, S_PREVIEW, S_BUMPLESS, S_KP, S_BALANCE, S_U_MIN, S_U_MAX, S_N_F, S_N_G, S_N_AO, S_ANTI_WINDUP,
     S_PP_F, S_PP_G = S_PP_F + PT_LOOP_PP_MAX, S_PP_AO = S_PP_G + PT_LOOP_PP_MAX, S_PREVIEW_FULL = S_PP_AO + PT_LOOP_PP_MAX,
-    S_N
+    S_APPROACH_UP, S_APPROACH_DOWN, S_N
 };
 /* The twin's state vector: y[6], mode, diag[3], k, the last reading (8). */
 enum { T_Y = 0, T_MODE = PT_RIG_NSTATE, T_DIAG, T_K = T_DIAG + PT_RIG_NDIAG, T_READING, T_N = T_READING + PT_LOOP_NREADING };
@@ -57,7 +57,7 @@ static long whole(double x, double lo, double hi)
 int pt_ffi_loop_run(const double *rig_packed, size_t n_packed, const double *setting, size_t n_setting,
                     const void *str_params, void *str, double *twin, size_t n_twin, double *pp_state, size_t n_pp,
                     const double *reference_mm, const double *reference_ahead_mm, const double *noise, size_t n,
-                    double *trace, size_t *done)
+                    double *trace, size_t *done, const uint8_t *approach)
 {
     pt_loop_config c;
     pt_loop_state s;
@@ -103,6 +103,8 @@ int pt_ffi_loop_run(const double *rig_packed, size_t n_packed, const double *set
     c.preview_samples = (uint32_t)preview;
     c.bumpless_start = setting[S_BUMPLESS] != 0.0;
     c.preview_full = setting[S_PREVIEW_FULL] != 0.0; /* issue 22: the whole preview per sample */
+    c.approach_friction_kpa[0] = setting[S_APPROACH_UP]; /* an approach's end (io.approach) */
+    c.approach_friction_kpa[1] = setting[S_APPROACH_DOWN];
     c.kp = setting[S_KP];
     c.balance_kpa = setting[S_BALANCE];
     c.u_min_kpa = setting[S_U_MIN];
@@ -132,6 +134,7 @@ int pt_ffi_loop_run(const double *rig_packed, size_t n_packed, const double *set
     io.reference_ahead_mm = reference_ahead_mm;
     io.noise = noise;
     io.trace = trace;
+    io.approach = approach;
     st = pt_loop_run(&c, &s, &io, n, done);
     /* the state after the samples done (all of them on PT_OK), for the next run */
     for (i = 0; i < PT_RIG_NSTATE; ++i) twin[T_Y + i] = s.twin.y[i];

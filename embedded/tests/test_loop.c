@@ -127,6 +127,7 @@ static void test_split_equals_whole(pt_loop_kind kind)
     io.reference_mm = ref;
     io.reference_ahead_mm = ahead;
     io.noise = noise;
+    io.approach = NULL; /* no approach */
     io.trace = trace_whole;
     CHECK(pt_loop_run(&c, &s1, &io, N, &done) == PT_OK && done == N);
     io.trace = trace_a;
@@ -169,6 +170,7 @@ static void test_delay(void)
     io.reference_mm = ref;
     io.reference_ahead_mm = NULL;
     io.noise = noise;
+    io.approach = NULL; /* no approach */
     io.trace = trace_whole;
     CHECK(pt_loop_run(&c, &s, &io, N, &done) == PT_OK && done == N);
     u1_first = trace_whole[PT_LOOP_U1 * N];
@@ -185,6 +187,69 @@ static void test_delay(void)
     }
 }
 
+/* An approach's flags (io.approach) act as the Runner's approach: a GAP sample is pt_str_gap before that sample, an
+   END sample pt_str_end_approach with the mean pressures of the slide's second half; checked against the run split
+   at that sample with the call made by hand between the halves (bit for bit); all-zero flags are no approach. */
+static void test_approach(void)
+{
+    enum { SLIDE = 12 };
+    static uint8_t flags[HALF];
+    pt_loop_config c;
+    pt_loop_state s1, s2;
+    pt_str_params sp1, sp2;
+    pt_str st1, st2;
+    pt_loop_io io;
+    size_t done, k, col, bad = 0;
+    double plain = (double)NAN; /* the balance at sample SLIDE without an approach */
+    int step;
+    for (step = 0; step < 3; ++step) { /* 0: all-zero flags; 1: a gap at the slide's end; 2: the slide's end */
+        memset(flags, 0, sizeof flags);
+        for (k = 0; k < SLIDE && step > 0; ++k) flags[k] = PT_LOOP_APPROACH_SLIDE;
+        if (step == 1) flags[SLIDE] = PT_LOOP_APPROACH_GAP; /* a gap on its own, after the slide */
+        if (step == 2) flags[SLIDE] = PT_LOOP_APPROACH_END_DOWN;
+        setup(&c, &s1, PT_LOOP_STR, &sp1, &st1);
+        setup(&c, &s2, PT_LOOP_STR, &sp2, &st2);
+        c.approach_friction_kpa[0] = 7.0;
+        c.approach_friction_kpa[1] = 20.0;
+        io.reference_mm = ref;
+        io.reference_ahead_mm = ahead;
+        io.noise = noise;
+        io.approach = flags;
+        io.trace = trace_whole;
+        CHECK(pt_loop_run(&c, &s1, &io, HALF, &done) == PT_OK && done == HALF);
+        io.approach = NULL;
+        io.trace = trace_a;
+        CHECK(pt_loop_run(&c, &s2, &io, SLIDE, &done) == PT_OK && done == SLIDE);
+        if (step == 1) CHECK(pt_str_gap(&st2) == PT_OK);
+        if (step == 2) { /* rows SLIDE/2 .. SLIDE-1: the slide's second half, direction -1, the down friction */
+            double p1 = 0.0, p2 = 0.0;
+            for (k = SLIDE / 2; k < SLIDE; ++k) {
+                p1 += trace_a[PT_LOOP_P1 * SLIDE + k];
+                p2 += trace_a[PT_LOOP_P2 * SLIDE + k];
+            }
+            CHECK(pt_str_end_approach(&sp2, &st2, p1 / (SLIDE - SLIDE / 2), p2 / (SLIDE - SLIDE / 2), -1, 20.0) ==
+                  PT_OK);
+        }
+        io.reference_mm = ref + SLIDE;
+        io.reference_ahead_mm = ahead + SLIDE;
+        io.noise = noise + 4 * SLIDE;
+        io.trace = trace_b;
+        c.bumpless_start = 0;
+        CHECK(pt_loop_run(&c, &s2, &io, HALF - SLIDE, &done) == PT_OK && done == HALF - SLIDE);
+        for (col = 1; col < PT_LOOP_NCOL; ++col)
+            for (k = 0; k < HALF; ++k) {
+                double w = trace_whole[col * HALF + k];
+                double p = (k < SLIDE) ? trace_a[col * SLIDE + k] : trace_b[col * (HALF - SLIDE) + (k - SLIDE)];
+                if (!(w == p || (isnan(w) && isnan(p)))) ++bad;
+            }
+        CHECK(bad == 0);
+        CHECK(memcmp(s1.twin.y, s2.twin.y, sizeof s1.twin.y) == 0 && s1.str->balance_kpa == s2.str->balance_kpa);
+        if (step == 0) plain = trace_whole[PT_LOOP_BALANCE * HALF + SLIDE];
+        if (step == 2) CHECK(isfinite(plain) && trace_whole[PT_LOOP_BALANCE * HALF + SLIDE] != plain);
+    }
+    printf("loop approach: a gap and the slide's end at sample %d as the run split there\n", (int)SLIDE);
+}
+
 static void test_contract(void)
 {
     pt_loop_config c;
@@ -197,6 +262,7 @@ static void test_contract(void)
     io.reference_mm = ref;
     io.reference_ahead_mm = ahead;
     io.noise = noise;
+    io.approach = NULL; /* no approach */
     io.trace = trace_a;
     CHECK(pt_loop_run(NULL, &s, &io, 10, &done) == PT_ERR_ARG && done == 0);
     CHECK(pt_loop_run(&c, NULL, &io, 10, &done) == PT_ERR_ARG);
@@ -239,6 +305,7 @@ int main(void)
     test_split_equals_whole(PT_LOOP_P);
     test_split_equals_whole(PT_LOOP_PP);
     test_delay();
+    test_approach();
     test_contract();
     if (failures) {
         printf("%d checks failed\n", failures);

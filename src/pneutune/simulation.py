@@ -20,6 +20,7 @@ identification of the log as extra plant dead time, as it would on a real rig.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,8 +28,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pneutune.loop import Controller, FakeClock, Runner, TwinBackend, Unsupervised
-from pneutune.validate import sample_count
+from pneutune.loop import Controller, FakeClock, ReferenceShaper, Runner, TwinBackend, Unsupervised
+from pneutune.loop.approach import Approach, ApproachStep
+from pneutune.validate import number, sample_count
 
 __all__ = [
     "IMPLS",
@@ -144,6 +146,8 @@ def run_closed_loop(
     on_sample: Callable[[int, Any], None] | None = None,
     delay_samples: int = 0,
     impl: str = "python",
+    approach_mm_s: float | None = None,
+    approach_friction_kpa: tuple[float, float] | None = None,
 ) -> Trace:
     """Run `controller` against `rig` for `duration_s` seconds from the rig's current state.
 
@@ -164,13 +168,36 @@ def run_closed_loop(
     same run as this loop's with the C twin (``Rig(..., integrator="c")``), bit for bit, for a controller with a C
     port (`CSelfTuningController`, `ProportionalController`, `PolePlacementController`; TypeError otherwise) and
     without `on_sample`. The twin then integrates on the C port whichever integrator `rig` was built with.
+
+    `approach_mm_s` (> 0 mm/s; None: none) starts the run with the runtime's approach (`pneutune.loop.Runner`'s
+    ``approach``, `pneutune run` about a centre): from wherever the rig stands, the reference slides to the run's
+    start at that rate, then follows it; the controller's estimator is held through the slide, or, with
+    `approach_friction_kpa` (the sliding friction up, down; kPa of u', magnitudes), its ``end_approach`` restarts
+    the balance at the slide's end (`pneutune.loop.approach`). ``impl="c"`` runs the same approach in C: the same
+    shaped reference, the same samples held, ``end_approach`` (pt_str_end_approach) at the same sample.
     """
     if not callable(reference_mm):
         raise TypeError(f"reference_mm must be a function of time (s) -> mm, got {type(reference_mm).__name__}")
     if impl not in IMPLS:
         raise ValueError(f"impl must be one of {', '.join(IMPLS)}, got {impl!r}")
+    if approach_mm_s is not None:
+        number("approach_mm_s", approach_mm_s, gt=0.0)
+    elif approach_friction_kpa is not None:
+        raise ValueError("approach_friction_kpa needs approach_mm_s (the rate of the slide it is the friction of)")
+    if approach_friction_kpa is not None:
+        approach_friction_kpa = _friction_pair(approach_friction_kpa)
     if impl == "c":
-        return _run_c(rig, controller, valve_map, reference_mm, duration_s, on_sample, delay_samples)
+        return _run_c(
+            rig,
+            controller,
+            valve_map,
+            reference_mm,
+            duration_s,
+            on_sample,
+            delay_samples,
+            approach_mm_s,
+            approach_friction_kpa,
+        )
     twin = TwinBackend(rig, delay_samples=delay_samples, before_read=on_sample)
     ts = rig.params.sample_time
     n = sample_count("duration_s", duration_s, ts, columns=len(TRACE_COLUMNS))
@@ -179,7 +206,7 @@ def run_closed_loop(
         twin,
         controller,
         valve_map,
-        Unsupervised(),
+        Unsupervised() if approach_mm_s is None else Unsupervised(approach_mm_s=approach_mm_s),
         reference_mm,
         duration_s=n * ts,
         period_s=ts,
@@ -187,6 +214,8 @@ def run_closed_loop(
         logger=recorder,
         reference_origin_mm=0.0,
         freeze_gc=False,
+        approach=approach_mm_s is not None,
+        approach_friction_kpa=approach_friction_kpa,
     )
     runner.run()
     return recorder.trace(ts)
@@ -217,6 +246,8 @@ def _run_c(
     duration_s: float,
     on_sample: Callable[[int, Any], None] | None,
     delay_samples: int,
+    approach_mm_s: float | None = None,
+    approach_friction_kpa: tuple[float, float] | None = None,
 ) -> Trace:
     """`run_closed_loop(..., impl="c")`: the run in C, its trace."""
     from pneutune.embedded.loop import run_loop
@@ -225,4 +256,65 @@ def _run_c(
         raise ValueError("on_sample is not available with impl='c' (the plant cannot change inside the C loop)")
     ts = rig.params.sample_time
     n = sample_count("duration_s", duration_s, ts, columns=len(TRACE_COLUMNS))
-    return Trace(run_loop(rig, controller, valve_map, reference_mm, n, delay_samples=delay_samples), ts)
+    plan = None
+    if approach_mm_s is not None:
+        plan = plan_approach(rig, controller, reference_mm, n, approach_mm_s, approach_friction_kpa)
+    return Trace(run_loop(rig, controller, valve_map, reference_mm, n, delay_samples=delay_samples, plan=plan), ts)
+
+
+def _friction_pair(friction_kpa: Any) -> tuple[float, float]:
+    """`approach_friction_kpa` as two finite magnitudes (up, down; kPa), or a ValueError naming it."""
+    try:
+        up, down = (float(v) for v in friction_kpa)
+    except (TypeError, ValueError):
+        raise ValueError(f"approach_friction_kpa must be two numbers (up, down; kPa), got {friction_kpa!r}") from None
+    for name, v in (("up", up), ("down", down)):
+        number(f"approach_friction_kpa ({name})", v, ge=0.0)
+    return up, down
+
+
+def plan_approach(
+    rig: Any,
+    controller: Any,
+    reference_mm: Callable[[float], float],
+    n: int,
+    approach_mm_s: float,
+    friction_kpa: tuple[float, float] | None,
+) -> Any:
+    """The approach of a run of `n` samples from the rig's last reading, as the Python loop takes it
+    (`run_closed_loop`'s `Runner` with ``approach``): the reference its controller gets at each sample, the one its
+    preview passes, and each sample's `ApproachStep` — the one shaper (`pneutune.loop.ReferenceShaper`) and the one
+    rule (`pneutune.loop.approach.Approach`), evaluated before the run. They read only the reference and the first
+    reading (the position at the slide's first sample: the run's first, where a slide begins), so the C loop
+    (`pneutune.embedded.loop.run_loop`'s `plan`) acts at the very samples the Python loop does; the pressures the
+    balance restarts from are read in C, from its own run."""
+    from pneutune.embedded import loop as c_loop
+
+    ts = float(rig.params.sample_time)
+    sup = Unsupervised(approach_mm_s=approach_mm_s)
+    shaper = ReferenceShaper(reference_mm, -math.inf, math.inf, 0.0, sup.config.liftoff_rate_mm_s, True)
+    first = float(rig.last_measurement.position_mm)
+    shaper.observe(first)
+    approach = Approach(friction_kpa, ts)
+    ahead, full = c_loop.preview_shape(controller)
+    r = np.empty(n)
+    ra = None if not ahead else np.empty((n, ahead) if full else n)
+    codes = np.zeros(n, dtype=np.uint8)
+    for k in range(n):
+        t = k * ts  # the Runner's run time under a FakeClock: float(k) * Ts
+        r[k] = shaper(t, False, ts)
+        codes[k] = _approach_code(approach.step(shaper, first, float(r[k]), t))
+        if ra is not None:
+            row = shaper.ahead(t, ahead, ts)
+            ra[k] = row if full else row[ahead - 1]
+    return c_loop.ApproachPlan(r, ra, codes, friction_kpa if friction_kpa is not None else (math.nan, math.nan))
+
+
+def _approach_code(step: ApproachStep) -> int:
+    """One sample's `ApproachStep` as pt_loop.h's approach flags (PT_LOOP_APPROACH_*)."""
+    from pneutune.embedded import loop as c_loop
+
+    code = (c_loop.APPROACH_SLIDE if step.slide else 0) | (c_loop.APPROACH_GAP if step.gap else 0)
+    if step.end is not None:
+        code |= c_loop.APPROACH_END_UP if step.end[0] > 0 else c_loop.APPROACH_END_DOWN
+    return code

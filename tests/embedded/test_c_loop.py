@@ -22,7 +22,7 @@ from pneutune.embedded import CSelfTuningController
 from pneutune.embedded import loop as c_loop
 from pneutune.reference import parse_reference
 from pneutune.rig import AIRPEL, LIP_SEAL, Rig
-from pneutune.simulation import TRACE_COLUMNS, run_closed_loop
+from pneutune.simulation import IMPLS, TRACE_COLUMNS, run_closed_loop
 
 require_library("double", module_level=True)
 if not c_loop.available():  # pragma: no cover - a build problem, not a test outcome
@@ -57,18 +57,22 @@ def _controller(kind, params, vm):
     raise AssertionError(kind)
 
 
-def _both(params, kind, spec, duration_s, *, seed=5, delay=0, start_mm=None, chain=1):
-    """The same run(s) on both paths: {impl: (traces, rig, controller)}."""
+def _both(params, kind, spec, duration_s, *, seed=5, delay=0, start_mm=None, chain=1, centre_mm=None, **run_kw):
+    """The same run(s) on both paths: {impl: (traces, rig, controller)}; the reference about `centre_mm` (the start
+    by default), `run_kw` to `run_closed_loop`."""
     vm = ValveMap.for_rig(params, choked=False)
     ref = parse_reference(spec)
     y0 = params.mid_stroke_mm if start_mm is None else start_mm
+    centre = y0 if centre_mm is None else centre_mm
     out = {}
     for impl in ("python", "c"):
         rig = Rig(params, seed=seed, integrator="c")
         rig.reset(y0)
         ctrl = _controller(kind, params, vm)
         traces = [
-            run_closed_loop(rig, ctrl, vm, lambda t: y0 + ref(t), duration_s, delay_samples=delay, impl=impl)
+            run_closed_loop(
+                rig, ctrl, vm, lambda t: centre + ref(t), duration_s, delay_samples=delay, impl=impl, **run_kw
+            )
             for _ in range(chain)
         ]
         out[impl] = (traces, rig, ctrl)
@@ -117,6 +121,42 @@ def test_a_chain_of_runs_continues_alike():
     # three runs on one rig and one controller: each continues where the last stopped, on both paths
     _assert_same(_both(LIP_SEAL, "str", "square:5@0.5", 3.0, chain=3))
     _assert_same(_both(AIRPEL, "pp", "step:5", 2.0, chain=3))
+
+
+@pytest.mark.parametrize(
+    ("kind", "friction"), [("str", (5.0, 5.0)), ("str", None), ("p", None), ("pp", (5.0, 5.0))], ids=str
+)
+def test_c_loop_takes_the_approach_bit_for_bit(kind, friction):
+    # an approach (the runtime's slide to the run's start, here 6 mm at 5 mm/s) on both paths: the same shaped
+    # reference to every controller; the self-tuner's estimator held, or its balance restarted, at the same samples
+    # (the lip seal's case, with the Python seal controller too: tests/embedded/test_seal_lockstep.py)
+    out = _both(
+        AIRPEL, kind, "step:4", 3.0, start_mm=25.0, centre_mm=19.0, approach_mm_s=5.0, approach_friction_kpa=friction
+    )
+    _assert_same(out)
+    tr = out["c"][0][0]
+    r, first, dr = tr["reference_mm"], tr["position_mm"][0], 5.0 * AIRPEL.sample_time
+    assert r[0] == pytest.approx(first - dr) and r[10] == pytest.approx(first - 11 * dr)  # from the first reading
+    assert r[-1] == 23.0
+
+
+def test_an_approach_is_refused_with_a_bad_setting():
+    params, vm = AIRPEL, ValveMap.for_rig(AIRPEL)
+    rig = Rig(params)
+    rig.reset(19.0)
+    ctrl = ProportionalController(2.5, balance_kpa=177.0, limits_kpa=vm.limits_kpa)
+    for impl in IMPLS:
+        with pytest.raises(ValueError, match="approach_mm_s"):
+            run_closed_loop(rig, ctrl, vm, lambda t: 19.0, 1.0, impl=impl, approach_mm_s=0.0)
+        with pytest.raises(ValueError, match="approach_friction_kpa needs approach_mm_s"):
+            run_closed_loop(rig, ctrl, vm, lambda t: 19.0, 1.0, impl=impl, approach_friction_kpa=(5.0, 5.0))
+        with pytest.raises(ValueError, match=r"approach_friction_kpa \(down\)"):
+            run_closed_loop(
+                rig, ctrl, vm, lambda t: 19.0, 1.0, impl=impl, approach_mm_s=5.0, approach_friction_kpa=(5.0, math.nan)
+            )
+        with pytest.raises(ValueError, match="two numbers"):
+            run_closed_loop(rig, ctrl, vm, lambda t: 19.0, 1.0, impl=impl, approach_mm_s=5.0, approach_friction_kpa=5.0)
+    assert rig.time == 0.0  # nothing ran
 
 
 def test_c_loop_within_the_numba_tolerance_of_the_python_controllers():

@@ -225,6 +225,68 @@ def test_end_approach_through_the_runner_on_the_c_controller(tmp_path):
     assert c.estimate.balance_kpa == pytest.approx(py.estimate.balance_kpa, rel=1e-9)
 
 
+def _spy(method, calls: list):
+    """`method`, each call's arguments appended to `calls` first."""
+
+    def spy(*args):
+        calls.append(args)
+        method(*args)
+
+    return spy
+
+
+@pytest.mark.parametrize(
+    ("spec", "friction", "ends", "gaps"),
+    [
+        ("square:2.5@0.25", (24.0, 23.0), 1, False),  # onto the square's first level: end_approach at the slide's end
+        ("square:2.5@0.25", None, 0, True),  # the friction unknown: the estimator held through the slide
+        ("sine:8@0.1", (24.0, 23.0), 0, False),  # onto a moving reference: tracked at once, no restart
+    ],
+    ids=["square-friction-known", "square-held", "sine"],
+)
+def test_the_c_loop_takes_the_approach_as_the_python_loop(spec, friction, ends, gaps):
+    """``run_closed_loop(approach_mm_s=...)`` (the runtime's slide from 44.3 mm to a run about 40 mm, at 5 mm/s) in
+    C is the Python loop's run with the same C seal controller bit for bit — the same shaped reference, the
+    estimator held on the same samples, ``end_approach`` at the same sample from the same pressures — and within
+    1e-9 of the Python seal controller; without the approach the C run is another run."""
+    vm = ValveMap.for_rig(LIP_SEAL, choked=False)
+    ref = parse_reference(spec)
+    runs = {}
+    for name, impl, table, approach in (
+        ("c", "c", "self-tuning-seal-c", 5.0),
+        ("python-loop", "python", "self-tuning-seal-c", 5.0),
+        ("python", "python", "self-tuning-seal", 5.0),
+        ("c-no-approach", "c", "self-tuning-seal-c", None),
+    ):
+        rig = Rig(LIP_SEAL, seed=3, integrator="c")
+        rig.reset(44.3)
+        ctrl = build_controller(table, LIP_SEAL, vm)
+        calls: dict[str, list] = {"end": [], "gap": []}
+        if impl == "python":  # the Runner looks the methods up on the controller it holds
+            for method, key in (("end_approach", "end"), ("mark_gap", "gap")):
+                setattr(ctrl, method, _spy(getattr(ctrl, method), calls[key]))
+        kw = {} if approach is None else dict(approach_mm_s=approach, approach_friction_kpa=friction)
+        tr = run_closed_loop(rig, ctrl, vm, lambda t: 40.0 + ref(t), 6.0, impl=impl, **kw)
+        runs[name] = (tr, rig, ctrl, calls)
+    (tc, rc, cc, _), (tp, rp, cp, calls), (ty, _, py, calls_py) = runs["c"], runs["python-loop"], runs["python"]
+    raw = 40.0 + np.array([ref(k * LIP_SEAL.sample_time) for k in range(len(tc))])
+    slide = int(np.argmax(tc["reference_mm"] == raw))  # the first sample on the run's own reference
+    assert 5 <= slide <= 40 and tc["reference_mm"][0] < 44.3  # 1-7 mm at 5 mm/s: the slide is in the run
+    for col in TRACE_COLUMNS:
+        np.testing.assert_array_equal(tc[col], tp[col], err_msg=col)
+    np.testing.assert_array_equal(rc.state, rp.state)
+    assert cc.estimate == cp.estimate and cc.fine_state == cp.fine_state
+    assert len(calls["end"]) == len(calls_py["end"]) == ends
+    if ends:
+        assert calls["end"][0][2:] == (-1, 23.0) and calls["end"][0] == pytest.approx(calls_py["end"][0], rel=1e-9)
+    assert (len(calls["gap"]) > 10) == gaps and len(calls["gap"]) == len(calls_py["gap"])
+    assert _rel(tc["u_prime_kpa"], ty["u_prime_kpa"]) <= 1e-9
+    assert np.max(np.abs(tc["position_mm"] - ty["position_mm"])) <= 1e-9
+    _assert_same_state(cc, py)
+    tn = runs["c-no-approach"][0]
+    assert tn["reference_mm"][0] != tc["reference_mm"][0] and not np.array_equal(tn["u_prime_kpa"], tc["u_prime_kpa"])
+
+
 def test_seal_settings_are_the_python_ones():
     """`SEAL_SETTINGS` is what both `for_seal`s start from (one rule, `seal_settings`)."""
     assert pack_config(CSelfTuningController.for_seal().config) == pack_config(

@@ -458,7 +458,8 @@ class SelfTuningController:
         the estimator's d = -b2 Bp, eq. 12, as in `start`) becomes held - direction * friction_kpa — whatever
         the chambers held at rest before (a seal holds a load anywhere within its breakaway).  Vented or
         non-finite pressures, a non-finite friction or a zero `direction`: nothing changes.  The C core's twin is
-        pt_str_end_approach (`CSelfTuningController.end_approach`); its closed loop (`impl="c"`) has no approach.
+        pt_str_end_approach (`CSelfTuningController.end_approach`); the C closed loop (`impl="c"`) calls it at the
+        sample the Runner does (pt_loop.h, `pneutune.loop.approach`).
         """
         held = held_balance_kpa(SimpleNamespace(p1_kpa=p1_kpa, p2_kpa=p2_kpa))
         if not (math.isfinite(held) and math.isfinite(friction_kpa) and direction in (-1, 1)):

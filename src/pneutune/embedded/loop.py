@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
@@ -33,14 +34,23 @@ from pneutune import native
 from pneutune.control import PolePlacementController, ProportionalController
 from pneutune.measurement import Measurement
 
-__all__ = ["COLUMNS", "LibraryNotBuilt", "available", "c_kind", "library_path", "run_loop"]
+__all__ = [
+    "COLUMNS",
+    "ApproachPlan",
+    "LibraryNotBuilt",
+    "available",
+    "c_kind",
+    "library_path",
+    "preview_shape",
+    "run_loop",
+]
 
 CDEF = """
 size_t pt_ffi_loop_sizeof(int what);
 int pt_ffi_loop_run(const double *rig_packed, size_t n_packed, const double *setting, size_t n_setting,
                     const void *str_params, void *str, double *twin, size_t n_twin, double *pp_state, size_t n_pp,
                     const double *reference_mm, const double *reference_ahead_mm, const double *noise, size_t n,
-                    double *trace, size_t *done);
+                    double *trace, size_t *done, const uint8_t *approach);
 """
 
 #: pt_ffi_loop_sizeof codes (embedded/src/pt_loop_ffi.c LFFI_*).
@@ -85,6 +95,7 @@ SETTING = (
     + tuple(f"g{i}" for i in range(PP_MAX))
     + tuple(f"ao{i}" for i in range(PP_MAX))
     + ("preview_full",)  # issue 22: reference_ahead_mm holds the whole preview (slow tracking by pulses)
+    + ("approach_friction_up_kpa", "approach_friction_down_kpa")  # an approach's end_approach (ApproachPlan)
 )
 _S = {name: i for i, name in enumerate(SETTING)}
 #: The twin's state vector: y (6), mode, diag (3), k, the last reading (8: Measurement's fields but the time).
@@ -110,6 +121,20 @@ COLUMNS = (
 )
 #: pt_loop_kind.
 KIND_STR, KIND_P, KIND_PP = 0, 1, 2
+#: An approach's per-sample flags (pt_loop.h PT_LOOP_APPROACH_*; `pneutune.loop.approach.ApproachStep`): the sample
+#: is on the slide, its estimator held (pt_str_gap), the approach ends here upwards / downwards (pt_str_end_approach).
+APPROACH_SLIDE, APPROACH_GAP, APPROACH_END_UP, APPROACH_END_DOWN = 1, 2, 4, 8
+
+
+@dataclass(frozen=True)
+class ApproachPlan:
+    """A run's approach, planned before it by the Python loop's rule (`pneutune.simulation.plan_approach`)."""
+
+    reference_mm: np.ndarray  #: the shaped reference the controller gets at each sample (the slide, then the run's)
+    reference_ahead_mm: np.ndarray | None  #: what its preview passes (as `references` lays it out), or None
+    steps: np.ndarray  #: uint8, one per sample: APPROACH_* flags
+    friction_kpa: tuple[float, float]  #: the sliding friction (up, down; kPa of u'), NaN when not known
+
 
 LIB_STEM = "libpneutune_loop"
 LIB_NAME = native.lib_filename(LIB_STEM)
@@ -245,6 +270,14 @@ def _pp_restore(controller: Any, state: np.ndarray) -> None:
         hist[:] = state[j * PP_MAX : j * PP_MAX + len(hist)].tolist()
 
 
+def preview_shape(controller: Any) -> tuple[int, bool]:
+    """(samples ahead, whole): the preview the loop hands `controller` at each sample — none (0) but for a
+    self-tuner; with ``whole`` all of it (`references`' ``full``), else the one value `ahead` samples on."""
+    if c_kind(controller) != KIND_STR:
+        return 0, False
+    return int(controller.preview_samples), _full_preview(controller)
+
+
 def _full_preview(controller: Any) -> bool:
     """True when the self-tuner reads its whole preview (slow tracking by pulses, issue 22): the loop then hands it
     the reference 1 .. preview_samples samples ahead at each sample (`references` with ``full``)."""
@@ -296,11 +329,14 @@ def run_loop(
     n: int,
     *,
     delay_samples: int = 0,
+    plan: ApproachPlan | None = None,
 ) -> dict[str, np.ndarray]:
     """`n` samples of the closed loop in C from the rig's current state: the trace's columns (`COLUMNS`).
 
     `controller` must have a C port (`c_kind`): TypeError otherwise. The rig and the controller are left as the
     Python loop leaves them. ValueError, as the controller's own step raises it, for a non-finite reference.
+    `plan`: an approach (`pneutune.simulation.plan_approach`): its shaped references replace `reference_mm`'s, and
+    its steps hold the self-tuner's estimator and restart its balance at the samples the Python loop does.
     """
     kind = c_kind(controller)
     if kind is None:
@@ -313,9 +349,17 @@ def run_loop(
     lib = load()
     ts = float(rig.params.sample_time)
     last = rig.last_measurement
-    ahead = int(controller.preview_samples) if kind == KIND_STR else 0
-    r, ra = references(reference_mm, n, ts, ahead, full=kind == KIND_STR and _full_preview(controller))
+    ahead, full = preview_shape(controller)
+    if plan is None:
+        r, ra = references(reference_mm, n, ts, ahead, full=full)
+    else:
+        r, ra = plan.reference_mm, plan.reference_ahead_mm
+        if len(r) != n or len(plan.steps) != n:
+            raise ValueError(f"the approach's plan is for {len(r)} samples, the run has {n}")
     setting = _setting(rig, controller, kind, valve_map, int(delay_samples))
+    if plan is not None:
+        setting[_S["approach_friction_up_kpa"]], setting[_S["approach_friction_down_kpa"]] = plan.friction_kpa
+        steps = np.ascontiguousarray(plan.steps, dtype=np.uint8)
     packed = np.ascontiguousarray(rig._P, dtype=float)
     twin = _twin_state(rig, last)
     k0 = rig._k
@@ -344,6 +388,7 @@ def run_loop(
         n,
         ffi.from_buffer("double[]", trace),
         done,
+        ffi.from_buffer("uint8_t[]", steps) if plan is not None else ffi.NULL,
     )
     k = int(done[0])
     if kind == KIND_PP:

@@ -142,7 +142,8 @@ class LoopSupervisor(Protocol):
 
 @dataclass(frozen=True)
 class _FreeLimits:
-    """The reference limits of an unsupervised run: none."""
+    """The reference limits of an unsupervised run: none; the ramp of an approach at `liftoff_rate_mm_s` (none at
+    the default, infinite: the ramp meets the reference at once)."""
 
     reference_margin_mm: float = 0.0
     liftoff_rate_mm_s: float = math.inf
@@ -165,8 +166,9 @@ class Unsupervised:
     io_misses = 0
     liftoff_done_s = math.nan
 
-    def __init__(self, safe_balance_kpa: float = 0.0) -> None:
-        self.config = _FreeLimits()
+    def __init__(self, safe_balance_kpa: float = 0.0, approach_mm_s: float = math.inf) -> None:
+        #: `approach_mm_s`: the rate of a `Runner`'s approach (``approach``), as a rig's supervisor lifts off
+        self.config = _FreeLimits(liftoff_rate_mm_s=float(approach_mm_s))
         self.safe_balance_kpa = float(safe_balance_kpa)  #: what a safe state would hold (kPa)
         self.trip: Trip | None = None
 

@@ -37,6 +37,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from pneutune.loop.approach import MIN_APPROACH_MM, Approach, held_half_mean
 from pneutune.loop.backend import Backend, BackendIOError, LifecycleState
 from pneutune.loop.clock import Clock, DeadlineScheduler, MonotonicClock, OverrunPolicy, Tick
 from pneutune.loop.columns import MEASUREMENT_COLUMNS
@@ -53,13 +54,8 @@ from pneutune.loop.protocols import (
 from pneutune.loop.shaping import ReferenceShaper
 from pneutune.measurement import Measurement
 
-#: An approach shorter than this (mm) is no slide to hold the estimator through, nor to restart the balance from
-#: (its pressures may be the rest's, not a slide's): 0.5 mm at 5 mm/s is ~3 samples,
-#: and held through them the nominal lip seal's square +-2.5 mm overshot 12-20 % against 7-13 % unheld
-#: (docs/runtime.md, "The two paths").
-MIN_APPROACH_MM = 1.0
-
 __all__ = [
+    "MIN_APPROACH_MM",
     "Controller",
     "Estimate",
     "LoopSupervisor",
@@ -292,7 +288,9 @@ class Runner:
         self._safe_balance_set = math.nan  #: the balance the backend's safe voltages were set for
         self._started = False  #: the controller's ``start`` has had the first reading
         self._slide: list[tuple[float, float]] = []  #: (p1, p2) kPa read through an approach (`_approach`)
-        self._slide_from: float | None = None  #: where the approach began (mm)
+        #: which samples are on the slide, hold the estimator, end the approach (`pneutune.loop.approach`; made
+        #: afresh at the loop's start, from `approach_friction_kpa` as it is then)
+        self._approacher = Approach(approach_friction_kpa, self.scheduler.period_s)
 
     # ------------------------------------------------------------------ helpers
 
@@ -404,36 +402,15 @@ class Runner:
         slide's second half (the first is the load getting up to speed) and the friction of that direction —
         when the approach ends on a reference at rest (a square's first level, a step's start; a sine is
         tracked on at once and its estimator has learnt through the slide, the compensation fed forward)."""
-        if shaper.approaching:
-            # unknown, the slide's friction would go into the balance — on the way to a reference at rest (a
-            # square's first level); one that moves (a sine) the law meets tracking, its data no slide's
-            period = self.scheduler.period_s
-            target = shaper.raw(t)
-            long = abs(target - shaper.first_mm) >= MIN_APPROACH_MM
-            if self.approach_friction_kpa is None and long and shaper.raw(t + period) == target:
-                self._mark_gap()
+        step = self._approacher.step(shaper, m.position_mm, r, t)
+        if step.gap:
+            self._mark_gap()
+        if step.slide:
             self._slide.append((m.p1_kpa, m.p2_kpa))
-            if self._slide_from is None:
-                self._slide_from = m.position_mm
-            return
-        if not self._slide:
-            return
-        held, self._slide = self._slide[len(self._slide) // 2 :], []
         end = getattr(self.controller, "end_approach", None)
-        first = self._slide_from if self._slide_from is not None else math.nan
-        friction = self.approach_friction_kpa
-        # only onto a reference at rest: one that moves on (a sine) is tracked at once, the slide's end no rest
-        holds = shaper.ahead(t, 1, self.scheduler.period_s)[0] == r
-        if (
-            end is not None
-            and friction is not None
-            and holds
-            and abs(r - first) >= MIN_APPROACH_MM  # a slide: NaN compares False
-        ):
-            vals = [p for p in held if math.isfinite(p[0]) and math.isfinite(p[1])]
-            n = max(len(vals), 1)
-            p1, p2 = (sum(p[0] for p in vals) / n, sum(p[1] for p in vals) / n) if vals else (math.nan, math.nan)
-            end(p1, p2, 1 if r > first else -1, friction[0] if r > first else friction[1])
+        if step.end is not None and end is not None:
+            p1, p2 = held_half_mean(self._slide)
+            end(p1, p2, *step.end)
 
     def _preview(self, shaper: ReferenceShaper, t: float) -> None:
         """The controller's optional preview: the shaped reference of its next ``preview_samples`` samples (none
@@ -456,6 +433,7 @@ class Runner:
     def _loop(self, result: RunResult) -> None:
         """The samples, until the duration is done or a sample ends the run."""
         shaper = self._reference_shaper()
+        self._approacher = Approach(self.approach_friction_kpa, self.scheduler.period_s)
         t0 = self.scheduler.start()
         self.supervisor.start(t0)
         if self.reference_origin_mm is not None:
