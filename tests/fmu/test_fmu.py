@@ -518,44 +518,70 @@ def test_cosimulation_with_friction_compensation_matches_pneutune_simulate(fmus)
     assert controller.friction.up_kpa > 0 and controller.friction.down_kpa > 0  # it compensated
 
 
+class _LipSealCosim:
+    """The lip-seal plant and controller FMUs (FMI 2) co-simulated against `simulate_run` on the noise-free twin: the
+    reference `spec` about mid-stroke for `duration_s` (issue 22's controller parameters, one test each)."""
+
+    def __init__(self, fmus, spec: str, duration_s: float) -> None:
+        self.fmus = fmus
+        self.params = preset("lip-seal")
+        self.vm = ValveMap.for_rig(self.params)
+        self.quiet = dataclasses.replace(self.params, **QUIET)
+        self.ref = parse_reference(spec)
+        self.duration_s = duration_s
+        self.path = fmus["controller", "lip-seal", "2"]
+        root, _ = _md(self.path)
+        self.variables = {v.get("name"): v for v in root.iter("ScalarVariable")}
+
+    def parameter(self, name: str) -> tuple[str, str]:
+        """A Boolean variable's causality and start, as modelDescription.xml declares them."""
+        sv = self.variables[name]
+        return sv.get("causality"), sv.find("Boolean").get("start")
+
+    def simulate(self, controller):
+        """`simulate_run` of `controller` (what `pneutune simulate` runs) on the noise-free twin."""
+        return simulate_run(self.quiet, controller, self.vm, self.ref, self.duration_s)
+
+    def cosimulate(self, controller_start):
+        """The plant and controller FMUs co-simulated, the controller's parameters `controller_start`."""
+        y0, ts = self.params.mid_stroke_mm, self.params.sample_time
+        n = int(round(self.duration_s / ts))
+        plant = self.fmus["plant", "lip-seal", "2"]
+        return cosimulate(plant, self.path, lambda t: y0 + self.ref(t), n, ts, QUIET, controller_start)
+
+
+#: The columns a co-simulation is held to.
+COSIM_COLUMNS = ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa")
+
+
+def _assert_cosim(co, exact, close=None, label: str = "") -> None:
+    """`co`'s columns bit for bit with the trace `exact`, and within 1e-9 of the trace `close` if given."""
+    for col in COSIM_COLUMNS:
+        np.testing.assert_array_equal(co[col], exact[col], err_msg=f"{label} {col}")
+        if close is not None:
+            np.testing.assert_allclose(co[col], close[col], rtol=1e-9, atol=1e-9, err_msg=f"{label} {col}")
+
+
 def test_cosimulation_with_fine_positioning_matches_pneutune_simulate(fmus):
     """Issue 22: the lip-seal controller FMU co-simulated against simulate_run, bit for bit, 20 s of a +-5 mm
     square wave, noise off: its parameter fine_positioning starts true (the product default's, the mode on: it
     freezes the law and pulses) and equals SelfTuningController(); false equals fine_positioning=False (the default
     before); with paper = true the parameter is ignored (SelfTuningController.paper() has no fine positioning,
     and the mode would pulse it on this seal)."""
-    params = preset("lip-seal")
-    vm = ValveMap.for_rig(params)
-    quiet = dataclasses.replace(params, **QUIET)
-    ref = parse_reference("square:5@0.25")
-    n = int(round(20.0 / params.sample_time))
-    y0 = params.mid_stroke_mm
-    path = fmus["controller", "lip-seal", "2"]
-    root, _ = _md(path)
-    sv = {v.get("name"): v for v in root.iter("ScalarVariable")}["fine_positioning"]
-    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "true")
+    cs = _LipSealCosim(fmus, "square:5@0.25", 20.0)
+    assert cs.parameter("fine_positioning") == ("parameter", "true")
+    ts, limits = cs.params.sample_time, cs.vm.limits_kpa
     cases = [
-        ({}, SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa), True),
+        ({}, SelfTuningController(sample_time_s=ts, limits_kpa=limits), True),
         (
             {"fine_positioning": False},
-            SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=False),
+            SelfTuningController(sample_time_s=ts, limits_kpa=limits, fine_positioning=False),
             False,
         ),
-        ({"paper": True}, SelfTuningController.paper(limits_kpa=vm.limits_kpa), False),
+        ({"paper": True}, SelfTuningController.paper(limits_kpa=limits), False),
     ]
     for start, controller, pulses in cases:
-        trace = simulate_run(quiet, controller, vm, ref, 20.0)
-        co = cosimulate(
-            fmus["plant", "lip-seal", "2"],
-            path,
-            lambda t: y0 + ref(t),
-            n,
-            params.sample_time,
-            QUIET,
-            controller_start=start,
-        )
-        for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
-            np.testing.assert_array_equal(co[col], trace[col], err_msg=f"{start} {col}")
+        _assert_cosim(cs.cosimulate(start), cs.simulate(controller), label=str(start))
         law = controller.fine_law
         assert (law is not None and law.pulses > 0) == pulses, start  # the default pulsed
 
@@ -570,37 +596,18 @@ def test_cosimulation_with_the_friction_observer_matches_the_c_core(fmus):
     from pneutune.embedded import CSelfTuningController
 
     require_library("double")
-    params = preset("lip-seal")
-    vm = ValveMap.for_rig(params)
-    quiet = dataclasses.replace(params, **QUIET)
-    ref = parse_reference("sine:30@0.5")
-    n = int(round(16.0 / params.sample_time))
-    y0 = params.mid_stroke_mm
-    path = fmus["controller", "lip-seal", "2"]
-    root, _ = _md(path)
-    sv = {v.get("name"): v for v in root.iter("ScalarVariable")}["friction_observer"]
-    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "true")
-    kw = dict(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, friction_observer=True)
+    cs = _LipSealCosim(fmus, "sine:30@0.5", 16.0)
+    assert cs.parameter("friction_observer") == ("parameter", "true")
+    kw = dict(sample_time_s=cs.params.sample_time, limits_kpa=cs.vm.limits_kpa, friction_observer=True)
     c = CSelfTuningController(**kw)
     py = SelfTuningController(**kw)
-    trace_c = simulate_run(quiet, c, vm, ref, 16.0)
-    trace_py = simulate_run(quiet, py, vm, ref, 16.0)
-    co = cosimulate(
-        fmus["plant", "lip-seal", "2"],
-        path,
-        lambda t: y0 + ref(t),
-        n,
-        params.sample_time,
-        QUIET,
-        controller_start={"friction_observer": True},
-    )
-    for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
-        np.testing.assert_array_equal(co[col], trace_c[col], err_msg=col)
-        np.testing.assert_allclose(co[col], trace_py[col], rtol=1e-9, atol=1e-9, err_msg=col)
+    trace_c, trace_py = cs.simulate(c), cs.simulate(py)
+    co = cs.cosimulate({"friction_observer": True})
+    _assert_cosim(co, trace_c, trace_py)
     assert py.friction_observer is not None and py.friction_observer.ready
     assert c.observed_coulomb_kpa == pytest.approx(py.friction_observer.coulomb_kpa, rel=1e-9)
     assert c.friction.up_kpa > 0  # fed forward while the sine tracks
-    off = simulate_run(quiet, CSelfTuningController(**{**kw, "friction_observer": False}), vm, ref, 16.0)
+    off = cs.simulate(CSelfTuningController(**{**kw, "friction_observer": False}))
     assert np.max(np.abs(np.asarray(off["u_prime_kpa"]) - np.asarray(co["u_prime_kpa"]))) > 1.0
 
 
@@ -609,41 +616,25 @@ def test_cosimulation_with_slow_tracking_by_pulses_matches_pneutune_simulate(fmu
     against simulate_run of SelfTuningController(fine_settings={"track_slow": True}), 20 s of the slow sine
     (8 mm @ 0.1 Hz, where it engages), noise off: the master sets reference_lead_mm (lead_samples ahead), the FMU
     keeps them as the tracker's preview; commands and estimates to 1e-9. Off by default (the parameter's start)."""
-    params = preset("lip-seal")
-    vm = ValveMap.for_rig(params)
-    quiet = dataclasses.replace(params, **QUIET)
-    ref = parse_reference("sine:8@0.1")
-    n = int(round(20.0 / params.sample_time))
-    y0 = params.mid_stroke_mm
-    path = fmus["controller", "lip-seal", "2"]
-    root, _ = _md(path)
-    sv = {v.get("name"): v for v in root.iter("ScalarVariable")}
-    assert (sv["track_slow"].get("causality"), sv["track_slow"].find("Boolean").get("start")) == ("parameter", "false")
-    assert sv["reference_lead_mm"].get("causality") == "input"
+    cs = _LipSealCosim(fmus, "sine:8@0.1", 20.0)
+    assert cs.parameter("track_slow") == ("parameter", "false")
+    assert cs.variables["reference_lead_mm"].get("causality") == "input"
     controller = SelfTuningController(
-        sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, fine_settings={"track_slow": True}
+        sample_time_s=cs.params.sample_time, limits_kpa=cs.vm.limits_kpa, fine_settings={"track_slow": True}
     )
-    trace = simulate_run(quiet, controller, vm, ref, 20.0)
-    co = cosimulate(
-        fmus["plant", "lip-seal", "2"],
-        path,
-        lambda t: y0 + ref(t),
-        n,
-        params.sample_time,
-        QUIET,
-        controller_start={"track_slow": True},
-    )
+    trace = cs.simulate(controller)
+    co = cs.cosimulate({"track_slow": True})
     assert controller.pulse_tracker is not None and controller.pulse_tracker.pulses > 50  # it engaged
     for col in ("u_prime_kpa", "a1", "b2", "balance_kpa"):
         u_fmu, u_py = np.asarray(co[col]), np.asarray(trace[col])
         assert np.max(np.abs(u_fmu - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9, col
     np.testing.assert_allclose(co["true_position_mm"], trace["true_position_mm"], rtol=0, atol=1e-9)
-    lead = Slave(path, {"track_slow": True}, "lead")
+    lead = Slave(cs.path, {"track_slow": True}, "lead")
     try:
         assert lead.get("lead_samples") == controller.preview_samples == 6
     finally:
         lead.close()
-    off = Slave(path, {}, "off")
+    off = Slave(cs.path, {}, "off")
     try:
         assert off.get("lead_samples") == 0  # off by default, as in Python
     finally:
@@ -659,28 +650,14 @@ def test_cosimulation_of_the_seal_controller_matches_self_tuning_seal_c(fmus):
     from pneutune.factory import build_controller
 
     require_library("double")
-    params = preset("lip-seal")
-    vm = ValveMap.for_rig(params)
-    quiet = dataclasses.replace(params, **QUIET)
-    ref = parse_reference("sine:8@0.1")
-    n = int(round(20.0 / params.sample_time))
-    y0 = params.mid_stroke_mm
-    path = fmus["controller", "lip-seal", "2"]
-    root, _ = _md(path)
-    sv = {v.get("name"): v for v in root.iter("ScalarVariable")}["seal"]
-    assert (sv.get("causality"), sv.find("Boolean").get("start")) == ("parameter", "false")
-    c = build_controller("self-tuning-seal-c", params, vm)
-    py = build_controller("self-tuning-seal", params, vm)
-    trace_c = simulate_run(quiet, c, vm, ref, 20.0)
-    trace_py = simulate_run(quiet, py, vm, ref, 20.0)
-    co = cosimulate(
-        fmus["plant", "lip-seal", "2"], path, lambda t: y0 + ref(t), n, params.sample_time, QUIET, {"seal": True}
-    )
-    for col in ("true_position_mm", "u_prime_kpa", "a1", "b2", "balance_kpa"):
-        np.testing.assert_array_equal(co[col], trace_c[col], err_msg=col)
-        np.testing.assert_allclose(co[col], trace_py[col], rtol=1e-9, atol=1e-9, err_msg=col)
+    cs = _LipSealCosim(fmus, "sine:8@0.1", 20.0)
+    assert cs.parameter("seal") == ("parameter", "false")
+    c = build_controller("self-tuning-seal-c", cs.params, cs.vm)
+    py = build_controller("self-tuning-seal", cs.params, cs.vm)
+    trace_c, trace_py = cs.simulate(c), cs.simulate(py)
+    _assert_cosim(cs.cosimulate({"seal": True}), trace_c, trace_py)
     assert c.pulse_state[1] > 50  # slow tracking by pulses engaged
-    s = Slave(path, {"seal": True}, "seal")
+    s = Slave(cs.path, {"seal": True}, "seal")
     try:
         assert s.get("lead_samples") == c.preview_samples == 6
     finally:
