@@ -169,6 +169,18 @@ def test_make_controller_reaches_every_table_name():
 # --- one table for every command (issue 24) ---------------------------------------------------------------------
 
 
+#: The table's self-tuners, in its order: the Python ones, then their C ports (the C loop runs them all, the
+#: controller FMU packs each one's configuration).
+SELF_TUNERS = (
+    "self-tuning",
+    "self-tuning-seal",
+    "self-tuning-paper",
+    "self-tuning-c",
+    "self-tuning-seal-c",
+    "self-tuning-paper-c",
+)
+
+
 def test_the_table_says_what_every_command_needs():
     """C ports name entries that run in the C loop; the fixed designs need a model; every entry runs on a rig."""
     for entry in factory.CONTROLLERS.values():
@@ -177,16 +189,7 @@ def test_the_table_says_what_every_command_needs():
         assert entry.run in factory.RIG_RECIPES
         assert entry.needs_model is entry.identifies
     assert factory.c_port_of("self-tuning") == "self-tuning-c" and factory.c_port_of("pid") == "pid"
-    assert tuple(factory.C_LOOP_CONTROLLERS) == (
-        "p",
-        "pole-placement",
-        "self-tuning",
-        "self-tuning-seal",
-        "self-tuning-paper",
-        "self-tuning-c",
-        "self-tuning-seal-c",
-        "self-tuning-paper-c",
-    )
+    assert tuple(factory.C_LOOP_CONTROLLERS) == ("p", "pole-placement", *SELF_TUNERS)
     assert set(factory.RIG_CONTROLLERS) == set(factory.CONTROLLERS)
     with pytest.raises(ValueError, match=r"ControllerEntry.run = 'rig': choose one of plant, p, "):
         factory.ControllerEntry(lambda p, vm: None, "x", run="rig")
@@ -201,15 +204,7 @@ def test_the_old_lists_are_table_reads():
         "self-tuning-seal": "self-tuning-seal-c",
         "self-tuning-paper": "self-tuning-paper-c",
     }
-    assert set(engine.C_LOOP_ONLY) == {
-        "self-tuning",
-        "self-tuning-seal",
-        "self-tuning-paper",
-        "self-tuning-c",
-        "self-tuning-seal-c",
-        "self-tuning-paper-c",
-        "p",
-    }
+    assert set(engine.C_LOOP_ONLY) == {*SELF_TUNERS, "p"}
 
 
 def test_the_fmu_holds_the_configurations_the_table_names():
@@ -221,15 +216,7 @@ def test_the_fmu_holds_the_configurations_the_table_names():
     vm = ValveMap.for_rig(AIRPEL)
     _, packed = _str_configs_header(AIRPEL, vm)
     assert {e.fmu for e in factory.CONTROLLERS.values() if e.fmu} == set(packed)
-    fmu = (
-        "self-tuning",
-        "self-tuning-seal",
-        "self-tuning-paper",
-        "self-tuning-c",
-        "self-tuning-seal-c",
-        "self-tuning-paper-c",
-    )
-    assert tuple(factory.FMU_CONTROLLERS) == fmu
+    assert tuple(factory.FMU_CONTROLLERS) == SELF_TUNERS
 
 
 def test_an_unknown_name_is_refused_by_the_run_never_built_as_a_self_tuner():
