@@ -217,15 +217,19 @@ analyze:
 	done
 	@echo "analyze: gcc -fanalyzer finds nothing in $(ANALYZE_SRC) (double and float) and $(ANALYZE_LOOP) (double)"
 
-# Stack use per function (gcc -fstack-usage), both precisions: the figures in README.md.
+# Stack use per function (gcc -fstack-usage), both precisions, and the worst chain of the calls README.md names
+# (tools/callgraph_stack.py on gcc's call graph, -fcallgraph-info=su): the figures in README.md.
 stack: | $(B)
 	@for v in "" "-DPT_REAL_FLOAT"; do \
-	  rm -f $(B)/stack_*.su; \
+	  rm -f $(B)/stack_*.su $(B)/stack_*.ci; \
 	  for f in $(CORE_SRC); do \
-	    $(CC) $(CFLAGS_CORE) $$v -fstack-usage -c -o $(B)/stack_$$(basename $$f .c).o $$f || exit 1; \
+	    $(CC) $(CFLAGS_CORE) $$v -fstack-usage -fcallgraph-info=su -c -o $(B)/stack_$$(basename $$f .c).o $$f || exit 1; \
 	  done; \
 	  echo "== stack bytes per function $${v:-(double)}" && \
 	  cat $(B)/stack_*.su | sort -t"$$(printf '\t')" -k2 -nr | awk -F'\t' '{split($$1, a, ":"); printf "  %-34s %6s\n", a[4], $$2}'; \
+	  sfx=$${v:+_f32}; \
+	  echo "== worst stack $${v:-(double)} (frames along gcc's deepest call chain)" && \
+	  python3 tools/callgraph_stack.py $(B)/stack_*.ci -- pt_str_step$$sfx pt_str_init$$sfx pt_diophantine_solve$$sfx || exit 1; \
 	done
 
 # ------------------------------------------------------------------------------------------------------------

@@ -68,6 +68,13 @@ static void test_sizes(void)
     printf("  pt_str_params         %5u\n", (unsigned)sizeof(pt_str_params));
     printf("  pt_str                %5u   (PT_W = %d; its pt_str_work scratch %u)\n", (unsigned)sizeof(pt_str), PT_W,
            (unsigned)sizeof(pt_str_work));
+    /* the parts of pt_str_params / pt_str of issue 22 (embedded/README.md's "of which" rows) */
+    printf("  of which pt_fine_params / pt_fine         %5u / %u\n", (unsigned)sizeof(pt_fine_params),
+           (unsigned)sizeof(pt_fine));
+    printf("  of which pt_observer_params / pt_observer %5u / %u\n", (unsigned)sizeof(pt_observer_params),
+           (unsigned)sizeof(pt_observer));
+    printf("  of which pt_pulse_params / pt_pulse       %5u / %u\n", (unsigned)sizeof(pt_pulse_params),
+           (unsigned)sizeof(pt_pulse));
 }
 
 static void test_valve_map(void)

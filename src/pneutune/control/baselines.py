@@ -4,7 +4,7 @@ The industrial pattern "identify once, then fixed gains": a commissioning experi
 the integrating model of eq. (7) with its balance (eq. 12, Bp = -d / b2), and a fixed
 controller is designed on it.  `fixed_controller` holds the two documented designs; the
 commissioning run itself (the twin under P control) lives in
-`pneutune.experiments.baselines.commission_fixed` (this room does not run the rig).
+`pneutune.factory.commission_fixed` (this room does not run the rig).
 
 - ``"pid"``: `PIDController.from_model`, SIMC for an integrating process with lag
   (Skogestad 2003), theta = h, tauc = 2 theta, set-point weight for <= 10 % model overshoot;

@@ -14,8 +14,8 @@ Kp = 2.5) and the fitted balance is still the plant's.
 
 On a real rig the twin is not the plant: the runtime gives the table's builders a model
 (a session file, a fitted log, the paper's) instead of commissioning here.  This module
-imports no experiment: `pneutune.experiments.runs` and `pneutune.experiments.baselines`
-re-export its names.
+imports no experiment: `pneutune.experiments.runs` re-exports its names (and `pneutune.experiments` the removed
+`pneutune.experiments.baselines`' as deprecated aliases).
 """
 
 from __future__ import annotations
