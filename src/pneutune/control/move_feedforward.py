@@ -59,6 +59,11 @@ FF_GATE_MM_S2 = 1000.0
 FF_TAIL_SAMPLES = 4
 #: Atmospheric pressure (kPa; ISO 2533, the twin's gauge reference, docs/rig.md).
 ATMOSPHERE_KPA = 101.325
+#: The ``rich`` load model's terms in the command's changes learn only from samples where a change is at least this
+#: (kPa of u'): at rest the changes are the landing's answers to the LVDT's noise, which is also in the measured
+#: second difference, so there they bias the fit (closed-loop identification; the online weights stayed ~0 against
+#: -0.001, -0.0024 mm/kPa fitted on the twin's true positions).  Our choice: 5 kPa, 3x the rest's +-1.5 kPa.
+RICH_FIT_DU_KPA = 5.0
 
 
 class MoveHold:
@@ -137,34 +142,82 @@ class _Fit:
 
 
 class _ChamberFit(_Fit):
-    """One chamber's model (module docstring): theta = [k+, k-, l, c, c0]."""
+    """One chamber's model (module docstring): theta = [k+, k-, l, c, c0], and with ``rich`` (the predictive
+    landing's, `pneutune.control.move_landing`) also [k+', k-', c', c0', l']: the first four the change of k+, k-,
+    c, c0 per mm of the chamber's own volume (the chamber law's 1 / V: dp/dt = n / V (R T qm - p dV/dt), Richer &
+    Hurmuzlu 2000; linear about the position at the first reading), l' the pilot's lag of the set-point's change
+    the sample before (its first-order lag, ~20 ms against the 36.5 ms sample, carries into the next sample)."""
 
-    def __init__(self, lam: float) -> None:
+    def __init__(self, lam: float, rich: bool = False) -> None:
         # priors: about half a pressure error closes per sample, no lag; compression ~ n / V, 1.2 / 20 cm^3 per mm of
         # a 254 mm^2 piston ~ 0.015 per mm, half of it over this sample's motion and half over the last one's
-        super().__init__((0.5, 0.5, 0.0, 0.0075, 0.0075), (0.1, 0.1, 0.1, 1e-5, 1e-5), lam)
+        theta0: tuple[float, ...] = (0.5, 0.5, 0.0, 0.0075, 0.0075)
+        p0: tuple[float, ...] = (0.1, 0.1, 0.1, 1e-5, 1e-5)
+        if rich:  # the volume's terms: 1 / V changes ~2.5 % per mm of a 10 cm^3 chamber (254 mm^2 piston)
+            theta0 += (0.0, 0.0, 0.0, 0.0, 0.0)
+            p0 += (4e-4, 4e-4, 1e-7, 1e-7, 0.01)
+        self.rich = rich
+        super().__init__(theta0, p0, lam)
 
-    @staticmethod
-    def regressor(e_kpa: float, ds_kpa: float, p_abs_kpa: float, dy_mm: float, dy_prev_mm: float) -> np.ndarray:
+    def regressor(
+        self,
+        e_kpa: float,
+        ds_kpa: float,
+        p_abs_kpa: float,
+        dy_mm: float,
+        dy_prev_mm: float,
+        y_off_mm: float = 0.0,
+        ds_prev_kpa: float = 0.0,
+    ) -> np.ndarray:
         """[e+, e-, ds, -(p + pa) dy, -(p + pa) dy_prev]: e = s(t) - p(t), ds = s(t) - s(t-1), dy over the sample
-        and dy_prev over the one before (the velocity at both ends of the sample compresses the chamber)."""
-        return np.array([max(e_kpa, 0.0), min(e_kpa, 0.0), ds_kpa, -p_abs_kpa * dy_mm, -p_abs_kpa * dy_prev_mm])
+        and dy_prev over the one before (the velocity at both ends of the sample compresses the chamber); with
+        ``rich`` also the first four times y_off (the chamber's growth since the first reading, mm, at the
+        sample's start) and ds_prev = s(t-1) - s(t-2)."""
+        ep, em = max(e_kpa, 0.0), min(e_kpa, 0.0)
+        c, c0 = -p_abs_kpa * dy_mm, -p_abs_kpa * dy_prev_mm
+        if not self.rich:
+            return np.array([ep, em, ds_kpa, c, c0])
+        v = y_off_mm
+        return np.array([ep, em, ds_kpa, c, c0, ep * v, em * v, c * v, c0 * v, ds_prev_kpa])
 
-    def predict(self, p_kpa: float, s_kpa: float, s_prev_kpa: float, dy_mm: float, dy_prev_mm: float) -> float:
-        """p(t+1) for set-point s over the sample (s_prev the one before) and position changes dy, dy_prev."""
-        phi = self.regressor(s_kpa - p_kpa, s_kpa - s_prev_kpa, p_kpa + ATMOSPHERE_KPA, dy_mm, dy_prev_mm)
+    def predict(
+        self,
+        p_kpa: float,
+        s_kpa: float,
+        s_prev_kpa: float,
+        dy_mm: float,
+        dy_prev_mm: float,
+        y_off_mm: float = 0.0,
+        ds_prev_kpa: float = 0.0,
+    ) -> float:
+        """p(t+1) for set-point s over the sample (s_prev the one before) and position changes dy, dy_prev (with
+        ``rich``: the chamber's growth y_off and the set-point's change the sample before, `regressor`)."""
+        phi = self.regressor(
+            s_kpa - p_kpa, s_kpa - s_prev_kpa, p_kpa + ATMOSPHERE_KPA, dy_mm, dy_prev_mm, y_off_mm, ds_prev_kpa
+        )
         return p_kpa + float(phi @ self.theta)
 
 
 class _AccelFit(_Fit):
     """The load's second difference from the sampled effective pressure (module docstring):
     y(t+1) - 2 y(t) + y(t-1) = w0 pe(t-1)' + w1 pe(t)' + w2 pe(t+1)' + w3, pe' = pe - Bp; the prior is pe linear
-    between samples, (w0, w1, w2) = c (1, 4, 1) / 6 with c = Ts^2 g / Bp (mm per kPa: M = A1 Bp / g)."""
+    between samples, (w0, w1, w2) = c (1, 4, 1) / 6 with c = Ts^2 g / Bp (mm per kPa: M = A1 Bp / g).
 
-    def __init__(self, c_mm_kpa: float, lam: float) -> None:
-        w = (c_mm_kpa / 6.0, 4.0 * c_mm_kpa / 6.0, c_mm_kpa / 6.0, 0.0)
+    With ``rich`` (the predictive landing's) also + w4 du(t) + w5 du(t-1), du the command's change at the sample's
+    start (kPa of u'): pe is not linear between samples when the set-points jump, the pilot's lag (~20 ms) and the
+    regulator's fill delaying the change within the sample; the sampled pressures do not show where in the sample
+    it came (on the default's landings the second difference's residual, true pressures, 0.0083 -> 0.0040 mm RMS,
+    max 0.044 -> 0.020 mm; docs/control.md, "Why the model brakes wrong")."""
+
+    def __init__(self, c_mm_kpa: float, lam: float, rich: bool = False) -> None:
+        w: tuple[float, ...] = (c_mm_kpa / 6.0, 4.0 * c_mm_kpa / 6.0, c_mm_kpa / 6.0, 0.0)
         sd = 0.5 * c_mm_kpa  # the weights within about their own size; the offset (mm) within 0.1
-        super().__init__(w, (sd * sd, sd * sd, sd * sd, 0.01), lam)
+        p0: tuple[float, ...] = (sd * sd, sd * sd, sd * sd, 0.01)
+        if rich:  # the command's changes: within about a tenth of c per kPa (fitted ~0.1 c on the Airpel)
+            w += (0.0, 0.0)
+            p0 += (1.0 * sd * sd, 1.0 * sd * sd)
+        self.rich = rich
+        super().__init__(w, p0, lam)
 
 
 class PneumaticFeedForward:
@@ -178,12 +231,21 @@ class PneumaticFeedForward:
     #: samples of data before the feed-forward is used (the fits from their priors)
     MIN_SAMPLES = 40
 
-    def __init__(self, sample_time_s: float, position_gain: float, fit_accel: bool = True, lam: float = 0.995) -> None:
+    def __init__(
+        self,
+        sample_time_s: float,
+        position_gain: float,
+        fit_accel: bool = True,
+        lam: float = 0.995,
+        rich_chambers: bool = False,
+    ) -> None:
         self.ts = sample_time_s
         self.position_gain = position_gain
         self.fit_accel = fit_accel
         self.lam = lam
-        self.fits = (_ChamberFit(lam), _ChamberFit(lam))
+        #: the chambers' models with the volume's terms and the pilot's lag (`_ChamberFit` ``rich``; the landing's)
+        self.rich_chambers = rich_chambers
+        self.fits = (_ChamberFit(lam, rich_chambers), _ChamberFit(lam, rich_chambers))
         self.reset()
 
     def reset(self) -> None:
@@ -196,6 +258,9 @@ class PneumaticFeedForward:
         self.balance_kpa = math.nan  # the controller's balance at the last command
         self._s: tuple[float, float] | None = None  # set-points applied since the last sample
         self._s_prev: tuple[float, float] | None = None  # and those of the sample before
+        self._s_prev2: tuple[float, float] | None = None  # and the one before that (the pilot's lag, ``rich``)
+        #: the position (mm) the chambers' volume terms are taken about: the first reading's
+        self.y_center = math.nan
         self.p1 = self.p2 = math.nan
         self.pe_hist = (math.nan, math.nan, math.nan)  # pe(t-2), pe(t-1), pe(t) measured
         self.y_hist = (math.nan, math.nan, math.nan)  # y(t-2), y(t-1), y(t) measured
@@ -212,30 +277,46 @@ class PneumaticFeedForward:
         pe = p1_kpa - p2_kpa / ROD_GAIN
         if math.isnan(self.peq):  # at rest at the start: the regulators at their set-points, pe the balance
             self.peq = 0.5 * (p1_kpa + p2_kpa / ROD_GAIN)
+            self.y_center = y_mm
             if pe > 1.0:
-                self.accel = _AccelFit(self.ts * self.ts * GRAVITY_M_S2 * 1e3 / pe, self.lam)
+                self.accel = _AccelFit(self.ts * self.ts * GRAVITY_M_S2 * 1e3 / pe, self.lam, self.rich_chambers)
         if self._s is not None and self._s_prev is not None and math.isfinite(self.y_hist[1] + self.y_hist[2]):
             dy, dy0 = y_mm - self.y_hist[2], self.y_hist[2] - self.y_hist[1]
-            for fit, p0, p, s, s0, sign in zip(
-                self.fits, (self.p1, self.p2), (p1_kpa, p2_kpa), self._s, self._s_prev, (1.0, -1.0), strict=True
-            ):  # the rod side's volume shrinks as y rises: its compression terms have the opposite sign
-                fit.update(fit.regressor(s - p0, s - s0, p0 + ATMOSPHERE_KPA, sign * dy, sign * dy0), p - p0)
+            yv = self.y_hist[2] - self.y_center
+            s2 = self._s_prev2 if self._s_prev2 is not None else self._s_prev
+            for fit, p0, p, s, s0, sm, sign in zip(
+                self.fits, (self.p1, self.p2), (p1_kpa, p2_kpa), self._s, self._s_prev, s2, (1.0, -1.0), strict=True
+            ):  # the rod side's volume shrinks as y rises: its compression and volume terms have the opposite sign
+                phi = fit.regressor(s - p0, s - s0, p0 + ATMOSPHERE_KPA, sign * dy, sign * dy0, sign * yv, s0 - sm)
+                fit.update(phi, p - p0)
         (_, pe1, pe2), (_, y1, y2) = self.pe_hist, self.y_hist
         bal = self.balance_kpa
         if self.accel is not None and all(map(math.isfinite, (pe1, pe2, y1, y2, bal))):
             phi = np.array([pe1 - bal, pe2 - bal, pe - bal, 1.0])
+            if self.accel.rich:  # the command's changes at the two samples' starts (`_AccelFit`)
+                du = self._command_changes(self._s, self._s_prev, self._s_prev2)
+                if max(abs(du[0]), abs(du[1])) < RICH_FIT_DU_KPA:  # at rest they follow the LVDT's noise (below)
+                    du = (0.0, 0.0)
+                phi = np.concatenate((phi, du))
             self.accel.update(phi, y_mm - 2.0 * y2 + y1)
         self.p1, self.p2 = p1_kpa, p2_kpa
-        self._s_prev, self._s = self._s, None
+        self._s_prev2, self._s_prev, self._s = self._s_prev, self._s, None
         self.pe_hist = (pe1, pe2, pe)
         self.y_hist = (y1, y2, y_mm)
 
     def reset_history(self) -> None:
         """A sample without a reading: the fits restart their data (the models are kept)."""
-        self._s = self._s_prev = None
+        self._s = self._s_prev = self._s_prev2 = None
         self.p1 = self.p2 = math.nan
         self.pe_hist = (math.nan, math.nan, math.nan)
         self.y_hist = (math.nan, math.nan, math.nan)
+
+    def setpoint_lag(self) -> tuple[float, float]:
+        """The set-points' change over the sample before this one (kPa, per chamber; 0 when unknown): the pilot's
+        lag term of the ``rich`` chambers' models."""
+        if self._s_prev is None or self._s_prev2 is None:
+            return 0.0, 0.0
+        return self._s_prev[0] - self._s_prev2[0], self._s_prev[1] - self._s_prev2[1]
 
     def applied(self, u_kpa: float, balance_kpa: float) -> None:
         """The command applied this sample (its set-points act until the next `observe`) and the balance then."""
@@ -249,14 +330,36 @@ class PneumaticFeedForward:
         s1, s2 = self.setpoints(u_kpa)
         q1, q2 = (s1, s2) if self._s_prev is None else self._s_prev
         dy0 = self.y_hist[2] - self.y_hist[1]
-        p1 = self.fits[0].predict(self.p1, s1, q1, dy_mm, dy0)
-        p2 = self.fits[1].predict(self.p2, s2, q2, -dy_mm, -dy0)
+        yv = self.y_hist[2] - self.y_center
+        l1, l2 = self.setpoint_lag()
+        p1 = self.fits[0].predict(self.p1, s1, q1, dy_mm, dy0, yv, l1)
+        p2 = self.fits[1].predict(self.p2, s2, q2, -dy_mm, -dy0, -yv, l2)
         return p1 - p2 / ROD_GAIN
+
+    @staticmethod
+    def _command_changes(*s: tuple[float, float] | None) -> tuple[float, float]:
+        """(du(t), du(t-1)) from the set-points of three samples, newest first (u' = s1 - s2 / 1.1, eqs. 1-2); 0 where
+        one is unknown."""
+        u = [math.nan if x is None else x[0] - x[1] / ROD_GAIN for x in s]
+        d = (u[0] - u[1], u[1] - u[2])
+        return (d[0] if math.isfinite(d[0]) else 0.0, d[1] if math.isfinite(d[1]) else 0.0)
+
+    def last_commands(self) -> tuple[float, float]:
+        """(u'(t-1), u'(t-2)): the commands of the last two samples (from their set-points; NaN unknown)."""
+        u = [math.nan if x is None else x[0] - x[1] / ROD_GAIN for x in (self._s_prev, self._s_prev2)]
+        return u[0], u[1]
+
+    def command_weights(self) -> tuple[float, float]:
+        """(w4, w5) of the ``rich`` load's model (the command's changes, `_AccelFit`); (0, 0) without."""
+        a = self.accel
+        if self.fit_accel and a is not None and a.rich:
+            return float(a.theta[4]), float(a.theta[5])
+        return 0.0, 0.0
 
     def weights(self, balance_kpa: float) -> np.ndarray:
         """(w0, w1, w2, w3) of the load's model: fitted (``fit_accel``), else pe linear between samples."""
         if self.fit_accel and self.accel is not None:
-            return self.accel.theta
+            return self.accel.theta[:4]
         c = self.ts * self.ts * GRAVITY_M_S2 * 1e3 / balance_kpa  # mm of second difference per kPa: M = A1 Bp / g
         return np.array([c / 6.0, 4.0 * c / 6.0, c / 6.0, 0.0])
 

@@ -143,20 +143,27 @@ class PredictiveLanding:
         if self._yf is not None:  # the positions filtered (`command`): the LVDT's noise differentiated is no motion
             y_m, y_0 = self._yf
         s_prev = ff._s_prev
+        l1, l2 = ff.setpoint_lag()  # the set-points' change the sample before (the pilot's lag, rich chambers)
+        y_c = ff.y_center
+        w4, w5 = ff.command_weights()  # the load's terms in the command's changes (rich, `_AccelFit`)
+        u_m, u_mm = ff.last_commands()
         corr = self.learnt.get(self._key) if self._key is not None else None
         out = np.empty(self.horizon)
         for k in range(self.horizon):
             u = float(us[min(k, self.n - 1)])
             s1, s2 = ff.setpoints(u)
             q1, q2 = (s1, s2) if s_prev is None else s_prev
-            dy0 = y_0 - y_m
-            a1 = f1.predict(p1, s1, q1, 0.0, dy0)
-            a2 = f2.predict(p2, s2, q2, 0.0, -dy0)
+            dy0, yv = y_0 - y_m, y_0 - y_c
+            a1 = f1.predict(p1, s1, q1, 0.0, dy0, yv, l1)
+            a2 = f2.predict(p2, s2, q2, 0.0, -dy0, -yv, l2)
             # linear in dy: the slope of p(t+1) in dy is -(p + pa) c, the rod side's with dy's opposite sign
-            g1 = f1.predict(p1, s1, q1, 1.0, dy0) - a1
-            g2 = f2.predict(p2, s2, q2, -1.0, -dy0) - a2
+            g1 = f1.predict(p1, s1, q1, 1.0, dy0, yv, l1) - a1
+            g2 = f2.predict(p2, s2, q2, -1.0, -dy0, -yv, l2) - a2
             pe_a, pe_g = a1 - a2 / 1.1, g1 - g2 / 1.1
             base = dy0 + w0 * (pe_m - balance_kpa) + w1 * (pe_0 - balance_kpa) + w2 * (pe_a - balance_kpa) + w3
+            if w4 or w5:
+                du, du0 = u - u_m, u_m - u_mm
+                base += w4 * (du if math.isfinite(du) else 0.0) + w5 * (du0 if math.isfinite(du0) else 0.0)
             den = 1.0 - w2 * pe_g
             dy = base / den if abs(den) > 1e-6 else base
             if corr is not None and self._phase is not None:  # the correction learnt for the sample predicted
@@ -166,6 +173,8 @@ class PredictiveLanding:
             p1, p2 = a1 + g1 * dy, a2 + g2 * dy
             pe_m, pe_0 = pe_0, p1 - p2 / 1.1
             y_m, y_0 = y_0, y_0 + dy
+            l1, l2 = s1 - q1, s2 - q2  # this sample's change: the next one's pilot lag
+            u_m, u_mm = u, u_m
             s_prev = (s1, s2)
             out[k] = y_0
         return out

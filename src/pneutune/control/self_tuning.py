@@ -359,7 +359,9 @@ class SelfTuningController:
         if self.move_hold is not None or cfg.pneumatic_feedforward:
             self.preview_samples = max(self.preview_samples, AHEAD_SAMPLES)  # the gate looks further than the law
         if cfg.pneumatic_feedforward:
-            self.pneumatic = PneumaticFeedForward(ts, cfg.pneumatic_position_gain)
+            self.pneumatic = PneumaticFeedForward(
+                ts, cfg.pneumatic_position_gain, rich_chambers=cfg.move_landing_samples > 0
+            )
             gate = cfg.move_hold_accel_mm_s2 if cfg.move_hold_accel_mm_s2 > 0 else FF_GATE_MM_S2
             self._ff_gate = MoveHold(gate, cfg.preview_max_accel_mm_s2, FF_TAIL_SAMPLES * ts, ts)
         #: the predictive landing on the feed-forward's models (``move_landing_samples``), or None
