@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pneutune.control import SelfTuningController
-from pneutune.control.move_feedforward import MoveHold, PneumaticFeedForward, _ChamberFit
+from pneutune.control.move_feedforward import RICH_FIT_DU_KPA, MoveHold, PneumaticFeedForward, _ChamberFit
 from pneutune.embedded import pack_config
 from pneutune.measurement import Measurement
 
@@ -107,3 +107,71 @@ def test_the_hold_skips_updates_through_the_move_and_off_changes_nothing() -> No
     assert u0 != u1
     off, u2 = _move_run(move_hold_accel_mm_s2=0.0)
     assert u2 == u0 and off.move_hold is None
+
+
+def test_the_rich_chamber_fit_follows_a_volume_dependent_chamber_the_base_fit_cannot() -> None:
+    # a chamber whose flow and compression scale with 1 / V(y) (the chamber law, dp/dt = n / V (R T qm - p dV/dt)),
+    # V from 7.5 to 12.5 cm^3 over the moves, and a pilot whose lag carries a set-point change into the next sample
+    def true_step(p: float, s: float, s0: float, sm: float, y: float, dy: float, dy0: float) -> float:
+        g = 10.0 / (10.0 + 0.254 * y)  # 1 / V relative to the middle (254 mm^2 piston)
+        e = s - p
+        flow = 0.8 * max(e, 0.0) + 0.55 * min(e, 0.0)
+        return p + g * flow + 0.1 * (s - s0) + 0.15 * (s0 - sm) - (p + 101.325) * g * (0.018 * dy + 0.012 * dy0)
+
+    rng = np.random.default_rng(5)
+    fits = (_ChamberFit(0.995), _ChamberFit(0.995, rich=True))
+    errs: tuple[list[float], list[float]] = ([], [])
+    p, s0, sm, y, dy0 = 200.0, 200.0, 200.0, 0.0, 0.0
+    for k in range(3000):
+        s = 200.0 + rng.normal(0.0, 30.0)
+        y_next = float(np.clip(y + rng.normal(0.0, 1.5), -10.0, 10.0))
+        dy = y_next - y
+        p_next = true_step(p, s, s0, sm, y, dy, dy0)
+        for fit, err in zip(fits, errs, strict=True):
+            if k >= 2000:  # judged on the last third (each fit updated on every sample)
+                err.append(fit.predict(p, s, s0, dy, dy0, y, s0 - sm) - p_next)
+            fit.update(fit.regressor(s - p, s - s0, p + 101.325, dy, dy0, y, s0 - sm), p_next - p)
+        p, sm, s0, y, dy0 = p_next, s0, s, y_next, dy
+    base, rich = (float(np.sqrt(np.mean(np.square(e)))) for e in errs)
+    assert rich < 0.2 * base  # the volume's and the pilot's terms: what the base structure lacks
+    assert len(fits[1].theta) == 10 and len(fits[0].theta) == 5
+
+
+def _load_run(du_kpa: float, w_true: tuple[float, ...]) -> PneumaticFeedForward:
+    """A rich feed-forward observing 1500 samples of a load that obeys its model with the command-change terms
+    (`_AccelFit` rich), the commands within +-`du_kpa` of the balance (their changes within twice that)."""
+    ff = PneumaticFeedForward(TS, 1.0, rich_chambers=True)
+    bal, peq = 177.0, 200.0
+    ff.observe(peq + bal / 2, 1.1 * (peq - bal / 2), 19.0)
+    rng = np.random.default_rng(11)
+    w0, w1, w2, w3, w4, w5 = w_true
+    pe = [bal, bal, bal]
+    ys = [19.0, 19.0]
+    us = [bal, bal]
+    for _ in range(1500):
+        u = bal + rng.uniform(-du_kpa, du_kpa)
+        ff.applied(u, bal)
+        pe_next = u + rng.normal(0.0, 2.0)  # the chambers near the set-points (their fit is not judged here)
+        d2 = w0 * (pe[-2] - bal) + w1 * (pe[-1] - bal) + w2 * (pe_next - bal) + w3
+        d2 += w4 * (u - us[-1]) + w5 * (us[-1] - us[-2])
+        y_next = 2.0 * ys[-1] - ys[-2] + d2
+        pm = 0.5 * (pe_next + 2.0 * peq)  # p1, p2 with p1 - p2 / 1.1 = pe_next about Peq
+        ff.observe(pm, 1.1 * (pm - pe_next), y_next)
+        pe.append(pe_next)
+        ys.append(y_next)
+        us.append(u)
+    return ff
+
+
+def test_the_rich_load_fit_learns_the_command_changes_but_not_from_the_rest() -> None:
+    c = TS * TS * 9.80665e3 / 177.0
+    w_true = (0.13 * c, 0.71 * c, 0.19 * c, 0.0, -0.02 * c, -0.04 * c)
+    ff = _load_run(40.0, w_true)  # changes of tens of kPa: a move's
+    w4, w5 = ff.command_weights()
+    assert w4 == pytest.approx(w_true[4], abs=0.1 * abs(w_true[5]))
+    assert w5 == pytest.approx(w_true[5], abs=0.1 * abs(w_true[5]))
+    np.testing.assert_allclose(ff.weights(177.0)[:3], w_true[:3], rtol=0.05)
+    # changes below the gate (at rest they are the answers to the LVDT's noise): those terms learn nothing
+    quiet = _load_run(0.45 * RICH_FIT_DU_KPA, w_true)
+    assert quiet.command_weights() == (0.0, 0.0)
+    assert PneumaticFeedForward(TS, 1.0).command_weights() == (0.0, 0.0)  # the base model has none

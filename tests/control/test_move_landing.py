@@ -78,6 +78,54 @@ def test_the_prediction_is_the_two_models_solved_together() -> None:
     np.testing.assert_allclose(at_rest, 19.0, atol=1e-9)
 
 
+THETA1_RICH = (*THETA1, -0.02, -0.015, -1e-4, -8e-5, 0.12)  # the volume's terms and the pilot's lag
+THETA2_RICH = (*THETA2, -0.02, -0.015, -1e-4, -8e-5, 0.1)
+W_RICH = (*W, -0.02 * C, -0.04 * C)  # the command's changes
+
+
+def test_the_rich_models_prediction_is_the_two_models_solved_together() -> None:
+    ff = PneumaticFeedForward(TS, 1.0, rich_chambers=True)
+    p1, p2 = PEQ + BAL / 2, 1.1 * (PEQ - BAL / 2)
+    ff.observe(p1, p2, 19.0)
+    for u in (BAL + 12.0, BAL):  # the last two commands differ: the pilot's lag and du(t-1) start nonzero
+        ff.applied(u, BAL)
+        ff.observe(p1, p2, 19.0)
+    ff.fits[0].theta = np.array(THETA1_RICH)  # the models set (as if fitted) after those samples
+    ff.fits[1].theta = np.array(THETA2_RICH)
+    ff.accel = _AccelFit(C, 0.995, rich=True)
+    ff.accel.theta = np.array(W_RICH)
+    for f in (*ff.fits, ff.accel):
+        f.n = 100
+    land = PredictiveLanding(ff, 4, (-400.0, 400.0), TS, 3000.0)
+    us = np.array([BAL + 30.0, BAL - 20.0, BAL + 5.0, BAL])
+    ys = land.predict(us, BAL)
+    # the models stepped one sample at a time, dy by fixed-point iteration (the landing solves it in closed form)
+    p = [ff.p1, ff.p2]
+    pe = list(ff.pe_hist[1:])
+    y = [19.0, 19.0]
+    s_hist = [ff.setpoints(BAL + 12.0), ff.setpoints(BAL)]
+    u_hist = [BAL + 12.0, BAL]
+    w0, w1, w2, w3, w4, w5 = W_RICH
+    for k in range(land.horizon):
+        u = float(us[min(k, 3)])
+        s = ff.setpoints(u)
+        dy0, yv = y[1] - y[0], y[1] - 19.0
+        lag = [s_hist[1][i] - s_hist[0][i] for i in range(2)]
+        dy = dy0
+        for _ in range(200):
+            q1 = ff.fits[0].predict(p[0], s[0], s_hist[1][0], dy, dy0, yv, lag[0])
+            q2 = ff.fits[1].predict(p[1], s[1], s_hist[1][1], -dy, -dy0, -yv, lag[1])
+            pe_next = q1 - q2 / 1.1
+            d2 = w0 * (pe[0] - BAL) + w1 * (pe[1] - BAL) + w2 * (pe_next - BAL) + w3
+            d2 += w4 * (u - u_hist[1]) + w5 * (u_hist[1] - u_hist[0])
+            dy = dy0 + d2
+        p, pe, y = [q1, q2], [pe[1], pe_next], [y[1], y[1] + dy]
+        s_hist, u_hist = [s_hist[1], s], [u_hist[1], u]
+        assert ys[k] == pytest.approx(y[1], abs=1e-9)
+    base = PredictiveLanding(_fitted(THETA1, THETA2, W), 4, (-400.0, 400.0), TS, 3000.0).predict(us, BAL)
+    assert np.max(np.abs(ys - base)) > 0.01  # the rich terms act (mm)
+
+
 def test_the_solution_follows_the_profile_and_ends_at_rest() -> None:
     ff = _fitted(THETA1, THETA2, W)
     land = PredictiveLanding(ff, 6, (-400.0, 400.0), TS, 3000.0)

@@ -11,6 +11,12 @@ Rawlings, Mayne & Diehl 2017, ch. 1-2) on the same models, fitted on line from t
 - the load, y(t+1) - 2 y(t) + y(t-1) = w0 pe'(t-1) + w1 pe'(t) + w2 pe'(t+1) + w3, pe' = p1 - p2 / 1.1 - Bp
   (`_AccelFit`; Newton, docs/rig.md).
 
+Both in their ``rich`` forms (the feed-forward is built with ``rich_chambers`` when the landing is on): the
+chambers' rates and compression times the chamber's growth (the chamber law's 1 / V) and the set-point's change of
+the sample before (the pilot's lag); the load's + w4 du(t) + w5 du(t-1), du the command's change (where in the sample
+the pressures change).  Compared with the twin per sample (`benchmarks/move_landing_errors.py`), these were what the
+braking got wrong (docs/control.md, "Why the model brakes wrong").
+
 The two are linear in the sample's motion dy given the command (the compression term), so one prediction step
 solves them together exactly: dy = (y(t) - y(t-1) + w0 pe'(t-1) + w1 pe'(t) + w2 (pe0(t+1) - Bp) + w3) /
 (1 - w2 dpe/dy), pe0 the chambers' prediction at dy = 0.  The N commands are followed by `TAIL_SAMPLES` more
