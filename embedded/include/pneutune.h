@@ -479,6 +479,7 @@ typedef struct pt_fine_params {
     pt_real first_move_mm;       /**< a direction's search ends at a move this large (0.024; 0: at any move) */
     pt_real climb;               /**< far off, each further unmoving pulse raises x this the last raise, 1..4 (2; 1: off) */
     uint32_t rise_samples;       /**< more steps on the rising edge only, the drop sharp, <= 1e6 (0: off) */
+    pt_real bracket_mm;          /**< cap a height by this hold's moves: those fired within this of the target (0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
@@ -508,6 +509,7 @@ typedef struct pt_fine {
                                         |e| the error it was done at) */
     int searched[2];               /**< 1: the direction has once moved >= first_move_mm */
     pt_real raise[2];              /**< the last raise after an unmoving pulse, per direction (kPa; 0: it moved) */
+    pt_real obs_r[2][PT_FINE_MAX_MEMORY]; /**< the target (mm) each move remembered was fired at (bracket_mm) */
 } pt_fine;
 
 /** FinePositioningConfig's defaults, on (SelfTuningConfig.fine_positioning's default). Nothing happens for NULL. */

@@ -109,11 +109,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->first_move_mm = PT_R(0.024);
     p->climb = PT_R(2.0);
     p->rise_samples = 0u;
+    p->bracket_mm = PT_R(1.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[25];
+    pt_real reals[26];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -141,7 +142,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[22] = p->far_up_kpa;
     reals[23] = p->far_up_mm;
     reals[24] = p->first_move_mm;
-    for (i = 0; i < 25u; ++i)
+    reals[25] = p->bracket_mm;
+    for (i = 0; i < 26u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -170,7 +172,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
         f->searched[i] = 0;
         f->raise[i] = PT_R(0.0);
         f->n_obs[i] = 0u;
-        for (j = 0; j < PT_FINE_MAX_MEMORY; ++j) f->obs_h[i][j] = f->obs_l[i][j] = PT_R(0.0);
+        for (j = 0; j < PT_FINE_MAX_MEMORY; ++j) f->obs_h[i][j] = f->obs_l[i][j] = f->obs_r[i][j] = PT_R(0.0);
     }
     f->count = 0u;
     f->dir = 0;
@@ -237,6 +239,7 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move,
                 if (f->obs_h[k][i] > h) {
                     f->obs_h[k][m] = f->obs_h[k][i];
                     f->obs_l[k][m] = f->obs_l[k][i];
+                    f->obs_r[k][m] = f->obs_r[k][i];
                     ++m;
                 }
             }
@@ -261,15 +264,18 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move,
     if (f->n_obs[k] < p->memory) {
         f->obs_h[k][f->n_obs[k]] = h;
         f->obs_l[k][f->n_obs[k]] = FINE_LOG(move);
+        f->obs_r[k][f->n_obs[k]] = f->r; /* the target it was fired at */
         f->n_obs[k]++;
     } else {
         uint32_t j;
         for (j = 1u; j < p->memory; ++j) {
             f->obs_h[k][j - 1u] = f->obs_h[k][j];
             f->obs_l[k][j - 1u] = f->obs_l[k][j];
+            f->obs_r[k][j - 1u] = f->obs_r[k][j];
         }
         f->obs_h[k][p->memory - 1u] = h;
         f->obs_l[k][p->memory - 1u] = FINE_LOG(move);
+        f->obs_r[k][p->memory - 1u] = f->r;
     }
 }
 
@@ -304,6 +310,35 @@ static int fine_stop(const pt_fine_params *p, const pt_fine *f, pt_real e)
     return lm + slope * (fine_min(f->obs_h[k], n) - p->max_down_kpa - hm) > FINE_LOG(PT_R(2.0) * FINE_FABS(e));
 }
 
+/* FineLaw._bracket: h capped by this hold's moves (those of slot k fired at a target within bracket_mm of f->r):
+   when one at a height <= h moved at least the error (ln lw), at the secant in ln(move) between the lowest height
+   that moved at least the aim (ln lg) and the highest lower one that moved less (the lowest such height when none
+   did). The seal's move is monotone in the excess force, and the line over the whole memory lies below the concave
+   ln(move) inside its span: its pulse would pass the target. */
+static pt_real fine_bracket(const pt_fine_params *p, const pt_fine *f, uint32_t k, pt_real h, pt_real lw, pt_real lg)
+{
+    const uint32_t n = f->n_obs[k];
+    const pt_real *hs = f->obs_h[k], *ls = f->obs_l[k], *rs = f->obs_r[k];
+    pt_real h_hi = (pt_real)INFINITY, l_hi = PT_R(0.0), h_lo = -(pt_real)INFINITY, l_lo = PT_R(0.0), cap;
+    uint32_t i;
+    int passed = 0;
+    for (i = 0; i < n; ++i)
+        if (FINE_FABS(rs[i] - f->r) <= p->bracket_mm && hs[i] <= h && ls[i] >= lw) passed = 1;
+    if (!passed) return h;
+    for (i = 0; i < n; ++i) /* the lowest height that moved at least the aim (the first of equal ones) */
+        if (FINE_FABS(rs[i] - f->r) <= p->bracket_mm && ls[i] >= lg && hs[i] < h_hi) {
+            h_hi = hs[i];
+            l_hi = ls[i];
+        }
+    for (i = 0; i < n; ++i) /* the highest lower one that moved less */
+        if (FINE_FABS(rs[i] - f->r) <= p->bracket_mm && ls[i] < lg && hs[i] < h_hi && hs[i] > h_lo) {
+            h_lo = hs[i];
+            l_lo = ls[i];
+        }
+    cap = isinf(h_lo) ? h_hi : h_lo + (lg - l_lo) * (h_hi - h_lo) / (l_hi - l_lo);
+    return py_min(h, cap);
+}
+
 /* FineLaw._height: the height for a move of aim x want (mm): ln(move) fitted as a line of the height over the
    direction's recent moves (one point: the default slope), bounded near the heights seen. */
 static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_real want)
@@ -324,6 +359,7 @@ static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_
         if (!(ls[i] < lgoal)) far = 0;
     if (far) up = py_max(p->max_up_kpa, p->far_up_kpa);
     h = py_min(py_max(h, fine_min(hs, n) - p->max_down_kpa), fine_max(hs, n) + up);
+    if (p->bracket_mm > PT_R(0.0)) h = fine_bracket(p, f, k, h, FINE_LOG(want), lgoal);
     if (f->nomove[k]) h = py_max(h, h_last + p->step_kpa); /* the last one did not move: a step above it */
     return py_min(py_max(h, PT_R(0.0)), p->max_kpa);
 }

@@ -327,7 +327,7 @@ def test_a_ramped_rise_with_a_sharp_drop_cuts_the_ringing_and_keeps_the_holds():
                 off = [u[i + j] - state[i + j][2] for j in range(4)]
                 assert off[1] == pytest.approx(2.0 * off[0], rel=1e-9) and off[2] == pytest.approx(off[1], rel=1e-9)
                 assert abs(off[1]) > 1.0 and off[3] == 0.0  # the drop: back at the hold in one sample
-    assert out[1] < out[0] - 0.3
+    assert out[1] < out[0] - 0.2  # with the height bracket (the default) 7.60 -> 7.34 kPa
 
 
 def test_a_hold_stops_short_when_the_least_pulse_would_overshoot():
@@ -356,12 +356,13 @@ def test_the_stop_cuts_the_15mm_holds_pulsing():
     """Nominal lip seal, +-15 mm, seed 7: with `stop_mm` 0.08 (the default) 3 of the 9 judged holds still pulse in
     their last quarter, against 8 of 9 with `stop_mm` 0; no hand-back on free evidence (the done hold's drift
     tolerance is |e| + 2 `band_mm` when stopped short).  (Stick-slip makes single seeds chaotic: seeds 1-3 give
-    6-7 against 4-6; the benchmark's ten seeds say more.)"""
+    6-7 against 4-6; the benchmark's ten seeds say more.)  The stop alone, as measured: without the height bracket
+    (`bracket_mm` 0; with it, the default, seed 7's holds part at a capped pulse and give 7 against 7)."""
     from pneutune.metrics import _last_quarter, step_segments
 
     noisy = {}
     for stop in (0.0, 0.08):
-        tr, _, ctrl = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 7, stop_mm=stop)
+        tr, _, ctrl = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 7, stop_mm=stop, bracket_mm=0.0)
         u = np.asarray(tr.data["u_prime_kpa"])
         holds = [s for s in step_segments(tr) if s.t_s >= 10.0]
         noisy[stop] = sum(float(np.sqrt(np.mean(np.diff(u[_last_quarter(s)]) ** 2))) > 2.0 for s in holds)

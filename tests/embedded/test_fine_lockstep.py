@@ -62,6 +62,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 15.0, 2, {"max_move_mm": 0.05, "detect_mm": 0.05}),  # the raise climbs (climb 2: x2 once)
         ("lip-seal", 2.5, 1, {"rise_samples": 1}),  # the rise ramped, the drop sharp: (h/2, h, h)
         ("lip-seal", 15.0, 2, {"rise_samples": 2, "ramp_samples": 1, "pulse_samples": 1}),  # (h/4, h/2, 3h/4, h, h/2)
+        ("lip-seal", 15.0, 0, {"bracket_mm": 0.0}),  # the height bracket off (bracket_mm 0: the law before it)
     ],
     ids=[
         "lip-seal-5",
@@ -78,6 +79,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         "lip-seal-15-climb",
         "lip-seal-2.5-rise",
         "lip-seal-15-rise2-ramp",
+        "lip-seal-15-no-bracket",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
@@ -96,6 +98,25 @@ def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
         assert pulses > 0
     else:
         assert pulses == 0
+
+
+def test_lockstep_where_the_bracket_caps_a_pulse():
+    """The height bracket (`bracket_mm`, the default): on the nominal lip seal's +-15 mm square (seed 0) it lowers
+    pulses the fit asked too high for, and the C core replays those holds to 1e-9 (the targets the moves were fired
+    at kept through the memory's forgetting and length); off, the same run pulses differently."""
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 0)
+    law = py2.fine_law
+    assert law.config.bracket_mm == 1.0 and law.brackets > 0
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    assert c.fine_state[1] == law.pulses
+    assert c.fine_state[2:] == pytest.approx(law.heights_kpa, rel=1e-9)
+    u_off = _replay("lip-seal", 15.0, 0, bracket_mm=0.0)[1]
+    assert np.max(np.abs(u_off - u_py)) > 1.0  # the capped pulses changed the run
+    # each move remembered carries the target it was fired at: the square's levels, 30 mm apart
+    tags = sorted({o[2] for d in (1, -1) for o in law._obs[d]})
+    assert tags and all(b - a == pytest.approx(30.0) for a, b in zip(tags, tags[1:], strict=False))
 
 
 def test_the_c_loop_runs_the_mode():

@@ -155,6 +155,7 @@ class FinePositioningConfig:
     first_move_mm: float = 0.024  #: a direction's search ends at a move this large (0: at any move; `FineLaw._adapt`)
     climb: float = 2.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
     rise_samples: int = 0  #: more steps of the rising edge only, the drop sharp (0: off; opt-in: docs/control.md)
+    bracket_mm: float = 1.0  #: cap a height by this hold's moves: those fired within this of the target (0: off)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -245,8 +246,9 @@ FINE_FIELDS = (
 )
 #: The numeric settings added since, packed at the end of the C settings table in this order (pneutune.embedded.
 #: config_fields' last fine rows; pt_fine_params' last members): the far pulses' rise (`FineLaw._height`), the end
-#: of a direction's first search and the climbing raise (`FineLaw._adapt`), the ramped rise (`pulse_shape`).
-FINE_LATE_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm", "climb", "rise_samples")
+#: of a direction's first search and the climbing raise (`FineLaw._adapt`), the ramped rise (`pulse_shape`), the
+#: height bracket (`FineLaw._bracket`).
+FINE_LATE_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm", "climb", "rise_samples", "bracket_mm")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -292,7 +294,8 @@ class FineLaw:
         self._bal = math.nan
         self._h = {1: self.config.h0_kpa, -1: self.config.h0_kpa}
         n_obs = self.config.memory
-        self._obs: dict[int, deque[tuple[float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
+        # (height kPa, ln move mm, the target mm it was fired at) per direction, oldest first
+        self._obs: dict[int, deque[tuple[float, float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
         self._nomove = {1: False, -1: False}
         self._searched = {1: False, -1: False}  # the direction has once moved >= first_move_mm
         self._raise = {1: 0.0, -1: 0.0}  # the last raise after an unmoving pulse (climb), 0: the last one moved
@@ -314,6 +317,7 @@ class FineLaw:
         self._n_dn = 0
         self.coulomb_kpa = math.nan  #: the Coulomb level fitted from the pressures (kPa of u'; NaN: not yet)
         self.pulses = 0  #: pulses applied since reset
+        self.brackets = 0  #: pulses whose height the bracket lowered (`bracket_mm`) since reset
 
     @property
     def fine(self) -> bool:
@@ -579,7 +583,7 @@ class FineLaw:
         self._raise[d] = 0.0
         if move >= cfg.first_move_mm:
             self._searched[d] = True
-        self._obs[d].append((h, math.log(move)))
+        self._obs[d].append((h, math.log(move), self._r))
 
     def _height(self, d: int, want: float) -> float:
         """The height for a move of `aim` x `want` (mm) from this direction's recent moves: ln(move) fitted as a
@@ -595,11 +599,43 @@ class FineLaw:
         # a far pulse (`far_up_kpa`): ln(move) is concave in the height, so the line fitted on nearer moves
         # under-reaches a far aim, and 3 kPa a pulse (+~0.5 mm at the far moves' ~0.17 mm/kPa) left +-15 mm's 4.4 mm
         # landings 0.5-3.8 mm off at the hold's end
-        far = cfg.far_up_kpa > 0 and want > cfg.far_up_mm and all(lm_i < math.log(goal) for _, lm_i in obs)
+        far = cfg.far_up_kpa > 0 and want > cfg.far_up_mm and all(o[1] < math.log(goal) for o in obs)
         h = min(
             max(h, min(hs) - cfg.max_down_kpa),
             max(hs) + (max(cfg.max_up_kpa, cfg.far_up_kpa) if far else cfg.max_up_kpa),
         )
+        if cfg.bracket_mm > 0:
+            h = self._bracket(d, h, want, goal)
         if self._nomove[d]:  # the last one did not move: at least a step above it
             h = max(h, h_last + cfg.step_kpa)
         return min(max(h, 0.0), cfg.max_kpa)
+
+    def _bracket(self, d: int, h: float, want: float, goal: float) -> float:
+        """The height `h` capped by this hold's moves (`bracket_mm`; docs/control.md, "The height bracket"): when a
+        move that direction, fired at a target within `bracket_mm` of this one, was at least the error `want` (mm)
+        at a height at or below `h`, the fit's pulse would pass the target, so `h` is capped at the secant in
+        ln(move) between the lowest such height that moved at least the aim `goal` (mm) and the highest lower one
+        that moved less (the lowest such height when none moved less).
+
+        Why: the seal's move is monotone in the pulse's excess force over the breakaway (one curve: docs/control.md,
+        "Why the pulses back do not move"), and ln(move) is concave in the height, so a line fitted over the whole
+        memory lies below the curve inside its span and a pulse aimed there lands past the target.  Only this hold
+        level's moves: the force per kPa and the hold's force offset differ between the levels, and a memory mixing
+        them is not monotone (the lip-seal sweep's run 198 cycled 0.5 mm on such a bracket)."""
+        here = [(o[0], o[1]) for o in self._obs[d] if abs(o[2] - self._r) <= self.config.bracket_mm]
+        lw = math.log(want)
+        if not any(hi <= h and li >= lw for hi, li in here):
+            return h
+        lg = math.log(goal)
+        h_hi, l_hi = math.inf, 0.0  # the lowest height that moved at least the aim (the first of equal ones)
+        for hi, li in here:
+            if li >= lg and hi < h_hi:
+                h_hi, l_hi = hi, li
+        h_lo, l_lo = -math.inf, 0.0  # the highest lower one that moved less
+        for hi, li in here:
+            if li < lg and hi < h_hi and hi > h_lo:
+                h_lo, l_lo = hi, li
+        cap = h_hi if h_lo == -math.inf else h_lo + (lg - l_lo) * (h_hi - h_lo) / (l_hi - l_lo)
+        if cap < h:
+            self.brackets += 1
+        return min(h, cap)
