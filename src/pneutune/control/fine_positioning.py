@@ -42,14 +42,16 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    `band_mm` from the target; no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples (its edges shaped by `ramp_samples` and
    `rise_samples`: `pulse_shape`), then 3.  The move m it made (towards the
-   target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
+   target) is remembered per direction (the last `memory` moves, as (h, ln m, the target r)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
    `step_kpa` (far off, once it has moved `CLIMB_MOVES` times, by `climb` x the last raise: `_adapt`); until it
    has once moved `first_move_mm`, an unmoving pulse also forgets the moves remembered at its height or lower (the
    seal has no pre-sliding: they were the LVDT's noise), so the search goes on.  The height of the next pulse aims
    at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a line of h over the moves remembered (the floor's
    table: ln m rises 0.4-2 per kPa near the threshold), kept within
-   `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches the
+   `max_down_kpa` below and `max_up_kpa` above the heights seen, and capped by the bracket (`bracket_mm`,
+   `_bracket`): when a move fired at this hold's target (within `bracket_mm`) was at least |e| at a height at or
+   below that, at the secant between the moves that bracket the aim.  Aiming short (`aim` 0.6) approaches the
    target from one side.
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
    told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
