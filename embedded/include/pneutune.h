@@ -480,6 +480,8 @@ typedef struct pt_fine_params {
     pt_real climb;               /**< far off, each further unmoving pulse raises x this the last raise, 1..4 (2; 1: off) */
     uint32_t rise_samples;       /**< more steps on the rising edge only, the drop sharp, <= 1e6 (0: off) */
     pt_real bracket_mm;          /**< cap a height by this hold's moves: those fired within this of the target (0: off) */
+    uint32_t far_wide_samples;   /**< a far pulse's extra samples at full height, <= 1e6 (1; 0: off) */
+    pt_real far_wide_mm;         /**< a pulse is far for that with the error beyond this (3) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
@@ -510,6 +512,7 @@ typedef struct pt_fine {
     int searched[2];               /**< 1: the direction has once moved >= first_move_mm */
     pt_real raise[2];              /**< the last raise after an unmoving pulse, per direction (kPa; 0: it moved) */
     pt_real obs_r[2][PT_FINE_MAX_MEMORY]; /**< the target (mm) each move remembered was fired at (bracket_mm) */
+    uint32_t width;                /**< samples at full height of the pulse in use (pulse_samples, + far_wide_samples) */
 } pt_fine;
 
 /** FinePositioningConfig's defaults, on (SelfTuningConfig.fine_positioning's default). Nothing happens for NULL. */

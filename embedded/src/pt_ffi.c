@@ -220,6 +220,8 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_CLIMB] = (double)p->fine.climb;
     out[PR_X + X_FINE_RISE_SAMPLES] = (double)p->fine.rise_samples;
     out[PR_X + X_FINE_BRACKET_MM] = (double)p->fine.bracket_mm;
+    out[PR_X + X_FINE_FAR_WIDE_SAMPLES] = (double)p->fine.far_wide_samples;
+    out[PR_X + X_FINE_FAR_WIDE_MM] = (double)p->fine.far_wide_mm;
     out[PR_X + X_START_HOLD_KPA] = (double)p->start_hold_kpa;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];

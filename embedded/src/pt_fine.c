@@ -110,11 +110,13 @@ void pt_fine_default_params(pt_fine_params *p)
     p->climb = PT_R(2.0);
     p->rise_samples = 0u;
     p->bracket_mm = PT_R(1.0);
+    p->far_wide_samples = 1u;
+    p->far_wide_mm = PT_R(3.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[26];
+    pt_real reals[27];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -143,11 +145,13 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[23] = p->far_up_mm;
     reals[24] = p->first_move_mm;
     reals[25] = p->bracket_mm;
-    for (i = 0; i < 26u; ++i)
+    reals[26] = p->far_wide_mm;
+    for (i = 0; i < 27u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
-    if (p->ramp_samples > 1000000u || p->rise_samples > 1000000u) return PT_ERR_ARG; /* the pulse's length */
+    if (p->ramp_samples > 1000000u || p->rise_samples > 1000000u || p->far_wide_samples > 1000000u)
+        return PT_ERR_ARG; /* the pulse's length */
     if (!(p->climb >= PT_R(1.0) && p->climb <= PT_R(4.0))) return PT_ERR_ARG; /* FINE_MAX_CLIMB; NaN refused */
     if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
@@ -176,6 +180,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
     }
     f->count = 0u;
     f->dir = 0;
+    f->width = p->pulse_samples;
     f->e0 = f->y0 = PT_R(0.0);
     f->r = (pt_real)NAN;
     f->r_at = (pt_real)NAN;
@@ -261,6 +266,7 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move,
     f->nomove[k] = 0;
     if (move >= p->first_move_mm) f->searched[k] = 1;
     f->raise[k] = PT_R(0.0);
+    if (f->width != p->pulse_samples) return; /* a wide far pulse's move: not of the memory's pulses */
     if (f->n_obs[k] < p->memory) {
         f->obs_h[k][f->n_obs[k]] = h;
         f->obs_l[k][f->n_obs[k]] = FINE_LOG(move);
@@ -364,17 +370,36 @@ static pt_real fine_height(const pt_fine_params *p, const pt_fine *f, int d, pt_
     return py_min(py_max(h, PT_R(0.0)), p->max_kpa);
 }
 
+/* FineLaw._width: the samples at full height of the pulse for error want (mm) that way: far_wide_samples more when
+   want > far_wide_mm and the aim exceeds every move of this hold level (fired within bracket_mm of f->r; at least
+   one). A 2-sample pulse's move saturates with its height (the regulators' lag: 0.73-0.85 mm at 42.5-43.7 kPa
+   on the nominal lip seal), one sample more at full height keeps the force above Coulomb longer (2.5 mm). */
+static uint32_t fine_width(const pt_fine_params *p, const pt_fine *f, int d, pt_real want)
+{
+    const uint32_t k = fine_slot(d), n = f->n_obs[k];
+    pt_real lgoal;
+    uint32_t i, here = 0u;
+    if (p->far_wide_samples == 0u || !(want > p->far_wide_mm)) return p->pulse_samples;
+    lgoal = FINE_LOG(py_min(p->aim * want, py_max(p->max_move_mm, p->far_aim * want)));
+    for (i = 0; i < n; ++i) {
+        if (!(FINE_FABS(f->obs_r[k][i] - f->r) <= p->bracket_mm)) continue;
+        if (!(f->obs_l[k][i] < lgoal)) return p->pulse_samples;
+        here++;
+    }
+    return here > 0u ? p->pulse_samples + p->far_wide_samples : p->pulse_samples;
+}
+
 /* FineLaw._shape (pulse_tracking.pulse_shape): the fraction of the height at the pulse's i-th sample (1 first):
    n + rise_samples steps of 1/(n + rise + 1) up (n = ramp_samples), pulse_samples at 1, n steps down (n 0: a sharp
    drop; n and rise 0: the square pulse). A square edge of height h puts h and -h into u's second difference (the
    regulators' ringing); a ramp of n steps h/(n+1) and -h/(n+1), at the same peak force. The move after the
    breakaway is set by how fast the force is taken back: a rise ramp with a sharp drop keeps more of it. */
-static pt_real fine_shape(const pt_fine_params *p, uint32_t i)
+static pt_real fine_shape(const pt_fine_params *p, uint32_t width, uint32_t i)
 {
     const uint32_t n = p->ramp_samples, n_up = p->ramp_samples + p->rise_samples;
     uint32_t k;
     if (i <= n_up) return (pt_real)i / ((pt_real)n_up + PT_R(1.0));
-    k = p->pulse_samples + 2u * n + p->rise_samples + 1u - i; /* samples from the end, 1 the last */
+    k = width + 2u * n + p->rise_samples + 1u - i; /* samples from the end, 1 the last */
     if (k <= n) return (pt_real)k / ((pt_real)n + PT_R(1.0));
     return PT_R(1.0);
 }
@@ -387,8 +412,8 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
     if (f->mode == FINE_PULSE) {
         pt_real fr;
         f->count++;
-        fr = fine_shape(p, f->count);
-        if (f->count >= p->pulse_samples + 2u * p->ramp_samples + p->rise_samples) {
+        fr = fine_shape(p, f->width, f->count);
+        if (f->count >= f->width + 2u * p->ramp_samples + p->rise_samples) {
             f->mode = FINE_SETTLE;
             f->count = 0u;
             f->n_ys = 0u;
@@ -426,13 +451,14 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
         } else {
             f->dir = e > PT_R(0.0) ? 1 : -1;
             f->h[fine_slot(f->dir)] = fine_height(p, f, f->dir, FINE_FABS(e));
+            f->width = fine_width(p, f, f->dir, FINE_FABS(e));
             f->e0 = e;
             f->y0 = ym;
             f->mode = FINE_PULSE;
             f->count = 1u;
             if (f->pulses < UINT32_MAX) f->pulses++;
-            fr = fine_shape(p, 1u);
-            if (p->pulse_samples + 2u * p->ramp_samples + p->rise_samples == 1u) {
+            fr = fine_shape(p, f->width, 1u);
+            if (f->width + 2u * p->ramp_samples + p->rise_samples == 1u) {
                 f->mode = FINE_SETTLE;
                 f->count = 0u;
                 f->n_ys = 0u;

@@ -223,10 +223,13 @@ def test_the_climb_ends_the_lip_seal_sweep_s_limit_cycle():
     ms, +-15 mm): its holds land 2.7-4.8 mm short and, at +1 kPa per unmoving pulse from 65-70 kPa, were still
     pulsing 0.4 mm moves in their last quarters (a 0.414 mm limit cycle on every level: a hard failure); with
     ``climb`` 2 (the default) the far pulses find the breakaway within the hold.  The "before" is the law without
-    the climb and without ``first_move_mm`` (which alone takes the cycle to ~0.19 mm here)."""
+    the climb and without ``first_move_mm`` (which alone takes the cycle to ~0.19 mm here).  Both without the far
+    pulses' width (`far_wide_samples` 0; with it, the default, this run's wider far pulses finish the landings
+    without the climb too, and with it the run ends 0.63 mm off: docs/control.md, "The far pulses' width")."""
     p, ref, seed = _sweep_plant(42)
     out = {}
     for name, kw in (("before", {"climb": 1.0, "first_move_mm": 0.0}), ("now", {})):
+        kw = {**kw, "far_wide_samples": 0}
         ctrl, vm = _str(p, True, **kw)
         tr = simulate_run(p, ctrl, vm, ref, 30.0, seed=seed)
         out[name] = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
@@ -357,12 +360,15 @@ def test_the_stop_cuts_the_15mm_holds_pulsing():
     their last quarter, against 8 of 9 with `stop_mm` 0; no hand-back on free evidence (the done hold's drift
     tolerance is |e| + 2 `band_mm` when stopped short).  (Stick-slip makes single seeds chaotic: seeds 1-3 give
     6-7 against 4-6; the benchmark's ten seeds say more.)  The stop alone, as measured: without the height bracket
-    (`bracket_mm` 0; with it, the default, seed 7's holds part at a capped pulse and give 7 against 7)."""
+    (`bracket_mm` 0; with it, seed 7's holds part at a capped pulse and give 7 against 7) and without the far pulses'
+    width (`far_wide_samples` 0; with it, 6 against 6)."""
     from pneutune.metrics import _last_quarter, step_segments
 
     noisy = {}
     for stop in (0.0, 0.08):
-        tr, _, ctrl = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 7, stop_mm=stop, bracket_mm=0.0)
+        tr, _, ctrl = _run(
+            LIP_SEAL, True, Reference("square", 15.0, 0.25), 7, stop_mm=stop, bracket_mm=0.0, far_wide_samples=0
+        )
         u = np.asarray(tr.data["u_prime_kpa"])
         holds = [s for s in step_segments(tr) if s.t_s >= 10.0]
         noisy[stop] = sum(float(np.sqrt(np.mean(np.diff(u[_last_quarter(s)]) ** 2))) > 2.0 for s in holds)
@@ -472,10 +478,12 @@ def test_the_far_rise_lets_the_15_mm_landings_finish():
     """`far_up_kpa` (opt-in): a far pulse (error beyond `far_up_mm`, aim beyond every move remembered that way) may
     rise that far above the heights seen instead of `max_up_kpa` 3 kPa.  On the nominal lip seal's +-15 mm square
     (seed 4) the 4.4 mm landings' far pulses stayed at 0.5-1.2 mm a pulse and the first judged hold ended 0.97 mm
-    off; with 6 kPa every judged hold ends within 0.2 mm (docs/control.md, "The far pulses' rise")."""
+    off; with 6 kPa every judged hold ends within 0.2 mm (docs/control.md, "The far pulses' rise").  As measured:
+    first_move_mm, the bracket and the far pulses' width came later."""
     ref = Reference("square", 15.0, 0.25)
-    before, _, _ = _run(LIP_SEAL, True, ref, 4, first_move_mm=0.0)  # as measured (first_move_mm came later)
-    now, m, ctrl = _run(LIP_SEAL, True, ref, 4, far_up_kpa=6.0, first_move_mm=0.0)
+    was = dict(first_move_mm=0.0, bracket_mm=0.0, far_wide_samples=0)
+    before, _, _ = _run(LIP_SEAL, True, ref, 4, **was)
+    now, m, ctrl = _run(LIP_SEAL, True, ref, 4, far_up_kpa=6.0, **was)
     assert _worst_hold(now) <= 0.2 < _worst_hold(before)
     assert max(m["overshoot_up_pct"], m["overshoot_down_pct"]) <= 10.0
     assert ctrl.fine_law is not None and ctrl.fine_law.free_seen == 0

@@ -5,6 +5,8 @@ runs the same mode; the friction observer (Python only) is refused by the C bind
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from test_embedded import Tape, _assert_same_state
@@ -101,10 +103,11 @@ def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
 
 
 def test_lockstep_where_the_bracket_caps_a_pulse():
-    """The height bracket (`bracket_mm`, the default): on the nominal lip seal's +-15 mm square (seed 0) it lowers
-    pulses the fit asked too high for, and the C core replays those holds to 1e-9 (the targets the moves were fired
-    at kept through the memory's forgetting and length); off, the same run pulses differently."""
-    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 0)
+    """The height bracket (`bracket_mm`, the default): on the nominal lip seal's +-15 mm square (seed 0, the far
+    pulses' width off: with it this 30 s run's holds need no cap) it lowers pulses the fit asked too high for, and
+    the C core replays those holds to 1e-9 (the targets the moves were fired at kept through the memory's forgetting
+    and length); off, the same run pulses differently."""
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 0, far_wide_samples=0)
     law = py2.fine_law
     assert law.config.bracket_mm == 1.0 and law.brackets > 0
     assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
@@ -112,11 +115,33 @@ def test_lockstep_where_the_bracket_caps_a_pulse():
     _assert_same_state(c, py2)
     assert c.fine_state[1] == law.pulses
     assert c.fine_state[2:] == pytest.approx(law.heights_kpa, rel=1e-9)
-    u_off = _replay("lip-seal", 15.0, 0, bracket_mm=0.0)[1]
+    u_off = _replay("lip-seal", 15.0, 0, bracket_mm=0.0, far_wide_samples=0)[1]
     assert np.max(np.abs(u_off - u_py)) > 1.0  # the capped pulses changed the run
     # each move remembered carries the target it was fired at: the square's levels, 30 mm apart
     tags = sorted({o[2] for d in (1, -1) for o in law._obs[d]})
     assert tags and all(b - a == pytest.approx(30.0) for a, b in zip(tags, tags[1:], strict=False))
+
+
+@pytest.mark.parametrize(("seed", "settings"), [(8, {}), (3, {"far_wide_samples": 2, "ramp_samples": 1})])
+def test_lockstep_where_far_pulses_are_wide(seed, settings):
+    """The far pulses' width (`far_wide_samples`, the default 1): on the nominal lip seal's +-15 mm square a far pulse
+    stays at full height `far_wide_samples` samples longer (its move not remembered), and the C core replays those
+    holds to 1e-9; each wide pulse is hold + h for `pulse_samples` + `far_wide_samples` samples (with ramped edges
+    too); off, the same run pulses differently."""
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, seed, **settings)
+    law = py2.fine_law
+    assert law.wide_pulses > 0
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    assert c.fine_state[1] == law.pulses
+    assert c.fine_state[2:] == pytest.approx(law.heights_kpa, rel=1e-9)
+    cfg = law.config
+    top = cfg.pulse_samples + cfg.far_wide_samples
+    runs = [len(list(g)) for k, g in itertools.groupby(fine_py) if k == 2]  # samples in PULSE
+    assert top + 2 * cfg.ramp_samples - 1 in runs  # a wide pulse (its first sample is fired from SETTLE)
+    u_off = _replay("lip-seal", 15.0, seed, **{**settings, "far_wide_samples": 0})[1]
+    assert np.max(np.abs(u_off - u_py)) > 1.0
 
 
 def test_the_c_loop_runs_the_mode():

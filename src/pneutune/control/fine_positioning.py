@@ -52,7 +52,9 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    `max_down_kpa` below and `max_up_kpa` above the heights seen, and capped by the bracket (`bracket_mm`,
    `_bracket`): when a move fired at this hold's target (within `bracket_mm`) was at least |e| at a height at or
    below that, at the secant between the moves that bracket the aim.  Aiming short (`aim` 0.6) approaches the
-   target from one side.
+   target from one side.  Far off (|e| > `far_wide_mm`, the aim beyond every move of this hold level) the pulse
+   stays at its height `far_wide_samples` samples longer (`_far_width`: a short pulse's move saturates with its
+   height), its move not remembered.
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
    told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
    (histories at rest at y under the hold) so it does not resume from
@@ -158,6 +160,10 @@ class FinePositioningConfig:
     climb: float = 2.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
     rise_samples: int = 0  #: more steps of the rising edge only, the drop sharp (0: off; opt-in: docs/control.md)
     bracket_mm: float = 1.0  #: cap a height by this hold's moves: those fired within this of the target (0: off)
+    far_wide_samples: int = 1  #: a far pulse's extra samples at full height (0: off; `FineLaw._width`)
+    far_wide_mm: float = (
+        3.0  #: a pulse is far for that with the error beyond this and its aim beyond this level's moves
+    )
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -249,8 +255,17 @@ FINE_FIELDS = (
 #: The numeric settings added since, packed at the end of the C settings table in this order (pneutune.embedded.
 #: config_fields' last fine rows; pt_fine_params' last members): the far pulses' rise (`FineLaw._height`), the end
 #: of a direction's first search and the climbing raise (`FineLaw._adapt`), the ramped rise (`pulse_shape`), the
-#: height bracket (`FineLaw._bracket`).
-FINE_LATE_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm", "climb", "rise_samples", "bracket_mm")
+#: height bracket (`FineLaw._bracket`), the far pulses' width (`FineLaw._width`).
+FINE_LATE_FIELDS = (
+    "far_up_kpa",
+    "far_up_mm",
+    "first_move_mm",
+    "climb",
+    "rise_samples",
+    "bracket_mm",
+    "far_wide_samples",
+    "far_wide_mm",
+)
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -261,6 +276,7 @@ FINE_WHOLE = (
     "memory",
     "ramp_samples",
     "rise_samples",
+    "far_wide_samples",
 )
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
@@ -270,7 +286,12 @@ CLIMB_MOVES = 3
 #: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
 FINE_MAX_CLIMB = 4.0
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
-FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000, "rise_samples": 1_000_000}
+FINE_BOUNDS = {
+    "rest_samples": FINE_MAX_REST,
+    "ramp_samples": 1_000_000,
+    "rise_samples": 1_000_000,
+    "far_wide_samples": 1_000_000,
+}
 
 
 class FineLaw:
@@ -303,6 +324,7 @@ class FineLaw:
         self._raise = {1: 0.0, -1: 0.0}  # the last raise after an unmoving pulse (climb), 0: the last one moved
         self._count = 0
         self._dir = 0
+        self._width = self.config.pulse_samples  # samples at full height of the pulse in use (`_far_width`)
         self._e0 = 0.0
         self._y0 = 0.0
         self._r = math.nan
@@ -320,6 +342,7 @@ class FineLaw:
         self.coulomb_kpa = math.nan  #: the Coulomb level fitted from the pressures (kPa of u'; NaN: not yet)
         self.pulses = 0  #: pulses applied since reset
         self.brackets = 0  #: pulses whose height the bracket lowered (`bracket_mm`) since reset
+        self.wide_pulses = 0  #: far pulses made wider (`far_wide_samples`) since reset
 
     @property
     def fine(self) -> bool:
@@ -481,7 +504,7 @@ class FineLaw:
         if self._mode == PULSE:
             self._count += 1
             f = self._shape(self._count)
-            if self._count >= pulse_length(cfg.pulse_samples, cfg.ramp_samples, cfg.rise_samples):
+            if self._count >= pulse_length(self._width, cfg.ramp_samples, cfg.rise_samples):
                 self._mode = SETTLE
                 self._count = 0
                 self._ys.clear()
@@ -517,13 +540,15 @@ class FineLaw:
             else:
                 self._dir = 1 if e > 0 else -1
                 self._h[self._dir] = self._height(self._dir, abs(e))
+                self._width = self._far_width(self._dir, abs(e))
+                self.wide_pulses += self._width != cfg.pulse_samples
                 self._e0 = e
                 self._y0 = ym
                 self._mode = PULSE
                 self._count = 1
                 self.pulses += 1
                 f = self._shape(1)
-                if pulse_length(cfg.pulse_samples, cfg.ramp_samples, cfg.rise_samples) == 1:
+                if pulse_length(self._width, cfg.ramp_samples, cfg.rise_samples) == 1:
                     self._mode = SETTLE
                     self._count = 0
                     self._ys.clear()
@@ -532,7 +557,7 @@ class FineLaw:
 
     def _shape(self, i: int) -> float:
         """The fraction of the height at the pulse's `i`-th sample (1 first; `pulse_shape`)."""
-        return pulse_shape(i, self.config.pulse_samples, self.config.ramp_samples, self.config.rise_samples)
+        return pulse_shape(i, self._width, self.config.ramp_samples, self.config.rise_samples)
 
     def _stop(self, e: float) -> bool:
         """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at
@@ -585,6 +610,8 @@ class FineLaw:
         self._raise[d] = 0.0
         if move >= cfg.first_move_mm:
             self._searched[d] = True
+        if self._width != cfg.pulse_samples:  # a wide far pulse's move: not of the memory's pulses (`_far_width`)
+            return
         self._obs[d].append((h, math.log(move), self._r))
 
     def _height(self, d: int, want: float) -> float:
@@ -641,3 +668,24 @@ class FineLaw:
         if cap < h:
             self.brackets += 1
         return min(h, cap)
+
+    def _far_width(self, d: int, want: float) -> int:
+        """The samples at full height of the next pulse that way for an error `want` (mm): `pulse_samples`, and
+        `far_wide_samples` more when `want` > `far_wide_mm` and the aim exceeds every move of this hold level (fired
+        within `bracket_mm` of the target; at least one).  Its move is not remembered (the memory and its fit are
+        of `pulse_samples` pulses); an unmoving one raises the height as any other (`_adapt`).
+
+        Why: a short pulse's move saturates with its height (the regulators lag the command, so the chamber force is
+        above the seal's Coulomb level for about the pulse's length however high it is: the nominal lip seal's
+        first ±15 mm holds moved 0.73-0.85 mm per 2-sample pulse at 42.5-43.7 kPa, and six of them did not finish
+        a 4.4 mm landing), while a sample more at full height keeps the force above Coulomb longer (2.5 mm at 42.5
+        kPa).  Beyond `far_wide_mm` (3) such a move stays short of the target (docs/control.md, "The far pulses'
+        width")."""
+        cfg = self.config
+        if cfg.far_wide_samples == 0 or not want > cfg.far_wide_mm:
+            return cfg.pulse_samples
+        goal = min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))
+        here = [o[1] for o in self._obs[d] if abs(o[2] - self._r) <= cfg.bracket_mm]
+        if here and all(lm < math.log(goal) for lm in here):
+            return cfg.pulse_samples + cfg.far_wide_samples
+        return cfg.pulse_samples
