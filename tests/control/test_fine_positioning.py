@@ -692,3 +692,74 @@ def test_the_loop_hands_an_observing_controller_each_reading_before_its_step():
     assert [k[0] for k in c.calls] == ["start"] + ["observe", "preview", "step"] * 4
     for j in range(4):
         assert c.calls[1 + 3 * j][1] == c.calls[3 + 3 * j][1]  # the reading observed is the one stepped on
+
+
+def test_the_far_pulses_width_lets_the_15_mm_landings_finish():
+    """`far_wide_samples` 1 (the default): on the nominal lip seal's +-15 mm square (seed 8) the first judged hold's
+    2-sample far pulses moved 0.73-0.85 mm each and it ended 0.53 mm off (the bracket alone); a sample more at full
+    height moves ~3x as far, and every judged hold ends within issue 22's 0.2 mm, with the median within 0.05 mm and
+    the worst overshoot below 1 % (docs/control.md, "The far pulses' width")."""
+    ref = Reference("square", 15.0, 0.25)
+    before, _, _ = _run(LIP_SEAL, True, ref, 8, far_wide_samples=0)
+    now, m, ctrl = _run(LIP_SEAL, True, ref, 8)
+    assert _worst_hold(now) <= 0.2 < 0.5 < _worst_hold(before)
+    assert m["steady_error_mm"] <= 0.05 and max(m["overshoot_up_pct"], m["overshoot_down_pct"]) <= 1.0
+    law = ctrl.fine_law
+    assert law is not None and law.wide_pulses > 0 and law.free_seen == 0
+
+
+def test_the_far_width_rule():
+    """`FineLaw._far_width`: `pulse_samples` + `far_wide_samples` only beyond `far_wide_mm` with the aim beyond every
+    move of this hold level (fired within `bracket_mm` of the target; at least one); a wide pulse's move is not
+    remembered, an unmoving one raises the height as any other."""
+    ctrl, _ = _str(LIP_SEAL, True)
+    law = ctrl.fine_law
+    assert law is not None
+    law._r = 25.0
+    assert law._far_width(-1, 4.0) == 2  # no move of this level yet
+    law._h[-1] = 40.0
+    law._adapt(-1, 0.4, 4.0)  # a 2-sample move of 0.4 mm at 25 mm
+    assert law._far_width(-1, 4.0) == 3  # aim 2.4 mm beyond it
+    assert law._far_width(-1, 2.9) == 2  # within far_wide_mm
+    law._r = 55.0
+    assert law._far_width(-1, 4.0) == 2  # the other level: its moves not this one's
+    law._r = 25.0
+    law._h[-1] = 44.0
+    law._adapt(-1, 3.0, 4.0)  # a move of 3 mm: the aim (2.4 mm) within it
+    assert law._far_width(-1, 4.0) == 2
+    law._width = 3  # a wide pulse: its move not remembered, its no-move raises the height
+    n = len(law._obs[-1])
+    law._adapt(-1, 2.0, 4.0)
+    assert len(law._obs[-1]) == n
+    law._adapt(-1, 0.0, 4.0)
+    assert law._h[-1] == pytest.approx(44.5) and len(law._obs[-1]) == n
+    off, _ = _str(LIP_SEAL, True, far_wide_samples=0)
+    assert off.fine_law is not None and off.fine_law._far_width(-1, 10.0) == 2
+    with pytest.raises(ValueError, match="fine_settings.far_wide_samples must be a whole number"):
+        _str(LIP_SEAL, True, far_wide_samples=1.5)
+    with pytest.raises(ValueError, match="fine_settings.far_wide_mm must be >= 0"):
+        _str(LIP_SEAL, True, far_wide_mm=-1.0)
+
+
+def test_the_bracket_rule():
+    """`FineLaw._bracket`: with a move of this hold level at or below the fit's height that was at least the error,
+    the height is capped at the secant (ln move) between the lowest height that moved at least the aim and the
+    highest lower one that moved less; moves of the other level are not used; `bracket_mm` 0 uses the moves fired at
+    this very target only."""
+    ctrl, _ = _str(LIP_SEAL, True)
+    law = ctrl.fine_law
+    assert law is not None
+    law._r = 25.0
+    for h, move in ((40.0, 0.05), (42.0, 0.5)):
+        law._h[1] = h
+        law._adapt(1, move, 1.0)
+    # error 0.4 mm, aim 0.24 mm: 42 kPa moved 0.5 >= 0.4; the secant between (40, ln 0.05) and (42, ln 0.5)
+    cap = 40.0 + (math.log(0.24) - math.log(0.05)) * 2.0 / (math.log(0.5) - math.log(0.05))
+    assert law._bracket(1, 45.0, 0.4, 0.24) == pytest.approx(cap) and law.brackets == 1
+    assert law._bracket(1, 41.0, 0.4, 0.24) == 41.0  # the move >= the error was above the height: no cap
+    assert law._bracket(1, 45.0, 0.6, 0.36) == 45.0  # no move reached the error
+    law._r = 55.0
+    assert law._bracket(1, 45.0, 0.4, 0.24) == 45.0  # the other level's moves
+    law._r = 25.0
+    law._obs[1].popleft()  # none lower that moved less: the lowest height that moved at least the aim
+    assert law._bracket(1, 45.0, 0.4, 0.24) == 42.0
