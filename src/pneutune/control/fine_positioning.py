@@ -42,15 +42,19 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    `band_mm` from the target; no seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples (its edges shaped by `ramp_samples` and
    `rise_samples`: `pulse_shape`), then 3.  The move m it made (towards the
-   target) is remembered per direction (the last `memory` moves, as (h, ln m)); a pulse that did not move
+   target) is remembered per direction (the last `memory` moves, as (h, ln m, the target r)); a pulse that did not move
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
    `step_kpa` (far off, once it has moved `CLIMB_MOVES` times, by `climb` x the last raise: `_adapt`); until it
    has once moved `first_move_mm`, an unmoving pulse also forgets the moves remembered at its height or lower (the
    seal has no pre-sliding: they were the LVDT's noise), so the search goes on.  The height of the next pulse aims
    at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a line of h over the moves remembered (the floor's
    table: ln m rises 0.4-2 per kPa near the threshold), kept within
-   `max_down_kpa` below and `max_up_kpa` above the heights seen.  Aiming short (`aim` 0.6) approaches the
-   target from one side.
+   `max_down_kpa` below and `max_up_kpa` above the heights seen, and capped by the bracket (`bracket_mm`,
+   `_bracket`): when a move fired at this hold's target (within `bracket_mm`) was at least |e| at a height at or
+   below that, at the secant between the moves that bracket the aim.  Aiming short (`aim` 0.6) approaches the
+   target from one side.  Far off (|e| > `far_wide_mm`, the aim beyond every move of this hold level) the pulse
+   stays at its height `far_wide_samples` samples longer (`_far_width`: a short pulse's move saturates with its
+   height), its move not remembered.
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
    told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
    (histories at rest at y under the hold) so it does not resume from
@@ -155,6 +159,11 @@ class FinePositioningConfig:
     first_move_mm: float = 0.024  #: a direction's search ends at a move this large (0: at any move; `FineLaw._adapt`)
     climb: float = 2.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
     rise_samples: int = 0  #: more steps of the rising edge only, the drop sharp (0: off; opt-in: docs/control.md)
+    bracket_mm: float = 1.0  #: cap a height by this hold's moves: those fired within this of the target (0: off)
+    far_wide_samples: int = 1  #: a far pulse's extra samples at full height (0: off; `FineLaw._width`)
+    far_wide_mm: float = (
+        3.0  #: a pulse is far for that with the error beyond this and its aim beyond this level's moves
+    )
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -245,8 +254,18 @@ FINE_FIELDS = (
 )
 #: The numeric settings added since, packed at the end of the C settings table in this order (pneutune.embedded.
 #: config_fields' last fine rows; pt_fine_params' last members): the far pulses' rise (`FineLaw._height`), the end
-#: of a direction's first search and the climbing raise (`FineLaw._adapt`), the ramped rise (`pulse_shape`).
-FINE_LATE_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm", "climb", "rise_samples")
+#: of a direction's first search and the climbing raise (`FineLaw._adapt`), the ramped rise (`pulse_shape`), the
+#: height bracket (`FineLaw._bracket`), the far pulses' width (`FineLaw._width`).
+FINE_LATE_FIELDS = (
+    "far_up_kpa",
+    "far_up_mm",
+    "first_move_mm",
+    "climb",
+    "rise_samples",
+    "bracket_mm",
+    "far_wide_samples",
+    "far_wide_mm",
+)
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -257,6 +276,7 @@ FINE_WHOLE = (
     "memory",
     "ramp_samples",
     "rise_samples",
+    "far_wide_samples",
 )
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
@@ -266,7 +286,12 @@ CLIMB_MOVES = 3
 #: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
 FINE_MAX_CLIMB = 4.0
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
-FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000, "rise_samples": 1_000_000}
+FINE_BOUNDS = {
+    "rest_samples": FINE_MAX_REST,
+    "ramp_samples": 1_000_000,
+    "rise_samples": 1_000_000,
+    "far_wide_samples": 1_000_000,
+}
 
 
 class FineLaw:
@@ -292,12 +317,14 @@ class FineLaw:
         self._bal = math.nan
         self._h = {1: self.config.h0_kpa, -1: self.config.h0_kpa}
         n_obs = self.config.memory
-        self._obs: dict[int, deque[tuple[float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
+        # (height kPa, ln move mm, the target mm it was fired at) per direction, oldest first
+        self._obs: dict[int, deque[tuple[float, float, float]]] = {1: deque(maxlen=n_obs), -1: deque(maxlen=n_obs)}
         self._nomove = {1: False, -1: False}
         self._searched = {1: False, -1: False}  # the direction has once moved >= first_move_mm
         self._raise = {1: 0.0, -1: 0.0}  # the last raise after an unmoving pulse (climb), 0: the last one moved
         self._count = 0
         self._dir = 0
+        self._width = self.config.pulse_samples  # samples at full height of the pulse in use (`_far_width`)
         self._e0 = 0.0
         self._y0 = 0.0
         self._r = math.nan
@@ -314,6 +341,8 @@ class FineLaw:
         self._n_dn = 0
         self.coulomb_kpa = math.nan  #: the Coulomb level fitted from the pressures (kPa of u'; NaN: not yet)
         self.pulses = 0  #: pulses applied since reset
+        self.brackets = 0  #: pulses whose height the bracket lowered (`bracket_mm`) since reset
+        self.wide_pulses = 0  #: far pulses made wider (`far_wide_samples`) since reset
 
     @property
     def fine(self) -> bool:
@@ -475,7 +504,7 @@ class FineLaw:
         if self._mode == PULSE:
             self._count += 1
             f = self._shape(self._count)
-            if self._count >= pulse_length(cfg.pulse_samples, cfg.ramp_samples, cfg.rise_samples):
+            if self._count >= pulse_length(self._width, cfg.ramp_samples, cfg.rise_samples):
                 self._mode = SETTLE
                 self._count = 0
                 self._ys.clear()
@@ -511,13 +540,15 @@ class FineLaw:
             else:
                 self._dir = 1 if e > 0 else -1
                 self._h[self._dir] = self._height(self._dir, abs(e))
+                self._width = self._far_width(self._dir, abs(e))
+                self.wide_pulses += self._width != cfg.pulse_samples
                 self._e0 = e
                 self._y0 = ym
                 self._mode = PULSE
                 self._count = 1
                 self.pulses += 1
                 f = self._shape(1)
-                if pulse_length(cfg.pulse_samples, cfg.ramp_samples, cfg.rise_samples) == 1:
+                if pulse_length(self._width, cfg.ramp_samples, cfg.rise_samples) == 1:
                     self._mode = SETTLE
                     self._count = 0
                     self._ys.clear()
@@ -526,7 +557,7 @@ class FineLaw:
 
     def _shape(self, i: int) -> float:
         """The fraction of the height at the pulse's `i`-th sample (1 first; `pulse_shape`)."""
-        return pulse_shape(i, self.config.pulse_samples, self.config.ramp_samples, self.config.rise_samples)
+        return pulse_shape(i, self._width, self.config.ramp_samples, self.config.rise_samples)
 
     def _stop(self, e: float) -> bool:
         """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at
@@ -579,7 +610,9 @@ class FineLaw:
         self._raise[d] = 0.0
         if move >= cfg.first_move_mm:
             self._searched[d] = True
-        self._obs[d].append((h, math.log(move)))
+        if self._width != cfg.pulse_samples:  # a wide far pulse's move: not of the memory's pulses (`_far_width`)
+            return
+        self._obs[d].append((h, math.log(move), self._r))
 
     def _height(self, d: int, want: float) -> float:
         """The height for a move of `aim` x `want` (mm) from this direction's recent moves: ln(move) fitted as a
@@ -595,11 +628,64 @@ class FineLaw:
         # a far pulse (`far_up_kpa`): ln(move) is concave in the height, so the line fitted on nearer moves
         # under-reaches a far aim, and 3 kPa a pulse (+~0.5 mm at the far moves' ~0.17 mm/kPa) left +-15 mm's 4.4 mm
         # landings 0.5-3.8 mm off at the hold's end
-        far = cfg.far_up_kpa > 0 and want > cfg.far_up_mm and all(lm_i < math.log(goal) for _, lm_i in obs)
+        far = cfg.far_up_kpa > 0 and want > cfg.far_up_mm and all(o[1] < math.log(goal) for o in obs)
         h = min(
             max(h, min(hs) - cfg.max_down_kpa),
             max(hs) + (max(cfg.max_up_kpa, cfg.far_up_kpa) if far else cfg.max_up_kpa),
         )
+        if cfg.bracket_mm > 0:
+            h = self._bracket(d, h, want, goal)
         if self._nomove[d]:  # the last one did not move: at least a step above it
             h = max(h, h_last + cfg.step_kpa)
         return min(max(h, 0.0), cfg.max_kpa)
+
+    def _bracket(self, d: int, h: float, want: float, goal: float) -> float:
+        """The height `h` capped by this hold's moves (`bracket_mm`; docs/control.md, "The height bracket"): when a
+        move that direction, fired at a target within `bracket_mm` of this one, was at least the error `want` (mm)
+        at a height at or below `h`, the fit's pulse would pass the target, so `h` is capped at the secant in
+        ln(move) between the lowest such height that moved at least the aim `goal` (mm) and the highest lower one
+        that moved less (the lowest such height when none moved less).
+
+        Why: the seal's move is monotone in the pulse's excess force over the breakaway (one curve: docs/control.md,
+        "Why the pulses back do not move"), and ln(move) is concave in the height, so a line fitted over the whole
+        memory lies below the curve inside its span and a pulse aimed there lands past the target.  Only this hold
+        level's moves: the force per kPa and the hold's force offset differ between the levels, and a memory mixing
+        them is not monotone (the lip-seal sweep's run 198 cycled 0.5 mm on such a bracket)."""
+        here = [(o[0], o[1]) for o in self._obs[d] if abs(o[2] - self._r) <= self.config.bracket_mm]
+        lw = math.log(want)
+        if not any(hi <= h and li >= lw for hi, li in here):
+            return h
+        lg = math.log(goal)
+        h_hi, l_hi = math.inf, 0.0  # the lowest height that moved at least the aim (the first of equal ones)
+        for hi, li in here:
+            if li >= lg and hi < h_hi:
+                h_hi, l_hi = hi, li
+        h_lo, l_lo = -math.inf, 0.0  # the highest lower one that moved less
+        for hi, li in here:
+            if li < lg and hi < h_hi and hi > h_lo:
+                h_lo, l_lo = hi, li
+        cap = h_hi if h_lo == -math.inf else h_lo + (lg - l_lo) * (h_hi - h_lo) / (l_hi - l_lo)
+        if cap < h:
+            self.brackets += 1
+        return min(h, cap)
+
+    def _far_width(self, d: int, want: float) -> int:
+        """The samples at full height of the next pulse that way for an error `want` (mm): `pulse_samples`, and
+        `far_wide_samples` more when `want` > `far_wide_mm` and the aim exceeds every move of this hold level (fired
+        within `bracket_mm` of the target; at least one).  Its move is not remembered (the memory and its fit are
+        of `pulse_samples` pulses); an unmoving one raises the height as any other (`_adapt`).
+
+        Why: a short pulse's move saturates with its height (the regulators lag the command, so the chamber force is
+        above the seal's Coulomb level for about the pulse's length however high it is: the nominal lip seal's
+        first ±15 mm holds moved 0.73-0.85 mm per 2-sample pulse at 42.5-43.7 kPa, and six of them did not finish
+        a 4.4 mm landing), while a sample more at full height keeps the force above Coulomb longer (2.5 mm at 42.5
+        kPa).  Beyond `far_wide_mm` (3) such a move stays short of the target (docs/control.md, "The far pulses'
+        width")."""
+        cfg = self.config
+        if cfg.far_wide_samples == 0 or not want > cfg.far_wide_mm:
+            return cfg.pulse_samples
+        goal = min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))
+        here = [o[1] for o in self._obs[d] if abs(o[2] - self._r) <= cfg.bracket_mm]
+        if here and all(lm < math.log(goal) for lm in here):
+            return cfg.pulse_samples + cfg.far_wide_samples
+        return cfg.pulse_samples
