@@ -479,6 +479,8 @@ typedef struct pt_fine_params {
     pt_real first_move_mm;       /**< a direction's search ends at a move this large (0.024; 0: at any move) */
     pt_real climb;               /**< far off, each further unmoving pulse raises x this the last raise, 1..4 (2; 1: off) */
     uint32_t rise_samples;       /**< more steps on the rising edge only, the drop sharp, <= 1e6 (0: off) */
+    pt_real jump_balance;        /**< at a reference move, this x the hold's offset from the balance along it
+                                      dropped from the law's memory, 0..1 (0: off; a seal's session: 1) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

@@ -220,6 +220,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_CLIMB] = (double)p->fine.climb;
     out[PR_X + X_FINE_RISE_SAMPLES] = (double)p->fine.rise_samples;
     out[PR_X + X_START_HOLD_KPA] = (double)p->start_hold_kpa;
+    out[PR_X + X_FINE_JUMP_BALANCE] = (double)p->fine.jump_balance;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

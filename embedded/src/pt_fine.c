@@ -109,6 +109,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->first_move_mm = PT_R(0.024);
     p->climb = PT_R(2.0);
     p->rise_samples = 0u;
+    p->jump_balance = PT_R(0.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
@@ -147,6 +148,7 @@ pt_status pt_fine_check(const pt_fine_params *p)
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
     if (p->ramp_samples > 1000000u || p->rise_samples > 1000000u) return PT_ERR_ARG; /* the pulse's length */
     if (!(p->climb >= PT_R(1.0) && p->climb <= PT_R(4.0))) return PT_ERR_ARG; /* FINE_MAX_CLIMB; NaN refused */
+    if (!(p->jump_balance >= PT_R(0.0) && p->jump_balance <= PT_R(1.0))) return PT_ERR_ARG; /* NaN refused */
     if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
           p->max_move_mm > PT_R(0.0)))
@@ -206,13 +208,16 @@ static int fine_at_rest(const pt_fine_params *p, const pt_fine *f)
 }
 
 /* FineLaw._resume / SelfTuningController._resume: the estimator told of the gap; the law's memory at rest at y
-   under the hold, pre-wound by kick x the direction's height once it has moved. */
-static void fine_resume(const pt_str_params *p, pt_str *s, pt_real y, int d)
+   under the hold, pre-wound by kick x the direction's height once it has moved; at a reference move, jump_balance x
+   the hold's offset from the balance dropped where it points along the move (the seal's, a net force once free). */
+static void fine_resume(const pt_str_params *p, pt_str *s, pt_real y, int d, int move)
 {
     pt_fine *f = &s->fine;
-    pt_real kick = PT_R(0.0), rest;
+    pt_real kick = PT_R(0.0), rest, off;
     uint32_t i;
     if (d != 0 && f->n_obs[fine_slot(d)] > 0u) kick = (pt_real)d * p->fine.kick * f->h[fine_slot(d)];
+    off = f->hold - s->balance_kpa;
+    if (move && (pt_real)d * off > PT_R(0.0)) kick -= p->fine.jump_balance * off;
     s->window = 0u; /* pt_str_gap's estimator part (the mode leaves below, in the caller) */
     if (!FINE_FINITE(f->hold)) return;
     pt_str_fill(s, y);
@@ -431,10 +436,10 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     if (f->mode != FINE_TRACK) {
         if (r != f->r || !(isnan(ahead) || ahead == r)) {
             const pt_real goal = isnan(ahead) ? r : ahead;
-            fine_resume(p, s, y, goal == y ? 0 : (goal > y ? 1 : -1));
+            fine_resume(p, s, y, goal == y ? 0 : (goal > y ? 1 : -1), 1);
             pt_fine_gap(f);
         } else if (FINE_FABS(r - y) > fp->exit_mm) { /* thrown or drifted far at rest: no seal holds it */
-            fine_resume(p, s, y, r > y ? 1 : -1);
+            fine_resume(p, s, y, r > y ? 1 : -1, 0);
             pt_fine_gap(f);
             fine_free(f);
         } else {
@@ -443,7 +448,7 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
                 *u_prime_kpa = u_fine;
                 return PT_OK;
             }
-            fine_resume(p, s, y, 0); /* the load does not stay where the hold leaves it: no seal holds it */
+            fine_resume(p, s, y, 0, 0); /* the load does not stay where the hold leaves it: no seal holds it */
             pt_fine_gap(f);
             fine_free(f);
         }

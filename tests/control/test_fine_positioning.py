@@ -71,6 +71,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"rest_samples": 9}, "fine_settings.rest_samples must be <= 8"),
         ({"climb": 0.5}, r"fine_settings.climb must be in \[1, 4.0\], got 0.5"),
         ({"climb": math.inf}, "fine_settings.climb must be a finite number, got inf"),
+        ({"jump_balance": 1.5}, "fine_settings.jump_balance must be <= 1.0, got 1.5"),
+        ({"jump_balance": -0.5}, "fine_settings.jump_balance must be >= 0"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
 )
@@ -683,3 +685,32 @@ def test_the_loop_hands_an_observing_controller_each_reading_before_its_step():
     assert [k[0] for k in c.calls] == ["start"] + ["observe", "preview", "step"] * 4
     for j in range(4):
         assert c.calls[1 + 3 * j][1] == c.calls[3 + 3 * j][1]  # the reading observed is the one stepped on
+
+
+def test_a_move_from_the_hold_drops_its_offset_along_the_move(monkeypatch):
+    """At a reference move the law resumes with `jump_balance` x the hold's offset from the balance dropped from
+    its memory where the offset points along the move (u_a = v = hold - Bp less that), kept whole against it; the
+    regressor's u' is the hold either way.  Nominal lip seal +-5 mm, seed 0: moves both ways happen (the kept hold
+    up to 1.9 kPa off the balance); 0 (the default from no knowledge) is the law before, bit for bit (the
+    wrapper's traces above), 1 what a seal's session sets (`session_prior_settings`)."""
+    from pneutune.control import _kernels as K
+
+    seen = []
+    resume = FineLaw._resume
+
+    def spy(self, owner, y, d, move=False):
+        off = self._hold - float(owner.estimate[2])
+        resume(self, owner, y, d, move)
+        seen.append((move, d, off, self._hold, float(owner._hh[K.HH_UA, 0]), float(owner._hh[K.HH_UP, 0])))
+
+    monkeypatch.setattr(FineLaw, "_resume", spy)
+    for jb in (1.0, 0.5, 0.0):
+        seen.clear()
+        _run(LIP_SEAL, True, Reference("square", 5.0, 0.25), 0, jump_balance=jb)
+        along = [s for s in seen if s[0] and s[1] * s[2] > 0]
+        against = [s for s in seen if s[0] and s[1] * s[2] < 0]
+        assert len(along) >= 3 and len(against) >= 3
+        for _, _, off, hold, ua, up in along:
+            assert ua == pytest.approx((1.0 - jb) * off, abs=1e-9) and up == hold
+        for _, _, off, hold, ua, up in against:
+            assert ua == pytest.approx(off, abs=1e-9) and up == hold

@@ -62,6 +62,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 15.0, 2, {"max_move_mm": 0.05, "detect_mm": 0.05}),  # the raise climbs (climb 2: x2 once)
         ("lip-seal", 2.5, 1, {"rise_samples": 1}),  # the rise ramped, the drop sharp: (h/2, h, h)
         ("lip-seal", 15.0, 2, {"rise_samples": 2, "ramp_samples": 1, "pulse_samples": 1}),  # (h/4, h/2, 3h/4, h, h/2)
+        ("lip-seal", 5.0, 0, {"jump_balance": 0.5}),  # half the hold's offset along a move dropped (0: the default)
+        ("lip-seal", 5.0, 0, {"jump_balance": 1.0}),  # the whole of it (a seal's session: session_prior_settings)
     ],
     ids=[
         "lip-seal-5",
@@ -78,6 +80,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         "lip-seal-15-climb",
         "lip-seal-2.5-rise",
         "lip-seal-15-rise2-ramp",
+        "lip-seal-5-jump-half",
+        "lip-seal-5-jump-whole",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
@@ -96,6 +100,27 @@ def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
         assert pulses > 0
     else:
         assert pulses == 0
+
+
+def test_a_move_that_cuts_a_pulse_in_lockstep():
+    """Nominal lip seal +-15 mm, seed 1: the reference's preview moves while the mode is pulsing (the pulse cut
+    short, PULSE straight to TRACK, more than once), the law resumed with the hold's offset along the move dropped
+    (`jump_balance` 1, a seal's session's): the C core replays it to 1e-9, and the commands after differ from the
+    hand-back without it (``jump_balance`` 0, the default), which the C core replays as well."""
+    runs = {}
+    for jb in (1.0, 0.0):
+        u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 1, jump_balance=jb)
+        np.testing.assert_array_equal(u_py, u_run)
+        assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+        assert fine_c == fine_py
+        _assert_same_state(c, py2)
+        runs[jb] = (u_py, [k for k in range(1, len(fine_py)) if fine_py[k - 1] == 2 and fine_py[k] == 0])
+    u1, cuts = runs[1.0]
+    assert len(cuts) >= 2  # PULSE (2) to TRACK (0): a move cut the pulse short
+    first = cuts[0]
+    u0 = runs[0.0][0]
+    np.testing.assert_array_equal(u1[:first], u0[:first])  # the same commands up to the first cut
+    assert not np.array_equal(u1, u0)
 
 
 def test_the_c_loop_runs_the_mode():

@@ -17,6 +17,7 @@ from pneutune.control import SelfTuningController
 from pneutune.control.self_tuning_config import (
     FRICTION_PRIOR_FRACTION,
     MIN_PRIOR_KPA,
+    SESSION_FINE_SETTINGS,
     SESSION_PRIOR_SETTINGS,
     session_prior_settings,
 )
@@ -264,6 +265,9 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     for name, value in SESSION_PRIOR_SETTINGS.items():
         assert getattr(cfg, name) == value, name
     assert cfg.fine_positioning and cfg.a1_0 == pytest.approx(load_session(p)["model"]["a1"])
+    # a reference move from the hold drops the hold's offset along it (a seal's session; 0 from no knowledge)
+    assert cfg.fine_settings.jump_balance == SESSION_FINE_SETTINGS["jump_balance"] == 1.0
+    assert SelfTuningController().config.fine_settings.jump_balance == 0.0
     assert "fed forward (whole while tracking), no cautious start" in setup.meta["controller_description"]
     # the levels in use: the fraction of the prior in kPa of u' (N over mm^2 x 1000), the whole of it while tracking
     fr = setup.controller.friction
@@ -274,6 +278,7 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     for name, value in SESSION_PRIOR_SETTINGS.items():
         assert getattr(c.controller.config, name) == value, name
     assert c.controller.config.friction_coulomb_n == pytest.approx(prior)
+    assert c.controller.params_readout()["fine_jump_balance"] == 1.0
     assert cfg.cautious_rate_mm_s == 0.0 and c.controller.config.cautious_rate_mm_s == 0.0
     # self-tuning-seal: the prior as its level with the same settings but the caution (its slow tracking by pulses)
     seal = prepare_run(controller="self-tuning-seal", cylinder="lip-seal", session_path=p, realtime=False)
@@ -281,6 +286,7 @@ def test_run_session_hands_the_fit_to_the_default_self_tuner(tmp_path):
     assert scfg.friction_coulomb_n == pytest.approx(prior) and not scfg.friction_observer
     assert scfg.friction_prior_fraction == SESSION_PRIOR_SETTINGS["friction_prior_fraction"]
     assert scfg.cautious_rate_mm_s == SelfTuningController().config.cautious_rate_mm_s > 0
+    assert scfg.fine_settings.track_slow and scfg.fine_settings.jump_balance == 1.0  # over the seal's own
     assert "the cautious start kept" in seal.meta["controller_description"]
     paper = prepare_run(controller="self-tuning-paper", cylinder="lip-seal", session_path=p, realtime=False)
     assert not paper.controller.config.friction_compensation
@@ -298,6 +304,7 @@ def test_a_seal_free_session_is_handed_over_as_before(tmp_path):
     cfg = setup.controller.config
     assert cfg.friction_compensation is True and cfg.friction_coulomb_n == pytest.approx(prior)
     assert cfg.friction_prior_fraction == FRICTION_PRIOR_FRACTION == 0.5
+    assert cfg.fine_settings.jump_balance == 0.0
     assert cfg.friction_tracking_fraction is None and cfg.friction_lead_samples == 0.0
     assert cfg.cautious_rate_mm_s == SelfTuningController().config.cautious_rate_mm_s > 0  # the caution kept
     assert "no seal: half" in setup.meta["controller_description"]

@@ -54,7 +54,10 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
    told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
    (histories at rest at y under the hold) so it does not resume from
-   the integral it had wound up when it was frozen (that resume threw +-5 mm steps 30-50 % past).
+   the integral it had wound up when it was frozen (that resume threw +-5 mm steps 30-50 % past); at a reference
+   move, less `jump_balance` x the hold's offset from the balance in use where it points along the move (the
+   seal's to take while it held the load, a net force once the move breaks it free: `_resume`; 0 by default, 1
+   from a seal's session, `session_prior_settings`).
 
 **Free evidence** (a seal holds the load still under the hold; a free load drifts under it, or a pulse throws it
 on): each hand-back of 3 and 4, and a load `exit_mm` off target with the reference at rest, sets the
@@ -155,10 +158,11 @@ class FinePositioningConfig:
     first_move_mm: float = 0.024  #: a direction's search ends at a move this large (0: at any move; `FineLaw._adapt`)
     climb: float = 2.0  #: far off, each further unmoving pulse raises by this x the last raise (1: off; `_adapt`)
     rise_samples: int = 0  #: more steps of the rising edge only, the drop sharp (0: off; opt-in: docs/control.md)
+    jump_balance: float = 0.0  #: at a move, this x the hold's offset from the balance along it dropped (`_resume`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
-        for name in FINE_FIELDS + FINE_LATE_FIELDS:
+        for name in FINE_FIELDS + FINE_LATE_FIELDS + FINE_END_FIELDS:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"fine_settings.{name} must be a finite number, got {v!r}")
@@ -172,7 +176,7 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.rest_samples must be >= 2, got {self.rest_samples!r}")
         if not 1 <= self.memory <= FINE_MAX_MEMORY:
             raise ValueError(f"fine_settings.memory must be 1..{FINE_MAX_MEMORY}, got {self.memory!r}")
-        for name in FINE_FIELDS + FINE_LATE_FIELDS:
+        for name in FINE_FIELDS + FINE_LATE_FIELDS + FINE_END_FIELDS:
             if getattr(self, name) > FINE_BOUNDS.get(name, math.inf):
                 raise ValueError(f"fine_settings.{name} must be <= {FINE_BOUNDS[name]}, got {getattr(self, name)!r}")
             if getattr(self, name) < 0:
@@ -247,6 +251,9 @@ FINE_FIELDS = (
 #: config_fields' last fine rows; pt_fine_params' last members): the far pulses' rise (`FineLaw._height`), the end
 #: of a direction's first search and the climbing raise (`FineLaw._adapt`), the ramped rise (`pulse_shape`).
 FINE_LATE_FIELDS = ("far_up_kpa", "far_up_mm", "first_move_mm", "climb", "rise_samples")
+#: The numeric settings added after those, packed after SelfTuningConfig.start_hold_kpa at the very end of the C
+#: settings table (pt_fine_params' last members): the hold's offset dropped at a reference move (`FineLaw._resume`).
+FINE_END_FIELDS = ("jump_balance",)
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -266,7 +273,7 @@ CLIMB_MOVES = 3
 #: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
 FINE_MAX_CLIMB = 4.0
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
-FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000, "rise_samples": 1_000_000}
+FINE_BOUNDS = {"rest_samples": FINE_MAX_REST, "ramp_samples": 1_000_000, "rise_samples": 1_000_000, "jump_balance": 1.0}
 
 
 class FineLaw:
@@ -388,12 +395,24 @@ class FineLaw:
         self._leave()
 
     # --- the law ----------------------------------------------------------------------------------
-    def _resume(self, owner: Any, y: float, d: int) -> None:
+    def _resume(self, owner: Any, y: float, d: int, move: bool = False) -> None:
         """Before the law steps again: the owner's estimator told of the gap (the frozen samples are no
         regression data) and its law's memory brought to now: at rest at `y` under the hold (so it resumes
         bumplessly from the hold, not from the integral it had wound up when it was frozen), pre-wound towards the
-        move `d` (+1 up, -1 down) by `kick` x that direction's pulse height once it has moved."""
-        kick = d * self.config.kick * self._h[d] if d != 0 and self._obs[d] else 0.0
+        move `d` (+1 up, -1 down) by `kick` x that direction's pulse height once it has moved.
+
+        At a reference `move` (a jump or a previewed move), `jump_balance` x the hold's offset from the balance in
+        use is dropped from that memory where the offset points along the move: the seal took that offset while
+        it held the load, and once the move breaks it free the offset is a net force the law's integral would
+        carry through the move, on top of its feed-forward for the step (the kept hold is the balance at the first
+        entry, 8-9 kPa below a session's later estimate: every -10 mm step of the session path's +-5 mm square
+        overshot 7-11 %; docs/control.md, "A reference move from the hold").  An offset against the move is kept
+        (dropping it too measured worse: the no-knowledge +-2.5 mm overshoot up to 9 %)."""
+        cfg = self.config
+        kick = d * cfg.kick * self._h[d] if d != 0 and self._obs[d] else 0.0
+        off = self._hold - float(owner.estimate[2])
+        if move and d * off > 0:
+            kick -= cfg.jump_balance * off
         owner._resume(y, self._hold, kick)
 
     def _free(self) -> None:
@@ -428,7 +447,7 @@ class FineLaw:
         if self._mode != TRACK:
             if r != self._r or not (math.isnan(ahead) or ahead == r):
                 goal = r if math.isnan(ahead) else ahead
-                self._resume(owner, y, 0 if goal == y else (1 if goal > y else -1))
+                self._resume(owner, y, 0 if goal == y else (1 if goal > y else -1), move=True)
                 self._leave()
             elif abs(r - y) > cfg.exit_mm:  # thrown or drifted far with the reference at rest: no seal holds it
                 self._resume(owner, y, 1 if r > y else -1)

@@ -635,13 +635,19 @@ SESSION_PRIOR_SETTINGS = dict(
 #: 0.0134 -> 0.0148 mm, docs/control.md's tracking table), and feeding nothing did too (0.0098-0.0111 -> 0.0112-0.0122
 #: mm, seeds 0-4, from a commissioned session).
 MIN_PRIOR_KPA = OBSERVER_MIN_KPA
+#: A seal's session's fine positioning settings (`session_prior_settings`): at a reference move the law resumes with
+#: the kept hold's offset from the balance along the move dropped (``jump_balance``; issue 22, the session path's
+#: +-5 mm overshoot 3.8 / 10.5 / 11.2 -> 1.1 / 0.7 / 1.5 %, seeds 0-2).  Not from no knowledge: there the estimate
+#: wanders on a high-friction seal and two of the lip-seal sweep's 200 runs became limit cycles (docs/control.md,
+#: "A reference move from the hold").
+SESSION_FINE_SETTINGS = {"jump_balance": 1.0}
 
 
 def session_prior_settings(coulomb_n: tuple[float, float] | None, area_mm2: float) -> dict[str, Any]:
     """The default self-tuner's friction settings from a session's Coulomb prior `coulomb_n` (up, down; N) on a
     piston of `area_mm2` (mm^2): {} when there is none; the prior and the area, and with them
-    `SESSION_PRIOR_SETTINGS` and ``start_hold_kpa`` (the larger level, kPa) when it reaches `MIN_PRIOR_KPA` in
-    either direction (a seal).  ValueError (one line)
+    `SESSION_PRIOR_SETTINGS`, ``start_hold_kpa`` (the larger level, kPa) and ``fine_settings``
+    `SESSION_FINE_SETTINGS` when it reaches `MIN_PRIOR_KPA` in either direction (a seal).  ValueError (one line)
     for a non-positive or non-finite area."""
     area = _finite("area_mm2", area_mm2)
     if not area > 0:
@@ -653,5 +659,5 @@ def session_prior_settings(coulomb_n: tuple[float, float] | None, area_mm2: floa
     if level_kpa >= MIN_PRIOR_KPA:
         # a seal: its settings, and at the start the session's balance kept where the chambers hold the load within
         # the seal's sliding level of it (`start_hold_kpa`: the seal holds the difference)
-        out.update(SESSION_PRIOR_SETTINGS, start_hold_kpa=level_kpa)
+        out.update(SESSION_PRIOR_SETTINGS, start_hold_kpa=level_kpa, fine_settings=dict(SESSION_FINE_SETTINGS))
     return out

@@ -13,10 +13,10 @@ import dataclasses
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from pneutune.control import PAPER_A1, PAPER_B2, PAPER_KP, PAPER_POLES, ValveMap
-from pneutune.control.self_tuning_config import session_prior_settings
+from pneutune.control.self_tuning_config import SEAL_SETTINGS, session_prior_settings
 from pneutune.factory import RIG_CONTROLLERS, canonical_controller, controller_entry
 from pneutune.factory import build_controller as factory_build
 from pneutune.ident import IntegratingModel
@@ -296,6 +296,8 @@ def _self_tuner(
     # about (RMS 1.59 mm, max 6.97 mm; with it 0.23-0.29 mm)
     if kind in ("self-tuning-seal", "self-tuning-seal-c"):
         fed.pop("cautious_rate_mm_s", None)
+        if "fine_settings" in fed:  # over the seal's own (its slow tracking by pulses), not in place of them
+            fed["fine_settings"] = {**cast(dict, SEAL_SETTINGS["fine_settings"]), **fed["fine_settings"]}
     ctrl = factory_build(kind, plant, valve_map, **extra, **fed, **init)
     if session is not None:
         who = "the paper's self-tuner" if paper else "the default self-tuner"
