@@ -482,6 +482,8 @@ typedef struct pt_fine_params {
     pt_real bracket_mm;          /**< cap a height by this hold's moves: those fired within this of the target (0: off) */
     uint32_t far_wide_samples;   /**< a far pulse's extra samples at full height, <= 1e6 (1; 0: off) */
     pt_real far_wide_mm;         /**< a pulse is far for that with the error beyond this (3) */
+    pt_real jump_balance;        /**< at a reference move, this x the hold's offset from the balance along it
+                                      dropped from the law's memory, 0..1 (0: off; a seal's session: 1) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

@@ -58,7 +58,10 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
 6. **leave** when the reference (or its preview) moves, or |e| > `exit_mm`: the law steps again, its estimator
    told of the gap (as `mark_gap`: it does not regress across the frozen samples), its memory brought to now
    (histories at rest at y under the hold) so it does not resume from
-   the integral it had wound up when it was frozen (that resume threw +-5 mm steps 30-50 % past).
+   the integral it had wound up when it was frozen (that resume threw +-5 mm steps 30-50 % past); at a reference
+   move, less `jump_balance` x the hold's offset from the balance in use where it points along the move (the
+   seal's to take while it held the load, a net force once the move breaks it free: `_resume`; 0 by default, 1
+   from a seal's session, `session_prior_settings`).
 
 **Free evidence** (a seal holds the load still under the hold; a free load drifts under it, or a pulse throws it
 on): each hand-back of 3 and 4, and a load `exit_mm` off target with the reference at rest, sets the
@@ -164,6 +167,7 @@ class FinePositioningConfig:
     far_wide_mm: float = (
         3.0  #: a pulse is far for that with the error beyond this and its aim beyond this level's moves
     )
+    jump_balance: float = 0.0  #: at a move, this x the hold's offset from the balance along it dropped (`_resume`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -255,7 +259,8 @@ FINE_FIELDS = (
 #: The numeric settings added since, packed at the end of the C settings table in this order (pneutune.embedded.
 #: config_fields' last fine rows; pt_fine_params' last members): the far pulses' rise (`FineLaw._height`), the end
 #: of a direction's first search and the climbing raise (`FineLaw._adapt`), the ramped rise (`pulse_shape`), the
-#: height bracket (`FineLaw._bracket`), the far pulses' width (`FineLaw._width`).
+#: height bracket (`FineLaw._bracket`), the far pulses' width (`FineLaw._width`), the hold's offset dropped at a
+#: reference move (`FineLaw._resume`).
 FINE_LATE_FIELDS = (
     "far_up_kpa",
     "far_up_mm",
@@ -265,6 +270,7 @@ FINE_LATE_FIELDS = (
     "bracket_mm",
     "far_wide_samples",
     "far_wide_mm",
+    "jump_balance",
 )
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
@@ -291,6 +297,7 @@ FINE_BOUNDS = {
     "ramp_samples": 1_000_000,
     "rise_samples": 1_000_000,
     "far_wide_samples": 1_000_000,
+    "jump_balance": 1.0,
 }
 
 
@@ -417,12 +424,24 @@ class FineLaw:
         self._leave()
 
     # --- the law ----------------------------------------------------------------------------------
-    def _resume(self, owner: Any, y: float, d: int) -> None:
+    def _resume(self, owner: Any, y: float, d: int, move: bool = False) -> None:
         """Before the law steps again: the owner's estimator told of the gap (the frozen samples are no
         regression data) and its law's memory brought to now: at rest at `y` under the hold (so it resumes
         bumplessly from the hold, not from the integral it had wound up when it was frozen), pre-wound towards the
-        move `d` (+1 up, -1 down) by `kick` x that direction's pulse height once it has moved."""
-        kick = d * self.config.kick * self._h[d] if d != 0 and self._obs[d] else 0.0
+        move `d` (+1 up, -1 down) by `kick` x that direction's pulse height once it has moved.
+
+        At a reference `move` (a jump or a previewed move), `jump_balance` x the hold's offset from the balance in
+        use is dropped from that memory where the offset points along the move: the seal took that offset while
+        it held the load, and once the move breaks it free the offset is a net force the law's integral would
+        carry through the move, on top of its feed-forward for the step (the kept hold is the balance at the first
+        entry, 8-9 kPa below a session's later estimate: every -10 mm step of the session path's +-5 mm square
+        overshot 7-11 %; docs/control.md, "A reference move from the hold").  An offset against the move is kept
+        (dropping it too measured worse: the no-knowledge +-2.5 mm overshoot up to 9 %)."""
+        cfg = self.config
+        kick = d * cfg.kick * self._h[d] if d != 0 and self._obs[d] else 0.0
+        off = self._hold - float(owner.estimate[2])
+        if move and d * off > 0:
+            kick -= cfg.jump_balance * off
         owner._resume(y, self._hold, kick)
 
     def _free(self) -> None:
@@ -457,7 +476,7 @@ class FineLaw:
         if self._mode != TRACK:
             if r != self._r or not (math.isnan(ahead) or ahead == r):
                 goal = r if math.isnan(ahead) else ahead
-                self._resume(owner, y, 0 if goal == y else (1 if goal > y else -1))
+                self._resume(owner, y, 0 if goal == y else (1 if goal > y else -1), move=True)
                 self._leave()
             elif abs(r - y) > cfg.exit_mm:  # thrown or drifted far with the reference at rest: no seal holds it
                 self._resume(owner, y, 1 if r > y else -1)
