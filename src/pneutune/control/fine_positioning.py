@@ -79,11 +79,12 @@ heavy one that does is handed back on free evidence and the mode is off from the
 `FineLaw.observe` fits the seal's Coulomb level on line from the pressures of each reading the loop hands the
 self-tuner's `observe`, and feeds it forward through the self-tuner's `friction_comp` (its docstring).
 
-Measured (`python benchmarks/friction_comp.py --nominal --fine '{}'`; docs/control.md, "Fine positioning"):
-the nominal lip seal's median steady error 0.004-0.024 mm on +-2.5 and +-5 mm squares (today 0.17-0.99 mm),
-0.046-0.071 mm on +-15 mm (today 0.75-0.85 mm), worst overshoot 1.4-6.1 % and 0.6-1.6 %; the +-15 mm holds still
-pulse in their last quarters (the regulators chatter there; with the stop short of the band, `stop_mm`, 59 of 90
-judged holds over seeds 0-9 against 73); the sines are unchanged (the reference never stands still).
+Measured (docs/control.md, "Fine positioning at rest"; nominal lip seal, seeds 0-9:
+`python benchmarks/friction_comp.py --nominal --cylinders lip-seal --seeds 0,1,2,3,4,5,6,7,8,9 --fine '{}'`): the
+median steady error 0.011-0.023 mm on +-2.5 and +-5 mm squares (without the mode 0.17-0.99 mm), 0.017-0.068 mm on
++-15 mm (0.75-0.88 mm), worst overshoot 0.06-9.95 % and 0.38-1.37 % (44-89 % and 40-48 %); the +-15 mm holds still
+pulse in their last quarters on 8 seeds of 10 (Delta u' RMS above 10 kPa after 20 s: the regulators chatter
+there); the sines are unchanged (the reference never stands still).
 """
 
 from __future__ import annotations
