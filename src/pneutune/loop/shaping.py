@@ -17,7 +17,7 @@ class ReferenceShaper:
     are offsets from where the load stands) or a fixed one (0 mm: an absolute reference); kept
     within ``[lo, hi]`` so the controller is never asked to go where the supervisor trips; and a
     load that starts on an end stop lifts off along a ramp at `rate_mm_s` from its first reading
-    until it meets that reference.
+    until it meets that reference (an approach also where a moving reference crosses the ramp: `_ramp_step`).
     """
 
     def __init__(
@@ -36,6 +36,8 @@ class ReferenceShaper:
         self.first_mm = math.nan  #: the first finite position read (mm)
         self.rate_mm_s = rate_mm_s
         self.ramp_mm: float | None = None  #: None before the first call; inf once the ramp has met the reference
+        #: the reference (after the limits) of the last `shape` call on the ramp, and its step from the one before
+        self._last = (math.nan, math.nan)
 
     def observe(self, position_mm: float) -> bool:
         """Note a reading; True when it is the first finite one (it fixes a free origin)."""
@@ -61,9 +63,9 @@ class ReferenceShaper:
         if self.ramp_mm is None:  # first reading: a load on an end stop (or any, approaching) moves along a ramp
             self.ramp_mm = self.first_mm if (lifting_off or self.approach) else math.inf
         if math.isfinite(self.ramp_mm):  # ...at the lift-off rate until it meets the reference
-            dr = self.rate_mm_s * period_s
-            ramp = min(self.ramp_mm + dr, r) if r >= self.ramp_mm else max(self.ramp_mm - dr, r)
-            r, self.ramp_mm = ramp, (math.inf if ramp == r else ramp)
+            raw = r
+            r, self.ramp_mm = _ramp_step(self.ramp_mm, r, self._last, self.rate_mm_s * period_s, self.approach)
+            self._last = (raw, raw - self._last[0])
         return r
 
     @property
@@ -85,14 +87,38 @@ class ReferenceShaper:
         Called after `__call__` for `t`: the lift-off ramp, if still running, is continued from where it is.
         """
         out = []
-        ramp = self.ramp_mm
+        ramp, last = self.ramp_mm, self._last
         dr = self.rate_mm_s * period_s
         for i in range(1, n + 1):
             r = self.origin_mm + self.reference(t + i * period_s)
             if math.isfinite(r):
                 r = min(self.hi, max(self.lo, r))
                 if ramp is not None and math.isfinite(ramp):
-                    nxt = min(ramp + dr, r) if r >= ramp else max(ramp - dr, r)
-                    r, ramp = nxt, (math.inf if nxt == r else nxt)
+                    raw = r
+                    r, ramp = _ramp_step(ramp, r, last, dr, self.approach)
+                    last = (raw, raw - last[0])
             out.append(r)
         return tuple(out)
+
+
+def _ramp_step(ramp: float, r: float, last: tuple[float, float], dr: float, approach: bool) -> tuple[float, float]:
+    """One sample of the ramp at `ramp` (mm) towards the reference `r` by at most `dr`: (the reference given, the
+    ramp after it, inf once it has met `r`).  `last`: the reference of the sample before and its step from the one
+    before that.
+
+    It meets `r` when it reaches it; an approach (``approach``) also when a moving reference has passed the ramp
+    since the last sample: a fast reference (issue 22's sine 30 mm @ 0.5 Hz, 3.4 mm per sample past a ramp of
+    0.18) lands within `dr` of the ramp seldom, and the approach chased it along a small triangle for 14-16 s of
+    the run; handed over at the crossing, the reference steps by less than its own move over that sample.
+    "Moving": its step changed by less than half of itself since the sample before (a sine's, by its phase
+    advance, 0.11 of itself at the crossing); a reference that jumps across the ramp (a square's step, from a
+    still one) is not met there, the approach keeps the ramp's speed to it, as before."""
+    prev, step = last
+    crossed = approach and math.isfinite(prev) and (r - ramp) * (prev - ramp) < 0.0
+    if crossed:
+        now = r - prev
+        crossed = math.isfinite(step) and abs(now - step) < 0.5 * abs(now)
+    nxt = min(ramp + dr, r) if r >= ramp else max(ramp - dr, r)
+    if crossed or nxt == r:
+        return r, math.inf
+    return nxt, nxt
