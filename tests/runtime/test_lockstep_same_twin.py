@@ -17,7 +17,7 @@ from pymodbus.client import ModbusTcpClient
 from pneutune.loop.clock import FakeClock
 from pneutune.rig import LIP_SEAL
 from pneutune.runtime.backends import registers_to_floats
-from pneutune.runtime.server import REG_TIME
+from pneutune.runtime.server import REG_TIME, SETTLE_S
 from pneutune.runtime.session import prepare_run
 
 #: The columns that must agree: the reading (volts and units), the command, its volts and the estimates.
@@ -82,5 +82,7 @@ def test_a_lockstep_run_over_loopback_is_the_in_process_run_bit_for_bit(patient_
             c,
             int(np.argmax(local[c] != remote[c])),
         )
-    # one twin step per sample after the first: the activation's and the end's safe writes moved no time
-    assert twin_time == pytest.approx((n - 1) * LIP_SEAL.sample_time, rel=1e-6)
+    # one twin step per sample after the first: the activation's and the end's safe writes moved no time; the
+    # read of the twin time is a second client, which first lets the settle (SETTLE_S) pass between clients
+    settle = int(round(SETTLE_S / LIP_SEAL.sample_time))
+    assert twin_time == pytest.approx((n - 1 + settle) * LIP_SEAL.sample_time, rel=1e-6)

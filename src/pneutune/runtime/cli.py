@@ -464,6 +464,12 @@ def rig_server_cmd(
         None, "--supply-kpa", help="The twin's supply pressure (kPa gauge); default the preset's 700."
     ),
     reply_delay: str | None = _REPLY_DELAY,
+    settle: float = typer.Option(
+        1.0,
+        "--settle",
+        help="Lockstep: twin time (s) that passes, the DACs held, when a client connects after another "
+        "(as between two runs on a rig: each run starts from rest); 0 = none.",
+    ),
 ) -> None:
     """Serve the physics twin over Modbus TCP with the LabJack T-series map (docs/runtime.md).
 
@@ -481,6 +487,7 @@ def rig_server_cmd(
     if duration is not None:
         number("--duration", duration, gt=0.0, unit="s")
     number("--tick", tick, gt=0.0, le=1.0, unit="s")
+    number("--settle", settle, ge=0.0, le=60.0, unit="s")
     params = twin_params(preset(cylinder.value), mass_kg, supply_kpa)  # the preset, not the TOML's [rig]
     if start_position is not None:
         number("--start-position", start_position, ge=0.0, le=params.stroke_mm, unit="mm")
@@ -500,6 +507,7 @@ def rig_server_cmd(
         lockstep=lockstep,
         vented=vented,
         reply_delay=delay,
+        settle_s=settle,
     )
     feed = None
     if dashboard is not None:

@@ -45,7 +45,7 @@ from pneutune.runtime.server_t7 import (
     _pneutune_registers,
     _RegistersOnly,
 )
-from pneutune.runtime.server_twin import VENT_S, TwinStepping
+from pneutune.runtime.server_twin import SETTLE_S, VENT_S, TwinStepping
 
 if TYPE_CHECKING:
     from pymodbus.server import ModbusTcpServer
@@ -65,6 +65,7 @@ __all__ = [
     "REG_TRUE_BALANCE",
     "REG_TRUE_POSITION",
     "REG_WATCHDOG_FIRES",
+    "SETTLE_S",
     "VENT_S",
     "RigServer",
     "T7Emulation",
@@ -85,7 +86,9 @@ class RigServer(T7Emulation):
     the DAC values last written, as the in-process `SimBackend` steps its twin (each read after
     the first); the first read after the start or a reset shows the start.  The protocol and the
     client's loop stay real; the physics no longer depends on the machine's timing — a
-    deterministic hardware-in-the-loop for tests and CI on machines that stall.
+    deterministic hardware-in-the-loop for tests and CI on machines that stall.  Between clients time
+    passes as on a rig: a client connecting when none is connected, after the twin has moved, first
+    lets `settle_s` of twin time pass under the DACs as last written (`TwinStepping.settle`; 0: none).
 
     `product_id` and `serial` set what PRODUCT_ID and SERIAL_NUMBER read (a T7: 7).  ``vented=True``
     starts (and resets) the rig as after power-up: DACs at 0 V, chambers vented, the load
@@ -108,8 +111,14 @@ class RigServer(T7Emulation):
         serial: int = 470010000,
         vented: bool = False,
         reply_delay: tuple[float, float] | None = None,
+        settle_s: float = SETTLE_S,
     ) -> None:
         self.lockstep = bool(lockstep)
+        if not (math.isfinite(settle_s) and 0.0 <= settle_s <= 60.0):
+            raise ValueError(f"--settle {settle_s!r} s: must lie in [0, 60] s")
+        self.settle_s = float(settle_s)
+        self.settles = 0
+        self._clients = 0  #: connections open now
         #: (ms, fraction): that fraction of the replies sent that late (`parse_reply_delay`); None: none
         self.reply_delay = None if reply_delay is None else _checked_reply_delay(*reply_delay)
         self._delay_rng = random.Random(seed)
@@ -157,6 +166,16 @@ class RigServer(T7Emulation):
 
     # ------------------------------------------------------------------ transport
 
+    def _on_connect(self, connected: bool) -> None:
+        """pymodbus connection callback: in lockstep, a client connecting to a server with none connected is a new
+        run; the time a rig would have run since the last one passes first (`settle`)."""
+        if connected:
+            if self._clients == 0 and self.lockstep and self.settle_s > 0:
+                self.settle()
+            self._clients += 1
+        else:
+            self._clients = max(0, self._clients - 1)
+
     async def _run_watchdog(self) -> None:
         while True:
             await asyncio.sleep(0.005)
@@ -188,7 +207,9 @@ class RigServer(T7Emulation):
         from pymodbus.server import ModbusTcpServer
 
         logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-        self._server = server = ModbusTcpServer(self._device(), address=(self.host, self.port))
+        self._server = server = ModbusTcpServer(
+            self._device(), address=(self.host, self.port), trace_connect=self._on_connect
+        )
         server.context = _RegistersOnly(server.context)  # type: ignore[assignment]  # duck-typed proxy
         try:
             await server.serve_forever(background=True)
@@ -279,6 +300,7 @@ def serve(server: RigServer, duration_s: float | None = None, out=sys.stdout) ->
         print(
             f"rig-server: stopped after {time.monotonic() - t0:.1f} s ({server.steps} ticks, {server.late_ticks} late"
             + ("" if server.reply_delay is None else f", {server.late_replies} replies delayed")
+            + (f", {server.settles} settles between clients" if server.lockstep else "")
             + ")",
             file=out,
             flush=True,

@@ -30,6 +30,12 @@ if TYPE_CHECKING:
 #: Twin time (s) a vented start runs with both DACs at 0 V before serving: the chambers empty.
 VENT_S = 3.0
 
+#: Lockstep: twin time (s) that passes between two clients (`TwinStepping.settle`), the DACs held as last written.
+#: Between two runs on a rig at least this passes (a run's start-up: config, device check, activation), and the
+#: seal's friction stops a load left at ~110 mm/s well within it (tests/runtime/test_lockstep_settle.py; the
+#: session path's ±2.5 mm runs without a session: 50-78 % overshoot without it, 12-22 % with it, docs/runtime.md).
+SETTLE_S = 1.0
+
 
 class TwinStepping:
     """The twin of a rig server (module docstring); `RigServer.__init__` sets the attributes below."""
@@ -40,6 +46,8 @@ class TwinStepping:
     tick_s: float  #: one tick of the twin (s)
     start_position_mm: float
     vented: bool
+    settle_s: float  #: lockstep: twin time (s) stepped when a client connects after another (`settle`)
+    settles: int  #: lockstep: settles so far
     schedule: list[FaultSpec]  #: the faults to inject, in twin time
     steps: int  #: ticks so far
     late_ticks: int  #: ticks run late (caught up)
@@ -75,6 +83,7 @@ class TwinStepping:
         self.twin_time_s = 0.0
         self._written_since_read = False  # lockstep (`T7Emulation._lockstep_read`): the first read shows the start
         self._read_since_reset = False
+        self._stepped_since_settle = False  # lockstep: the twin moved since its start, reset or last settle
         self._publish()
 
     def _warm_twin(self) -> None:
@@ -85,6 +94,19 @@ class TwinStepping:
         scratch = Rig(self.tick_params, seed=self.seed)
         scratch.reset(position_mm=self.start_position_mm)
         scratch.step(*self.balance_volts)
+
+    def settle(self) -> None:
+        """Lockstep: let `settle_s` of twin time pass under the DACs as last written (what the previous client's
+        safe state left), as on a rig where time runs between two runs; the next sensor read shows the end of it
+        (no extra sample).  Nothing to do when the twin has not moved since its start, reset or last settle (a
+        probe that connected and left): its state there is the start's, at rest."""
+        if not self._stepped_since_settle:
+            return
+        for _ in range(int(round(self.settle_s / self.tick_s))):
+            self.step_twin()
+        self.settles += 1
+        self._written_since_read = False
+        self._stepped_since_settle = False
 
     def _publish(self) -> None:
         """The sensor voltages of the twin's state now, by role, faults applied (`sensor_volts`); the register
@@ -113,6 +135,7 @@ class TwinStepping:
         self.rig.step(*self.faults.apply_dacs(u1, u2))  # a crossed or unplugged line changes what the twin gets
         self.steps += 1
         self.twin_time_s += self.tick_s
+        self._stepped_since_settle = True
         self._publish()
         if self.on_step is not None:
             self.on_step(self)
