@@ -9,19 +9,21 @@ import pytest
 from pneutune.ident import fit_integrating_model, fit_sliding_model, sliding_rows
 
 
-def _stick_slip(a1=-0.6, b2=0.05, balance=145.0, coulomb=20.0, n=600, seed=0):
-    """A load that obeys eq. (11) + c sign(v) while it slides and is held still while |u' - Bp| <= Fc (kPa)."""
+def _stick_slip(a1=-0.6, b2=0.05, balance=145.0, coulomb=20.0, excess=0.0, vs_mm=1.0, n=600, seed=0):
+    """A load that obeys eq. (11) + F sign(v) while it slides and is held still while |u' - Bp| <= Fc + excess (kPa).
+
+    The sliding force F is on a Stribeck curve, Fc + excess exp(-(v / vs)^2) (Armstrong-Helouvry et al. 1994,
+    Sec. 2), `vs_mm` in mm per sample; `excess` 0 is a pure Coulomb seal."""
     rng = np.random.default_rng(seed)
     u = balance + 60.0 * np.sign(np.sin(np.arange(n) * 2 * np.pi / 80)) + rng.normal(0.0, 8.0, n)
     y = np.zeros(n)
     v = 0.0
     for t in range(2, n):
         drive = u[t - 2] - balance
-        if v == 0.0 and abs(drive) <= coulomb:
-            v = 0.0  # stuck: the seal holds it
-        else:
+        if v != 0.0 or abs(drive) > coulomb + excess:  # else stuck: the seal holds it up to its breakaway level
             s = np.sign(v) if v != 0.0 else np.sign(drive)
-            v_new = -a1 * v + b2 * (drive - coulomb * s)
+            friction = coulomb + excess * np.exp(-((v / vs_mm) ** 2))
+            v_new = -a1 * v + b2 * (drive - friction * s)
             v = 0.0 if v != 0.0 and np.sign(v_new) != np.sign(v) else v_new  # the seal catches it as it stops
         y[t] = y[t - 1] + v
     return y, u
@@ -75,32 +77,13 @@ def test_fit_plant_model_falls_back_to_the_plain_fit_and_says_why():
         fit_plant_model(y, u, rest_mm=1e-9, fit="sealed")
 
 
-def _stick_slip_stribeck(a1=-0.6, b2=0.05, balance=145.0, coulomb=20.0, excess=25.0, vs_mm=1.0, n=600, seed=0):
-    """`_stick_slip` with a seal whose sliding force is on a Stribeck curve, Fc + (Fs - Fc) exp(-(v / vs)^2) (kPa;
-    Armstrong-Helouvry et al. 1994, Sec. 2), `vs_mm` in mm per sample: slow rows see more than the Coulomb level."""
-    rng = np.random.default_rng(seed)
-    u = balance + 60.0 * np.sign(np.sin(np.arange(n) * 2 * np.pi / 80)) + rng.normal(0.0, 8.0, n)
-    y = np.zeros(n)
-    v = 0.0
-    for t in range(2, n):
-        drive = u[t - 2] - balance
-        if v == 0.0 and abs(drive) <= coulomb + excess:
-            continue  # stuck: the seal holds it up to its breakaway level
-        s = np.sign(v) if v != 0.0 else np.sign(drive)
-        friction = coulomb + excess * np.exp(-((v / vs_mm) ** 2))
-        v_new = -a1 * v + b2 * (drive - friction * s)
-        v = 0.0 if v != 0.0 and np.sign(v_new) != np.sign(v) else v_new
-        y[t] = y[t - 1] + v
-    return y, u
-
-
 def test_the_fit_above_the_stribeck_regime_recovers_what_the_slow_rows_bias():
     """The rows slower than a few Stribeck velocities see a seal force above its Coulomb level, which one Coulomb
     term cannot carry: fitted on every sliding row a1, b2 and the Coulomb term are off; with ``slide_mm`` at 4 vs
     (exp(-16) of the excess left) the model comes back; too few fast rows fall back to the rows at rest_mm."""
     from pneutune.ident import fit_rows
 
-    y, u = _stick_slip_stribeck()
+    y, u = _stick_slip(excess=25.0)
     slow = fit_sliding_model(y, u, rest_mm=1e-9)[0]
     fast, _, target = fit_sliding_model(y, u, rest_mm=1e-9, slide_mm=4.0)
     # the slow rows bias the fit as on the commissioned lip seal: a1 more negative, the Coulomb term above Fc
