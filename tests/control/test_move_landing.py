@@ -17,6 +17,13 @@ TS = 0.0365
 BAL = 177.0
 PEQ = 200.0
 AIDS = dict(move_hold_accel_mm_s2=1000.0, pneumatic_feedforward=True, pneumatic_position_gain=1.0)
+#: the landing's state filter and asymmetric cost as docs/control.md measures them
+STATE_SETTINGS = dict(
+    move_landing_position_gain=0.9,
+    move_landing_velocity_gain=0.3,
+    move_landing_rest_pressure_gain=0.25,
+    move_landing_overshoot_weight=16.0,
+)
 
 
 def _fitted(theta1: tuple[float, ...], theta2: tuple[float, ...], w: tuple[float, ...]) -> PneumaticFeedForward:
@@ -191,6 +198,9 @@ def test_on_the_twin_it_lands_the_trapezoids_and_leaves_steps_alone() -> None:
     _, tr3 = _run(6.0, sq, **AIDS)
     assert c2.landing is not None and c2.landing.samples_held == 0
     assert np.array_equal(tr2.data["u_prime_kpa"], tr3.data["u_prime_kpa"])
+    c4, tr4 = _run(6.0, sq, move_landing_samples=8, **STATE_SETTINGS, **AIDS)  # its state filter and cost: the same
+    assert c4.landing is not None and c4.landing.samples_held == 0
+    assert np.array_equal(tr4.data["u_prime_kpa"], tr3.data["u_prime_kpa"])
     assert not math.isnan(float(np.sum(tr2.data["u_prime_kpa"])))
 
 
@@ -254,3 +264,92 @@ def test_a_step_hands_back_to_the_law_at_rest() -> None:
     assert math.isnan(land.command(19.0, [19.0] + [24.0] * (h - 1), BAL, u, 19.0, False))  # a step ahead
     assert land.handed_back and not land.active
     assert land.rest_command == pytest.approx(float(np.mean(held)))
+
+
+def test_the_state_filter_and_cost_settings_are_checked_and_python_only() -> None:
+    for name, bad in (
+        ("move_landing_position_gain", 0.0),
+        ("move_landing_velocity_gain", 1.5),
+        ("move_landing_rest_pressure_gain", -0.1),
+        ("move_landing_overshoot_weight", 0.5),
+        ("move_landing_velocity_gain", math.nan),
+    ):
+        with pytest.raises(ValueError, match=name):
+            SelfTuningController(move_landing_samples=8, **{name: bad}, **AIDS)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="move_landing_rest_pressure_gain=0.25 needs move_landing_samples > 0"):
+        SelfTuningController(move_landing_rest_pressure_gain=0.25, **AIDS)  # type: ignore[arg-type]
+    c = SelfTuningController(move_landing_samples=8, move_landing_overshoot_weight=16.0, **AIDS)  # type: ignore[arg-type]
+    assert c.landing is not None and c.landing.overshoot_weight == 16.0
+    with pytest.raises(ValueError, match="move_landing_overshoot_weight is Python only"):
+        pack_config(c.config)
+    pack_config(SelfTuningController().config)  # the defaults pack as before
+
+
+def test_the_velocity_gain_splits_the_innovation() -> None:
+    """The alpha-beta filter: an innovation e moves the position by a e and the velocity by b e (y(t-1) by (a - b) e);
+    a = b is the filter before the setting."""
+    out = []
+    for a, b in ((0.5, 0.5), (0.9, 0.3)):
+        ff = _fitted(THETA1, THETA2, W)
+        land = PredictiveLanding(ff, 6, (-400.0, 400.0), TS, 3000.0, position_gain=a, velocity_gain=b)
+        h = land.horizon
+        u = land.command(19.0, [19.0] * (h - 2) + [19.05, 19.1], BAL, BAL, 19.0, True)  # the window opens
+        pred = float(cast_array(land.predicted)[0])
+        land.command(19.0, [19.0] * (h - 3) + [19.05, 19.1, 19.2], BAL, u, pred + 0.01, True)  # e = 0.01 mm
+        assert land._yf is not None
+        out.append(land._yf)
+        assert land._yf[1] == pytest.approx(pred + a * 0.01, abs=1e-12)
+        assert land._yf[1] - land._yf[0] == pytest.approx(pred - 19.0 + b * 0.01, abs=1e-12)
+    assert out[0] != out[1]
+
+
+def cast_array(x: object) -> np.ndarray:
+    assert isinstance(x, np.ndarray)
+    return x
+
+
+def _noisy_hold(rest_pressure_gain: float) -> tuple[float, float]:
+    """The landing holding a load at rest on a plant that is its own model (fits frozen), the pressures read with
+    the Airpel's transducer noise (0.1 kPa std): the spread (std) of its commands and of the true position."""
+    ff = _fitted(THETA1, THETA2, W)
+    for f in (*ff.fits, ff.accel):
+        f.update = lambda phi, target: None  # type: ignore[method-assign,union-attr]
+    land = PredictiveLanding(ff, 6, (-400.0, 400.0), TS, 3000.0, rest_pressure_gain=rest_pressure_gain)
+    rng = np.random.default_rng(7)
+    h = land.horizon
+    refs = [19.0] * 3 + [19.05, 19.2, 19.4, 19.5] + [19.5] * 150
+    state = dict(p=(ff.p1, ff.p2), pe=ff.pe_hist[1:], y=ff.y_hist[1:], s=ff._s_prev)
+    us, ys, u_last = [], [], BAL
+    for k in range(len(refs) - h - 1):
+        window = any(x != refs[k] for x in refs[k : k + 5])
+        u = land.command(refs[k], refs[k + 1 : k + 1 + h], BAL, u_last, state["y"][1], window)
+        assert math.isfinite(u)
+        _model_step(ff, state, u)
+        ff.applied(u, BAL)
+        noise = rng.normal(0.0, 0.1, 2)
+        ff.observe(state["p"][0] + noise[0], state["p"][1] + noise[1], state["y"][1])
+        u_last = u
+        if k > 40:  # at rest
+            us.append(u)
+            ys.append(state["y"][1])
+    return float(np.std(us)), float(np.std(ys))
+
+
+def test_filtering_the_pressures_at_rest_quiets_the_hold() -> None:
+    u_raw, y_raw = _noisy_hold(1.0)
+    u_f, y_f = _noisy_hold(0.25)
+    assert u_raw > 0.1  # the measured pressures' noise moves the hold's command (kPa)
+    assert u_f < 0.6 * u_raw and y_f < 0.8 * y_raw
+
+
+def test_the_overshoot_weight_lands_short_rather_than_past() -> None:
+    ref = 19.0 + np.array([0.05, 0.2, 0.4, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5])
+    past = []
+    for weight in (1.0, 16.0):
+        ff = _fitted(THETA1, THETA2, W)
+        land = PredictiveLanding(ff, 6, (-400.0, 400.0), TS, 3000.0, overshoot_weight=weight)
+        land._phase, land._key = -4, 0.5  # an upward move of 0.5 mm in sight (as `_track_phase` sets them)
+        us = land.solve(ref, np.full(6, BAL + 40.0), BAL, BAL)  # from a push too strong: the optimum is near a kink
+        past.append(float(np.max(land.predict(us, BAL) - 19.5)))
+    assert past[0] > 5e-4  # symmetric: the plan goes past the target (measured 0.0012 mm)
+    assert past[1] < 0.7 * past[0]  # weighted: less far past (measured 0.0006 mm)

@@ -200,11 +200,24 @@ PYTHON_ONLY = {
     "pneumatic_position_gain": 1.0,
     "move_landing_samples": 8,  # issue 21: the predictive landing (pneutune.control.move_landing)
     "move_landing_learn_gain": 0.5,
+    "move_landing_position_gain": 0.9,  # issue 21: the landing's state filter and asymmetric cost
+    "move_landing_velocity_gain": 0.3,
+    "move_landing_rest_pressure_gain": 0.25,
+    "move_landing_overshoot_weight": 16.0,
 }
 #: What a PYTHON_ONLY setting needs beside it (the landing runs on the feed-forward's models).
 PYTHON_ONLY_NEEDS = {
     "move_landing_samples": {"pneumatic_feedforward": True},
     "move_landing_learn_gain": {"pneumatic_feedforward": True, "move_landing_samples": 8},
+    **{
+        name: {"pneumatic_feedforward": True, "move_landing_samples": 8}
+        for name in (
+            "move_landing_position_gain",
+            "move_landing_velocity_gain",
+            "move_landing_rest_pressure_gain",
+            "move_landing_overshoot_weight",
+        )
+    },
 }
 
 

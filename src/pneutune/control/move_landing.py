@@ -30,9 +30,18 @@ the horizon's end.  A few Gauss-Newton steps (Levenberg damped, the Jacobian by 
 piecewise-linear model: filling and exhausting differ) from the last solution shifted by one sample; the first
 command is applied, the problem solved again on the next sample's measurements.
 
-The position in the state is filtered: the last solution's one-sample prediction corrected by `STATE_GAIN` of
-the reading's innovation (the LVDT's noise, differentiated, would be taken for motion and cancelled sample by
-sample: the true position then rings at +-0.05 mm about the target).
+The position in the state is filtered: the last solution's one-sample prediction corrected by a share of the
+reading's innovation (the LVDT's noise, differentiated, would be taken for motion and cancelled sample by
+sample: the true position then rings at +-0.05 mm about the target).  The filter is a steady-state Kalman filter
+of the position and the velocity with the model's acceleration as its input (an alpha-beta filter; Kalata 1984,
+the tracking index): ``move_landing_position_gain`` a and ``move_landing_velocity_gain`` b in the move (0.5 both by
+default, the filter before them), `STATE_GAIN` both at rest (from `REST_AFTER_SAMPLES` after the arrival, and
+while the reference is held before a move).  At rest the measured pressures are filtered the same way
+(``move_landing_rest_pressure_gain``; 1: the measurement): the pressure transducers' 0.1 kPa of noise is 0.005-0.007
+mm of predicted second difference per sample, which the landing would answer with a command; in the move the
+chambers' model errs by 1-2 kPa and the measurement is taken whole.  ``move_landing_overshoot_weight`` weighs a
+predicted position past the move's target more than one short of it (the goals are asymmetric: 0.05 mm past,
+0.2 mm during).
 
 It starts when the window of the feed-forward's gate opens (a move the gate has not seen yet, further in the
 horizon, is held at rest until then: planned from further out its pre-motion threw the load 0.14-0.37 mm before
@@ -77,6 +86,10 @@ FD_KPA = 0.5
 DAMPING = 1e-4
 #: Share of the measured position's innovation taken into the landing's state each sample (1: the measurement).
 STATE_GAIN = 0.5
+#: The state filter's rest (`STATE_GAIN` on the position, ``move_landing_rest_pressure_gain`` on the pressures) from
+#: this many samples after the reference's arrival on, and while the reference is held at rest before a move (our
+#: choice: the braking's model error, up to 1-2 kPa in the chambers, is over 2-3 samples after the arrival).
+REST_AFTER_SAMPLES = 4
 #: The samples, relative to the reference's arrival at the target, the learnt correction covers.
 LEARN_FROM, LEARN_TO = -8, 12
 #: The hand-back's hold: the mean of the last this many commands the landing applied with the reference at rest
@@ -100,6 +113,10 @@ class PredictiveLanding:
         sample_time_s: float,
         jump_accel_mm_s2: float,
         learn_gain: float = 0.0,
+        position_gain: float = STATE_GAIN,
+        velocity_gain: float = STATE_GAIN,
+        rest_pressure_gain: float = 1.0,
+        overshoot_weight: float = 1.0,
     ) -> None:
         self.ff = ff
         #: learning across moves (``move_landing_learn_gain``; `_learn`): the share of a move's one-sample
@@ -113,6 +130,20 @@ class PredictiveLanding:
         self.limits = (float(limits_kpa[0]), float(limits_kpa[1]))
         self.velocity_weight = VELOCITY_WEIGHT
         self.move_weight = MOVE_WEIGHT
+        #: the state filter's gains on the position's innovation (``move_landing_position_gain``,
+        #: ``move_landing_velocity_gain``): the share taken into the position and into the velocity (mm per sample)
+        #: in the move, until `rest_after` samples after the arrival; at rest `STATE_GAIN` both
+        self.state_gain = float(position_gain)
+        self.velocity_gain = float(velocity_gain)
+        self.rest_state_gain = STATE_GAIN
+        self.rest_velocity_gain = STATE_GAIN
+        self.rest_after = REST_AFTER_SAMPLES
+        #: at rest, the state's pressures: the last solution's one-sample prediction corrected by this share of the
+        #: measured pressures' innovation (``move_landing_rest_pressure_gain``; 1: the measurement, as in the move)
+        self.rest_pressure_gain = float(rest_pressure_gain)
+        #: the weight of a predicted position past the move's target against one short of it
+        #: (``move_landing_overshoot_weight``; 1: symmetric)
+        self.overshoot_weight = float(overshoot_weight)
         self.reset()
 
     def reset(self) -> None:
@@ -128,6 +159,8 @@ class PredictiveLanding:
         #: the last solution's held command (kPa): what holds the load at rest on the model; the hand-back's
         self.rest_command = math.nan
         self._yf: tuple[float, float] | None = None  # y(t-1), y(t) filtered while landing
+        self._pf: tuple[float, float, float, float] | None = None  # p1(t), p2(t), pe(t-1), pe(t) filtered
+        self._p_next = (math.nan, math.nan)  # the last prediction's p1(t+1), p2(t+1)
         self._rest_target = math.nan  # the reference the landing last held at rest
         self._rest_us: deque[float] = deque(maxlen=REST_AVERAGE_SAMPLES)  # commands applied at rest, landing
         #: the learnt corrections of the second difference per move (its size, mm), by phase (`LEARN_FROM` ..)
@@ -148,6 +181,8 @@ class PredictiveLanding:
         (_, pe_m, pe_0), (_, y_m, y_0) = ff.pe_hist, ff.y_hist
         if self._yf is not None:  # the positions filtered (`command`): the LVDT's noise differentiated is no motion
             y_m, y_0 = self._yf
+        if self._pf is not None:  # the pressures filtered (`command`)
+            p1, p2, pe_m, pe_0 = self._pf
         s_prev = ff._s_prev
         l1, l2 = ff.setpoint_lag()  # the set-points' change the sample before (the pilot's lag, rich chambers)
         y_c = ff.y_center
@@ -177,6 +212,8 @@ class PredictiveLanding:
                 if 0 <= j < len(corr):
                     dy += float(corr[j])
             p1, p2 = a1 + g1 * dy, a2 + g2 * dy
+            if k == 0:
+                self._p_next = (p1, p2)
             pe_m, pe_0 = pe_0, p1 - p2 / 1.1
             y_m, y_0 = y_0, y_0 + dy
             l1, l2 = s1 - q1, s2 - q2  # this sample's change: the next one's pilot lag
@@ -188,8 +225,12 @@ class PredictiveLanding:
     def _residuals(self, us: np.ndarray, ref: np.ndarray, u_last: float, balance_kpa: float) -> np.ndarray:
         ys = self.predict(us, balance_kpa)
         du = np.diff(np.concatenate(([u_last], us)))
+        err = ys - ref
+        if self.overshoot_weight != 1.0 and self._phase is not None and self._key:
+            past = math.copysign(1.0, self._key) * (ys - ref[-1]) > 0.0
+            err = np.where(past, math.sqrt(self.overshoot_weight) * err, err)
         return np.concatenate(
-            (ys - ref, [math.sqrt(self.velocity_weight) * (ys[-1] - ys[-2])], math.sqrt(self.move_weight) * du)
+            (err, [math.sqrt(self.velocity_weight) * (ys[-1] - ys[-2])], math.sqrt(self.move_weight) * du)
         )
 
     def solve(self, ref: np.ndarray, u0: np.ndarray, u_last: float, balance_kpa: float) -> np.ndarray:
@@ -250,15 +291,31 @@ class PredictiveLanding:
             self._u = np.full(self.n, u_last)
             self._yf = None
             self.predicted = None
-        # the state's position: the last solution's one-sample prediction corrected by STATE_GAIN of the
-        # measurement's innovation (a steady-state Kalman-type observer; the LVDT's noise, differentiated, would
-        # otherwise be taken for motion and cancelled sample by sample)
+        # the state: the last solution's one-sample prediction (the model's acceleration the input) corrected by a
+        # share of the measurement's innovation, a steady-state Kalman (alpha-beta) filter: the position takes a, the
+        # velocity b (y(t-1) moved by a - b; a = b the earlier filter). The LVDT's noise, differentiated, would
+        # otherwise be taken for motion and cancelled sample by sample. At rest the pressures too (module docstring).
         if self._yf is not None and self.predicted is not None:
             y_pred = float(self.predicted[0])
-            self._yf = (self._yf[1], y_pred + STATE_GAIN * (y - y_pred))
-            self._record(y - y_pred)
+            innov = y - y_pred
+            rest = (self._phase is not None and self._phase + 1 >= self.rest_after) or (
+                self._phase is None and self._rest_target == r
+            )
+            a, b = (self.rest_state_gain, self.rest_velocity_gain) if rest else (self.state_gain, self.velocity_gain)
+            self._yf = (self._yf[1] + (a - b) * innov, y_pred + a * innov)
+            self._record(innov)
+            kp = self.rest_pressure_gain if rest else 1.0  # in the move the chambers' model errs by 1-2 kPa
+            if kp < 1.0 and all(map(math.isfinite, self._p_next)):
+                ff = self.ff
+                pn1, pn2 = self._p_next
+                f1, f2 = pn1 + kp * (ff.p1 - pn1), pn2 + kp * (ff.p2 - pn2)
+                pe_prev = self._pf[3] if self._pf is not None else float(ff.pe_hist[1])
+                self._pf = (f1, f2, pe_prev, f1 - f2 / 1.1)
+            else:
+                self._pf = None
         else:
             self._yf = (float(self.ff.y_hist[1]), float(self.ff.y_hist[2]))
+            self._pf = None
         if bool(np.all(ref == target)) and r == target:  # the reference at rest over the horizon: holding it
             self._rest_us.append(u_last)
             self._rest_target = target
@@ -326,6 +383,7 @@ class PredictiveLanding:
         self._rest_us.clear()
         self.active = False
         self._yf = None
+        self._pf = None
         self.predicted = None
         self.handed_back = True
         self._u = None

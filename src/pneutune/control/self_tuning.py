@@ -272,6 +272,17 @@ class SelfTuningController:
         the better start (issue 22: `run --session` sets the session's Coulomb level here; a run that followed
         another on the lip seal started 8 kPa off and its fast sine missed by 2.2-2.5 mm until the estimate had
         moved, 14 s).  Farther off, the load has changed since: the held balance, as without it.
+    move_landing_position_gain, move_landing_velocity_gain:
+        The landing's state filter in the move (`pneutune.control.move_landing`; in (0, 1], default 0.5 both: the
+        filter before them): the shares of the LVDT's innovation taken into the position and into the velocity
+        (a steady-state Kalman, alpha-beta, filter on the model's prediction).  Opt-in; Python only.
+    move_landing_rest_pressure_gain:
+        At rest, the share of the measured pressures' innovation the landing's state takes (in (0, 1]; default 1: the
+        measurement): the transducers' noise otherwise moves the hold.  Opt-in; Python only.
+    move_landing_overshoot_weight:
+        The weight of a predicted position past the move's target against one short of it in the landing's cost
+        (>= 1; default 1: symmetric).  Opt-in; Python only (docs/control.md, "The landing's state filter, and an
+        asymmetric landing").
     """
 
     def __init__(self, poles: tuple[complex, ...] | None = None, **kwargs: Any) -> None:
@@ -370,7 +381,16 @@ class SelfTuningController:
             pff = cast(PneumaticFeedForward, self.pneumatic)  # the config requires pneumatic_feedforward
             lim = cast(tuple[float, float], cfg.limits_kpa)
             self.landing = PredictiveLanding(
-                pff, cfg.move_landing_samples, lim, ts, cfg.preview_max_accel_mm_s2, cfg.move_landing_learn_gain
+                pff,
+                cfg.move_landing_samples,
+                lim,
+                ts,
+                cfg.preview_max_accel_mm_s2,
+                cfg.move_landing_learn_gain,
+                position_gain=cfg.move_landing_position_gain,
+                velocity_gain=cfg.move_landing_velocity_gain,
+                rest_pressure_gain=cfg.move_landing_rest_pressure_gain,
+                overshoot_weight=cfg.move_landing_overshoot_weight,
             )
             self.preview_samples = max(self.preview_samples, self.landing.horizon)  # it predicts that far
         if cfg.friction_observer:  # while tracking, the fraction a prior gets then

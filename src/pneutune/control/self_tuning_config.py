@@ -72,6 +72,16 @@ def _poles_from_bandwidth(bandwidth_rad_s: float, damping: float, ts: float) -> 
     )
 
 
+#: The predictive landing's state-filter and cost settings off: the landing as before them (issue 21; the gains
+#: 0.5 were its fixed ``STATE_GAIN``, `pneutune.control.move_landing`).
+LANDING_STATE_DEFAULTS: dict[str, float] = {
+    "move_landing_position_gain": 0.5,
+    "move_landing_velocity_gain": 0.5,
+    "move_landing_rest_pressure_gain": 1.0,
+    "move_landing_overshoot_weight": 1.0,
+}
+
+
 @dataclass(frozen=True, eq=False)
 class SelfTuningConfig:
     """The self-tuning controller's settings, checked, with the values derived from them.
@@ -158,6 +168,10 @@ class SelfTuningConfig:
     move_landing_samples: int = 0
     move_landing_learn_gain: float = 0.0
     start_hold_kpa: float = 0.0
+    move_landing_position_gain: float = 0.5
+    move_landing_velocity_gain: float = 0.5
+    move_landing_rest_pressure_gain: float = 1.0
+    move_landing_overshoot_weight: float = 1.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -421,6 +435,7 @@ class SelfTuningConfig:
             raise ValueError(
                 f"move_landing_learn_gain={learn!r} needs move_landing_samples > 0 (it corrects the landing)"
             )
+        state = self._check_landing_state(bool(landing))
         if (accel > 0 or self.pneumatic_feedforward) and not self.preview:
             raise ValueError("move_hold_accel_mm_s2, pneumatic_feedforward act on the preview: not with preview=False")
         return dict(
@@ -430,7 +445,26 @@ class SelfTuningConfig:
             pneumatic_position_gain=gain,
             move_landing_samples=int(landing),
             move_landing_learn_gain=learn,
+            **state,
         )
+
+    def _check_landing_state(self, landing: bool) -> dict[str, float]:
+        """The predictive landing's state filter and its landing cost (`pneutune.control.move_landing`): the gains
+        in (0, 1], the overshoot's weight >= 1; away from their defaults only with the landing on."""
+        out: dict[str, float] = {}
+        for name in ("move_landing_position_gain", "move_landing_velocity_gain", "move_landing_rest_pressure_gain"):
+            v = _finite(name, getattr(self, name))
+            if not 0 < v <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {v!r}")
+            out[name] = v
+        weight = _finite("move_landing_overshoot_weight", self.move_landing_overshoot_weight)
+        if weight < 1:
+            raise ValueError(f"move_landing_overshoot_weight must be >= 1 (1: off), got {weight!r}")
+        out["move_landing_overshoot_weight"] = weight
+        changed = [k for k, d in LANDING_STATE_DEFAULTS.items() if out[k] != d]
+        if changed and not landing:
+            raise ValueError(f"{changed[0]}={out[changed[0]]!r} needs move_landing_samples > 0 (it sets the landing)")
+        return out
 
     def _check_observer(self) -> bool:
         """``friction_observer``: a bool, and not with fine positioning's own observer (one level, one owner);

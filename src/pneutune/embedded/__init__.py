@@ -34,7 +34,7 @@ from pneutune.control.controllers import (
 )
 from pneutune.control.fine_positioning import FINE_FIELDS, FINE_LATE_FIELDS, FinePositioningConfig
 from pneutune.control.pulse_tracking import TRACK_FIELDS
-from pneutune.control.self_tuning_config import seal_settings
+from pneutune.control.self_tuning_config import LANDING_STATE_DEFAULTS, seal_settings
 from pneutune.embedded._ffi import PR, RO, STATUS, STR_FLAGS, STR_X, LibraryNotBuilt, ffi, library_path, load
 
 __all__ = [
@@ -132,6 +132,10 @@ CONFIG_TO_C = {
     "move_landing_samples": (),  # issue 21: the predictive landing (move_landing) is Python only: refused here
     "move_landing_learn_gain": (),
     "start_hold_kpa": ("start_hold_kpa",),  # issue 22: a session's start on a seal
+    "move_landing_position_gain": (),  # issue 21: the landing's state filter and cost, Python only: refused here
+    "move_landing_velocity_gain": (),
+    "move_landing_rest_pressure_gain": (),
+    "move_landing_overshoot_weight": (),
     # issue 22: fine positioning (pt_fine_params); its friction observer (observe_*) is Python only: refused here
     "fine_positioning": ("fine_positioning", "track_slow"),
     # issue 22: fine positioning's settings, and slow tracking by pulses' (track_*: pt_pulse_params; the speed per
@@ -206,6 +210,9 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         }
     )
     fine = cast(FinePositioningConfig, cfg.fine_settings)  # resolved by the config: never None
+    for name, default in LANDING_STATE_DEFAULTS.items():  # first: they come with the landing, refused below
+        if getattr(cfg, name) != default:
+            raise ValueError(f"{name} is Python only: the C core has no predictive landing")
     if cfg.move_landing_learn_gain:  # first: it comes with the landing and pneumatic_feedforward, refused below
         raise ValueError("move_landing_learn_gain is Python only: the C core has no predictive landing")
     if cfg.move_landing_samples:  # first: it comes with pneumatic_feedforward, which is refused below
