@@ -13,9 +13,12 @@ command change that reaches the chambers within one sample.
     python benchmarks/move_diagnosis.py [--str '{"preview_max_accel_mm_s2": 3000}'] [--seed 0]
         [--mass-kg 9] [--sample-time-s 0.025]   (another plant: the Airpel changed, as move_inverse.py)
         [--position-noise-mm 0]   (the LVDT's noise std; the Airpel's 0.01 mm by default)
+        [--pressure-noise-kpa 0]   (the pressure transducers' noise std; the Airpel's 0.1 kPa by default)
 
-Also printed: how many of the moves meet each goal, and the settling judged on the measured position (the
-LVDT's reading, as a rig would judge it) beside the true one `pneutune.metrics` uses on the twin.
+Also printed: how many of the moves meet each goal, the settling judged on the measured position (the
+LVDT's reading, as a rig would judge it) beside the true one `pneutune.metrics` uses on the twin, and the hold's
+spread: the std of the true position about the target from `HOLD_FROM_SAMPLES` after the profile's end to the
+next move, the mean over the moves (the hold's wander, apart from the landing).
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ import numpy as np
 
 DWELL_S = 1.5
 SETTLE_S = 10.0
+#: The hold's spread is taken from this many samples after the profile's end (past the landing's 2-6 samples).
+HOLD_FROM_SAMPLES = 15
 
 
 def main() -> None:
@@ -37,6 +42,9 @@ def main() -> None:
     ap.add_argument("--mass-kg", type=float, default=None, help="load mass (default the Airpel's 4.5 kg)")
     ap.add_argument("--sample-time-s", type=float, default=None, help="sample interval (default the Airpel's)")
     ap.add_argument("--position-noise-mm", type=float, default=None, help="LVDT noise std (default the Airpel's)")
+    ap.add_argument(
+        "--pressure-noise-kpa", type=float, default=None, help="pressure transducers' noise std (default the Airpel's)"
+    )
     args = ap.parse_args()
 
     from pneutune.control import SelfTuningController, ValveMap
@@ -52,6 +60,8 @@ def main() -> None:
         p = replace(p, sample_time=args.sample_time_s)
     if args.position_noise_mm is not None:
         p = replace(p, position_noise_mm=args.position_noise_mm)
+    if args.pressure_noise_kpa is not None:
+        p = replace(p, pressure_noise_kpa=args.pressure_noise_kpa)
     vm = ValveMap.for_rig(p, choked=False)
     c = SelfTuningController(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, **args.str_kwargs)
     moves = tuple(TrapezoidalMove(dist, 100.0, 2000.0) for dist in [-5.0] + [10.0, -10.0] * 6)
@@ -76,6 +86,11 @@ def main() -> None:
     print(
         f"  moves meeting the goals: during {sum(o[0] for o in ok)}, overshoot {sum(o[1] for o in ok)}, settling "
         f"{sum(o[2] for o in ok)}, all three {sum(all(o) for o in ok)} of {len(ok)}"
+    )
+    spread = [float(np.std(y[r.move.k_end + HOLD_FROM_SAMPLES : r.move.k_hold_end] - r.move.to_mm)) for r in late]
+    print(
+        f"  the hold's spread (std of the true position about the target from {HOLD_FROM_SAMPLES} samples after the "
+        f"end to the next move, mean of the moves): {float(np.mean(spread)):.4f} mm"
     )
     measured = {k: v for k, v in d.items() if k != "true_position_mm"}  # the metrics then judge the LVDT's reading
     mm = move_metrics(measured, settle_s=SETTLE_S, sample_time_s=p.sample_time)
