@@ -31,17 +31,17 @@ piecewise-linear model: filling and exhausting differ) from the last solution sh
 command is applied, the problem solved again on the next sample's measurements.
 
 The position in the state is filtered: the last solution's one-sample prediction corrected by a share of the
-reading's innovation (the LVDT's noise, differentiated, would be taken for motion and cancelled sample by
-sample: the true position then rings at +-0.05 mm about the target).  The filter is a steady-state Kalman filter
-of the position and the velocity with the model's acceleration as its input (an alpha-beta filter; Kalata 1984,
-the tracking index): ``move_landing_position_gain`` a and ``move_landing_velocity_gain`` b in the move (0.5 both by
-default, the filter before them), `STATE_GAIN` both at rest (from `REST_AFTER_SAMPLES` after the arrival, and
-while the reference is held before a move).  At rest the measured pressures are filtered the same way
-(``move_landing_rest_pressure_gain``; 1: the measurement): the pressure transducers' 0.1 kPa of noise is 0.005-0.007
-mm of predicted second difference per sample, which the landing would answer with a command; in the move the
-chambers' model errs by 1-2 kPa and the measurement is taken whole.  ``move_landing_overshoot_weight`` weighs a
-predicted position past the move's target more than one short of it (the goals are asymmetric: 0.05 mm past,
-0.2 mm during).
+reading's innovation (the LVDT's noise, differentiated, would be taken for motion and cancelled sample by sample:
+the true position then rings at +-0.05 mm about the target).  The filter is a steady-state Kalman filter of the
+position and the velocity with the model's acceleration as its input (an alpha-beta filter; Kalata 1984, "The
+tracking index", IEEE Trans. Aerospace and Electronic Systems 20(2)): ``move_landing_position_gain`` a and
+``move_landing_velocity_gain`` b in the move (0.5 both by default, the filter before them), `STATE_GAIN` both at
+rest (from `REST_AFTER_SAMPLES` after the arrival, and while the reference is held before a move).  At rest the
+measured pressures are filtered the same way (``move_landing_rest_pressure_gain``; 1: the measurement): the pressure
+transducers' 0.1 kPa of noise is about 0.007 mm of predicted second difference per sample, which the landing would
+answer with a command; in the move the chambers' model errs by 1-2 kPa and the measurement is taken whole.
+``move_landing_overshoot_weight`` weighs a predicted position past the move's target more than one short of it (the
+goals are asymmetric: 0.05 mm past, 0.2 mm during).
 
 It starts when the window of the feed-forward's gate opens (a move the gate has not seen yet, further in the
 horizon, is held at rest until then: planned from further out its pre-motion threw the load 0.14-0.37 mm before
