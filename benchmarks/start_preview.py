@@ -7,7 +7,9 @@ step of +-5 or +-10 mm, 5 s; counted on the twin's true position: stop contacts 
 `pneutune.metrics.STOP_BAND_MM` of a stop), passages of the soft limits (1 mm inside each stop), the
 first step's overshoot (% of the step).  On the nominal Airpel and lip seal, and on a seeded sample of
 issue 9's envelope (`benchmarks/envelope.py`'s draws; the step +-5 or +-10 mm drawn per plant).
-Tracking, nominal Airpel, after 10 s of 20 s: sine 8 mm @ 0.5 Hz max error, 8 mm @ 0.1 Hz RMS, 5 mm @ 1 Hz max.
+Tracking, nominal Airpel, after 10 s of 20 s: sine 8 mm @ 0.5 Hz max error, 8 mm @ 0.1 Hz RMS, 5 mm @ 1 Hz max,
+each over the twin's seeds `--tracking-seeds` (the worst printed, and the median): the default's seeds include 51
+and 52, two on which the cautious start used to end late and the fast sine missed its goal (0.156, 0.150 mm).
 
     python benchmarks/start_preview.py --runs 40 --workers 2
 """
@@ -61,8 +63,13 @@ def envelope_start(d: dict, str_kwargs: dict) -> dict | None:
     return first_seconds(p, step, d["seed"], str_kwargs)
 
 
-def tracking(str_kwargs: dict) -> dict:
-    """Issue 21's tracking figures on the nominal Airpel after 10 s (mm)."""
+#: The twin's seeds the tracking figures are taken over: seed 0 and four unseen ones, 51 and 52 among them (the
+#: cautious start ended at 1.53 s on those before a crossing counted as a meeting; docs/control.md)
+TRACKING_SEEDS = (0, 51, 52, 53, 54)
+
+
+def tracking(str_kwargs: dict, seeds=TRACKING_SEEDS) -> dict:
+    """Issue 21's tracking figures on the nominal Airpel after 10 s (mm): for each, (worst, median) over `seeds`."""
     from pneutune.control import SelfTuningController, ValveMap
     from pneutune.experiments.runs import simulate_run
     from pneutune.reference import Reference
@@ -75,11 +82,27 @@ def tracking(str_kwargs: dict) -> dict:
         "sine 8@0.1 RMS": (8.0, 0.1, "rms"),
         "sine 5@1 max": (5.0, 1.0, "max"),
     }.items():
-        c = SelfTuningController(sample_time_s=AIRPEL.sample_time, limits_kpa=vm.limits_kpa, **str_kwargs)
-        tr = simulate_run(AIRPEL, c, vm, Reference("sine", amp, f), 20.0, seed=0)
-        e = (tr["reference_mm"] - tr["true_position_mm"])[tr["time_s"] >= 10.0]
-        out[key] = float(np.max(np.abs(e))) if stat == "max" else float(np.sqrt(np.mean(e * e)))
+        vals = []
+        for seed in seeds:
+            c = SelfTuningController(sample_time_s=AIRPEL.sample_time, limits_kpa=vm.limits_kpa, **str_kwargs)
+            tr = simulate_run(AIRPEL, c, vm, Reference("sine", amp, f), 20.0, seed=seed)
+            e = (tr["reference_mm"] - tr["true_position_mm"])[tr["time_s"] >= 10.0]
+            vals.append(float(np.max(np.abs(e))) if stat == "max" else float(np.sqrt(np.mean(e * e))))
+        out[key] = (max(vals), float(np.median(vals)))
     return out
+
+
+def seed_list(text: str) -> tuple[int, ...]:
+    """``--tracking-seeds``: comma-separated whole numbers (a one-line error otherwise)."""
+    try:
+        seeds = tuple(int(s) for s in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--tracking-seeds must be comma-separated whole numbers, got {text!r}"
+        ) from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"--tracking-seeds must be >= 0, got {text!r}")
+    return seeds
 
 
 def main() -> None:
@@ -88,6 +111,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2121)
     ap.add_argument("--workers", type=int, default=-1, help="joblib processes (-1: all cores)")
     ap.add_argument("--str", dest="str_kwargs", type=json.loads, default={}, help="settings over the default (JSON)")
+    ap.add_argument(
+        "--tracking-seeds",
+        type=seed_list,
+        default=TRACKING_SEEDS,
+        help="the twin's seeds of the tracking figures, comma-separated (worst and median printed)",
+    )
     args = ap.parse_args()
 
     from joblib import Parallel, delayed
@@ -122,10 +151,11 @@ def main() -> None:
             f"{sum(r['soft'] for r in rows)}, overshoot median {np.median(os_):.1f} %, p90 "
             f"{np.percentile(os_, 90):.1f} %, max {os_.max():.0f} %"
         )
-        tr = tracking(kw)
+        tr = tracking(kw, args.tracking_seeds)
         goals = {"sine 8@0.5 max": 0.15, "sine 8@0.1 RMS": 0.02, "sine 5@1 max": 0.25}
         print(
-            "  tracking (Airpel, after 10 s): " + "; ".join(f"{k} {v:.3f} mm (goal {goals[k]})" for k, v in tr.items())
+            f"  tracking (Airpel, after 10 s; seeds {','.join(map(str, args.tracking_seeds))}: worst / median): "
+            + "; ".join(f"{k} {w:.3f} / {m:.3f} mm (goal {goals[k]})" for k, (w, m) in tr.items())
         )
 
 

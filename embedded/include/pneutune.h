@@ -839,6 +839,8 @@ typedef struct pt_str {
     pt_real jump_mm;        /**< J: the preview's jumps summed (mm); q = target - J */
     pt_real j_mm[PT_W];     /**< J(t), J(t-1), ... in preview time, length PT_W */
     pt_real travel_mm;      /**< distance the law's reference has travelled while cautious, mm */
+    pt_real gap_mm;         /**< while cautious: the target minus the slewed reference last step (mm; 0: met;
+                                 its sign: the side; a change of side is a meeting, _kernels.H_GAP) */
     int cautious;           /**< 1 while the cautious start's slew limit holds */
     int started;            /**< 1 once pt_str_start took the first measurement */
     int previewed;          /**< 1 when the last step had a reference ahead (the first one's offset is a jump) */

@@ -17,6 +17,9 @@
 
 /* The cautious start's slew once the stuck gate has skipped an update (issue 21; _kernels.STUCK_SLEW_FACTOR). */
 #define PT_STUCK_SLEW_FACTOR PT_R(0.25)
+/* A target that passed the slewed reference between two steps met it, if within this many slew steps
+   (issue 21; _kernels.CROSSING_REACH). */
+#define PT_CROSSING_REACH PT_R(2.0)
 
 /* ============================================================================================== */
 /* Self-tuning controller: pneutune/control/controllers.py and _kernels.str_design / str_step      */
@@ -535,7 +538,7 @@ pt_status pt_str_reset(const pt_str_params *p, pt_str *s)
     s->reason = PT_STR_OK;
     s->last_rejected_k = -1;
     s->b2_design = p->b2_0;
-    s->q_mm = s->q_prev_mm = s->target_prev_mm = s->travel_mm = s->jump_mm = PT_R(0.0);
+    s->q_mm = s->q_prev_mm = s->target_prev_mm = s->travel_mm = s->jump_mm = s->gap_mm = PT_R(0.0);
     for (i = 0; i < PT_W; ++i) s->j_mm[i] = PT_R(0.0);
     s->cautious = p->slew > PT_R(0.0) ? 1 : 0;
     s->started = 0;
@@ -560,6 +563,7 @@ void pt_str_fill(pt_str *s, pt_real y)
     s->target_prev_mm = y;
     for (i = 0; i < PT_W; ++i) s->j_mm[i] = PT_R(0.0);
     s->jump_mm = PT_R(0.0);
+    s->gap_mm = PT_R(0.0); /* the slewed reference starts at y: no side yet */
     /* after the first step this is fine positioning's hand-back: with a seal known it ends the caution
        (issue 22, seal_caution.caution_after_fill) */
     if (s->handback && s->k > 0u && s->seal_run >= PT_SEAL_EVIDENCE_SAMPLES) s->cautious = 0;
@@ -748,6 +752,10 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
             tgt = (tp0 + slew < target) ? tp0 + slew : target;
         else
             tgt = (tp0 - slew > target) ? tp0 - slew : target;
+        /* a moving target that passed the slewed reference since the last step met it between the samples */
+        if (s->gap_mm * (target - tp0) < PT_R(0.0) && PT_FABS(target - tp0) <= PT_CROSSING_REACH * slew)
+            tgt = target;
+        s->gap_mm = target - tgt;
         s->travel_mm += PT_FABS(tgt - tp0);
         /* it ends once the reference has travelled far enough and met the reference, or three times as far */
         if ((s->travel_mm >= p->trust_travel && tgt == target) || s->travel_mm >= PT_R(3.0) * p->trust_travel)

@@ -800,6 +800,7 @@ static void str_inject(pt_str *s, const vt_table *t, long r)
     s->q_prev_mm = (pt_real)vt_get(t, r, "q_prev");
     s->target_prev_mm = (pt_real)vt_get(t, r, "target_prev");
     s->travel_mm = (pt_real)vt_get(t, r, "travel");
+    s->gap_mm = (pt_real)vt_get(t, r, "slew_gap");
     s->jump_mm = (pt_real)vt_get(t, r, "jump");
     s->previewed = (int)vt_get(t, r, "previewed");
     s->friction.direction = (pt_real)vt_get(t, r, "fr_dir");

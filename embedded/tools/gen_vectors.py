@@ -514,7 +514,7 @@ STR_STATE_COLS = (
     + [f"{p}{i}" for p in ("thn", "gainn") for i in range(3)]
     + [f"pn{i}{j}" for i in range(3) for j in range(3)]
     + ["error", "prediction", "n_updates", "n_skipped", "n_resets", "n_trace_clamps", "guard_margin"]
-    + ["b2_design", "q", "q_prev", "target_prev", "travel", "cautious", "jump", "previewed"]  # issue 21
+    + ["b2_design", "q", "q_prev", "target_prev", "travel", "cautious", "jump", "previewed", "slew_gap"]  # issue 21
     + ["fr_dir", "fr_cu", "fr_cd", "fr_comp", "fr_extra", "fr_tprev"]  # issue 22: the friction compensation
 )
 
@@ -607,6 +607,7 @@ def _str_state(c, attempted: bool) -> dict:
         cautious=h[K.H_CAUTIOUS],
         jump=h[K.H_JUMP],
         previewed=h[K.H_PREVIEWED],
+        slew_gap=h[K.H_GAP],
         fr_dir=c._fr[FR.FR_DIR],
         fr_cu=c._fr[FR.FR_CU],
         fr_cd=c._fr[FR.FR_CD],
@@ -636,22 +637,42 @@ def _square(k: int, y0: float, amplitude_mm: float, period: int) -> float:
     return y0 + (amplitude_mm if (k // period) % 2 else -amplitude_mm)
 
 
+def _sine(k: int, y0: float, amplitude_mm: float, period: int) -> float:
+    return y0 + amplitude_mm * math.sin(2.0 * math.pi * k / period)
+
+
 def linear_plant_run(
-    ctrl, n, *, a1, b2, balance_kpa, noise_mm, amplitude_mm, period, rng, y0=10.0, delay=0, gaps=(), stiction_kpa=0.0
+    ctrl,
+    n,
+    *,
+    a1,
+    b2,
+    balance_kpa,
+    noise_mm,
+    amplitude_mm,
+    period,
+    rng,
+    y0=10.0,
+    delay=0,
+    gaps=(),
+    stiction_kpa=0.0,
+    sine=False,
 ):
     """Closed loop of `ctrl` on eq. (11) with `delay` further samples of transport delay,
     y'(t) = -a1 y'(t-1) + b2 (u'(t-2-delay) - Bp), and sensor noise, from rest with the balance applied.
     With `stiction_kpa`, a slow load (|y'| < 0.05 mm per sample) stays put while |u' - Bp| is below it.
     Samples in `gaps` go unmeasured (the controller is told, the last command holds).  A controller with
-    ``preview_samples`` is given the square wave that far ahead (`preview`).  Returns the recorded
+    ``preview_samples`` is given the square wave (with `sine`: a sine of that amplitude and period) that far ahead
+    (`preview`).  Returns the recorded
     (reference, measured position, gap flag, reference ahead) the STR saw."""
     y_true = [y0, y0]
     u_hist = [balance_kpa] * (2 + delay)
     refs, meas, gap, ahead = [], [], [], []
     h = int(getattr(ctrl, "preview_samples", 0))
     for k in range(n):
-        r = _square(k, y0, amplitude_mm, period)
-        ra = _square(k + h, y0, amplitude_mm, period)
+        wave = _sine if sine else _square
+        r = wave(k, y0, amplitude_mm, period)
+        ra = wave(k + h, y0, amplitude_mm, period)
         ym = y_true[-1] + rng.normal(0, noise_mm)
         refs.append(r)
         meas.append(ym)
@@ -856,6 +877,14 @@ STR_CASES = [
         150,
         (),
         "issue 22: the friction compensation from no knowledge, adapting, with the preview and a slower slew",
+    ),
+    (
+        "default",
+        dict(bumpless_start=True),
+        dict(PAPER_PLANT, amplitude_mm=8.0, period=40, sine=True),
+        40,  # 40 samples: str_steps.csv stays under 4096 rows (check-m4); the crossing is at sample 15
+        (),
+        "issue 21: the cautious slew met by a sine that passes it between two samples (CROSSING_REACH)",
     ),
 ]
 

@@ -147,10 +147,10 @@ def test_the_lip_seal_s_first_step_slips_past_at_the_full_slew():
     assert c.config.stuck_speed_mm_s > 0.0 and K.STUCK_SLEW_FACTOR == 0.25
 
 
-def _tracking(kind: str, amp: float, f: float, **kw) -> tuple[float, float]:
+def _tracking(kind: str, amp: float, f: float, seed: int = 0, **kw) -> tuple[float, float]:
     vm = ValveMap.for_rig(AIRPEL, choked=False)
     c = SelfTuningController(sample_time_s=AIRPEL.sample_time, limits_kpa=vm.limits_kpa, **kw)
-    tr = simulate_run(AIRPEL, c, vm, Reference(kind, amp, f), 20.0, seed=0)
+    tr = simulate_run(AIRPEL, c, vm, Reference(kind, amp, f), 20.0, seed=seed)
     e = (tr["reference_mm"] - tr["true_position_mm"])[tr["time_s"] >= 10.0]
     return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e * e)))
 
@@ -158,10 +158,38 @@ def _tracking(kind: str, amp: float, f: float, **kw) -> tuple[float, float]:
 def test_preview_tracks_issue_21_s_sines_after_ten_seconds():
     mx, _ = _tracking("sine", 8.0, 0.5, **ISSUE21)
     assert mx <= 0.15  # today 2.85 mm
+    # seeds 51 and 52 are two whose first reading let the sine pass the cautious slew within one sample: before
+    # the crossing counted as a meeting (the caution then held to 1.53 s, not 0.69 s) they missed by 0.156 and
+    # 0.150 mm; with it 0.097 and 0.093 (docs/control.md, "Start and preview")
+    for seed in (51, 52):
+        mx, _ = _tracking("sine", 8.0, 0.5, seed=seed, **ISSUE21)
+        assert mx <= 0.12
     _, rms = _tracking("sine", 8.0, 0.1, **ISSUE21)
     assert rms <= 0.02  # today 0.41 mm
     mx, _ = _tracking("sine", 5.0, 1.0, **ISSUE21)
     assert mx <= 0.25  # today 3.4 mm
+
+
+def test_the_cautious_slew_meets_a_target_that_passes_it_within_one_sample():
+    """A moving target that crosses the slewed reference between two samples has met it: the law's reference takes
+    the target there and, once the travel is in, the caution ends (docs/control.md, "Start and preview")."""
+    ts = AIRPEL.sample_time
+    # the stuck gate off (the load held at 0 would quarter the slew) and no fine positioning: the slew alone
+    c = SelfTuningController(
+        sample_time_s=ts, preview=False, cautious_travel_mm=1.0, stuck_speed_mm_s=0.0, fine_positioning=False
+    )
+    slew = c.config.cautious_rate_mm_s * ts  # 0.365 mm per sample
+    # the target runs up 1 mm per sample (the slew follows 0.365 behind it), turns at 3 mm and comes down 1 mm per
+    # sample: it passes the slewed reference between two samples, never within one slew of it at a sample
+    targets = [1.0, 2.0, 3.0, 2.0, 1.0, 0.0, -1.0]
+    slewed = []
+    for r in targets:
+        c.step(r, 0.0)
+        slewed.append(c._hist[K.H_TPREV])
+    assert slewed[:4] == pytest.approx([slew, 2 * slew, 3 * slew, 4 * slew])  # still behind: 1.46 < 2.0
+    assert slewed[4] == 1.0  # passed between samples 3 and 4 (2.0 > 1.46, then 1.0 < 1.46): met there
+    assert c._hist[K.H_CAUTIOUS] == 0.0  # 1.46 + 0.46 mm travelled >= 1 mm, and met: the caution is over
+    assert slewed[5:] == [0.0, -1.0]  # the target itself from then on (before: chased down 0.365 per sample)
 
 
 def test_the_preview_inverts_smooth_references_and_gives_jumps_the_robust_response():

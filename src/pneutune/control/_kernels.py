@@ -193,6 +193,11 @@ MAX_DELAY = 2
 #: (issue 21; the nominal lip seal's first +-5 mm steps 28 / 27 % at the full slew, 6 / 2 % at a quarter;
 #: docs/control.md, "Start and preview").  A load that never sticks (the Airpel) keeps the full slew.
 STUCK_SLEW_FACTOR = 0.25
+#: A moving target that passed the slewed reference between two samples met it there (issue 21's fast sine: the
+#: caution otherwise held to the next crossing, 1.53 s instead of 0.69 s, on half the seeds by the first reading's
+#: noise); the law's reference takes it if it lies within this many slew steps (a sine's crossing: 1-2), so a
+#: step of the target that passes it (a square's) is still followed at the slew
+CROSSING_REACH = 2.0
 
 # configuration dcfg
 D_NYQ = 0  #: 1.0: G carries the fixed factor (1 + z^-1)
@@ -266,7 +271,8 @@ H_LAST_REJECT_K = 19  #: sample index of the most recent rejected design (-1: no
 H_PREVIEWED = 20  #: 1.0 when the last sample had a preview (the first one's offset is a jump)
 H_SEAL_RUN = 21  #: the stuck gate's consecutive skips, latched at SEAL_EVIDENCE_SAMPLES (a seal known)
 H_HANDBACK = 22  #: 1.0: a fill after the first step ends the caution once a seal is known (handback_ends_caution)
-N_HIST = 23
+H_GAP = 23  #: while cautious: the target minus the slewed reference last sample (mm; 0: met; its sign: the side)
+N_HIST = 24
 
 REASON_OK = 0
 REASON_GAIN = 1  #: b2 <= 0 or a1, b2 not finite
@@ -560,8 +566,10 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
          a1 = -theta1, b2 = theta2; accept F, G only when the design passes every guard
          (a refused design keeps the last accepted one); Bp = -theta3 / theta2 (eq. 12)
       3. the target: ra with the preview, else r; while cautious (D_SLEW > 0) it moves at most D_SLEW
-         per sample (STUCK_SLEW_FACTOR x D_SLEW once the stuck gate has skipped an update), and the
-         caution ends once it has travelled D_TRUST_TRAVEL and met the reference;
+         per sample (STUCK_SLEW_FACTOR x D_SLEW once the stuck gate has skipped an update) or to a target
+         that passed it since the last sample within CROSSING_REACH of those steps (H_GAP changed sign: met
+         between the samples), and the caution ends once it has
+         travelled D_TRUST_TRAVEL and met the reference;
          with the preview, a change of the target beyond the smooth part's own motion by more than
          D_AUTHORITY b2 x the command room is a jump, summed into J; the law's reference q = target - J
          (without the preview q = target); shift y, q (and J) into their histories; T = Am / b2 of the
@@ -637,6 +645,11 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
         if hist[H_GATED] > 0.0:  # seal friction has held the load: slower still
             step *= STUCK_SLEW_FACTOR
         tgt = min(tp0 + step, target) if target >= tp0 else max(tp0 - step, target)
+        # a moving target that passed the slewed reference since the last sample met it between the samples
+        # (CROSSING_REACH): the law's reference takes it, if it lies within reach
+        if hist[H_GAP] * (target - tp0) < 0.0 and abs(target - tp0) <= CROSSING_REACH * step:
+            tgt = target
+        hist[H_GAP] = target - tgt
         hist[H_TRAVEL] += abs(tgt - tp0)
         # it ends once the reference has travelled far enough and met the reference given, or three times as far
         travel = hist[H_TRAVEL]
@@ -721,6 +734,7 @@ def str_fill(hist: FloatArray, hh: FloatArray, y: float) -> None:
         hh[HH_R, i] = y
         hh[HH_J, i] = 0.0
     hist[H_JUMP] = 0.0
+    hist[H_GAP] = 0.0  # the slewed reference starts at y: no side yet
     # after the first step this is fine positioning's hand-back: with a seal known it ends the caution (issue 22)
     if hist[H_HANDBACK] != 0.0:
         hist[H_CAUTIOUS] = caution_after_fill(hist[H_CAUTIOUS], hist[H_K], hist[H_SEAL_RUN])
