@@ -157,8 +157,9 @@ class SelfTuningController:
         limited — the reference it acts on moves at most ``cautious_rate_mm_s`` (mm/s; default 10; 0: off;
         a quarter of it once the stuck gate has skipped an update: a seal that sticks breaks away behind a
         slow reference and slips less far past it), and the limit ends once that reference has travelled
-        ``cautious_travel_mm`` (default 5 mm) and met the reference given, or has travelled three times
-        as far (small moves before large ones, on data it has identified on the way).
+        ``cautious_travel_mm`` (default 5 mm) and met the reference given (a moving reference that passes it
+        between two samples, within two of its steps, has met it: `_kernels.CROSSING_REACH`), or has travelled
+        three times as far (small moves before large ones, on data it has identified on the way).
     preview:
         Reference preview (issue 21, default True): T = Am / b2 of the design in use acting on the
         reference 2 + d samples ahead (`preview_samples`; the loop passes it to `preview`), so y
