@@ -750,8 +750,18 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
             tgt = (tp0 - slew > target) ? tp0 - slew : target;
         s->travel_mm += PT_FABS(tgt - tp0);
         /* it ends once the reference has travelled far enough and met the reference, or three times as far */
-        if ((s->travel_mm >= p->trust_travel && tgt == target) || s->travel_mm >= PT_R(3.0) * p->trust_travel)
+        if (s->travel_mm >= p->trust_travel && tgt == target) {
             s->cautious = 0;
+        } else if (s->travel_mm >= PT_R(3.0) * p->trust_travel) {
+            /* not met: the law takes the gap left as one jump, its first command step the reference
+               response's gain times the gap (issue 36); it ends only once that step fits the command room
+               both ways (the braking after it asks for the opposite sign): until then the slew goes on */
+            const pt_real kick = (preview || p->setpoint_filter) ? reference_gain(s->g, p->ao) : s->g[0];
+            const pt_real up_room = p->u_max_kpa - s->balance_kpa, down_room = s->balance_kpa - p->u_min_kpa;
+            pt_real room = up_room < down_room ? up_room : down_room;
+            if (room < PT_R(0.0)) room = PT_R(0.0);
+            if (!(PT_FABS(kick * (target - tgt)) > room)) s->cautious = 0;
+        }
     } else {
         tgt = target;
     }

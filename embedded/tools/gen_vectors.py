@@ -857,6 +857,14 @@ STR_CASES = [
         (),
         "issue 22: the friction compensation from no knowledge, adapting, with the preview and a slower slew",
     ),
+    (
+        "default",
+        dict(bumpless_start=True, preview=True, cautious_travel_mm=2.0, limits_kpa=(-100.0, 300.0)),
+        dict(PAPER_PLANT, amplitude_mm=15.0, period=40, stiction_kpa=25.0),
+        200,
+        (),
+        "issue 36: the 3 x rule held while the gap's jump would ask for more than the command room (123 kPa)",
+    ),
 ]
 
 #: What pt_str_start is given in the vectors with bumpless_start: the first position and the chambers'

@@ -561,7 +561,8 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
          (a refused design keeps the last accepted one); Bp = -theta3 / theta2 (eq. 12)
       3. the target: ra with the preview, else r; while cautious (D_SLEW > 0) it moves at most D_SLEW
          per sample (STUCK_SLEW_FACTOR x D_SLEW once the stuck gate has skipped an update), and the
-         caution ends once it has travelled D_TRUST_TRAVEL and met the reference;
+         caution ends once it has travelled D_TRUST_TRAVEL and met the reference, or three times as far
+         once the jump left, times the reference response's gain, fits the command room (issue 36);
          with the preview, a change of the target beyond the smooth part's own motion by more than
          D_AUTHORITY b2 x the command room is a jump, summed into J; the law's reference q = target - J
          (without the preview q = target); shift y, q (and J) into their histories; T = Am / b2 of the
@@ -640,8 +641,17 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
         hist[H_TRAVEL] += abs(tgt - tp0)
         # it ends once the reference has travelled far enough and met the reference given, or three times as far
         travel = hist[H_TRAVEL]
-        if (travel >= dcfg[D_TRUST_TRAVEL] and tgt == target) or travel >= 3.0 * dcfg[D_TRUST_TRAVEL]:
+        if travel >= dcfg[D_TRUST_TRAVEL] and tgt == target:
             hist[H_CAUTIOUS] = 0.0
+        elif travel >= 3.0 * dcfg[D_TRUST_TRAVEL]:
+            # three times as far but not met: the law takes the gap left as one jump, its first command step the
+            # reference response's gain times the gap (issue 36: 16 mm on a seal-held lip seal, b2 2.5x low,
+            # u' 127 -> -196 kPa and the load on the bottom stop).  It ends only once that step fits the command
+            # room both ways (the braking after it asks for the opposite sign): until then the slew goes on.
+            kick = reference_gain(poly[P_G], poly[P_AO]) if preview or dcfg[D_SETPOINT] != 0.0 else poly[P_G, 0]
+            room = min(dcfg[D_UHI] - hist[H_BAL], hist[H_BAL] - dcfg[D_ULO])
+            if not abs(kick * (target - tgt)) > max(room, 0.0):
+                hist[H_CAUTIOUS] = 0.0
     else:
         tgt = target
     q = tgt
