@@ -859,11 +859,11 @@ STR_CASES = [
     ),
     (
         "default",
-        dict(bumpless_start=True, preview=True, cautious_travel_mm=2.0, limits_kpa=(-100.0, 300.0)),
-        dict(PAPER_PLANT, amplitude_mm=15.0, period=40, stiction_kpa=25.0),
+        dict(bumpless_start=True, preview=True, cautious_travel_mm=1.0, limits_kpa=(-400.0, 220.0)),
+        dict(PAPER_PLANT, amplitude_mm=15.0, period=60, stiction_kpa=25.0),
         200,
         (),
-        "issue 36: the 3 x rule held while the gap's jump would ask for more than the command room (123 kPa)",
+        "issue 36: the 3 x rule held while the jump left asks for more than the braking's room (43 kPa above)",
     ),
 ]
 

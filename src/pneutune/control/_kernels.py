@@ -635,7 +635,9 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
     tp0 = hist[H_TPREV]
     if hist[H_CAUTIOUS] != 0.0:  # authority limited: the reference moves by small steps
         step = dcfg[D_SLEW]
-        if hist[H_GATED] > 0.0:  # seal friction has held the load: slower still
+        # seal friction has held the load: slower still, until three times the travel (then the full slew, so it
+        # meets the reference given if the jump left does not fit the room: issue 36, below)
+        if hist[H_GATED] > 0.0 and hist[H_TRAVEL] < 3.0 * dcfg[D_TRUST_TRAVEL]:
             step *= STUCK_SLEW_FACTOR
         tgt = min(tp0 + step, target) if target >= tp0 else max(tp0 - step, target)
         hist[H_TRAVEL] += abs(tgt - tp0)
@@ -647,10 +649,13 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
             # three times as far but not met: the law takes the gap left as one jump, its first command step the
             # reference response's gain times the gap (issue 36: 16 mm on a seal-held lip seal, b2 2.5x low,
             # u' 127 -> -196 kPa and the load on the bottom stop).  It ends only once that step fits the command
-            # room both ways (the braking after it asks for the opposite sign): until then the slew goes on.
+            # room on the other side of the balance: the braking after it asks for as much of the opposite sign
+            # (down there: 256 kPa up to the valves' limit).  Until then the full slew goes on, to meet the
+            # reference given (a plateau, a sine's crossing) if the jump never fits.
             kick = reference_gain(poly[P_G], poly[P_AO]) if preview or dcfg[D_SETPOINT] != 0.0 else poly[P_G, 0]
-            room = min(dcfg[D_UHI] - hist[H_BAL], hist[H_BAL] - dcfg[D_ULO])
-            if not abs(kick * (target - tgt)) > max(room, 0.0):
+            du = kick * (target - tgt)
+            brake = hist[H_BAL] - dcfg[D_ULO] if du > 0.0 else dcfg[D_UHI] - hist[H_BAL]
+            if not abs(du) > max(brake, 0.0):
                 hist[H_CAUTIOUS] = 0.0
     else:
         tgt = target
