@@ -562,7 +562,8 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
       3. the target: ra with the preview, else r; while cautious (D_SLEW > 0) it moves at most D_SLEW
          per sample (STUCK_SLEW_FACTOR x D_SLEW once the stuck gate has skipped an update), and the
          caution ends once it has travelled D_TRUST_TRAVEL and met the reference, or three times as far
-         once the jump left, times the reference response's gain, fits the command room (issue 36);
+         once the jump left, times the reference response's gain, fits the command room on the other side
+         of the balance (issue 36; the full slew from three times as far);
          with the preview, a change of the target beyond the smooth part's own motion by more than
          D_AUTHORITY b2 x the command room is a jump, summed into J; the law's reference q = target - J
          (without the preview q = target); shift y, q (and J) into their histories; T = Am / b2 of the

@@ -159,7 +159,8 @@ class SelfTuningController:
         slow reference and slips less far past it), and the limit ends once that reference has travelled
         ``cautious_travel_mm`` (default 5 mm) and met the reference given, or has travelled three times
         as far (small moves before large ones, on data it has identified on the way); the latter only once
-        the jump it hands the law asks for a first command step within the command room (issue 36).
+        the jump it hands the law asks for a first command step within the room the braking after it needs,
+        on the other side of the balance (issue 36; the full slew until then).
     preview:
         Reference preview (issue 21, default True): T = Am / b2 of the design in use acting on the
         reference 2 + d samples ahead (`preview_samples`; the loop passes it to `preview`), so y
