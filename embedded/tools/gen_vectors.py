@@ -858,7 +858,7 @@ STR_CASES = [
         # (the ramp is off by default; on here so the vectors cover it; fine positioning, the default since issue
         # 22, off: with it the mode takes the stuck load over and the ramp would not be covered)
         dict(PAPER_PLANT, period=60, stiction_kpa=25.0),
-        150,  # the two friction cases keep str_steps.csv under 4096 rows (the Cortex-M4 image's RAM, check-m4)
+        150,  # kept short: check-m4 reads str_steps.csv whole into the Cortex-M4 image's RAM
         (70,),
         "issue 22: the friction compensation from a prior (20 / 15 kPa) on a plant with stiction: the breakaway ramp",
     ),
@@ -882,9 +882,17 @@ STR_CASES = [
         "default",
         dict(bumpless_start=True),
         dict(PAPER_PLANT, amplitude_mm=8.0, period=40, sine=True),
-        40,  # 40 samples: str_steps.csv stays under 4096 rows (check-m4); the crossing is at sample 15
+        40,  # kept short (check-m4 reads str_steps.csv whole); the crossing is at sample 15
         (),
         "issue 21: the cautious slew met by a sine that passes it between two samples (CROSSING_REACH)",
+    ),
+    (
+        "default",
+        dict(bumpless_start=True, preview=True, cautious_travel_mm=1.0, limits_kpa=(-400.0, 220.0)),
+        dict(PAPER_PLANT, amplitude_mm=15.0, period=60, stiction_kpa=25.0),
+        200,
+        (),
+        "issue 36: the 3 x rule held while the jump left asks for more than the braking's room (43 kPa above)",
     ),
 ]
 
