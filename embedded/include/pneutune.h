@@ -484,6 +484,9 @@ typedef struct pt_fine_params {
     pt_real far_wide_mm;         /**< a pulse is far for that with the error beyond this (3) */
     pt_real jump_balance;        /**< at a reference move, this x the hold's offset from the balance along it
                                       dropped from the law's memory, 0..1 (0: off; a seal's session: 1) */
+    pt_real quiet_mm;            /**< done too when |e| + quiet_sigmas x the rest mean's noise is within this
+                                      (0.05; 0: off) */
+    pt_real quiet_sigmas;        /**< that margin in standard deviations of the rest mean, pooled while done (2) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
@@ -515,6 +518,8 @@ typedef struct pt_fine {
     pt_real raise[2];              /**< the last raise after an unmoving pulse, per direction (kPa; 0: it moved) */
     pt_real obs_r[2][PT_FINE_MAX_MEMORY]; /**< the target (mm) each move remembered was fired at (bracket_mm) */
     uint32_t width;                /**< samples at full height of the pulse in use (pulse_samples, + far_wide_samples) */
+    pt_real noise_ss;              /**< the done windows' summed squared deviations from their means (mm^2; quiet_mm) */
+    uint32_t noise_n;              /**< and how many windows */
 } pt_fine;
 
 /** FinePositioningConfig's defaults, on (SelfTuningConfig.fine_positioning's default). Nothing happens for NULL. */

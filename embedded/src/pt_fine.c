@@ -15,13 +15,16 @@
 #define FINE_LOG logf
 #define FINE_COPYSIGN copysignf
 #define FINE_FABS fabsf
+#define FINE_SQRT sqrtf
 #else
 #define FINE_LOG log
 #define FINE_COPYSIGN copysign
 #define FINE_FABS fabs
+#define FINE_SQRT sqrt
 #endif
 #define FINE_FINITE(x) (isfinite(x))
 #define FINE_CLIMB_MOVES 3u /* fine_positioning.CLIMB_MOVES: moves a direction makes before its raise climbs */
+#define FINE_QUIET_WINDOWS 3u /* fine_positioning.QUIET_WINDOWS: rest windows pooled before the quiet test applies */
 
 enum { FINE_TRACK = 0, FINE_SETTLE = 1, FINE_PULSE = 2, FINE_DONE = 3 };
 
@@ -113,11 +116,13 @@ void pt_fine_default_params(pt_fine_params *p)
     p->far_wide_samples = 1u;
     p->far_wide_mm = PT_R(3.0);
     p->jump_balance = PT_R(0.0);
+    p->quiet_mm = PT_R(0.05);
+    p->quiet_sigmas = PT_R(2.0);
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[27];
+    pt_real reals[29];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -147,7 +152,9 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[24] = p->first_move_mm;
     reals[25] = p->bracket_mm;
     reals[26] = p->far_wide_mm;
-    for (i = 0; i < 27u; ++i)
+    reals[27] = p->quiet_mm;
+    reals[28] = p->quiet_sigmas;
+    for (i = 0; i < 29u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -191,6 +198,8 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
     f->free_seen = 0u;
     f->pulses = 0u;
     f->done_tol = PT_R(2.0) * p->band_mm;
+    f->noise_ss = PT_R(0.0);
+    f->noise_n = 0u;
 }
 
 void pt_fine_gap(pt_fine *f)
@@ -321,6 +330,19 @@ static int fine_stop(const pt_fine_params *p, const pt_fine *f, pt_real e)
     return lm + slope * (fine_min(f->obs_h[k], n) - p->max_down_kpa - hm) > FINE_LOG(PT_R(2.0) * FINE_FABS(e));
 }
 
+/* FineLaw._quiet: inside the goal's band beyond the noise: |e| + quiet_sigmas x the rest mean's standard deviation
+   (the readings' scatter pooled over windows of rest_samples readings apart while done, at least FINE_QUIET_WINDOWS
+   of them, over sqrt(rest_samples)) within quiet_mm. A hold there is inside issue 22's 0.05 mm goal, and its
+   pulses chase the LVDT's noise. */
+static int fine_quiet(const pt_fine_params *p, const pt_fine *f, pt_real e)
+{
+    const pt_real n = (pt_real)p->rest_samples;
+    pt_real sd;
+    if (!(p->quiet_mm > PT_R(0.0) && f->noise_n >= FINE_QUIET_WINDOWS)) return 0;
+    sd = FINE_SQRT(f->noise_ss / ((pt_real)f->noise_n * (n - PT_R(1.0))) / n);
+    return FINE_FABS(e) + p->quiet_sigmas * sd <= p->quiet_mm;
+}
+
 /* FineLaw._bracket: h capped by this hold's moves (those of slot k fired at a target within bracket_mm of f->r):
    when one at a height <= h moved at least the error (ln lw), at the secant in ln(move) between the lowest height
    that moved at least the aim (ln lg) and the highest lower one that moved less (the lowest such height when none
@@ -428,6 +450,15 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
     if (f->mode == FINE_DONE && f->n_ys == p->rest_samples &&
         FINE_FABS(r - fine_mean(f->ys, f->n_ys)) > f->done_tol)
         return (pt_real)NAN; /* drifted off: no seal holds it (an air bearing), the law takes over */
+    if (f->mode == FINE_DONE) { /* the seal holds the load still: the readings' noise, pooled (quiet_mm) */
+        f->count++;
+        if (f->count % p->rest_samples == 0u && f->n_ys == p->rest_samples) {
+            const pt_real ym = fine_mean(f->ys, f->n_ys); /* windows apart, none the one that judged done */
+            uint32_t i;
+            for (i = 0; i < f->n_ys; ++i) f->noise_ss += (f->ys[i] - ym) * (f->ys[i] - ym);
+            if (f->noise_n < UINT32_MAX) f->noise_n++;
+        }
+    }
     if (f->mode == FINE_SETTLE) {
         f->count++;
         if (f->count > p->settle_max_samples) return (pt_real)NAN; /* never came to rest under the hold */
@@ -449,8 +480,9 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
             f->dir = 0;
         }
         e = r - ym;
-        if (FINE_FABS(e) <= p->band_mm || fine_stop(p, f, e)) {
+        if (FINE_FABS(e) <= p->band_mm || fine_quiet(p, f, e) || fine_stop(p, f, e)) {
             f->mode = FINE_DONE;
+            f->count = 0u;
             /* drifting 2 band_mm from the target (from where it stopped, when stopped short): no seal holds it */
             f->done_tol = FINE_FABS(e) + PT_R(2.0) * p->band_mm; /* from where it was done: the 4-reading mean's noise */
         } else {

@@ -73,6 +73,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"climb": math.inf}, "fine_settings.climb must be a finite number, got inf"),
         ({"jump_balance": 1.5}, "fine_settings.jump_balance must be <= 1.0, got 1.5"),
         ({"jump_balance": -0.5}, "fine_settings.jump_balance must be >= 0"),
+        ({"quiet_mm": -0.05}, "fine_settings.quiet_mm must be >= 0, got -0.05"),
+        ({"quiet_sigmas": math.nan}, "fine_settings.quiet_sigmas must be a finite number, got nan"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
 )
@@ -130,6 +132,7 @@ WRAPPER = {
     "stop_mm": 0.0,
     "first_move_mm": 0.0,
     "climb": 1.0,  # the raise of the time (issue 22's lip-seal sweep made it climb)
+    "quiet_mm": 0.0,  # the quiet test came later (issue 22's ringing)
 }
 
 
@@ -794,3 +797,46 @@ def test_a_move_from_the_hold_drops_its_offset_along_the_move(monkeypatch):
             assert ua == pytest.approx((1.0 - jb) * off, abs=1e-9) and up == hold
         for _, _, off, hold, ua, up in against:
             assert ua == pytest.approx(off, abs=1e-9) and up == hold
+
+
+def test_the_quiet_test_reads_the_error_beyond_the_pooled_noise():
+    """`FineLaw._quiet` (`quiet_mm`): done when |e| + `quiet_sigmas` x the rest mean's standard deviation is within
+    `quiet_mm`, the deviation sigma / sqrt(`rest_samples`) with sigma pooled over the rest windows (3 at least)."""
+    law = FineLaw(FinePositioningConfig(quiet_mm=0.05))
+    law._noise_ss, law._noise_n = 3 * 3 * 0.01**2, 3  # sigma 0.01 mm on 9 degrees of freedom: the mean's 0.005
+    assert law._quiet(0.0399) and law._quiet(-0.0399)
+    assert not law._quiet(0.0401) and not law._quiet(-0.0401)
+    law._noise_ss = 3 * 3 * 0.02**2  # noisier readings (0.02 mm): the mean's 0.01, a margin of 0.02 mm
+    assert law._quiet(0.0299) and not law._quiet(0.0301)
+    law._noise_n, law._noise_ss = 2, 2 * 3 * 0.01**2  # too few windows pooled: no quiet test yet
+    assert not law._quiet(0.0)
+    off = FineLaw(FinePositioningConfig(quiet_mm=0.0))  # 0: off
+    off._noise_ss, off._noise_n = 3 * 3 * 0.01**2, 3
+    assert not off._quiet(0.0)
+
+
+def test_a_hold_inside_the_goal_band_stops_pulsing(monkeypatch):
+    """`quiet_mm` 0.05 (the default) on the nominal lip seal's +-2.5 mm square (seed 0): holds are done inside the
+    band the quiet test allows (no pulse fired once the pool is ready at an error that test calls quiet), the
+    pooled noise is the twin's LVDT noise (0.01 mm, docs/rig.md) within 25 %, fewer pulses fire than with it off
+    (`quiet_mm` 0: the law before it), and every steady error stays inside issue 22's goal (0.05 mm)."""
+    fired = []
+    height = FineLaw._height
+
+    def spy(self, d, want):
+        fired.append((want, self._quiet(want)))
+        return height(self, d, want)
+
+    monkeypatch.setattr(FineLaw, "_height", spy)
+    ref = Reference("square", 2.5, 0.25)
+    _, m_off, c_off = _run(LIP_SEAL, True, ref, 0, quiet_mm=0.0)
+    fired.clear()
+    tr, m, ctrl = _run(LIP_SEAL, True, ref, 0)
+    assert ctrl.fine_law.config.quiet_mm == 0.05
+    law = ctrl.fine_law
+    assert law.quiet_holds >= 3 and c_off.fine_law.quiet_holds == 0
+    assert not any(q for _, q in fired)
+    sigma = math.sqrt(law._noise_ss / (law._noise_n * (law.config.rest_samples - 1)))
+    assert sigma == pytest.approx(LIP_SEAL.position_noise_mm, rel=0.25)
+    assert law.pulses < c_off.fine_law.pulses
+    assert m["steady_error_mm"] <= 0.05 and m_off["steady_error_mm"] <= 0.05

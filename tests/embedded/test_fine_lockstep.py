@@ -67,6 +67,9 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         ("lip-seal", 15.0, 0, {"bracket_mm": 0.0}),  # the height bracket off (bracket_mm 0: the law before it)
         ("lip-seal", 5.0, 0, {"jump_balance": 0.5}),  # half the hold's offset along a move dropped (0: the default)
         ("lip-seal", 5.0, 0, {"jump_balance": 1.0}),  # the whole of it (a seal's session: session_prior_settings)
+        ("lip-seal", 2.5, 0, {"quiet_mm": 0.05}),  # holds inside the goal's band done on the pooled noise
+        ("lip-seal", 15.0, 0, {"quiet_mm": 0.05, "quiet_sigmas": 1.0}),  # a narrower margin, the far landings
+        ("lip-seal", 5.0, 1, {"quiet_mm": 0.0}),  # the quiet test off (0: the law before it)
     ],
     ids=[
         "lip-seal-5",
@@ -86,6 +89,9 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
         "lip-seal-15-no-bracket",
         "lip-seal-5-jump-half",
         "lip-seal-5-jump-whole",
+        "lip-seal-2.5-quiet",
+        "lip-seal-15-quiet-1-sigma",
+        "lip-seal-5-no-quiet",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
@@ -104,6 +110,8 @@ def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
         assert pulses > 0
     else:
         assert pulses == 0
+    if settings.get("quiet_mm", 0.0) > 0:  # the quiet test acts in the run replayed
+        assert law.quiet_holds > 0
 
 
 def test_lockstep_where_the_bracket_caps_a_pulse():

@@ -36,7 +36,9 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    two, a free load keeps the pulse's momentum) — until a pulse's move has once come to rest under the hold (a
    move remembered, either way): that was a seal, and a later throw is its slip (at 24-30 ms a heavy seal's slip
    sped up over three readings, 0.1-0.26 mm past, and turned the mode off for the run).
-4. **done** when |e| <= `band_mm`, or when |e| <= `stop_mm` and the least pulse the law may fire that way is
+4. **done** when |e| <= `band_mm`, or inside issue 22's goal beyond the noise (`_quiet`: |e| + `quiet_sigmas` x
+   the 4-reading mean's standard deviation, pooled on line while done, within `quiet_mm` 0.05: its pulses would
+   chase the LVDT's noise), or when |e| <= `stop_mm` and the least pulse the law may fire that way is
    expected to move more than 2 |e| (`_stop`: it would land farther off, or not move and chatter): the hold is
    kept (the command does not change: no ringing); drifting beyond 2 `band_mm` from where it was done (|e| + 2
    `band_mm` from the target; no seal holds it) goes back to 1.
@@ -169,10 +171,12 @@ class FinePositioningConfig:
         3.0  #: a pulse is far for that with the error beyond this and its aim beyond this level's moves
     )
     jump_balance: float = 0.0  #: at a move, this x the hold's offset from the balance along it dropped (`_resume`)
+    quiet_mm: float = 0.05  #: done too when the error is within this beyond the readings' noise (0: off; `_quiet`)
+    quiet_sigmas: float = 2.0  #: that noise margin: this x the rest mean's standard deviation, pooled on line
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
-        for name in FINE_FIELDS + FINE_LATE_FIELDS:
+        for name in FINE_FIELDS + FINE_LATE_FIELDS + FINE_QUIET_FIELDS:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"fine_settings.{name} must be a finite number, got {v!r}")
@@ -186,7 +190,7 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.rest_samples must be >= 2, got {self.rest_samples!r}")
         if not 1 <= self.memory <= FINE_MAX_MEMORY:
             raise ValueError(f"fine_settings.memory must be 1..{FINE_MAX_MEMORY}, got {self.memory!r}")
-        for name in FINE_FIELDS + FINE_LATE_FIELDS:
+        for name in FINE_FIELDS + FINE_LATE_FIELDS + FINE_QUIET_FIELDS:
             if getattr(self, name) > FINE_BOUNDS.get(name, math.inf):
                 raise ValueError(f"fine_settings.{name} must be <= {FINE_BOUNDS[name]}, got {getattr(self, name)!r}")
             if getattr(self, name) < 0:
@@ -273,6 +277,9 @@ FINE_LATE_FIELDS = (
     "far_wide_mm",
     "jump_balance",
 )
+#: The settings of the quiet test (`FineLaw._quiet`), packed after the session's start hold (pneutune.embedded.
+#: config_fields' last rows; pt_fine_params' last members).
+FINE_QUIET_FIELDS = ("quiet_mm", "quiet_sigmas")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -288,6 +295,9 @@ FINE_WHOLE = (
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
 FINE_MAX_REST = 8
+#: Rest windows pooled into the readings' noise before the quiet test applies (`FineLaw._quiet`: 3 x 3 degrees of
+#: freedom with the default 4 readings; a variance on 9 degrees of freedom is within a factor of 2 at ~95 %).
+QUIET_WINDOWS = 3
 #: Moves a direction must have made before its raise climbs (`FineLaw._adapt`; 2 fired on the nominal lip seal).
 CLIMB_MOVES = 3
 #: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
@@ -341,6 +351,8 @@ class FineLaw:
         self._done_tol = 2.0 * self.config.band_mm  # done: the drift from the target that hands back
         self._stuck_seen = 0
         self._free_seen = 0
+        self._noise_ss = 0.0  # the done windows' summed squared deviations from their means (mm^2; `_quiet`)
+        self._noise_n = 0  # and how many windows
         self._obs_y: deque[float] = deque(maxlen=3)
         self._obs_u = math.nan
         self._R = np.zeros((4, 4))
@@ -351,6 +363,7 @@ class FineLaw:
         self.pulses = 0  #: pulses applied since reset
         self.brackets = 0  #: pulses whose height the bracket lowered (`bracket_mm`) since reset
         self.wide_pulses = 0  #: far pulses made wider (`far_wide_samples`) since reset
+        self.quiet_holds = 0  #: holds done by the quiet test (`quiet_mm`, inside the band it alone allows) since reset
 
     @property
     def fine(self) -> bool:
@@ -531,6 +544,13 @@ class FineLaw:
             return self._hold + self._dir * self._h[self._dir] * f
         if self._mode == DONE and len(self._ys) == self._ys.maxlen and abs(r - self._mean_y()) > self._done_tol:
             return math.nan  # drifted off: no seal holds it (an air bearing), the law takes over
+        if self._mode == DONE:  # the seal holds the load still: the readings' noise, pooled (`_quiet`)
+            self._count += 1
+            if self._count % cfg.rest_samples == 0 and len(self._ys) == self._ys.maxlen:
+                ym = self._mean_y()  # every rest_samples-th sample: windows apart, none the one that judged done
+                for yi in self._ys:
+                    self._noise_ss += (yi - ym) * (yi - ym)
+                self._noise_n += 1
         if self._mode == SETTLE:
             self._count += 1
             if self._count > cfg.settle_max_samples:
@@ -550,8 +570,11 @@ class FineLaw:
                 self._adapt(self._dir, self._dir * (ym - self._y0), abs(self._e0))
                 self._dir = 0
             e = r - ym
-            if abs(e) <= cfg.band_mm or self._stop(e):
+            quiet = abs(e) > cfg.band_mm and self._quiet(e)
+            if abs(e) <= cfg.band_mm or quiet or self._stop(e):
                 self._mode = DONE
+                self._count = 0
+                self.quiet_holds += quiet
                 # drifting 2 band_mm from where it was done (|e| + 2 band_mm from the target): no seal holds it.  Not
                 # 2 band_mm from the target: at 2-3 x the LVDT's noise a 4-reading mean scatters by ~0.015 mm, so a
                 # load done 0.02-0.03 mm off read 0.06 mm off with the seal holding it still (the lip-seal sweep's
@@ -578,6 +601,23 @@ class FineLaw:
     def _shape(self, i: int) -> float:
         """The fraction of the height at the pulse's `i`-th sample (1 first; `pulse_shape`)."""
         return pulse_shape(i, self._width, self.config.ramp_samples, self.config.rise_samples)
+
+    def _quiet(self, e: float) -> bool:
+        """Inside the goal's band beyond the noise (`quiet_mm`, issue 22's ringing): |e| + `quiet_sigmas` x the
+        standard deviation of the rest mean within `quiet_mm`, that deviation sigma / sqrt(`rest_samples`), sigma
+        the readings' scatter about their means in windows of `rest_samples` readings apart while done
+        (`QUIET_WINDOWS` of them at least; the seal holds the load still there, so their scatter is the LVDT's
+        noise; not the windows judged at rest, which `rest_ptp_mm` selects for a low scatter: a 0.030 mm noise read
+        0.020 mm on them).  Why: a hold 0.03-0.05 mm off is inside issue 22's 0.05 mm goal, and the pulses the law
+        fires there (aiming at 0.02-0.03 mm, at the breakaway) mostly do not move or move by the noise (the nominal
+        lip seal's +-15 mm holds: 0.031-0.049 mm read, moves of -0.002-0.021 mm), each a ~35 kPa kick to the
+        regulators (docs/control.md, "A hold inside the goal's band")."""
+        cfg = self.config
+        if not (cfg.quiet_mm > 0 and self._noise_n >= QUIET_WINDOWS):
+            return False
+        n = cfg.rest_samples
+        sd = math.sqrt(self._noise_ss / (self._noise_n * (n - 1)) / n)
+        return abs(e) + cfg.quiet_sigmas * sd <= cfg.quiet_mm
 
     def _stop(self, e: float) -> bool:
         """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at
