@@ -83,8 +83,9 @@ self-tuner's `observe`, and feeds it forward through the self-tuner's `friction_
 
 Measured (docs/control.md, "Fine positioning at rest"; nominal lip seal, seeds 0-9:
 `python benchmarks/friction_comp.py --nominal --cylinders lip-seal --seeds 0,1,2,3,4,5,6,7,8,9 --fine '{}'`): the
-median steady error 0.011-0.023 mm on +-2.5 and +-5 mm squares (without the mode 0.17-0.99 mm), 0.017-0.068 mm on
-+-15 mm (0.75-0.88 mm), worst overshoot 0.06-9.95 % and 0.38-1.37 % (44-89 % and 40-48 %); the +-15 mm holds still
+median steady error 0.011-0.031 mm on +-2.5 and +-5 mm squares (without the mode 0.17-0.99 mm; 0.011-0.023 mm
+without the quiet test), 0.017-0.068 mm on +-15 mm (0.75-0.88 mm), worst overshoot 0.06-9.95 % and 0.38-1.49 %
+(44-89 % and 40-48 %); the +-15 mm holds still
 pulse in their last quarters on 8 seeds of 10 (Delta u' RMS above 10 kPa after 20 s: the regulators chatter
 there); the sines are unchanged (the reference never stands still).
 """
