@@ -484,6 +484,8 @@ typedef struct pt_fine_params {
     pt_real far_wide_mm;         /**< a pulse is far for that with the error beyond this (3) */
     pt_real jump_balance;        /**< at a reference move, this x the hold's offset from the balance along it
                                       dropped from the law's memory, 0..1 (0: off; a seal's session: 1) */
+    uint32_t wait_target;        /**< 1: enter only once the law's own target (the cautious start's slewed
+                                      reference) stands at r, or with a seal known, 0..1 (1; 0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

@@ -224,6 +224,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_FAR_WIDE_MM] = (double)p->fine.far_wide_mm;
     out[PR_X + X_START_HOLD_KPA] = (double)p->start_hold_kpa;
     out[PR_X + X_FINE_JUMP_BALANCE] = (double)p->fine.jump_balance;
+    out[PR_X + X_FINE_WAIT_TARGET] = (double)p->fine.wait_target; /* issue 21's start acceptance */
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

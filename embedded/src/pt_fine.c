@@ -22,6 +22,8 @@
 #endif
 #define FINE_FINITE(x) (isfinite(x))
 #define FINE_CLIMB_MOVES 3u /* fine_positioning.CLIMB_MOVES: moves a direction makes before its raise climbs */
+/* seal_caution.SEAL_EVIDENCE_SAMPLES (pt_str.c's PT_SEAL_EVIDENCE_SAMPLES): the stuck gate's skips that tell a seal */
+#define FINE_SEAL_EVIDENCE_SAMPLES 5u
 
 enum { FINE_TRACK = 0, FINE_SETTLE = 1, FINE_PULSE = 2, FINE_DONE = 3 };
 
@@ -113,6 +115,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->far_wide_samples = 1u;
     p->far_wide_mm = PT_R(3.0);
     p->jump_balance = PT_R(0.0);
+    p->wait_target = 1u; /* issue 21's start acceptance */
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
@@ -155,6 +158,7 @@ pt_status pt_fine_check(const pt_fine_params *p)
         return PT_ERR_ARG; /* the pulse's length */
     if (!(p->climb >= PT_R(1.0) && p->climb <= PT_R(4.0))) return PT_ERR_ARG; /* FINE_MAX_CLIMB; NaN refused */
     if (!(p->jump_balance >= PT_R(0.0) && p->jump_balance <= PT_R(1.0))) return PT_ERR_ARG; /* NaN refused */
+    if (p->wait_target > 1u) return PT_ERR_ARG;
     if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
           p->max_move_mm > PT_R(0.0)))
@@ -482,7 +486,7 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     const pt_real r = reference_mm, y = position_mm, ahead = reference_ahead_mm;
     pt_real u, e, reach;
     pt_status st;
-    int still, winding, sealed, off;
+    int still, standing, winding, sealed, off;
     if (p == NULL || s == NULL || u_prime_kpa == NULL) return PT_ERR_ARG;
     if (!FINE_FINITE(r) || !FINE_FINITE(y) || isinf(ahead)) return PT_ERR_ARG;
     fp = &p->fine;
@@ -525,7 +529,10 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     off = f->free_seen >= fp->free_evidence;      /* a free load seen often enough: the mode is off for the run */
     reach = fp->range_mm; /* a short step is the law's to make: the mode takes only its last part */
     if (fp->range_step > PT_R(0.0) && !isnan(f->span)) reach = py_min(reach, fp->range_step * f->span);
-    if (!off && still && fine_at_rest(fp, f) && fp->band_mm < FINE_FABS(e) && FINE_FABS(e) < reach &&
+    /* the law's own target (the cautious start's slewed reference) stands at r, or a seal is known: a load at
+       rest behind a target still slewing is no evidence of a seal (issue 21's start acceptance) */
+    standing = fp->wait_target == 0u || s->target_prev_mm == r || s->seal_run >= FINE_SEAL_EVIDENCE_SAMPLES;
+    if (!off && still && standing && fine_at_rest(fp, f) && fp->band_mm < FINE_FABS(e) && FINE_FABS(e) < reach &&
         (winding || sealed)) {
         if (winding && f->stuck_seen < UINT32_MAX) f->stuck_seen++;
         f->mode = FINE_SETTLE;

@@ -73,6 +73,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"climb": math.inf}, "fine_settings.climb must be a finite number, got inf"),
         ({"jump_balance": 1.5}, "fine_settings.jump_balance must be <= 1.0, got 1.5"),
         ({"jump_balance": -0.5}, "fine_settings.jump_balance must be >= 0"),
+        ({"wait_target": 2}, "fine_settings.wait_target must be <= 1, got 2"),
+        ({"wait_target": 0.5}, "fine_settings.wait_target must be a whole number"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
 )
@@ -130,6 +132,7 @@ WRAPPER = {
     "stop_mm": 0.0,
     "first_move_mm": 0.0,
     "climb": 1.0,  # the raise of the time (issue 22's lip-seal sweep made it climb)
+    "wait_target": 0,  # the entry of the time: it did not wait for the cautious start's slewed target (issue 21)
 }
 
 
@@ -794,3 +797,54 @@ def test_a_move_from_the_hold_drops_its_offset_along_the_move(monkeypatch):
             assert ua == pytest.approx((1.0 - jb) * off, abs=1e-9) and up == hold
         for _, _, off, hold, ua, up in against:
             assert ua == pytest.approx(off, abs=1e-9) and up == hold
+
+
+def _entries(monkeypatch) -> list[tuple[bool, bool]]:
+    """Spy on the mode's entries: (the law's slewed target stood at r, a seal was known) at each."""
+    from pneutune.control import _kernels as K
+    from pneutune.control import fine_positioning as fpm
+    from pneutune.control.seal_caution import SEAL_EVIDENCE_SAMPLES
+
+    seen: list[tuple[bool, bool]] = []
+    step = fpm.FineLaw.step
+
+    def spy(self, owner, r, y, ahead):
+        was = self._mode
+        u = step(self, owner, r, y, ahead)
+        if was == fpm.TRACK and self._mode != fpm.TRACK:
+            seen.append((owner._hist[K.H_TPREV] == r, owner._hist[K.H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES))
+        return u
+
+    monkeypatch.setattr(fpm.FineLaw, "step", spy)
+    return seen
+
+
+@pytest.mark.parametrize(("step_mm", "seed"), [(5.0, 52), (-5.0, 62)])
+def test_no_entry_behind_the_cautious_start_s_slewing_target_on_an_air_bearing(monkeypatch, step_mm, seed):
+    """Issue 21's start acceptance on the product's path (`make_controller`): the nominal Airpel from no knowledge,
+    at rest at mid-stroke, the reference held 1 s then stepped.  On these seeds the load paused while the cautious
+    start's slewed target still moved, and the mode entered (it saw the step reference standing), held, let the
+    free load coast short and its first 25 kPa pulse threw it 143-147 % past (a ~7 mm throw).  It enters only once
+    the law's own target stands at r, or with a seal known: the first step overshoots <= 15 % (measured 3.6 % and
+    2.7 %; 2.2 % and 1.3 % with the mode off)."""
+    from pneutune.experiments.runs import make_controller
+
+    seen = _entries(monkeypatch)
+    c, p, vm = make_controller("self-tuning", "airpel")
+    tr = simulate_run(p, c, vm, Reference("step", step_mm), 5.0, seed=seed)
+    y, t = np.asarray(tr["true_position_mm"]), np.asarray(tr["time_s"])
+    s = math.copysign(1.0, step_mm)
+    overshoot = max(0.0, float(np.max(s * (y[t >= 1.0] - p.mid_stroke_mm - step_mm)))) / abs(step_mm) * 100.0
+    assert overshoot <= 15.0
+    assert all(standing or sealed for standing, sealed in seen)
+    assert c.fine_law.pulses == 0
+
+
+def test_a_known_seal_still_enters_behind_the_slewing_target(monkeypatch):
+    """On a sealed cylinder the stuck gate's evidence (`seal_caution.seal_evidence`) tells a seal holds the load:
+    the mode still enters behind the cautious start's slewed target (its hand-back ends the caution, issue 22),
+    as before the rule (the wrapper's traces above, bit for bit).  Nominal lip seal, +-2.5 mm square, seed 0."""
+    seen = _entries(monkeypatch)
+    _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 0)
+    assert any(sealed and not standing for standing, sealed in seen)
+    assert all(standing or sealed for standing, sealed in seen)

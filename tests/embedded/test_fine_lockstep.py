@@ -21,15 +21,16 @@ from pneutune.rig import preset
 require_library("double", module_level=True)
 
 
-def _replay(cylinder: str, amp: float, seed: int, params=None, **settings):
-    """A 30 s square (0.25 Hz) twin run of the Python mode, replayed through a fresh Python and a C controller
-    (`params`: the plant, else the cylinder's preset)."""
+def _replay(cylinder: str, amp: float, seed: int, params=None, step: bool = False, **settings):
+    """A 30 s square (0.25 Hz) twin run of the Python mode (`step`: 5 s, the reference held 1 s then stepped by
+    `amp`), replayed through a fresh Python and a C controller (`params`: the plant, else the cylinder's preset)."""
     p = preset(cylinder) if params is None else params
     vm = ValveMap.for_rig(p, choked=False)
     kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=True, fine_settings=settings)
     py = SelfTuningController(**kw)
     tape = Tape(py)
-    tr = simulate_run(p, tape, vm, Reference("square", amp, 0.25), 30.0, seed=seed)
+    ref = Reference("step", amp) if step else Reference("square", amp, 0.25)
+    tr = simulate_run(p, tape, vm, ref, 5.0 if step else 30.0, seed=seed)
     c = CSelfTuningController(**kw)
     py2 = SelfTuningController(**kw)
     c.start(tape.first)
@@ -169,6 +170,29 @@ def test_a_move_that_cuts_a_pulse_in_lockstep():
     assert not np.array_equal(u1, u0)
 
 
+@pytest.mark.parametrize("wait", [1, 0])
+def test_the_start_s_entry_waits_for_the_slewed_target_in_lockstep(wait):
+    """Issue 21's start acceptance: the nominal Airpel from no knowledge, the reference held 1 s then +5 mm (seed 52).
+    The C core replays the Python run to 1e-9 with the entry's wait for the law's own target (`wait_target` 1, the
+    default: the mode never enters, no pulse) and without it (0: it enters behind the cautious start's slewed
+    target and pulses once, the throw); the C closed loop gives each its overshoot (<= 15 % against > 100 %)."""
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("airpel", 5.0, 52, step=True, wait_target=wait)
+    np.testing.assert_array_equal(u_py, u_run)
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    assert c.fine_state[1] == py2.fine_law.pulses == (0 if wait else 1)
+    p = preset("airpel")
+    vm = ValveMap.for_rig(p, choked=False)
+    ctrl = CSelfTuningController(
+        sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_settings={"wait_target": wait}
+    )
+    tr = simulate_run(p, ctrl, vm, Reference("step", 5.0), 5.0, seed=52, impl="c")
+    y, t = np.asarray(tr["true_position_mm"]), np.asarray(tr["time_s"])
+    overshoot = float(np.max(y[t >= 1.0] - p.mid_stroke_mm - 5.0)) / 5.0 * 100.0
+    assert (overshoot <= 15.0) if wait else (overshoot > 100.0)
+
+
 def test_the_c_loop_runs_the_mode():
     """`run_closed_loop(impl="c")` runs the C self-tuner, fine positioning included: on the nominal lip seal its
     steady error is the mode's (<= 0.05 mm median), not the self-tuner's without it, and it pulsed."""
@@ -198,6 +222,7 @@ def test_the_c_binding_refuses_the_python_only_observer_and_bad_settings():
     on = CSelfTuningController(fine_positioning=True, fine_settings={"h0_kpa": 20.0})
     pr = on.params_readout()
     assert pr["fine_positioning"] == 1.0 and pr["fine_h0_kpa"] == 20.0 and pr["fine_rest_samples"] == 4.0
+    assert pr["fine_wait_target"] == 1.0  # issue 21's start acceptance: the entry waits for the law's own target
     assert on.fine_state == (0, 0, 20.0, 20.0)
 
 

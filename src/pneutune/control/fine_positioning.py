@@ -21,14 +21,19 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    level: a short step is the law's to make, the mode taking only its last part), and the command wound towards
    the target by more than `stuck_du_kpa` over those samples (stuck: a free load would have moved; after
    `stuck_evidence` such entries the seal is known and the winding is not waited for, until free evidence,
-   below, disarms that shortcut).  The seal has just held the load still against the law's command u, so a
-   pulse lower than d (u - Bp) (d the direction to the target, Bp the hold below) will not break it free: the
-   direction's height is raised to at least `entry_floor` x that (the envelope's high-friction seals need 50-90
-   kPa, and from `h0_kpa` 25 at +0.5-1 kPa per unmoving pulse their holds ended unmoved).  The law is no longer
-   stepped (its estimator and integral frozen: no hunting of the integrator against the seal); the command moves,
-   by at most `slew_kpa` per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first
-   entry, kept (the seal's net force there is ~0, and the heights learnt against it stay valid; the estimate's
-   drift would move them).
+   below, disarms that shortcut), and (`wait_target`) the law's own target (the cautious start's slewed
+   reference, issue 21) standing at the reference too, unless the stuck gate has told a seal
+   (`seal_caution.seal_evidence`): behind a target still slewing the law winds because its target moves, and a
+   free load that pauses there is no seal's (the nominal Airpel's first +-5 mm steps: ~1 % of seeds entered so,
+   and the first pulse threw the free load ~145 % past; a lip seal stuck behind the slew is entered as before, its
+   hand-back ending the caution, `seal_caution`).  The seal has just held the load still against the law's
+   command u, so a pulse lower than d (u - Bp) (d the direction to the target, Bp the hold below) will not break
+   it free: the direction's height is raised to at least `entry_floor` x that (the envelope's high-friction seals
+   need 50-90 kPa, and from `h0_kpa` 25 at +0.5-1 kPa per unmoving pulse their holds ended unmoved).  The law is no
+   longer stepped (its estimator and integral frozen: no hunting of the integrator against the seal); the command
+   moves, by at most `slew_kpa` per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first
+   entry, kept (the seal's net force there is ~0, and the heights learnt against it stay valid; the estimate's drift
+   would move them).
 3. **settle**: at the hold until the load rests again; e = r - the mean of those `rest_samples` readings.  A load
    that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1; so does a load a
    pulse threw more than `free_pass_mm` past the target and still speeding up away from it (its last two
@@ -71,9 +76,13 @@ rest briefly while the law winds at the end of a step, so they do enter once, bu
 held and pulsed them into 0.5-2.4 mm limit cycles (docs/control.md, "Fine positioning at rest").
 
 Nothing here knows the plant: from no knowledge the heights start at `h0_kpa` and are learnt from the moves.
-On the nominal air bearing the load never rests off target with the command winding, so the law never takes over
-and the commands are the self-tuner's without the mode, bit for bit (tests/control/test_fine_positioning.py); a
-heavy one that does is handed back on free evidence and the mode is off from then on.
+On the nominal air bearing the law rarely takes over: on the squares tested the commands are the self-tuner's
+without the mode, bit for bit (tests/control/test_fine_positioning.py), but the load can pause off target with the
+command winding.  Before `wait_target` it did so on ~1 % of first +-5 mm steps from no knowledge (seeds 52, 62 of
+50-69; 149, 173, 232 of 100-299), behind the cautious start's slewed target, and the mode entered and threw it;
+with it, those starts do not enter (tests/control/test_fine_positioning.py,
+`test_no_entry_behind_the_cautious_start_s_slewing_target_on_an_air_bearing`).  A heavy air-bearing load that
+still enters at rest is handed back on free evidence and the mode is off from then on.
 
 **The friction observed** (``observe_friction``, off by default; Python only: the C core does not have it):
 `FineLaw.observe` fits the seal's Coulomb level on line from the pressures of each reading the loop hands the
@@ -96,8 +105,10 @@ from typing import Any
 
 import numpy as np
 
+from pneutune.control import _kernels as K
 from pneutune.control import friction_comp as FR
 from pneutune.control.pulse_tracking import check_track, log_move_fit, pulse_length, pulse_shape
+from pneutune.control.seal_caution import SEAL_EVIDENCE_SAMPLES
 
 TRACK, SETTLE, PULSE, DONE = 0, 1, 2, 3
 
@@ -169,10 +180,11 @@ class FinePositioningConfig:
         3.0  #: a pulse is far for that with the error beyond this and its aim beyond this level's moves
     )
     jump_balance: float = 0.0  #: at a move, this x the hold's offset from the balance along it dropped (`_resume`)
+    wait_target: int = 1  #: enter only once the law's own target stands at r, or with a seal known (0: off; `step`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
-        for name in FINE_FIELDS + FINE_LATE_FIELDS:
+        for name in FINE_FIELDS + FINE_LATE_FIELDS + FINE_START_FIELDS:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"fine_settings.{name} must be a finite number, got {v!r}")
@@ -186,7 +198,7 @@ class FinePositioningConfig:
             raise ValueError(f"fine_settings.rest_samples must be >= 2, got {self.rest_samples!r}")
         if not 1 <= self.memory <= FINE_MAX_MEMORY:
             raise ValueError(f"fine_settings.memory must be 1..{FINE_MAX_MEMORY}, got {self.memory!r}")
-        for name in FINE_FIELDS + FINE_LATE_FIELDS:
+        for name in FINE_FIELDS + FINE_LATE_FIELDS + FINE_START_FIELDS:
             if getattr(self, name) > FINE_BOUNDS.get(name, math.inf):
                 raise ValueError(f"fine_settings.{name} must be <= {FINE_BOUNDS[name]}, got {getattr(self, name)!r}")
             if getattr(self, name) < 0:
@@ -273,6 +285,9 @@ FINE_LATE_FIELDS = (
     "far_wide_mm",
     "jump_balance",
 )
+#: The numeric settings added for issue 21's start acceptance, packed after every other setting (config_fields' last
+#: rows; pt_fine_params' last members): the entry's wait for the law's own target (`FineLaw.step`).
+FINE_START_FIELDS = ("wait_target",)
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -284,6 +299,7 @@ FINE_WHOLE = (
     "ramp_samples",
     "rise_samples",
     "far_wide_samples",
+    "wait_target",
 )
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
@@ -299,6 +315,7 @@ FINE_BOUNDS = {
     "rise_samples": 1_000_000,
     "far_wide_samples": 1_000_000,
     "jump_balance": 1.0,
+    "wait_target": 1,
 }
 
 
@@ -501,7 +518,13 @@ class FineLaw:
         reach = cfg.range_mm  # a short step is the law's to make: the mode takes only its last part
         if cfg.range_step > 0 and not math.isnan(self._span):
             reach = min(reach, cfg.range_step * self._span)
-        if not off and still and self._at_rest() and cfg.band_mm < abs(e) < reach and (winding or sealed):
+        # the law's own target (the cautious start's slewed reference) stands at r, or a seal is known: a load at
+        # rest behind a target still slewing is no evidence of a seal, the law winds because its target moves
+        # (issue 21's start acceptance: the nominal Airpel's free load, entered at 1.24 s, thrown 145 % past)
+        standing = (
+            cfg.wait_target == 0 or owner._hist[K.H_TPREV] == r or owner._hist[K.H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES
+        )
+        if not off and still and standing and self._at_rest() and cfg.band_mm < abs(e) < reach and (winding or sealed):
             self._stuck_seen += 1 if winding else 0
             self._mode = SETTLE
             self._count = 0

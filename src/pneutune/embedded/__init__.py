@@ -32,7 +32,7 @@ from pneutune.control.controllers import (
     SelfTuningConfig,
     friction_array,
 )
-from pneutune.control.fine_positioning import FINE_FIELDS, FINE_LATE_FIELDS, FinePositioningConfig
+from pneutune.control.fine_positioning import FINE_FIELDS, FINE_LATE_FIELDS, FINE_START_FIELDS, FinePositioningConfig
 from pneutune.control.pulse_tracking import TRACK_FIELDS
 from pneutune.control.self_tuning_config import seal_settings
 from pneutune.embedded._ffi import PR, RO, STATUS, STR_FLAGS, STR_X, LibraryNotBuilt, ffi, library_path, load
@@ -140,6 +140,7 @@ CONFIG_TO_C = {
     + ("fine_track_speed_mm",)
     + tuple(f"fine_{name}" for name in TRACK_FIELDS if name != "track_speed_mm_s")
     + tuple(f"fine_{name}" for name in FINE_LATE_FIELDS)
+    + tuple(f"fine_{name}" for name in FINE_START_FIELDS)
     + ("track_slow",),
     "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
     "Ac": ("am",),
@@ -234,6 +235,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     x["fine_track_speed_mm"] = fine.track_speed_mm_s * ts  # mm per sample, as PulseTracker compares it
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_LATE_FIELDS})  # packed last
     x["start_hold_kpa"] = cfg.start_hold_kpa
+    x.update({f"fine_{name}": getattr(fine, name) for name in FINE_START_FIELDS})  # issue 21's start acceptance
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

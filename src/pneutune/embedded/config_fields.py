@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from pneutune.control.fine_positioning import FINE_FIELDS, FINE_LATE_FIELDS, FINE_WHOLE
+from pneutune.control.fine_positioning import FINE_FIELDS, FINE_LATE_FIELDS, FINE_START_FIELDS, FINE_WHOLE
 
 
 class CField(NamedTuple):
@@ -110,6 +110,8 @@ X_FIELDS: tuple[CField, ...] = (
     *(_fine(n) for n in FINE_LATE_FIELDS),
     # issue 22: a session's start on a seal (SelfTuningConfig.start_hold_kpa, pt_str_config.start_hold_kpa)
     _x("start_hold_kpa"),
+    # issue 21's start acceptance: fine positioning's entry waits for the law's own target (FINE_START_FIELDS)
+    *(_fine(n) for n in FINE_START_FIELDS),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
