@@ -36,6 +36,7 @@ from pneutune.control.fine_positioning import (
     FINE_FIELDS,
     FINE_LATE_FIELDS,
     FINE_QUIET_FIELDS,
+    FINE_START_FIELDS,
     FinePositioningConfig,
 )
 from pneutune.control.pulse_tracking import TRACK_FIELDS
@@ -150,6 +151,7 @@ CONFIG_TO_C = {
     + tuple(f"fine_{name}" for name in TRACK_FIELDS if name != "track_speed_mm_s")
     + tuple(f"fine_{name}" for name in FINE_LATE_FIELDS)
     + tuple(f"fine_{name}" for name in FINE_QUIET_FIELDS)
+    + tuple(f"fine_{name}" for name in FINE_START_FIELDS)
     + ("track_slow",),
     "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
     "Ac": ("am",),
@@ -248,6 +250,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_LATE_FIELDS})  # packed last
     x["start_hold_kpa"] = cfg.start_hold_kpa
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_QUIET_FIELDS})  # packed after it
+    x.update({f"fine_{name}": getattr(fine, name) for name in FINE_START_FIELDS})  # issue 21's start acceptance
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

@@ -16,7 +16,13 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from pneutune.control.fine_positioning import FINE_FIELDS, FINE_LATE_FIELDS, FINE_QUIET_FIELDS, FINE_WHOLE
+from pneutune.control.fine_positioning import (
+    FINE_FIELDS,
+    FINE_LATE_FIELDS,
+    FINE_QUIET_FIELDS,
+    FINE_START_FIELDS,
+    FINE_WHOLE,
+)
 
 
 class CField(NamedTuple):
@@ -112,6 +118,8 @@ X_FIELDS: tuple[CField, ...] = (
     _x("start_hold_kpa"),
     # issue 22: fine positioning's quiet test (FINE_QUIET_FIELDS; FineLaw._quiet, fine_quiet in pt_fine.c)
     *(_fine(n) for n in FINE_QUIET_FIELDS),
+    # issue 21's start acceptance: fine positioning's entry waits for the law's own target (FINE_START_FIELDS)
+    *(_fine(n) for n in FINE_START_FIELDS),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
