@@ -745,7 +745,8 @@ typedef struct pt_str_config {
                                      sample (mm; Python: cautious_rate_mm_s x sample_time_s), a quarter of it once
                                      the stuck gate has skipped an update; >= 0; 0: off (default) */
     pt_real trust_travel_mm;    /**< ... until it has travelled this far (mm) and met the reference (or 3 x as far,
-                                     once the jump left fits the braking's command room: issue 36); default 5 */
+                                     once the jump left fits the braking's command room: the ±15 mm
+                                     lockstep trip, issues 21/22); default 5 */
     int preview;                /**< 1: reference preview, T = Am / b2 on the reference 2 + d samples ahead
                                      (pt_str_step_preview); 0 (default): off */
     pt_real preview_authority;  /**< preview: a change of the reference ahead beyond this fraction of b2 x the

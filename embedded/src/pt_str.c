@@ -748,7 +748,7 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
         /* once the stuck gate has skipped an update (seal friction held the load): a quarter of the slew
            (_kernels.STUCK_SLEW_FACTOR), so the seal breaks away behind a slow reference */
         /* ... until three times the travel: then the full slew, so that it meets the reference given if the
-           jump left does not fit the command room (issue 36, below) */
+           jump left does not fit the command room (below) */
         pt_real slew = (s->gated > 0u && s->travel_mm < PT_R(3.0) * p->trust_travel) ? p->slew * PT_STUCK_SLEW_FACTOR
                                                                                      : p->slew;
         if (target >= tp0)
@@ -765,10 +765,10 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
             s->cautious = 0;
         } else if (s->travel_mm >= PT_R(3.0) * p->trust_travel) {
             /* not met: the law takes the gap left as one jump, its first command step the reference
-               response's gain times the gap (issue 36); it ends only once that step fits the command room on
-               the other side of the balance (the braking after it asks for as much of the opposite sign): until
-               then the full slew goes on, to meet the reference given (a plateau, a sine's crossing) if the
-               jump never fits */
+               response's gain times the gap (the +-15 mm lockstep trip, issues 21/22); it ends only once that
+               step fits the command room on the other side of the balance (the braking after it asks for as
+               much of the opposite sign): until then the full slew goes on, to meet the reference given (a
+               plateau, a sine's crossing) if the jump never fits */
             const pt_real kick = (preview || p->setpoint_filter) ? reference_gain(s->g, p->ao) : s->g[0];
             const pt_real du = kick * (target - tgt);
             pt_real brake = du > PT_R(0.0) ? s->balance_kpa - p->u_min_kpa : p->u_max_kpa - s->balance_kpa;

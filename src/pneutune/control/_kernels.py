@@ -570,7 +570,8 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
          that passed it since the last sample within CROSSING_REACH of those steps (H_GAP changed sign: met
          between the samples), and the caution ends once it has travelled D_TRUST_TRAVEL and met the
          reference, or three times as far once the jump left, times the reference response's gain, fits the
-         command room on the other side of the balance (issue 36; the full slew from three times as far);
+         command room on the other side of the balance (the ±15 mm lockstep trip, issues 21/22; the full slew from
+         three times as far);
          with the preview, a change of the target beyond the smooth part's own motion by more than
          D_AUTHORITY b2 x the command room is a jump, summed into J; the law's reference q = target - J
          (without the preview q = target); shift y, q (and J) into their histories; T = Am / b2 of the
@@ -644,7 +645,7 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
     if hist[H_CAUTIOUS] != 0.0:  # authority limited: the reference moves by small steps
         step = dcfg[D_SLEW]
         # seal friction has held the load: slower still, until three times the travel (then the full slew, so it
-        # meets the reference given if the jump left does not fit the room: issue 36, below)
+        # meets the reference given if the jump left does not fit the room: below)
         if hist[H_GATED] > 0.0 and hist[H_TRAVEL] < 3.0 * dcfg[D_TRUST_TRAVEL]:
             step *= STUCK_SLEW_FACTOR
         tgt = min(tp0 + step, target) if target >= tp0 else max(tp0 - step, target)
@@ -660,11 +661,11 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
             hist[H_CAUTIOUS] = 0.0
         elif travel >= 3.0 * dcfg[D_TRUST_TRAVEL]:
             # three times as far but not met: the law takes the gap left as one jump, its first command step the
-            # reference response's gain times the gap (issue 36: 16 mm on a seal-held lip seal, b2 2.5x low,
-            # u' 127 -> -196 kPa and the load on the bottom stop).  It ends only once that step fits the command
-            # room on the other side of the balance: the braking after it asks for as much of the opposite sign
-            # (down there: 256 kPa up to the valves' limit).  Until then the full slew goes on, to meet the
-            # reference given (a plateau, a sine's crossing) if the jump never fits.
+            # reference response's gain times the gap (the ±15 mm lockstep trip of issues 21/22: 16 mm on a
+            # seal-held lip seal, b2 2.5x low, u' 127 -> -196 kPa and the load on the bottom stop).  It ends only
+            # once that step fits the command room on the other side of the balance: the braking after it asks
+            # for as much of the opposite sign (down there: 256 kPa up to the valves' limit).  Until then the full
+            # slew goes on, to meet the reference given (a plateau, a sine's crossing) if the jump never fits.
             kick = reference_gain(poly[P_G], poly[P_AO]) if preview or dcfg[D_SETPOINT] != 0.0 else poly[P_G, 0]
             du = kick * (target - tgt)
             brake = hist[H_BAL] - dcfg[D_ULO] if du > 0.0 else dcfg[D_UHI] - hist[H_BAL]

@@ -161,7 +161,7 @@ class SelfTuningController:
         between two samples, within two of its steps, has met it: `_kernels.CROSSING_REACH`), or has travelled
         three times as far (small moves before large ones, on data it has identified on the way); the latter only
         once the jump it hands the law asks for a first command step within the room the braking after it needs,
-        on the other side of the balance (issue 36; the full slew until then).
+        on the other side of the balance (the ±15 mm lockstep trip of issues 21/22; the full slew until then).
     preview:
         Reference preview (issue 21, default True): T = Am / b2 of the design in use acting on the
         reference 2 + d samples ahead (`preview_samples`; the loop passes it to `preview`), so y
