@@ -69,3 +69,23 @@ class WriteRecorder:
             inner(v1, v2)
 
         be._write = rec
+
+
+#: The log's columns this machine measures (perf_counter durations of an exchange): never the same twice.
+IO_TIME_COLUMNS = ("io_read_s", "io_write_s")
+
+
+def log_without_io_times(path) -> str:
+    """A run log's CSV text with the measured I/O durations (`IO_TIME_COLUMNS`) cut out, every other byte kept:
+    two runs of the same samples give the same text (`FakeClock`: the time, wake and compute columns are its)."""
+    import csv
+    import io
+
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    keep = [i for i, name in enumerate(rows[0]) if name not in IO_TIME_COLUMNS]
+    out = io.StringIO()
+    w = csv.writer(out, lineterminator="\n")
+    for r in rows:
+        w.writerow([r[i] for i in keep])
+    return out.getvalue()

@@ -69,6 +69,9 @@ class ModbusBackend(Backend):
         self.timeout_s = float(timeout_s) if timeout_s is not None else config.daq.io_timeout_s(sample_time_s)
         #: the patient timeout of setup and wind-down (s): the rig TOML's, never below the per-sample one
         self.setup_timeout_s = max(config.daq.setup_timeout_s, self.timeout_s)
+        #: the twin time a `rig-server --lockstep` steps per sensor read (s, its LOCKSTEP_STEP_S register), read at
+        #: configure; 0 for the real-time server, a T7 (USER_RAM, 0 at power-up) or without the device check
+        self.lockstep_step_s = 0.0
         self.client: ModbusTcpClient | None = None  #: the connection, between configure and cleanup
         self._t0 = 0.0
         daq = config.daq
@@ -134,6 +137,7 @@ class ModbusBackend(Backend):
             if self.config.daq.product_ids:
                 self._check_device()
                 self._configure_ains()
+                self._read_lockstep()
                 client.on_reconnect = self._recheck_identity
             else:
                 self.device_info = {"checked": False}
@@ -141,8 +145,26 @@ class ModbusBackend(Backend):
             client.close()
             self.client = None
             raise
-        client.set_timeout(self.timeout_s)  # from here on, the loop's patience
+        client.set_timeout(self.loop_timeout_s)  # from here on, the loop's patience
         self._t0 = time.perf_counter()
+
+    @property
+    def loop_timeout_s(self) -> float:
+        """The timeout of one exchange in the loop (s): the per-sample `timeout_s` against a real-time device; against
+        a lockstep server the setup timeout, since there a reply's wait is this machine's scheduler, not the rig's
+        time (its twin steps only when the client reads after a write), and a dead server still times out."""
+        return self.setup_timeout_s if self.lockstep_step_s > 0.0 else self.timeout_s
+
+    def _read_lockstep(self) -> None:
+        """LOCKSTEP_STEP_S (46024) into `lockstep_step_s` (0 if refused or not a positive finite number, as on a T7
+        whose USER_RAM a script may have written: only a sample-sized step counts), recorded in `device_info`."""
+        try:
+            step = t7.float32(self._regs("LOCKSTEP_STEP_S read", t7.LOCKSTEP_STEP_S, 2))
+        except BackendIOError:
+            step = 0.0
+        # a lockstep step is a sample interval: 0.1 ms .. 1 s (the server's own bounds lie inside)
+        self.lockstep_step_s = step if math.isfinite(step) and 1e-4 <= step <= 1.0 else 0.0
+        self.device_info["lockstep_step_s"] = self.lockstep_step_s
 
     @contextmanager
     def _patient(self) -> Iterator[None]:

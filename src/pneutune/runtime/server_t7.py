@@ -64,9 +64,11 @@ register   name                   r/w   meaning
                                         cleared, supply restored, DACs at the balance)
 46020      DAC_WRITES             r     write requests that touched DAC0/DAC1 so far
 46022      WATCHDOG_FIRES         r     times the T7 watchdog set the DACs
+46024      LOCKSTEP_STEP_S        r     lockstep: twin time stepped per sensor read after
+                                        a write (s, the preset's sample time); 0 real time
 =========  =====================  ====  ==============================================
 
-46000-46023 lie in the T7's USER_RAM area, so a client written for this server is harmless on a real T7.
+46000-46025 lie in the T7's USER_RAM area, so a client written for this server is harmless on a real T7.
 """
 
 from __future__ import annotations
@@ -95,6 +97,8 @@ REG_LATE = 46016
 REG_COMMAND = 46018
 REG_DAC_WRITES = 46020
 REG_WATCHDOG_FIRES = 46022
+#: lockstep's step per sensor read (s), 0 in real time: what `ModbusBackend` reads to wait patiently
+REG_LOCKSTEP_STEP = t7.LOCKSTEP_STEP_S
 _CODE_TO_MODE = {v: k for k, v in FAULT_CODES.items()}
 #: The temperature the served AIN14 shows (K): 25 degC.
 AIN14_KELVIN = 298.15
@@ -152,6 +156,7 @@ def _pneutune_registers() -> list[t7.Register]:
         t7.Register("COMMAND", REG_COMMAND, f, "RW"),
         t7.Register("DAC_WRITES", REG_DAC_WRITES, f, "R"),
         t7.Register("WATCHDOG_FIRES", REG_WATCHDOG_FIRES, f, "R"),
+        t7.Register("LOCKSTEP_STEP_S", REG_LOCKSTEP_STEP, f, "R"),
     ]
 
 
@@ -224,6 +229,7 @@ class T7Emulation(TwinStepping):
             REG_COMMAND: 0.0,
             REG_DAC_WRITES: float(self.dac_writes),
             REG_WATCHDOG_FIRES: float(self.watchdog_fires),
+            REG_LOCKSTEP_STEP: self.tick_s if self.lockstep else 0.0,
             t7.WATCHDOG_STRICT_CLEAR: 0,
         }
         if a in live:

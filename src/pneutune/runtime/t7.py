@@ -25,6 +25,10 @@ FIRMWARE_VERSION = 60004  #: FLOAT32 R
 BOOTLOADER_VERSION = 60006  #: FLOAT32 R
 HARDWARE_INSTALLED = 60010  #: UINT32 R: bit0 high-resolution ADC (a -Pro), bit1 WiFi, bit2 RTC, bit3 microSD
 SERIAL_NUMBER = 60028  #: UINT32 R
+#: FLOAT32 R, pneutune's (T7 USER_RAM12_F32, 0 at a T7's power-up): `rig-server --lockstep` serves the twin time
+#: it steps per sensor read after a DAC write (s), the real-time server 0, so a client knows a reply's wait is not
+#: the rig's time (`ModbusBackend.loop_timeout_s`)
+LOCKSTEP_STEP_S = 46024
 TEST = 55100  #: UINT32 R: always 0x00112233 (0x22330011 = the client swaps words)
 TEST_VALUE = 0x00112233
 TEST_UINT16 = 55110  #: UINT16 RW, default 0x0011
