@@ -5,10 +5,11 @@ For each load and seed: a fresh `rig-server --lockstep --vented --start-position
 stalls), then `run --session --reference square:5@0.25 --duration 20` with pole placement and with the
 self-tuner.  Prints per load and controller: runs, trips, the lowest / highest position and the RMS of r - y.
 
-With ``--reply-delay MS:FRACTION`` it commissions instead in real time (`MonotonicClock`) through a server
-answering that fraction of the replies late, and prints each outcome (finished / trip / fault) with the
-I/O misses and the read timeout the loop ran at (the backend's setup has its own patient timeout, the rig TOML's
-``setup_timeout_s``; the loop the per-sample one).
+With ``--reply-delay MS:FRACTION`` it commissions instead in real time (`MonotonicClock`) through a real-time
+server answering that fraction of the replies late (not `--lockstep`: against it the loop waits the setup timeout,
+issue 36), and prints each outcome (finished / trip / fault) with the I/O misses and the read timeout the loop ran
+at (the backend's setup has its own patient timeout, the rig TOML's ``setup_timeout_s``; the loop the per-sample
+one).
 
     python benchmarks/handoff.py --runs 10
     python benchmarks/handoff.py --reply-delay 30:0.05 --runs 3
@@ -99,9 +100,7 @@ def handoff(loads: list[float], runs: int, tmp: Path) -> None:
 
 def delayed(spec: str, runs: int, tmp: Path) -> None:
     for seed in range(runs):
-        srv = ServerProcess(
-            "--lockstep", "--start-position", "0", "--vented", "--reply-delay", spec, "--seed", str(seed)
-        )
+        srv = ServerProcess("--start-position", "0", "--vented", "--reply-delay", spec, "--seed", str(seed))
         try:
             st = prepare_commission(backend=srv.url, clock=MonotonicClock(), log_path=tmp / "d.csv")
             loop_timeout = {}
