@@ -487,8 +487,9 @@ typedef struct pt_fine_params {
     pt_real quiet_mm;            /**< done too when |e| + quiet_sigmas x the rest mean's noise is within this
                                       (0.05; 0: off) */
     pt_real quiet_sigmas;        /**< that margin in standard deviations of the rest mean, pooled while done (2) */
-    uint32_t wait_target;        /**< 1: enter only once the law's own target (the cautious start's slewed
-                                      reference) stands at r, or with a seal known, 0..1 (1; 0: off) */
+    uint32_t wait_target;        /**< 2: enter only with a seal known (the stuck gate's evidence); 1: or once
+                                      the law's own target (the cautious start's slewed reference) stands at r,
+                                      0..2 (2; 0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

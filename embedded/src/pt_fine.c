@@ -120,7 +120,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->jump_balance = PT_R(0.0);
     p->quiet_mm = PT_R(0.05);
     p->quiet_sigmas = PT_R(2.0);
-    p->wait_target = 1u; /* issue 21's start acceptance */
+    p->wait_target = 2u; /* issue 21's start acceptance: only with a seal known */
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
@@ -165,7 +165,7 @@ pt_status pt_fine_check(const pt_fine_params *p)
         return PT_ERR_ARG; /* the pulse's length */
     if (!(p->climb >= PT_R(1.0) && p->climb <= PT_R(4.0))) return PT_ERR_ARG; /* FINE_MAX_CLIMB; NaN refused */
     if (!(p->jump_balance >= PT_R(0.0) && p->jump_balance <= PT_R(1.0))) return PT_ERR_ARG; /* NaN refused */
-    if (p->wait_target > 1u) return PT_ERR_ARG;
+    if (p->wait_target > 2u) return PT_ERR_ARG;
     if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
           p->max_move_mm > PT_R(0.0)))
@@ -563,7 +563,9 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
     if (fp->range_step > PT_R(0.0) && !isnan(f->span)) reach = py_min(reach, fp->range_step * f->span);
     /* the law's own target (the cautious start's slewed reference) stands at r, or a seal is known: a load at
        rest behind a target still slewing is no evidence of a seal (issue 21's start acceptance) */
-    standing = fp->wait_target == 0u || s->target_prev_mm == r || s->seal_run >= FINE_SEAL_EVIDENCE_SAMPLES;
+    /* (wait_target 2: only with a seal known, the target standing or not: a free load's rest is no evidence) */
+    standing = fp->wait_target == 0u || s->seal_run >= FINE_SEAL_EVIDENCE_SAMPLES ||
+               (fp->wait_target == 1u && s->target_prev_mm == r);
     if (!off && still && standing && fine_at_rest(fp, f) && fp->band_mm < FINE_FABS(e) && FINE_FABS(e) < reach &&
         (winding || sealed)) {
         if (winding && f->stuck_seen < UINT32_MAX) f->stuck_seen++;

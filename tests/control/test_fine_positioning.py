@@ -75,7 +75,7 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"jump_balance": -0.5}, "fine_settings.jump_balance must be >= 0"),
         ({"quiet_mm": -0.05}, "fine_settings.quiet_mm must be >= 0, got -0.05"),
         ({"quiet_sigmas": math.nan}, "fine_settings.quiet_sigmas must be a finite number, got nan"),
-        ({"wait_target": 2}, "fine_settings.wait_target must be <= 1, got 2"),
+        ({"wait_target": 3}, "fine_settings.wait_target must be <= 2, got 3"),
         ({"wait_target": 0.5}, "fine_settings.wait_target must be a whole number"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
@@ -607,14 +607,8 @@ HEAVY_AIRPEL = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(HEAVY_AIRPEL))
-def test_free_evidence_turns_the_mode_off_on_a_heavy_air_bearing(name):
-    """A load that drifts off under the hold, or that a pulse throws past the target ever faster, is free (no seal
-    holds it): the mode hands back once and stays off: no hard failure, no limit cycle, and on #56 the Airpel's
-    whole spec (`pneutune.metrics.SPECS`), as the self-tuner without the mode meets it."""
+def _heavy_airpel(name: str):
     from dataclasses import replace
-
-    from pneutune.metrics import SPECS, classify
 
     m, supply, cx, nx, ts, seed = HEAVY_AIRPEL[name]
     p = replace(
@@ -626,13 +620,53 @@ def test_free_evidence_turns_the_mode_off_on_a_heavy_air_bearing(name):
         sample_time=ts,
         substeps=max(1, round(ts / 0.0005)),
     )
-    _, met, ctrl = _run(p, True, Reference("square", 5.0, 0.25), seed)
+    return p, seed
+
+
+@pytest.mark.parametrize("name", sorted(HEAVY_AIRPEL))
+def test_free_evidence_turns_the_mode_off_on_a_heavy_air_bearing(name):
+    """With the entry before (`wait_target` 1: no seal needed once the target stands), a load that drifts off under
+    the hold, or that a pulse throws past the target ever faster, is free (no seal holds it): the mode hands back
+    once and stays off: no hard failure, no limit cycle, and on #56 the Airpel's whole spec
+    (`pneutune.metrics.SPECS`), as the self-tuner without the mode meets it."""
+    from pneutune.metrics import SPECS, classify
+
+    p, seed = _heavy_airpel(name)
+    _, met, ctrl = _run(p, True, Reference("square", 5.0, 0.25), seed, wait_target=1)
     hard, spec, reasons = classify(met, SPECS["airpel"])
     assert not hard, reasons
     assert met["limit_cycle_mm"] <= 0.4
     if name.startswith("drift"):  # #36's one throw (handed back 2.4 mm past) still overshoots 42 % > 25 %
         assert not spec, reasons
     assert ctrl.fine_law.free_seen == 1
+
+
+@pytest.mark.parametrize("name", sorted(HEAVY_AIRPEL))
+def test_without_a_seal_known_the_mode_never_enters_on_a_heavy_air_bearing(name):
+    """The default (`wait_target` 2): the mode enters only once the stuck gate has told a seal.  On these heavy
+    air bearings no seal is ever told, so the run is the self-tuner's without the mode, bit for bit, and #36's
+    throw is gone: 41.7 % -> 0.8 % overshoot (benchmarks/envelope.py, seed 2024), the Airpel's whole spec met."""
+    from pneutune.metrics import SPECS, classify
+
+    p, seed = _heavy_airpel(name)
+    tr, met, ctrl = _run(p, True, Reference("square", 5.0, 0.25), seed)
+    off, _, _ = _run(p, False, Reference("square", 5.0, 0.25), seed)
+    assert ctrl.fine_law.config.wait_target == 2
+    np.testing.assert_array_equal(np.asarray(tr["u_prime_kpa"]), np.asarray(off["u_prime_kpa"]))
+    assert ctrl.fine_law.pulses == 0 and ctrl.fine_law.free_seen == 0
+    hard, spec, reasons = classify(met, SPECS["airpel"])
+    assert not hard and not spec, reasons
+
+
+def test_a_known_seal_is_needed_for_every_entry(monkeypatch):
+    """`wait_target` 2 on the nominal lip seal (+-2.5 mm square, seed 0): every entry is made with a seal known, and
+    the run is the one `wait_target` 1 gives (there each entry with the target standing found a seal known too)."""
+    seen = _entries(monkeypatch)
+    tr2, _, c2 = _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 0, wait_target=2)
+    assert seen and all(sealed for _, sealed in seen)
+    tr1, _, _ = _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 0, wait_target=1)
+    np.testing.assert_array_equal(np.asarray(tr2["u_prime_kpa"]), np.asarray(tr1["u_prime_kpa"]))
+    assert c2.fine_law.pulses > 0
 
 
 def test_friction_observed_from_the_pressures_feeds_the_sine_forward():

@@ -71,6 +71,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, step: bool = Fals
         ("lip-seal", 2.5, 0, {"quiet_mm": 0.05}),  # holds inside the goal's band done on the pooled noise
         ("lip-seal", 15.0, 0, {"quiet_mm": 0.05, "quiet_sigmas": 1.0}),  # a narrower margin, the far landings
         ("lip-seal", 5.0, 1, {"quiet_mm": 0.0}),  # the quiet test off (0: the law before it)
+        ("lip-seal", 2.5, 0, {"wait_target": 2}),  # the entry only with a seal known (the stuck gate's evidence)
     ],
     ids=[
         "lip-seal-5",
@@ -93,6 +94,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, step: bool = Fals
         "lip-seal-2.5-quiet",
         "lip-seal-15-quiet-1-sigma",
         "lip-seal-5-no-quiet",
+        "lip-seal-2.5-seal-only",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
@@ -178,12 +180,13 @@ def test_a_move_that_cuts_a_pulse_in_lockstep():
     assert not np.array_equal(u1, u0)
 
 
-@pytest.mark.parametrize("wait", [1, 0])
+@pytest.mark.parametrize("wait", [2, 1, 0])
 def test_the_start_s_entry_waits_for_the_slewed_target_in_lockstep(wait):
     """Issue 21's start acceptance: the nominal Airpel from no knowledge, the reference held 1 s then +5 mm (seed 52).
     The C core replays the Python run to 1e-9 with the entry's wait for the law's own target (`wait_target` 1, the
-    default: the mode never enters, no pulse) and without it (0: it enters behind the cautious start's slewed
-    target and pulses once, the throw); the C closed loop gives each its overshoot (<= 15 % against > 100 %)."""
+    default: the mode never enters, no pulse; 2: only with a seal known, the same here) and without it (0: it enters
+    behind the cautious start's slewed target and pulses once, the throw); the C closed loop gives each its
+    overshoot (<= 15 % against > 100 %)."""
     u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("airpel", 5.0, 52, step=True, wait_target=wait)
     np.testing.assert_array_equal(u_py, u_run)
     assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
@@ -230,7 +233,7 @@ def test_the_c_binding_refuses_the_python_only_observer_and_bad_settings():
     on = CSelfTuningController(fine_positioning=True, fine_settings={"h0_kpa": 20.0})
     pr = on.params_readout()
     assert pr["fine_positioning"] == 1.0 and pr["fine_h0_kpa"] == 20.0 and pr["fine_rest_samples"] == 4.0
-    assert pr["fine_wait_target"] == 1.0  # issue 21's start acceptance: the entry waits for the law's own target
+    assert pr["fine_wait_target"] == 2.0  # issue 21's start acceptance: the entry only with a seal known
     assert on.fine_state == (0, 0, 20.0, 20.0)
 
 
@@ -276,10 +279,11 @@ def heavy_airpel(mass_kg, supply_kpa, conductance_x, noise_x, ts, seed):
 
 @pytest.mark.parametrize("name", sorted(HEAVY_AIRPEL))
 def test_lockstep_on_free_evidence(name):
-    """On a heavy air bearing the mode hands back on free evidence and stays off: the C core replays it to 1e-9
-    (commands, the mode's state trace, estimates and design)."""
+    """On a heavy air bearing the mode, entering without a seal known (`wait_target` 1, the entry before 2 became
+    the default), hands back on free evidence and stays off: the C core replays it to 1e-9 (commands, the mode's
+    state trace, estimates and design)."""
     p, seed = heavy_airpel(**HEAVY_AIRPEL[name])
-    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("airpel", 5.0, seed, params=p)
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("airpel", 5.0, seed, params=p, wait_target=1)
     np.testing.assert_array_equal(u_py, u_run)
     assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
     assert fine_c == fine_py

@@ -26,8 +26,11 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    (`seal_caution.seal_evidence`): behind a target still slewing the law winds because its target moves, and a
    free load that pauses there is no seal's (the nominal Airpel's first +-5 mm steps: ~1 % of seeds entered so,
    and the first pulse threw the free load ~145 % past; a lip seal stuck behind the slew is entered as before, its
-   hand-back ending the caution, `seal_caution`).  The seal has just held the load still against the law's
-   command u, so a pulse lower than d (u - Bp) (d the direction to the target, Bp the hold below) will not break
+   hand-back ending the caution, `seal_caution`); by default (`wait_target` 2) a seal must be known for any entry,
+   the target standing or not: a free load resting off target under a winding command is no seal either (issue
+   9's envelope #36 and start_preview's #96: the first pulse threw a heavy Airpel 1.8-5 mm past).  The seal has
+   just held the load still against the law's command u, so a pulse lower than d (u - Bp) (d the direction to the
+   target, Bp the hold below) will not break
    it free: the direction's height is raised to at least `entry_floor` x that (the envelope's high-friction seals
    need 50-90 kPa, and from `h0_kpa` 25 at +0.5-1 kPa per unmoving pulse their holds ended unmoved).  The law is no
    longer stepped (its estimator and integral frozen: no hunting of the integrator against the seal); the command
@@ -83,8 +86,10 @@ without the mode, bit for bit (tests/control/test_fine_positioning.py), but the 
 command winding.  Before `wait_target` it did so on ~1 % of first +-5 mm steps from no knowledge (seeds 52, 62 of
 50-69; 149, 173, 232 of 100-299), behind the cautious start's slewed target, and the mode entered and threw it;
 with it, those starts do not enter (tests/control/test_fine_positioning.py,
-`test_no_entry_behind_the_cautious_start_s_slewing_target_on_an_air_bearing`).  A heavy air-bearing load that
-still enters at rest is handed back on free evidence and the mode is off from then on.
+`test_no_entry_behind_the_cautious_start_s_slewing_target_on_an_air_bearing`).  With `wait_target` 2, the
+default, an air bearing gives no seal evidence and the mode never enters: its runs are the mode-off runs, bit for
+bit (docs/control.md, "The start on an air bearing").  With `wait_target` 1 a heavy air-bearing load that still
+enters at rest is handed back on free evidence and the mode is off from then on.
 
 **The friction observed** (``observe_friction``, off by default; Python only: the C core does not have it):
 `FineLaw.observe` fits the seal's Coulomb level on line from the pressures of each reading the loop hands the
@@ -185,7 +190,8 @@ class FinePositioningConfig:
     jump_balance: float = 0.0  #: at a move, this x the hold's offset from the balance along it dropped (`_resume`)
     quiet_mm: float = 0.05  #: done too when the error is within this beyond the readings' noise (0: off; `_quiet`)
     quiet_sigmas: float = 2.0  #: that noise margin: this x the rest mean's standard deviation, pooled on line
-    wait_target: int = 1  #: enter only once the law's own target stands at r, or with a seal known (0: off; `step`)
+    wait_target: int = 2  #: enter only with a seal known, the stuck gate's evidence (1: or once the law's own target
+    #: stands at r, the entry before; 0: off; `step`)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -326,7 +332,7 @@ FINE_BOUNDS = {
     "rise_samples": 1_000_000,
     "far_wide_samples": 1_000_000,
     "jump_balance": 1.0,
-    "wait_target": 1,
+    "wait_target": 2,
 }
 
 
@@ -535,9 +541,9 @@ class FineLaw:
         # the law's own target (the cautious start's slewed reference) stands at r, or a seal is known: a load at
         # rest behind a target still slewing is no evidence of a seal, the law winds because its target moves
         # (issue 21's start acceptance: the nominal Airpel's free load, entered at 1.24 s, thrown 145 % past)
-        standing = (
-            cfg.wait_target == 0 or owner._hist[K.H_TPREV] == r or owner._hist[K.H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES
-        )
+        # (wait_target 2: only with a seal known, the target standing or not: a free load's rest is no evidence)
+        seal_known = owner._hist[K.H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES
+        standing = cfg.wait_target == 0 or seal_known or (cfg.wait_target == 1 and owner._hist[K.H_TPREV] == r)
         if not off and still and standing and self._at_rest() and cfg.band_mm < abs(e) < reach and (winding or sealed):
             self._stuck_seen += 1 if winding else 0
             self._mode = SETTLE
