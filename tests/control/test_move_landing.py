@@ -187,8 +187,10 @@ def test_on_the_twin_it_lands_the_trapezoids_and_leaves_steps_alone() -> None:
     late = [r for r in move_results(tr) if r.move.t_start_s > 5.0]
     late0 = [r for r in move_results(base) if r.move.t_start_s > 5.0]
     assert len(late) == len(late0) == 4
-    # the landing against the feed-forward's dead-beat alone, same seed (measured 0.06-0.10 against 0.20-0.23 mm)
-    assert max(r.overshoot_mm for r in late) < 0.15 < max(r.overshoot_mm for r in late0)
+    # the landing against the feed-forward's dead-beat alone, same seed (measured 0.05-0.10 against 0.08-0.14 mm;
+    # before fine positioning needed a seal known to enter, a free-load throw of 9 mm hid in the latter)
+    worst, worst0 = max(r.overshoot_mm for r in late), max(r.overshoot_mm for r in late0)
+    assert worst < 0.15 and worst < 0.8 * worst0
     assert max(r.error_max_mm for r in late) < 0.25
     # a square of steps: no window, so the landing never acts, and the run is the feed-forward's bit for bit
     from pneutune.reference import Reference
