@@ -7,7 +7,8 @@ self-tuner.  Prints per load and controller: runs, trips, the lowest / highest p
 
 With ``--reply-delay MS:FRACTION`` it commissions instead in real time (`MonotonicClock`) through a real-time
 server answering that fraction of the replies late (not `--lockstep`: against it the loop waits the setup timeout,
-issue 36), and prints each outcome (finished / trip / fault) with the I/O misses and the read timeout the loop ran
+docs/runtime.md "Lockstep waits"),
+and prints each outcome (finished / trip / fault) with the I/O misses and the read timeout the loop ran
 at (the backend's setup has its own patient timeout, the rig TOML's ``setup_timeout_s``; the loop the per-sample
 one).
 

@@ -5,7 +5,7 @@ Per trial: `--load N` busy-loop processes (nice 0, each ended after the trial; n
 depend on this machine, only the transport's timeouts do) of `--reference` for `--duration` s.  Prints per trial the
 I/O misses, the first failed exchange's message (which timeout fired, and at what sample time), the loop's read
 timeout and whether the log (every column but the measured I/O durations `io_read_s`, `io_write_s`) equals the first
-trial's byte for byte.  `--today` runs the client as before issue 36's patience (it does not read the server's
+trial's byte for byte.  `--today` runs the client as before the lockstep patience (it does not read the server's
 LOCKSTEP_STEP_S: the per-sample timeout against the lockstep server too).  Nothing is asserted.
 
     python benchmarks/lockstep_load.py --load 2 --trials 3 [--today] [--reply-delay 30:0.05]
@@ -99,7 +99,7 @@ def main() -> None:
     ap.add_argument("--reference", default="square:5@0.25")
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--reply-delay", default=None, help="the server's MS:FRACTION late replies")
-    ap.add_argument("--today", action="store_true", help="the client before issue 36 (per-sample timeout)")
+    ap.add_argument("--today", action="store_true", help="the client before the lockstep patience (per-sample timeout)")
     ap.add_argument("--max-s", type=float, default=300.0, help="a busy loop ends after this long whatever happens")
     a = ap.parse_args()
     if a.today:

@@ -892,7 +892,7 @@ STR_CASES = [
         dict(PAPER_PLANT, amplitude_mm=15.0, period=60, stiction_kpa=25.0),
         200,
         (),
-        "issue 36: the 3 x rule held while the jump left asks for more than the braking's room (43 kPa above)",
+        "the +-15 mm lockstep trip: the 3 x rule held while the jump left asks more than the braking room",
     ),
 ]
 

@@ -82,9 +82,9 @@ def test_the_3x_end_waits_for_a_jump_the_valves_can_give(tmp_path, monkeypatch, 
     u = np.array([r[5] for r in rec])
     # the jump handed over takes the robust response two samples later (2 + d): its step within the room the
     # braking after it needs, on the other side of the balance, to the feedback's own change over the two samples
-    # (a few kPa; before issue 36: -314 and -318 kPa against 258 above)
+    # (a few kPa; before this rule: -314 and -318 kPa against 258 above)
     du = u[k_end + 3] - u[k_end + 2]
     brake = rec[k_end + 3][6] if du > 0.0 else rec[k_end + 3][7]
     assert abs(du) <= brake + 10.0
     y = np.asarray(d["position_mm"], dtype=float)
-    assert np.nanmin(y) > 15.0  # far from the bottom stop (before issue 36: 2.8 mm from 44.95 mm)
+    assert np.nanmin(y) > 15.0  # far from the bottom stop (before this rule: 2.8 mm from 44.95 mm)

@@ -77,7 +77,7 @@ def test_late_replies_on_lockstep_leave_the_log_of_an_undelayed_run(tmp_path, mo
     assert log_without_io_times(tmp_path / "delayed.csv") == log_without_io_times(tmp_path / "undelayed.csv")
     assert set(read_log(tmp_path / "delayed.csv")["supervisor_state"]) == {"ok"}
 
-    monkeypatch.setattr(ModbusBackend, "_read_lockstep", lambda self: None)  # the client before issue 36
+    monkeypatch.setattr(ModbusBackend, "_read_lockstep", lambda self: None)  # the client before the lockstep patience
     setup, _, _ = _lockstep_run(tmp_path, "today", "--reply-delay", LATE)
     assert setup.backend.loop_timeout_s == setup.backend.timeout_s < 0.03
     d = read_log(tmp_path / "today.csv")
