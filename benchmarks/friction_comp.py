@@ -97,8 +97,8 @@ def nominal_one(
         elif comp and fine is None:
             fc = PRIORS_N[cyl]
             kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
-        if comp and fine is not None:
-            kw.update(fine_positioning=True, fine_settings=fine)
+        if comp and fine is not None:  # --str's settings too (the law's, e.g. jump_spread_samples)
+            kw.update(fine_positioning=True, fine_settings=fine, **extra)
         ctrl = SelfTuningController(**kw)
     tr = simulate_run(p, ctrl, vm, Reference(*case), 30.0, seed=seed)
     m = compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm)
@@ -176,8 +176,8 @@ def envelope_one(d: dict, extra: dict, fine: dict | None = None, observer: bool 
         elif name == "comp" and fine is None:
             fc = p.coulomb_n + p.coulomb_n_per_kpa * psum
             kw.update(friction_coulomb_n=(fc, fc), friction_area_mm2=p.area_cap_mm2, **extra)
-        if name == "comp" and fine is not None:
-            kw.update(fine_positioning=True, fine_settings=fine)
+        if name == "comp" and fine is not None:  # --str's settings too (the law's, e.g. jump_spread_samples)
+            kw.update(fine_positioning=True, fine_settings=fine, **extra)
         ctrl = SelfTuningController(**kw)
         tr = simulate_run(p, ctrl, vm, Reference("square", d["amp"], 0.25), 30.0, seed=d["seed"])
         if name == "today":
@@ -265,7 +265,9 @@ def main() -> None:
         choices=("", "lip-seal", "airpel"),
         help="with --envelope: the draws on the two sines (the lip seal's, or the Airpel's own friction)",
     )
-    ap.add_argument("--str", dest="extra", type=json.loads, default={}, help="extra friction settings as JSON")
+    ap.add_argument(
+        "--str", dest="extra", type=json.loads, default={}, help="extra settings as JSON (friction; with --fine any)"
+    )
     ap.add_argument(
         "--session",
         default="",

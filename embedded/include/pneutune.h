@@ -764,6 +764,10 @@ typedef struct pt_str_config {
     pt_pulse_params pulse;       /**< issue 22: slow tracking by pulses (pt_pulse_params, with fine.on); default off */
     pt_real start_hold_kpa;      /**< issue 22: at pt_str_start a balance within this of balance0_kpa keeps
                                       balance0_kpa (a seal holds the difference; kPa, >= 0); default 0: off */
+    uint32_t jump_spread_samples; /**< issue 22: preview, a seal known: a jump of at most jump_spread_max_mm from a
+                                       standing smooth reference takes its robust response spread over this many
+                                       more samples (0..2; _kernels.D_JUMP_SPREAD); default 0: off */
+    pt_real jump_spread_max_mm;   /**< ... the largest jump spread (mm, >= 0, inf allowed); default 12 */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
@@ -803,6 +807,8 @@ typedef struct pt_str_params {
     pt_observer_params observer; /**< issue 22: the friction observer's settings */
     pt_pulse_params pulse;       /**< issue 22: slow tracking by pulses' settings (on only with fine.on) */
     pt_real start_hold_kpa;      /**< issue 22: pt_str_start keeps balance0_kpa within this (kPa; 0: off) */
+    uint32_t jump_spread;        /**< issue 22: the spread jumps' extra samples (0: off) */
+    pt_real jump_spread_max;     /**< ... the largest jump spread, mm */
 } pt_str_params;
 
 /** Scratch of the redesign (Gauss-Jordan, Schur-Cohn-Jury, robust check): contents are meaningless
@@ -847,6 +853,8 @@ typedef struct pt_str {
     pt_real target_prev_mm; /**< the target last sample (slewed while cautious), mm */
     pt_real jump_mm;        /**< J: the preview's jumps summed (mm); q = target - J */
     pt_real j_mm[PT_W];     /**< J(t), J(t-1), ... in preview time, length PT_W */
+    pt_real jump_s_mm;      /**< issue 22: the spread jumps summed (mm); q = target - J - J_s */
+    pt_real js_mm[PT_W];    /**< J_s(t), J_s(t-1), ... in preview time, length PT_W */
     pt_real travel_mm;      /**< distance the law's reference has travelled while cautious, mm */
     pt_real gap_mm;         /**< while cautious: the target minus the slewed reference last step (mm; 0: met;
                                  its sign: the side; a change of side is a meeting, _kernels.H_GAP) */
@@ -900,6 +908,8 @@ pt_status pt_poly_pole_pair(pt_real re, pt_real im, pt_real out[3]);
  *  - max_condition <= 0 or NaN; controller_radius outside (0, 1];
  *  - the robust band is not off (0, 0) and not 0 < lo <= 1 <= hi < inf;
  *  - stuck_gate_mm < 0 or not finite;
+ *  - jump_spread_samples > 2, jump_spread_max_mm < 0 or NaN, or (preview) n_ao + 2 + delay_samples +
+ *    jump_spread_samples - (jump_spread_samples + 1) / 2 > PT_W (the spread jumps' history, issue 22);
  *  - pt_rls_init refuses forgetting (outside (0, 1]), covariance0 (not finite, asymmetric, not positive
  *    definite), max_trace (<= 0 other than PT_RLS_TRACE_N) or dead_zone_mm (< 0 or not finite).
  * PT_ERR_DEGREE when n_am > n, the Sylvester size (4..8, see pt_str_config); PT_ERR_DESIGN when

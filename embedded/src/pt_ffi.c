@@ -102,6 +102,8 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
     if (!(x[X_FINE_TRACK_WINDOW] >= 0.0 && x[X_FINE_TRACK_WINDOW] <= 1e6 && x[X_FINE_TRACK_LEAD_SAMPLES] >= 0.0 &&
           x[X_FINE_TRACK_LEAD_SAMPLES] <= 1e6))
         return PT_ERR_ARG;
+    /* issue 22: the spread jumps' whole number, before the cast to uint32_t */
+    if (!(x[X_JUMP_SPREAD_SAMPLES] >= 0.0 && x[X_JUMP_SPREAD_SAMPLES] <= 1e6)) return PT_ERR_ARG;
     /* Every member is set here: Am, Ao, and the table's (tests/embedded checks it covers pt_str_config). */
     memset(&c, 0, sizeof c);
     for (i = 0; i < n_am; ++i) c.am[i] = (pt_real)am[i];
@@ -227,6 +229,8 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_QUIET_MM] = (double)p->fine.quiet_mm;
     out[PR_X + X_FINE_QUIET_SIGMAS] = (double)p->fine.quiet_sigmas;
     out[PR_X + X_FINE_WAIT_TARGET] = (double)p->fine.wait_target; /* issue 21's start acceptance */
+    out[PR_X + X_JUMP_SPREAD_SAMPLES] = (double)p->jump_spread; /* issue 22: the law's jumps spread */
+    out[PR_X + X_JUMP_SPREAD_MAX_MM] = (double)p->jump_spread_max;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

@@ -92,6 +92,8 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     cfg->preview = 0;
     cfg->preview_authority = PT_R(0.5);
     cfg->preview_max_accel_mm = PT_R(3000.0) * PT_R(0.0365) * PT_R(0.0365); /* 3000 mm/s^2 at Ts = 36.5 ms */
+    cfg->jump_spread_samples = 0u; /* issue 22: the spread jumps, off */
+    cfg->jump_spread_max_mm = PT_R(12.0);
     /* issue 22: the friction compensation, off without a prior (SelfTuningConfig's friction_* at 36.5 ms):
        tau 2 s, band 0.1 mm, levels up to a quarter of half the span, 1000 kPa/s, no breakaway ramp */
     cfg->friction.on = 0;
@@ -441,6 +443,11 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     if (!PT_FINITE(cfg->preview_max_accel_mm) || cfg->preview_max_accel_mm < PT_R(0.0)) return PT_ERR_ARG;
     /* the jumps' history: W samples hold Ao's terms 2 + d samples late */
     if (cfg->preview && cfg->n_ao + 2u + cfg->delay_samples > PT_W) return PT_ERR_ARG;
+    /* issue 22: the spread jumps (0..2 more samples, the first (n + 1) / 2 early) within the same history */
+    if (cfg->jump_spread_samples > 2u || !(cfg->jump_spread_max_mm >= PT_R(0.0))) return PT_ERR_ARG;
+    if (cfg->preview && cfg->jump_spread_samples > 0u &&
+        cfg->n_ao + 2u + cfg->delay_samples + cfg->jump_spread_samples - (cfg->jump_spread_samples + 1u) / 2u > PT_W)
+        return PT_ERR_ARG;
     if (!pt_friction_params_ok(&cfg->friction)) return PT_ERR_ARG;
     if (cfg->observer.on) { /* issue 22: the observer switches the compensation on (pt_observer.c) */
         pt_friction_params fo = cfg->friction;
@@ -492,6 +499,8 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     tp.trust_travel = cfg->trust_travel_mm;
     tp.authority = cfg->preview_authority;
     tp.max_accel = cfg->preview_max_accel_mm;
+    tp.jump_spread = cfg->jump_spread_samples;
+    tp.jump_spread_max = cfg->jump_spread_max_mm;
     tp.preview = cfg->preview ? 1 : 0;
     tp.friction = cfg->friction;
     tp.friction.on = cfg->friction.on ? 1 : 0;
@@ -539,7 +548,8 @@ pt_status pt_str_reset(const pt_str_params *p, pt_str *s)
     s->last_rejected_k = -1;
     s->b2_design = p->b2_0;
     s->q_mm = s->q_prev_mm = s->target_prev_mm = s->travel_mm = s->jump_mm = s->gap_mm = PT_R(0.0);
-    for (i = 0; i < PT_W; ++i) s->j_mm[i] = PT_R(0.0);
+    s->jump_s_mm = PT_R(0.0);
+    for (i = 0; i < PT_W; ++i) s->j_mm[i] = s->js_mm[i] = PT_R(0.0);
     s->cautious = p->slew > PT_R(0.0) ? 1 : 0;
     s->started = 0;
     s->previewed = 0;
@@ -561,8 +571,9 @@ void pt_str_fill(pt_str *s, pt_real y)
     s->q_mm = y;
     s->q_prev_mm = y;
     s->target_prev_mm = y;
-    for (i = 0; i < PT_W; ++i) s->j_mm[i] = PT_R(0.0);
+    for (i = 0; i < PT_W; ++i) s->j_mm[i] = s->js_mm[i] = PT_R(0.0);
     s->jump_mm = PT_R(0.0);
+    s->jump_s_mm = PT_R(0.0);
     s->gap_mm = PT_R(0.0); /* the slewed reference starts at y: no side yet */
     /* after the first step this is fine positioning's hand-back: with a seal known it ends the caution
        (issue 22, seal_caution.caution_after_fill) */
@@ -788,13 +799,23 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
         }
         if (p->max_accel > PT_R(0.0) && p->max_accel < acc) acc = p->max_accel;
         e = (tgt - tp0) - (s->q_mm - s->q_prev_mm);
-        if (PT_FABS(e) > acc || !s->previewed) s->jump_mm += e; /* the first previewed sample's offset: a jump */
-        q = tgt - s->jump_mm;
+        if (PT_FABS(e) > acc || !s->previewed) { /* the first previewed sample's offset: a jump */
+            /* a seal known and the smooth reference standing (a square's step): the response spread (issue 22) */
+            if (p->jump_spread > 0u && s->seal_run >= PT_SEAL_EVIDENCE_SAMPLES && s->q_mm == s->q_prev_mm &&
+                PT_FABS(e) <= p->jump_spread_max)
+                s->jump_s_mm += e;
+            else
+                s->jump_mm += e;
+        }
+        q = tgt - s->jump_mm - s->jump_s_mm;
         shift_in(s->j_mm, s->jump_mm);
+        shift_in(s->js_mm, s->jump_s_mm);
         s->previewed = 1;
     } else { /* no preview this sample: the law without it, and no jumps pending */
         s->jump_mm = PT_R(0.0);
+        s->jump_s_mm = PT_R(0.0);
         shift_in(s->j_mm, PT_R(0.0));
+        shift_in(s->js_mm, PT_R(0.0));
         s->previewed = 0;
     }
     s->target_prev_mm = tgt;
@@ -819,6 +840,16 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
         /* the jumps take the robust reference response Ao G(1) / Ao(1) at their own time, 2 + d later */
         t0 = reference_gain(g, ao);
         for (i = 0; i + h < PT_W; ++i) v += ao[i] * t0 * s->j_mm[h + i];
+        if (p->jump_spread > 0u) { /* the spread jumps: the mean of n + 1 samples of J_s, (n + 1) / 2 early */
+            const uint32_t n = p->jump_spread, lead = (n + 1u) / 2u;
+            const pt_real wj = t0 / (pt_real)(n + 1u);
+            uint32_t j;
+            for (i = 0; i + h + n < PT_W + lead; ++i) {
+                pt_real js = PT_R(0.0);
+                for (j = 0; j <= n; ++j) js += s->js_mm[h - lead + i + j];
+                v += ao[i] * wj * js;
+            }
+        }
     } else if (p->setpoint_filter) {
         const pt_real t0 = reference_gain(g, ao);
         for (i = 0; i < PT_W; ++i) v += ao[i] * t0 * s->r_mm[i] - g[i] * s->y_mm[i];

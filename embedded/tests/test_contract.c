@@ -282,7 +282,7 @@ static void test_str(void)
     EXPECT(pt_str_init(&p, NULL, &base) == PT_ERR_ARG && SAME(p, pb));
     EXPECT(pt_str_init(&p, &s, NULL) == PT_ERR_ARG && SAME(p, pb) && SAME(s, sb));
     /* every PT_ERR_ARG case the header lists, one at a time from the default configuration */
-    for (k = 0; k < 43; ++k) {
+    for (k = 0; k < 47; ++k) {
         c = base;
         switch (k) {
         case 0: c.delay_samples = PT_MAX_DELAY + 1u; break;
@@ -328,6 +328,10 @@ static void test_str(void)
         case 40: c.preview_max_accel_mm = INF_R; break;
         case 41: c.preview = 1; c.delay_samples = 2u; c.n_am = 7u; c.n_ao = 5u; break; /* n_ao + 2 + d > PT_W */
         case 42: c.fine.on = 1; c.fine.range_mm = c.fine.exit_mm; break; /* issue 22: range_mm < exit_mm */
+        case 43: c.jump_spread_samples = 3u; break; /* issue 22: the spread jumps, 0..2 */
+        case 44: c.jump_spread_max_mm = NAN_R; break;
+        case 45: c.jump_spread_max_mm = PT_R(-1.0); break;
+        case 46: c.preview = 1; c.delay_samples = 2u; c.n_am = 6u; c.n_ao = 4u; c.jump_spread_samples = 2u; break;
         }
         STR_REFUSED(c, PT_ERR_ARG);
     }

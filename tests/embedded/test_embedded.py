@@ -185,6 +185,8 @@ NON_DEFAULT = dict(
     handback_ends_caution=False,  # issue 22: seal_caution
     friction_reversal_speed_mm_s=12.0,  # issue 22: the smooth reversal while tracking
     start_hold_kpa=21.3,  # issue 22: a session's start on a seal
+    jump_spread_samples=1,  # issue 22's squares' ringing: the law's jumps spread
+    jump_spread_max_mm=8.5,
 )
 
 
@@ -737,6 +739,9 @@ class Tape:
             "sine",
             "lip-seal",
         ),
+        # issue 22's squares' ringing: the law's jumps spread once a seal is known
+        ({"jump_spread_samples": 1}, "square", "lip-seal"),
+        ({"jump_spread_samples": 2, "jump_spread_max_mm": math.inf, "delay_samples": 1}, "square", "lip-seal"),
     ],
     ids=[
         "start",
@@ -748,6 +753,8 @@ class Tape:
         "friction-adapting-airpel",
         "friction-tracking-lip-seal",
         "friction-reversal-lip-seal",
+        "jump-spread-lip-seal",
+        "jump-spread2-delay1-lip-seal",
     ],
 )
 def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):
@@ -789,6 +796,16 @@ def test_lockstep_start_and_preview_on_the_twin(kwargs, reference, cylinder):
         assert py2.config.friction_compensation and np.any(np.abs(py2.friction) > 0)
     if kwargs.get("bumpless_start"):
         assert c.estimate.balance_kpa != c.config.balance0_kpa or c.samples > 0
+    if kwargs.get("jump_spread_samples"):  # a seal was known and the jumps were spread
+        off = SelfTuningController(**{**kw, "jump_spread_samples": 0})
+        off.start(tape.first)
+        u_off = []
+        for r, y, ahead, m in tape.tape:
+            off.observe(m)
+            if ahead is not None:
+                off.preview(ahead)
+            u_off.append(off.step(r, y))
+        assert np.max(np.abs(np.array(u_off) - u_py)) > 1.0
 
 
 def test_c_held_balance_and_start_match_python():

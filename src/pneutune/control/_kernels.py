@@ -17,7 +17,7 @@ import math
 
 from pneutune._typing import FloatArray, njit
 from pneutune.control.friction_comp import friction_step
-from pneutune.control.seal_caution import caution_after_fill, seal_evidence
+from pneutune.control.seal_caution import SEAL_EVIDENCE_SAMPLES, caution_after_fill, seal_evidence
 
 # --- RLS vector rows: V has shape (N_VROWS, n) -------------------------------------------------
 V_TH = 0  #: normalised parameter estimate theta~ = theta / s
@@ -226,7 +226,10 @@ D_TRUST_TRAVEL = 17
 D_AUTHORITY = 18  #: (a change of the previewed reference beyond it is a jump, not inverted)
 #: ... and beyond this acceleration (mm per sample^2; 0: no such bound): what the model is trusted with
 D_AMAX = 19
-N_DCFG = 20
+#: preview, a seal known: a jump from a standing reference takes its response spread over this many more samples
+D_JUMP_SPREAD = 20  #: (the mean of D_JUMP_SPREAD + 1 shifted copies, the first (D_JUMP_SPREAD + 1) // 2 samples early)
+D_JUMP_SPREAD_MAX = 21  #: ... for jumps of at most this size (mm)
+N_DCFG = 22
 
 # polynomial rows: poly has shape (N_PROWS, W), zero padded
 P_AM = 0  #: Am = Ac * Ao, padded to the Sylvester size n
@@ -245,7 +248,8 @@ HH_UA = 2  #: u_a(t-1), u_a(t-2), ...: applied commands without the balance, kPa
 HH_V = 3  #: v(t-1), v(t-2), ...: law outputs before saturation, kPa
 HH_UP = 4  #: u'(t-1), u'(t-2), ...: applied commands, balance included, kPa (the regressor's)
 HH_J = 5  #: J(t), J(t-1), ...: the preview's jumps summed, in preview time (the reference 2 + d ahead), mm
-N_HH = 6
+HH_JS = 6  #: the same for the spread jumps (D_JUMP_SPREAD), mm
+N_HH = 7
 
 # scalar state hist
 H_K = 0  #: samples since reset
@@ -272,7 +276,8 @@ H_PREVIEWED = 20  #: 1.0 when the last sample had a preview (the first one's off
 H_SEAL_RUN = 21  #: the stuck gate's consecutive skips, latched at SEAL_EVIDENCE_SAMPLES (a seal known)
 H_HANDBACK = 22  #: 1.0: a fill after the first step ends the caution once a seal is known (handback_ends_caution)
 H_GAP = 23  #: while cautious: the target minus the slewed reference last sample (mm; 0: met; its sign: the side)
-N_HIST = 24
+H_JUMP_S = 24  #: the spread jumps summed (D_JUMP_SPREAD), mm; q = target - J - J_s
+N_HIST = 25
 
 REASON_OK = 0
 REASON_GAIN = 1  #: b2 <= 0 or a1, b2 not finite
@@ -574,10 +579,13 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
          three times as far);
          with the preview, a change of the target beyond the smooth part's own motion by more than
          D_AUTHORITY b2 x the command room is a jump, summed into J; the law's reference q = target - J
-         (without the preview q = target); shift y, q (and J) into their histories; T = Am / b2 of the
-         design in use (preview), Ao G(1) / Ao(1) (two degrees of freedom) or T = G
+         (without the preview q = target); with D_JUMP_SPREAD and a seal known, a jump of at most
+         D_JUMP_SPREAD_MAX from a standing q is summed into J_s instead (q = target - J - J_s); shift y, q (and
+         J, J_s) into their histories; T = Am / b2 of the design in use (preview), Ao G(1) / Ao(1) (two degrees
+         of freedom) or T = G
       4. v = T q - G y + (Ao - F) u_a - (Ao - 1) v   (anti-windup form; else F v = T q - G y); with the
-         preview also + Ao G(1) / Ao(1) J(t - 2 - d): the jumps get the robust reference response
+         preview also + Ao G(1) / Ao(1) J(t - 2 - d): the jumps get the robust reference response (J_s: on the
+         mean of J_s(t - 2 - d + lead - j), j = 0..n, n = D_JUMP_SPREAD, lead = (n + 1) // 2)
       5. friction compensation c = friction_step(fr, target, y, y', v) (issue 22, `friction_comp`)
       6. u' = clip(v + Bp + c) (eq. 3); u_a = u' - Bp - c; the regressor's u' - c; shift histories; k += 1
     """
@@ -683,13 +691,21 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
             acc = dcfg[D_AMAX]
         e = (tgt - tp0) - (hist[H_Q] - hist[H_QPREV])  # the change beyond the smooth part's own motion
         if abs(e) > acc or hist[H_PREVIEWED] == 0.0:  # the first previewed sample: where the target stands is a jump
-            hist[H_JUMP] += e
-        q = tgt - hist[H_JUMP]
+            # a seal known and the smooth reference standing (a square's step): the response spread (issue 22)
+            seal = hist[H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES
+            if dcfg[D_JUMP_SPREAD] > 0.0 and seal and hist[H_Q] == hist[H_QPREV] and abs(e) <= dcfg[D_JUMP_SPREAD_MAX]:
+                hist[H_JUMP_S] += e
+            else:
+                hist[H_JUMP] += e
+        q = tgt - hist[H_JUMP] - hist[H_JUMP_S]
         _shift_in(hh[HH_J], hist[H_JUMP])
+        _shift_in(hh[HH_JS], hist[H_JUMP_S])
         hist[H_PREVIEWED] = 1.0
     else:  # no preview this sample: the law without it, and no jumps pending
         hist[H_JUMP] = 0.0
+        hist[H_JUMP_S] = 0.0
         _shift_in(hh[HH_J], 0.0)
+        _shift_in(hh[HH_JS], 0.0)
         hist[H_PREVIEWED] = 0.0
     hist[H_TPREV] = tgt
     hist[H_QPREV] = hist[H_Q]
@@ -711,6 +727,15 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
         h = 2 + d
         for i in range(W - h):
             v += ao[i] * t0 * hh[HH_J, h + i]
+        spread = int(dcfg[D_JUMP_SPREAD])
+        if spread > 0:  # the spread jumps: the mean of spread + 1 samples of J_s, from `lead` samples early
+            lead = (spread + 1) // 2  # centred on the jump's own time: the preview knows it this early
+            wj = t0 / (spread + 1)
+            for i in range(W - h + lead - spread):
+                js = 0.0
+                for j in range(spread + 1):
+                    js += hh[HH_JS, h - lead + i + j]
+                v += ao[i] * wj * js
     elif dcfg[D_SETPOINT] != 0.0:
         t0 = reference_gain(G, ao)
         for i in range(W):
@@ -749,7 +774,9 @@ def str_fill(hist: FloatArray, hh: FloatArray, y: float) -> None:
         hh[HH_Y, i] = y
         hh[HH_R, i] = y
         hh[HH_J, i] = 0.0
+        hh[HH_JS, i] = 0.0
     hist[H_JUMP] = 0.0
+    hist[H_JUMP_S] = 0.0
     hist[H_GAP] = 0.0  # the slewed reference starts at y: no side yet
     # after the first step this is fine positioning's hand-back: with a seal known it ends the caution (issue 22)
     if hist[H_HANDBACK] != 0.0:

@@ -175,6 +175,13 @@ class SelfTuningController:
         (default 3000 mm/s^2; 0: no such bound: what the model is trusted with) is a jump: jumps are summed
         into J and get the setpoint filter's robust response (the default's without preview), the rest
         (q = target - J) the model's inverse.  A step is a jump; a sine or a 2000 mm/s^2 profile is not.
+    jump_spread_samples, jump_spread_max_mm:
+        With the preview and a seal known (the stuck gate's evidence, `seal_caution.seal_evidence`): a jump of
+        at most ``jump_spread_max_mm`` (default 12 mm) from a standing smooth reference (a square's step) takes its
+        robust response spread over ``jump_spread_samples`` more samples (the mean of that many + 1 shifted
+        copies, the first (n + 1) // 2 samples early: the preview knows the jump that far ahead), so the command's
+        step at the jump, and its second difference (u' ringing), is split (issue 22's squares' ringing; docs/
+        control.md, "The law's jumps spread").  Default 0: off (a trade: see there).
     friction_compensation:
         Seal-friction compensation (issue 22, `pneutune.control.friction_comp`; docs/control.md, "Friction"):
         a per-direction Coulomb feed-forward added to u' in the direction the law drives (the target's
@@ -329,6 +336,8 @@ class SelfTuningController:
         dcfg[K.D_AUTHORITY] = cfg.preview_authority
         ts = cast(float, cfg.sample_time_s)
         dcfg[K.D_AMAX] = cfg.preview_max_accel_mm_s2 * ts * ts  # mm per sample^2
+        dcfg[K.D_JUMP_SPREAD] = float(cfg.jump_spread_samples)
+        dcfg[K.D_JUMP_SPREAD_MAX] = cfg.jump_spread_max_mm
         #: samples of reference ahead the law uses (the loop's `preview` call): 2 + d with the preview, else 0
         self.preview_samples = 2 + cfg.delay_samples if cfg.preview else 0
         self._law_preview = self.preview_samples  # the element the law uses is this one's last

@@ -172,6 +172,8 @@ class SelfTuningConfig:
     move_landing_velocity_gain: float = 0.5
     move_landing_rest_pressure_gain: float = 1.0
     move_landing_overshoot_weight: float = 1.0
+    jump_spread_samples: int = 0
+    jump_spread_max_mm: float = 12.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -302,7 +304,19 @@ class SelfTuningConfig:
         amax = _finite("preview_max_accel_mm_s2", self.preview_max_accel_mm_s2)
         if amax < 0:
             raise ValueError(f"preview_max_accel_mm_s2 must be >= 0 (mm/s^2; 0 = no bound), got {amax!r}")
+        spread = self.jump_spread_samples
+        if isinstance(spread, bool) or not isinstance(spread, (int, np.integer)) or not 0 <= spread <= 2:
+            raise ValueError(f"jump_spread_samples must be 0, 1 or 2 (0: off), got {spread!r}")
+        if self.preview and spread and n_ao + 2 + delay + spread - (spread + 1) // 2 > K.W:
+            raise ValueError(
+                f"jump_spread_samples={spread} with {n_ao - 1} observer poles: the jumps' history is too short"
+            )
+        spread_max = float(self.jump_spread_max_mm)
+        if not spread_max >= 0:
+            raise ValueError(f"jump_spread_max_mm must be >= 0 (mm; inf: every size), got {self.jump_spread_max_mm!r}")
         return dict(
+            jump_spread_samples=int(spread),
+            jump_spread_max_mm=spread_max,
             cautious_rate_mm_s=rate,
             cautious_travel_mm=travel,
             preview=bool(self.preview),

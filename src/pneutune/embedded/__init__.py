@@ -138,6 +138,8 @@ CONFIG_TO_C = {
     "move_landing_samples": (),  # issue 21: the predictive landing (move_landing) is Python only: refused here
     "move_landing_learn_gain": (),
     "start_hold_kpa": ("start_hold_kpa",),  # issue 22: a session's start on a seal
+    "jump_spread_samples": ("jump_spread_samples",),  # issue 22: the law's jumps spread with a seal known
+    "jump_spread_max_mm": ("jump_spread_max_mm",),
     "move_landing_position_gain": (),  # issue 21: the landing's state filter and cost, Python only: refused here
     "move_landing_velocity_gain": (),
     "move_landing_rest_pressure_gain": (),
@@ -251,6 +253,8 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     x["start_hold_kpa"] = cfg.start_hold_kpa
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_QUIET_FIELDS})  # packed after it
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_START_FIELDS})  # issue 21's start acceptance
+    x["jump_spread_samples"] = cfg.jump_spread_samples  # issue 22: the law's jumps spread with a seal known
+    x["jump_spread_max_mm"] = cfg.jump_spread_max_mm
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

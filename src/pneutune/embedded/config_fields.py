@@ -120,6 +120,9 @@ X_FIELDS: tuple[CField, ...] = (
     *(_fine(n) for n in FINE_QUIET_FIELDS),
     # issue 21's start acceptance: fine positioning's entry waits for the law's own target (FINE_START_FIELDS)
     *(_fine(n) for n in FINE_START_FIELDS),
+    # issue 22's squares' ringing: the law's jumps spread with a seal known (SelfTuningConfig.jump_spread_*)
+    CField("jump_spread_samples", "jump_spread_samples", "uint32_t"),
+    _x("jump_spread_max_mm"),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
