@@ -490,6 +490,8 @@ typedef struct pt_fine_params {
     uint32_t wait_target;        /**< 2: enter only with a seal known (the stuck gate's evidence); 1: or once
                                       the law's own target (the cautious start's slewed reference) stands at r,
                                       0..2 (2; 0: off) */
+    uint32_t hold_start;         /**< 1: the hold is the balance pt_str_start measured from the chambers at rest
+                                      (when not vented), not the estimate at the first entry, 0..1 (0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

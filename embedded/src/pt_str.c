@@ -589,6 +589,8 @@ pt_status pt_str_start(const pt_str_params *p, pt_str *s, pt_real position_mm, p
         /* d = -b2 Bp (eq. 12), as SelfTuningController.start sets it */
         b2 = sn[1] * s->rls.theta[1];
         s->rls.theta[2] = -b2 * s->balance_kpa / sn[2];
+        /* fine positioning's hold: the balance measured at rest, kept (FineLaw.start; hold_start) */
+        if (p->fine.on && p->fine.hold_start) s->fine.bal = s->balance_kpa;
     }
     return PT_OK;
 }

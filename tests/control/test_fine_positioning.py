@@ -172,6 +172,39 @@ def test_reset_and_a_gap_go_back_to_tracking():
     assert law.pulses == 0 and law.heights_kpa == (FinePositioningConfig.h0_kpa,) * 2
 
 
+def test_hold_start_takes_the_hold_from_the_balance_measured_at_rest():
+    """`hold_start` 1: the bumpless start's balance (p1 - p2 / 1.1 at rest) is the hold, kept through the run's
+    entries; vented chambers say nothing (the first entry's estimate, as with 0, the default)."""
+    from types import SimpleNamespace
+
+    at_rest = SimpleNamespace(position_mm=40.0, p1_kpa=280.0, p2_kpa=143.0)
+    held = 280.0 - 143.0 / 1.1
+    on = SelfTuningController(fine_settings={"hold_start": 1})
+    on.start(at_rest)
+    assert on.fine_law is not None and on.fine_law._bal == pytest.approx(held)
+    off = SelfTuningController()
+    off.start(at_rest)
+    assert off.fine_law is not None and math.isnan(off.fine_law._bal)
+    vented = SelfTuningController(fine_settings={"hold_start": 1})
+    vented.start(SimpleNamespace(position_mm=0.0, p1_kpa=2.0, p2_kpa=3.0))
+    assert vented.fine_law is not None and math.isnan(vented.fine_law._bal)
+    with pytest.raises(ValueError, match="fine_settings.hold_start must be <= 1"):
+        SelfTuningController(fine_settings={"hold_start": 2})
+    # on the twin from its reset (the chambers holding the load): the mode pulses about that hold, not about the
+    # estimate at its first entry (the +-15 mm square's first move has moved it ~4 kPa by then)
+    vm = ValveMap.for_rig(LIP_SEAL, choked=False)
+    runs = {}
+    for hs in (0, 1):
+        ctrl = SelfTuningController(
+            sample_time_s=LIP_SEAL.sample_time, limits_kpa=vm.limits_kpa, fine_settings={"hold_start": hs}
+        )
+        simulate_run(LIP_SEAL, ctrl, vm, Reference("square", 15.0, 0.25), 12.0, seed=0)
+        assert ctrl.fine_law is not None and ctrl.fine_law.pulses > 0
+        runs[hs] = ctrl.fine_law._bal
+    start_bal = LIP_SEAL.nominal_balance_kpa  # the twin's reset holds the load at its balance
+    assert abs(runs[1] - start_bal) < 0.5 and abs(runs[0] - start_bal) > 2.0
+
+
 def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():
     ctrl, _ = _str(LIP_SEAL, True, h0_kpa=20.0, grow=0.1, step_kpa=0.5, aim=0.5, max_move_mm=1.0)
     fp = ctrl.fine_law

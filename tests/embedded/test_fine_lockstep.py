@@ -72,6 +72,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, step: bool = Fals
         ("lip-seal", 15.0, 0, {"quiet_mm": 0.05, "quiet_sigmas": 1.0}),  # a narrower margin, the far landings
         ("lip-seal", 5.0, 1, {"quiet_mm": 0.0}),  # the quiet test off (0: the law before it)
         ("lip-seal", 2.5, 0, {"wait_target": 2}),  # the entry only with a seal known (the stuck gate's evidence)
+        ("lip-seal", 2.5, 0, {"hold_start": 1}),  # the hold from the balance the start measured at rest (opt-in)
     ],
     ids=[
         "lip-seal-5",
@@ -95,6 +96,7 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, step: bool = Fals
         "lip-seal-15-quiet-1-sigma",
         "lip-seal-5-no-quiet",
         "lip-seal-2.5-seal-only",
+        "lip-seal-2.5-hold-start",
     ],
 )
 def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
@@ -234,6 +236,7 @@ def test_the_c_binding_refuses_the_python_only_observer_and_bad_settings():
     pr = on.params_readout()
     assert pr["fine_positioning"] == 1.0 and pr["fine_h0_kpa"] == 20.0 and pr["fine_rest_samples"] == 4.0
     assert pr["fine_wait_target"] == 2.0  # issue 21's start acceptance: the entry only with a seal known
+    assert pr["fine_hold_start"] == 0.0  # the hold from the first entry's estimate (1: from the start, opt-in)
     assert on.fine_state == (0, 0, 20.0, 20.0)
 
 

@@ -36,7 +36,7 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    longer stepped (its estimator and integral frozen: no hunting of the integrator against the seal); the command
    moves, by at most `slew_kpa` per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first
    entry, kept (the seal's net force there is ~0, and the heights learnt against it stay valid; the estimate's drift
-   would move them).
+   would move them); with `hold_start` 1 the balance the bumpless start measured at rest instead (`start`).
 3. **settle**: at the hold until the load rests again; e = r - the mean of those `rest_samples` readings.  A load
    that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1; so does a load a
    pulse threw more than `free_pass_mm` past the target and still speeding up away from it (its last two
@@ -192,6 +192,10 @@ class FinePositioningConfig:
     quiet_sigmas: float = 2.0  #: that noise margin: this x the rest mean's standard deviation, pooled on line
     wait_target: int = 2  #: enter only with a seal known, the stuck gate's evidence (1: or once the law's own target
     #: stands at r, the entry before; 0: off; `step`)
+    #: 1: the hold is the balance the bumpless start measured from the chambers at rest (when it did: not vented),
+    #: not the estimate at the first entry, which a start's breakaway may have moved (0: the first entry's, the
+    #: default: 1 cost the nominal +-15 mm square's steady error; `start`, docs/control.md "The start a rig leaves")
+    hold_start: int = 0
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -300,8 +304,9 @@ FINE_LATE_FIELDS = (
 #: config_fields' rows after it; pt_fine_params' members after it).
 FINE_QUIET_FIELDS = ("quiet_mm", "quiet_sigmas")
 #: The numeric settings added for issue 21's start acceptance, packed after the quiet test's (config_fields' last
-#: rows; pt_fine_params' last members): the entry's wait for the law's own target (`FineLaw.step`).
-FINE_START_FIELDS = ("wait_target",)
+#: rows; pt_fine_params' last members): the entry's wait for the law's own target (`FineLaw.step`), the hold from
+#: the start (`FineLaw.start`).
+FINE_START_FIELDS = ("wait_target", "hold_start")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -314,6 +319,7 @@ FINE_WHOLE = (
     "rise_samples",
     "far_wide_samples",
     "wait_target",
+    "hold_start",
 )
 #: The C core's array bounds: moves remembered per direction, samples of the rest window.
 FINE_MAX_MEMORY = 8
@@ -333,6 +339,7 @@ FINE_BOUNDS = {
     "far_wide_samples": 1_000_000,
     "jump_balance": 1.0,
     "wait_target": 2,
+    "hold_start": 1,
 }
 
 
@@ -456,6 +463,15 @@ class FineLaw:
         fr[FR.FR_RATE] = 0.0
         fr[FR.FR_CU] = level
         fr[FR.FR_CD] = level
+
+    def start(self, balance_kpa: float) -> None:
+        """The bumpless start measured the balance from the chambers at rest (`SelfTuningController.start`): with
+        `hold_start`, the hold is `balance_kpa` (kPa of u'), kept.  A load at rest holds its chambers at the
+        balance (to within the seal's breakaway); the estimate at the first entry has by then learnt the
+        start's first slip, and from an approach (its slide held from the estimator, no sample at rest) that slip
+        moved it 11-17 kPa (docs/control.md, "The start a rig leaves")."""
+        if self.config.hold_start and math.isfinite(balance_kpa):
+            self._bal = float(balance_kpa)
 
     def gap(self) -> None:
         """A sample without a measurement: back to tracking."""

@@ -471,6 +471,8 @@ class SelfTuningController:
             V = self.rls.kernel_state().V
             b2 = V[K.V_S, 1] * V[K.V_TH, 1]
             V[K.V_TH, 2] = -b2 * self._hist[K.H_BAL] / V[K.V_S, 2]
+            if self.fine_law is not None:  # the hold from the balance measured at rest (`hold_start`)
+                self.fine_law.start(float(self._hist[K.H_BAL]))
 
     def end_approach(self, p1_kpa: float, p2_kpa: float, direction: int, friction_kpa: float) -> None:
         """An approach ends (the loop's optional extension, `pneutune.loop.Runner`): the load slid to the run's
