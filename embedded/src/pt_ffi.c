@@ -231,6 +231,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_WAIT_TARGET] = (double)p->fine.wait_target; /* issue 21's start acceptance */
     out[PR_X + X_JUMP_SPREAD_SAMPLES] = (double)p->jump_spread; /* issue 22: the law's jumps spread */
     out[PR_X + X_JUMP_SPREAD_MAX_MM] = (double)p->jump_spread_max;
+    out[PR_X + X_FINE_HOLD_START] = (double)p->fine.hold_start;
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];
