@@ -490,6 +490,8 @@ typedef struct pt_fine_params {
     uint32_t wait_target;        /**< 2: enter only with a seal known (the stuck gate's evidence); 1: or once
                                       the law's own target (the cautious start's slewed reference) stands at r,
                                       0..2 (2; 0: off) */
+    pt_real entry_jump_kpa;      /**< the entry's hold within this of the law's command the sample before (the
+                                      last one that acted; 6; 0: off, the law's command of the entry's sample) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

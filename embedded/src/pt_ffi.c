@@ -227,6 +227,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_QUIET_MM] = (double)p->fine.quiet_mm;
     out[PR_X + X_FINE_QUIET_SIGMAS] = (double)p->fine.quiet_sigmas;
     out[PR_X + X_FINE_WAIT_TARGET] = (double)p->fine.wait_target; /* issue 21's start acceptance */
+    out[PR_X + X_FINE_ENTRY_JUMP_KPA] = (double)p->fine.entry_jump_kpa; /* the entry's hold from an acted command */
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

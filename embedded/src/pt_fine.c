@@ -121,11 +121,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->quiet_mm = PT_R(0.05);
     p->quiet_sigmas = PT_R(2.0);
     p->wait_target = 2u; /* issue 21's start acceptance: only with a seal known */
+    p->entry_jump_kpa = PT_R(6.0); /* the entry's hold from a command that has acted */
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[29];
+    pt_real reals[30];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -157,7 +158,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[26] = p->far_wide_mm;
     reals[27] = p->quiet_mm;
     reals[28] = p->quiet_sigmas;
-    for (i = 0; i < 29u; ++i)
+    reals[29] = p->entry_jump_kpa;
+    for (i = 0; i < 30u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -510,6 +512,17 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
     return f->hold;
 }
 
+/* FineLaw._entry_hold: the command the entry holds first, u the law's this sample, within entry_jump_kpa of the
+   law's command the sample before (the last one the seal has held; this sample's has not acted yet, so a jump in it,
+   the cautious start's end, is no evidence the seal holds it: the envelope's #32 and #29 of the squares) */
+static pt_real fine_entry_hold(const pt_fine_params *fp, const pt_fine *f, pt_real u)
+{
+    pt_real u_prev;
+    if (!(fp->entry_jump_kpa > PT_R(0.0) && f->n_us >= 2u)) return u;
+    u_prev = f->us[f->n_us - 2u];
+    return py_min(py_max(u, u_prev - fp->entry_jump_kpa), u_prev + fp->entry_jump_kpa);
+}
+
 pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt_real reference_ahead_mm,
                        pt_real position_mm, pt_real *u_prime_kpa)
 {
@@ -572,6 +585,7 @@ pt_status pt_fine_step(const pt_str_params *p, pt_str *s, pt_real reference_mm, 
         f->mode = FINE_SETTLE;
         f->count = 0u;
         f->r = r;
+        u = fine_entry_hold(fp, f, u);
         f->hold = u;
         if (isnan(f->bal)) f->bal = s->balance_kpa; /* the balance at the first entry, kept */
         {   /* the seal held the load against the law's wound command: a lower pulse will not break it free */

@@ -928,3 +928,50 @@ def test_a_known_seal_still_enters_behind_the_slewing_target(monkeypatch):
     _run(LIP_SEAL, True, Reference("square", 2.5, 0.25), 0)
     assert any(sealed and not standing for standing, sealed in seen)
     assert all(standing or sealed for standing, sealed in seen)
+
+
+#: Two lip-seal envelope draws of an independent check's squares from the first sample (numpy seeds 4242 #2 and
+#: 777 #29, `pneutune simulate`'s plant options, rounded): the cautious start ends with a ~5 mm jump of the law's
+#: target while the seal holds the load 3.6-3.7 mm short, and the mode enters on the sample the law's response
+#: (+91 / -118 kPa) arrives.  (plant options, square amplitude mm, noise seed)
+JUMP_SEALS = {
+    "4242-2": (
+        dict(mass_kg=6.12, supply_kpa=663.0, conductance_scale=1.86, noise_scale=2.75, sample_time_s=0.0416),
+        10.0,
+        404,
+    ),
+    "777-29": (
+        dict(mass_kg=6.64, supply_kpa=493.0, conductance_scale=1.88, noise_scale=0.52, sample_time_s=0.031),
+        -10.0,
+        406,
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(JUMP_SEALS))
+def test_an_entry_on_the_law_s_jump_throws_no_load_past_the_soft_limits(name):
+    """The entry's hold from a command that has acted (`entry_jump_kpa` 6, the default): 12 s of the square from
+    the first sample on the product's path (`make_controller("self-tuning")`, the plant from `plant_from_options`),
+    judged on the twin's true position: no stop contact (within 0.05 mm) and no soft-limit passage (1 mm inside the
+    stops), and the bound acted.  Without it (0: the entry before) the hold slewed from the law's jump, a 4-sample
+    ~85 kPa pulse, and the load went onto the bottom stop (4242 #2) or past the top soft limit (777 #29)."""
+    from pneutune.experiments.cli_simulate import plant_from_options
+    from pneutune.experiments.runs import make_controller
+    from pneutune.reference import parse_reference
+
+    options, amp, seed = JUMP_SEALS[name]
+    p, _, _ = plant_from_options("lip-seal", **options)
+    spans = {}
+    for lim in (6.0, 0.0):
+        c, p2, vm = make_controller(
+            "self-tuning", "lip-seal", seed=seed, params=p, fine_settings={"entry_jump_kpa": lim}
+        )
+        tr = simulate_run(p2, c, vm, parse_reference(f"square:{amp:g}@0.25"), 12.0, seed=seed)
+        y = np.asarray(tr["true_position_mm"])
+        spans[lim] = (float(y.min()), float(y.max()), c.fine_law.entry_bounds)
+    lo, hi, bounded = spans[6.0]
+    assert 1.0 < lo and hi < p.stroke_mm - 1.0
+    assert bounded >= 1
+    lo0, hi0, bounded0 = spans[0.0]
+    assert lo0 < 1.0 or hi0 > p.stroke_mm - 1.0
+    assert bounded0 == 0

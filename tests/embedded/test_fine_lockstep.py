@@ -368,3 +368,24 @@ def test_lockstep_on_envelope_seals(name, settings):
     assert c.fine_state[2:] == pytest.approx(law.heights_kpa, rel=1e-9)
     if name.startswith("fast"):
         assert law.free_seen == 0
+
+
+@pytest.mark.parametrize("lim", [6.0, 0.0])
+def test_lockstep_where_the_entry_s_hold_is_bounded(lim):
+    """The entry's hold within `entry_jump_kpa` of the law's command the sample before (6, the default; 0: off, the
+    entry before): an envelope lip seal (4242 #2 of the squares from the first sample, `plant_from_options`' plant)
+    whose cautious start ends with a ~5 mm jump of the law's target, the mode entering on the law's response.  The C
+    core replays the Python run to 1e-9 either way, and the bound acts in the run with it."""
+    from pneutune.experiments.cli_simulate import plant_from_options
+
+    p, _, _ = plant_from_options(
+        "lip-seal", mass_kg=6.12, supply_kpa=663.0, conductance_scale=1.86, noise_scale=2.75, sample_time_s=0.0416
+    )
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 10.0, 404, params=p, entry_jump_kpa=lim)
+    np.testing.assert_array_equal(u_py, u_run)
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    assert c.fine_state[1] == py2.fine_law.pulses
+    assert (py2.fine_law.entry_bounds >= 1) if lim else (py2.fine_law.entry_bounds == 0)
+    assert c.params_readout()["fine_entry_jump_kpa"] == lim

@@ -34,7 +34,9 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    it free: the direction's height is raised to at least `entry_floor` x that (the envelope's high-friction seals
    need 50-90 kPa, and from `h0_kpa` 25 at +0.5-1 kPa per unmoving pulse their holds ended unmoved).  The law is no
    longer stepped (its estimator and integral frozen: no hunting of the integrator against the seal); the command
-   moves, by at most `slew_kpa` per sample, to the hold: the self-tuner's balance estimate Bp (eq. 12) at the first
+   moves, by at most `slew_kpa` per sample, from the law's command held within `entry_jump_kpa` of the one before
+   (`_entry_hold`: the seal has held the load against that one; this sample's has not acted yet) to the hold:
+   the self-tuner's balance estimate Bp (eq. 12) at the first
    entry, kept (the seal's net force there is ~0, and the heights learnt against it stay valid; the estimate's drift
    would move them).
 3. **settle**: at the hold until the load rests again; e = r - the mean of those `rest_samples` readings.  A load
@@ -192,6 +194,7 @@ class FinePositioningConfig:
     quiet_sigmas: float = 2.0  #: that noise margin: this x the rest mean's standard deviation, pooled on line
     wait_target: int = 2  #: enter only with a seal known, the stuck gate's evidence (1: or once the law's own target
     #: stands at r, the entry before; 0: off; `step`)
+    entry_jump_kpa: float = 6.0  #: the entry's hold within this of the law's command the sample before (0: off)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -301,7 +304,7 @@ FINE_LATE_FIELDS = (
 FINE_QUIET_FIELDS = ("quiet_mm", "quiet_sigmas")
 #: The numeric settings added for issue 21's start acceptance, packed after the quiet test's (config_fields' last
 #: rows; pt_fine_params' last members): the entry's wait for the law's own target (`FineLaw.step`).
-FINE_START_FIELDS = ("wait_target",)
+FINE_START_FIELDS = ("wait_target", "entry_jump_kpa")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -388,6 +391,7 @@ class FineLaw:
         self.brackets = 0  #: pulses whose height the bracket lowered (`bracket_mm`) since reset
         self.wide_pulses = 0  #: far pulses made wider (`far_wide_samples`) since reset
         self.quiet_holds = 0  #: holds done by the quiet test (`quiet_mm`, inside the band it alone allows) since reset
+        self.entry_bounds = 0  #: entries whose hold the law's jump would have set beyond `entry_jump_kpa` since reset
 
     @property
     def fine(self) -> bool:
@@ -549,6 +553,7 @@ class FineLaw:
             self._mode = SETTLE
             self._count = 0
             self._r = r
+            u = self._entry_hold(u)
             self._hold = u
             if math.isnan(self._bal):  # the hold: the balance at the first entry, kept (the heights are learnt
                 self._bal = float(owner.estimate[2])  # against it; the estimate's drift would move them)
@@ -558,6 +563,23 @@ class FineLaw:
                 self._h[d] = min(floor, cfg.max_kpa)
             self._ys.clear()
         return u
+
+    def _entry_hold(self, u: float) -> float:
+        """The command the entry holds first, `u` the law's this sample: within `entry_jump_kpa` of the law's
+        command the sample before (0: `u`, the entry before).  The hold slews from there to the balance and the entry
+        floor lifts the direction's height to it, both on the premise that the seal has held the load against it;
+        this sample's command has not acted yet, so a jump in it is no such evidence (the envelope's lip seals
+        #32 and #29 of the squares from the first sample: the cautious start ended with a 4.8-5.0 mm jump of the
+        law's target, its response a +91 / -118 kPa step two samples later, the entry on that very sample, and the
+        slew from it a 4-sample ~85 kPa pulse that threw the load 19-21 mm past: docs/control.md, "The entry's hold
+        from a command that has acted")."""
+        lim = self.config.entry_jump_kpa
+        if not (lim > 0 and len(self._us) >= 2):
+            return u
+        u_prev = self._us[-2]
+        held = min(max(u, u_prev - lim), u_prev + lim)
+        self.entry_bounds += held != u
+        return held
 
     def _fine(self, r: float) -> float:
         cfg = self.config
