@@ -570,8 +570,8 @@ class FineLaw:
         floor lifts the direction's height to it, both on the premise that the seal has held the load against it;
         this sample's command has not acted yet, so a jump in it is no such evidence (the envelope's lip seals
         #32 and #29 of the squares from the first sample: the cautious start ended with a 4.8-5.0 mm jump of the
-        law's target, its response a +91 / -118 kPa step two samples later, the entry on that very sample, and the
-        slew from it a 4-sample ~85 kPa pulse that threw the load 19-21 mm past: docs/control.md, "The entry's hold
+        law's target, its response a +91 / -123 kPa step two samples later, the entry on that very sample, and the
+        slew from it a 4-sample ~80 kPa pulse that threw the load 18.7-20.5 mm past: docs/control.md, "The entry's hold
         from a command that has acted")."""
         lim = self.config.entry_jump_kpa
         if not (lim > 0 and len(self._us) >= 2):
