@@ -492,6 +492,8 @@ typedef struct pt_fine_params {
                                       0..2 (2; 0: off) */
     uint32_t hold_start;         /**< 1: the hold is the balance pt_str_start measured from the chambers at rest
                                       (when not vented), not the estimate at the first entry, 0..1 (0: off) */
+    pt_real entry_jump_kpa;      /**< the entry's hold within this of the law's command the sample before (the
+                                      last one that acted; 6; 0: off, the law's command of the entry's sample) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
