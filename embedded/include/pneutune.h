@@ -744,7 +744,8 @@ typedef struct pt_str_config {
                                      default 3 mm/s x 36.5 ms; paper: 0 (off) */
     pt_real cautious_step_mm;   /**< cautious start (issue 21): the law's reference moves at most this far per
                                      sample (mm; Python: cautious_rate_mm_s x sample_time_s), a quarter of it once
-                                     the stuck gate has skipped an update; >= 0; 0: off (default) */
+                                     the stuck gate has skipped an update (cautious_seal_step_mm once a seal is
+                                     known); >= 0; 0: off (default) */
     pt_real trust_travel_mm;    /**< ... until it has travelled this far (mm) and met the reference (or 3 x as far,
                                      once the jump left fits the braking's command room: the ±15 mm
                                      lockstep trip, issues 21/22); default 5 */
@@ -764,6 +765,10 @@ typedef struct pt_str_config {
     pt_pulse_params pulse;       /**< issue 22: slow tracking by pulses (pt_pulse_params, with fine.on); default off */
     pt_real start_hold_kpa;      /**< issue 22: at pt_str_start a balance within this of balance0_kpa keeps
                                       balance0_kpa (a seal holds the difference; kPa, >= 0); default 0: off */
+    pt_real cautious_seal_step_mm; /**< the cautious start's slew once a seal is known (the stuck gate's 5 skips in
+                                        a row), instead of a quarter of cautious_step_mm (mm per sample, >= 0;
+                                        Python: cautious_seal_rate_mm_s x sample_time_s); default 40 mm/s x
+                                        36.5 ms; 0: off (the quarter kept) */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */
@@ -803,6 +808,7 @@ typedef struct pt_str_params {
     pt_observer_params observer; /**< issue 22: the friction observer's settings */
     pt_pulse_params pulse;       /**< issue 22: slow tracking by pulses' settings (on only with fine.on) */
     pt_real start_hold_kpa;      /**< issue 22: pt_str_start keeps balance0_kpa within this (kPa; 0: off) */
+    pt_real seal_slew;           /**< cautious start once a seal is known: the slew per sample (mm; 0: a quarter) */
 } pt_str_params;
 
 /** Scratch of the redesign (Gauss-Jordan, Schur-Cohn-Jury, robust check): contents are meaningless

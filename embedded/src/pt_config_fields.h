@@ -104,7 +104,8 @@
     F(START_HOLD_KPA, start_hold_kpa, pt_real, "start_hold_kpa") \
     F(FINE_QUIET_MM, fine.quiet_mm, pt_real, "fine_quiet_mm") \
     F(FINE_QUIET_SIGMAS, fine.quiet_sigmas, pt_real, "fine_quiet_sigmas") \
-    F(FINE_WAIT_TARGET, fine.wait_target, uint32_t, "fine_wait_target")
+    F(FINE_WAIT_TARGET, fine.wait_target, uint32_t, "fine_wait_target") \
+    F(CAUTIOUS_SEAL_STEP_MM, cautious_seal_step_mm, pt_real, "cautious_seal_step_mm")
 
 #define PT_CONFIG_FLAG_FIELDS(F) \
     F(DIRECTIONAL, directional, int, "directional") \
@@ -137,7 +138,7 @@ enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X
     X_FINE_TRACK_MAX_MOVE_MM, X_FINE_TRACK_EXIT_MM, X_FINE_TRACK_MAX_UP_KPA, X_FRICTION_REVERSAL_MM, X_FINE_FAR_UP_KPA,
     X_FINE_FAR_UP_MM, X_FINE_FIRST_MOVE_MM, X_FINE_CLIMB, X_FINE_RISE_SAMPLES, X_FINE_BRACKET_MM,
     X_FINE_FAR_WIDE_SAMPLES, X_FINE_FAR_WIDE_MM, X_FINE_JUMP_BALANCE, X_START_HOLD_KPA, X_FINE_QUIET_MM,
-    X_FINE_QUIET_SIGMAS, X_FINE_WAIT_TARGET, X_N };
+    X_FINE_QUIET_SIGMAS, X_FINE_WAIT_TARGET, X_CAUTIOUS_SEAL_STEP_MM, X_N };
 enum { FL_DIRECTIONAL, FL_PROJECT, FL_NYQUIST_ZERO, FL_ANTI_WINDUP, FL_DELAY_SAMPLES, FL_INTEGRAL, FL_SETPOINT_FILTER,
     FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_FRICTION_OBSERVER, FL_TRACK_SLOW,
     FL_N };

@@ -223,6 +223,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FINE_FAR_WIDE_SAMPLES] = (double)p->fine.far_wide_samples;
     out[PR_X + X_FINE_FAR_WIDE_MM] = (double)p->fine.far_wide_mm;
     out[PR_X + X_START_HOLD_KPA] = (double)p->start_hold_kpa;
+    out[PR_X + X_CAUTIOUS_SEAL_STEP_MM] = (double)p->seal_slew; /* the caution's slew once a seal is known */
     out[PR_X + X_FINE_JUMP_BALANCE] = (double)p->fine.jump_balance;
     out[PR_X + X_FINE_QUIET_MM] = (double)p->fine.quiet_mm;
     out[PR_X + X_FINE_QUIET_SIGMAS] = (double)p->fine.quiet_sigmas;

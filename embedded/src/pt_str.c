@@ -134,6 +134,7 @@ pt_status pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u
     /* issue 21: the cautious start's 10 mm/s times Ts and the preview (call pt_str_step_preview each sample;
        the bumpless start is the pt_str_start call before the first step) */
     cfg->cautious_step_mm = PT_R(10.0) * PT_R(0.0365);
+    cfg->cautious_seal_step_mm = PT_R(40.0) * PT_R(0.0365); /* once a seal is known */
     cfg->preview = 1;
     /* issue 22: the friction compensation's gate is the stuck gate's speed */
     cfg->friction.gate = PT_R(3.0) * PT_R(0.0365);
@@ -506,6 +507,8 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     if (tp.pulse.on && pt_pulse_check(&tp.pulse) != PT_OK) return PT_ERR_ARG;
     if (!PT_FINITE(cfg->start_hold_kpa) || cfg->start_hold_kpa < PT_R(0.0)) return PT_ERR_ARG;
     tp.start_hold_kpa = cfg->start_hold_kpa; /* issue 22: a session's start on a seal */
+    if (!PT_FINITE(cfg->cautious_seal_step_mm) || cfg->cautious_seal_step_mm < PT_R(0.0)) return PT_ERR_ARG;
+    tp.seal_slew = cfg->cautious_seal_step_mm;
     tp.n_f = 2u + tp.delay + (uint32_t)tp.nyquist_zero + (uint32_t)tp.integral;
     tp.n_g = 2u + (uint32_t)tp.integral + (uint32_t)tp.nyquist_zero;
     if (str_design(&tp, cfg->a1_0, cfg->b2_0, tp.f0, tp.g0, &kappa, &wk) != PT_STR_OK) return PT_ERR_DESIGN;
@@ -749,8 +752,15 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
            (_kernels.STUCK_SLEW_FACTOR), so the seal breaks away behind a slow reference */
         /* ... until three times the travel: then the full slew, so that it meets the reference given if the
            jump left does not fit the command room (below) */
-        pt_real slew = (s->gated > 0u && s->travel_mm < PT_R(3.0) * p->trust_travel) ? p->slew * PT_STUCK_SLEW_FACTOR
-                                                                                     : p->slew;
+        pt_real slew = p->slew;
+        if (s->gated > 0u && s->travel_mm < PT_R(3.0) * p->trust_travel) {
+            /* once a seal is known, seal_slew instead: behind the quarter a seal's first 10 mm took 4 s, sticking
+               and slipping, and fine positioning pulsed the rest; at 40 mm/s the law lands it short */
+            if (p->seal_slew > PT_R(0.0) && s->seal_run >= PT_SEAL_EVIDENCE_SAMPLES)
+                slew = p->seal_slew;
+            else
+                slew = p->slew * PT_STUCK_SLEW_FACTOR;
+        }
         if (target >= tp0)
             tgt = (tp0 + slew < target) ? tp0 + slew : target;
         else

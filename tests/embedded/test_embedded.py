@@ -185,6 +185,7 @@ NON_DEFAULT = dict(
     handback_ends_caution=False,  # issue 22: seal_caution
     friction_reversal_speed_mm_s=12.0,  # issue 22: the smooth reversal while tracking
     start_hold_kpa=21.3,  # issue 22: a session's start on a seal
+    cautious_seal_rate_mm_s=25.0,  # the cautious start once a seal is known
 )
 
 

@@ -17,7 +17,7 @@ import math
 
 from pneutune._typing import FloatArray, njit
 from pneutune.control.friction_comp import friction_step
-from pneutune.control.seal_caution import caution_after_fill, seal_evidence
+from pneutune.control.seal_caution import SEAL_EVIDENCE_SAMPLES, caution_after_fill, seal_evidence
 
 # --- RLS vector rows: V has shape (N_VROWS, n) -------------------------------------------------
 V_TH = 0  #: normalised parameter estimate theta~ = theta / s
@@ -226,7 +226,10 @@ D_TRUST_TRAVEL = 17
 D_AUTHORITY = 18  #: (a change of the previewed reference beyond it is a jump, not inverted)
 #: ... and beyond this acceleration (mm per sample^2; 0: no such bound): what the model is trusted with
 D_AMAX = 19
-N_DCFG = 20
+#: cautious start once a seal is known (seal_caution.seal_evidence): the slew per sample instead of
+#: STUCK_SLEW_FACTOR x D_SLEW (mm; 0: off, the quarter slew kept)
+D_SEAL_SLEW = 20
+N_DCFG = 21
 
 # polynomial rows: poly has shape (N_PROWS, W), zero padded
 P_AM = 0  #: Am = Ac * Ao, padded to the Sylvester size n
@@ -566,7 +569,8 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
          a1 = -theta1, b2 = theta2; accept F, G only when the design passes every guard
          (a refused design keeps the last accepted one); Bp = -theta3 / theta2 (eq. 12)
       3. the target: ra with the preview, else r; while cautious (D_SLEW > 0) it moves at most D_SLEW
-         per sample (STUCK_SLEW_FACTOR x D_SLEW once the stuck gate has skipped an update) or to a target
+         per sample (STUCK_SLEW_FACTOR x D_SLEW once the stuck gate has skipped an update, D_SEAL_SLEW once a
+         seal is known, both until three times D_TRUST_TRAVEL) or to a target
          that passed it since the last sample within CROSSING_REACH of those steps (H_GAP changed sign: met
          between the samples), and the caution ends once it has travelled D_TRUST_TRAVEL and met the
          reference, or three times as far once the jump left, times the reference response's gain, fits the
@@ -647,7 +651,12 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
         # seal friction has held the load: slower still, until three times the travel (then the full slew, so it
         # meets the reference given if the jump left does not fit the room: below)
         if hist[H_GATED] > 0.0 and hist[H_TRAVEL] < 3.0 * dcfg[D_TRUST_TRAVEL]:
-            step *= STUCK_SLEW_FACTOR
+            # once a seal is known, D_SEAL_SLEW instead: behind the quarter slew a seal's first 10 mm took 4 s,
+            # sticking and slipping, and fine positioning pulsed the rest; at 40 mm/s the law lands it short
+            if dcfg[D_SEAL_SLEW] > 0.0 and hist[H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES:
+                step = dcfg[D_SEAL_SLEW]
+            else:
+                step *= STUCK_SLEW_FACTOR
         tgt = min(tp0 + step, target) if target >= tp0 else max(tp0 - step, target)
         # a moving target that passed the slewed reference since the last sample met it between the samples
         # (CROSSING_REACH): the law's reference takes it, if it lies within reach

@@ -162,6 +162,14 @@ class SelfTuningController:
         three times as far (small moves before large ones, on data it has identified on the way); the latter only
         once the jump it hands the law asks for a first command step within the room the braking after it needs,
         on the other side of the balance (the ±15 mm lockstep trip of issues 21/22; the full slew until then).
+    cautious_seal_rate_mm_s:
+        The cautious start's rate once a seal is known (mm/s, >= 0; default 40; 0: off, the quarter slew kept):
+        once the stuck gate has skipped `seal_caution.SEAL_EVIDENCE_SAMPLES` updates in a row (a seal held the
+        load while the model expected motion; never on an air bearing), the law's reference moves at this rate
+        instead of a quarter of ``cautious_rate_mm_s``, until three times ``cautious_travel_mm`` as before.  The
+        quarter slew (2.5 mm/s) made a sealed cylinder's first 10 mm step from no knowledge take 4 s: the seal
+        stuck and slipped behind the slow reference, and fine positioning pulsed the rest (docs/control.md, "A
+        sealed cylinder's first step: the caution's rate once a seal is known").
     preview:
         Reference preview (issue 21, default True): T = Am / b2 of the design in use acting on the
         reference 2 + d samples ahead (`preview_samples`; the loop passes it to `preview`), so y
@@ -326,6 +334,7 @@ class SelfTuningController:
         dcfg[K.D_PREVIEW] = 1.0 if cfg.preview else 0.0
         dcfg[K.D_SLEW] = cfg.cautious_rate_mm_s * cast(float, cfg.sample_time_s)  # mm per sample
         dcfg[K.D_TRUST_TRAVEL] = cfg.cautious_travel_mm
+        dcfg[K.D_SEAL_SLEW] = cfg.cautious_seal_rate_mm_s * cast(float, cfg.sample_time_s)  # mm per sample
         dcfg[K.D_AUTHORITY] = cfg.preview_authority
         ts = cast(float, cfg.sample_time_s)
         dcfg[K.D_AMAX] = cfg.preview_max_accel_mm_s2 * ts * ts  # mm per sample^2

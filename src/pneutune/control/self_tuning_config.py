@@ -172,6 +172,7 @@ class SelfTuningConfig:
     move_landing_velocity_gain: float = 0.5
     move_landing_rest_pressure_gain: float = 1.0
     move_landing_overshoot_weight: float = 1.0
+    cautious_seal_rate_mm_s: float = 40.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -229,6 +230,12 @@ class SelfTuningConfig:
         if hold < 0:
             raise ValueError(f"start_hold_kpa must be >= 0 (kPa; 0: off), got {self.start_hold_kpa!r}")
         checked.update(start_hold_kpa=hold)
+        seal_rate = _finite("cautious_seal_rate_mm_s", self.cautious_seal_rate_mm_s)
+        if seal_rate < 0:
+            raise ValueError(
+                f"cautious_seal_rate_mm_s must be >= 0 (mm/s; 0: off), got {self.cautious_seal_rate_mm_s!r}"
+            )
+        checked.update(cautious_seal_rate_mm_s=seal_rate)
         checked.update(Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am))
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here
@@ -617,6 +624,7 @@ PAPER_SETTINGS = dict(
     b2_0=0.03,
     bumpless_start=False,
     cautious_rate_mm_s=0.0,
+    cautious_seal_rate_mm_s=0.0,  # no cautious start, so none once a seal is known (the C paper config's 0)
     preview=False,
     fine_positioning=False,
     friction_observer=False,

@@ -69,6 +69,7 @@ CONFIG_TO_C = {
         "cov22",
         "stuck_gate_mm",
         "cautious_step_mm",
+        "cautious_seal_step_mm",
         "preview_max_accel_mm",
         "friction_rate",
         "friction_gate_mm",
@@ -107,6 +108,7 @@ CONFIG_TO_C = {
     "bumpless_start": (),
     "cautious_rate_mm_s": ("cautious_step_mm",),
     "cautious_travel_mm": ("trust_travel_mm",),
+    "cautious_seal_rate_mm_s": ("cautious_seal_step_mm",),  # the caution's rate once a seal is known
     "preview": ("preview",),
     "preview_authority": ("preview_authority",),
     "preview_max_accel_mm_s2": ("preview_max_accel_mm",),
@@ -251,6 +253,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     x["start_hold_kpa"] = cfg.start_hold_kpa
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_QUIET_FIELDS})  # packed after it
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_START_FIELDS})  # issue 21's start acceptance
+    x["cautious_seal_step_mm"] = cfg.cautious_seal_rate_mm_s * ts  # mm per sample, as SelfTuningController
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

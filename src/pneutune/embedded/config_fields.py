@@ -120,6 +120,8 @@ X_FIELDS: tuple[CField, ...] = (
     *(_fine(n) for n in FINE_QUIET_FIELDS),
     # issue 21's start acceptance: fine positioning's entry waits for the law's own target (FINE_START_FIELDS)
     *(_fine(n) for n in FINE_START_FIELDS),
+    # the cautious start's slew once a seal is known (SelfTuningConfig.cautious_seal_rate_mm_s, per sample)
+    _x("cautious_seal_step_mm"),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
