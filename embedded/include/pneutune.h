@@ -767,8 +767,8 @@ typedef struct pt_str_config {
                                       balance0_kpa (a seal holds the difference; kPa, >= 0); default 0: off */
     pt_real cautious_seal_step_mm; /**< the cautious start's slew once a seal is known (the stuck gate's 5 skips in
                                         a row), instead of a quarter of cautious_step_mm (mm per sample, >= 0;
-                                        Python: cautious_seal_rate_mm_s x sample_time_s); default 40 mm/s x
-                                        36.5 ms; 0: off (the quarter kept) */
+                                        Python: cautious_seal_rate_mm_s x sample_time_s); default 0: off (the
+                                        quarter kept; 40 mm/s measured, opt-in) */
 } pt_str_config;
 
 /** The STR's parameters: fixed by pt_str_init, read-only afterwards. */

@@ -134,7 +134,6 @@ pt_status pt_str_default_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u
     /* issue 21: the cautious start's 10 mm/s times Ts and the preview (call pt_str_step_preview each sample;
        the bumpless start is the pt_str_start call before the first step) */
     cfg->cautious_step_mm = PT_R(10.0) * PT_R(0.0365);
-    cfg->cautious_seal_step_mm = PT_R(40.0) * PT_R(0.0365); /* once a seal is known */
     cfg->preview = 1;
     /* issue 22: the friction compensation's gate is the stuck gate's speed */
     cfg->friction.gate = PT_R(3.0) * PT_R(0.0365);
@@ -755,7 +754,7 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
         pt_real slew = p->slew;
         if (s->gated > 0u && s->travel_mm < PT_R(3.0) * p->trust_travel) {
             /* once a seal is known, seal_slew instead: behind the quarter a seal's first 10 mm took 4 s, sticking
-               and slipping, and fine positioning pulsed the rest; at 40 mm/s the law lands it short */
+               and slipping, and fine positioning pulsed the rest; at 40 mm/s (opt-in) the law lands it short */
             if (p->seal_slew > PT_R(0.0) && s->seal_run >= PT_SEAL_EVIDENCE_SAMPLES)
                 slew = p->seal_slew;
             else

@@ -1,7 +1,7 @@
-"""The cautious start's rate once a seal is known (`SelfTuningConfig.cautious_seal_rate_mm_s`; docs/control.md, "A
-sealed cylinder's first step: the caution's rate once a seal is known"): the nominal lip seal's first 10 mm step
-from no knowledge arrives within 5 % in about 2 s instead of 4 s (the quarter slew, 2.5 mm/s, which 0 keeps), no
-further past it, and an air bearing, which never shows the seal evidence, runs the same samples either way."""
+"""The cautious start's rate once a seal is known (`SelfTuningConfig.cautious_seal_rate_mm_s`, opt-in; docs/control.md,
+"A sealed cylinder's first step: the caution's rate once a seal is known"): at 40 mm/s the nominal lip seal's first
+10 mm step from no knowledge arrives within 5 % in about 2 s instead of 4 s (the quarter slew, 2.5 mm/s, the default
+0's), no further past it, and an air bearing, which never shows the seal evidence, runs the same samples either way."""
 
 from __future__ import annotations
 
@@ -34,11 +34,12 @@ def _first_step(params, step_mm: float, seed: int, **kw):
 
 @pytest.mark.parametrize("step_mm", [10.0, -10.0])
 def test_a_seal_s_first_10_mm_arrives_in_half_the_time(step_mm):
-    """Seeds 0-2: within 5 % by 2.5 s after the step at 40 mm/s once a seal is known; behind the quarter slew (0:
-    off) not before 3.0 s (measured 3.16-3.93 s, or never within the 4 s); overshoot at most 6 % (measured <= 1.6 %)."""
+    """Seeds 0-2: within 5 % by 2.5 s after the step at 40 mm/s once a seal is known; behind the quarter slew (0,
+    the default) not before 3.0 s (measured 3.16-3.93 s, or never within the 4 s); overshoot at most 6 % (measured
+    <= 2.4 %)."""
     for seed in (0, 1, 2):
-        fast, over, _, c = _first_step(LIP_SEAL, step_mm, seed)
-        slow, _, _, _ = _first_step(LIP_SEAL, step_mm, seed, cautious_seal_rate_mm_s=0.0)
+        fast, over, _, c = _first_step(LIP_SEAL, step_mm, seed, cautious_seal_rate_mm_s=40.0)
+        slow, _, _, _ = _first_step(LIP_SEAL, step_mm, seed)
         assert c._hist[K.H_SEAL_RUN] >= 5  # the rate applied: a seal was known
         assert fast <= 2.5 < 3.0 <= slow
         assert over <= 6.0
@@ -47,8 +48,8 @@ def test_a_seal_s_first_10_mm_arrives_in_half_the_time(step_mm):
 def test_an_air_bearing_runs_the_same_samples():
     """The Airpel never shows the seal evidence, so its first steps are the quarter slew's, bit for bit."""
     for step_mm in (5.0, -10.0):
-        _, _, u_new, c = _first_step(AIRPEL, step_mm, 0)
-        _, _, u_old, _ = _first_step(AIRPEL, step_mm, 0, cautious_seal_rate_mm_s=0.0)
+        _, _, u_new, c = _first_step(AIRPEL, step_mm, 0, cautious_seal_rate_mm_s=40.0)
+        _, _, u_old, _ = _first_step(AIRPEL, step_mm, 0)
         assert c._hist[K.H_SEAL_RUN] < 5
         np.testing.assert_array_equal(u_new, u_old)
 

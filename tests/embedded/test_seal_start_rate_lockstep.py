@@ -1,6 +1,6 @@
 """The C core slews the cautious start at ``cautious_seal_step_mm`` once a seal is known, as the Python reference
-does (`SelfTuningConfig.cautious_seal_rate_mm_s`; embedded/src/pt_str.c): the nominal lip seal's first steps from no
-knowledge, the C self-tuner in the Python loop and the C loop, to 1e-9 in double."""
+does (`SelfTuningConfig.cautious_seal_rate_mm_s`, opt-in; embedded/src/pt_str.c): the nominal lip seal's first
+steps from no knowledge, the C self-tuner in the Python loop and the C loop, to 1e-9 in double."""
 
 from __future__ import annotations
 

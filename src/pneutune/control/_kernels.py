@@ -652,7 +652,7 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
         # meets the reference given if the jump left does not fit the room: below)
         if hist[H_GATED] > 0.0 and hist[H_TRAVEL] < 3.0 * dcfg[D_TRUST_TRAVEL]:
             # once a seal is known, D_SEAL_SLEW instead: behind the quarter slew a seal's first 10 mm took 4 s,
-            # sticking and slipping, and fine positioning pulsed the rest; at 40 mm/s the law lands it short
+            # sticking and slipping, and fine positioning pulsed the rest; at 40 mm/s (opt-in) the law lands it short
             if dcfg[D_SEAL_SLEW] > 0.0 and hist[H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES:
                 step = dcfg[D_SEAL_SLEW]
             else:

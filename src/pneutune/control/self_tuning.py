@@ -163,7 +163,8 @@ class SelfTuningController:
         once the jump it hands the law asks for a first command step within the room the braking after it needs,
         on the other side of the balance (the ±15 mm lockstep trip of issues 21/22; the full slew until then).
     cautious_seal_rate_mm_s:
-        The cautious start's rate once a seal is known (mm/s, >= 0; default 40; 0: off, the quarter slew kept):
+        The cautious start's rate once a seal is known (mm/s, >= 0; default 0: off, the quarter slew kept; 40
+        measured, opt-in until its costs on issue 22's squares are traced):
         once the stuck gate has skipped `seal_caution.SEAL_EVIDENCE_SAMPLES` updates in a row (a seal held the
         load while the model expected motion; never on an air bearing), the law's reference moves at this rate
         instead of a quarter of ``cautious_rate_mm_s``, until three times ``cautious_travel_mm`` as before.  The

@@ -172,7 +172,7 @@ class SelfTuningConfig:
     move_landing_velocity_gain: float = 0.5
     move_landing_rest_pressure_gain: float = 1.0
     move_landing_overshoot_weight: float = 1.0
-    cautious_seal_rate_mm_s: float = 40.0
+    cautious_seal_rate_mm_s: float = 0.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -624,7 +624,6 @@ PAPER_SETTINGS = dict(
     b2_0=0.03,
     bumpless_start=False,
     cautious_rate_mm_s=0.0,
-    cautious_seal_rate_mm_s=0.0,  # no cautious start, so none once a seal is known (the C paper config's 0)
     preview=False,
     fine_positioning=False,
     friction_observer=False,
