@@ -108,7 +108,8 @@
     F(FINE_HOLD_START, fine.hold_start, uint32_t, "fine_hold_start") \
     F(FINE_ENTRY_JUMP_KPA, fine.entry_jump_kpa, pt_real, "fine_entry_jump_kpa") \
     F(JUMP_SPREAD_SAMPLES, jump_spread_samples, uint32_t, "jump_spread_samples") \
-    F(JUMP_SPREAD_MAX_MM, jump_spread_max_mm, pt_real, "jump_spread_max_mm")
+    F(JUMP_SPREAD_MAX_MM, jump_spread_max_mm, pt_real, "jump_spread_max_mm") \
+    F(CAUTIOUS_SEAL_STEP_MM, cautious_seal_step_mm, pt_real, "cautious_seal_step_mm")
 
 #define PT_CONFIG_FLAG_FIELDS(F) \
     F(DIRECTIONAL, directional, int, "directional") \
@@ -142,7 +143,7 @@ enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X
     X_FINE_FAR_UP_MM, X_FINE_FIRST_MOVE_MM, X_FINE_CLIMB, X_FINE_RISE_SAMPLES, X_FINE_BRACKET_MM,
     X_FINE_FAR_WIDE_SAMPLES, X_FINE_FAR_WIDE_MM, X_FINE_JUMP_BALANCE, X_START_HOLD_KPA, X_FINE_QUIET_MM,
     X_FINE_QUIET_SIGMAS, X_FINE_WAIT_TARGET, X_FINE_HOLD_START, X_FINE_ENTRY_JUMP_KPA, X_JUMP_SPREAD_SAMPLES,
-    X_JUMP_SPREAD_MAX_MM, X_N };
+    X_JUMP_SPREAD_MAX_MM, X_CAUTIOUS_SEAL_STEP_MM, X_N };
 enum { FL_DIRECTIONAL, FL_PROJECT, FL_NYQUIST_ZERO, FL_ANTI_WINDUP, FL_DELAY_SAMPLES, FL_INTEGRAL, FL_SETPOINT_FILTER,
     FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_FRICTION_OBSERVER, FL_TRACK_SLOW,
     FL_N };

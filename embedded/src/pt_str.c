@@ -515,6 +515,8 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     if (tp.pulse.on && pt_pulse_check(&tp.pulse) != PT_OK) return PT_ERR_ARG;
     if (!PT_FINITE(cfg->start_hold_kpa) || cfg->start_hold_kpa < PT_R(0.0)) return PT_ERR_ARG;
     tp.start_hold_kpa = cfg->start_hold_kpa; /* issue 22: a session's start on a seal */
+    if (!PT_FINITE(cfg->cautious_seal_step_mm) || cfg->cautious_seal_step_mm < PT_R(0.0)) return PT_ERR_ARG;
+    tp.seal_slew = cfg->cautious_seal_step_mm;
     tp.n_f = 2u + tp.delay + (uint32_t)tp.nyquist_zero + (uint32_t)tp.integral;
     tp.n_g = 2u + (uint32_t)tp.integral + (uint32_t)tp.nyquist_zero;
     if (str_design(&tp, cfg->a1_0, cfg->b2_0, tp.f0, tp.g0, &kappa, &wk) != PT_STR_OK) return PT_ERR_DESIGN;
@@ -762,8 +764,15 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
            (_kernels.STUCK_SLEW_FACTOR), so the seal breaks away behind a slow reference */
         /* ... until three times the travel: then the full slew, so that it meets the reference given if the
            jump left does not fit the command room (below) */
-        pt_real slew = (s->gated > 0u && s->travel_mm < PT_R(3.0) * p->trust_travel) ? p->slew * PT_STUCK_SLEW_FACTOR
-                                                                                     : p->slew;
+        pt_real slew = p->slew;
+        if (s->gated > 0u && s->travel_mm < PT_R(3.0) * p->trust_travel) {
+            /* once a seal is known, seal_slew instead: behind the quarter a seal's first 10 mm took 4 s, sticking
+               and slipping, and fine positioning pulsed the rest; at 40 mm/s (opt-in) the law lands it short */
+            if (p->seal_slew > PT_R(0.0) && s->seal_run >= PT_SEAL_EVIDENCE_SAMPLES)
+                slew = p->seal_slew;
+            else
+                slew = p->slew * PT_STUCK_SLEW_FACTOR;
+        }
         if (target >= tp0)
             tgt = (tp0 + slew < target) ? tp0 + slew : target;
         else

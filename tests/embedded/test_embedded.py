@@ -187,6 +187,7 @@ NON_DEFAULT = dict(
     start_hold_kpa=21.3,  # issue 22: a session's start on a seal
     jump_spread_samples=1,  # issue 22's squares' ringing: the law's jumps spread
     jump_spread_max_mm=8.5,
+    cautious_seal_rate_mm_s=25.0,  # the cautious start once a seal is known
 )
 
 

@@ -174,6 +174,7 @@ class SelfTuningConfig:
     move_landing_overshoot_weight: float = 1.0
     jump_spread_samples: int = 0
     jump_spread_max_mm: float = 12.0
+    cautious_seal_rate_mm_s: float = 0.0
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -231,6 +232,12 @@ class SelfTuningConfig:
         if hold < 0:
             raise ValueError(f"start_hold_kpa must be >= 0 (kPa; 0: off), got {self.start_hold_kpa!r}")
         checked.update(start_hold_kpa=hold)
+        seal_rate = _finite("cautious_seal_rate_mm_s", self.cautious_seal_rate_mm_s)
+        if seal_rate < 0:
+            raise ValueError(
+                f"cautious_seal_rate_mm_s must be >= 0 (mm/s; 0: off), got {self.cautious_seal_rate_mm_s!r}"
+            )
+        checked.update(cautious_seal_rate_mm_s=seal_rate)
         checked.update(Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am))
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here

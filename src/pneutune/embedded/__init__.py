@@ -69,6 +69,7 @@ CONFIG_TO_C = {
         "cov22",
         "stuck_gate_mm",
         "cautious_step_mm",
+        "cautious_seal_step_mm",
         "preview_max_accel_mm",
         "friction_rate",
         "friction_gate_mm",
@@ -107,6 +108,7 @@ CONFIG_TO_C = {
     "bumpless_start": (),
     "cautious_rate_mm_s": ("cautious_step_mm",),
     "cautious_travel_mm": ("trust_travel_mm",),
+    "cautious_seal_rate_mm_s": ("cautious_seal_step_mm",),  # the caution's rate once a seal is known
     "preview": ("preview",),
     "preview_authority": ("preview_authority",),
     "preview_max_accel_mm_s2": ("preview_max_accel_mm",),
@@ -255,6 +257,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
     x.update({f"fine_{name}": getattr(fine, name) for name in FINE_START_FIELDS})  # issue 21's start acceptance
     x["jump_spread_samples"] = cfg.jump_spread_samples  # issue 22: the law's jumps spread with a seal known
     x["jump_spread_max_mm"] = cfg.jump_spread_max_mm
+    x["cautious_seal_step_mm"] = cfg.cautious_seal_rate_mm_s * ts  # mm per sample, as SelfTuningController
     flags = {
         "directional": cfg.directional,
         "project": cfg.project,

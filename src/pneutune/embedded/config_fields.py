@@ -123,6 +123,8 @@ X_FIELDS: tuple[CField, ...] = (
     # issue 22's squares' ringing: the law's jumps spread with a seal known (SelfTuningConfig.jump_spread_*)
     CField("jump_spread_samples", "jump_spread_samples", "uint32_t"),
     _x("jump_spread_max_mm"),
+    # the cautious start's slew once a seal is known (SelfTuningConfig.cautious_seal_rate_mm_s, per sample)
+    _x("cautious_seal_step_mm"),
 )
 
 #: pt_ffi_str_init's flags: the integer settings, in order.
