@@ -3,6 +3,7 @@
 No mock of pymodbus anywhere: every exchange is a Modbus TCP request over a socket.
 """
 
+import json
 import math
 import os
 import signal
@@ -27,6 +28,8 @@ START_MM = 12.0
 #: load into the soft stroke limit, a correct trip but not what this test is about).
 STEP = "step:5"
 T = AIRPEL.sample_time
+#: --controller-args of the convergence run: a setting from the command line (the Airpel's run is the default's).
+ARGS = '{"fine_positioning": false}'
 
 
 def read_floats(port, address, n):
@@ -61,7 +64,8 @@ def test_self_tuning_over_modbus_converges_as_in_process(tmp_path, patient_confi
 
     Lockstep keeps the physics independent of this VM's stalls (the paper's design sits near
     its stability margin: a 65 ms stall of the client is two samples of delay); the real-time
-    twin is exercised by the watchdog and dry-run tests below.
+    twin is exercised by the watchdog and dry-run tests below.  With --controller-args (a setting given on
+    the command line, the in-process run given it too), recorded in the sidecar.
     """
     srv = ServerProcess("--lockstep", "--start-position", str(START_MM))
     try:
@@ -82,6 +86,8 @@ def test_self_tuning_over_modbus_converges_as_in_process(tmp_path, patient_confi
             "--quiet",
             "--config",
             str(patient_config),
+            "--controller-args",
+            ARGS,
         )
         true_balance = read_floats(srv.port, REG_TRUE_BALANCE, 1)[0]
     finally:
@@ -103,6 +109,7 @@ def test_self_tuning_over_modbus_converges_as_in_process(tmp_path, patient_confi
         clock=FakeClock(),
         start_position_mm=START_MM,
         log_path=tmp_path / "inproc.csv",
+        controller_args=json.loads(ARGS),
     )
     assert ref.runner.run().ok
     e = read_log(tmp_path / "inproc.csv")
@@ -117,7 +124,9 @@ def test_self_tuning_over_modbus_converges_as_in_process(tmp_path, patient_confi
     late = d["time_s"] > 10.0
     assert np.nanmean(np.abs(e["position_mm"][late] - e["reference_mm"][late])) < 0.1
     assert np.nanmean(np.abs(d["position_mm"][late] - d["reference_mm"][late])) < 0.1
-    assert read_sidecar(log)["backend"] == srv.url
+    meta = read_sidecar(log)
+    assert meta["backend"] == srv.url
+    assert meta["controller_args"] == json.loads(ARGS) and meta["controller_description"].endswith(ARGS)
 
 
 def test_killed_server_trips_watchdog_and_keeps_every_sample(tmp_path, server):

@@ -117,6 +117,15 @@ _CONTROLLER = typer.Option(
     help=CONTROLLER_HELP,
     autocompletion=complete_controller,
 )
+#: --controller-args of `simulate` and `run` (the same option on both: `pneutune.controller_args`).
+CONTROLLER_ARGS_OPTION = typer.Option(
+    None,
+    "--controller-args",
+    metavar="JSON|@FILE",
+    help="Keyword arguments of the controller (its settings, docs/control.md): inline JSON such as "
+    '\'{"fine_positioning": false, "fine_settings": {"pulse_samples": 3}}\', or @FILE, a .json or .toml file '
+    "whose top level is that table (as a sweep spec's \\[[controllers]] args).",
+)
 _OUT = typer.Option(
     None,
     "--out",
@@ -164,6 +173,7 @@ def simulate(
     friction_scale: float | None = _FRICTION_SCALE,
     delay_samples: int = _DELAY_SAMPLES,
     config: Path | None = _CONFIG,
+    controller_args: str | None = CONTROLLER_ARGS_OPTION,
 ) -> None:
     """Simulate one closed-loop run against the physics twin and log it to CSV.
 
@@ -173,8 +183,10 @@ def simulate(
     --sample-time, --conductance-scale, --noise-scale, --friction-scale, --delay-samples) are
     those of a sweep spec's plant table.  When the reference has moves or steps, prints their
     "move complete" figures (`pneutune.metrics.move_metrics`: error during the moves,
-    overshoot, settling into --band held for --monitoring).
+    overshoot, settling into --band held for --monitoring).  --controller-args: the controller's keyword
+    arguments, as `make_controller(kind, cylinder, **args)` takes them.
     """
+    from pneutune.controller_args import parse_controller_args
     from pneutune.experiments.runs import simulate_run
     from pneutune.factory import canonical_controller
     from pneutune.reference import parse_reference
@@ -183,6 +195,7 @@ def simulate(
     from pneutune.validate import nonempty_path, number, sample_count, whole
 
     kind = canonical_controller(controller)
+    args = parse_controller_args(controller_args)
     if impl is Impl.c:
         check_impl_c(kind)
     out_path = unique_path("sim") if out is None else Path(nonempty_path("--out", out))
@@ -206,7 +219,7 @@ def simulate(
     for flag, path in (("--out", out_path), ("--plot", plot_path)):
         if path is not None and not path.parent.exists():
             raise OSError(f"cannot write {flag} {path}: directory {path.parent} does not exist")
-    ctrl, params, vm = _controller(kind, cylinder.value, impl, seed, params, balance_kpa, plant_note)
+    ctrl, params, vm = _controller(kind, cylinder.value, impl, seed, params, balance_kpa, plant_note, args)
     if noise is Noise.off:
         from pneutune.simulation import without_noise
 
@@ -247,10 +260,19 @@ def _check_reference(ref, params) -> None:
 
 
 def _controller(
-    kind: str, cylinder: str, impl: Impl, seed: int, params, balance_kpa: float | None, plant_note: str | None
+    kind: str,
+    cylinder: str,
+    impl: Impl,
+    seed: int,
+    params,
+    balance_kpa: float | None,
+    plant_note: str | None,
+    args: dict[str, Any] | None = None,
 ) -> tuple[Any, Any, Any]:
     """(controller, params, valve map) of `simulate`: the factory's controller on the preset, or on the plant the
-    options made (`plant_note` says which; an error names them); with --impl c, refused without a C port."""
+    options made (`plant_note` says which; an error names them), given `args` (--controller-args; an argument it
+    refuses is one line naming it); with --impl c, refused without a C port."""
+    from pneutune.controller_args import blamed_on_args
     from pneutune.experiments.runs import make_controller
 
     changed = plant_note is not None
@@ -261,17 +283,20 @@ def _controller(
             ValveMap.for_rig(params, balance_kpa=balance_kpa, choked=False)
         except ValueError as exc:
             raise ValueError(f"the plant ({plant_note}): {exc}") from None
+    args = args or {}
     try:
-        ctrl, params, vm = make_controller(
-            kind,
-            cylinder,
-            impl=impl.value,
-            seed=seed,
-            params=params if changed else None,
-            balance_kpa=balance_kpa,
-        )
+        with blamed_on_args(kind, args):
+            ctrl, params, vm = make_controller(
+                kind,
+                cylinder,
+                impl=impl.value,
+                seed=seed,
+                params=params if changed else None,
+                balance_kpa=balance_kpa,
+                **args,
+            )
     except ValueError as exc:
-        if not changed:
+        if not changed or str(exc).startswith("--controller-args"):
             raise
         # a controller that cannot start on this plant (e.g. the self-tuner's defaults at a 0.2 s sample time)
         raise ValueError(f"--controller {kind} on the plant ({plant_note}): {exc}") from None

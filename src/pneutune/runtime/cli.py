@@ -224,6 +224,13 @@ _RUN_DASHBOARD: str | None = typer.Option(
     help="Serve a live view of every sample in the browser, with an operator stop "
     "(loopback unless HOST is given; docs/dashboard.md).",
 )
+_CONTROLLER_ARGS: str | None = typer.Option(
+    None,
+    "--controller-args",
+    metavar="JSON|@FILE",
+    help="Keyword arguments of the controller (its settings, docs/control.md) over what --session sets, the "
+    "user's winning: inline JSON, or @FILE (.json or .toml, its top level that table); as `pneutune simulate`'s.",
+)
 _DASHBOARD_CONTROL: bool = typer.Option(
     False,
     "--dashboard-control",
@@ -253,14 +260,18 @@ def run_cmd(
     centre: float | None = _CENTRE,
     dashboard: str | None = _RUN_DASHBOARD,
     dashboard_control: bool = _DASHBOARD_CONTROL,
+    controller_args: str | None = _CONTROLLER_ARGS,
 ) -> None:
     """Run a controller on the twin or on hardware, supervised, logging every sample.
 
     Pole placement without --model uses the paper's model, eqs. (5)-(6) (a1 = -0.75,
     b2 = 0.0591, identified on the Airpel rig) with the preset's balance.  The safe
     state — on a trip, at the end, on Ctrl-C — holds the last validated balance
-    through the valve map, so the load does not drop.
+    through the valve map, so the load does not drop.  --controller-args: the controller's keyword
+    arguments over what --session sets (the user's winning; a table such as fine_settings merged key by key),
+    recorded in the log's sidecar.
     """
+    from pneutune.controller_args import parse_controller_args
     from pneutune.runtime.log import unique_path
     from pneutune.runtime.session import prepare_run
     from pneutune.validate import nonempty_path
@@ -286,6 +297,7 @@ def run_cmd(
         session_path=session,
         force=force,
         centre_mm=centre,
+        controller_args=parse_controller_args(controller_args),
     )
     runner = setup.runner
     for warning in setup.warnings:

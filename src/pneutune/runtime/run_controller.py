@@ -139,6 +139,7 @@ def build_controller(
     model_path: Path | None = None,
     session: dict[str, Any] | None = None,
     params: RigParams | None = None,
+    args: dict[str, Any] | None = None,
 ) -> tuple[Any, str]:
     """(controller, description) for a CLI controller name, built by `pneutune.factory.build_controller` the way
     its table entry says (`ControllerEntry.run`, one of `pneutune.factory.RIG_RECIPES`):
@@ -162,19 +163,38 @@ def build_controller(
     the Airpel preset).  What they would take from it (balance, sample time, model) is all given here,
     from the rig's configuration.  A name the table does not know, or cannot run on a rig, is refused
     (ValueError, one line naming the choices): never built as another controller.
+
+    `args` (``run --controller-args``): keyword arguments of the builder over the ones chosen here (the
+    session's start, its friction prior, kp...), the user's winning, a table (``fine_settings``) merged key by
+    key (`pneutune.controller_args.merge_args`); one it refuses is one line naming the key and the value.  The
+    description then ends with them.
     """
     kind = canonical_controller(kind, RIG_CONTROLLERS)
     recipe = controller_entry(kind).run
     plant = preset("airpel") if params is None else params
+    over = dict(args or {})
     if recipe == "p":
-        ctrl = factory_build(kind, plant, valve_map, kp=kp, balance_kpa=balance_kpa)
-        return ctrl, f"P, kp = {kp:g} kPa/mm"
-    if recipe == "pole-placement":
-        return _pole_placement(kind, plant, valve_map, balance_kpa, sample_time, model_path, session)
-    if recipe in ("self-tuner", "self-tuner-paper"):
+        ctrl = _build(kind, plant, valve_map, over, kp=kp, balance_kpa=balance_kpa)
+        ctrl_desc = f"P, kp = {kp:g} kPa/mm"
+    elif recipe == "pole-placement":
+        ctrl, ctrl_desc = _pole_placement(kind, plant, valve_map, balance_kpa, sample_time, model_path, session, over)
+    elif recipe in ("self-tuner", "self-tuner-paper"):
         paper = recipe == "self-tuner-paper"
-        return _self_tuner(kind, paper, plant, valve_map, balance_kpa, sample_time, session)
-    return _on_plant(kind, plant, valve_map, balance_kpa, sample_time, model_path, session)
+        ctrl, ctrl_desc = _self_tuner(kind, paper, plant, valve_map, balance_kpa, sample_time, session, over)
+    else:
+        ctrl, ctrl_desc = _on_plant(kind, plant, valve_map, balance_kpa, sample_time, model_path, session, over)
+    if over:
+        ctrl_desc += f"; --controller-args {json.dumps(over, sort_keys=True)}"
+    return ctrl, ctrl_desc
+
+
+def _build(kind: str, plant: RigParams, valve_map: ValveMap, args: dict[str, Any], **kwargs: Any) -> Any:
+    """`pneutune.factory.build_controller` with `args` (--controller-args) merged over `kwargs`, the user's
+    winning; a refused argument is one line naming it (`blamed_on_args`)."""
+    from pneutune.controller_args import blamed_on_args, merge_args
+
+    with blamed_on_args(kind, args):
+        return factory_build(kind, plant, valve_map, **merge_args(kwargs, args))
 
 
 def _on_plant(
@@ -185,6 +205,7 @@ def _on_plant(
     sample_time: float,
     model_path: Path | None,
     session: dict[str, Any] | None,
+    args: dict[str, Any],
 ) -> tuple[Any, str]:
     """The ``plant`` recipe: the table's builder on the rig's RigParams at the loop's period, given the rig's model
     (`_rig_model`) when the entry needs one (the fixed baselines: designed once on it, as the table's builder
@@ -193,9 +214,9 @@ def _on_plant(
         plant = dataclasses.replace(plant, sample_time=sample_time)
     entry = controller_entry(kind)
     if not entry.needs_model:
-        return factory_build(kind, plant, valve_map), f"{kind}: {entry.doc}"
+        return _build(kind, plant, valve_map, args), f"{kind}: {entry.doc}"
     model, src = _rig_model(valve_map, balance_kpa, sample_time, model_path, session)
-    ctrl = factory_build(kind, plant, valve_map, model=model)
+    ctrl = _build(kind, plant, valve_map, args, model=model)
     return ctrl, (
         f"{kind} designed once on {src} (a1 = {model.a1:.3f}, b2 = {model.b2:.4f}, balance {model.balance_kpa:.1f} kPa)"
     )
@@ -244,6 +265,7 @@ def _pole_placement(
     sample_time: float,
     model_path: Path | None,
     session: dict[str, Any] | None,
+    args: dict[str, Any],
 ) -> tuple[Any, str]:
     """The fixed pole placement of a rig on `_rig_model`'s model, with its description.
 
@@ -253,12 +275,12 @@ def _pole_placement(
     model, src = _rig_model(valve_map, balance_kpa, sample_time, model_path, session)
     obs = ""
     try:
-        ctrl = factory_build(kind, plant, valve_map, model=model, poles=PAPER_POLES)
+        ctrl = _build(kind, plant, valve_map, args, model=model, poles=PAPER_POLES)
     except ValueError:
         if model_path is not None or session is None:
             raise
-        ctrl = factory_build(
-            kind, plant, valve_map, model=model, poles=PAPER_POLES, observer_poles=(SESSION_OBSERVER_POLE,)
+        ctrl = _build(
+            kind, plant, valve_map, args, model=model, poles=PAPER_POLES, observer_poles=(SESSION_OBSERVER_POLE,)
         )
         obs = f" and an observer pole at {SESSION_OBSERVER_POLE:g} (without it F would be unstable)"
     return ctrl, (
@@ -275,6 +297,7 @@ def _self_tuner(
     balance_kpa: float,
     sample_time: float,
     session: dict[str, Any] | None,
+    args: dict[str, Any],
 ) -> tuple[Any, str]:
     """The self-tuner `kind` of a rig, with its description: started from the session's fit, or with its
     balance estimate at the configured balance (from mid-span, 0 kPa, the load would fall onto the end
@@ -298,7 +321,7 @@ def _self_tuner(
         fed.pop("cautious_rate_mm_s", None)
         if "fine_settings" in fed:  # over the seal's own (its slow tracking by pulses), not in place of them
             fed["fine_settings"] = {**cast(dict, SEAL_SETTINGS["fine_settings"]), **fed["fine_settings"]}
-    ctrl = factory_build(kind, plant, valve_map, **extra, **fed, **init)
+    ctrl = _build(kind, plant, valve_map, args, **extra, **fed, **init)
     if session is not None:
         who = "the paper's self-tuner" if paper else "the default self-tuner"
         cov = ", covariance of the fit" if "covariance0" in init else ""

@@ -101,13 +101,16 @@ def prepare_run(
     session_path: str | Path | None = None,
     force: bool = False,
     centre_mm: float | None = None,
+    controller_args: dict[str, Any] | None = None,
 ) -> RunSetup:
     """Build the run `pneutune run` would do with these options (see its --help).
 
     `log_path` None runs without a log.  `clock` overrides the backend's default (MonotonicClock; FakeClock
     for a sim run with ``realtime=False``).  On the sim backend the run is always armed; `start_position_mm`
     places its twin.  `centre_mm` (``run --centre``) is the absolute position the reference is given about;
-    default the session's mid-stroke with `session_path`, else the first position read.
+    default the session's mid-stroke with `session_path`, else the first position read.  `controller_args`
+    (``run --controller-args``, `pneutune.controller_args.parse_controller_args`): the controller's keyword
+    arguments over what the session sets (`build_controller`), recorded in the sidecar as ``controller_args``.
 
     The steps: the options checked (`_check_options`); the rig brought up (`bringup.bring_up`: rig TOML,
     backend class, faults, plant, loop period); the log path, the start, the balance and the session
@@ -126,7 +129,7 @@ def prepare_run(
     name = canonical_controller(controller, CONTROLLERS)
     model = Path(model_path) if model_path else None
     ctrl, ctrl_desc = build_controller(
-        name, vm, balance, period, kp=kp, model_path=model, session=session, params=params
+        name, vm, balance, period, kp=kp, model_path=model, session=session, params=params, args=controller_args
     )
     sup = Supervisor(
         cfg.supervisor, cfg.transducers(), params.stroke_mm, vm.limits_kpa, balance, vm.p_eq_kpa, vm.rod_gain
@@ -140,6 +143,7 @@ def prepare_run(
     meta = _sidecar(
         up, argv, name, ctrl_desc, be, armed, ref, duration_s, cylinder, vm, balance, policy, seed, realtime, clk
     )
+    meta["controller_args"] = dict(controller_args or {})  # with the argv: the run reproducible from its log
     if session is not None:
         meta.update(session=str(session_path), session_forced=session_diffs)
     centre = _centre(centre_mm, session, params, cfg, ref, period)

@@ -475,17 +475,11 @@ def _check_controllers(w: _Where, obj) -> list[dict]:
 
 
 def _check_plain(w: _Where, table: str, obj) -> None:
-    """Controller arguments must be plain data (numbers, strings, booleans, arrays, tables)."""
-    for k, v in obj.items():
-        if isinstance(v, dict):
-            _check_plain(w, f"{table}.{_key(k)}", v)
-        elif isinstance(v, list):
-            for x in v:
-                _check_plain(w, table, {k: x})
-        elif isinstance(v, float) and not math.isfinite(v):
-            raise w.error(table, k, v, "expected a finite number")
-        elif not isinstance(v, (bool, int, float, str)):
-            raise w.error(table, k, v, "expected a number, string, boolean, array or table")
+    """Controller arguments must be plain data (numbers, strings, booleans, arrays, tables): the check of
+    `pneutune.controller_args.check_plain`, the one `--controller-args` gets."""
+    from pneutune.controller_args import check_plain
+
+    check_plain(table, obj, w.error)
 
 
 def _check_thresholds(w: _Where, obj) -> dict:
