@@ -53,6 +53,8 @@ def test_an_at_file_toml_is_the_inline_json(tmp_path, capsys):
         ('{"fine_positioningg": false}', "--controller-args: fine_positioningg = false: not an argument of "
          "--controller self-tuning (did you mean 'fine_positioning'?)"),
         ('{"fine_positioning": "yes"}', "--controller-args: fine_positioning must be True or False, got 'yes'"),
+        ('{"fine_settings": {"pulse_samplez": 3}}', "--controller-args: fine_settings has no field 'pulse_samplez' "
+         "(--controller self-tuning; given fine_settings = {'pulse_samplez': 3})"),
         ('{"fine_positioning": false', "--controller-args: not valid JSON"),
         ('[1, 2]', "--controller-args: the JSON is [1, 2]: expected a table"),
         ('{"fine_settings": {"pulse_samples": NaN}}', "--controller-args: fine_settings.pulse_samples = nan: "

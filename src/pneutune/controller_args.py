@@ -145,9 +145,12 @@ def blamed_on_args(kind: str, args: dict[str, Any]) -> Iterator[None]:
         raise ConfigError(f"{OPTION}: {_one_line(exc)} (--controller {kind})") from None
     except ValueError as exc:
         msg = _one_line(exc)
-        if not any(re.search(rf"\b{re.escape(str(k))}\b", msg) for k in args):
+        named = [k for k in args if re.search(rf"\b{re.escape(str(k))}\b", msg)]
+        if not named:
             raise  # not about an argument of the user's (e.g. the plant): as it is
-        raise ConfigError(f"{OPTION}: {msg} (--controller {kind})") from None
+        k = named[0]
+        given = "" if show(args[k]) in msg else f"; given {key_text(k)} = {show(args[k])}"  # the value, named once
+        raise ConfigError(f"{OPTION}: {msg} (--controller {kind}{given})") from None
 
 
 def _one_line(exc: BaseException) -> str:
