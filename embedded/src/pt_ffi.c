@@ -104,6 +104,10 @@ int pt_ffi_str_init(void *params, void *state, const double *am, unsigned n_am, 
         return PT_ERR_ARG;
     /* issue 22: the spread jumps' whole number, before the cast to uint32_t */
     if (!(x[X_JUMP_SPREAD_SAMPLES] >= 0.0 && x[X_JUMP_SPREAD_SAMPLES] <= 1e6)) return PT_ERR_ARG;
+    /* the start's whole numbers (issue 21's wait_target, hold_start), before the casts to uint32_t */
+    if (!(x[X_FINE_WAIT_TARGET] >= 0.0 && x[X_FINE_WAIT_TARGET] <= 1e6 && x[X_FINE_HOLD_START] >= 0.0 &&
+          x[X_FINE_HOLD_START] <= 1e6))
+        return PT_ERR_ARG;
     /* Every member is set here: Am, Ao, and the table's (tests/embedded checks it covers pt_str_config). */
     memset(&c, 0, sizeof c);
     for (i = 0; i < n_am; ++i) c.am[i] = (pt_real)am[i];

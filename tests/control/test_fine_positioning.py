@@ -966,7 +966,7 @@ def test_a_known_seal_still_enters_behind_the_slewing_target(monkeypatch):
 #: Two lip-seal envelope draws of an independent check's squares from the first sample (numpy seeds 4242 #2 and
 #: 777 #29, `pneutune simulate`'s plant options, rounded): the cautious start ends with a ~5 mm jump of the law's
 #: target while the seal holds the load 3.6-3.7 mm short, and the mode enters on the sample the law's response
-#: (+91 / -118 kPa) arrives.  (plant options, square amplitude mm, noise seed)
+#: (+91 / -123 kPa) arrives.  (plant options, square amplitude mm, noise seed)
 JUMP_SEALS = {
     "4242-2": (
         dict(mass_kg=6.12, supply_kpa=663.0, conductance_scale=1.86, noise_scale=2.75, sample_time_s=0.0416),

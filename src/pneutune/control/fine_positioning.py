@@ -306,9 +306,10 @@ FINE_LATE_FIELDS = (
 #: The settings of the quiet test (`FineLaw._quiet`), packed after the session's start hold (pneutune.embedded.
 #: config_fields' rows after it; pt_fine_params' members after it).
 FINE_QUIET_FIELDS = ("quiet_mm", "quiet_sigmas")
-#: The numeric settings added for issue 21's start acceptance, packed after the quiet test's (config_fields' last
-#: rows; pt_fine_params' last members): the entry's wait for the law's own target (`FineLaw.step`), the hold from
-#: the start (`FineLaw.start`), the entry's hold from a command that has acted (`FineLaw._entry_hold`).
+#: The numeric settings added for issue 21's start acceptance, packed after the quiet test's (config_fields'
+#: rows after them; pt_fine_params' members after them): the entry's wait for the law's own target
+#: (`FineLaw.step`), the hold from the start (`FineLaw.start`), the entry's hold from a command that has acted
+#: (`FineLaw._entry_hold`).
 FINE_START_FIELDS = ("wait_target", "hold_start", "entry_jump_kpa")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
@@ -474,7 +475,7 @@ class FineLaw:
         balance (to within the seal's breakaway); the estimate at the first entry has by then learnt the
         start's first slip, and from an approach (its slide held from the estimator, no sample at rest) that slip
         moved it 11-17 kPa (docs/control.md, "The start a rig leaves")."""
-        if self.config.hold_start and math.isfinite(balance_kpa):
+        if self.config.hold_start:
             self._bal = float(balance_kpa)
 
     def gap(self) -> None:

@@ -318,7 +318,10 @@ class SelfTuningConfig:
             raise ValueError(
                 f"jump_spread_samples={spread} with {n_ao - 1} observer poles: the jumps' history is too short"
             )
-        spread_max = float(self.jump_spread_max_mm)
+        try:
+            spread_max = float(self.jump_spread_max_mm)
+        except (TypeError, ValueError):
+            spread_max = math.nan
         if not spread_max >= 0:
             raise ValueError(f"jump_spread_max_mm must be >= 0 (mm; inf: every size), got {self.jump_spread_max_mm!r}")
         return dict(
