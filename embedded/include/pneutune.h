@@ -918,6 +918,7 @@ pt_status pt_poly_pole_pair(pt_real re, pt_real im, pt_real out[3]);
  *  - max_condition <= 0 or NaN; controller_radius outside (0, 1];
  *  - the robust band is not off (0, 0) and not 0 < lo <= 1 <= hi < inf;
  *  - stuck_gate_mm < 0 or not finite;
+ *  - cautious_seal_step_mm < 0 or not finite;
  *  - jump_spread_samples > 2, jump_spread_max_mm < 0 or NaN, or (preview) n_ao + 2 + delay_samples +
  *    jump_spread_samples - (jump_spread_samples + 1) / 2 > PT_W (the spread jumps' history, issue 22);
  *  - pt_rls_init refuses forgetting (outside (0, 1]), covariance0 (not finite, asymmetric, not positive

@@ -282,7 +282,7 @@ static void test_str(void)
     EXPECT(pt_str_init(&p, NULL, &base) == PT_ERR_ARG && SAME(p, pb));
     EXPECT(pt_str_init(&p, &s, NULL) == PT_ERR_ARG && SAME(p, pb) && SAME(s, sb));
     /* every PT_ERR_ARG case the header lists, one at a time from the default configuration */
-    for (k = 0; k < 47; ++k) {
+    for (k = 0; k < 49; ++k) {
         c = base;
         switch (k) {
         case 0: c.delay_samples = PT_MAX_DELAY + 1u; break;
@@ -332,6 +332,8 @@ static void test_str(void)
         case 44: c.jump_spread_max_mm = NAN_R; break;
         case 45: c.jump_spread_max_mm = PT_R(-1.0); break;
         case 46: c.preview = 1; c.delay_samples = 2u; c.n_am = 6u; c.n_ao = 4u; c.jump_spread_samples = 2u; break;
+        case 47: c.cautious_seal_step_mm = PT_R(-0.1); break;
+        case 48: c.cautious_seal_step_mm = NAN_R; break;
         }
         STR_REFUSED(c, PT_ERR_ARG);
     }
