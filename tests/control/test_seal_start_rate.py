@@ -12,6 +12,7 @@ import pytest
 
 from pneutune.control import SelfTuningController, ValveMap
 from pneutune.control import _kernels as K
+from pneutune.control.seal_caution import SEAL_EVIDENCE_SAMPLES
 from pneutune.experiments.runs import simulate_run
 from pneutune.reference import Reference
 from pneutune.rig import AIRPEL, LIP_SEAL
@@ -40,7 +41,7 @@ def test_a_seal_s_first_10_mm_arrives_in_half_the_time(step_mm):
     for seed in (0, 1, 2):
         fast, over, _, c = _first_step(LIP_SEAL, step_mm, seed, cautious_seal_rate_mm_s=40.0)
         slow, _, _, _ = _first_step(LIP_SEAL, step_mm, seed)
-        assert c._hist[K.H_SEAL_RUN] >= 5  # the rate applied: a seal was known
+        assert c._hist[K.H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES  # the rate applied: a seal was known
         assert fast <= 2.5 < 3.0 <= slow
         assert over <= 6.0
 
@@ -50,7 +51,7 @@ def test_an_air_bearing_runs_the_same_samples():
     for step_mm in (5.0, -10.0):
         _, _, u_new, c = _first_step(AIRPEL, step_mm, 0, cautious_seal_rate_mm_s=40.0)
         _, _, u_old, _ = _first_step(AIRPEL, step_mm, 0)
-        assert c._hist[K.H_SEAL_RUN] < 5
+        assert c._hist[K.H_SEAL_RUN] < SEAL_EVIDENCE_SAMPLES
         np.testing.assert_array_equal(u_new, u_old)
 
 
