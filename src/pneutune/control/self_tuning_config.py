@@ -58,6 +58,13 @@ DEFAULT_BANDWIDTH_RAD_S = 25.0
 DEFAULT_DAMPING = 0.9
 
 
+def _whole(name: str, value: Any, hi: int, allowed: str) -> int:
+    """`value` as an int in 0..`hi` (a bool or a float refused); else ValueError "`name` must be `allowed`, got ..."."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value <= hi:
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return int(value)
+
+
 def _poles_from_bandwidth(bandwidth_rad_s: float, damping: float, ts: float) -> tuple[complex, ...]:
     """z = exp(s Ts) for the roots s of s^2 + 2 zeta wn s + wn^2 (Åström & Wittenmark, *Computer-Controlled
     Systems*, 3rd ed., Sec. 2.6: pole mapping under zero-order hold)."""
@@ -232,12 +239,6 @@ class SelfTuningConfig:
         if hold < 0:
             raise ValueError(f"start_hold_kpa must be >= 0 (kPa; 0: off), got {self.start_hold_kpa!r}")
         checked.update(start_hold_kpa=hold)
-        seal_rate = _finite("cautious_seal_rate_mm_s", self.cautious_seal_rate_mm_s)
-        if seal_rate < 0:
-            raise ValueError(
-                f"cautious_seal_rate_mm_s must be >= 0 (mm/s; 0: off), got {self.cautious_seal_rate_mm_s!r}"
-            )
-        checked.update(cautious_seal_rate_mm_s=seal_rate)
         checked.update(Ac=_read_only(Ac), Ao=_read_only(Ao), Am=_read_only(Am))
         for name, value in checked.items():
             object.__setattr__(self, name, value)  # frozen: set once, here
@@ -297,6 +298,11 @@ class SelfTuningConfig:
         rate = _finite("cautious_rate_mm_s", self.cautious_rate_mm_s)
         if rate < 0:
             raise ValueError(f"cautious_rate_mm_s must be >= 0 (mm/s; 0 = off), got {self.cautious_rate_mm_s!r}")
+        seal_rate = _finite("cautious_seal_rate_mm_s", self.cautious_seal_rate_mm_s)
+        if seal_rate < 0:
+            raise ValueError(
+                f"cautious_seal_rate_mm_s must be >= 0 (mm/s; 0: off), got {self.cautious_seal_rate_mm_s!r}"
+            )
         travel = _finite("cautious_travel_mm", self.cautious_travel_mm)
         if travel < 0:
             raise ValueError(f"cautious_travel_mm must be >= 0 (mm), got {self.cautious_travel_mm!r}")
@@ -311,9 +317,7 @@ class SelfTuningConfig:
         amax = _finite("preview_max_accel_mm_s2", self.preview_max_accel_mm_s2)
         if amax < 0:
             raise ValueError(f"preview_max_accel_mm_s2 must be >= 0 (mm/s^2; 0 = no bound), got {amax!r}")
-        spread = self.jump_spread_samples
-        if isinstance(spread, bool) or not isinstance(spread, (int, np.integer)) or not 0 <= spread <= 2:
-            raise ValueError(f"jump_spread_samples must be 0, 1 or 2 (0: off), got {spread!r}")
+        spread = _whole("jump_spread_samples", self.jump_spread_samples, 2, "0, 1 or 2 (0: off)")
         if self.preview and spread and n_ao + 2 + delay + spread - (spread + 1) // 2 > K.W:
             raise ValueError(
                 f"jump_spread_samples={spread} with {n_ao - 1} observer poles: the jumps' history is too short"
@@ -325,9 +329,10 @@ class SelfTuningConfig:
         if not spread_max >= 0:
             raise ValueError(f"jump_spread_max_mm must be >= 0 (mm; inf: every size), got {self.jump_spread_max_mm!r}")
         return dict(
-            jump_spread_samples=int(spread),
+            jump_spread_samples=spread,
             jump_spread_max_mm=spread_max,
             cautious_rate_mm_s=rate,
+            cautious_seal_rate_mm_s=seal_rate,
             cautious_travel_mm=travel,
             preview=bool(self.preview),
             preview_authority=authority,
@@ -445,12 +450,11 @@ class SelfTuningConfig:
                 f"pneumatic_feedforward with delay_samples={self.delay_samples!r}: its chambers' models have no "
                 "transport delay (0 only)"
             )
-        landing = self.move_landing_samples
-        if isinstance(landing, bool) or not isinstance(landing, (int, np.integer)) or not 0 <= landing <= 16:
-            raise ValueError(f"move_landing_samples must be an integer in [0, 16] (0 = off), got {landing!r}")
+        landing = _whole("move_landing_samples", self.move_landing_samples, 16, "an integer in [0, 16] (0 = off)")
         if landing and not self.pneumatic_feedforward:
             raise ValueError(
-                f"move_landing_samples={landing!r} needs pneumatic_feedforward=True (the landing's models are its)"
+                f"move_landing_samples={self.move_landing_samples!r} needs pneumatic_feedforward=True "
+                "(the landing's models are its)"
             )
         learn = _finite("move_landing_learn_gain", self.move_landing_learn_gain)
         if not 0 <= learn <= 1:
@@ -467,7 +471,7 @@ class SelfTuningConfig:
             move_hold_s=hold,
             pneumatic_feedforward=bool(self.pneumatic_feedforward),
             pneumatic_position_gain=gain,
-            move_landing_samples=int(landing),
+            move_landing_samples=landing,
             move_landing_learn_gain=learn,
             **state,
         )
@@ -518,11 +522,7 @@ class SelfTuningConfig:
 
     def _check_delay(self) -> int:
         """The dead time in whole samples, 0..MAX_DELAY."""
-        delay = self.delay_samples
-        if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or not 0 <= delay <= K.MAX_DELAY:
-            raise ValueError(f"delay_samples must be an integer 0..{K.MAX_DELAY}, got {delay!r}")
-        delay = int(delay)
-        return delay
+        return _whole("delay_samples", self.delay_samples, K.MAX_DELAY, f"an integer 0..{K.MAX_DELAY}")
 
     def _check_design(self, ts: float, delay: int) -> tuple[float, float, tuple[complex, ...], tuple[complex, ...]]:
         """Bandwidth, damping, the closed-loop poles and the observer poles (defaults resolved)."""
