@@ -33,7 +33,8 @@ SOFT_MM = 1.0
 
 
 def first_seconds(params, step_mm: float, seed: int, str_kwargs: dict) -> dict:
-    """One start: stop contact, soft-limit passage, first-step overshoot (%)."""
+    """One start: stop contact, soft-limit passage, first-step overshoot (%); the step and its target (mm), the
+    times (s) and true positions (mm) for a caller's own figures (`benchmarks/seal_first_step.py`'s arrivals)."""
     from pneutune.control import SelfTuningController, ValveMap
     from pneutune.experiments.runs import simulate_run
     from pneutune.metrics import STOP_BAND_MM
@@ -48,6 +49,10 @@ def first_seconds(params, step_mm: float, seed: int, str_kwargs: dict) -> dict:
         "contact": bool(((y <= STOP_BAND_MM) | (y >= params.stroke_mm - STOP_BAND_MM)).any()),
         "soft": bool(((y < SOFT_MM) | (y > params.stroke_mm - SOFT_MM)).any()),
         "overshoot_pct": max(0.0, float(np.max(s * (y[t >= 1.0] - y0 - step_mm)))) / abs(step_mm) * 100.0,
+        "step_mm": step_mm,
+        "target_mm": y0 + step_mm,
+        "t": np.asarray(t),
+        "y": np.asarray(y),
     }
 
 
@@ -92,16 +97,21 @@ def tracking(str_kwargs: dict, seeds=TRACKING_SEEDS) -> dict:
     return out
 
 
-def seed_list(text: str) -> tuple[int, ...]:
-    """``--tracking-seeds``: comma-separated whole numbers (a one-line error otherwise)."""
+def seed_list(text: str, option: str = "--tracking-seeds") -> tuple[int, ...]:
+    """Seeds given as ``A-B`` (A to B inclusive) or comma-separated whole numbers, each >= 0; a one-line error
+    naming `option` otherwise."""
     try:
-        seeds = tuple(int(s) for s in text.split(","))
+        if "-" in text:
+            a, b = (int(s) for s in text.split("-"))
+            seeds = tuple(range(a, b + 1))
+        else:
+            seeds = tuple(int(s) for s in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--tracking-seeds must be comma-separated whole numbers, got {text!r}"
+            f"{option} must be A-B or comma-separated whole numbers, got {text!r}"
         ) from None
     if not seeds or min(seeds) < 0:
-        raise argparse.ArgumentTypeError(f"--tracking-seeds must be >= 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"{option} must be >= 0, got {text!r}")
     return seeds
 
 
@@ -115,7 +125,7 @@ def main() -> None:
         "--tracking-seeds",
         type=seed_list,
         default=TRACKING_SEEDS,
-        help="the twin's seeds of the tracking figures, comma-separated (worst and median printed)",
+        help="the twin's seeds of the tracking figures, A-B or comma-separated (worst and median printed)",
     )
     args = ap.parse_args()
 
