@@ -16,21 +16,22 @@ from __future__ import annotations
 import argparse
 import math
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 
-def run_one(case: str, start: float, centre: float, seed: int, session: Path | None, log: Path, rest: float) -> dict:
-    """One 30 s run; its figures after 10 s.  `rest` (kPa): the twin's chambers at start hold u' = its balance +
-    `rest` (a load a seal holds anywhere within its breakaway: where an earlier run left it)."""
+def prepare_start(case: str, start: float, centre: float, seed: int, log: Path, session: Path | None = None) -> Any:
+    """The 30 s `pneutune run` in process (`prepare_run` as `pneutune run --centre` / `--session` builds it): the
+    default self-tuner on the nominal lip seal's sim twin, a `FakeClock`, the load at rest at `start` mm, the
+    reference `case` about `centre` mm, logged to `log`.  Also `benchmarks/start_state.py`'s."""
     from pneutune.loop.clock import FakeClock
-    from pneutune.metrics import compute_metrics
-    from pneutune.rig import preset
-    from pneutune.runtime.log import read_log
     from pneutune.runtime.session import prepare_run
 
-    setup = prepare_run(
+    return prepare_run(
         controller="self-tuning",
         cylinder="lip-seal",
         backend="sim",
@@ -44,12 +45,18 @@ def run_one(case: str, start: float, centre: float, seed: int, session: Path | N
         clock=FakeClock(),
         log_path=log,
     )
+
+
+@contextmanager
+def resting_off_balance(rest_kpa: float) -> Iterator[None]:
+    """Within it a twin's `Rig.reset` sets its chambers to hold u' = its balance + `rest_kpa` (a load a seal holds
+    anywhere within its breakaway: where an earlier run left it).  Also `benchmarks/start_state.py`'s."""
     from pneutune.rig.rig import Rig
 
     prop, reset = Rig.balance_kpa, Rig.reset
 
     def biased_reset(self, *args, **kwargs):  # the reset's set-points only: the twin's physics keep its balance
-        Rig.balance_kpa = property(lambda s: prop.fget(s) + rest)  # type: ignore[method-assign]
+        Rig.balance_kpa = property(lambda s: prop.fget(s) + rest_kpa)  # type: ignore[method-assign]
         try:
             return reset(self, *args, **kwargs)
         finally:
@@ -57,9 +64,21 @@ def run_one(case: str, start: float, centre: float, seed: int, session: Path | N
 
     Rig.reset = biased_reset  # type: ignore[method-assign]
     try:
-        res = setup.runner.run()
+        yield
     finally:
         Rig.reset = reset  # type: ignore[method-assign]
+
+
+def run_one(case: str, start: float, centre: float, seed: int, session: Path | None, log: Path, rest: float) -> dict:
+    """One 30 s run; its figures after 10 s.  `rest` (kPa): the twin's chambers at start hold u' = its balance +
+    `rest` (`resting_off_balance`)."""
+    from pneutune.metrics import compute_metrics
+    from pneutune.rig import preset
+    from pneutune.runtime.log import read_log
+
+    setup = prepare_start(case, start, centre, seed, log, session)
+    with resting_off_balance(rest):
+        res = setup.runner.run()
     if not res.ok:
         return {"trip": str(res.trip)}
     d = read_log(log)

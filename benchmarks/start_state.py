@@ -20,12 +20,16 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from pneutune.runtime.server_twin import SETTLE_S as SETTLE_AFTER_S  # the lockstep server's time between clients
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from approach_start import prepare_start, resting_off_balance
 
 
 def run_one(
@@ -34,33 +38,18 @@ def run_one(
     """One 30 s run; its figures after 10 s.  `rest_kpa`: the fresh twin's chambers hold u' = its balance +
     `rest_kpa`.  `twin` (a `Rig`): start from that twin instead, after `SETTLE_AFTER_S` under the safe volts.
     `keep` (a list): the run's twin is appended to it at the end."""
-    from pneutune.loop.clock import FakeClock
     from pneutune.metrics import compute_metrics, step_segments
     from pneutune.rig import preset
-    from pneutune.rig.rig import Rig
     from pneutune.runtime.backends import SimBackend
     from pneutune.runtime.log import read_log
-    from pneutune.runtime.session import prepare_run
 
-    setup = prepare_run(
-        controller="self-tuning",
-        cylinder="lip-seal",
-        backend="sim",
-        reference=case,
-        duration_s=30.0,
-        realtime=False,
-        seed=seed,
-        start_position_mm=start_mm,
-        centre_mm=centre_mm,
-        clock=FakeClock(),
-        log_path=log,
-    )
-    configure, cleanup, prop, reset = SimBackend._on_configure, SimBackend._on_cleanup, Rig.balance_kpa, Rig.reset
+    setup = prepare_start(case, start_mm, centre_mm, seed, log)
+    configure, cleanup = SimBackend._on_configure, SimBackend._on_cleanup
 
     def _configure(self):
         configure(self)
         if twin is not None:  # the previous run's twin, then the time between two runs under the safe state
-            self.rig = twin
+            self.rig = twin  # (TwinStepping.settle steps a server's twin under its DACs: not this bare Rig)
             for _ in range(int(round(SETTLE_AFTER_S / twin.params.sample_time))):
                 twin.step(*self.safe_volts)
             self._fresh = True
@@ -70,18 +59,12 @@ def run_one(
             keep.append(self.rig)
         cleanup(self)
 
-    def _reset(self, *args, **kwargs):  # the reset's set-points only: the twin's physics keep its balance
-        Rig.balance_kpa = property(lambda s: prop.fget(s) + rest_kpa)  # type: ignore[method-assign]
-        try:
-            return reset(self, *args, **kwargs)
-        finally:
-            Rig.balance_kpa = prop  # type: ignore[method-assign]
-
-    SimBackend._on_configure, SimBackend._on_cleanup, Rig.reset = _configure, _cleanup, _reset  # type: ignore
+    SimBackend._on_configure, SimBackend._on_cleanup = _configure, _cleanup  # type: ignore[method-assign]
     try:
-        res = setup.runner.run()
+        with resting_off_balance(rest_kpa):
+            res = setup.runner.run()
     finally:
-        SimBackend._on_configure, SimBackend._on_cleanup, Rig.reset = configure, cleanup, reset  # type: ignore
+        SimBackend._on_configure, SimBackend._on_cleanup = configure, cleanup  # type: ignore[method-assign]
     if not res.ok:
         return {"trip": str(res.trip)}
     d = read_log(log)
