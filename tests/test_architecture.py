@@ -69,7 +69,7 @@ FLOORS = [
     {"pneutune", "_json", "_typing", "devices", "errors", "measurement", "names", "native", "reference"},
     {"operating_point", "validate"},
     {"rig", "control", "ident", "metrics"},
-    {"loop", "embedded", "report"},
+    {"loop", "embedded", "report", "controller_args"},
     {"simulation", "fmu"},
     {"factory"},
     {"runtime"},
