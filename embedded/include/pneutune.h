@@ -494,6 +494,8 @@ typedef struct pt_fine_params {
                                       (when not vented), not the estimate at the first entry, 0..1 (0: off) */
     pt_real entry_jump_kpa;      /**< the entry's hold within this of the law's command the sample before (the
                                       last one that acted; 6; 0: off, the law's command of the entry's sample) */
+    pt_real drift_sigmas;        /**< done: the drift that hands back at least this x the rest mean's noise
+                                      (pooled as quiet_sigmas' is) beyond where it was done (6; 0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
@@ -525,6 +527,7 @@ typedef struct pt_fine {
     pt_real raise[2];              /**< the last raise after an unmoving pulse, per direction (kPa; 0: it moved) */
     pt_real obs_r[2][PT_FINE_MAX_MEMORY]; /**< the target (mm) each move remembered was fired at (bracket_mm) */
     uint32_t width;                /**< samples at full height of the pulse in use (pulse_samples, + far_wide_samples) */
+    pt_real done_e;                /**< |e| when done (mm; the drift tolerance from the noise, drift_sigmas) */
     pt_real noise_ss;              /**< the done windows' summed squared deviations from their means (mm^2; quiet_mm) */
     uint32_t noise_n;              /**< and how many windows */
 } pt_fine;

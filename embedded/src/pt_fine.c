@@ -123,11 +123,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->wait_target = 2u; /* issue 21's start acceptance: only with a seal known */
     p->hold_start = 0u;  /* 1: the hold from the balance the start measured at rest (pt_str_start); opt-in */
     p->entry_jump_kpa = PT_R(6.0); /* the entry's hold from a command that has acted */
+    p->drift_sigmas = PT_R(6.0);   /* the done hold's drift tolerance from the noise */
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[30];
+    pt_real reals[31];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -160,7 +161,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[27] = p->quiet_mm;
     reals[28] = p->quiet_sigmas;
     reals[29] = p->entry_jump_kpa;
-    for (i = 0; i < 30u; ++i)
+    reals[30] = p->drift_sigmas;
+    for (i = 0; i < 31u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -206,6 +208,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
     f->free_seen = 0u;
     f->pulses = 0u;
     f->done_tol = PT_R(2.0) * p->band_mm;
+    f->done_e = PT_R(0.0);
     f->noise_ss = PT_R(0.0);
     f->noise_n = 0u;
 }
@@ -338,17 +341,32 @@ static int fine_stop(const pt_fine_params *p, const pt_fine *f, pt_real e)
     return lm + slope * (fine_min(f->obs_h[k], n) - p->max_down_kpa - hm) > FINE_LOG(PT_R(2.0) * FINE_FABS(e));
 }
 
+/* FineLaw._rest_sd: the rest mean's standard deviation, the readings' scatter about their means in the done windows
+   pooled so far (at least one) over sqrt(rest_samples) */
+static pt_real fine_rest_sd(const pt_fine_params *p, const pt_fine *f)
+{
+    const pt_real n = (pt_real)p->rest_samples;
+    return FINE_SQRT(f->noise_ss / ((pt_real)f->noise_n * (n - PT_R(1.0))) / n);
+}
+
 /* FineLaw._quiet: inside the goal's band beyond the noise: |e| + quiet_sigmas x the rest mean's standard deviation
    (the readings' scatter pooled over windows of rest_samples readings apart while done, at least FINE_QUIET_WINDOWS
    of them, over sqrt(rest_samples)) within quiet_mm. A hold there is inside issue 22's 0.05 mm goal, and its
    pulses chase the LVDT's noise. */
 static int fine_quiet(const pt_fine_params *p, const pt_fine *f, pt_real e)
 {
-    const pt_real n = (pt_real)p->rest_samples;
-    pt_real sd;
     if (!(p->quiet_mm > PT_R(0.0) && f->noise_n >= FINE_QUIET_WINDOWS)) return 0;
-    sd = FINE_SQRT(f->noise_ss / ((pt_real)f->noise_n * (n - PT_R(1.0))) / n);
-    return FINE_FABS(e) + p->quiet_sigmas * sd <= p->quiet_mm;
+    return FINE_FABS(e) + p->quiet_sigmas * fine_rest_sd(p, f) <= p->quiet_mm;
+}
+
+/* FineLaw._drift_tol: done, the distance from the target beyond which the rest mean hands back: |e| when done + the
+   larger of 2 band_mm and drift_sigmas x the rest mean's standard deviation (pooled as fine_quiet's, once
+   FINE_QUIET_WINDOWS windows are): at 2-3 x the LVDT's noise 2 band_mm alone is crossed by the noise within a run
+   (the lip-seal sweep's #81: the mode off for the run on a seal holding the load still) */
+static pt_real fine_drift_tol(const pt_fine_params *p, const pt_fine *f)
+{
+    if (!(p->drift_sigmas > PT_R(0.0) && f->noise_n >= FINE_QUIET_WINDOWS)) return f->done_tol;
+    return py_max(f->done_tol, f->done_e + p->drift_sigmas * fine_rest_sd(p, f));
 }
 
 /* FineLaw._bracket: h capped by this hold's moves (those of slot k fired at a target within bracket_mm of f->r):
@@ -456,7 +474,7 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
         return f->hold + (pt_real)f->dir * f->h[fine_slot(f->dir)] * fr;
     }
     if (f->mode == FINE_DONE && f->n_ys == p->rest_samples &&
-        FINE_FABS(r - fine_mean(f->ys, f->n_ys)) > f->done_tol)
+        FINE_FABS(r - fine_mean(f->ys, f->n_ys)) > fine_drift_tol(p, f))
         return (pt_real)NAN; /* drifted off: no seal holds it (an air bearing), the law takes over */
     if (f->mode == FINE_DONE) { /* the seal holds the load still: the readings' noise, pooled (quiet_mm) */
         f->count++;
@@ -493,6 +511,7 @@ static pt_real fine_hold(const pt_fine_params *p, pt_fine *f, pt_real r)
             f->count = 0u;
             /* drifting 2 band_mm from the target (from where it stopped, when stopped short): no seal holds it */
             f->done_tol = FINE_FABS(e) + PT_R(2.0) * p->band_mm; /* from where it was done: the 4-reading mean's noise */
+            f->done_e = FINE_FABS(e);
         } else {
             f->dir = e > PT_R(0.0) ? 1 : -1;
             f->h[fine_slot(f->dir)] = fine_height(p, f, f->dir, FINE_FABS(e));

@@ -198,6 +198,9 @@ class FinePositioningConfig:
     #: not the estimate at the first entry, which a start's breakaway may have moved (0: the first entry's, the
     #: default: 1 cost the nominal +-15 mm square's steady error; `start`, docs/control.md "The start a rig leaves")
     hold_start: int = 0
+    #: done: the drift that hands back at least this x the rest mean's standard deviation beyond where it was done
+    #: (the noise pooled as `quiet_sigmas`' is; 0: off, 2 `band_mm` alone; `FineLaw._drift_tol`)
+    drift_sigmas: float = 6.0
     entry_jump_kpa: float = 6.0  #: the entry's hold within this of the law's command the sample before (0: off)
 
     def check(self) -> None:
@@ -309,8 +312,8 @@ FINE_QUIET_FIELDS = ("quiet_mm", "quiet_sigmas")
 #: The numeric settings added for issue 21's start acceptance, packed after the quiet test's (config_fields'
 #: rows after them; pt_fine_params' members after them): the entry's wait for the law's own target
 #: (`FineLaw.step`), the hold from the start (`FineLaw.start`), the entry's hold from a command that has acted
-#: (`FineLaw._entry_hold`).
-FINE_START_FIELDS = ("wait_target", "hold_start", "entry_jump_kpa")
+#: (`FineLaw._entry_hold`); and the done hold's drift tolerance from the noise (`FineLaw._drift_tol`).
+FINE_START_FIELDS = ("wait_target", "hold_start", "entry_jump_kpa", "drift_sigmas")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -384,6 +387,7 @@ class FineLaw:
         self._r_at = math.nan  # the reference level that last stood still, and the step to it (NaN: none yet)
         self._span = math.nan
         self._done_tol = 2.0 * self.config.band_mm  # done: the drift from the target that hands back
+        self._done_e = 0.0  # done: |e| when it was (mm; `_drift_tol`)
         self._stuck_seen = 0
         self._free_seen = 0
         self._noise_ss = 0.0  # the done windows' summed squared deviations from their means (mm^2; `_quiet`)
@@ -611,7 +615,7 @@ class FineLaw:
                 self._count = 0
                 self._ys.clear()
             return self._hold + self._dir * self._h[self._dir] * f
-        if self._mode == DONE and len(self._ys) == self._ys.maxlen and abs(r - self._mean_y()) > self._done_tol:
+        if self._mode == DONE and len(self._ys) == self._ys.maxlen and abs(r - self._mean_y()) > self._drift_tol():
             return math.nan  # drifted off: no seal holds it (an air bearing), the law takes over
         if self._mode == DONE:  # the seal holds the load still: the readings' noise, pooled (`_quiet`)
             self._count += 1
@@ -649,6 +653,7 @@ class FineLaw:
                 # load done 0.02-0.03 mm off read 0.06 mm off with the seal holding it still (the lip-seal sweep's
                 # runs 49, 81, 174: the mode off for the run on that false free evidence)
                 self._done_tol = abs(e) + 2.0 * cfg.band_mm
+                self._done_e = abs(e)
             else:
                 self._dir = 1 if e > 0 else -1
                 self._h[self._dir] = self._height(self._dir, abs(e))
@@ -684,9 +689,27 @@ class FineLaw:
         cfg = self.config
         if not (cfg.quiet_mm > 0 and self._noise_n >= QUIET_WINDOWS):
             return False
-        n = cfg.rest_samples
-        sd = math.sqrt(self._noise_ss / (self._noise_n * (n - 1)) / n)
-        return abs(e) + cfg.quiet_sigmas * sd <= cfg.quiet_mm
+        return abs(e) + cfg.quiet_sigmas * self._rest_sd() <= cfg.quiet_mm
+
+    def _rest_sd(self) -> float:
+        """The rest mean's standard deviation (mm): sigma / sqrt(`rest_samples`), sigma the readings' scatter about
+        their means in the done windows pooled so far (`_quiet`; at least one window)."""
+        n = self.config.rest_samples
+        return math.sqrt(self._noise_ss / (self._noise_n * (n - 1)) / n)
+
+    def _drift_tol(self) -> float:
+        """Done: the distance from the target (mm) beyond which the rest mean hands back (no seal holds it): |e|
+        when done + the larger of 2 `band_mm` and `drift_sigmas` x the rest mean's standard deviation (pooled as
+        `_quiet`'s, once `QUIET_WINDOWS` windows are).  Why: the test compares two rest means, each scattering by
+        that deviation, on every sample of every hold, and done is judged on a mean that happened to read inside
+        the band: at 2-3 x the LVDT's noise (sigma 0.02-0.03 mm, the mean's 0.010-0.015 mm) 2 `band_mm` (0.06 mm)
+        is 3-4 deviations of the difference, crossed by the noise alone within a run (the lip-seal sweep's #81: done
+        reading 0.025 mm off, the seal holding the load still 0.066 mm off, a mean read 0.088 mm off 1.1 s later and
+        the mode off for the rest of the run; docs/control.md, "A noisy seal's done hold")."""
+        cfg = self.config
+        if not (cfg.drift_sigmas > 0 and self._noise_n >= QUIET_WINDOWS):
+            return self._done_tol
+        return max(self._done_tol, self._done_e + cfg.drift_sigmas * self._rest_sd())
 
     def _stop(self, e: float) -> bool:
         """Stop short of the band (issue 22's +-15 mm holds): |e| within `stop_mm` and the move the fit gives at
