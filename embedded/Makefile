@@ -248,9 +248,14 @@ M4       := $(B)/m4/$(patsubst -%,%,$(M4_OPT))
 M4_FLAGS := $(M4_OPT) $(FPFLAGS) $(M4_ARCH) -DPT_REAL_FLOAT -ffunction-sections -fdata-sections -Iinclude -Iexamples
 M4_LD    := $(M4_ARCH) --specs=rdimon.specs -nostartfiles -Ttarget/m4/mps2_an386.ld -Wl,--gc-sections
 M4_START := target/m4/startup.c
-# Every QEMU run is bounded: a hung image is killed, and the run fails.
-QEMU_RUN := timeout 300 $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none -semihosting \
+# Every QEMU run is bounded: a hung image is killed (timeout's exit 124), and the run fails.  The bound is per run
+# (`make check-m4 QEMU_TIMEOUT_S=1800` on a slow or loaded machine): 900 s, 3x the 300 s that a machine shared by
+# several builds overran; an image that hangs never ends, so any finite bound still fails it.
+QEMU_TIMEOUT_S ?= 900
+QEMU_RUN := timeout $(QEMU_TIMEOUT_S) $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none -semihosting \
             -semihosting-config enable=on,target=native -kernel
+# in a failed run's message (shell, $$rc the run's exit status): exit 124 is timeout's kill
+QEMU_TIMED_OUT = $$( [ $$rc -eq 124 ] && echo ": killed after QEMU_TIMEOUT_S = $(QEMU_TIMEOUT_S) s")
 EXAMPLE  := examples/fw_tick.h examples/fw_tick.c
 TWIN_SRC := examples/twin_loop.c examples/fw_tick.c $(CORE_SRC) src/pt_rig.c
 
@@ -319,7 +324,7 @@ $(M4)/test_float.out: $(M4)/test_float.elf $(VECTORS)
 	@echo "== vector tests on the Cortex-M4F model (QEMU mps2-an386, float)"
 	@$(QEMU_RUN) $< > $@.tmp 2>&1; rc=$$?; cat $@.tmp; \
 	  if [ $$rc -ne 0 ] || ! grep -q '^all checks passed' $@.tmp; then \
-	    echo "check-m4: the vector tests failed on the target (exit $$rc)"; exit 1; fi; mv $@.tmp $@
+	    echo "check-m4: the vector tests failed on the target (exit $$rc$(QEMU_TIMED_OUT))"; exit 1; fi; mv $@.tmp $@
 
 # The vector reader past the heap: str_steps.csv VT_COPIES times over (the case numbers of copy k shifted by k x
 # the cases of a copy), whole more than the target's 16 MB of PSRAM; tests/test_vectors.c reads it one case at a
@@ -337,21 +342,21 @@ $(M4)/test_vectors.elf: tests/test_vectors.c tests/vectors.h $(M4_START) target/
 
 $(M4)/test_vectors.out: $(M4)/test_vectors.elf $(VT_LONG)/str_steps.csv
 	@echo "== the vector reader on $(VT_COPIES) x str_steps.csv under QEMU (one case at a time)"
-	@timeout 300 $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none -semihosting -semihosting-config \
+	@timeout $(QEMU_TIMEOUT_S) $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none -semihosting -semihosting-config \
 	  enable=on,target=native,arg=test_vectors,arg=$(VT_LONG),arg=str_steps.csv,arg=$(VT_COPIES) -kernel $< \
 	  > $@.tmp 2>&1; rc=$$?; cat $@.tmp; \
 	  if [ $$rc -ne 0 ] || ! grep -q '^test_vectors: ok' $@.tmp; then \
-	    echo "check-m4: the vector reader failed on the target (exit $$rc)"; exit 1; fi; mv $@.tmp $@
+	    echo "check-m4: the vector reader failed on the target (exit $$rc$(QEMU_TIMED_OUT))"; exit 1; fi; mv $@.tmp $@
 
 $(M4)/twin_loop.out: $(M4)/twin_loop.elf
 	@$(QEMU_RUN) $< > $@.tmp 2>&1; rc=$$?; \
 	  if [ $$rc -ne 0 ] || ! grep -q '^twin_loop: done' $@.tmp; then \
-	    tail -5 $@.tmp; echo "check-m4: the firmware example failed on the target (exit $$rc)"; exit 1; fi; mv $@.tmp $@
+	    tail -5 $@.tmp; echo "check-m4: the firmware example failed on the target (exit $$rc$(QEMU_TIMED_OUT))"; exit 1; fi; mv $@.tmp $@
 
 # -icount shift=0: QEMU's virtual clock advances 1 ns per instruction, so SysTick counts instructions.
 $(M4)/cycles.out: $(M4)/cycles.elf
 	@$(QEMU_RUN) $< -icount shift=0 > $@.tmp 2>&1; rc=$$?; \
-	  if [ $$rc -ne 0 ]; then cat $@.tmp; echo "check-m4: the instruction count failed (exit $$rc)"; exit 1; fi; \
+	  if [ $$rc -ne 0 ]; then cat $@.tmp; echo "check-m4: the instruction count failed (exit $$rc$(QEMU_TIMED_OUT))"; exit 1; fi; \
 	  mv $@.tmp $@
 
 $(B)/test_float_host.out: $(B)/test_float $(VECTORS)

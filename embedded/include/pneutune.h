@@ -920,10 +920,18 @@ pt_status pt_poly_pole_pair(pt_real re, pt_real im, pt_real out[3]);
  *    b2_lo <= 0; with project = 1, an initial estimate outside its bounds;
  *  - max_condition <= 0 or NaN; controller_radius outside (0, 1];
  *  - the robust band is not off (0, 0) and not 0 < lo <= 1 <= hi < inf;
- *  - stuck_gate_mm < 0 or not finite;
- *  - cautious_seal_step_mm < 0 or not finite;
+ *  - stuck_gate_mm, cautious_step_mm, trust_travel_mm, cautious_seal_step_mm or start_hold_kpa < 0 or not
+ *    finite;
+ *  - preview_authority outside [0, 1] or NaN; preview_max_accel_mm < 0 or not finite; with preview,
+ *    n_ao + 2 + delay_samples > PT_W (the jumps' history);
  *  - jump_spread_samples > 2, jump_spread_max_mm < 0 or NaN, or (preview) n_ao + 2 + delay_samples +
  *    jump_spread_samples - (jump_spread_samples + 1) / 2 > PT_W (the spread jumps' history, issue 22);
+ *  - with friction.on, a friction setting pt_friction_params_ok refuses (c_up0, c_down0 outside [0, c_max],
+ *    rate outside [0, 1], lead outside [0, 4], c_max, band, gate, ramp, track_gain or reversal < 0 or not
+ *    finite, slew <= 0 or not finite); with observer.on, the same check of friction as if it were on, or
+ *    observer.fraction < 0 or not finite, or observer.ts_s <= 0 or not finite;
+ *  - with fine.on, a setting pt_fine_check refuses (FinePositioningConfig.check's ranges); with fine.on and
+ *    pulse.on, one pt_pulse_check refuses;
  *  - pt_rls_init refuses forgetting (outside (0, 1]), covariance0 (not finite, asymmetric, not positive
  *    definite), max_trace (<= 0 other than PT_RLS_TRACE_N) or dead_zone_mm (< 0 or not finite).
  * PT_ERR_DEGREE when n_am > n, the Sylvester size (4..8, see pt_str_config); PT_ERR_DESIGN when

@@ -76,6 +76,8 @@ def _run(p, fine: bool, ref: Reference, seed: int, **settings):
         ({"quiet_mm": -0.05}, "fine_settings.quiet_mm must be >= 0, got -0.05"),
         ({"quiet_sigmas": math.nan}, "fine_settings.quiet_sigmas must be a finite number, got nan"),
         ({"wait_target": 3}, "fine_settings.wait_target must be <= 2, got 3"),
+        ({"drift_sigmas": -1.0}, "fine_settings.drift_sigmas must be >= 0, got -1.0"),
+        ({"drift_sigmas": math.inf}, "fine_settings.drift_sigmas must be a finite number, got inf"),
         ({"wait_target": 0.5}, "fine_settings.wait_target must be a whole number"),
         ({"no_such": 1.0}, "fine_settings has no field 'no_such'"),
     ],
@@ -1008,3 +1010,47 @@ def test_an_entry_on_the_law_s_jump_throws_no_load_past_the_soft_limits(name):
     lo0, hi0, bounded0 = spans[0.0]
     assert lo0 < 1.0 or hi0 > p.stroke_mm - 1.0
     assert bounded0 == 0
+
+
+def _sweep_plant(plant_id: int):
+    """Plant `plant_id` of examples/sweeps/envelope-lipseal.toml (its reference and seed)."""
+    from pneutune.reference import parse_reference
+    from pneutune.sweep.spec import load_spec, sample_plant
+
+    root = Path(__file__).resolve().parents[2]
+    plant = sample_plant(load_spec(root / "examples" / "sweeps" / "envelope-lipseal.toml").data, plant_id)
+    return plant.params(), parse_reference(plant.reference), plant.seed
+
+
+def test_a_noisy_seal_s_done_hold_is_not_taken_for_a_free_load():
+    """`drift_sigmas` (6, the default): the lip-seal sweep's #81 (10.2 kg, LVDT noise x2.96, +-5 mm square): a hold
+    done reading 0.025 mm off, the seal holding the load still 0.066 mm off, read 0.088 mm off by the noise alone
+    0.77 s later; with the drift tolerance 2 `band_mm` alone (0: the law before) that was free evidence and the mode
+    was off for the rest of the run (steady error 0.436 mm); with it scaled by the pooled noise, no free evidence
+    and the holds finish (0.095 mm measured)."""
+    p, ref, seed = _sweep_plant(81)
+    res = {}
+    for k in (0.0, 6.0):
+        ctrl, vm = _str(p, True, drift_sigmas=k)
+        tr = simulate_run(p, ctrl, vm, ref, 30.0, seed=seed)
+        res[k] = (ctrl.fine_law.free_seen, compute_metrics(tr, settle_s=10.0, stroke_mm=p.stroke_mm))
+    assert res[0.0][0] == 1 and res[0.0][1]["steady_error_mm"] > 0.3  # the false free evidence, before
+    assert res[6.0][0] == 0 and res[6.0][1]["steady_error_mm"] < 0.2  # the issue's tolerance
+
+
+def test_the_drift_tolerance_follows_the_pooled_noise():
+    """`FineLaw._drift_tol`: |e| when done + the larger of 2 `band_mm` and `drift_sigmas` x the rest mean's pooled
+    standard deviation, once `QUIET_WINDOWS` windows are pooled; before that, and with `drift_sigmas` 0, 2
+    `band_mm` alone; a free load's drift beyond it still hands back."""
+    law = FineLaw(FinePositioningConfig())
+    law._done_e, law._done_tol = 0.02, 0.02 + 0.06
+    law._noise_ss, law._noise_n = 2 * 3 * 0.03**2, 2  # 2 windows of 4 readings, sigma 0.03 mm
+    assert law._drift_tol() == 0.08  # too few windows yet
+    law._noise_ss, law._noise_n = 3 * 3 * 0.03**2, 3
+    assert law._rest_sd() == pytest.approx(0.015)
+    assert law._drift_tol() == pytest.approx(0.02 + 6 * 0.015)
+    law._noise_ss = 3 * 3 * 0.01**2  # the nominal LVDT's sigma 0.01 mm: 6 x 0.005 < 0.06, 2 band_mm rules
+    assert law._drift_tol() == 0.08
+    off = FineLaw(FinePositioningConfig(drift_sigmas=0.0))
+    off._done_e, off._done_tol, off._noise_ss, off._noise_n = 0.02, 0.08, 3 * 3 * 0.03**2, 3
+    assert off._drift_tol() == 0.08

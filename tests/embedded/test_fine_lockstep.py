@@ -119,6 +119,27 @@ def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
         assert law.quiet_holds > 0
 
 
+def test_lockstep_on_a_noisy_seal_s_done_holds():
+    """The drift tolerance from the pooled noise (`drift_sigmas`, the default): the lip-seal sweep's #81 (LVDT noise
+    x2.96), whose done holds the noise would have handed back as free (`drift_sigmas` 0: free evidence, the mode
+    off for the run), replayed through the C core to 1e-9; no free evidence in either."""
+    from pathlib import Path
+
+    from pneutune.sweep.spec import load_spec, sample_plant
+
+    spec = load_spec(Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "envelope-lipseal.toml")
+    plant = sample_plant(spec.data, 81)
+    assert plant.reference == "square:5@0.25"
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 5.0, plant.seed, params=plant.params())
+    np.testing.assert_array_equal(u_py, u_run)
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    assert py2.fine_law.free_seen == 0 and py2.fine_law.pulses > 0
+    assert c.fine_state[1] == py2.fine_law.pulses
+    assert _replay("lip-seal", 5.0, plant.seed, params=plant.params(), drift_sigmas=0.0)[3].fine_law.free_seen == 1
+
+
 def test_lockstep_where_the_bracket_caps_a_pulse():
     """The height bracket (`bracket_mm`, the default): on the nominal lip seal's +-15 mm square (seed 0, the far
     pulses' width off: with it this 30 s run's holds need no cap) it lowers pulses the fit asked too high for, and

@@ -153,8 +153,14 @@ def test_target_m4_under_qemu():
     and the figures embedded/README.md states are within 10 % of the ones measured now (they go stale
     when the core changes: re-measure with `make -C embedded check-m4`)."""
     require_tools(("make", "arm-none-eabi-gcc", "arm-none-eabi-size", "qemu-system-arm"), TARGET_HINT)
+    # the Makefile bounds each of its 4 QEMU runs by QEMU_TIMEOUT_S (900 s; the environment's, as make reads it):
+    # this bound only catches a make that hangs elsewhere, so it follows that one, with the builds' time on top
+    qemu_s = float(os.environ.get("QEMU_TIMEOUT_S", "900"))
     res = subprocess.run(
-        ["make", "-C", str(EMB), "--no-print-directory", "check-m4"], capture_output=True, text=True, timeout=1200
+        ["make", "-C", str(EMB), "--no-print-directory", "check-m4"],
+        capture_output=True,
+        text=True,
+        timeout=4 * qemu_s + 600,
     )
     out = res.stdout + res.stderr
     assert res.returncode == 0, out[-3000:]

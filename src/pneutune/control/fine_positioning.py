@@ -704,7 +704,7 @@ class FineLaw:
         that deviation, on every sample of every hold, and done is judged on a mean that happened to read inside
         the band: at 2-3 x the LVDT's noise (sigma 0.02-0.03 mm, the mean's 0.010-0.015 mm) 2 `band_mm` (0.06 mm)
         is 3-4 deviations of the difference, crossed by the noise alone within a run (the lip-seal sweep's #81: done
-        reading 0.025 mm off, the seal holding the load still 0.066 mm off, a mean read 0.088 mm off 1.1 s later and
+        reading 0.025 mm off, the seal holding the load still 0.066 mm off, a mean read 0.088 mm off 0.77 s later and
         the mode off for the rest of the run; docs/control.md, "A noisy seal's done hold")."""
         cfg = self.config
         if not (cfg.drift_sigmas > 0 and self._noise_n >= QUIET_WINDOWS):
