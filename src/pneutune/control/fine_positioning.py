@@ -51,7 +51,8 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    chase the LVDT's noise), or when |e| <= `stop_mm` and the least pulse the law may fire that way is
    expected to move more than 2 |e| (`_stop`: it would land farther off, or not move and chatter): the hold is
    kept (the command does not change: no ringing); drifting beyond 2 `band_mm` from where it was done (|e| + 2
-   `band_mm` from the target; no seal holds it) goes back to 1.
+   `band_mm` from the target, or + `drift_sigmas` x the 4-reading mean's pooled noise when more: `_drift_tol`; no
+   seal holds it) goes back to 1.
 5. **pulse**: else hold + sign(e) h for `pulse_samples` samples (its edges shaped by `ramp_samples` and
    `rise_samples`: `pulse_shape`), then 3.  The move m it made (towards the
    target) is remembered per direction (the last `memory` moves, as (h, ln m, the target r)); a pulse that did not move
