@@ -199,10 +199,10 @@ class FinePositioningConfig:
     #: not the estimate at the first entry, which a start's breakaway may have moved (0: the first entry's, the
     #: default: 1 cost the nominal +-15 mm square's steady error; `start`, docs/control.md "The start a rig leaves")
     hold_start: int = 0
+    entry_jump_kpa: float = 6.0  #: the entry's hold within this of the law's command the sample before (0: off)
     #: done: the drift that hands back at least this x the rest mean's standard deviation beyond where it was done
     #: (the noise pooled as `quiet_sigmas`' is; 0: off, 2 `band_mm` alone; `FineLaw._drift_tol`)
     drift_sigmas: float = 6.0
-    entry_jump_kpa: float = 6.0  #: the entry's hold within this of the law's command the sample before (0: off)
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
