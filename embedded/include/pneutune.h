@@ -494,6 +494,9 @@ typedef struct pt_fine_params {
                                       (when not vented), not the estimate at the first entry, 0..1 (0: off) */
     pt_real entry_jump_kpa;      /**< the entry's hold within this of the law's command the sample before (the
                                       last one that acted; 6; 0: off, the law's command of the entry's sample) */
+    pt_real level_step_kpa;      /**< the extra raise of an unmoving pulse whose direction has moved first_move_mm
+                                      but has no move remembered within bracket_mm of the target (a pulse back at
+                                      the other level; 1; 0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */

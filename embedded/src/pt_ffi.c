@@ -238,6 +238,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_JUMP_SPREAD_MAX_MM] = (double)p->jump_spread_max;
     out[PR_X + X_FINE_HOLD_START] = (double)p->fine.hold_start;
     out[PR_X + X_FINE_ENTRY_JUMP_KPA] = (double)p->fine.entry_jump_kpa; /* the entry's hold from an acted command */
+    out[PR_X + X_FINE_LEVEL_STEP_KPA] = (double)p->fine.level_step_kpa; /* a pulse back's raise, unlearnt level */
     for (i = 0; i < PT_W; ++i) {
         out[PR_AM + i] = (double)p->am[i];
         out[PR_AO + i] = (double)p->ao[i];

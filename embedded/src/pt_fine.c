@@ -123,11 +123,12 @@ void pt_fine_default_params(pt_fine_params *p)
     p->wait_target = 2u; /* issue 21's start acceptance: only with a seal known */
     p->hold_start = 0u;  /* 1: the hold from the balance the start measured at rest (pt_str_start); opt-in */
     p->entry_jump_kpa = PT_R(6.0); /* the entry's hold from a command that has acted */
+    p->level_step_kpa = PT_R(1.0); /* a pulse back at a level unlearnt that way: the extra raise */
 }
 
 pt_status pt_fine_check(const pt_fine_params *p)
 {
-    pt_real reals[30];
+    pt_real reals[31];
     uint32_t i;
     if (p == NULL) return PT_ERR_ARG;
     reals[0] = p->band_mm;
@@ -160,7 +161,8 @@ pt_status pt_fine_check(const pt_fine_params *p)
     reals[27] = p->quiet_mm;
     reals[28] = p->quiet_sigmas;
     reals[29] = p->entry_jump_kpa;
-    for (i = 0; i < 30u; ++i)
+    reals[30] = p->level_step_kpa;
+    for (i = 0; i < 31u; ++i)
         if (!FINE_FINITE(reals[i]) || reals[i] < PT_R(0.0)) return PT_ERR_ARG;
     if (p->pulse_samples < 1u || p->rest_samples < 2u || p->rest_samples > PT_FINE_MAX_REST) return PT_ERR_ARG;
     if (p->memory < 1u || p->memory > PT_FINE_MAX_MEMORY) return PT_ERR_ARG;
@@ -282,7 +284,18 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move,
         f->raise[k] = (f->raise[k] > PT_R(0.0) && want > PT_R(2.0) * p->max_move_mm && f->n_obs[k] >= FINE_CLIMB_MOVES)
                           ? f->raise[k] * p->climb
                           : p->step_kpa;
-        f->h[k] = py_min(h + f->raise[k], p->max_kpa);
+        {
+            /* a pulse back at a level this direction has not moved at (no move remembered within bracket_mm of the
+               target; FineLaw._adapt): its heights were learnt at the other level, level_step_kpa more a pulse */
+            pt_real rise = f->raise[k];
+            if (p->level_step_kpa > PT_R(0.0) && f->searched[k]) {
+                uint32_t i, here = 0u;
+                for (i = 0u; i < f->n_obs[k]; ++i)
+                    if (FINE_FABS(f->obs_r[k][i] - f->r) <= p->bracket_mm) here = 1u;
+                if (!here) rise += p->level_step_kpa;
+            }
+            f->h[k] = py_min(h + rise, p->max_kpa);
+        }
         return;
     }
     f->nomove[k] = 0;

@@ -136,6 +136,7 @@ WRAPPER = {
     "climb": 1.0,  # the raise of the time (issue 22's lip-seal sweep made it climb)
     "quiet_mm": 0.0,  # the quiet test came later (issue 22's ringing)
     "wait_target": 0,  # the entry of the time: it did not wait for the cautious start's slewed target (issue 21)
+    "level_step_kpa": 0.0,  # the raise of the time at a level unlearnt that way (issue 22's +-15 mm holds)
 }
 
 
@@ -229,7 +230,8 @@ def test_far_off_the_raise_climbs_near_it_stays_a_step():
     move, and while the direction has moved fewer times (its heights still being learnt), by step_kpa."""
     from pneutune.control.fine_positioning import CLIMB_MOVES
 
-    ctrl, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5)
+    # level_step_kpa 0: these moves have no hold level (no entry), which that rule would take as a level unlearnt
+    ctrl, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5, level_step_kpa=0.0)
     fp = ctrl.fine_law
     assert fp is not None and fp.config.climb == 2.0 and CLIMB_MOVES == 3
     fp._adapt(1, 0.1, 1.0)  # a move at 40 kPa: the direction has moved once
@@ -249,7 +251,7 @@ def test_far_off_the_raise_climbs_near_it_stays_a_step():
     h = fp._h[1]
     fp._adapt(1, 0.0, 1.0)
     assert fp._h[1] - h == pytest.approx(0.5)
-    off, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5, climb=1.0)  # climb 1: step_kpa each time
+    off, _ = _str(LIP_SEAL, True, h0_kpa=40.0, step_kpa=0.5, climb=1.0, level_step_kpa=0.0)  # climb 1: step_kpa
     law = off.fine_law
     assert law is not None
     for _ in range(3):
@@ -402,13 +404,21 @@ def test_the_stop_cuts_the_15mm_holds_pulsing():
     tolerance is |e| + 2 `band_mm` when stopped short).  (Stick-slip makes single seeds chaotic: seeds 1-3 give
     6-7 against 4-6; the benchmark's ten seeds say more.)  The stop alone, as measured: without the height bracket
     (`bracket_mm` 0; with it, seed 7's holds part at a capped pulse and give 7 against 7) and without the far pulses'
-    width (`far_wide_samples` 0; with it, 6 against 6)."""
+    width (`far_wide_samples` 0; with it, 6 against 6), and without the pulses back's raise at a level unlearnt
+    (`level_step_kpa` 0; with it, 6 against 3)."""
     from pneutune.metrics import _last_quarter, step_segments
 
     noisy = {}
     for stop in (0.0, 0.08):
         tr, _, ctrl = _run(
-            LIP_SEAL, True, Reference("square", 15.0, 0.25), 7, stop_mm=stop, bracket_mm=0.0, far_wide_samples=0
+            LIP_SEAL,
+            True,
+            Reference("square", 15.0, 0.25),
+            7,
+            stop_mm=stop,
+            bracket_mm=0.0,
+            far_wide_samples=0,
+            level_step_kpa=0.0,
         )
         u = np.asarray(tr.data["u_prime_kpa"])
         holds = [s for s in step_segments(tr) if s.t_s >= 10.0]
@@ -476,12 +486,27 @@ def high_friction_lip_seal(mass_kg, supply_kpa, conductance_x, friction_x, strib
     return p, seed
 
 
+def test_a_pulse_back_at_a_level_unlearnt_climbs_level_step_kpa_more():
+    """`level_step_kpa` (1, the default): once a direction has moved `first_move_mm`, an unmoving pulse with no move
+    remembered that way within `bracket_mm` of this hold's target raises `step_kpa` + `level_step_kpa`; with a move
+    of this level remembered, or with 0, `step_kpa` (the law before)."""
+    for step, other, want in ((1.0, True, 33.0 + 0.5 + 1.0), (1.0, False, 33.0 + 0.5), (0.0, True, 33.0 + 0.5)):
+        law = FineLaw(FinePositioningConfig(level_step_kpa=step))
+        law._h[1] = 33.0
+        law._r = 25.0 if other else 55.0  # the up direction's move fired at the other level (25 mm) or at this one
+        law._adapt(1, 0.3, 1.0)  # a clear move (>= first_move_mm)
+        law._r = 55.0
+        law._adapt(1, 0.0, 0.1)  # a near pulse at 55 mm that did not move
+        assert law._h[1] == pytest.approx(want)
+        assert law.level_raises == (1 if step and other else 0)
+
+
 def test_a_noise_move_does_not_end_a_direction_s_search():
     """`first_move_mm`: until a direction has once moved that far, a pulse that does not move forgets the moves
     remembered at its height or lower (the twin's seal has no pre-sliding: they were the LVDT's noise between two
     averages) and the search goes on x (1 + `grow`); with 0 the law before (+`step_kpa` once anything moved)."""
     for first, want in ((0.024, 33.0 * 1.12), (0.0, 33.0 + 0.5)):
-        law = FineLaw(FinePositioningConfig(first_move_mm=first))
+        law = FineLaw(FinePositioningConfig(first_move_mm=first, level_step_kpa=0.0))  # no hold level here
         law._h[-1] = 30.0
         law._adapt(-1, 0.011, 4.2)  # a "move" of 0.011 mm at 30 kPa: LVDT noise (0.01 mm a reading)
         assert len(law._obs[-1]) == 1
@@ -489,7 +514,7 @@ def test_a_noise_move_does_not_end_a_direction_s_search():
         law._adapt(-1, 0.002, 4.2)  # 33 kPa did not move
         assert law._h[-1] == pytest.approx(want)
         assert len(law._obs[-1]) == (0 if first else 1)
-    law = FineLaw(FinePositioningConfig())
+    law = FineLaw(FinePositioningConfig(level_step_kpa=0.0))
     law._h[1] = 30.0
     law._adapt(1, 0.05, 1.0)  # a clear move ends the search: later unmoving pulses keep it, + step_kpa
     law._h[1] = 31.0

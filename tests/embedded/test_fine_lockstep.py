@@ -392,3 +392,20 @@ def test_lockstep_where_the_entry_s_hold_is_bounded(lim):
     assert c.fine_state[1] == py2.fine_law.pulses
     assert (py2.fine_law.entry_bounds >= 1) if lim else (py2.fine_law.entry_bounds == 0)
     assert c.params_readout()["fine_entry_jump_kpa"] == lim
+
+
+@pytest.mark.parametrize("step_kpa", [1.0, 0.0])
+def test_lockstep_where_pulses_back_climb_at_a_level_unlearnt(step_kpa):
+    """An unmoving pulse whose direction has no move remembered at this hold level raises `level_step_kpa` more
+    (1, the default; 0: off, the law before): the nominal lip seal's +-15 mm square (seed 404), whose pulses back
+    start from heights learnt at the other level.  The C core replays the Python run to 1e-9 either way, and the
+    raise acts in the run with it."""
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 404, level_step_kpa=step_kpa)
+    np.testing.assert_array_equal(u_py, u_run)
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    assert fine_c == fine_py
+    _assert_same_state(c, py2)
+    assert c.fine_state[1] == py2.fine_law.pulses
+    assert c.fine_state[2:] == pytest.approx(py2.fine_law.heights_kpa, rel=1e-9)
+    assert (py2.fine_law.level_raises >= 1) if step_kpa else (py2.fine_law.level_raises == 0)
+    assert c.params_readout()["fine_level_step_kpa"] == step_kpa

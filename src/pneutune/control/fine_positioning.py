@@ -58,7 +58,9 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    (m < `detect_mm`) raises that direction's next height by x (1 + `grow`) until it has once moved, then by
    `step_kpa` (far off, once it has moved `CLIMB_MOVES` times, by `climb` x the last raise: `_adapt`); until it
    has once moved `first_move_mm`, an unmoving pulse also forgets the moves remembered at its height or lower (the
-   seal has no pre-sliding: they were the LVDT's noise), so the search goes on.  The height of the next pulse aims
+   seal has no pre-sliding: they were the LVDT's noise), so the search goes on.  Once it has, an unmoving pulse
+   with no move remembered that way at this hold level (within `bracket_mm` of the target: a pulse back at the
+   level the other holds taught) raises `level_step_kpa` more.  The height of the next pulse aims
    at a move of min(`aim` |e|, `max_move_mm`): ln m fitted as a line of h over the moves remembered (the floor's
    table: ln m rises 0.4-2 per kPa near the threshold), kept within
    `max_down_kpa` below and `max_up_kpa` above the heights seen, and capped by the bracket (`bracket_mm`,
@@ -199,6 +201,10 @@ class FinePositioningConfig:
     #: default: 1 cost the nominal +-15 mm square's steady error; `start`, docs/control.md "The start a rig leaves")
     hold_start: int = 0
     entry_jump_kpa: float = 6.0  #: the entry's hold within this of the law's command the sample before (0: off)
+    #: the extra raise of an unmoving pulse whose direction has moved (`first_move_mm`) but has no move remembered
+    #: at this hold level (within `bracket_mm` of the target): a pulse back at the level the other direction's holds
+    #: were learnt at (kPa; 0: off, the law before; `FineLaw._adapt`)
+    level_step_kpa: float = 1.0
 
     def check(self) -> None:
         """Refuse a bad setting (ValueError, one line naming ``fine_settings.<field>`` and the value)."""
@@ -309,8 +315,8 @@ FINE_QUIET_FIELDS = ("quiet_mm", "quiet_sigmas")
 #: The numeric settings added for issue 21's start acceptance, packed after the quiet test's (config_fields'
 #: rows after them; pt_fine_params' members after them): the entry's wait for the law's own target
 #: (`FineLaw.step`), the hold from the start (`FineLaw.start`), the entry's hold from a command that has acted
-#: (`FineLaw._entry_hold`).
-FINE_START_FIELDS = ("wait_target", "hold_start", "entry_jump_kpa")
+#: (`FineLaw._entry_hold`); then the raise of a pulse back at a level unlearnt that way (`FineLaw._adapt`).
+FINE_START_FIELDS = ("wait_target", "hold_start", "entry_jump_kpa", "level_step_kpa")
 #: The whole-number settings among them (uint32_t in pt_fine_params).
 FINE_WHOLE = (
     "rest_samples",
@@ -400,6 +406,7 @@ class FineLaw:
         self.wide_pulses = 0  #: far pulses made wider (`far_wide_samples`) since reset
         self.quiet_holds = 0  #: holds done by the quiet test (`quiet_mm`, inside the band it alone allows) since reset
         self.entry_bounds = 0  #: entries whose hold the law's jump would have set beyond `entry_jump_kpa` since reset
+        self.level_raises = 0  #: unmoving pulses raised `level_step_kpa` more (a level unlearnt that way) since reset
 
     @property
     def fine(self) -> bool:
@@ -733,6 +740,13 @@ class FineLaw:
             far = want > 2.0 * cfg.max_move_mm and len(obs) >= CLIMB_MOVES
             rise = self._raise[d] * cfg.climb if self._raise[d] > 0.0 and far else cfg.step_kpa
             self._raise[d] = rise
+            # a pulse back at a level this direction has not moved at: its heights were learnt at the other level,
+            # where the chambers give another force per kPa and the seal another offset, and the pulses back there
+            # stood 1.5-3 kPa under the breakaway, +1 kPa a pulse, when the hold ended (level_step_kpa)
+            here = any(abs(o[2] - self._r) <= cfg.bracket_mm for o in obs)
+            if cfg.level_step_kpa > 0 and self._searched[d] and not here:
+                rise += cfg.level_step_kpa
+                self.level_raises += 1
             self._h[d] = min(h + rise, cfg.max_kpa)
             return
         self._nomove[d] = False
