@@ -496,6 +496,9 @@ typedef struct pt_fine_params {
                                       last one that acted; 6; 0: off, the law's command of the entry's sample) */
     pt_real drift_sigmas;        /**< done: the drift that hands back at least this x the rest mean's noise
                                       (pooled as quiet_sigmas' is) beyond where it was done (6; 0: off) */
+    pt_real level_step_kpa;      /**< the extra raise of an unmoving pulse whose direction has moved first_move_mm
+                                      but has no move remembered within bracket_mm of the target (a pulse back at
+                                      the other level; 1; 0: off) */
 } pt_fine_params;
 
 /** The mode's state (FineLaw's); the rest window's arrays oldest first. */
