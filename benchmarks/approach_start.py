@@ -24,10 +24,13 @@ from typing import Any
 import numpy as np
 
 
-def prepare_start(case: str, start: float, centre: float, seed: int, log: Path, session: Path | None = None) -> Any:
+def prepare_start(
+    case: str, start: float, centre: float, seed: int, log: Path, session: Path | None = None, fine: dict | None = None
+) -> Any:
     """The 30 s `pneutune run` in process (`prepare_run` as `pneutune run --centre` / `--session` builds it): the
     default self-tuner on the nominal lip seal's sim twin, a `FakeClock`, the load at rest at `start` mm, the
-    reference `case` about `centre` mm, logged to `log`.  Also `benchmarks/start_state.py`'s."""
+    reference `case` about `centre` mm, logged to `log`; `fine`: its ``fine_settings`` (``run --controller-args``).
+    Also `benchmarks/start_state.py`'s."""
     from pneutune.loop.clock import FakeClock
     from pneutune.runtime.session import prepare_run
 
@@ -44,6 +47,7 @@ def prepare_start(case: str, start: float, centre: float, seed: int, log: Path, 
         centre_mm=centre,
         clock=FakeClock(),
         log_path=log,
+        controller_args={"fine_settings": fine} if fine else None,
     )
 
 

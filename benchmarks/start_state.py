@@ -5,6 +5,7 @@ balance), or from where a preceding run (`--after`) left the load.
 
     python benchmarks/start_state.py --seeds 0,1,2 --starts 30,35,40,45,50 [--rest 0] [--case square:2.5@0.25]
     python benchmarks/start_state.py --seeds 0,1,2 --after sine:30@0.5   # as benchmarks/session_path.py's order
+    python benchmarks/start_state.py --seeds 0,1,2 --fine '{"hold_start": 0}'   # fine_settings over the default's
 
 `--after CASE`: the twin first runs CASE from each start about the centre (the same default controller, 30 s), then
 `SETTLE_S` (1 s) passes under the safe state's volts that run wrote as it ended (what `rig-server --lockstep`
@@ -19,6 +20,7 @@ Nothing is asserted.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import tempfile
@@ -33,17 +35,25 @@ from approach_start import prepare_start, resting_off_balance
 
 
 def run_one(
-    case: str, start_mm: float, centre_mm: float, seed: int, log: Path, rest_kpa: float = 0.0, twin=None, keep=None
+    case: str,
+    start_mm: float,
+    centre_mm: float,
+    seed: int,
+    log: Path,
+    rest_kpa: float = 0.0,
+    twin=None,
+    keep=None,
+    fine: dict | None = None,
 ) -> dict:
     """One 30 s run; its figures after 10 s.  `rest_kpa`: the fresh twin's chambers hold u' = its balance +
     `rest_kpa`.  `twin` (a `Rig`): start from that twin instead, after `SETTLE_AFTER_S` under the safe volts.
-    `keep` (a list): the run's twin is appended to it at the end."""
+    `keep` (a list): the run's twin is appended to it at the end.  `fine`: the controller's fine_settings."""
     from pneutune.metrics import compute_metrics, step_segments
     from pneutune.rig import preset
     from pneutune.runtime.backends import SimBackend
     from pneutune.runtime.log import read_log
 
-    setup = prepare_start(case, start_mm, centre_mm, seed, log)
+    setup = prepare_start(case, start_mm, centre_mm, seed, log, fine=fine)
     configure, cleanup = SimBackend._on_configure, SimBackend._on_cleanup
 
     def _configure(self):
@@ -98,7 +108,12 @@ def main() -> None:
     ap.add_argument("--case", default="square:2.5@0.25")
     ap.add_argument("--rest", default="0", help="kPa: the chambers' hold at start off the balance (list)")
     ap.add_argument("--after", default="", help="a reference run first from each start (e.g. sine:30@0.5)")
+    ap.add_argument("--fine", default="", help='fine_settings as JSON over the default\'s (e.g. {"hold_start": 0})')
     a = ap.parse_args()
+    try:
+        fine = json.loads(a.fine) if a.fine else None
+    except json.JSONDecodeError as exc:
+        ap.error(f"--fine is not JSON: {exc}")
     starts, rests = [float(x) for x in a.starts.split(",")], [float(x) for x in a.rest.split(",")]
     seeds = [int(x) for x in a.seeds.split(",")]
     worst: dict[str, float] = {}
@@ -108,9 +123,9 @@ def main() -> None:
             twin = None
             if a.after:
                 kept: list = []
-                run_one(a.after, start, a.centre, seed, tmp / "pre.csv", rest, keep=kept)
+                run_one(a.after, start, a.centre, seed, tmp / "pre.csv", rest, keep=kept, fine=fine)
                 twin = kept[0]
-            fig = run_one(a.case, start, a.centre, seed, tmp / "run.csv", rest, twin=twin)
+            fig = run_one(a.case, start, a.centre, seed, tmp / "run.csv", rest, twin=twin, fine=fine)
             head = f"start={start:g}{' after ' + a.after if a.after else ''} rest={rest:+g} seed={seed}"
             text = " ".join(
                 f"{k}={v:.4g}" if isinstance(v, float) and math.isfinite(v) else f"{k}={v}" for k, v in fig.items()

@@ -491,7 +491,9 @@ typedef struct pt_fine_params {
                                       the law's own target (the cautious start's slewed reference) stands at r,
                                       0..2 (2; 0: off) */
     uint32_t hold_start;         /**< 1: the hold is the balance pt_str_start measured from the chambers at rest
-                                      (when not vented), not the estimate at the first entry, 0..1 (0: off) */
+                                      (when not vented), not the estimate at the first entry; 2: that balance once
+                                      the estimator was held (pt_str_gap: an approach's slide) before the first
+                                      entry, else the first entry's estimate; 0..2 (2; 0: the first entry's) */
     pt_real entry_jump_kpa;      /**< the entry's hold within this of the law's command the sample before (the
                                       last one that acted; 6; 0: off, the law's command of the entry's sample) */
 } pt_fine_params;
@@ -505,6 +507,7 @@ typedef struct pt_fine {
     int mode;                      /**< 0 track, 1 settle, 2 pulse, 3 done */
     pt_real hold;                  /**< the held command (kPa; NaN before the first entry) */
     pt_real bal;                   /**< the hold's target: the balance at the first entry (kPa; NaN before) */
+    pt_real bal_start;             /**< hold_start 2: the balance pt_str_start measured (kPa; NaN: none) */
     pt_real h[2];                  /**< pulse heights up, down (kPa) */
     pt_real obs_h[2][PT_FINE_MAX_MEMORY]; /**< heights of the moves remembered, per direction, oldest first */
     pt_real obs_l[2][PT_FINE_MAX_MEMORY]; /**< ln(move / mm) of those moves */

@@ -121,7 +121,7 @@ void pt_fine_default_params(pt_fine_params *p)
     p->quiet_mm = PT_R(0.05);
     p->quiet_sigmas = PT_R(2.0);
     p->wait_target = 2u; /* issue 21's start acceptance: only with a seal known */
-    p->hold_start = 0u;  /* 1: the hold from the balance the start measured at rest (pt_str_start); opt-in */
+    p->hold_start = 2u;  /* the balance the start measured at rest once a gap (an approach) came first */
     p->entry_jump_kpa = PT_R(6.0); /* the entry's hold from a command that has acted */
 }
 
@@ -169,7 +169,7 @@ pt_status pt_fine_check(const pt_fine_params *p)
     if (!(p->climb >= PT_R(1.0) && p->climb <= PT_R(4.0))) return PT_ERR_ARG; /* FINE_MAX_CLIMB; NaN refused */
     if (!(p->jump_balance >= PT_R(0.0) && p->jump_balance <= PT_R(1.0))) return PT_ERR_ARG; /* NaN refused */
     if (p->wait_target > 2u) return PT_ERR_ARG;
-    if (p->hold_start > 1u) return PT_ERR_ARG;
+    if (p->hold_start > 2u) return PT_ERR_ARG;
     if (!(p->range_mm < p->exit_mm)) return PT_ERR_ARG; /* an entry beyond exit_mm: handed back at once, mode off */
     if (!(p->detect_mm > PT_R(0.0) && p->slope_per_kpa > PT_R(0.0) && p->aim > PT_R(0.0) &&
           p->max_move_mm > PT_R(0.0)))
@@ -186,6 +186,7 @@ void pt_fine_reset(const pt_fine_params *p, pt_fine *f)
     f->mode = FINE_TRACK;
     f->hold = (pt_real)NAN;
     f->bal = (pt_real)NAN;
+    f->bal_start = (pt_real)NAN;
     for (i = 0; i < 2u; ++i) {
         uint32_t j;
         f->h[i] = p->h0_kpa;

@@ -603,7 +603,8 @@ pt_status pt_str_start(const pt_str_params *p, pt_str *s, pt_real position_mm, p
         b2 = sn[1] * s->rls.theta[1];
         s->rls.theta[2] = -b2 * s->balance_kpa / sn[2];
         /* fine positioning's hold: the balance measured at rest, kept (FineLaw.start; hold_start) */
-        if (p->fine.on && p->fine.hold_start) s->fine.bal = s->balance_kpa;
+        if (p->fine.on && p->fine.hold_start == 1u) s->fine.bal = s->balance_kpa;
+        if (p->fine.on && p->fine.hold_start == 2u) s->fine.bal_start = s->balance_kpa; /* for a gap (pt_str_gap) */
     }
     return PT_OK;
 }
@@ -894,6 +895,9 @@ pt_status pt_str_gap(pt_str *s)
 {
     if (s == NULL) return PT_ERR_ARG;
     s->window = 0u; /* _kernels.str_gap: restart the estimator's data window */
+    /* hold_start 2 (FineLaw.gap): a gap before the first entry (an approach's slide held the estimator) makes the
+       start's balance the hold; bal_start is NaN unless hold_start is 2 */
+    if (isnan(s->fine.bal) && !isnan(s->fine.bal_start)) s->fine.bal = s->fine.bal_start;
     pt_fine_gap(&s->fine); /* issue 22: fine positioning back to tracking */
     pt_pulse_gap(&s->pulse); /* issue 22: and slow tracking by pulses */
     return PT_OK;

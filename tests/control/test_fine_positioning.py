@@ -182,14 +182,14 @@ def test_hold_start_takes_the_hold_from_the_balance_measured_at_rest():
     on = SelfTuningController(fine_settings={"hold_start": 1})
     on.start(at_rest)
     assert on.fine_law is not None and on.fine_law._bal == pytest.approx(held)
-    off = SelfTuningController()
+    off = SelfTuningController(fine_settings={"hold_start": 0})
     off.start(at_rest)
     assert off.fine_law is not None and math.isnan(off.fine_law._bal)
     vented = SelfTuningController(fine_settings={"hold_start": 1})
     vented.start(SimpleNamespace(position_mm=0.0, p1_kpa=2.0, p2_kpa=3.0))
     assert vented.fine_law is not None and math.isnan(vented.fine_law._bal)
-    with pytest.raises(ValueError, match="fine_settings.hold_start must be <= 1"):
-        SelfTuningController(fine_settings={"hold_start": 2})
+    with pytest.raises(ValueError, match="fine_settings.hold_start must be <= 2"):
+        SelfTuningController(fine_settings={"hold_start": 3})
     # on the twin from its reset (the chambers holding the load): the mode pulses about that hold, not about the
     # estimate at its first entry (the +-15 mm square's first move has moved it ~4 kPa by then)
     vm = ValveMap.for_rig(LIP_SEAL, choked=False)
@@ -203,6 +203,62 @@ def test_hold_start_takes_the_hold_from_the_balance_measured_at_rest():
         runs[hs] = ctrl.fine_law._bal
     start_bal = LIP_SEAL.nominal_balance_kpa  # the twin's reset holds the load at its balance
     assert abs(runs[1] - start_bal) < 0.5 and abs(runs[0] - start_bal) > 2.0
+
+
+def test_hold_start_2_takes_the_start_s_balance_after_a_gap_and_the_entry_s_without_one():
+    """`hold_start` 2 (the default): a gap before the first entry (the runtime's approach holds the estimator through
+    its slide) makes the balance the start measured at rest the hold; a gap after the first entry, or none, leaves
+    the first entry's estimate (from the twin's reset: the run of `hold_start` 0, bit for bit)."""
+    from types import SimpleNamespace
+
+    assert FinePositioningConfig().hold_start == 2
+    at_rest = SimpleNamespace(position_mm=40.0, p1_kpa=280.0, p2_kpa=143.0)
+    held = 280.0 - 143.0 / 1.1
+    ctrl = SelfTuningController()
+    ctrl.start(at_rest)
+    assert ctrl.fine_law is not None and math.isnan(ctrl.fine_law._bal)  # no gap yet: nothing chosen
+    ctrl.mark_gap()
+    assert ctrl.fine_law._bal == pytest.approx(held)
+    vented = SelfTuningController()
+    vented.start(SimpleNamespace(position_mm=0.0, p1_kpa=2.0, p2_kpa=3.0))
+    vented.mark_gap()
+    assert vented.fine_law is not None and math.isnan(vented.fine_law._bal)  # no balance read: the entry's
+    vm = ValveMap.for_rig(LIP_SEAL, choked=False)
+    us, bals = {}, {}
+    for hs in (0, 2):
+        c = SelfTuningController(
+            sample_time_s=LIP_SEAL.sample_time, limits_kpa=vm.limits_kpa, fine_settings={"hold_start": hs}
+        )
+        tr = simulate_run(LIP_SEAL, c, vm, Reference("square", 15.0, 0.25), 12.0, seed=0)
+        assert c.fine_law is not None and c.fine_law.pulses > 0
+        us[hs], bals[hs] = np.asarray(tr.data["u_prime_kpa"], dtype=float), c.fine_law._bal
+        c.mark_gap()  # after the first entry a gap changes nothing
+        assert c.fine_law._bal == bals[hs]
+    np.testing.assert_array_equal(us[2], us[0])  # no gap before the first entry: the entry's estimate, as 0
+
+
+def test_hold_start_2_after_the_approach_holds_at_the_start_s_balance():
+    """The runtime's approach (here 35 mm -> the +-2.5 mm square about 40 mm, at 10 mm/s, the estimator held through
+    the slide): with `hold_start` 0 the first entry's estimate has learnt the breakaway after the slide as its
+    first data and lies ~16 kPa above the twin's balance (docs/control.md, "The start a rig leaves"); with 2, the
+    default, the hold is the balance the start measured at rest, within 0.5 kPa of the twin's."""
+    from pneutune.rig import Rig
+    from pneutune.simulation import run_closed_loop
+
+    vm = ValveMap.for_rig(LIP_SEAL, choked=False)
+    ref = Reference("square", 2.5, 0.25)
+    bals = {}
+    for hs in (0, 2):
+        rig = Rig(LIP_SEAL, seed=0)
+        rig.reset(35.0)
+        c = SelfTuningController(
+            sample_time_s=LIP_SEAL.sample_time, limits_kpa=vm.limits_kpa, fine_settings={"hold_start": hs}
+        )
+        run_closed_loop(rig, c, vm, lambda t: 40.0 + ref(t), 12.0, approach_mm_s=10.0)
+        assert c.fine_law is not None and c.fine_law.pulses > 0
+        bals[hs] = c.fine_law._bal
+    assert abs(bals[2] - LIP_SEAL.nominal_balance_kpa) < 0.5
+    assert abs(bals[0] - LIP_SEAL.nominal_balance_kpa) > 5.0
 
 
 def test_heights_grow_without_a_move_then_aim_from_the_moves_seen():

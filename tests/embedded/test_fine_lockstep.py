@@ -6,6 +6,7 @@ runs the same mode; the friction observer (Python only) is refused by the C bind
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -236,8 +237,65 @@ def test_the_c_binding_refuses_the_python_only_observer_and_bad_settings():
     pr = on.params_readout()
     assert pr["fine_positioning"] == 1.0 and pr["fine_h0_kpa"] == 20.0 and pr["fine_rest_samples"] == 4.0
     assert pr["fine_wait_target"] == 2.0  # issue 21's start acceptance: the entry only with a seal known
-    assert pr["fine_hold_start"] == 0.0  # the hold from the first entry's estimate (1: from the start, opt-in)
+    assert pr["fine_hold_start"] == 2.0  # the start's balance after a gap before the first entry, else the entry's
     assert on.fine_state == (0, 0, 20.0, 20.0)
+
+
+class _GapTape(Tape):
+    """A `Tape` that records the loop's gaps too (``mark_gap``: the runtime's approach holds the estimator through
+    its slide) as a ``None`` entry, and passes them on."""
+
+    def mark_gap(self) -> None:
+        self.tape.append(None)  # type: ignore[arg-type]
+        self.inner.mark_gap()
+
+
+@pytest.mark.parametrize("hold_start", [2, 0])
+def test_lockstep_after_an_approach_s_gaps(hold_start):
+    """`hold_start` 2 (the default): the runtime's approach (35 mm -> the +-2.5 mm square about 40 mm, the
+    estimator held through the slide: a gap a sample) before the first entry makes the start's balance the hold;
+    the C core replays the run, gaps and all, to 1e-9 in double (0: the first entry's estimate, the same way)."""
+    from pneutune.rig import Rig
+    from pneutune.simulation import run_closed_loop
+
+    p = preset("lip-seal")
+    vm = ValveMap.for_rig(p, choked=False)
+    kw = dict(
+        sample_time_s=p.sample_time,
+        limits_kpa=vm.limits_kpa,
+        fine_positioning=True,
+        fine_settings={"hold_start": hold_start},
+    )
+    tape = _GapTape(SelfTuningController(**kw))
+    rig = Rig(p, seed=0)
+    rig.reset(35.0)
+    ref = Reference("square", 2.5, 0.25)
+    run_closed_loop(rig, tape, vm, lambda t: 40.0 + ref(t), 12.0, approach_mm_s=10.0)
+    assert any(e is None for e in tape.tape)
+    c, py2 = CSelfTuningController(**kw), SelfTuningController(**kw)
+    c.start(tape.first)
+    py2.start(tape.first)
+    u_c, u_py = [], []
+    for entry in tape.tape:
+        if entry is None:
+            c.mark_gap()
+            py2.mark_gap()
+            continue
+        r, y, ahead, m = entry
+        c.observe(m)
+        py2.observe(m)
+        if ahead is not None:
+            c.preview(ahead)
+            py2.preview(ahead)
+        u_c.append(c.step(r, y))
+        u_py.append(py2.step(r, y))
+    u_c, u_py = np.array(u_c), np.array(u_py)
+    assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
+    _assert_same_state(c, py2)
+    law = py2.fine_law
+    assert law.pulses > 0 and c.fine_state[1] == law.pulses
+    start_bal = law._bal_start if hold_start == 2 else math.nan
+    assert (abs(law._bal - start_bal) < 1e-12) == (hold_start == 2)
 
 
 #: Two heavy air-bearing plants of issue 9's envelope (benchmarks/envelope.py, seed 2024, draws 36 and 56) on which

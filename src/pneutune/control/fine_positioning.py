@@ -195,9 +195,11 @@ class FinePositioningConfig:
     wait_target: int = 2  #: enter only with a seal known, the stuck gate's evidence (1: or once the law's own target
     #: stands at r, the entry before; 0: off; `step`)
     #: 1: the hold is the balance the bumpless start measured from the chambers at rest (when it did: not vented),
-    #: not the estimate at the first entry, which a start's breakaway may have moved (0: the first entry's, the
-    #: default: 1 cost the nominal +-15 mm square's steady error; `start`, docs/control.md "The start a rig leaves")
-    hold_start: int = 0
+    #: not the estimate at the first entry, which a start's breakaway may have moved (0: the first entry's; 1 cost
+    #: the nominal +-15 mm square's steady error; `start`, docs/control.md "The start a rig leaves").  2 (the
+    #: default): the start's once the estimator was held before the first entry (an approach's slide, `gap`), else
+    #: the first entry's (docs/control.md "A hold right from any start")
+    hold_start: int = 2
     entry_jump_kpa: float = 6.0  #: the entry's hold within this of the law's command the sample before (0: off)
 
     def check(self) -> None:
@@ -343,7 +345,7 @@ FINE_BOUNDS = {
     "far_wide_samples": 1_000_000,
     "jump_balance": 1.0,
     "wait_target": 2,
-    "hold_start": 1,
+    "hold_start": 2,
 }
 
 
@@ -368,6 +370,7 @@ class FineLaw:
         self._mode = TRACK
         self._hold = math.nan
         self._bal = math.nan
+        self._bal_start = math.nan  # hold_start 2: the balance the start measured, the hold once a gap came first
         self._h = {1: self.config.h0_kpa, -1: self.config.h0_kpa}
         n_obs = self.config.memory
         # (height kPa, ln move mm, the target mm it was fired at) per direction, oldest first
@@ -475,11 +478,21 @@ class FineLaw:
         balance (to within the seal's breakaway); the estimate at the first entry has by then learnt the
         start's first slip, and from an approach (its slide held from the estimator, no sample at rest) that slip
         moved it 11-17 kPa (docs/control.md, "The start a rig leaves")."""
-        if self.config.hold_start:
+        if self.config.hold_start == 1:
             self._bal = float(balance_kpa)
+        elif self.config.hold_start == 2:  # kept for a gap before the first entry (`gap`)
+            self._bal_start = float(balance_kpa)
 
     def gap(self) -> None:
-        """A sample without a measurement: back to tracking."""
+        """A sample without a measurement (the owner's ``mark_gap``): back to tracking.  With `hold_start` 2, a gap
+        before the first entry makes the start's balance the hold: the estimator was held (the runtime's approach
+        holds it through the slide, the seal's sliding friction no part of the balance), so the start's breakaway
+        after it is the estimator's first data, which moved the first entry's estimate 4-18 kPa off the balance
+        (35 mm: 161-163 kPa, 50 mm: 131-134 kPa against 145; docs/control.md "A hold right from any start").  From
+        a start without one the estimate at the first entry is kept: there the estimator saw the load at rest
+        first, and a hold at its estimate is what the +-15 mm holds resume from without an offset."""
+        if math.isnan(self._bal) and math.isfinite(self._bal_start):
+            self._bal = self._bal_start
         self._leave()
 
     # --- the law ----------------------------------------------------------------------------------
