@@ -38,7 +38,8 @@ The law (per sample; ``y`` the measured position, ``r`` the reference):
    (`_entry_hold`: the seal has held the load against that one; this sample's has not acted yet) to the hold:
    the self-tuner's balance estimate Bp (eq. 12) at the first
    entry, kept (the seal's net force there is ~0, and the heights learnt against it stay valid; the estimate's drift
-   would move them); with `hold_start` 1 the balance the bumpless start measured at rest instead (`start`).
+   would move them); with `hold_start` 1 the balance the bumpless start measured at rest instead (`start`), and
+   with 2 (the default) that balance once a gap came before the first entry (the runtime's approach: `gap`).
 3. **settle**: at the hold until the load rests again; e = r - the mean of those `rest_samples` readings.  A load
    that does not come to rest within `settle_max_samples` (no seal holds it) goes back to 1; so does a load a
    pulse threw more than `free_pass_mm` past the target and still speeding up away from it (its last two
