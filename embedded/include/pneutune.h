@@ -773,6 +773,9 @@ typedef struct pt_str_config {
                                        standing smooth reference takes its robust response spread over this many
                                        more samples (0..2; _kernels.D_JUMP_SPREAD); default 0: off */
     pt_real jump_spread_max_mm;   /**< ... the largest jump spread (mm, >= 0, inf allowed); default 12 */
+    int cautious_seal_hold;        /**< 1: no estimator update while the cautious start goes on once a seal is known
+                                        (the seal's stick-slip behind the slow slew taught b2 low; Python:
+                                        SelfTuningConfig.cautious_seal_hold); default 1; 0: the updates as before */
     pt_real cautious_seal_step_mm; /**< the cautious start's slew once a seal is known (the stuck gate's 5 skips in
                                         a row), instead of a quarter of cautious_step_mm (mm per sample, >= 0;
                                         Python: cautious_seal_rate_mm_s x sample_time_s); default 0: off (the
@@ -818,6 +821,7 @@ typedef struct pt_str_params {
     pt_real start_hold_kpa;      /**< issue 22: pt_str_start keeps balance0_kpa within this (kPa; 0: off) */
     uint32_t jump_spread;        /**< issue 22: the spread jumps' extra samples (0: off) */
     pt_real jump_spread_max;     /**< ... the largest jump spread, mm */
+    int seal_hold;               /**< 1: no estimator update while cautious once a seal is known */
     pt_real seal_slew;           /**< cautious start once a seal is known: the slew per sample (mm; 0: a quarter) */
 } pt_str_params;
 

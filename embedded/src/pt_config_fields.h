@@ -124,7 +124,8 @@
     F(FINE_POSITIONING, fine.on, int, "fine_positioning") \
     F(HANDBACK_ENDS_CAUTION, handback_ends_caution, int, "handback_ends_caution") \
     F(FRICTION_OBSERVER, observer.on, int, "friction_observer") \
-    F(TRACK_SLOW, pulse.on, int, "track_slow")
+    F(TRACK_SLOW, pulse.on, int, "track_slow") \
+    F(CAUTIOUS_SEAL_HOLD, cautious_seal_hold, int, "cautious_seal_hold")
 
 enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X_MAX_TRACE, X_DEAD_ZONE_MM, X_A1_LO,
     X_A1_HI, X_B2_LO, X_B2_HI, X_BALANCE_LO_KPA, X_BALANCE_HI_KPA, X_MAX_CONDITION, X_CONTROLLER_RADIUS,
@@ -146,6 +147,6 @@ enum { X_U_MIN_KPA, X_U_MAX_KPA, X_A1_0, X_B2_0, X_BALANCE0_KPA, X_FORGETTING, X
     X_JUMP_SPREAD_MAX_MM, X_CAUTIOUS_SEAL_STEP_MM, X_N };
 enum { FL_DIRECTIONAL, FL_PROJECT, FL_NYQUIST_ZERO, FL_ANTI_WINDUP, FL_DELAY_SAMPLES, FL_INTEGRAL, FL_SETPOINT_FILTER,
     FL_PREVIEW, FL_FRICTION, FL_FINE_POSITIONING, FL_HANDBACK_ENDS_CAUTION, FL_FRICTION_OBSERVER, FL_TRACK_SLOW,
-    FL_N };
+    FL_CAUTIOUS_SEAL_HOLD, FL_N };
 
 #endif /* PT_CONFIG_FIELDS_H */

@@ -177,6 +177,7 @@ void pt_ffi_str_params_read(const void *params, double *out)
     out[PR_X + X_FRICTION_REVERSAL_MM] = (double)p->friction.reversal;
     out[PR_FLAGS + FL_FINE_POSITIONING] = (double)p->fine.on;
     out[PR_FLAGS + FL_HANDBACK_ENDS_CAUTION] = (double)p->handback; /* issue 22: seal_caution */
+    out[PR_FLAGS + FL_CAUTIOUS_SEAL_HOLD] = (double)p->seal_hold;    /* a seal's caution holds the estimator */
     out[PR_X + X_FINE_BAND_MM] = (double)p->fine.band_mm;
     out[PR_X + X_FINE_RANGE_MM] = (double)p->fine.range_mm;
     out[PR_X + X_FINE_EXIT_MM] = (double)p->fine.exit_mm;

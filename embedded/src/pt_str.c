@@ -56,6 +56,7 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     pt_fine_default_params(&cfg->fine); /* issue 22: fine positioning's settings, on (the paper's: off) */
     pt_pulse_default_params(&cfg->pulse); /* issue 22: slow tracking by pulses' settings, off */
     cfg->handback_ends_caution = 1;     /* issue 22: seal_caution */
+    cfg->cautious_seal_hold = 1;        /* no estimator update while a seal's caution slews */
     cfg->u_min_kpa = u_min_kpa;
     cfg->u_max_kpa = u_max_kpa;
     /* a1 = -0.5 and half the paper's b2: the first design is cautious (controllers.py). */
@@ -507,6 +508,7 @@ pt_status pt_str_init(pt_str_params *p, pt_str *s, const pt_str_config *cfg)
     tp.fine = cfg->fine; /* issue 22: fine positioning (pt_fine.c) */
     tp.fine.on = cfg->fine.on ? 1 : 0;
     tp.handback = cfg->handback_ends_caution ? 1 : 0;
+    tp.seal_hold = cfg->cautious_seal_hold ? 1 : 0;
     tp.observer = cfg->observer; /* issue 22: the friction observer (pt_observer.c) */
     tp.observer.on = cfg->observer.on ? 1 : 0;
     if (tp.fine.on && pt_fine_check(&tp.fine) != PT_OK) return PT_ERR_ARG;
@@ -689,7 +691,7 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
     pt_real dy = PT_R(0.0), bal, v, up, fc, phi[3] = {PT_R(0.0), PT_R(0.0), PT_R(0.0)};
     pt_real target, tp0, tgt, q;
     uint32_t i, d;
-    int stuck, preview;
+    int stuck, preview, hold;
     if (p == NULL || s == NULL || u_prime_kpa == NULL) return PT_ERR_ARG;
     if (!PT_FINITE(r) || !PT_FINITE(y) || isinf(reference_ahead_mm)) return PT_ERR_ARG;
     preview = p->preview && !isnan(reference_ahead_mm); /* NaN: no preview this sample */
@@ -719,9 +721,13 @@ pt_status pt_str_law(const pt_str_params *p, pt_str *s, pt_real reference_mm, pt
     }
     /* the consecutive skips, latched once they tell a seal (seal_caution.seal_evidence) */
     if (s->seal_run < PT_SEAL_EVIDENCE_SAMPLES) s->seal_run = stuck ? s->seal_run + 1u : 0u;
+    /* A seal known and the caution on: behind its slow slew the seal sticks and slips, and those samples taught
+       b2 low (the law's gain high when the caution ends), so the estimator waits for the caution's end
+       (_kernels.D_SEAL_HOLD; docs/control.md, "The estimator held while a seal's caution slews"). */
+    hold = p->seal_hold && s->cautious && s->seal_run >= PT_SEAL_EVIDENCE_SAMPLES;
     if (stuck) {
         if (s->gated < UINT32_MAX) s->gated++;
-    } else if (s->window >= 2u + d) {
+    } else if (s->window >= 2u + d && !hold) {
         if (pt_rls_update_core(&p->rls, &s->rls, phi, dy)) {
             pt_real *th = s->rls.theta;
             pt_real b2 = sn[1] * th[1], a1, kappa;

@@ -232,7 +232,10 @@ D_JUMP_SPREAD_MAX = 21  #: ... for jumps of at most this size (mm)
 #: cautious start once a seal is known (seal_caution.seal_evidence): the slew per sample instead of
 #: STUCK_SLEW_FACTOR x D_SLEW (mm; 0: off, the quarter slew kept)
 D_SEAL_SLEW = 22
-N_DCFG = 23
+#: 1.0: no estimator update while cautious once a seal is known (the estimates stay at their priors until the
+#: caution ends: the seal's stick-slip behind the slow slew taught b2 low)
+D_SEAL_HOLD = 23
+N_DCFG = 24
 
 # polynomial rows: poly has shape (N_PROWS, W), zero padded
 P_AM = 0  #: Am = Ac * Ao, padded to the Sylvester size n
@@ -569,7 +572,8 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
     Steps (docs/control.md, "self-tuning step"):
       0. k == 0: the position and reference histories are filled with y (at rest before the run)
       1. w >= 1: y'(t) = y - y(t-1)   (w: consecutive measured samples, see str_gap)
-      2. w >= 2 + d: RLS update on phi = [y'(t-1), u'(t-2-d), 1], target y'(t)   (eqs. 11, 13, 14)
+      2. w >= 2 + d: RLS update on phi = [y'(t-1), u'(t-2-d), 1], target y'(t)   (eqs. 11, 13, 14);
+         none while stuck, nor with D_SEAL_HOLD while cautious once a seal is known
          if the update was applied: balance projection, then redesign (eq. 15) with
          a1 = -theta1, b2 = theta2; accept F, G only when the design passes every guard
          (a refused design keeps the last accepted one); Bp = -theta3 / theta2 (eq. 12)
@@ -621,9 +625,15 @@ def str_step(  # noqa: C901 - docs/control.md's numbered steps in one kernel, as
             yhat += V[V_S, i] * V[V_TH, i] * V[V_PHI, i]
         stuck = abs(yhat) >= gate
     hist[H_SEAL_RUN] = seal_evidence(hist[H_SEAL_RUN], stuck)
+    # a seal known and the caution on: its slew is slower than the plant's, and the seal sticks and slips behind
+    # it, so the estimator's data say the plant is slower than it is (b2 0.019-0.024 on the nominal lip seal against
+    # 0.026-0.039 later; the first free step of an envelope square overshot 50 % median): no update until the
+    # caution ends (D_SEAL_HOLD; benchmarks/early_steps.py, docs/control.md "The estimator
+    # held while a seal's caution slews"); they stand where they were when the seal became known
+    hold = dcfg[D_SEAL_HOLD] != 0.0 and hist[H_CAUTIOUS] != 0.0 and hist[H_SEAL_RUN] >= SEAL_EVIDENCE_SAMPLES
     if stuck:
         hist[H_GATED] += 1.0
-    elif w >= 2.0 + d:
+    elif w >= 2.0 + d and not hold:
         _, updated = rls_update(V, M, rcfg, stats, dy)
         if updated:
             s = V[V_S]

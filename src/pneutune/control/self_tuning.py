@@ -171,6 +171,14 @@ class SelfTuningController:
         quarter slew (2.5 mm/s) made a sealed cylinder's first 10 mm step from no knowledge take 4 s: the seal
         stuck and slipped behind the slow reference, and fine positioning pulsed the rest (docs/control.md, "A
         sealed cylinder's first step: the caution's rate once a seal is known").
+    cautious_seal_hold:
+        No estimator update while the cautious start goes on once a seal is known (default True; False: the
+        updates as before).  Behind the slow slew the seal sticks and slips, and those samples taught b2 low
+        (0.019-0.024 on the nominal lip seal against 0.026-0.039 later), so the law's gain was high when the
+        caution ended and the first free steps of a square overshot (envelope lip seals: 50 % median, 77 % p90
+        within 12 s).  Held, the estimates stand where the seal was found until the caution ends; an air bearing
+        never shows the evidence and is stepped as before (docs/control.md, "The estimator held while a seal's
+        caution slews").
     preview:
         Reference preview (issue 21, default True): T = Am / b2 of the design in use acting on the
         reference 2 + d samples ahead (`preview_samples`; the loop passes it to `preview`), so y
@@ -343,6 +351,7 @@ class SelfTuningController:
         dcfg[K.D_SLEW] = cfg.cautious_rate_mm_s * cast(float, cfg.sample_time_s)  # mm per sample
         dcfg[K.D_TRUST_TRAVEL] = cfg.cautious_travel_mm
         dcfg[K.D_SEAL_SLEW] = cfg.cautious_seal_rate_mm_s * cast(float, cfg.sample_time_s)  # mm per sample
+        dcfg[K.D_SEAL_HOLD] = 1.0 if cfg.cautious_seal_hold else 0.0
         dcfg[K.D_AUTHORITY] = cfg.preview_authority
         ts = cast(float, cfg.sample_time_s)
         dcfg[K.D_AMAX] = cfg.preview_max_accel_mm_s2 * ts * ts  # mm per sample^2

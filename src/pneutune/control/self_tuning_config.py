@@ -182,6 +182,7 @@ class SelfTuningConfig:
     jump_spread_samples: int = 0
     jump_spread_max_mm: float = 12.0
     cautious_seal_rate_mm_s: float = 0.0
+    cautious_seal_hold: bool = True
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
@@ -234,6 +235,9 @@ class SelfTuningConfig:
         if not isinstance(self.handback_ends_caution, (bool, np.bool_)):
             raise ValueError(f"handback_ends_caution must be True or False, got {self.handback_ends_caution!r}")
         checked.update(handback_ends_caution=bool(self.handback_ends_caution))
+        if not isinstance(self.cautious_seal_hold, (bool, np.bool_)):
+            raise ValueError(f"cautious_seal_hold must be True or False, got {self.cautious_seal_hold!r}")
+        checked.update(cautious_seal_hold=bool(self.cautious_seal_hold))
         checked.update(self._check_move_aids())
         hold = _finite("start_hold_kpa", self.start_hold_kpa)
         if hold < 0:

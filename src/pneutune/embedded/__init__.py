@@ -158,6 +158,7 @@ CONFIG_TO_C = {
     + tuple(f"fine_{name}" for name in FINE_START_FIELDS)
     + ("track_slow",),
     "handback_ends_caution": ("handback_ends_caution",),  # issue 22: seal_caution
+    "cautious_seal_hold": ("cautious_seal_hold",),  # no estimator update while a seal's caution slews
     "Ac": ("am",),
     "Ao": ("ao",),
     "Am": ("am",),
@@ -272,6 +273,7 @@ def pack_config(cfg: SelfTuningConfig) -> dict:
         "handback_ends_caution": cfg.handback_ends_caution,
         "friction_observer": cfg.friction_observer,
         "track_slow": cfg.fine_positioning and fine.track_slow,  # a part of fine positioning (as SelfTuningController)
+        "cautious_seal_hold": cfg.cautious_seal_hold,
     }
     return {
         "am": [float(v) for v in cfg.Am],

@@ -142,6 +142,7 @@ FLAG_FIELDS: tuple[CField, ...] = (
     CField("handback_ends_caution", "handback_ends_caution", "int"),  # issue 22: seal_caution
     CField("friction_observer", "observer.on", "int"),  # issue 22: pt_observer.c
     CField("track_slow", "pulse.on", "int"),  # issue 22: slow tracking by pulses (with fine_positioning)
+    CField("cautious_seal_hold", "cautious_seal_hold", "int"),  # no estimator update while a seal's caution slews
 )
 
 #: The names of x and flags, in order (what `pack_config` fills and pt_ffi_str_init reads).
