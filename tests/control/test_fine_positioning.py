@@ -30,10 +30,15 @@ DATA = Path(__file__).parent / "data" / "fine_wrapper_traces.npz"
 DATA_BEFORE = Path(__file__).parent / "data" / "default_before_fine_traces.npz"
 
 
+#: The runs of this module were recorded and measured before the estimator's hold on a seal's caution
+#: (`SelfTuningConfig.cautious_seal_hold`, tests/control/test_seal_caution_hold.py): off, they stay those runs.
+RECORDED = {"cautious_seal_hold": False}
+
+
 def _str(p, fine: bool = False, **settings):
     vm = ValveMap.for_rig(p, choked=False)
     ctrl = SelfTuningController(
-        sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=fine, fine_settings=settings
+        sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=fine, fine_settings=settings, **RECORDED
     )
     return ctrl, vm
 
@@ -156,6 +161,7 @@ def test_the_mode_gives_the_wrappers_traces(name, amp, seed, settings):
         fine_positioning=True,
         fine_settings={**WRAPPER, **settings},
         handback_ends_caution=False,
+        **RECORDED,
     )
     tr = simulate_run(LIP_SEAL, ctrl, vm, Reference("square", amp, 0.25), 30.0, seed=seed)
     np.testing.assert_array_equal(np.asarray(tr.data["u_prime_kpa"], dtype=float), want)
@@ -196,7 +202,7 @@ def test_hold_start_takes_the_hold_from_the_balance_measured_at_rest():
     runs = {}
     for hs in (0, 1):
         ctrl = SelfTuningController(
-            sample_time_s=LIP_SEAL.sample_time, limits_kpa=vm.limits_kpa, fine_settings={"hold_start": hs}
+            sample_time_s=LIP_SEAL.sample_time, limits_kpa=vm.limits_kpa, fine_settings={"hold_start": hs}, **RECORDED
         )
         simulate_run(LIP_SEAL, ctrl, vm, Reference("square", 15.0, 0.25), 12.0, seed=0)
         assert ctrl.fine_law is not None and ctrl.fine_law.pulses > 0
@@ -997,7 +1003,7 @@ def test_an_entry_on_the_law_s_jump_throws_no_load_past_the_soft_limits(name):
     spans = {}
     for lim in (6.0, 0.0):
         c, p2, vm = make_controller(
-            "self-tuning", "lip-seal", seed=seed, params=p, fine_settings={"entry_jump_kpa": lim}
+            "self-tuning", "lip-seal", seed=seed, params=p, fine_settings={"entry_jump_kpa": lim}, **RECORDED
         )
         tr = simulate_run(p2, c, vm, parse_reference(f"square:{amp:g}@0.25"), 12.0, seed=seed)
         y = np.asarray(tr["true_position_mm"])

@@ -192,9 +192,14 @@ def test_bad_settings_are_one_clear_error(kwargs, field):
         SelfTuningController(**kwargs)
 
 
+#: The runs of this module were measured before the estimator's hold on a seal's caution
+#: (`SelfTuningConfig.cautious_seal_hold`, tests/control/test_seal_caution_hold.py): off, they stay those runs.
+RECORDED = {"cautious_seal_hold": False}
+
+
 def _run(params, reference, seed, **kw):
     vm = ValveMap.for_rig(params, choked=False)
-    c = SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, **kw)
+    c = SelfTuningController(sample_time_s=params.sample_time, limits_kpa=vm.limits_kpa, **{**RECORDED, **kw})
     tr = simulate_run(params, c, vm, reference, 30.0, seed=seed)
     return tr, compute_metrics(tr, settle_s=10.0, stroke_mm=params.stroke_mm), c
 

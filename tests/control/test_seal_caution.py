@@ -111,7 +111,8 @@ def test_the_default_is_untouched():
 def test_the_switch_off_keeps_the_caution_behind_the_holds():
     """``handback_ends_caution=False``: the fine mode's frozen holds keep the caution past 10 s on +-2.5 mm (measured
     13.7 s on seed 0), as before the rule; a bad value is refused in one line."""
-    _, _, cautious, _ = _run(LIP_SEAL, 2.5, 0, handback_ends_caution=False)
+    # the estimator's hold on a seal's caution (cautious_seal_hold) came later: off, the run measured
+    _, _, cautious, _ = _run(LIP_SEAL, 2.5, 0, handback_ends_caution=False, cautious_seal_hold=False)
     assert int(np.nonzero(cautious == 0.0)[0][0]) * LIP_SEAL.sample_time > 10.0
     with pytest.raises(ValueError, match="handback_ends_caution must be True or False, got 1"):
         SelfTuningController(handback_ends_caution=1)

@@ -21,12 +21,19 @@ from pneutune.rig import preset
 require_library("double", module_level=True)
 
 
-def _replay(cylinder: str, amp: float, seed: int, params=None, step: bool = False, **settings):
+def _replay(cylinder: str, amp: float, seed: int, params=None, step: bool = False, seal_hold: bool = True, **settings):
     """A 30 s square (0.25 Hz) twin run of the Python mode (`step`: 5 s, the reference held 1 s then stepped by
-    `amp`), replayed through a fresh Python and a C controller (`params`: the plant, else the cylinder's preset)."""
+    `amp`), replayed through a fresh Python and a C controller (`params`: the plant, else the cylinder's preset;
+    `seal_hold`: ``cautious_seal_hold``, False for the runs whose events were found before it)."""
     p = preset(cylinder) if params is None else params
     vm = ValveMap.for_rig(p, choked=False)
-    kw = dict(sample_time_s=p.sample_time, limits_kpa=vm.limits_kpa, fine_positioning=True, fine_settings=settings)
+    kw = dict(
+        sample_time_s=p.sample_time,
+        limits_kpa=vm.limits_kpa,
+        fine_positioning=True,
+        fine_settings=settings,
+        cautious_seal_hold=seal_hold,
+    )
     py = SelfTuningController(**kw)
     tape = Tape(py)
     ref = Reference("step", amp) if step else Reference("square", amp, 0.25)
@@ -69,7 +76,8 @@ def _replay(cylinder: str, amp: float, seed: int, params=None, step: bool = Fals
         ("lip-seal", 5.0, 0, {"jump_balance": 0.5}),  # half the hold's offset along a move dropped (0: the default)
         ("lip-seal", 5.0, 0, {"jump_balance": 1.0}),  # the whole of it (a seal's session: session_prior_settings)
         ("lip-seal", 2.5, 0, {"quiet_mm": 0.05}),  # holds inside the goal's band done on the pooled noise
-        ("lip-seal", 15.0, 0, {"quiet_mm": 0.05, "quiet_sigmas": 1.0}),  # a narrower margin, the far landings
+        # a narrower margin, the far landings (found before cautious_seal_hold: with it no hold is quiet)
+        ("lip-seal", 15.0, 0, {"quiet_mm": 0.05, "quiet_sigmas": 1.0, "seal_hold": False}),
         ("lip-seal", 5.0, 1, {"quiet_mm": 0.0}),  # the quiet test off (0: the law before it)
         ("lip-seal", 2.5, 0, {"wait_target": 2}),  # the entry only with a seal known (the stuck gate's evidence)
         ("lip-seal", 2.5, 0, {"hold_start": 1}),  # the hold from the balance the start measured at rest (opt-in)
@@ -168,7 +176,7 @@ def test_a_move_that_cuts_a_pulse_in_lockstep():
     hand-back without it (``jump_balance`` 0, the default), which the C core replays as well."""
     runs = {}
     for jb in (1.0, 0.0):
-        u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 1, jump_balance=jb)
+        u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 1, seal_hold=False, jump_balance=jb)
         np.testing.assert_array_equal(u_py, u_run)
         assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
         assert fine_c == fine_py
@@ -384,7 +392,9 @@ def test_lockstep_where_the_entry_s_hold_is_bounded(lim):
     p, _, _ = plant_from_options(
         "lip-seal", mass_kg=6.12, supply_kpa=663.0, conductance_scale=1.86, noise_scale=2.75, sample_time_s=0.0416
     )
-    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 10.0, 404, params=p, entry_jump_kpa=lim)
+    u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay(
+        "lip-seal", 10.0, 404, params=p, seal_hold=False, entry_jump_kpa=lim
+    )
     np.testing.assert_array_equal(u_py, u_run)
     assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
     assert fine_c == fine_py
