@@ -258,7 +258,9 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move,
 {
     const uint32_t k = fine_slot(d);
     const pt_real h = f->h[k];
-    if (move < p->detect_mm) { /* too low to break the seal free: higher next time */
+    /* a wide far pulse that crept less than max_move_mm did not break the seal free either (FineLaw._adapt) */
+    const int crept = f->width != p->pulse_samples && move < p->max_move_mm;
+    if (move < p->detect_mm || crept) { /* too low to break the seal free: higher next time */
         if (p->first_move_mm > PT_R(0.0) && !f->searched[k]) {
             /* still searching: a move remembered at this height or lower was the noise (no pre-sliding): forgotten */
             uint32_t i, m = 0u;

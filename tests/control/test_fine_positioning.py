@@ -783,6 +783,17 @@ def test_the_far_pulses_width_lets_the_15_mm_landings_finish():
     assert law is not None and law.wide_pulses > 0 and law.free_seen == 0
 
 
+def test_a_wide_pulse_that_creeps_raises_the_height():
+    """The nominal lip seal's +-15 mm square on noise seed 502: the down holds' wide far pulses crept 0.04-0.13 mm
+    each at 36.9 kPa (the fit's bound over the one 2-sample move remembered that way), so the height never rose
+    and every down hold ended 4.3-4.5 mm short (median steady error 4.3 mm); counted as unmoving, the height
+    climbs and every judged hold ends within issue 22's 0.2 mm, the median within 0.05 mm (docs/control.md, "A
+    wide pulse that creeps")."""
+    tr, m, ctrl = _run(LIP_SEAL, True, Reference("square", 15.0, 0.25), 502)
+    assert _worst_hold(tr) <= 0.2 and m["steady_error_mm"] <= 0.05
+    assert ctrl.fine_law is not None and ctrl.fine_law.wide_pulses > 0
+
+
 def test_the_far_width_rule():
     """`FineLaw._far_width`: `pulse_samples` + `far_wide_samples` only beyond `far_wide_mm` with the aim beyond every
     move of this hold level (fired within `bracket_mm` of the target; at least one); a wide pulse's move is not
@@ -808,6 +819,11 @@ def test_the_far_width_rule():
     assert len(law._obs[-1]) == n
     law._adapt(-1, 0.0, 4.0)
     assert law._h[-1] == pytest.approx(44.5) and len(law._obs[-1]) == n
+    law._adapt(-1, 0.1, 4.0)  # a wide pulse that crept 0.1 mm (< max_move_mm): raised as an unmoving one
+    assert law._h[-1] == pytest.approx(45.0) and law._nomove[-1] and len(law._obs[-1]) == n
+    law._width = 2  # a 2-sample pulse's 0.1 mm is a move: remembered, the height kept
+    law._adapt(-1, 0.1, 4.0)
+    assert law._h[-1] == pytest.approx(45.0) and not law._nomove[-1] and len(law._obs[-1]) == n + 1
     off, _ = _str(LIP_SEAL, True, far_wide_samples=0)
     assert off.fine_law is not None and off.fine_law._far_width(-1, 10.0) == 2
     with pytest.raises(ValueError, match="fine_settings.far_wide_samples must be a whole number"):

@@ -712,7 +712,12 @@ class FineLaw:
         there to ~60 % of its height)."""
         cfg = self.config
         h = self._h[d]
-        if move < cfg.detect_mm:  # too low to break the seal free: higher next time
+        # a wide far pulse (`_far_width`) that crept less than the near pulses' largest aim did not break the seal
+        # free either: its moves are not remembered, so without this the fit's bound held its height for good (a
+        # fresh seed's +-15 mm down holds crept 0.04-0.13 mm a pulse at 36.9 kPa, 4.5 mm short, for the whole run;
+        # docs/control.md, "A wide pulse that creeps")
+        crept = self._width != cfg.pulse_samples and move < cfg.max_move_mm
+        if move < cfg.detect_mm or crept:  # too low to break the seal free: higher next time
             self._nomove[d] = True
             obs = self._obs[d]
             if cfg.first_move_mm > 0 and not self._searched[d] and any(o[0] <= h for o in obs):
@@ -802,7 +807,8 @@ class FineLaw:
         """The samples at full height of the next pulse that way for an error `want` (mm): `pulse_samples`, and
         `far_wide_samples` more when `want` > `far_wide_mm` and the aim exceeds every move of this hold level (fired
         within `bracket_mm` of the target; at least one).  Its move is not remembered (the memory and its fit are
-        of `pulse_samples` pulses); an unmoving one raises the height as any other (`_adapt`).
+        of `pulse_samples` pulses); one that moves less than `max_move_mm` raises the height as an unmoving pulse
+        does (`_adapt`).
 
         Why: a short pulse's move saturates with its height (the regulators lag the command, so the chamber force is
         above the seal's Coulomb level for about the pulse's length however high it is: the nominal lip seal's
