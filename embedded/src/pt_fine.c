@@ -23,6 +23,7 @@
 #define FINE_SQRT sqrt
 #endif
 #define FINE_FINITE(x) (isfinite(x))
+#define FINE_WIDE_CREEP_FRACTION PT_R(0.25) /* fine_positioning.WIDE_CREEP_FRACTION: a wide pulse's creep */
 #define FINE_CLIMB_MOVES 3u /* fine_positioning.CLIMB_MOVES: moves a direction makes before its raise climbs */
 #define FINE_QUIET_WINDOWS 3u /* fine_positioning.QUIET_WINDOWS: rest windows pooled before the quiet test applies */
 /* seal_caution.SEAL_EVIDENCE_SAMPLES (pt_str.c's PT_SEAL_EVIDENCE_SAMPLES): the stuck gate's skips that tell a seal */
@@ -264,8 +265,10 @@ static void fine_adapt(const pt_fine_params *p, pt_fine *f, int d, pt_real move,
 {
     const uint32_t k = fine_slot(d);
     const pt_real h = f->h[k];
-    /* a wide far pulse that crept less than max_move_mm did not break the seal free either (FineLaw._adapt) */
-    const int crept = f->width != p->pulse_samples && move < p->max_move_mm;
+    /* a wide far pulse that crept less than FINE_WIDE_CREEP_FRACTION of its aim did not break the seal free
+       either (FineLaw._adapt) */
+    const pt_real goal = py_min(p->aim * want, py_max(p->max_move_mm, p->far_aim * want));
+    const int crept = f->width != p->pulse_samples && move < FINE_WIDE_CREEP_FRACTION * goal;
     if (move < p->detect_mm || crept) { /* too low to break the seal free: higher next time */
         if (p->first_move_mm > PT_R(0.0) && !f->searched[k]) {
             /* still searching: a move remembered at this height or lower was the noise (no pre-sliding): forgotten */

@@ -347,6 +347,10 @@ FINE_MAX_REST = 8
 QUIET_WINDOWS = 3
 #: Moves a direction must have made before its raise climbs (`FineLaw._adapt`; 2 fired on the nominal lip seal).
 CLIMB_MOVES = 3
+#: a wide far pulse that moves less than this fraction of its aim raises the height as an unmoving one (`_adapt`):
+#: the wide moves that broke free went 0.56-1.6 x their aim, the creeping ones 0.02-0.11 x (docs/control.md, "A
+#: wide pulse that creeps")
+WIDE_CREEP_FRACTION = 0.25
 #: The largest `climb` (a raise that grows faster than x4 per pulse skips the breakaway it is looking for).
 FINE_MAX_CLIMB = 4.0
 #: Upper bounds `FinePositioningConfig.check` holds (the rest window's array; the pulse's length in uint32_t).
@@ -758,11 +762,12 @@ class FineLaw:
         there to ~60 % of its height)."""
         cfg = self.config
         h = self._h[d]
-        # a wide far pulse (`_far_width`) that crept less than the near pulses' largest aim did not break the seal
-        # free either: its moves are not remembered, so without this the fit's bound held its height for good (a
-        # fresh seed's +-15 mm down holds crept 0.04-0.13 mm a pulse at 36.9 kPa, 4.5 mm short, for the whole run;
-        # docs/control.md, "A wide pulse that creeps")
-        crept = self._width != cfg.pulse_samples and move < cfg.max_move_mm
+        # a wide far pulse (`_far_width`) that crept less than WIDE_CREEP_FRACTION of its aim did not break the seal
+        # free either: its moves are not remembered, so without this the fit's bound held its height for good (fresh
+        # seeds' +-15 mm holds crept 0.04-0.13 / 0.26-0.28 mm a pulse at 36.9 / 39.1 kPa, aimed at ~2.4 mm, and ended
+        # 4.5 / 3.0 mm short; docs/control.md, "A wide pulse that creeps")
+        goal = min(cfg.aim * want, max(cfg.max_move_mm, cfg.far_aim * want))
+        crept = self._width != cfg.pulse_samples and move < WIDE_CREEP_FRACTION * goal
         if move < cfg.detect_mm or crept:  # too low to break the seal free: higher next time
             self._nomove[d] = True
             obs = self._obs[d]
@@ -860,8 +865,8 @@ class FineLaw:
         """The samples at full height of the next pulse that way for an error `want` (mm): `pulse_samples`, and
         `far_wide_samples` more when `want` > `far_wide_mm` and the aim exceeds every move of this hold level (fired
         within `bracket_mm` of the target; at least one).  Its move is not remembered (the memory and its fit are
-        of `pulse_samples` pulses); one that moves less than `max_move_mm` raises the height as an unmoving pulse
-        does (`_adapt`).
+        of `pulse_samples` pulses); one that moves less than `WIDE_CREEP_FRACTION` of its aim raises the height as an
+        unmoving pulse does (`_adapt`).
 
         Why: a short pulse's move saturates with its height (the regulators lag the command, so the chamber force is
         above the seal's Coulomb level for about the pulse's length however high it is: the nominal lip seal's
