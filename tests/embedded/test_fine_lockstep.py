@@ -130,8 +130,9 @@ def test_lockstep_on_the_twin(cylinder, amp, seed, settings):
 
 def test_lockstep_on_a_noisy_seal_s_done_holds():
     """The drift tolerance from the pooled noise (`drift_sigmas`, the default): the lip-seal sweep's #81 (LVDT noise
-    x2.96), whose done holds the noise would have handed back as free (`drift_sigmas` 0: free evidence, the mode
-    off for the run), replayed through the C core to 1e-9; no free evidence in either."""
+    x2.96), whose done holds the noise handed back as free before (`drift_sigmas` 0 on main's defaults then: free
+    evidence, the mode off for the run; tests/control/test_fine_positioning.py holds that contrast), replayed through
+    the C core to 1e-9; no free evidence in either."""
     from pathlib import Path
 
     from pneutune.sweep.spec import load_spec, sample_plant
@@ -146,7 +147,6 @@ def test_lockstep_on_a_noisy_seal_s_done_holds():
     _assert_same_state(c, py2)
     assert py2.fine_law.free_seen == 0 and py2.fine_law.pulses > 0
     assert c.fine_state[1] == py2.fine_law.pulses
-    assert _replay("lip-seal", 5.0, plant.seed, params=plant.params(), drift_sigmas=0.0)[3].fine_law.free_seen == 1
 
 
 def test_lockstep_where_the_bracket_caps_a_pulse():
