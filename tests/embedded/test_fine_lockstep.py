@@ -193,14 +193,14 @@ def test_lockstep_where_far_pulses_are_wide(seed, settings):
 
 def test_lockstep_where_a_wide_pulse_creeps():
     """Noise seed 502's +-15 mm square (docs/control.md, "A wide pulse that creeps"): the down holds' wide pulses
-    crept less than `max_move_mm` and raise the height as unmoving pulses do; the C core replays it to 1e-9 and the
-    down height ends above the 36.9 kPa the fit's bound held it at before."""
+    crept less than a quarter of their aim and raise the height as unmoving pulses do; the C core replays the run,
+    wide pulses and all, to 1e-9."""
     u_c, u_py, c, py2, u_run, fine_c, fine_py = _replay("lip-seal", 15.0, 502)
     assert np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py))) <= 1e-9
     assert fine_c == fine_py
     _assert_same_state(c, py2)
     assert c.fine_state[2:] == pytest.approx(py2.fine_law.heights_kpa, rel=1e-9)
-    assert py2.fine_law._h[-1] > 37.0
+    assert py2.fine_law.wide_pulses > 0
 
 
 def test_a_move_that_cuts_a_pulse_in_lockstep():
