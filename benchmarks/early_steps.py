@@ -65,12 +65,9 @@ def plants(per_cylinder: int) -> list[dict]:
     return out
 
 
-def one(d: dict, str_kwargs: dict) -> dict:
-    """One plant's square: contacts, per-step overshoot (%), the caution's end (s) and b2 there and at 12 s."""
-    from pneutune.control import _kernels as K
+def draw_params(d: dict):
+    """A draw's plant parameters, as the CLI's plant options build them (`cli_simulate.plant_from_options`)."""
     from pneutune.experiments.cli_simulate import plant_from_options
-    from pneutune.experiments.runs import make_controller, simulate_run
-    from pneutune.reference import parse_reference
 
     params, _bal, _note = plant_from_options(
         d["cyl"],
@@ -80,6 +77,16 @@ def one(d: dict, str_kwargs: dict) -> dict:
         conductance_scale=d["conductance_scale"],
         noise_scale=d["noise_scale"],
     )
+    return params
+
+
+def one(d: dict, str_kwargs: dict) -> dict:
+    """One plant's square: contacts, per-step overshoot (%), the caution's end (s) and b2 there and at 12 s."""
+    from pneutune.control import _kernels as K
+    from pneutune.experiments.runs import make_controller, simulate_run
+    from pneutune.reference import parse_reference
+
+    params = draw_params(d)
     ctrl, p, vm = make_controller("self-tuning", d["cyl"], seed=d["seed"], params=params, **str_kwargs)
     log: list[tuple[float, float, float]] = []
 

@@ -14,26 +14,17 @@ import pytest
 
 from pneutune.control import SelfTuningController, ValveMap
 from pneutune.control import _kernels as K
-from pneutune.experiments.cli_simulate import plant_from_options
 from pneutune.experiments.runs import make_controller, simulate_run
 from pneutune.reference import Reference, parse_reference
 from pneutune.rig import AIRPEL
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-from early_steps import plants
+from early_steps import draw_params, plants
 
 
 def _square(d: dict, **kw):
     """One envelope draw's square from no knowledge, 12 s: (per-step overshoot %, b2 when the caution ended)."""
-    params, _, _ = plant_from_options(
-        d["cyl"],
-        mass_kg=d["mass_kg"],
-        supply_kpa=d["supply_kpa"],
-        sample_time_s=d["sample_time"],
-        conductance_scale=d["conductance_scale"],
-        noise_scale=d["noise_scale"],
-    )
-    c, p, vm = make_controller("self-tuning", d["cyl"], seed=d["seed"], params=params, **kw)
+    c, p, vm = make_controller("self-tuning", d["cyl"], seed=d["seed"], params=draw_params(d), **kw)
     b2_end: list[float] = []
 
     def on_sample(_k, _rig):
