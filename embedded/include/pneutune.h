@@ -784,7 +784,7 @@ typedef struct pt_str_config {
     pt_real jump_spread_max_mm;   /**< ... the largest jump spread (mm, >= 0, inf allowed); default 12 */
     int cautious_seal_hold;        /**< 1: no estimator update while the cautious start goes on once a seal is known
                                         (the seal's stick-slip behind the slow slew taught b2 low; Python:
-                                        SelfTuningConfig.cautious_seal_hold); default 1; 0: the updates as before */
+                                        SelfTuningConfig.cautious_seal_hold); default 0 (opt-in); 0: the updates */
     pt_real cautious_seal_step_mm; /**< the cautious start's slew once a seal is known (the stuck gate's 5 skips in
                                         a row), instead of a quarter of cautious_step_mm (mm per sample, >= 0;
                                         Python: cautious_seal_rate_mm_s x sample_time_s); default 0: off (the

@@ -56,7 +56,7 @@ static void str_common_config(pt_str_config *cfg, pt_real u_min_kpa, pt_real u_m
     pt_fine_default_params(&cfg->fine); /* issue 22: fine positioning's settings, on (the paper's: off) */
     pt_pulse_default_params(&cfg->pulse); /* issue 22: slow tracking by pulses' settings, off */
     cfg->handback_ends_caution = 1;     /* issue 22: seal_caution */
-    cfg->cautious_seal_hold = 1;        /* no estimator update while a seal's caution slews */
+    cfg->cautious_seal_hold = 0;        /* 1: no estimator update while a seal's caution slews (opt-in) */
     cfg->u_min_kpa = u_min_kpa;
     cfg->u_max_kpa = u_max_kpa;
     /* a1 = -0.5 and half the paper's b2: the first design is cautious (controllers.py). */

@@ -1,4 +1,4 @@
-"""No estimator update while a seal's cautious start slews (`SelfTuningConfig.cautious_seal_hold`, default True;
+"""No estimator update while a seal's cautious start slews (`SelfTuningConfig.cautious_seal_hold`, opt-in;
 docs/control.md, "The estimator held while a seal's caution slews"): behind the slow slew a seal sticks and slips and
 those samples taught b2 low, so the first free steps of a square from no knowledge overshot.  Held, an envelope lip
 seal's (`benchmarks/early_steps.py`'s draw #9) later steps overshoot far less; the nominal Airpel, which never shows
@@ -47,7 +47,7 @@ def test_a_seal_s_later_steps_overshoot_less():
     (measured 21 %); its first step within 1 % either way."""
     d = plants(40)[9]
     assert d["cyl"] == "lip-seal"
-    held, b2_held = _square(d)
+    held, b2_held = _square(d, cautious_seal_hold=True)
     old, b2_old = _square(d, cautious_seal_hold=False)
     b2_0 = SelfTuningController(sample_time_s=d["sample_time"]).config.b2_0
     assert max(old[1:]) > 80.0 and b2_old < 0.5 * b2_0

@@ -188,7 +188,7 @@ NON_DEFAULT = dict(
     jump_spread_samples=1,  # issue 22's squares' ringing: the law's jumps spread
     jump_spread_max_mm=8.5,
     cautious_seal_rate_mm_s=25.0,  # the cautious start once a seal is known
-    cautious_seal_hold=False,  # no estimator update while a seal's caution slews
+    cautious_seal_hold=True,  # no estimator update while a seal's caution slews (opt-in)
 )
 
 

@@ -1,5 +1,5 @@
 """The C core holds the estimator while a seal's cautious start slews, as the Python reference does
-(`SelfTuningConfig.cautious_seal_hold`, default on; embedded/src/pt_str.c): the nominal lip seal's square from no
+(`SelfTuningConfig.cautious_seal_hold`, opt-in; embedded/src/pt_str.c): the nominal lip seal's square from no
 knowledge, the C self-tuner in the Python loop and the C loop, to 1e-9 in double, with the hold on and off."""
 
 from __future__ import annotations

@@ -172,8 +172,10 @@ class SelfTuningController:
         stuck and slipped behind the slow reference, and fine positioning pulsed the rest (docs/control.md, "A
         sealed cylinder's first step: the caution's rate once a seal is known").
     cautious_seal_hold:
-        No estimator update while the cautious start goes on once a seal is known (default True; False: the
-        updates as before).  Behind the slow slew the seal sticks and slips, and those samples taught b2 low
+        No estimator update while the cautious start goes on once a seal is known (default False: opt-in, since
+        on envelope lip seals' +-15 mm squares 7 of 102 loads touched the top stop at 7-8 s with it, 1 without;
+        docs/control.md, "The estimator held while a seal's caution slews").  Behind the slow slew the seal sticks
+        and slips, and those samples taught b2 low
         (0.019-0.024 on the nominal lip seal against 0.026-0.039 later), so the law's gain was high when the
         caution ended and the first free steps of a square overshot (envelope lip seals: 50 % median, 77 % p90
         within 12 s).  Held, the estimates stand where the seal was found until the caution ends; an air bearing

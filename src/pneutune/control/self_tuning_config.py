@@ -182,7 +182,7 @@ class SelfTuningConfig:
     jump_spread_samples: int = 0
     jump_spread_max_mm: float = 12.0
     cautious_seal_rate_mm_s: float = 0.0
-    cautious_seal_hold: bool = True
+    cautious_seal_hold: bool = False
     Ac: np.ndarray = field(init=False)
     Ao: np.ndarray = field(init=False)
     Am: np.ndarray = field(init=False)
